@@ -1,0 +1,331 @@
+"""Scenario of problem (14): every parameter, device positions and channel draws.
+
+The defaults are the parameters of Section IV of the paper (see ``shared/paper/NOTES.md``):
+K = M = 4, N = 8, T = 60 s, B = 10 Hz, R_k = 256 bit, L = 2 m, q_ui = [-1, -1],
+q_uf = [1, -1], V_max = 10 m/s, P_max = 10 W, kappa = 0.005, beta = 0.01, eta = tau = 0.6,
+sigma_0^2 = 0.01 and a moving time t = 1 s.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+__all__ = ["Scenario", "rician", "PAPER_DEFAULTS"]
+
+#: Section IV parameters (scalars only); arrays are drawn by :meth:`Scenario.generate`.
+PAPER_DEFAULTS: dict[str, Any] = {
+    "K": 4,
+    "M": 4,
+    "N": 8,
+    "T": 60.0,
+    "B": 10.0,
+    "L": 2.0,
+    "v_max": 10.0,
+    "p_max": 10.0,
+    "kappa": 0.005,
+    "beta": 0.01,
+    "eta": 0.6,
+    "tau": 0.6,
+    "sigma2": 0.01,
+    "t_move": 1.0,
+}
+PAPER_R_BITS = 256.0
+PAPER_Q_START = (-1.0, -1.0)
+PAPER_Q_END = (1.0, -1.0)
+PAPER_K_FACTOR_DEVICE = 0.1
+PAPER_K_FACTOR_SI = 1.0
+
+_SCALARS = ("T", "B", "L", "v_max", "p_max", "kappa", "beta", "eta", "tau", "sigma2", "t_move")
+
+
+def rician(rng: np.random.Generator, shape: tuple[int, ...], k_factor: float) -> np.ndarray:
+    """Draw i.i.d. Rician fading coefficients CN(mu, nu^2).
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        Source of randomness.
+    shape : tuple of int
+        Shape of the returned array.
+    k_factor : float
+        Rician K-factor mu^2 / nu^2 (dimensionless, >= 0). Normalised so that
+        mu^2 + nu^2 = 1 (unit mean power), with a real LOS mean mu.
+
+    Returns
+    -------
+    numpy.ndarray of complex128
+        Samples with mean mu and variance nu^2 (real and imaginary parts each nu^2 / 2).
+    """
+    if not (k_factor >= 0 and math.isfinite(k_factor)):
+        raise ValueError(f"k_factor = {k_factor!r} must be a finite number >= 0")
+    nu2 = 1.0 / (1.0 + k_factor)
+    mu = math.sqrt(k_factor * nu2)
+    re = rng.standard_normal(shape)
+    im = rng.standard_normal(shape)
+    return mu + math.sqrt(nu2 / 2.0) * (re + 1j * im)
+
+
+def _fail(name: str, value: Any, rule: str) -> None:
+    raise ValueError(f"Scenario field '{name}' = {value!r} is invalid: {rule}")
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """One instance of problem (14).
+
+    Attributes
+    ----------
+    K : int
+        Number of ground IoT devices (K <= M, zero forcing (7) needs it).
+    M : int
+        Number of UAV antennas.
+    N : int
+        Number of hover slots (>= 1).
+    T : float
+        Total hover time, s; each slot lasts T / N.
+    B : float
+        Bandwidth, Hz.
+    L : float
+        UAV altitude, m.
+    v_max : float
+        Maximum UAV speed V_max, m/s (14d).
+    p_max : float
+        Maximum WPT power P_max, W (14d).
+    kappa : float
+        Transmitter distortion coefficient (4), dimensionless, >= 0.
+    beta : float
+        Receiver distortion coefficient (3), dimensionless, >= 0.
+    eta : float
+        Energy-harvesting efficiency (11), 0 < eta <= 1.
+    tau : float
+        Propulsion energy coefficient of (12), J s^2 / m^2 (E_p = tau v^2 ... per flight;
+        see NOTES.md: E_p[n] = tau ||q[n+1] - q[n]||^2 / t^2, in J).
+    sigma2 : float
+        Receiver noise power sigma_0^2, W.
+    t_move : float
+        Moving time t between consecutive hover points, s.
+    R : numpy.ndarray, shape (K,)
+        Bits each device must upload, bit.
+    q_start, q_end : numpy.ndarray, shape (2,)
+        Start q_ui and end q_uf of the trajectory (14c), m.
+    devices : numpy.ndarray, shape (K, 2)
+        Horizontal device positions q_k, m.
+    h : numpy.ndarray of complex, shape (N, K, M)
+        Small-scale fading h_k[n] = ``h[n, k]`` (dimensionless).
+    H_si : numpy.ndarray of complex, shape (N, M, M)
+        Self-interference channel H_u[n] (dimensionless).
+    extras : dict
+        Optional metadata (seed, K-factors, name); kept through JSON round trips.
+    """
+
+    K: int
+    M: int
+    N: int
+    T: float
+    B: float
+    L: float
+    v_max: float
+    p_max: float
+    kappa: float
+    beta: float
+    eta: float
+    tau: float
+    sigma2: float
+    t_move: float
+    R: np.ndarray
+    q_start: np.ndarray
+    q_end: np.ndarray
+    devices: np.ndarray
+    h: np.ndarray
+    H_si: np.ndarray
+    extras: dict = field(default_factory=dict)
+
+    # ------------------------------------------------------------------ validation
+    def __post_init__(self) -> None:
+        for name in ("K", "M", "N"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+                if isinstance(value, float) and value.is_integer():
+                    value = int(value)
+                else:
+                    _fail(name, value, "must be an integer")
+            object.__setattr__(self, name, int(value))
+        if self.K < 1:
+            _fail("K", self.K, "must be >= 1")
+        if self.M < 1:
+            _fail("M", self.M, "must be >= 1")
+        if self.K > self.M:
+            _fail("K", self.K, f"must be <= M = {self.M} (zero forcing (7) needs K <= M)")
+        if self.N < 1:
+            _fail("N", self.N, "must be >= 1")
+        for name in _SCALARS:
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer,
+                                                                 np.floating)):
+                _fail(name, value, "must be a real number")
+            value = float(value)
+            if not math.isfinite(value):
+                _fail(name, value, "must be finite")
+            object.__setattr__(self, name, value)
+        for name in ("T", "B", "L", "sigma2", "p_max", "v_max", "t_move", "tau"):
+            if not getattr(self, name) > 0:
+                _fail(name, getattr(self, name), "must be > 0")
+        if not 0 < self.eta <= 1:
+            _fail("eta", self.eta, "must satisfy 0 < eta <= 1")
+        for name in ("kappa", "beta"):
+            if not getattr(self, name) >= 0:
+                _fail(name, getattr(self, name), "must be >= 0")
+
+        K, M, N = self.K, self.M, self.N
+        self._set_array("R", float, (K,))
+        if np.any(self.R <= 0):
+            _fail("R", self.R.tolist(), "every R_k must be > 0 (bit)")
+        self._set_array("q_start", float, (2,))
+        self._set_array("q_end", float, (2,))
+        self._set_array("devices", float, (K, 2))
+        self._set_array("h", complex, (N, K, M))
+        self._set_array("H_si", complex, (N, M, M))
+        if not isinstance(self.extras, dict):
+            _fail("extras", self.extras, "must be a dict")
+        object.__setattr__(self, "extras", dict(self.extras))
+
+    def _set_array(self, name: str, dtype: type, shape: tuple[int, ...]) -> None:
+        value = getattr(self, name)
+        try:
+            arr = np.array(value, dtype=dtype)
+        except (TypeError, ValueError):
+            _fail(name, value, f"must be an array of {dtype.__name__} numbers")
+        if arr.shape != shape:
+            _fail(name, f"<array of shape {arr.shape}>", f"must have shape {shape}")
+        if not np.all(np.isfinite(arr)):
+            _fail(name, "<array with NaN/inf>", "every entry must be finite")
+        arr.setflags(write=False)
+        object.__setattr__(self, name, arr)
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def generate(
+        cls,
+        seed: int = 0,
+        *,
+        k_factor_device: float = PAPER_K_FACTOR_DEVICE,
+        k_factor_si: float = PAPER_K_FACTOR_SI,
+        area_half_width: float = 1.0,
+        **overrides: Any,
+    ) -> Scenario:
+        """Draw a scenario: Section IV parameters, random devices and Rician channels.
+
+        Devices are placed uniformly in ``[-a, a]^2`` with ``a = area_half_width`` (a Poisson
+        point process conditioned on K points); h_k[n] and H_u[n] are independent Rician draws
+        per slot (:func:`rician`). The same arguments give a bit-identical scenario.
+
+        Parameters
+        ----------
+        seed : int
+            Seed of ``numpy.random.default_rng``.
+        k_factor_device : float
+            Rician K-factor of the device channels (paper: 0.1).
+        k_factor_si : float
+            Rician K-factor of the self-interference channel (paper: 1).
+        area_half_width : float
+            Half side of the square deployment area, m (paper: 1).
+        **overrides
+            Any field of :class:`Scenario`. ``R`` may be a scalar (same demand for every
+            device). Passing ``devices``, ``h`` or ``H_si`` replaces the drawn array.
+
+        Returns
+        -------
+        Scenario
+        """
+        unknown = set(overrides) - {f.name for f in dataclasses.fields(cls)}
+        if unknown:
+            raise ValueError(f"Scenario.generate got unknown field(s): {sorted(unknown)}")
+        params: dict[str, Any] = dict(PAPER_DEFAULTS)
+        params.update({k: v for k, v in overrides.items() if k in PAPER_DEFAULTS})
+        for name in ("K", "M", "N"):
+            value = params[name]
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+                _fail(name, value, "must be an integer >= 1")
+        K, M, N = int(params["K"]), int(params["M"]), int(params["N"])
+        if K > M:
+            _fail("K", K, f"must be <= M = {M} (zero forcing (7) needs K <= M)")
+        rng = np.random.default_rng(seed)
+        devices = rng.uniform(-area_half_width, area_half_width, size=(K, 2))
+        h = rician(rng, (N, K, M), k_factor_device)
+        H_si = rician(rng, (N, M, M), k_factor_si)
+        R = overrides.get("R", PAPER_R_BITS)
+        if np.ndim(R) == 0:
+            R = np.full(K, float(R))
+        extras = {
+            "seed": int(seed),
+            "k_factor_device": float(k_factor_device),
+            "k_factor_si": float(k_factor_si),
+            "area_half_width": float(area_half_width),
+        }
+        extras.update(overrides.get("extras", {}))
+        params.update(
+            R=R,
+            q_start=overrides.get("q_start", PAPER_Q_START),
+            q_end=overrides.get("q_end", PAPER_Q_END),
+            devices=overrides.get("devices", devices),
+            h=overrides.get("h", h),
+            H_si=overrides.get("H_si", H_si),
+            extras=extras,
+        )
+        return cls(**params)
+
+    def replace(self, **changes: Any) -> Scenario:
+        """Return a copy with some fields changed (validated again).
+
+        Parameters
+        ----------
+        **changes
+            Fields of :class:`Scenario` to change, e.g. ``t_move=2.0``.
+        """
+        return dataclasses.replace(self, **changes)
+
+    # ------------------------------------------------------------------ derived values
+    @property
+    def slot_time(self) -> float:
+        """Hover time per slot T / N, s."""
+        return self.T / self.N
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        """Problem shape (K, M, N)."""
+        return (self.K, self.M, self.N)
+
+    def to_json(self, path: str) -> None:
+        """Write the scenario JSON (format of ``casadi_uav.io``) atomically to ``path``."""
+        from .io import save_scenario
+
+        save_scenario(self, path)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Return the scenario JSON object as a Python dict."""
+        from .io import scenario_to_dict
+
+        return scenario_to_dict(self)
+
+    def equals(self, other: Scenario) -> bool:
+        """Exact (bit-identical) equality of every field and array."""
+        if not isinstance(other, Scenario):
+            return False
+        for f in dataclasses.fields(self):
+            a, b = getattr(self, f.name), getattr(other, f.name)
+            if isinstance(a, np.ndarray):
+                if a.shape != b.shape or not np.array_equal(a, b):
+                    return False
+            elif a != b:
+                return False
+        return True
+
+    def __repr__(self) -> str:
+        seed = self.extras.get("seed")
+        return (f"Scenario(K={self.K}, M={self.M}, N={self.N}, T={self.T}, t_move={self.t_move}, "
+                f"R={self.R.tolist()}, seed={seed})")
