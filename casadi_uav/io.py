@@ -42,6 +42,8 @@ __all__ = [
     "complex_to_json",
     "complex_from_json",
     "ScenarioFileError",
+    "write_csv",
+    "read_csv",
 ]
 
 SCALAR_FIELDS = ("K", "M", "N", "T", "B", "L", "v_max", "p_max", "kappa", "beta", "eta", "tau",
@@ -85,10 +87,10 @@ def _plain(value: Any) -> Any:
     """Convert NumPy values into JSON-ready Python values (complex as real/imag dicts)."""
     if isinstance(value, np.ndarray):
         if np.iscomplexobj(value):
-            return complex_to_json(value)
-        return value.tolist()
+            return _plain(complex_to_json(value))
+        return _plain(value.tolist())
     if isinstance(value, (np.floating,)):
-        return float(value)
+        value = float(value)  # then the non-finite rule below (NaN -> null, inf -> "inf")
     if isinstance(value, (np.integer,)):
         return int(value)
     if isinstance(value, (np.bool_,)):
@@ -218,3 +220,79 @@ def load_scenario(path: str | os.PathLike) -> Scenario:
         raise
     except ValueError as exc:
         raise ScenarioFileError(f"{os.fspath(path)}: {exc}") from None
+
+
+# --------------------------------------------------------------------------- tables (CSV)
+def write_csv(path: str | os.PathLike, rows: list[dict], fieldnames: list[str] | None = None
+              ) -> None:
+    """Write a list of flat dicts as CSV (header row first), atomically.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        Destination file.
+    rows : list of dict
+        One dict per row; values are written with ``repr`` for floats (exact round trip),
+        missing keys as empty cells.
+    fieldnames : list of str, optional
+        Column order; default: keys in order of first appearance over all rows.
+    """
+    import csv
+    import io as _io
+
+    if fieldnames is None:
+        fieldnames = []
+        for row in rows:
+            for key in row:
+                if key not in fieldnames:
+                    fieldnames.append(key)
+    buf = _io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=fieldnames, extrasaction="ignore",
+                            lineterminator="\n")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: _csv_cell(row.get(k)) for k in fieldnames})
+    atomic_write_text(path, buf.getvalue())
+
+
+def _csv_cell(value: Any) -> Any:
+    value = _plain(value)
+    if value is None:
+        return ""
+    if isinstance(value, float):
+        return repr(value)
+    return value
+
+
+def read_csv(path: str | os.PathLike) -> list[dict]:
+    """Read a CSV file written by :func:`write_csv`; numeric cells become int/float.
+
+    Raises
+    ------
+    ScenarioFileError
+        If the file is missing or unreadable.
+    """
+    import csv
+
+    path = os.fspath(path)
+    try:
+        with open(path, encoding="utf-8", newline="") as fh:
+            rows = list(csv.DictReader(fh))
+    except FileNotFoundError:
+        raise ScenarioFileError(f"{path}: file not found") from None
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
+        raise ScenarioFileError(f"{path}: cannot read ({exc})") from None
+    return [{k: _parse_cell(v) for k, v in row.items()} for row in rows]
+
+
+def _parse_cell(text: str | None) -> Any:
+    if text is None or text == "":
+        return None
+    if text in ("True", "False"):
+        return text == "True"
+    for convert in (int, float):
+        try:
+            return convert(text)
+        except ValueError:
+            pass
+    return text

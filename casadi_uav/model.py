@@ -220,6 +220,7 @@ class Report:
     bits : ndarray, shape (K,)
         Uploaded bits, bit.
     sinr : ndarray, shape (N, K)
+        SINR (9), clipped at 0 (only a non-PSD X can make it negative).
     harvested, spent : ndarray, shape (N, K)
         Energy harvested (T/N) P_hp,k[n] and spent (T/N) P_k[n] in each slot, J.
     stored_energy : ndarray, shape (N, K)
@@ -245,16 +246,19 @@ class Report:
 
     @property
     def max_violation(self) -> float:
-        """Largest entry of :attr:`violations`."""
-        return float(max(self.violations.values()))
+        """Largest entry of :attr:`violations` (a NaN entry counts as +inf)."""
+        values = np.array(list(self.violations.values()), dtype=float)
+        return float(np.max(np.where(np.isnan(values), np.inf, values)))
 
     def feasible(self, tol: float = 1e-6) -> bool:
         """True when every constraint of (14) holds to ``tol`` (in the units of each)."""
         return self.max_violation <= tol
 
     def worst_constraint(self) -> str:
-        """Name of the constraint with the largest violation."""
-        return max(self.violations, key=self.violations.get)
+        """Name of the constraint with the largest violation (a NaN entry counts as +inf)."""
+        return max(self.violations,
+                   key=lambda name: np.inf if np.isnan(self.violations[name])
+                   else self.violations[name])
 
     def to_dict(self) -> dict:
         """Plain-Python (JSON-ready) copy."""
@@ -294,7 +298,9 @@ def evaluate(scenario: Scenario, q, P, X) -> Report:
     Pplus = np.maximum(P, 0.0)
     Ep = propulsion_energy(scenario, q)
     p_wpt = wpt_power(scenario, Xh)
-    s = sinr(scenario, q, Pplus, Xh)
+    # A non-PSD X (reported as X_psd) can make the denominator of (9) negative; clip the SINR
+    # at 0 (no credit) so bits stay finite (log2 of a negative number was NaN).
+    s = np.maximum(sinr(scenario, q, Pplus, Xh), 0.0)
     bits = dt * scenario.B * np.sum(np.log2(1.0 + s), axis=0)
     harvested = dt * harvested_power(scenario, q, Xh)
     spent = dt * P

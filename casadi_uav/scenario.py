@@ -321,6 +321,12 @@ class Scenario:
             if isinstance(a, np.ndarray):
                 if a.shape != b.shape or not np.array_equal(a, b):
                     return False
+            elif f.name == "extras":
+                from .io import _plain
+
+                # Compare the JSON form: extras may hold NumPy arrays (whose == is elementwise).
+                if _plain(a) != _plain(b):
+                    return False
             elif a != b:
                 return False
         return True
