@@ -1,0 +1,87 @@
+"""Timings of the joint NLP (pytest-benchmark): build, cold solve, warm sweep step, scaling.
+
+Each benchmark stores what it measured next to the timing (``benchmark.extra_info``): IPOPT
+iterations, status and energy, so ``make_performance_doc.py`` can report them. Assertions
+here check correctness only (success, feasibility); targets are compared in the doc, never
+asserted (timings are not unit tests).
+"""
+
+from __future__ import annotations
+
+import pytest
+from conftest import LARGE_SHAPES, N_VALUES, SCALING_SEEDS
+
+from casadi_uav import Scenario
+from casadi_uav.joint import JointNLP, get_solver, solve_joint
+
+
+def _scenario(seed: int = 0, **overrides) -> Scenario:
+    return Scenario.generate(seed, **overrides)
+
+
+@pytest.mark.parametrize("N", N_VALUES)
+def test_build(benchmark, N):
+    """Build time of the joint NLP (problem (14)) for K = M = 4."""
+    nlp = benchmark.pedantic(lambda: JointNLP(4, 4, N), rounds=3, iterations=1)
+    benchmark.extra_info.update(K=4, M=4, N=N, kind="build", nx=nlp.layout.nx)
+
+
+@pytest.mark.parametrize("shape", LARGE_SHAPES, ids=lambda s: "K%d-M%d-N%d" % s)
+def test_build_large(benchmark, shape):
+    """Build time for larger arrays."""
+    K, M, N = shape
+    benchmark.pedantic(lambda: JointNLP(K, M, N), rounds=3, iterations=1)
+    benchmark.extra_info.update(K=K, M=M, N=N, kind="build")
+
+
+def test_cold_solve_paper(benchmark):
+    """Cold solve at paper size (solver already built), seed 0, t = 1 s."""
+    scenario = _scenario(0)
+    get_solver(4, 4, 8)
+    get_solver(4, 4, 8, True)
+    sol = benchmark.pedantic(lambda: solve_joint(scenario), rounds=10, iterations=1,
+                             warmup_rounds=1)
+    assert sol.status == "success"
+    benchmark.extra_info.update(K=4, M=4, N=8, kind="cold_solve", iterations=sol.iterations,
+                                energy=sol.energy, status=sol.status)
+
+
+def test_warm_sweep_step(benchmark):
+    """One warm-started step of a t_move sweep (t = 1.0 s from the optimum at t = 0.9 s)."""
+    base = _scenario(0, t_move=0.9)
+    previous = solve_joint(base)
+    target = base.replace(t_move=1.0)
+    solve_joint(target, warm_start=previous)  # build the warm-start solver outside timing
+    sol = benchmark.pedantic(lambda: solve_joint(target, warm_start=previous), rounds=10,
+                             iterations=1)
+    assert sol.ok
+    benchmark.extra_info.update(K=4, M=4, N=8, kind="warm_step", iterations=sol.iterations,
+                                energy=sol.energy, status=sol.status)
+
+
+@pytest.mark.scaling
+@pytest.mark.parametrize("seed", SCALING_SEEDS)
+@pytest.mark.parametrize("N", N_VALUES)
+def test_solve_scaling_N(benchmark, N, seed):
+    """Cold solve for N slots (K = M = 4, T = 60 s), solver built beforehand."""
+    scenario = _scenario(seed, N=N)
+    get_solver(4, 4, N)
+    get_solver(4, 4, N, True)
+    sol = benchmark.pedantic(lambda: solve_joint(scenario), rounds=1, iterations=1)
+    benchmark.extra_info.update(K=4, M=4, N=N, seed=seed, kind="solve_N",
+                                iterations=sol.iterations, energy=sol.energy,
+                                status=sol.status, solver_status=sol.solver_status)
+    assert sol.ok, sol.solver_status
+
+
+@pytest.mark.parametrize("shape", LARGE_SHAPES, ids=lambda s: "K%d-M%d-N%d" % s)
+def test_solve_large(benchmark, shape):
+    """Cold solve for larger arrays (seed 0)."""
+    K, M, N = shape
+    scenario = _scenario(0, K=K, M=M, N=N)
+    get_solver(K, M, N)
+    get_solver(K, M, N, True)
+    sol = benchmark.pedantic(lambda: solve_joint(scenario), rounds=1, iterations=1)
+    benchmark.extra_info.update(K=K, M=M, N=N, kind="solve_large", iterations=sol.iterations,
+                                energy=sol.energy, status=sol.status)
+    assert sol.ok, sol.solver_status

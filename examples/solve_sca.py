@@ -1,0 +1,77 @@
+"""Solve problem (14) with the paper's two-loop SCA (Algorithm 1) and print a table.
+
+Usage::
+
+    python examples/solve_sca.py --seed 0 --variant conservative --out sca.json
+    python examples/solve_sca.py --scenario-file scenario.json --quick --no-plot
+
+Exit status: 0 if the returned point is feasible, 1 if not, 2 on bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from casadi_uav import Scenario
+from casadi_uav.io import ScenarioFileError, load_scenario
+from casadi_uav.sca import VARIANTS, solve_sca
+
+#: Caps of --quick (smoke runs): outer and inner loops.
+QUICK_MAX_OUTER = 2
+QUICK_MAX_INNER = 8
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seed", type=int, default=0, help="scenario seed (default 0)")
+    parser.add_argument("--t-move", type=float, default=None, help="moving time t, s")
+    parser.add_argument("--scenario-file", default=None, help="scenario JSON (overrides --seed)")
+    parser.add_argument("--out", default=None, help="write the solution JSON here")
+    parser.add_argument("--no-plot", action="store_true", help="do not draw the figures")
+    parser.add_argument("--quick", action="store_true", help="few iterations (smoke test)")
+    parser.add_argument("--variant", choices=VARIANTS, default="paper")
+    return parser.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    try:
+        if args.scenario_file:
+            scenario = load_scenario(args.scenario_file)
+        else:
+            scenario = Scenario.generate(args.seed)
+        if args.t_move is not None:
+            scenario = scenario.replace(t_move=args.t_move)
+    except (ScenarioFileError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    caps = {"max_outer": QUICK_MAX_OUTER, "max_inner": QUICK_MAX_INNER} if args.quick else {}
+    solution = solve_sca(scenario, variant=args.variant, **caps)
+    info = solution.info
+    print(f"{'outer':>5s} {'energy [J]':>12s} {'feasible':>8s}")
+    for i, (energy, ok) in enumerate(zip(info.get("outer_energies", []),
+                                         info.get("outer_feasible", []), strict=True),
+                                     start=1):
+        print(f"{i:5d} {energy:12.6f} {str(ok):>8s}")
+    print(solution.summary())
+    print(f"start: {info.get('start')}  outer loops: {info.get('outer_iterations')}  "
+          f"conic solves: {solution.iterations}  status: {solution.solver_status}")
+    if args.out:
+        solution.save(args.out)
+    if not args.no_plot:
+        try:
+            from casadi_uav import plotting
+        except ImportError:
+            plotting = None
+        draw = getattr(plotting, "plot_trajectory", None) if plotting else None
+        if draw is not None:
+            import matplotlib
+
+            matplotlib.use("Agg")
+            draw(solution)
+    return 0 if solution.feasible else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
