@@ -1,0 +1,453 @@
+"""Command line ``casadi-uav`` (also ``python -m casadi_uav``).
+
+Subcommands::
+
+    casadi-uav solve      --method joint|sca-paper|sca-conservative|benchmark1|benchmark2
+    casadi-uav compare    [--methods joint,sca-paper,...]      (table + Fig. 1 + breakdown)
+    casadi-uav sweep      [--t-values 0.5,1,2 | --t-min --t-max --t-points]  (Figs. 2, 3)
+    casadi-uav montecarlo [--n-seeds 20 --workers 2 | --scheduler tcp://...]
+    casadi-uav figures    --results DIR                        (redraw from saved results)
+
+The scenario comes from ``--scenario-file`` (JSON of :mod:`casadi_uav.io`) or is generated
+from ``--seed`` with the overrides ``--t-move --N --K --M``.
+
+Exit status: 0 success; 1 a solver failed or the result is infeasible; 2 bad input (bad
+JSON, invalid scenario, unknown option or method) with one line on stderr naming the field or
+option (no traceback unless ``--debug``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import traceback
+from collections.abc import Sequence
+from typing import Any
+
+__all__ = ["main", "build_parser", "InputError", "EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT"]
+
+EXIT_OK = 0
+EXIT_FAILED = 1
+EXIT_BAD_INPUT = 2
+
+PROG = "casadi-uav"
+METHODS = ("joint", "sca-paper", "sca-conservative", "benchmark1", "benchmark2")
+
+
+class InputError(Exception):
+    """Bad user input; the message names the option or field (exit status 2)."""
+
+
+class SolverFailure(Exception):
+    """A solver failed or returned an infeasible point (exit status 1)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """ArgumentParser whose errors are one line on stderr and exit status 2."""
+
+    def error(self, message: str) -> None:  # noqa: D401 - argparse API
+        raise InputError(f"{self.prog}: {message}")
+
+
+# --------------------------------------------------------------------------- option types
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+    if not value > 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"'{text}' must be a finite number > 0")
+    return value
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"'{text}' must be an integer >= 1")
+    return value
+
+
+def _nonnegative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not an integer") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"'{text}' must be an integer >= 0")
+    return value
+
+
+def _float_list(text: str) -> list[float]:
+    values = [_positive_float(part.strip()) for part in text.split(",") if part.strip()]
+    if not values:
+        raise argparse.ArgumentTypeError("needs at least one value, e.g. 0.5,1,2")
+    return values
+
+
+def _method_list(text: str) -> list[str]:
+    names = [part.strip() for part in text.split(",") if part.strip()]
+    for name in names:
+        if name not in METHODS:
+            raise argparse.ArgumentTypeError(
+                f"unknown method '{name}' (choose from {', '.join(METHODS)})")
+    if not names:
+        raise argparse.ArgumentTypeError("needs at least one method")
+    return names
+
+
+# --------------------------------------------------------------------------- parser
+def _common_options() -> argparse.ArgumentParser:
+    common = argparse.ArgumentParser(add_help=False)
+    g = common.add_argument_group("scenario")
+    g.add_argument("--scenario-file", metavar="JSON",
+                   help="scenario JSON file (default: generate one from --seed)")
+    g.add_argument("--seed", type=_nonnegative_int, default=0,
+                   help="seed of the generated scenario (default 0)")
+    g.add_argument("--t-move", type=_positive_float, metavar="S",
+                   help="moving time t between hover points, s (default 1)")
+    g.add_argument("--N", type=_positive_int, help="number of hover slots (default 8)")
+    g.add_argument("--K", type=_positive_int, help="number of devices (default 4)")
+    g.add_argument("--M", type=_positive_int, help="number of UAV antennas (default 4)")
+    s = common.add_argument_group("solvers")
+    s.add_argument("--starts", type=_positive_int, default=1,
+                   help="joint NLP: number of starts (default 1)")
+    s.add_argument("--max-outer", type=_positive_int, default=20,
+                   help="SCA: maximum outer iterations (default 20)")
+    s.add_argument("--max-inner", type=_positive_int, default=30,
+                   help="SCA: maximum inner iterations (default 30)")
+    o = common.add_argument_group("output")
+    o.add_argument("--out", metavar="PATH", help="where result files are written")
+    o.add_argument("--no-progress", action="store_true", help="hide progress bars")
+    o.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    return common
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argparse parser of ``casadi-uav`` (one subparser per subcommand)."""
+    common = _common_options()
+    parser = _Parser(prog=PROG, description="Energy-efficient data collection and WPT with a "
+                     "MIMO full-duplex UAV: joint NLP (CasADi + IPOPT) vs SCA.")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser,
+                                metavar="{solve,compare,sweep,montecarlo,figures}")
+
+    p = sub.add_parser("solve", parents=[common], help="solve one method on one scenario",
+                       description="Solve one method; print its summary; write the solution "
+                       "JSON to --out (file, or folder -> <method>.json).")
+    p.add_argument("--method", required=True, choices=METHODS, help="method to run")
+    p.add_argument("--plot", action="store_true",
+                   help="also draw the trajectory and per-slot figures next to --out")
+
+    p = sub.add_parser("compare", parents=[common], help="run several methods on one scenario",
+                       description="Run several methods on one scenario; write "
+                       "comparison.csv/json, solutions/*.json, Fig. 1 and the energy breakdown "
+                       "to --out (folder, default results/compare).")
+    p.add_argument("--methods", type=_method_list, default=list(METHODS),
+                   help=f"comma-separated methods (default {','.join(METHODS)})")
+
+    p = sub.add_parser("sweep", parents=[common], help="energy vs moving time t (Figs. 2, 3)",
+                       description="Sweep the moving time t (joint NLP warm-started along the "
+                       "sweep); write sweep.csv/json, fig2 and fig3 to --out (folder, default "
+                       "results/sweep).")
+    p.add_argument("--t-values", type=_float_list, metavar="LIST",
+                   help="comma-separated moving times, s (overrides --t-min/max/points)")
+    p.add_argument("--t-min", type=_positive_float, default=0.5, help="first t, s (0.5)")
+    p.add_argument("--t-max", type=_positive_float, default=3.0, help="last t, s (3)")
+    p.add_argument("--t-points", type=_positive_int, default=11, help="number of t (11)")
+    p.add_argument("--schemes", type=_method_list,
+                   default=["joint", "sca-paper", "benchmark1", "benchmark2"],
+                   help="comma-separated schemes (default joint,sca-paper,benchmark1,"
+                   "benchmark2)")
+
+    p = sub.add_parser("montecarlo", parents=[common], help="schemes over many random draws",
+                       description="Monte-Carlo study over seeds --seed .. --seed+n-1: mean, "
+                       "spread and win rate per scheme. One JSON file per draw in --out "
+                       "(default results/montecarlo); rerunning resumes.")
+    p.add_argument("--n-seeds", type=_positive_int, default=20, help="number of draws (20)")
+    p.add_argument("--schemes", type=_method_list,
+                   default=["joint", "sca-paper", "benchmark1", "benchmark2"],
+                   help="comma-separated schemes")
+    p.add_argument("--workers", type=_positive_int, help="worker processes (default: cores)")
+    p.add_argument("--serial", action="store_true", help="solve in this process")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="Dask scheduler address, e.g. tcp://127.0.0.1:8786")
+
+    p = sub.add_parser("figures", parents=[common], help="redraw figures from saved results",
+                       description="Redraw figures from a results folder: sweep.json -> fig2, "
+                       "fig3; solutions/*.json -> fig1, breakdown, per-slot charts.")
+    p.add_argument("--results", required=True, metavar="DIR", help="results folder")
+    return parser
+
+
+# --------------------------------------------------------------------------- helpers
+def _scenario(args: argparse.Namespace):
+    from .io import ScenarioFileError, load_scenario
+    from .scenario import Scenario
+
+    if args.scenario_file:
+        for name in ("N", "K", "M"):
+            if getattr(args, name) is not None:
+                raise InputError(f"--{name} cannot be combined with --scenario-file (the "
+                                 "file fixes the array shapes)")
+        try:
+            scenario = load_scenario(args.scenario_file)
+        except ScenarioFileError as exc:
+            raise InputError(f"--scenario-file: {exc}") from None
+        if args.t_move is not None:
+            scenario = scenario.replace(t_move=args.t_move)
+        return scenario
+    overrides = {name: getattr(args, name) for name in ("N", "K", "M")
+                 if getattr(args, name) is not None}
+    if args.t_move is not None:
+        overrides["t_move"] = args.t_move
+    try:
+        return Scenario.generate(args.seed, **overrides)
+    except ValueError as exc:
+        raise InputError(f"invalid scenario: {exc}") from None
+
+
+def _options(args: argparse.Namespace) -> dict[str, dict]:
+    sca = {"max_outer": args.max_outer, "max_inner": args.max_inner}
+    return {"joint": {"starts": args.starts} if args.starts > 1 else {},
+            "sca-paper": dict(sca), "sca-conservative": dict(sca)}
+
+
+def _out_dir(args: argparse.Namespace, default: str) -> str:
+    out = args.out or default
+    if os.path.exists(out) and not os.path.isdir(out):
+        raise InputError(f"--out: '{out}' exists and is not a folder")
+    return out
+
+
+def _say(text: str) -> None:
+    print(text, flush=True)
+
+
+# --------------------------------------------------------------------------- commands
+def _cmd_solve(args: argparse.Namespace) -> int:
+    from .sweep import solve_scheme
+
+    scenario = _scenario(args)
+    sol = solve_scheme(scenario, args.method, options=_options(args).get(args.method))
+    _say(sol.summary())
+    if args.out:
+        out = args.out
+        if os.path.isdir(out) or out.endswith(os.sep):
+            out = os.path.join(out, f"{args.method}.json")
+        sol.save(out)
+        _say(f"wrote {out}")
+        if args.plot:
+            from .plotting import plot_slots, plot_trajectories
+
+            base = os.path.splitext(out)[0]
+            for p in (plot_trajectories(scenario, {args.method: sol}, base + "_trajectory")
+                      + plot_slots(sol, base + "_slots")):
+                _say(f"wrote {p}")
+    if not sol.ok:
+        raise SolverFailure(f"{args.method}: status {sol.status} (solver: {sol.solver_status}; "
+                            f"worst constraint {sol.report.worst_constraint()} = "
+                            f"{sol.max_violation:.3g})")
+    return EXIT_OK
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from .io import write_csv, write_json
+    from .plotting import plot_energy_breakdown, plot_trajectories
+    from .sweep import solution_record, solve_scheme
+
+    scenario = _scenario(args)
+    out = _out_dir(args, os.path.join("results", "compare"))
+    options = _options(args)
+    solutions, rows, failed = {}, [], []
+    for method in args.methods:
+        try:
+            sol = solve_scheme(scenario, method, options=options.get(method))
+        except Exception as exc:
+            if args.debug:
+                traceback.print_exc()
+            failed.append(f"{method} raised {type(exc).__name__}: {exc}")
+            continue
+        _say(sol.summary())
+        solutions[method] = sol
+        rows.append(solution_record(sol, scheme=method))
+        sol.save(os.path.join(out, "solutions", f"{method}.json"))
+        if not sol.ok:
+            failed.append(f"{method}: {sol.status}")
+    write_csv(os.path.join(out, "comparison.csv"), rows)
+    write_json(os.path.join(out, "comparison.json"), {"scenario_seed": scenario.extras.get(
+        "seed"), "rows": rows})
+    if solutions:
+        plot_trajectories(scenario, solutions, os.path.join(out, "fig1_trajectories"))
+        plot_energy_breakdown(solutions, os.path.join(out, "energy_breakdown"))
+    _say(f"wrote {out}")
+    if failed:
+        raise SolverFailure("; ".join(failed))
+    return EXIT_OK
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from .plotting import plot_convergence, plot_energy_vs_t
+    from .sweep import sweep_t
+
+    scenario = _scenario(args)
+    if args.t_values:
+        t_values = args.t_values
+    else:
+        if args.t_max < args.t_min:
+            raise InputError("--t-max must be >= --t-min")
+        t_values = [float(t) for t in np.linspace(args.t_min, args.t_max, args.t_points)]
+    out = _out_dir(args, os.path.join("results", "sweep"))
+    result = sweep_t(scenario, t_values, args.schemes, options=_options(args),
+                     progress=not args.no_progress)
+    for p in result.save(out):
+        _say(f"wrote {p}")
+    _draw_sweep_figures(result, out, plot_energy_vs_t, plot_convergence)
+    bad = [r for r in result.rows if not r["feasible"]]
+    for r in result.rows:
+        _say(f"t = {r['t_move']:<6.3g} {r['scheme']:>16s}  {r['status']:>10s}  "
+             f"E = {r['energy']:.6g} J")
+    if len(bad) == len(result.rows):
+        raise SolverFailure("no scheme returned a feasible point at any t")
+    return EXIT_OK
+
+
+def _draw_sweep_figures(result, out: str, plot_energy_vs_t, plot_convergence) -> None:
+    for p in plot_energy_vs_t(result, os.path.join(out, "fig2_energy_vs_t")):
+        _say(f"wrote {p}")
+    joint = {r["t_move"]: r["energy"] for r in result.rows
+             if r["scheme"] == "joint" and r["feasible"]}
+    for scheme, hist in result.histories.items():
+        stem = "fig3_convergence" if scheme == "sca-paper" else f"fig3_convergence_{scheme}"
+        for p in plot_convergence(hist, joint, os.path.join(out, stem)):
+            _say(f"wrote {p}")
+
+
+def _cmd_montecarlo(args: argparse.Namespace) -> int:
+    from .sweep import monte_carlo
+
+    if args.scenario_file:
+        raise InputError("--scenario-file cannot be used with montecarlo (draws are generated "
+                         "from seeds)")
+    overrides = {name: getattr(args, name) for name in ("N", "K", "M")
+                 if getattr(args, name) is not None}
+    if args.t_move is not None:
+        overrides["t_move"] = args.t_move
+    try:
+        from .scenario import Scenario
+
+        Scenario.generate(args.seed, **overrides)
+    except ValueError as exc:
+        raise InputError(f"invalid scenario: {exc}") from None
+    out = _out_dir(args, os.path.join("results", "montecarlo"))
+    options = {s: o for s, o in _options(args).items() if s in args.schemes}
+    result = monte_carlo(range(args.seed, args.seed + args.n_seeds), out, schemes=args.schemes,
+                         overrides=overrides, options=options, workers=args.workers,
+                         parallel=not args.serial, scheduler=args.scheduler,
+                         progress=not args.no_progress)
+    _say(f"{len(result.computed)} draws solved, {len(result.reused)} read back from {out}")
+    _say(f"{'scheme':>16s} {'feasible':>8s} {'mean J':>10s} {'std J':>10s} {'median J':>10s} "
+         f"{'win rate':>8s}")
+    for row in result.summary:
+        _say(f"{row['scheme']:>16s} {row['n_feasible']:>8d} {row['mean']:>10.4g} "
+             f"{row['std']:>10.3g} {row['median']:>10.4g} {row['win_rate']:>8.2f}")
+    if all(row["n_feasible"] == 0 for row in result.summary):
+        raise SolverFailure("no scheme returned a feasible point on any draw")
+    return EXIT_OK
+
+
+def _cmd_figures(args: argparse.Namespace) -> int:
+    from .io import ScenarioFileError
+    from .plotting import (
+        plot_convergence,
+        plot_energy_breakdown,
+        plot_energy_vs_t,
+        plot_slots,
+        plot_trajectories,
+    )
+    from .solution import Solution
+    from .sweep import SweepResult
+
+    results = args.results
+    if not os.path.isdir(results):
+        raise InputError(f"--results: '{results}' is not a folder")
+    out = _out_dir(args, results)
+    drew = 0
+    sweep_file = os.path.join(results, "sweep.json")
+    if os.path.exists(sweep_file):
+        try:
+            sweep = SweepResult.load(sweep_file)
+        except (ScenarioFileError, ValueError, KeyError) as exc:
+            raise InputError(f"--results: {sweep_file}: {exc}") from None
+        _draw_sweep_figures(sweep, out, plot_energy_vs_t, plot_convergence)
+        drew += 1
+    sol_dir = os.path.join(results, "solutions")
+    if os.path.isdir(sol_dir):
+        solutions = {}
+        for name in sorted(os.listdir(sol_dir)):
+            if name.endswith(".json"):
+                try:
+                    sol = Solution.load(os.path.join(sol_dir, name))
+                except ScenarioFileError as exc:
+                    raise InputError(f"--results: {exc}") from None
+                solutions[sol.method] = sol
+        if solutions:
+            scenario = next(iter(solutions.values())).scenario
+            written = plot_trajectories(scenario, solutions, os.path.join(out,
+                                                                          "fig1_trajectories"))
+            written += plot_energy_breakdown(solutions, os.path.join(out, "energy_breakdown"))
+            for method, sol in solutions.items():
+                written += plot_slots(sol, os.path.join(out, f"slots_{method}"))
+            for p in written:
+                _say(f"wrote {p}")
+            drew += 1
+    if not drew:
+        raise InputError(f"--results: '{results}' has neither sweep.json nor solutions/*.json")
+    return EXIT_OK
+
+
+COMMANDS = {"solve": _cmd_solve, "compare": _cmd_compare, "sweep": _cmd_sweep,
+            "montecarlo": _cmd_montecarlo, "figures": _cmd_figures}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the CLI; return the exit status (0 ok, 1 solver failure, 2 bad input).
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        Arguments without the program name (default ``sys.argv[1:]``).
+    """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv
+    parser = build_parser()
+    try:
+        args: Any = parser.parse_args(argv)
+        return COMMANDS[args.command](args)
+    except InputError as exc:
+        if debug:
+            traceback.print_exc()
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except SolverFailure as exc:
+        if debug:
+            traceback.print_exc()
+        print(f"failed: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # a solver crash: exit 1, one line unless --debug
+        if debug:
+            traceback.print_exc()
+        print(f"failed: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

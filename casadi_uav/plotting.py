@@ -1,0 +1,532 @@
+"""Figures (matplotlib, Agg backend): the only module of the package that draws.
+
+* :func:`plot_trajectories`     Fig. 1: horizontal-plane trajectories of the schemes;
+* :func:`plot_energy_vs_t`      Fig. 2: energy versus moving time t, benchmark crossing marked;
+* :func:`plot_convergence`      Fig. 3: SCA energy versus complete outer iteration;
+* :func:`plot_energy_breakdown` propulsion (12) versus WPT (13) energy per scheme;
+* :func:`plot_slots`            per-slot trace X[n], P_k[n] and stored energy (14b);
+* :func:`plot_monte_carlo`      energy and solve-time spread per scheme over random draws;
+* :func:`plot_pairwise`         energy of one scheme against another, draw by draw.
+
+Every function writes a PNG and a PDF (``path`` with or without a ``.png``/``.pdf`` suffix),
+each through a temporary file and a rename (atomic), and returns the paths written.
+Energies are J, powers W, positions m, times s.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.ticker  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .model import full_trajectory  # noqa: E402
+from .scenario import Scenario  # noqa: E402
+from .solution import Solution  # noqa: E402
+
+__all__ = [
+    "SCHEME_LABELS",
+    "SCHEME_COLORS",
+    "save_figure",
+    "plot_trajectories",
+    "plot_energy_vs_t",
+    "plot_convergence",
+    "plot_energy_breakdown",
+    "plot_slots",
+    "plot_monte_carlo",
+    "plot_pairwise",
+]
+
+#: Legend label of each scheme.
+SCHEME_LABELS = {
+    "joint": "joint NLP (IPOPT)",
+    "sca-paper": "SCA, paper (Alg. 1)",
+    "sca-conservative": "SCA, conservative",
+    "benchmark1": "benchmark 1 (hover at centre)",
+    "benchmark2": "benchmark 2 (line y = 0)",
+}
+#: Fixed colour of each scheme (same in every figure).
+SCHEME_COLORS = {
+    "joint": "tab:red",
+    "sca-paper": "tab:blue",
+    "sca-conservative": "tab:cyan",
+    "benchmark1": "tab:green",
+    "benchmark2": "tab:orange",
+}
+#: Short tick label of each scheme (box plots).
+SCHEME_SHORT = {"joint": "joint NLP", "sca-paper": "SCA paper", "sca-conservative": "SCA cons.",
+                "benchmark1": "bench. 1", "benchmark2": "bench. 2"}
+_MARKERS = {"joint": "o", "sca-paper": "s", "sca-conservative": "D", "benchmark1": "^",
+            "benchmark2": "v"}
+#: Points closer than this are drawn as one numbered hover point, m.
+_SAME_POINT_TOL = 1e-3
+FIGURE_DPI = 150
+
+
+def _label(name: str) -> str:
+    return SCHEME_LABELS.get(name, name)
+
+
+def _color(name: str, index: int) -> str:
+    return SCHEME_COLORS.get(name, f"C{index % 10}")
+
+
+def save_figure(fig: matplotlib.figure.Figure, path: str | os.PathLike) -> list[str]:
+    """Write ``fig`` as PNG and PDF next to each other, atomically, and close it.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+    path : str or PathLike
+        ``base``, ``base.png`` or ``base.pdf``: writes ``base.png`` and ``base.pdf``.
+
+    Returns
+    -------
+    list of str
+        The two paths written (PNG first).
+    """
+    path = os.fspath(path)
+    base, ext = os.path.splitext(path)
+    if ext.lower() not in (".png", ".pdf"):
+        base = path
+    folder = os.path.dirname(os.path.abspath(base))
+    os.makedirs(folder, exist_ok=True)
+    written = []
+    try:
+        for fmt in ("png", "pdf"):
+            target = f"{base}.{fmt}"
+            fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=f".{fmt}", dir=folder)
+            try:
+                with os.fdopen(fd, "wb") as fh:
+                    fig.savefig(fh, format=fmt, dpi=FIGURE_DPI, bbox_inches="tight")
+                os.chmod(tmp, 0o644)  # mkstemp creates 0600; figures are for everyone
+                os.replace(tmp, target)
+            except BaseException:
+                if os.path.exists(tmp):
+                    os.unlink(tmp)
+                raise
+            written.append(target)
+    finally:
+        plt.close(fig)
+    return written
+
+
+# --------------------------------------------------------------------------- Fig. 1
+def _group_points(points: np.ndarray) -> list[tuple[np.ndarray, list[int]]]:
+    """Group hover points that coincide (within _SAME_POINT_TOL); slot numbers from 1."""
+    groups: list[tuple[np.ndarray, list[int]]] = []
+    for n, p in enumerate(points, start=1):
+        for centre, members in groups:
+            if np.linalg.norm(p - centre) < _SAME_POINT_TOL:
+                members.append(n)
+                break
+        else:
+            groups.append((p, [n]))
+    return groups
+
+
+def _slot_text(members: list[int]) -> str:
+    if len(members) > 2 and members == list(range(members[0], members[-1] + 1)):
+        return f"{members[0]}-{members[-1]}"
+    return ",".join(str(m) for m in members)
+
+
+def plot_trajectories(scenario: Scenario, solutions: Mapping[str, Solution],
+                      path: str | os.PathLike, *, title: str | None = None) -> list[str]:
+    """Fig. 1: trajectories of the schemes projected on the horizontal plane.
+
+    Draws q_ui -> q[1] -> ... -> q[N] -> q_uf of each solution (14c), the numbered hover
+    points (slot n = 1..N; coinciding points share one label, e.g. "1-8"), the devices and the
+    start / end points.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Gives devices, start and end.
+    solutions : mapping of str to Solution
+        Scheme name -> solution (any subset of joint, SCA, benchmark 1, benchmark 2).
+    path : str or PathLike
+        Output path (PNG + PDF).
+    title : str, optional
+
+    Returns
+    -------
+    list of str
+        Paths written.
+    """
+    fig, ax = plt.subplots(figsize=(6.4, 5.6))
+    offsets = [(6, 6), (6, -12), (-14, 6), (-14, -12), (8, 0)]
+    for i, (name, sol) in enumerate(solutions.items()):
+        color = _color(name, i)
+        full = full_trajectory(scenario, sol.q)
+        status = "" if sol.ok else f" [{sol.status}]"
+        ax.plot(full[:, 0], full[:, 1], "-", color=color, lw=1.6, alpha=0.85,
+                label=f"{_label(name)}: {sol.energy:.4g} J{status}")
+        ax.plot(sol.q[:, 0], sol.q[:, 1], _MARKERS.get(name, "o"), color=color, ms=6,
+                mec="black", mew=0.5)
+        dx, dy = offsets[i % len(offsets)]
+        for centre, members in _group_points(sol.q):
+            ax.annotate(_slot_text(members), centre, textcoords="offset points",
+                        xytext=(dx, dy), fontsize=7, color=color)
+    ax.scatter(scenario.devices[:, 0], scenario.devices[:, 1], marker="*", s=180,
+               color="black", zorder=5, label="IoT devices")
+    for k, dev in enumerate(scenario.devices, start=1):
+        ax.annotate(f"D{k}", dev, textcoords="offset points", xytext=(7, -3), fontsize=9)
+    ax.plot(*scenario.q_start, "P", color="purple", ms=11, zorder=6, label="start $q_{ui}$")
+    ax.plot(*scenario.q_end, "X", color="purple", ms=11, zorder=6, label="end $q_{uf}$")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, loc="best", framealpha=0.85)
+    ax.set_title(title or f"UAV trajectories (N = {scenario.N}, t = {scenario.t_move:g} s; "
+                          "numbers: hover slot)", fontsize=10)
+    return save_figure(fig, path)
+
+
+# --------------------------------------------------------------------------- Fig. 2
+def _sweep_rows(table: Any) -> list[dict]:
+    """Rows of a sweep table given as SweepResult, list of dicts, or a .csv/.json path."""
+    from .io import read_csv, read_json
+
+    if hasattr(table, "rows"):
+        return list(table.rows)
+    if isinstance(table, (str, os.PathLike)):
+        p = os.fspath(table)
+        if p.endswith(".csv"):
+            return read_csv(p)
+        obj = read_json(p)
+        return list(obj["rows"]) if isinstance(obj, dict) else list(obj)
+    return list(table)
+
+
+def _truthy(value: Any) -> bool:
+    return value is True or value in ("True", "true", 1)
+
+
+def _curves(rows: Sequence[dict]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    curves: dict[str, list[tuple[float, float]]] = {}
+    for r in rows:
+        energy = r.get("energy")
+        ok = _truthy(r.get("feasible")) and energy is not None
+        curves.setdefault(r["scheme"], []).append(
+            (float(r["t_move"]), float(energy) if ok else math.nan))
+    return {s: (np.array([p[0] for p in sorted(v)]), np.array([p[1] for p in sorted(v)]))
+            for s, v in curves.items()}
+
+
+def plot_energy_vs_t(sweep_table: Any, path: str | os.PathLike, *,
+                     title: str | None = None) -> list[str]:
+    """Fig. 2: total UAV energy (14) versus moving time t for each scheme.
+
+    Infeasible / failed points are left out of the curves (marked with a grey x at the
+    bottom). Where benchmark 1 and benchmark 2 cross, the crossing t (linear interpolation,
+    :func:`casadi_uav.sweep.crossing_points`) is marked and annotated.
+
+    Parameters
+    ----------
+    sweep_table : SweepResult, list of dict, or path of sweep.csv / sweep.json
+        Rows with ``scheme, t_move (s), energy (J), feasible``.
+    path : str or PathLike
+        Output path (PNG + PDF).
+    title : str, optional
+
+    Returns
+    -------
+    list of str
+        Paths written.
+    """
+    from .sweep import crossing_points
+
+    curves = _curves(_sweep_rows(sweep_table))
+    fig, ax = plt.subplots(figsize=(6.4, 4.6))
+    all_e = np.concatenate([e for _, e in curves.values()]) if curves else np.array([])
+    finite = all_e[np.isfinite(all_e)]
+    bottom = float(finite.min()) if finite.size else 0.0
+    for i, (scheme, (t, e)) in enumerate(curves.items()):
+        color = _color(scheme, i)
+        ax.plot(t, e, "-", marker=_MARKERS.get(scheme, "o"), color=color, ms=5,
+                label=_label(scheme))
+        bad = ~np.isfinite(e)
+        if bad.any():
+            ax.plot(t[bad], np.full(bad.sum(), bottom), "x", color=color, ms=8, mew=2)
+    if "benchmark1" in curves and "benchmark2" in curves:
+        t1, e1 = curves["benchmark1"]
+        t2, e2 = curves["benchmark2"]
+        common = np.intersect1d(t1, t2)
+        a = e1[np.isin(t1, common)]
+        b = e2[np.isin(t2, common)]
+        for tc in crossing_points(common, a, b):
+            ec = float(np.interp(tc, common, a))
+            ax.axvline(tc, color="grey", ls="--", lw=1)
+            ax.annotate(f"benchmarks cross\nt = {tc:.2f} s", (tc, ec),
+                        textcoords="offset points", xytext=(10, 25), fontsize=8,
+                        arrowprops={"arrowstyle": "->", "color": "grey"})
+    if finite.size and finite.max() > 4 * max(finite.min(), 1e-12):
+        ax.set_yscale("log")
+        ax.yaxis.set_major_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
+        ax.yaxis.set_minor_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
+    ax.set_xlabel("moving time t (s)")
+    ax.set_ylabel("total UAV energy (J)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    any_bad = any((~np.isfinite(e)).any() for _, e in curves.values())
+    ax.set_title(title or ("Energy vs moving time" + (" (x: no feasible point)" if any_bad
+                                                      else "")), fontsize=10)
+    return save_figure(fig, path)
+
+
+# --------------------------------------------------------------------------- Fig. 3
+def plot_convergence(histories: Mapping[float, Any], joint_energies: Mapping[float, float] | None,
+                     path: str | os.PathLike, *, title: str | None = None) -> list[str]:
+    """Fig. 3: SCA energy after each complete outer loop, for several moving times t.
+
+    Parameters
+    ----------
+    histories : mapping of float to list
+        t (s) -> either the energies after each complete outer loop (J) or the raw
+        ``Solution.info["history"]`` (list of dicts; reduced by
+        :func:`casadi_uav.sweep.outer_loop_energies`).
+    joint_energies : mapping of float to float, optional
+        t (s) -> joint NLP energy (J), drawn as dashed reference lines of the same colour;
+        when given, a second panel shows the SCA excess over it, %.
+    path : str or PathLike
+        Output path (PNG + PDF).
+    title : str, optional
+
+    Returns
+    -------
+    list of str
+        Paths written.
+    """
+    from .sweep import outer_loop_energies
+
+    joint_energies = {float(t): float(e) for t, e in (joint_energies or {}).items()}
+    with_ref = any(math.isfinite(e) for e in joint_energies.values())
+    fig, axes = plt.subplots(1, 2 if with_ref else 1, figsize=(11 if with_ref else 6.4, 4.4),
+                             squeeze=False)
+    ax, gap_ax = axes[0][0], (axes[0][1] if with_ref else None)
+    for i, t in enumerate(sorted(histories, key=float)):
+        values = list(histories[t])
+        if values and isinstance(values[0], dict):
+            values = outer_loop_energies(values)
+        color = f"C{i % 10}"
+        it = np.arange(1, len(values) + 1)
+        ax.plot(it, values, "-o", color=color, ms=4, label=f"SCA, t = {float(t):g} s")
+        ref = joint_energies.get(float(t))
+        if ref is not None and math.isfinite(ref):
+            ax.axhline(ref, color=color, ls="--", lw=1)
+            gap_ax.plot(it, 100.0 * (np.asarray(values, float) - ref) / ref, "-o",
+                        color=color, ms=4, label=f"t = {float(t):g} s")
+    ax.set_xlabel("complete outer iteration of SCA")
+    ax.set_ylabel("total UAV energy (J)")
+    ax.xaxis.get_major_locator().set_params(integer=True)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
+    ax.set_title(title or ("SCA convergence (dashed: joint NLP at the same t)" if with_ref
+                           else "SCA convergence"), fontsize=10)
+    if gap_ax is not None:
+        gap_ax.axhline(0.0, color="black", lw=0.8)
+        gap_ax.set_xlabel("complete outer iteration of SCA")
+        gap_ax.set_ylabel("SCA energy above joint NLP (%)")
+        gap_ax.xaxis.get_major_locator().set_params(integer=True)
+        gap_ax.grid(True, alpha=0.3)
+        gap_ax.legend(fontsize=7)
+        gap_ax.set_title("excess over the joint NLP optimum", fontsize=10)
+    return save_figure(fig, path)
+
+
+# --------------------------------------------------------------------------- breakdown
+def plot_energy_breakdown(solutions: Mapping[str, Solution], path: str | os.PathLike, *,
+                          title: str | None = None) -> list[str]:
+    """Stacked bars of propulsion energy (12) and WPT energy (13) per scheme.
+
+    Parameters
+    ----------
+    solutions : mapping of str to Solution
+    path : str or PathLike
+        Output path (PNG + PDF).
+    title : str, optional
+
+    Returns
+    -------
+    list of str
+        Paths written.
+    """
+    names = list(solutions)
+    prop = np.array([solutions[n].report.propulsion_energy for n in names])
+    wpt = np.array([solutions[n].report.wpt_energy for n in names])
+    fig, ax = plt.subplots(figsize=(max(4.5, 1.4 * len(names) + 1.5), 4.4))
+    x = np.arange(len(names))
+    ax.bar(x, prop, color="tab:gray", label="propulsion (12)")
+    ax.bar(x, wpt, bottom=prop, color="gold", edgecolor="black", lw=0.4, label="WPT (13)")
+    for i, n in enumerate(names):
+        sol = solutions[n]
+        text = f"{prop[i] + wpt[i]:.3g} J" + ("" if sol.ok else f"\n{sol.status}")
+        ax.annotate(text, (x[i], prop[i] + wpt[i]), textcoords="offset points",
+                    xytext=(0, 3), ha="center", fontsize=8)
+    ax.set_xticks(x, [_label(n).replace(" (", "\n(") for n in names], fontsize=8)
+    ax.set_ylabel("energy (J)")
+    ax.set_ylim(0, 1.18 * float(np.max(prop + wpt)) if len(names) else 1)
+    ax.legend(fontsize=8)
+    ax.grid(True, axis="y", alpha=0.3)
+    ax.set_title(title or "Energy breakdown per scheme", fontsize=10)
+    return save_figure(fig, path)
+
+
+# --------------------------------------------------------------------------- per slot
+def plot_slots(solution: Solution, path: str | os.PathLike, *,
+               title: str | None = None) -> list[str]:
+    """Per-slot chart: charging (trace X[n]), uploads (P_k[n]) and stored energy (14b).
+
+    Parameters
+    ----------
+    solution : Solution
+    path : str or PathLike
+        Output path (PNG + PDF).
+    title : str, optional
+
+    Returns
+    -------
+    list of str
+        Paths written.
+    """
+    sc = solution.scenario
+    r = solution.report
+    slots = np.arange(1, sc.N + 1)
+    trace_x = np.real(np.einsum("nii->n", solution.X))
+    fig, axes = plt.subplots(3, 1, figsize=(6.4, 7.2), sharex=True)
+    axes[0].bar(slots, trace_x, color="gold", edgecolor="black", lw=0.5)
+    axes[0].axhline(sc.p_max / (1 + sc.kappa), color="grey", ls=":", lw=1,
+                    label="$P_{max}/(1+\\kappa)$")
+    axes[0].set_ylabel("trace X[n] (W)")
+    axes[0].legend(fontsize=7, loc="upper right")
+    width = 0.8 / sc.K
+    for k in range(sc.K):
+        axes[1].bar(slots - 0.4 + (k + 0.5) * width, solution.P[:, k], width=width,
+                    color=f"C{k}", label=f"device {k + 1}")
+    axes[1].set_ylabel("upload power $P_k[n]$ (W)")
+    axes[1].legend(fontsize=7, ncol=min(sc.K, 4), loc="best")
+    for k in range(sc.K):
+        axes[2].plot(slots, r.stored_energy[:, k], "-o", color=f"C{k}", ms=4,
+                     label=f"device {k + 1}")
+    axes[2].axhline(0.0, color="black", lw=0.6)
+    axes[2].set_ylabel("stored energy (J)")
+    axes[2].set_xlabel("hover slot n")
+    axes[2].set_xticks(slots)
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+    fig.suptitle(title or f"{_label(solution.method)}: E = {solution.energy:.4g} J, "
+                          f"{solution.status}", fontsize=10)
+    return save_figure(fig, path)
+
+
+# --------------------------------------------------------------------------- Monte Carlo
+def _draw_values(draws: Sequence[dict], scheme: str, key: str) -> np.ndarray:
+    vals = [float(d["records"][scheme][key]) for d in draws
+            if scheme in d["records"] and d["records"][scheme]["feasible"]]
+    return np.array(vals, float)
+
+
+def plot_monte_carlo(draws: Sequence[dict], path: str | os.PathLike, *,
+                     schemes: Sequence[str] | None = None,
+                     title: str | None = None) -> list[str]:
+    """Box plots over Monte-Carlo draws: energy (J) and solve time (s) of each scheme.
+
+    Only feasible results enter the boxes; the tick labels give the number of feasible
+    draws and the win rate (win = lowest feasible energy on the draw).
+
+    Parameters
+    ----------
+    draws : list of dict
+        Results of :func:`casadi_uav.sweep.run_draw` (``MonteCarloResult.draws``).
+    path : str or PathLike
+        Output path (PNG + PDF).
+    schemes : sequence of str, optional
+        Order of the boxes (default: order of the first draw).
+    title : str, optional
+
+    Returns
+    -------
+    list of str
+        Paths written.
+    """
+    if schemes is None:
+        schemes = list(draws[0]["records"]) if draws else []
+    n = len(draws)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.4))
+    labels = []
+    for s in schemes:
+        wins = sum(1 for d in draws if d.get("winner") == s)
+        feas = len(_draw_values(draws, s, "energy"))
+        labels.append(f"{SCHEME_SHORT.get(s, s)}\nfeasible {feas}/{n}\nwins {wins}/{n}")
+    for ax, key, unit in ((axes[0], "energy", "total UAV energy (J)"),
+                          (axes[1], "solve_time", "solve time (s)")):
+        data = [_draw_values(draws, s, key) for s in schemes]
+        pos = [i for i, v in enumerate(data) if v.size]
+        if pos:
+            box = ax.boxplot([data[i] for i in pos], positions=pos, widths=0.6,
+                             patch_artist=True, showmeans=True)
+            for patch, i in zip(box["boxes"], pos, strict=True):
+                patch.set_facecolor(_color(schemes[i], i))
+                patch.set_alpha(0.55)
+        ax.set_xticks(range(len(schemes)), labels, fontsize=7)
+        ax.set_xlim(-0.6, len(schemes) - 0.4)
+        ax.set_ylabel(unit)
+        ax.grid(True, axis="y", alpha=0.3)
+    axes[1].set_yscale("log")
+    fig.suptitle(title or f"{n} random draws (box: quartiles, triangle: mean)", fontsize=10)
+    return save_figure(fig, path)
+
+
+def plot_pairwise(draws: Sequence[dict], scheme_x: str, scheme_y: str,
+                  path: str | os.PathLike, *, title: str | None = None) -> list[str]:
+    """Scatter of the energy of ``scheme_y`` against ``scheme_x`` on each draw (J).
+
+    Points above the diagonal are draws where ``scheme_x`` found the lower energy. Draws
+    where only one of the two is feasible are listed in the title count but not drawn.
+
+    Parameters
+    ----------
+    draws : list of dict
+        Results of :func:`casadi_uav.sweep.run_draw`.
+    scheme_x, scheme_y : str
+        Schemes on the horizontal and vertical axes.
+    path : str or PathLike
+        Output path (PNG + PDF).
+    title : str, optional
+
+    Returns
+    -------
+    list of str
+        Paths written.
+    """
+    xs, ys = [], []
+    for d in draws:
+        rx, ry = d["records"].get(scheme_x), d["records"].get(scheme_y)
+        if rx and ry and rx["feasible"] and ry["feasible"]:
+            xs.append(float(rx["energy"]))
+            ys.append(float(ry["energy"]))
+    x, y = np.array(xs), np.array(ys)
+    fig, ax = plt.subplots(figsize=(5.2, 5.0))
+    ax.scatter(x, y, s=22, color=_color(scheme_y, 0), edgecolor="black", lw=0.4)
+    if x.size:
+        lo, hi = float(min(x.min(), y.min())), float(max(x.max(), y.max()))
+        pad = 0.05 * (hi - lo or 1.0)
+        ax.plot([lo - pad, hi + pad], [lo - pad, hi + pad], "k--", lw=1, label="equal energy")
+        ax.legend(fontsize=8)
+    above = int(np.sum(y > x * (1 + 1e-9)))
+    ax.set_xlabel(f"{_label(scheme_x)} energy (J)")
+    ax.set_ylabel(f"{_label(scheme_y)} energy (J)")
+    ax.grid(True, alpha=0.3)
+    ax.set_title(title or f"{x.size}/{len(draws)} draws with both feasible; "
+                          f"{above} above the diagonal", fontsize=9)
+    return save_figure(fig, path)

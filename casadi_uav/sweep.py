@@ -1,0 +1,650 @@
+"""Parameter sweeps and Monte-Carlo studies of the schemes of Section IV.
+
+* :func:`sweep_t` -- energy versus moving time t (Fig. 2 and Fig. 3 of the paper): the joint
+  NLP is warm-started along the sweep (each t starts from the previous t's solution); the
+  benchmarks and SCA are solved at each t from their own starts.
+* :func:`monte_carlo` -- the schemes over many random draws (seeds) of the scenario: mean,
+  spread (std, quartiles) and win rate (win = lowest feasible energy on a draw). Draws run in
+  worker processes ('spawn' context) or on a Dask distributed cluster; each finished draw is
+  written to its own JSON file, so an interrupted study resumes where it stopped.
+
+Workers never receive or return CasADi objects (they do not pickle): a task is a plain dict
+(seed + scenario overrides + options), a result a plain dict of numbers and strings. All file
+I/O goes through :mod:`casadi_uav.io`; energies are J, times s.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .scenario import Scenario
+from .solution import Solution
+
+__all__ = [
+    "SCHEMES",
+    "DEFAULT_SCHEMES",
+    "DEFAULT_T_VALUES",
+    "solve_scheme",
+    "solution_record",
+    "outer_loop_energies",
+    "solution_outer_energies",
+    "crossing_points",
+    "SweepResult",
+    "sweep_t",
+    "run_draw",
+    "draw_path",
+    "MonteCarloResult",
+    "monte_carlo",
+    "summarize",
+    "load_draws",
+]
+
+#: Every scheme name this module can solve.
+SCHEMES = ("joint", "sca-paper", "sca-conservative", "benchmark1", "benchmark2")
+#: The four schemes of Fig. 2 (the proposed SCA, our joint NLP and the two benchmarks).
+DEFAULT_SCHEMES = ("joint", "sca-paper", "benchmark1", "benchmark2")
+#: Moving times t of the default sweep, s (Fig. 2: 0.5 s to 3 s, 11 points).
+DEFAULT_T_VALUES = tuple(float(t) for t in np.linspace(0.5, 3.0, 11))
+
+#: Name pattern of one Monte-Carlo draw file in the output folder.
+DRAW_FILE = "draw_{seed:06d}.json"
+#: Version of the draw-file layout; files of another version are recomputed.
+DRAW_FORMAT = 1
+
+SolveFn = Callable[..., Solution]
+
+
+# --------------------------------------------------------------------------- solving
+def solve_scheme(scenario: Scenario, scheme: str, *, warm_start: Solution | None = None,
+                 options: dict | None = None) -> Solution:
+    """Solve one scheme on one scenario (solvers are imported lazily).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    scheme : str
+        One of :data:`SCHEMES`: ``"joint"`` (CasADi + IPOPT, :func:`casadi_uav.joint.solve_joint`),
+        ``"sca-paper"`` / ``"sca-conservative"`` (Algorithm 1, :func:`casadi_uav.sca.solve_sca`),
+        ``"benchmark1"`` / ``"benchmark2"`` (fixed trajectories of Section IV,
+        :func:`casadi_uav.joint.solve_benchmark`).
+    warm_start : Solution, optional
+        Previous joint solution (used by ``"joint"`` only).
+    options : dict, optional
+        Extra keyword arguments of the solver (e.g. ``{"max_outer": 5}`` for SCA).
+
+    Returns
+    -------
+    Solution
+    """
+    opts = dict(options or {})
+    if scheme == "joint":
+        from .joint import solve_joint
+
+        return solve_joint(scenario, warm_start=warm_start, **opts)
+    if scheme in ("benchmark1", "benchmark2"):
+        from .joint import solve_benchmark
+
+        return solve_benchmark(scenario, scheme, **opts)
+    if scheme in ("sca-paper", "sca-conservative"):
+        from .sca import solve_sca
+
+        return solve_sca(scenario, variant=scheme.removeprefix("sca-"), **opts)
+    raise ValueError(f"unknown scheme '{scheme}'; expected one of {', '.join(SCHEMES)}")
+
+
+def _check_schemes(schemes: Iterable[str]) -> tuple[str, ...]:
+    schemes = tuple(schemes)
+    if not schemes:
+        raise ValueError("schemes must name at least one scheme")
+    for scheme in schemes:
+        if scheme not in SCHEMES:
+            raise ValueError(f"unknown scheme '{scheme}'; expected one of {', '.join(SCHEMES)}")
+    return schemes
+
+
+def outer_loop_energies(history: Sequence[dict]) -> list[float]:
+    """True energy at the end of each complete outer loop of SCA (Fig. 3).
+
+    Parameters
+    ----------
+    history : list of dict
+        ``Solution.info["history"]`` of :func:`casadi_uav.sca.solve_sca`; entries carry
+        ``outer`` (outer-loop index), ``loop`` (0 = the start, 1, 2) and ``energy`` (J, from
+        the evaluator).
+
+    Returns
+    -------
+    list of float
+        For each outer index in increasing order, the energy of its last entry, J (the start,
+        ``loop == 0``, is not an outer loop).
+    """
+    last: dict[int, float] = {}
+    for entry in history:
+        if "outer" not in entry or entry.get("energy") is None or entry.get("loop") == 0:
+            continue
+        last[int(entry["outer"])] = float(entry["energy"])
+    return [last[k] for k in sorted(last)]
+
+
+def solution_outer_energies(solution: Solution) -> list[float] | None:
+    """Energies after each complete SCA outer loop (J), or None for non-SCA solutions.
+
+    Uses ``info["outer_energies"]`` when the solver stores it, else
+    :func:`outer_loop_energies` of ``info["history"]``.
+    """
+    info = solution.info if isinstance(solution.info, dict) else {}
+    if info.get("outer_energies") is not None:
+        return [float(e) for e in info["outer_energies"]]
+    if info.get("history"):
+        return outer_loop_energies(info["history"])
+    return None
+
+
+def solution_record(solution: Solution, **extra: Any) -> dict:
+    """Flat JSON/CSV-ready summary of a solution (no arrays).
+
+    Parameters
+    ----------
+    solution : Solution
+    **extra
+        Further columns (e.g. ``t_move=1.0``, ``seed=3``).
+
+    Returns
+    -------
+    dict
+        ``scheme, status, feasible, energy, propulsion_energy, wpt_energy`` (J),
+        ``max_violation, worst_constraint, iterations, build_time, solve_time`` (s),
+        ``outer_loops`` (SCA only) and ``extra``.
+    """
+    r = solution.report
+    outer = solution_outer_energies(solution)
+    record = {
+        "scheme": solution.method,
+        "status": solution.status,
+        "feasible": bool(solution.feasible),
+        "energy": float(r.energy),
+        "propulsion_energy": float(r.propulsion_energy),
+        "wpt_energy": float(r.wpt_energy),
+        "max_violation": float(r.max_violation),
+        "worst_constraint": r.worst_constraint(),
+        "iterations": int(solution.iterations),
+        "build_time": float(solution.build_time),
+        "solve_time": float(solution.solve_time),
+        "outer_loops": len(outer) if outer is not None else None,
+    }
+    record.update(extra)
+    return record
+
+
+def _error_record(scheme: str, exc: BaseException, **extra: Any) -> dict:
+    """Record of a solver that raised: energy NaN, status ``"error"``."""
+    record = {"scheme": scheme, "status": "error", "feasible": False, "energy": math.nan,
+              "propulsion_energy": math.nan, "wpt_energy": math.nan,
+              "max_violation": math.nan, "worst_constraint": None, "iterations": 0,
+              "build_time": 0.0, "solve_time": 0.0, "outer_loops": None,
+              "error": f"{type(exc).__name__}: {exc}"}
+    record.update(extra)
+    return record
+
+
+def crossing_points(t: Sequence[float], a: Sequence[float], b: Sequence[float]) -> list[float]:
+    """Moving times where two energy curves cross, by linear interpolation.
+
+    Parameters
+    ----------
+    t : sequence of float
+        Increasing moving times, s.
+    a, b : sequence of float
+        Energies of two schemes at ``t``, J (NaN entries are skipped).
+
+    Returns
+    -------
+    list of float
+        Every t* (s) with a(t*) = b(t*) on a segment where a - b changes sign (a grid point
+        where a = b exactly counts once).
+    """
+    t = np.asarray(t, float)
+    d = np.asarray(a, float) - np.asarray(b, float)
+    keep = np.isfinite(d) & np.isfinite(t)
+    t, d = t[keep], d[keep]
+    out: list[float] = []
+    for i in range(len(t) - 1):
+        d0, d1 = d[i], d[i + 1]
+        if d0 == 0.0:
+            if not out or out[-1] != t[i]:
+                out.append(float(t[i]))
+        elif d0 * d1 < 0:
+            out.append(float(t[i] - d0 * (t[i + 1] - t[i]) / (d1 - d0)))
+    if len(t) and d[-1] == 0.0 and (not out or out[-1] != t[-1]):
+        out.append(float(t[-1]))
+    return out
+
+
+# --------------------------------------------------------------------------- sweep over t
+@dataclass
+class SweepResult:
+    """Result of :func:`sweep_t`.
+
+    Attributes
+    ----------
+    rows : list of dict
+        One :func:`solution_record` per (t, scheme), with column ``t_move`` (s).
+    histories : dict
+        ``{scheme: {t: [energy at the end of each outer loop, J]}}`` for SCA schemes (Fig. 3).
+    solutions : dict
+        ``{scheme: {t: Solution}}`` when ``keep_solutions`` was set, else empty.
+    config : dict
+        Seed / overrides / schemes / t values used.
+    """
+
+    rows: list[dict]
+    histories: dict = field(default_factory=dict)
+    solutions: dict = field(default_factory=dict)
+    config: dict = field(default_factory=dict)
+
+    def energies(self, scheme: str) -> tuple[np.ndarray, np.ndarray]:
+        """(t values, s; energies, J, NaN where not feasible) of one scheme, sorted by t."""
+        pts = sorted((r["t_move"], r["energy"] if r["feasible"] else math.nan)
+                     for r in self.rows if r["scheme"] == scheme)
+        return (np.array([p[0] for p in pts], float), np.array([p[1] for p in pts], float))
+
+    def to_dict(self) -> dict:
+        """JSON object ``{"config", "rows", "histories"}`` (t keys as strings)."""
+        hist = {s: {repr(float(t)): list(v) for t, v in h.items()}
+                for s, h in self.histories.items()}
+        return {"config": self.config, "rows": self.rows, "histories": hist}
+
+    @classmethod
+    def from_dict(cls, obj: dict) -> SweepResult:
+        """Inverse of :meth:`to_dict`."""
+        if not isinstance(obj, dict) or "rows" not in obj:
+            raise ValueError("a sweep result must be a JSON object with field 'rows'")
+        hist = {s: {float(t): list(v) for t, v in h.items()}
+                for s, h in obj.get("histories", {}).items()}
+        return cls(rows=list(obj["rows"]), histories=hist, config=dict(obj.get("config", {})))
+
+    def save(self, folder: str | os.PathLike, stem: str = "sweep") -> list[str]:
+        """Write ``<stem>.csv`` and ``<stem>.json`` in ``folder``; return the paths."""
+        from .io import write_csv, write_json
+
+        os.makedirs(folder, exist_ok=True)
+        csv_path = os.path.join(folder, f"{stem}.csv")
+        json_path = os.path.join(folder, f"{stem}.json")
+        write_csv(csv_path, self.rows)
+        write_json(json_path, self.to_dict())
+        return [csv_path, json_path]
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> SweepResult:
+        """Read a ``sweep.json`` written by :meth:`save`."""
+        from .io import read_json
+
+        return cls.from_dict(read_json(path))
+
+
+def _progress(total: int, enabled: bool, desc: str):
+    from tqdm import tqdm
+
+    return tqdm(total=total, file=sys.stderr, disable=not enabled, desc=desc, leave=False)
+
+
+def sweep_t(scenario: Scenario, t_values: Sequence[float] = DEFAULT_T_VALUES,
+            schemes: Sequence[str] = DEFAULT_SCHEMES, *, warm_start: bool = True,
+            options: dict[str, dict] | None = None, keep_solutions: bool = False,
+            progress: bool = True, solve_fn: SolveFn = solve_scheme) -> SweepResult:
+    """Energy of each scheme versus moving time t (Fig. 2), SCA convergence (Fig. 3).
+
+    The channel draw, devices and every other parameter stay those of ``scenario``; only
+    ``t_move`` changes. Runs in this process (the warm-start chain is sequential).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    t_values : sequence of float
+        Moving times t, s (sorted increasingly before solving; default 0.5..3 s, 11 points).
+    schemes : sequence of str
+        Subset of :data:`SCHEMES`.
+    warm_start : bool
+        Warm-start the joint NLP at each t from the joint solution at the previous t.
+    options : dict, optional
+        ``{scheme: solver keyword arguments}``.
+    keep_solutions : bool
+        Keep every :class:`Solution` in :attr:`SweepResult.solutions`.
+    progress : bool
+        Show a tqdm progress bar on stderr.
+    solve_fn : callable
+        ``solve_fn(scenario, scheme, warm_start=..., options=...) -> Solution``; default
+        :func:`solve_scheme` (tests pass cheap stand-ins).
+
+    Returns
+    -------
+    SweepResult
+    """
+    schemes = _check_schemes(schemes)
+    t_sorted = sorted(float(t) for t in t_values)
+    if not t_sorted or any(not (t > 0 and math.isfinite(t)) for t in t_sorted):
+        raise ValueError(f"t_values must be finite moving times > 0 s, got {list(t_values)}")
+    options = dict(options or {})
+    rows: list[dict] = []
+    histories: dict[str, dict[float, list[float]]] = {}
+    solutions: dict[str, dict[float, Solution]] = {}
+    previous_joint: Solution | None = None
+    with _progress(len(t_sorted) * len(schemes), progress, "sweep t") as bar:
+        for t in t_sorted:
+            sc = scenario.replace(t_move=t)
+            for scheme in schemes:
+                start = previous_joint if (scheme == "joint" and warm_start) else None
+                try:
+                    sol = solve_fn(sc, scheme, warm_start=start, options=options.get(scheme))
+                except Exception as exc:  # a solver crash is a data point, not a stop
+                    rows.append(_error_record(scheme, exc, t_move=t))
+                    bar.update(1)
+                    continue
+                rows.append(solution_record(sol, t_move=t, scheme=scheme))
+                outer = solution_outer_energies(sol)
+                if outer:
+                    histories.setdefault(scheme, {})[t] = outer
+                if scheme == "joint" and sol.ok:
+                    previous_joint = sol
+                if keep_solutions:
+                    solutions.setdefault(scheme, {})[t] = sol
+                bar.update(1)
+    config = {"seed": scenario.extras.get("seed"), "schemes": list(schemes),
+              "t_values": t_sorted, "warm_start": warm_start, "options": options,
+              "N": scenario.N, "K": scenario.K, "M": scenario.M}
+    return SweepResult(rows=rows, histories=histories, solutions=solutions, config=config)
+
+
+# --------------------------------------------------------------------------- Monte Carlo
+def draw_path(out_dir: str | os.PathLike, seed: int) -> str:
+    """Path of the JSON file of draw ``seed`` in ``out_dir``."""
+    return os.path.join(os.fspath(out_dir), DRAW_FILE.format(seed=int(seed)))
+
+
+def _config_key(overrides: dict, schemes: Sequence[str], options: dict) -> dict:
+    """What makes two draws of the same seed comparable (stored in every draw file)."""
+    from .io import _plain
+
+    return _plain({"format": DRAW_FORMAT, "overrides": overrides, "schemes": list(schemes),
+                   "options": options})
+
+
+def run_draw(task: dict) -> dict:
+    """Solve every scheme on one random draw (runs in a worker process or Dask worker).
+
+    Parameters
+    ----------
+    task : dict
+        ``{"seed": int, "overrides": dict (Scenario.generate keywords), "schemes": list,
+        "options": {scheme: dict}, "config": dict, "solve_fn": callable or None}``.
+
+    Returns
+    -------
+    dict
+        ``{"seed", "config", "records": {scheme: record}, "winner", "wall_time" (s),
+        "worker_pid"}`` (plain Python values only). ``winner`` is the scheme with the
+        lowest feasible energy (None if no scheme is feasible).
+    """
+    started = time.perf_counter()
+    seed = int(task["seed"])
+    solve_fn = task.get("solve_fn") or solve_scheme
+    scenario = Scenario.generate(seed, **task.get("overrides", {}))
+    options = task.get("options", {})
+    records: dict[str, dict] = {}
+    for scheme in task["schemes"]:
+        try:
+            sol = solve_fn(scenario, scheme, warm_start=None, options=options.get(scheme))
+            records[scheme] = solution_record(sol, seed=seed, scheme=scheme)
+        except Exception as exc:  # keep the other schemes of this draw
+            records[scheme] = _error_record(scheme, exc, seed=seed)
+    feasible = {s: r["energy"] for s, r in records.items() if r["feasible"]}
+    winner = min(feasible, key=feasible.get) if feasible else None
+    return {"seed": seed, "config": task["config"], "records": records, "winner": winner,
+            "wall_time": time.perf_counter() - started, "worker_pid": os.getpid()}
+
+
+def _valid_draw(obj: Any, seed: int, config: dict) -> bool:
+    if not isinstance(obj, dict) or obj.get("seed") != seed or obj.get("config") != config:
+        return False
+    records = obj.get("records")
+    return isinstance(records, dict) and set(records) == set(config["schemes"])
+
+
+def load_draws(out_dir: str | os.PathLike) -> list[dict]:
+    """Every readable draw file of a Monte-Carlo folder, sorted by seed."""
+    from .io import ScenarioFileError, read_json
+
+    draws = []
+    if not os.path.isdir(out_dir):
+        return draws
+    for name in sorted(os.listdir(out_dir)):
+        if name.startswith("draw_") and name.endswith(".json"):
+            try:
+                obj = read_json(os.path.join(out_dir, name))
+            except ScenarioFileError:
+                continue
+            if isinstance(obj, dict) and "records" in obj:
+                draws.append(obj)
+    return sorted(draws, key=lambda d: d["seed"])
+
+
+def summarize(draws: Sequence[dict], schemes: Sequence[str] | None = None) -> list[dict]:
+    """Mean, spread and win rate of each scheme over Monte-Carlo draws.
+
+    Parameters
+    ----------
+    draws : list of dict
+        Results of :func:`run_draw`.
+    schemes : sequence of str, optional
+        Default: every scheme found in the draws.
+
+    Returns
+    -------
+    list of dict
+        One row per scheme: ``n_draws, n_feasible, feasible_rate, wins, win_rate`` (win =
+        lowest feasible energy on the draw), ``mean, std`` (sample std, ddof = 1),
+        ``min, q1, median, q3, max`` of the energy over its feasible draws (J),
+        ``mean_gap`` (mean relative excess over the draw's best feasible energy, on draws
+        where the scheme is feasible) and ``mean_solve_time`` (s).
+    """
+    if schemes is None:
+        schemes = []
+        for d in draws:
+            for s in d["records"]:
+                if s not in schemes:
+                    schemes.append(s)
+    rows = []
+    n = len(draws)
+    for scheme in schemes:
+        energies, gaps, times = [], [], []
+        wins = 0
+        for d in draws:
+            rec = d["records"].get(scheme)
+            if rec is None:
+                continue
+            times.append(float(rec.get("solve_time") or 0.0))
+            if d.get("winner") == scheme:
+                wins += 1
+            if rec["feasible"]:
+                energies.append(float(rec["energy"]))
+                best = min(r["energy"] for r in d["records"].values() if r["feasible"])
+                gaps.append((float(rec["energy"]) - best) / best if best > 0 else 0.0)
+        e = np.array(energies, float)
+        stats = dict.fromkeys(("mean", "std", "min", "q1", "median", "q3", "max"), math.nan)
+        if e.size:
+            q = np.percentile(e, [0, 25, 50, 75, 100])
+            stats.update(mean=float(e.mean()), std=float(e.std(ddof=1)) if e.size > 1 else 0.0,
+                         min=float(q[0]), q1=float(q[1]), median=float(q[2]), q3=float(q[3]),
+                         max=float(q[4]))
+        rows.append({"scheme": scheme, "n_draws": n, "n_feasible": int(e.size),
+                     "feasible_rate": e.size / n if n else math.nan, "wins": wins,
+                     "win_rate": wins / n if n else math.nan, **stats,
+                     "mean_gap": float(np.mean(gaps)) if gaps else math.nan,
+                     "mean_solve_time": float(np.mean(times)) if times else math.nan})
+    return rows
+
+
+@dataclass
+class MonteCarloResult:
+    """Result of :func:`monte_carlo`.
+
+    Attributes
+    ----------
+    draws : list of dict
+        One :func:`run_draw` result per seed, sorted by seed.
+    summary : list of dict
+        :func:`summarize` of the draws.
+    computed, reused : list of int
+        Seeds solved in this call and seeds read back from existing draw files.
+    out_dir : str or None
+        Output folder.
+    """
+
+    draws: list[dict]
+    summary: list[dict]
+    computed: list[int]
+    reused: list[int]
+    out_dir: str | None = None
+
+    def records(self) -> list[dict]:
+        """Flat table: one row per (seed, scheme), with a ``winner`` flag."""
+        rows = []
+        for d in self.draws:
+            for scheme, rec in d["records"].items():
+                rows.append({**rec, "seed": d["seed"], "winner": d.get("winner") == scheme})
+        return rows
+
+
+def monte_carlo(seeds: Iterable[int], out_dir: str | os.PathLike | None = None, *,
+                schemes: Sequence[str] = DEFAULT_SCHEMES, overrides: dict | None = None,
+                options: dict[str, dict] | None = None, workers: int | None = None,
+                parallel: bool = True, scheduler: Any = None, progress: bool = True,
+                solve_fn: SolveFn | None = None) -> MonteCarloResult:
+    """Run the schemes on random draws ``Scenario.generate(seed, **overrides)``.
+
+    Parameters
+    ----------
+    seeds : iterable of int
+        One draw per seed.
+    out_dir : str or PathLike, optional
+        Folder of the draw files ``draw_<seed>.json`` and of ``summary.csv/json``,
+        ``records.csv``. A draw whose file exists and matches (seed, overrides, schemes,
+        options) is read back instead of solved (resume). ``None``: keep in memory only.
+    schemes : sequence of str
+        Subset of :data:`SCHEMES`.
+    overrides : dict, optional
+        Keywords of :meth:`Scenario.generate` (e.g. ``{"N": 4, "t_move": 1.5}``).
+    options : dict, optional
+        ``{scheme: solver keyword arguments}``.
+    workers : int, optional
+        Number of worker processes (default: ``os.cpu_count()``, at most the number of draws
+        to solve).
+    parallel : bool
+        Use worker processes ('spawn' context); ``False`` solves in this process.
+    scheduler : str or distributed.Client, optional
+        Dask scheduler address (``"tcp://host:port"``) or a ``distributed.Client``: draws are
+        submitted to that cluster instead of local processes.
+    progress : bool
+        tqdm progress bar on stderr.
+    solve_fn : callable, optional
+        Replacement of :func:`solve_scheme`; must be picklable (a module-level function) for
+        worker processes.
+
+    Returns
+    -------
+    MonteCarloResult
+    """
+    from .io import read_json, write_csv, write_json
+
+    seeds = [int(s) for s in seeds]
+    if len(set(seeds)) != len(seeds):
+        raise ValueError("seeds must be distinct")
+    schemes = _check_schemes(schemes)
+    overrides = dict(overrides or {})
+    options = dict(options or {})
+    Scenario.generate(seeds[0] if seeds else 0, **overrides)  # validate overrides up front
+    config = _config_key(overrides, schemes, options)
+    out = os.fspath(out_dir) if out_dir is not None else None
+    if out is not None:
+        os.makedirs(out, exist_ok=True)
+
+    done: dict[int, dict] = {}
+    reused: list[int] = []
+    if out is not None:
+        for seed in seeds:
+            path = draw_path(out, seed)
+            if os.path.exists(path):
+                try:
+                    obj = read_json(path)
+                except ValueError:
+                    continue
+                if _valid_draw(obj, seed, config):
+                    done[seed] = obj
+                    reused.append(seed)
+    todo = [s for s in seeds if s not in done]
+    tasks = [{"seed": s, "overrides": overrides, "schemes": list(schemes), "options": options,
+              "config": config, "solve_fn": solve_fn} for s in todo]
+
+    def finish(result: dict) -> None:
+        done[result["seed"]] = result
+        if out is not None:
+            write_json(draw_path(out, result["seed"]), result)
+
+    with _progress(len(seeds), progress, "monte carlo") as bar:
+        bar.update(len(reused))
+        if not tasks:
+            pass
+        elif scheduler is not None:
+            _run_dask(tasks, scheduler, finish, bar)
+        elif parallel and len(tasks) > 1 and (workers is None or workers > 1):
+            _run_processes(tasks, workers, finish, bar)
+        else:
+            for task in tasks:
+                finish(run_draw(task))
+                bar.update(1)
+
+    draws = [done[s] for s in sorted(done)]
+    summary = summarize(draws, schemes)
+    result = MonteCarloResult(draws=draws, summary=summary, computed=sorted(todo),
+                              reused=sorted(reused), out_dir=out)
+    if out is not None:
+        write_csv(os.path.join(out, "summary.csv"), summary)
+        write_csv(os.path.join(out, "records.csv"), result.records())
+        write_json(os.path.join(out, "summary.json"), {"config": config, "seeds": seeds,
+                                                       "summary": summary})
+    return result
+
+
+def _run_processes(tasks: list[dict], workers: int | None, finish, bar) -> None:
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    n = min(len(tasks), workers or os.cpu_count() or 1)
+    with ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn")) as pool:
+        futures = [pool.submit(run_draw, task) for task in tasks]
+        for fut in as_completed(futures):
+            finish(fut.result())
+            bar.update(1)
+
+
+def _run_dask(tasks: list[dict], scheduler: Any, finish, bar) -> None:
+    from distributed import Client, as_completed
+
+    own = isinstance(scheduler, str)
+    client = Client(scheduler) if own else scheduler
+    try:
+        futures = [client.submit(run_draw, task, pure=False) for task in tasks]
+        for fut in as_completed(futures):
+            finish(fut.result())
+            bar.update(1)
+    finally:
+        if own:
+            client.close()

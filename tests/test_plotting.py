@@ -1,0 +1,137 @@
+"""Tests of casadi_uav.plotting: every figure writes non-empty PNG and PDF files, atomically.
+
+Solutions are built by hand (constructive points from tests/test_sweep.py's helper, copied
+here in reduced form) so the plotting tests do not depend on the solvers.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+
+from casadi_uav import Scenario, Solution
+from casadi_uav import trajectories as traj
+from casadi_uav.plotting import (
+    plot_convergence,
+    plot_energy_breakdown,
+    plot_energy_vs_t,
+    plot_monte_carlo,
+    plot_pairwise,
+    plot_slots,
+    plot_trajectories,
+    save_figure,
+)
+from casadi_uav.sweep import SweepResult
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+PDF_MAGIC = b"%PDF"
+#: A real figure is at least this large; an empty canvas PNG of our size is ~5 kB.
+MIN_FIGURE_BYTES = 8_000
+
+
+@pytest.fixture(scope="module")
+def scenario() -> Scenario:
+    return Scenario.generate(3, N=4)
+
+
+def _solution(scenario: Scenario, q: np.ndarray, method: str) -> Solution:
+    rng = np.random.default_rng(7)
+    P = rng.uniform(0.0, 0.5, size=(scenario.N, scenario.K))
+    X = np.zeros((scenario.N, scenario.M, scenario.M), complex)
+    X[0] = 2.0 * np.eye(scenario.M)
+    return Solution(scenario, method, q, P, X, status="success")
+
+
+@pytest.fixture(scope="module")
+def solutions(scenario) -> dict:
+    return {
+        "joint": _solution(scenario, 0.5 * traj.benchmark2(scenario) + [0.0, 0.2], "joint"),
+        "benchmark1": _solution(scenario, traj.benchmark1(scenario), "benchmark1"),
+        "benchmark2": _solution(scenario, traj.benchmark2(scenario), "benchmark2"),
+    }
+
+
+def _check_written(paths, folder) -> None:
+    assert [os.path.splitext(p)[1] for p in paths] == [".png", ".pdf"]
+    with open(paths[0], "rb") as fh:
+        assert fh.read(8) == PNG_MAGIC
+    with open(paths[1], "rb") as fh:
+        assert fh.read(4) == PDF_MAGIC
+    for p in paths:
+        assert os.path.getsize(p) > MIN_FIGURE_BYTES
+    leftovers = [n for n in os.listdir(folder) if n.startswith(".tmp-")]
+    assert leftovers == []
+
+
+def test_trajectories_figure(scenario, solutions, tmp_path):
+    paths = plot_trajectories(scenario, solutions, tmp_path / "fig1.png")
+    assert paths == [str(tmp_path / "fig1.png"), str(tmp_path / "fig1.pdf")]
+    _check_written(paths, tmp_path)
+
+
+def _sweep_rows() -> list[dict]:
+    # benchmark 2 is cheaper below t = sqrt(5) s, benchmark 1 above (interpolated: 2.36 s)
+    t = [0.5, 1.0, 2.0, 3.0]
+    rows = []
+    for i, tv in enumerate(t):
+        rows += [{"t_move": tv, "scheme": "benchmark1", "energy": 10.0 / tv**2 + 1.0,
+                  "feasible": True},
+                 {"t_move": tv, "scheme": "benchmark2", "energy": 5.0 / tv**2 + 2.0,
+                  "feasible": True},
+                 {"t_move": tv, "scheme": "joint", "energy": 3.0 / tv**2 + 0.5,
+                  "feasible": i != 1}]  # one infeasible point, drawn as a marker
+    return rows
+
+
+def test_energy_vs_t_from_rows_csv_and_json(tmp_path):
+    result = SweepResult(rows=_sweep_rows())
+    csv_path, json_path = result.save(tmp_path / "data")
+    for i, table in enumerate((result, result.rows, csv_path, json_path)):
+        paths = plot_energy_vs_t(table, tmp_path / f"fig2_{i}")
+        _check_written(paths, tmp_path)
+
+
+def test_convergence_from_energies_and_raw_history(tmp_path):
+    raw = [{"outer": k, "inner": j, "energy": 10.0 / (k + 1) + j} for k in range(4)
+           for j in (1, 0)]
+    histories = {0.5: [12.0, 9.0, 8.5, 8.4], 1.0: raw}
+    paths = plot_convergence(histories, {0.5: 8.3, 1.0: 2.4}, tmp_path / "fig3")
+    _check_written(paths, tmp_path)
+    paths = plot_convergence(histories, None, tmp_path / "fig3_noref.pdf")
+    assert paths[0] == str(tmp_path / "fig3_noref.png")
+    _check_written(paths, tmp_path)
+
+
+def test_breakdown_and_slots(solutions, tmp_path):
+    _check_written(plot_energy_breakdown(solutions, tmp_path / "breakdown"), tmp_path)
+    _check_written(plot_slots(solutions["joint"], tmp_path / "slots"), tmp_path)
+
+
+def test_save_figure_creates_folder_and_keeps_other_suffixes(tmp_path):
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots()
+    ax.plot([0, 1], [0, 1])
+    target = tmp_path / "new" / "deeper" / "name.v2"
+    paths = save_figure(fig, target)
+    assert paths == [str(target) + ".png", str(target) + ".pdf"]
+    assert all(os.path.getsize(p) > 0 for p in paths)
+
+
+def _draws() -> list[dict]:
+    draws = []
+    for seed in range(5):
+        recs = {s: {"energy": 2.0 + 0.1 * seed + off, "feasible": not (s == "b" and seed == 0),
+                    "solve_time": 0.1 * (1 + seed) * (1 + off)}
+                for s, off in (("a", 0.0), ("b", 0.3), ("c", 1.0))}
+        feas = {s: r["energy"] for s, r in recs.items() if r["feasible"]}
+        draws.append({"seed": seed, "records": recs, "winner": min(feas, key=feas.get)})
+    return draws
+
+
+def test_monte_carlo_figures(tmp_path):
+    draws = _draws()
+    _check_written(plot_monte_carlo(draws, tmp_path / "mc"), tmp_path)
+    _check_written(plot_pairwise(draws, "a", "b", tmp_path / "pair"), tmp_path)
