@@ -26,7 +26,7 @@ def test_build(benchmark, N):
     benchmark.extra_info.update(K=4, M=4, N=N, kind="build", nx=nlp.layout.nx)
 
 
-@pytest.mark.parametrize("shape", LARGE_SHAPES, ids=lambda s: "K%d-M%d-N%d" % s)
+@pytest.mark.parametrize("shape", LARGE_SHAPES, ids=lambda s: "K{}-M{}-N{}".format(*s))
 def test_build_large(benchmark, shape):
     """Build time for larger arrays."""
     K, M, N = shape
@@ -74,7 +74,7 @@ def test_solve_scaling_N(benchmark, N, seed):
     assert sol.ok, sol.solver_status
 
 
-@pytest.mark.parametrize("shape", LARGE_SHAPES, ids=lambda s: "K%d-M%d-N%d" % s)
+@pytest.mark.parametrize("shape", LARGE_SHAPES, ids=lambda s: "K{}-M{}-N{}".format(*s))
 def test_solve_large(benchmark, shape):
     """Cold solve for larger arrays (seed 0)."""
     K, M, N = shape

@@ -530,3 +530,34 @@ def plot_pairwise(draws: Sequence[dict], scheme_x: str, scheme_y: str,
     ax.set_title(title or f"{x.size}/{len(draws)} draws with both feasible; "
                           f"{above} above the diagonal", fontsize=9)
     return save_figure(fig, path)
+
+
+def plot_scaling(rows: Sequence[Mapping[str, float]], path: str | os.PathLike) -> list[str]:
+    """Log-log plot of build and solve time against the number of slots N.
+
+    Parameters
+    ----------
+    rows : sequence of mappings
+        Each with ``N`` and the median times ``build`` and ``solve`` (s); NaN entries are
+        skipped. Produced by ``benchmarks/make_performance_doc.py``.
+    path : str or PathLike
+        Output path (PNG and PDF are written).
+
+    Returns
+    -------
+    list of str
+        Paths written (PNG first).
+    """
+    fig, ax = plt.subplots(figsize=(5.5, 4.0))
+    n = np.array([float(r["N"]) for r in rows])
+    for key, label, marker in (("build", "build (nlpsol)", "s"), ("solve", "cold solve", "o")):
+        t = np.array([float(r.get(key, math.nan)) for r in rows])
+        ok = np.isfinite(t) & (t > 0)
+        if np.any(ok):
+            ax.loglog(n[ok], t[ok], marker=marker, label=label)
+    ax.set_xlabel("number of slots N")
+    ax.set_ylabel("median wall time (s)")
+    ax.set_title("Joint NLP, K = M = 4")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    return save_figure(fig, path)

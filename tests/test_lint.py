@@ -1,4 +1,4 @@
-"""``ruff check casadi_uav tests examples`` must be clean (config in pyproject.toml)."""
+"""``ruff check casadi_uav tests examples benchmarks`` must be clean (config in pyproject.toml)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ ruff_main = pytest.importorskip("ruff.__main__", reason="ruff is not installed (
 #: Project root (the folder holding pyproject.toml).
 ROOT = Path(__file__).resolve().parents[1]
 #: Folders linted, as in the engineering standards.
-LINTED = ("casadi_uav", "tests", "examples")
+LINTED = ("casadi_uav", "tests", "examples", "benchmarks")
 
 
 def test_ruff_check_is_clean():
