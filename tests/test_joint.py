@@ -1,0 +1,247 @@
+"""Tests of the joint NLP of problem (14) (casadi_uav.joint)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from casadi_uav import Scenario, Solution, evaluate, joint
+from casadi_uav.trajectories import benchmark2, straight_line
+
+#: Relative agreement of the CasADi expressions with the NumPy evaluator.
+REL_TOL_EXPRESSIONS = 1e-9
+#: Feasibility tolerance of the evaluator (project standard).
+FEAS_TOL = 1e-6
+#: Relative agreement of the multiplier-based dE/dR_k with a central finite difference.
+REL_TOL_MARGINAL = 1e-3
+#: Step of the finite difference in R_k, bit.
+FD_STEP_BITS = 0.5
+#: Energies that must agree "exactly" between two routes to the same point, J.
+ABS_TOL_ENERGY = 1e-9
+#: Relative optimality slack allowed when comparing local optima of the same NLP.
+REL_TOL_OPTIMUM = 1e-7
+#: Seeds of the robustness check and the number of IPOPT successes required.
+ROBUSTNESS_SEEDS = range(50)
+ROBUSTNESS_MIN_SUCCESS = 49
+
+
+@pytest.fixture(scope="module")
+def paper() -> Scenario:
+    return Scenario.generate(0)
+
+
+@pytest.fixture(scope="module")
+def paper_joint(paper) -> Solution:
+    return joint.solve_joint(paper)
+
+
+def _random_decision(scenario: Scenario, rng: np.random.Generator):
+    K, M, N = scenario.shape
+    q = rng.uniform(-1.5, 1.5, (N, 2))
+    P = rng.uniform(0.0, 0.1, (N, K))
+    V = rng.normal(size=(N, M, M)) + 1j * rng.normal(size=(N, M, M))
+    X = 0.05 * V @ np.conj(np.swapaxes(V, 1, 2))
+    return q, P, X
+
+
+# ------------------------------------------------------------------------ expressions
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_casadi_expressions_equal_evaluator(seed):
+    scenario = Scenario.generate(seed + 100)
+    q, P, X = _random_decision(scenario, np.random.default_rng(seed))
+    expr = joint.casadi_expressions(scenario, q, P, X)
+    report = evaluate(scenario, q, P, X)
+    np.testing.assert_allclose(expr["bits"], report.bits, rtol=REL_TOL_EXPRESSIONS)
+    np.testing.assert_allclose(expr["harvested"], report.harvested, rtol=REL_TOL_EXPRESSIONS)
+    assert expr["energy"] == pytest.approx(report.energy, rel=REL_TOL_EXPRESSIONS)
+    assert expr["propulsion_energy"] == pytest.approx(report.propulsion_energy,
+                                                      rel=REL_TOL_EXPRESSIONS)
+
+
+def test_custom_derivatives_match_casadi_ad():
+    """The assembled Jacobian and Hessian equal CasADi's own AD of the same NLP."""
+    import casadi as ca
+
+    scenario = Scenario.generate(3, N=5)
+    rng = np.random.default_rng(7)
+    for fixed in (False, True):
+        nlp = joint.JointNLP(4, 4, 5, fixed_trajectory=fixed)
+        x = rng.uniform(0.1, 1.0, nlp.layout.nx)
+        p = nlp.parameters(scenario, rng.uniform(-1, 1, (5, 2)) if fixed else None)
+        lam_f, lam_g = 0.7, rng.normal(size=nlp.layout.ng)
+        jac_ref = ca.Function("j", [nlp._x, nlp._p], [ca.jacobian(nlp._g, nlp._x)])(x, p)
+        lagrangian = lam_f * nlp._f + ca.dot(ca.MX(lam_g), nlp._g)
+        hess_ref = ca.Function("h", [nlp._x, nlp._p],
+                               [ca.triu(ca.hessian(lagrangian, nlp._x)[0])])(x, p)
+        jac = nlp._jac_g(x, p)[1]
+        hess = nlp._hess_lag(x, p, lam_f, lam_g)
+        np.testing.assert_allclose(np.array(ca.densify(jac)), np.array(ca.densify(jac_ref)),
+                                   rtol=REL_TOL_EXPRESSIONS, atol=1e-12)
+        np.testing.assert_allclose(np.array(ca.densify(hess)),
+                                   np.array(ca.densify(hess_ref)),
+                                   rtol=REL_TOL_EXPRESSIONS, atol=1e-12)
+
+
+# ------------------------------------------------------------------------ paper scenario
+@pytest.mark.parametrize("t_move", [0.5, 1.0, 2.0])
+def test_joint_beats_both_benchmarks(paper, t_move):
+    scenario = paper.replace(t_move=t_move)
+    sol = joint.solve_joint(scenario)
+    assert sol.status == "success"
+    assert sol.method == "joint"
+    assert sol.max_violation <= FEAS_TOL
+    for name in ("benchmark1", "benchmark2"):
+        bench = joint.solve_benchmark(scenario, name)
+        assert bench.method == name
+        assert bench.status == "success"
+        assert sol.energy < bench.energy
+
+
+def test_paper_solution_fields(paper, paper_joint):
+    sol = paper_joint
+    assert sol.solver_status == "Solve_Succeeded"
+    assert sol.iterations > 0 and sol.build_time > 0 and sol.solve_time > 0
+    assert np.all(sol.report.bits >= paper.R * (1 - FEAS_TOL))
+    ranks = sol.info["x_rank"]
+    assert ranks == joint.numerical_rank(sol.X)
+    assert len(ranks) == paper.N and all(0 <= r <= paper.M for r in ranks)
+    cost = np.asarray(sol.info["marginal_bit_cost"])
+    assert cost.shape == (paper.K,) and np.all(cost >= 0)
+    nlp = joint.get_solver(*paper.shape)
+    assert len(sol.info["nlp_x"]) == nlp.layout.nx
+    assert len(sol.info["nlp_lam_g"]) == nlp.layout.ng
+
+
+def test_marginal_bit_cost_matches_finite_difference(paper, paper_joint):
+    cost = joint.marginal_bit_cost(paper_joint)
+    for k in range(paper.K):
+        energies = []
+        for sign in (+1, -1):
+            R = paper.R.copy()
+            R[k] += sign * FD_STEP_BITS
+            sol = joint.solve_joint(paper.replace(R=R), warm_start=paper_joint)
+            assert sol.status == "success"
+            energies.append(sol.energy)
+        fd = (energies[0] - energies[1]) / (2 * FD_STEP_BITS)
+        assert cost[k] == pytest.approx(fd, rel=REL_TOL_MARGINAL)
+
+
+def test_fixed_trajectory_feasible_and_not_better_than_joint(paper, paper_joint):
+    for q in (straight_line(paper), benchmark2(paper), paper_joint.q):
+        fixed = joint.solve_fixed_trajectory(paper, q)
+        assert fixed.status == "success"
+        assert fixed.max_violation <= FEAS_TOL
+        np.testing.assert_array_equal(fixed.q, q)
+        assert fixed.energy >= paper_joint.energy * (1 - REL_TOL_OPTIMUM)
+
+
+def test_benchmark_energy_equals_fixed_trajectory(paper):
+    bench = joint.solve_benchmark(paper, "benchmark2")
+    fixed = joint.solve_fixed_trajectory(paper, benchmark2(paper))
+    assert bench.energy == pytest.approx(fixed.energy, abs=ABS_TOL_ENERGY)
+    with pytest.raises(ValueError, match="unknown benchmark"):
+        joint.solve_benchmark(paper, "benchmark3")
+
+
+# ------------------------------------------------------------------------ build once
+def test_one_built_solver_reused_across_seeds():
+    first = joint.get_solver(4, 4, 8)
+    joint.solve_joint(Scenario.generate(11))  # builds the fixed-mode solver if needed
+    count = joint.build_count()
+    for seed in (12, 13, 14):
+        sol = joint.solve_joint(Scenario.generate(seed))
+        assert sol.ok
+    assert joint.get_solver(4, 4, 8) is first
+    assert joint.build_count() == count
+
+
+def test_solver_rejects_other_shape():
+    nlp = joint.get_solver(4, 4, 8)
+    with pytest.raises(ValueError, match="does not match"):
+        nlp.parameters(Scenario.generate(0, N=6))
+
+
+# ------------------------------------------------------------------------ warm start
+def test_warm_start_sweep_saves_iterations(paper):
+    t_values = [0.8, 1.0, 1.2, 1.4]
+    cold_iters, warm_iters = 0, 0
+    previous = None
+    for t in t_values:
+        scenario = paper.replace(t_move=t)
+        cold = joint.solve_joint(scenario)
+        assert cold.status == "success"
+        if previous is None:
+            previous = cold
+            continue
+        warm = joint.solve_joint(scenario, warm_start=previous)
+        assert warm.status == "success"
+        assert warm.info["warm_started"]
+        assert warm.energy <= cold.energy * (1 + REL_TOL_OPTIMUM)
+        cold_iters += cold.iterations
+        warm_iters += warm.iterations
+        previous = warm
+    assert warm_iters < cold_iters
+
+
+def test_warm_start_from_loaded_json(paper, paper_joint, tmp_path):
+    path = tmp_path / "joint.json"
+    paper_joint.save(path)
+    loaded = Solution.load(path)
+    warm = joint.solve_joint(paper, warm_start=loaded)
+    assert warm.status == "success"
+    assert warm.energy == pytest.approx(paper_joint.energy, rel=REL_TOL_OPTIMUM)
+    assert warm.iterations < paper_joint.iterations
+
+
+# ------------------------------------------------------------------------ multi-start
+def test_multistart_never_worse_than_single_start():
+    for seed in (0, 5):
+        scenario = Scenario.generate(seed)
+        single = joint.solve_joint(scenario)
+        multi = joint.solve_joint(scenario, starts=3, seed=1)
+        assert multi.ok
+        assert multi.energy <= single.energy
+        assert multi.info["starts"] == 3
+    with pytest.raises(ValueError, match="starts"):
+        joint.solve_joint(scenario, starts=0)
+
+
+def test_multistart_is_deterministic():
+    scenario = Scenario.generate(2)
+    a = joint.solve_joint(scenario, starts=2, seed=3)
+    b = joint.solve_joint(scenario, starts=2, seed=3)
+    np.testing.assert_array_equal(a.q, b.q)
+    assert a.energy == b.energy
+
+
+# ------------------------------------------------------------------------ failures
+def test_planted_failure_is_never_success(paper):
+    sol = joint.solve_joint(paper, ipopt_options={"max_iter": 1})
+    assert sol.status in ("failed", "feasible")
+    assert sol.solver_status == "Maximum_Iterations_Exceeded"
+    fixed = joint.solve_fixed_trajectory(paper, straight_line(paper),
+                                         ipopt_options={"max_iter": 1})
+    assert fixed.status in ("failed", "feasible")
+    assert fixed.solver_status == "Maximum_Iterations_Exceeded"
+
+
+def test_speed_infeasible_trajectory_is_not_feasible():
+    """A fixed trajectory that breaks (14d) can never be reported feasible."""
+    scenario = Scenario.generate(0, v_max=0.3)
+    q = benchmark2(scenario)  # first flight is ~1.25 m > 0.3 m/s * 1 s
+    sol = joint.solve_fixed_trajectory(scenario, q)
+    assert sol.status == "failed"
+    assert sol.report.violations["speed"] > FEAS_TOL
+
+
+# ------------------------------------------------------------------------ robustness
+def test_default_start_robust_on_seeds_0_to_49():
+    successes, worst = 0, 0.0
+    for seed in ROBUSTNESS_SEEDS:
+        sol = joint.solve_joint(Scenario.generate(seed))
+        successes += sol.solver_status == "Solve_Succeeded"
+        if sol.ok:
+            worst = max(worst, sol.max_violation)
+        assert sol.status in ("success", "failed")
+    assert successes >= ROBUSTNESS_MIN_SUCCESS
+    assert worst <= FEAS_TOL
