@@ -238,7 +238,7 @@ def _cmd_solve(args: argparse.Namespace) -> int:
         out = args.out
         if os.path.isdir(out) or out.endswith(os.sep):
             out = os.path.join(out, f"{args.method}.json")
-        sol.save(out)
+        out = sol.save(out)
         _say(f"wrote {out}")
         if args.plot:
             from .plotting import plot_slots, plot_trajectories

@@ -177,11 +177,33 @@ class Solution:
             tol=float(obj.get("tol", FEASIBILITY_TOL)),
         )
 
-    def save(self, path: str | os.PathLike) -> None:
-        """Write the solution JSON to ``path`` atomically."""
+    def save(self, path: str | os.PathLike, *, replace_with_failure: bool = False) -> str:
+        """Write the solution JSON to ``path`` atomically; return the path written.
+
+        An existing result is never silently replaced by a failed run: when this solution is
+        not ``ok`` (status ``failed``/``infeasible``) and ``path`` already exists, it is written
+        next to it as ``<name>.failed.json`` instead (unless ``replace_with_failure``).
+
+        Parameters
+        ----------
+        path : str or PathLike
+            Destination file.
+        replace_with_failure : bool
+            Overwrite an existing file even with a failed result.
+
+        Returns
+        -------
+        str
+            The path actually written.
+        """
         from .io import write_json
 
+        path = os.fspath(path)
+        if not self.ok and os.path.exists(path) and not replace_with_failure:
+            stem = path[:-5] if path.endswith(".json") else path
+            path = stem + ".failed.json"
         write_json(path, self.to_dict())
+        return path
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> Solution:

@@ -82,8 +82,8 @@ def main(argv: list[str] | None = None) -> int:
         cost = joint.info["marginal_bit_cost"][k]
         print(f"  device {k}: {bits:10.4f} bit  (R_k = {need:g} bit, dE/dR_k = {cost:.3e} J/bit)")
 
-    joint.save(args.out)
-    print(f"wrote {args.out}")
+    written = joint.save(args.out)  # a failed run never replaces an existing result
+    print(f"wrote {written}")
     if not args.no_plot:
         try:
             from casadi_uav.plotting import plot_trajectories

@@ -58,7 +58,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"start: {info.get('start')}  outer loops: {info.get('outer_iterations')}  "
           f"conic solves: {solution.iterations}  status: {solution.solver_status}")
     if args.out:
-        solution.save(args.out)
+        written = solution.save(args.out)  # a failed run never replaces an existing result
+        print(f"wrote {written}")
     if not args.no_plot:
         try:
             from casadi_uav import plotting

@@ -116,3 +116,22 @@ def test_solution_with_numpy_and_nan_info_saves(feasible_solution, tmp_path):
     path = tmp_path / "nan.json"
     feasible_solution.save(path)
     assert Solution.load(path).info == {"history": [1.0, None], "gap": None}
+
+
+def test_failed_run_never_replaces_an_existing_result(feasible_solution, tmp_path):
+    """Issue 7: an existing result is not silently replaced by a failed run."""
+    path = tmp_path / "result.json"
+    assert feasible_solution.save(path) == str(path)
+    original = path.read_text()
+    failed = Solution(scenario=feasible_solution.scenario, method="joint",
+                      q=feasible_solution.q, P=feasible_solution.P * 0 + 1.0,
+                      X=feasible_solution.X, status="failed", solver_status="Maximum_Iterations")
+    written = failed.save(path)
+    assert written == str(tmp_path / "result.failed.json")
+    assert path.read_text() == original
+    assert json.loads((tmp_path / "result.failed.json").read_text())["status"] == "failed"
+    # explicit replacement is possible, and a successful run replaces as usual
+    assert failed.save(path, replace_with_failure=True) == str(path)
+    assert json.loads(path.read_text())["status"] == "failed"
+    assert feasible_solution.save(path) == str(path)
+    assert json.loads(path.read_text())["status"] == feasible_solution.status
