@@ -189,6 +189,14 @@ class Scenario:
         self._set_array("q_end", float, (2,))
         self._set_array("devices", float, (K, 2))
         self._set_array("h", complex, (N, K, M))
+        # Zero forcing (7) inverts H^H H: the K channels must be independent in every slot
+        # (otherwise every solver and the evaluator would crash with "Singular matrix").
+        ranks = np.linalg.matrix_rank(self.h)  # (N,), rank of each K x M matrix
+        deficient = np.flatnonzero(ranks < K)
+        if deficient.size:
+            _fail("h", f"<array of rank {ranks[deficient].tolist()} in slot(s) "
+                  f"{deficient.tolist()}>", f"the K = {K} device channels h_k[n] must be "
+                  "linearly independent in every slot (zero forcing (7))")
         self._set_array("H_si", complex, (N, M, M))
         if not isinstance(self.extras, dict):
             _fail("extras", self.extras, "must be a dict")
