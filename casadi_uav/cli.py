@@ -139,6 +139,8 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Solve one method; print its summary; write the solution "
                        "JSON to --out (file, or folder -> <method>.json).")
     p.add_argument("--method", required=True, choices=METHODS, help="method to run")
+    p.add_argument("--no-diagnose", action="store_true",
+                   help="on failure, skip the (solver-based) infeasibility diagnosis")
     p.add_argument("--plot", action="store_true",
                    help="also draw the trajectory and per-slot figures next to --out")
 
@@ -233,7 +235,14 @@ def _cmd_solve(args: argparse.Namespace) -> int:
 
     scenario = _scenario(args)
     sol = solve_scheme(scenario, args.method, options=_options(args).get(args.method))
+    if not sol.ok and not args.no_diagnose:
+        from .diagnosis import explain_failure
+
+        _say("no feasible result; diagnosing (certified bounds, reachable fraction) ...")
+        sol = explain_failure(sol, full=True)
     _say(sol.summary())
+    if "diagnosis" in sol.info and isinstance(sol.info["diagnosis"], dict):
+        _say(sol.info["diagnosis"]["message"])
     if args.out:
         out = args.out
         if os.path.isdir(out) or out.endswith(os.sep):

@@ -68,6 +68,7 @@ __all__ = [
     "min_feasible_value",
     "certified_min_value",
     "infeasible_solution",
+    "explain_failure",
     "format_error",
     "ROUNDOFF_MARGIN",
     "DEFAULT_BUDGET_SOLVES",
@@ -736,6 +737,65 @@ def infeasible_solution(scenario: Scenario, method: str, diagnosis: Diagnosis, *
     return Solution(scenario=scenario, method=method, q=q, P=P, X=X, status="infeasible",
                     solver_status=solver_status, iterations=iterations,
                     build_time=build_time, solve_time=solve_time, info=extra)
+
+
+def explain_failure(solution: Solution, *, full: bool = False, **diagnose_options: Any
+                    ) -> Solution:
+    """Attach a diagnosis to a result that is not ``ok``; return the result to report.
+
+    ``ok`` results are returned unchanged. Otherwise :func:`diagnose` runs — by default the
+    cheap, solver-free part only (certified bounds), so solvers can call this on every
+    failure; with ``full=True`` also the verified fraction and the P_max / T searches (tens of
+    solves: for command lines and examples). Then:
+
+    * infeasibility certified -> status ``"infeasible"`` (:func:`infeasible_solution`), with
+      the solver's own status and the attempted point kept;
+    * the full diagnosis found a point meeting every demand -> that verified point is
+      returned (method name kept, ``info["recovered_by_diagnosis"] = True``);
+    * otherwise the original status (``"failed"``) stays: nothing is proved;
+      ``info["diagnosis"]`` says what is known.
+
+    Parameters
+    ----------
+    solution : Solution
+    full : bool
+        Run the solver-based parts of :func:`diagnose` too.
+    **diagnose_options
+        Passed to :func:`diagnose` when ``full`` (e.g. ``budget_solves``).
+
+    Returns
+    -------
+    Solution
+    """
+    if solution.ok:
+        return solution
+    scenario = solution.scenario
+    if full:
+        diagnosis = diagnose(scenario, attempted=solution, tol=solution.tol, **diagnose_options)
+    else:
+        diagnosis = diagnose(scenario, budget_solves=0, search_solves=0, attempted=solution,
+                             tol=solution.tol)
+    if diagnosis.feasible and diagnosis.best is not None:
+        best = diagnosis.best
+        recovered = Solution(scenario=scenario, method=solution.method, q=best.q, P=best.P,
+                             X=best.X, status=best.status, solver_status=best.solver_status,
+                             iterations=solution.iterations + best.iterations,
+                             build_time=solution.build_time,
+                             solve_time=solution.solve_time + best.solve_time,
+                             info=dict(best.info), tol=solution.tol)
+        recovered.info["recovered_by_diagnosis"] = True
+        recovered.info["first_attempt_status"] = solution.solver_status
+        return recovered
+    if diagnosis.certified:
+        return infeasible_solution(scenario, solution.method, diagnosis,
+                                   solver_status=solution.solver_status, q=solution.q,
+                                   P=solution.P, X=solution.X,
+                                   iterations=solution.iterations,
+                                   build_time=solution.build_time,
+                                   solve_time=solution.solve_time, info=solution.info)
+    solution.info["diagnosis"] = diagnosis.to_dict()
+    solution.info["infeasibility_certified"] = False
+    return solution
 
 
 # --------------------------------------------------------------------------- bad input

@@ -34,6 +34,7 @@ import time
 import numpy as np
 
 from .channel import channel_coefficients
+from .diagnosis import certified_short_devices, explain_failure, trajectory_possible
 from .model import evaluate, path_gain
 from .sca_subproblems import (
     PowerBeamSDP,
@@ -335,26 +336,38 @@ def solve_sca(scenario: Scenario, *, variant: str = "paper", q0=None, max_outer:
         ``outer_iterations``, ``inner_iterations`` (per outer: {"loop1": n, "loop2": n}),
         ``outer_energies`` / ``outer_feasible`` (true energy / feasibility after each complete
         outer loop; Fig. 3), ``converged``, ``best_index`` (history index returned).
-        Status ``"infeasible"`` if no start was found, ``"failed"`` if no iterate is feasible.
+        Status ``"failed"`` if no start was found or no iterate is feasible; either becomes
+        ``"infeasible"`` (with ``info["diagnosis"]``) when the certified bound of
+        :mod:`casadi_uav.diagnosis` proves the scenario infeasible.
     """
     _check_options(max_outer, max_inner, tol)
     wall_start = time.perf_counter()
+    if certified_short_devices(scenario) or not trajectory_possible(scenario):
+        # Proved infeasible without any solve (issue 7): don't start the SCA at all.
+        N, K, M = scenario.N, scenario.K, scenario.M
+        return explain_failure(Solution(
+            scenario=scenario, method=f"sca-{variant}", q=straight_line(scenario),
+            P=np.zeros((N, K)), X=np.zeros((N, M, M), complex), status="failed",
+            solver_status="not started: certified infeasible", info={"variant": variant}))
     run = _ScaRun(scenario, variant, solver, verbose, with_trajectory=True)
     info: dict = {"mode": "joint"}
     candidates = ([("q0", _check_q(scenario, q0))] if q0 is not None
                   else _default_trajectories(scenario))
     started = _start_or_infeasible(run, candidates, info)
     if started is None:
-        info.update(start=None, diagnosis="neither the uniform start nor any phase-1 schedule "
-                    "is feasible at the initial trajectories " + ", ".join(info["start_failures"]),
+        info.update(start=None, start_diagnosis="neither the uniform start nor any phase-1 "
+                    "schedule is feasible at the initial trajectories "
+                    + ", ".join(info["start_failures"]),
                     variant=variant, history=run.history, outer_iterations=0,
                     inner_iterations=[])
         sc = scenario
-        return Solution(scenario=sc, method=f"sca-{variant}", q=candidates[0][1],
-                        P=np.zeros((sc.N, sc.K)), X=np.zeros((sc.N, sc.M, sc.M), complex),
-                        status="infeasible", solver_status="no feasible start",
-                        iterations=run.solves, build_time=run.build_time,
-                        solve_time=time.perf_counter() - wall_start - run.build_time, info=info)
+        # No start is not a proof: "infeasible" only when the certified bound says so.
+        return explain_failure(Solution(
+            scenario=sc, method=f"sca-{variant}", q=candidates[0][1],
+            P=np.zeros((sc.N, sc.K)), X=np.zeros((sc.N, sc.M, sc.M), complex),
+            status="failed", solver_status="no feasible start", iterations=run.solves,
+            build_time=run.build_time,
+            solve_time=time.perf_counter() - wall_start - run.build_time, info=info))
     name, q, start = started
     info.update(start=start["start"], initial_trajectory=name,
                 uniform_status=start["uniform_status"])
@@ -382,7 +395,8 @@ def solve_sca(scenario: Scenario, *, variant: str = "paper", q0=None, max_outer:
         previous_energy = report.energy
     info.update(outer_iterations=len(inner_counts), inner_iterations=inner_counts,
                 outer_energies=outer_energies, outer_feasible=outer_feasible)
-    return run.solution(q, info, converged, status_text, time.perf_counter() - wall_start)
+    return explain_failure(run.solution(q, info, converged, status_text,
+                                        time.perf_counter() - wall_start))
 
 
 def solve_sca_fixed_trajectory(scenario: Scenario, q, *, variant: str = "paper",
@@ -420,13 +434,14 @@ def solve_sca_fixed_trajectory(scenario: Scenario, q, *, variant: str = "paper",
     if start is None:
         sc = scenario
         info.update(start=None, variant=variant, history=run.history, outer_iterations=0,
-                    inner_iterations=[], diagnosis="neither the uniform start nor any phase-1 "
-                    "schedule is feasible at this trajectory")
-        return Solution(scenario=sc, method=f"sca-{variant}", q=q, P=np.zeros((sc.N, sc.K)),
-                        X=np.zeros((sc.N, sc.M, sc.M), complex), status="infeasible",
-                        solver_status="no feasible start", iterations=run.solves,
-                        build_time=run.build_time,
-                        solve_time=time.perf_counter() - wall_start - run.build_time, info=info)
+                    inner_iterations=[], start_diagnosis="neither the uniform start nor any "
+                    "phase-1 schedule is feasible at this trajectory")
+        return explain_failure(Solution(
+            scenario=sc, method=f"sca-{variant}", q=q, P=np.zeros((sc.N, sc.K)),
+            X=np.zeros((sc.N, sc.M, sc.M), complex), status="failed",
+            solver_status="no feasible start", iterations=run.solves,
+            build_time=run.build_time,
+            solve_time=time.perf_counter() - wall_start - run.build_time, info=info))
     info.update(start=start["start"], initial_trajectory="fixed",
                 uniform_status=start["uniform_status"])
     _, _, n1, ok1, converged = run.loop1_run(q, start["P"], start["X"], start["t_bar"],
@@ -434,7 +449,8 @@ def solve_sca_fixed_trajectory(scenario: Scenario, q, *, variant: str = "paper",
     info.update(outer_iterations=1, inner_iterations=[{"loop1": n1, "loop2": 0}])
     text = ("converged" if converged else
             "max_inner reached" if ok1 else "no iterate of (19) accepted")
-    return run.solution(q, info, converged, text, time.perf_counter() - wall_start)
+    return explain_failure(run.solution(q, info, converged, text,
+                                        time.perf_counter() - wall_start))
 
 
 #: Caps of quick comparison runs (smoke tests): SCA outer and inner loops.

@@ -236,6 +236,9 @@ def _solve(problem: cp.Problem, options: dict, variables: dict, first: int = 0
             status = str(problem.status)
         except cp.error.SolverError as exc:
             status = f"solver_error: {exc}"
+        except ValueError as exc:  # cvxpy refuses NaN/inf data (e.g. an overflowing start)
+            status = f"invalid_data: {exc}"
+            break
         if status in _SOLVED or status == "infeasible":  # a clean certificate is believed
             break
     if attempt + first > 0:

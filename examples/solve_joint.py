@@ -46,6 +46,7 @@ def fail(message: str) -> int:
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     from casadi_uav import Scenario, load_scenario
+    from casadi_uav.diagnosis import explain_failure
     from casadi_uav.io import ScenarioFileError
     from casadi_uav.joint import solve_benchmark, solve_joint
 
@@ -65,6 +66,13 @@ def main(argv: list[str] | None = None) -> int:
         return fail(str(exc))
 
     joint = solve_joint(scenario, starts=starts, seed=args.seed)
+    if not joint.ok:  # issue 7: say why, in one or two lines, and exit with status 1
+        joint = explain_failure(joint, full=not args.quick)
+        print(f"joint NLP: status {joint.status} ({joint.solver_status})")
+        if isinstance(joint.info.get("diagnosis"), dict):
+            print(joint.info["diagnosis"]["message"])
+        print(f"wrote {joint.save(args.out)}")
+        return 1
     results = {"joint": joint,
                "benchmark1": solve_benchmark(scenario, "benchmark1"),
                "benchmark2": solve_benchmark(scenario, "benchmark2")}

@@ -11,9 +11,11 @@ Exit status: 0 if the returned point is feasible, 1 if not, 2 on bad input.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from casadi_uav import Scenario
+from casadi_uav.diagnosis import explain_failure
 from casadi_uav.io import ScenarioFileError, load_scenario
 from casadi_uav.sca import VARIANTS, solve_sca
 
@@ -27,7 +29,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--seed", type=int, default=0, help="scenario seed (default 0)")
     parser.add_argument("--t-move", type=float, default=None, help="moving time t, s")
     parser.add_argument("--scenario-file", default=None, help="scenario JSON (overrides --seed)")
-    parser.add_argument("--out", default=None, help="write the solution JSON here")
+    parser.add_argument("--out", default=os.path.join("results", "solve_sca.json"),
+                        help="solution JSON (default results/solve_sca.json)")
     parser.add_argument("--no-plot", action="store_true", help="do not draw the figures")
     parser.add_argument("--quick", action="store_true", help="few iterations (smoke test)")
     parser.add_argument("--variant", choices=VARIANTS, default="paper")
@@ -48,6 +51,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     caps = {"max_outer": QUICK_MAX_OUTER, "max_inner": QUICK_MAX_INNER} if args.quick else {}
     solution = solve_sca(scenario, variant=args.variant, **caps)
+    if not solution.ok:  # issue 7: a diagnosis in one or two lines, exit status 1
+        solution = explain_failure(solution, full=not args.quick)
     info = solution.info
     print(f"{'outer':>5s} {'energy [J]':>12s} {'feasible':>8s}")
     for i, (energy, ok) in enumerate(zip(info.get("outer_energies", []),
@@ -55,22 +60,20 @@ def main(argv: list[str] | None = None) -> int:
                                      start=1):
         print(f"{i:5d} {energy:12.6f} {str(ok):>8s}")
     print(solution.summary())
+    if isinstance(info.get("diagnosis"), dict):
+        print(info["diagnosis"]["message"])
     print(f"start: {info.get('start')}  outer loops: {info.get('outer_iterations')}  "
           f"conic solves: {solution.iterations}  status: {solution.solver_status}")
     if args.out:
         written = solution.save(args.out)  # a failed run never replaces an existing result
         print(f"wrote {written}")
-    if not args.no_plot:
-        try:
-            from casadi_uav import plotting
-        except ImportError:
-            plotting = None
-        draw = getattr(plotting, "plot_trajectory", None) if plotting else None
-        if draw is not None:
-            import matplotlib
+    if not args.no_plot and args.out:
+        from casadi_uav.plotting import plot_trajectories
 
-            matplotlib.use("Agg")
-            draw(solution)
+        base = os.path.splitext(args.out)[0]
+        for path in plot_trajectories(scenario, {solution.method: solution},
+                                      base + "_trajectory"):
+            print(f"wrote {path}")
     return 0 if solution.feasible else 1
 
 
