@@ -15,8 +15,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from casadi_uav import Scenario
-from casadi_uav.io import ScenarioFileError, load_scenario, write_csv, write_json
+from casadi_uav.io import ScenarioFileError, load_or_generate, write_csv, write_json
 from casadi_uav.sca import comparison_rows
 
 COLUMNS = ("method", "status", "energy", "feasible", "max_violation", "outer_iterations",
@@ -32,10 +31,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default=None, help="write the table (.csv or .json)")
     args = parser.parse_args(argv)
     try:
-        scenario = (load_scenario(args.scenario_file) if args.scenario_file
-                    else Scenario.generate(args.seed))
-        if args.t_move is not None:
-            scenario = scenario.replace(t_move=args.t_move)
+        scenario = load_or_generate(args.scenario_file, args.seed, t_move=args.t_move)
     except (ScenarioFileError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

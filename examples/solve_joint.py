@@ -45,9 +45,9 @@ def fail(message: str) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
-    from casadi_uav import Scenario, load_scenario
+
     from casadi_uav.diagnosis import explain_failure
-    from casadi_uav.io import ScenarioFileError
+    from casadi_uav.io import ScenarioFileError, load_or_generate
     from casadi_uav.joint import solve_benchmark, solve_joint
 
     starts = args.starts if args.starts is not None else (1 if args.quick else DEFAULT_STARTS)
@@ -56,12 +56,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.t_move is not None and not (math.isfinite(args.t_move) and args.t_move > 0):
         return fail(f"--t-move must be a finite number > 0, got {args.t_move}")
     try:
-        if args.scenario_file:
-            scenario = load_scenario(args.scenario_file)
-        else:
-            scenario = Scenario.generate(args.seed)
-        if args.t_move is not None:
-            scenario = scenario.replace(t_move=args.t_move)
+        scenario = load_or_generate(args.scenario_file, args.seed, t_move=args.t_move)
     except (ScenarioFileError, ValueError) as exc:
         return fail(str(exc))
 

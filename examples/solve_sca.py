@@ -14,9 +14,8 @@ import argparse
 import os
 import sys
 
-from casadi_uav import Scenario
 from casadi_uav.diagnosis import explain_failure
-from casadi_uav.io import ScenarioFileError, load_scenario
+from casadi_uav.io import ScenarioFileError, load_or_generate
 from casadi_uav.sca import VARIANTS, solve_sca
 
 #: Caps of --quick (smoke runs): outer and inner loops.
@@ -40,12 +39,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     try:
-        if args.scenario_file:
-            scenario = load_scenario(args.scenario_file)
-        else:
-            scenario = Scenario.generate(args.seed)
-        if args.t_move is not None:
-            scenario = scenario.replace(t_move=args.t_move)
+        scenario = load_or_generate(args.scenario_file, args.seed, t_move=args.t_move)
     except (ScenarioFileError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
