@@ -21,6 +21,10 @@ N_VALUES = [8] if QUICK else [8, 16, 32, 64, 128, 256]
 LARGE_SHAPES = [(4, 4, 8)] if QUICK else [(8, 8, 32)]
 #: Seeds of the scaling benchmarks.
 SCALING_SEEDS = [0] if QUICK else [0, 1, 2, 3, 4]
+#: Rounds of the repeated (fast, paper-size) timings.
+ROUNDS = 2 if QUICK else 20
+#: Seeds of the SCA vs joint NLP comparison at paper size.
+SCA_SEEDS = [0] if QUICK else [0, 1, 2]
 
 
 def pytest_configure(config):

@@ -2,8 +2,12 @@
 
 Usage::
 
+    python benchmarks/quality.py --out results/quality      # optional, ~3 min
     python -m pytest benchmarks --benchmark-json=results/benchmarks.json
     python benchmarks/make_performance_doc.py results/benchmarks.json [--out docs/performance.md]
+
+By default the quality study's summary (``results/quality.json``) and the hand-written
+``benchmarks/profile_notes.md`` are appended when they exist.
 
 The machine (CPU, cores, Python, CasADi/IPOPT versions) and the date come from the JSON that
 pytest-benchmark wrote in the same run. Targets of issue 6 are printed next to the medians;
@@ -29,6 +33,12 @@ TARGETS = {
     ("build_large", 32): 2.0,
     ("solve_large", 32): 10.0,
 }
+
+
+#: Files added to the doc by default (when they exist).
+HERE = os.path.dirname(os.path.abspath(__file__))
+DEFAULT_NOTES = os.path.join(HERE, "profile_notes.md")
+DEFAULT_QUALITY = os.path.join("results", "quality.json")
 
 
 def _median(bench: dict) -> float:
@@ -58,6 +68,7 @@ def build_markdown(data: dict) -> tuple[str, list[dict]]:
         if name.startswith("test_build_large"):
             kind = "build_large"
         info.update(name=name, kind=kind, median=_median(bench),
+                    min=float(bench["stats"]["min"]), max=float(bench["stats"]["max"]),
                     rounds=bench["stats"]["rounds"])
         rows.append(info)
 
@@ -74,30 +85,64 @@ def build_markdown(data: dict) -> tuple[str, list[dict]]:
     lines.append("")
     lines.append("## Paper size (K = M = 4, N = 8)")
     lines.append("")
-    lines.append("| benchmark | median | rounds | IPOPT iterations | target |")
-    lines.append("|---|---|---|---|---|")
+    lines.append("| benchmark | median | min | max | rounds | IPOPT iterations | target |")
+    lines.append("|---|---|---|---|---|---|---|")
     for row in rows:
-        if row.get("N") == 8 and row["kind"] in ("build", "cold_solve", "warm_step",
-                                                 "joint_e2e", "sca"):
-            lines.append(f"| {row['name']} | {_fmt(row['median'])} | {row['rounds']} | "
+        if row.get("N") == 8 and row.get("K") == 4 and row["kind"] in (
+                "build", "cold_solve", "warm_step", "joint_e2e", "sca"):
+            lines.append(f"| {row['name']} | {_fmt(row['median'])} | {_fmt(row['min'])} | "
+                         f"{_fmt(row['max'])} | {row['rounds']} | "
                          f"{row.get('iterations', '')} | "
                          f"{_target(row['kind'], 8, row['median'])} |")
-    sca = [r for r in rows if r["kind"] == "sca"]
-    joint = [r for r in rows if r["kind"] == "joint_e2e"]
-    if sca and joint:
-        ratio = sca[0]["median"] / joint[0]["median"]
+    sca = {r.get("seed", 0): r for r in rows if r["kind"] == "sca"}
+    joint = {r.get("seed", 0): r for r in rows if r["kind"] == "joint_e2e"}
+    common = sorted(set(sca) & set(joint))
+    if common:
         lines.append("")
-        lines.append(f"SCA (paper variant, to convergence) / joint NLP end-to-end on the same "
-                     f"scenario, same run: **{ratio:.1f}x** (target >= 10x: "
-                     f"{'met' if ratio >= 10 else 'MISSED'}). Energies: SCA "
-                     f"{sca[0].get('energy', float('nan')):.6g} J, joint "
-                     f"{joint[0].get('energy', float('nan')):.6g} J.")
+        lines.append("SCA (paper variant, to convergence) vs joint NLP end to end (solver "
+                     "built), same scenario, same run:")
+        lines.append("")
+        lines.append("| seed | SCA | joint NLP | ratio | SCA energy (J) | joint energy (J) |")
+        lines.append("|---|---|---|---|---|---|")
+        ratios = []
+        for seed in common:
+            ratio = sca[seed]["median"] / joint[seed]["median"]
+            ratios.append(ratio)
+            lines.append(f"| {seed} | {_fmt(sca[seed]['median'])} | "
+                         f"{_fmt(joint[seed]['median'])} | {ratio:.1f}x | "
+                         f"{sca[seed].get('energy', float('nan')):.6g} | "
+                         f"{joint[seed].get('energy', float('nan')):.6g} |")
+        lines.append("")
+        lines.append(f"Smallest ratio **{min(ratios):.1f}x**, median "
+                     f"{statistics.median(ratios):.1f}x (target >= 10x: "
+                     f"{'met' if min(ratios) >= 10 else 'MISSED'}).")
+    prof = [r for r in rows if r.get("ipopt_wall_time") is not None]
+    if prof:
+        lines.append("")
+        lines.append("### Where the time goes (last round of each benchmark)")
+        lines.append("")
+        lines.append("IPOPT call = `solver()` wall time; callbacks = CasADi's `t_wall_nlp_*` "
+                     "(function, gradient, Jacobian, Hessian evaluations); IPOPT internal = "
+                     "the difference (linear algebra, barrier/line search, interface copies); "
+                     "Python = benchmark median minus the solve time (start, parameters, "
+                     "Solution/evaluate).")
+        lines.append("")
+        lines.append("| benchmark | median | IPOPT call | callbacks | IPOPT internal | "
+                     "Python outside | iterations |")
+        lines.append("|---|---|---|---|---|---|---|")
+        for row in prof:
+            ipopt = float(row["ipopt_wall_time"])
+            cb = float(row.get("callback_wall_time") or 0.0)
+            py = row["median"] - float(row.get("solve_time") or ipopt)
+            lines.append(f"| {row['name']} | {_fmt(row['median'])} | {_fmt(ipopt)} | "
+                         f"{_fmt(cb)} | {_fmt(ipopt - cb)} | {_fmt(max(py, 0.0))} | "
+                         f"{row.get('iterations', '')} |")
     lines.append("")
     lines.append("## Scaling in N (K = M = 4, T = 60 s)")
     lines.append("")
-    lines.append("| N | build (median) | solve (median over seeds) | IPOPT iterations "
-                 "(per seed) | all succeeded | targets |")
-    lines.append("|---|---|---|---|---|---|")
+    lines.append("| N | build (median) | first build | solve (median over seeds) | IPOPT "
+                 "iterations (per seed) | all succeeded | targets |")
+    lines.append("|---|---|---|---|---|---|---|")
     by_n: dict[int, dict[str, list]] = defaultdict(lambda: defaultdict(list))
     for row in rows:
         if row["kind"] in ("build", "solve_N") and row.get("K") == 4:
@@ -113,21 +158,57 @@ def build_markdown(data: dict) -> tuple[str, list[dict]]:
         scaling.append({"N": n, "build": b, "solve": s,
                         "iterations": statistics.median(iters) if iters else float("nan")})
         targets = " ".join(t for t in (_target("build", n, b), _target("solve_N", n, s)) if t)
-        lines.append(f"| {n} | {_fmt(b) if builds else '-'} | {_fmt(s) if solves else '-'} | "
+        firsts = [r.get("first_build_time") for r in by_n[n]["build"]
+                  if r.get("first_build_time") is not None]
+        lines.append(f"| {n} | {_fmt(b) if builds else '-'} | "
+                     f"{_fmt(firsts[0]) if firsts else '-'} | "
+                     f"{_fmt(s) if solves else '-'} | "
                      f"{iters} | {'yes' if ok else 'NO'} | {targets} |")
     large = [r for r in rows if r["kind"] in ("build_large", "solve_large")]
     if large:
         lines.append("")
         lines.append("## Larger arrays")
         lines.append("")
-        lines.append("| benchmark | K | M | N | median | iterations | target |")
-        lines.append("|---|---|---|---|---|---|---|")
+        lines.append("| benchmark | K | M | N | median | first build | iterations | target |")
+        lines.append("|---|---|---|---|---|---|---|---|")
         for row in large:
+            first = row.get("first_build_time")
             lines.append(f"| {row['name']} | {row.get('K')} | {row.get('M')} | {row.get('N')} "
-                         f"| {_fmt(row['median'])} | {row.get('iterations', '')} | "
+                         f"| {_fmt(row['median'])} | {_fmt(first) if first else ''} | "
+                         f"{row.get('iterations', '')} | "
                          f"{_target(row['kind'], row.get('N'), row['median'])} |")
     lines.append("")
+    lines.append("Build medians are with the codegen cache warm (C callbacks already compiled, "
+                 "`casadi_uav.codegen`); \"first build\" is the first build of that shape in "
+                 "the benchmark process, which compiles when the cache is cold.")
+    lines.append("")
     return "\n".join(lines), scaling
+
+
+def quality_markdown(path: str) -> str:
+    """Section on the quality study (``benchmarks/quality.py``) from its JSON output."""
+    with open(path, encoding="utf-8") as fh:
+        data = json.load(fh)
+    s = data["summary"]
+    rows = data["rows"]
+    gaps = sorted(r["gap_to_best"] for r in rows)
+    vs_sca = sorted(r["rel_to_sca"] for r in rows if r["rel_to_sca"] == r["rel_to_sca"])
+    lines = ["## Quality at paper size (benchmarks/quality.py)", ""]
+    lines.append(f"Seeds 0-{s['seeds'] - 1}, single default start vs the best of "
+                 f"{s.get('starts', '?')} starts vs the SCA (paper variant). Single start: "
+                 f"IPOPT success {s['single_success']}/{s['seeds']}, max violation "
+                 f"{s['max_violation']:.1e}; within 1e-4 (relative) of the multi-start best "
+                 f"on **{s['within_gap_of_best']}/{s['seeds']}** (target >= "
+                 f"{s['required_within_gap']}); above the SCA's energy by more than 1e-6 on "
+                 f"seeds {s['seeds_above_sca']} (SCA feasible on {s['sca_feasible']}). "
+                 f"Targets {'met' if s['targets_met'] else 'MISSED'}.")
+    lines.append("")
+    if gaps:
+        lines.append(f"Largest gap to the multi-start best {gaps[-1]:.2e}; energy relative to "
+                     f"the SCA: median {statistics.median(vs_sca):+.3f}, worst "
+                     f"{vs_sca[-1]:+.3f} (negative = joint NLP lower).")
+        lines.append("")
+    return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -135,8 +216,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("json", help="pytest-benchmark JSON file")
     parser.add_argument("--out", default=os.path.join("docs", "performance.md"))
     parser.add_argument("--no-plot", action="store_true")
-    parser.add_argument("--append", default=None,
-                        help="markdown file whose text (profile, notes) is appended")
+    parser.add_argument("--quality", default=DEFAULT_QUALITY,
+                        help="JSON written by benchmarks/quality.py --out (summary is added; "
+                             f"default {DEFAULT_QUALITY} if it exists, '' for none)")
+    parser.add_argument("--append", default=DEFAULT_NOTES,
+                        help="markdown file whose text (profile, notes) is appended "
+                             f"(default {DEFAULT_NOTES} if it exists, '' for none)")
     args = parser.parse_args(argv)
     with open(args.json, encoding="utf-8") as fh:
         data = json.load(fh)
@@ -147,7 +232,11 @@ def main(argv: list[str] | None = None) -> int:
         folder = os.path.dirname(os.path.abspath(args.out))
         paths = plot_scaling(scaling, os.path.join(folder, "performance_scaling"))
         text += f"\n![time vs N]({os.path.basename(paths[0])})\n"
-    if args.append:
+    if args.quality and os.path.exists(args.quality):
+        text += "\n" + quality_markdown(args.quality)
+    elif args.quality and args.quality != DEFAULT_QUALITY:
+        parser.error(f"quality file {args.quality} not found")
+    if args.append and (args.append != DEFAULT_NOTES or os.path.exists(args.append)):
         with open(args.append, encoding="utf-8") as fh:
             text += "\n" + fh.read()
     from casadi_uav.io import atomic_write_text

@@ -8,8 +8,10 @@ asserted (timings are not unit tests).
 
 from __future__ import annotations
 
+import time
+
 import pytest
-from conftest import LARGE_SHAPES, N_VALUES, SCALING_SEEDS
+from conftest import LARGE_SHAPES, N_VALUES, ROUNDS, SCALING_SEEDS
 
 from casadi_uav import Scenario
 from casadi_uav.joint import JointNLP, get_solver, solve_joint
@@ -19,19 +21,40 @@ def _scenario(seed: int = 0, **overrides) -> Scenario:
     return Scenario.generate(seed, **overrides)
 
 
+def _profile(sol) -> dict:
+    """Where the last solve's time went (s): IPOPT call, of which NLP callbacks."""
+    return {"solve_time": sol.solve_time,
+            "ipopt_wall_time": sol.info.get("ipopt_wall_time"),
+            "callback_wall_time": sol.info.get("callback_wall_time"),
+            "start_strategy": sol.info.get("start_strategy")}
+
+
+def _first_build(K: int, M: int, N: int) -> float:
+    """Wall time of a first build in this process, s (compiles the C callbacks when the
+    codegen cache does not hold them yet; later builds load them)."""
+    t0 = time.perf_counter()
+    JointNLP(K, M, N)
+    return time.perf_counter() - t0
+
+
 @pytest.mark.parametrize("N", N_VALUES)
 def test_build(benchmark, N):
-    """Build time of the joint NLP (problem (14)) for K = M = 4."""
+    """Build time of the joint NLP (problem (14)) for K = M = 4 (codegen cache warm)."""
+    first = _first_build(4, 4, N)
     nlp = benchmark.pedantic(lambda: JointNLP(4, 4, N), rounds=3, iterations=1)
-    benchmark.extra_info.update(K=4, M=4, N=N, kind="build", nx=nlp.layout.nx)
+    benchmark.extra_info.update(K=4, M=4, N=N, kind="build", nx=nlp.layout.nx,
+                                first_build_time=first, codegen=nlp.codegen,
+                                expand=nlp.expand)
 
 
 @pytest.mark.parametrize("shape", LARGE_SHAPES, ids=lambda s: "K{}-M{}-N{}".format(*s))
 def test_build_large(benchmark, shape):
-    """Build time for larger arrays."""
+    """Build time for larger arrays (codegen cache warm)."""
     K, M, N = shape
-    benchmark.pedantic(lambda: JointNLP(K, M, N), rounds=3, iterations=1)
-    benchmark.extra_info.update(K=K, M=M, N=N, kind="build")
+    first = _first_build(K, M, N)
+    nlp = benchmark.pedantic(lambda: JointNLP(K, M, N), rounds=3, iterations=1)
+    benchmark.extra_info.update(K=K, M=M, N=N, kind="build", first_build_time=first,
+                                codegen=nlp.codegen, expand=nlp.expand)
 
 
 def test_cold_solve_paper(benchmark):
@@ -39,11 +62,12 @@ def test_cold_solve_paper(benchmark):
     scenario = _scenario(0)
     get_solver(4, 4, 8)
     get_solver(4, 4, 8, True)
-    sol = benchmark.pedantic(lambda: solve_joint(scenario), rounds=10, iterations=1,
+    sol = benchmark.pedantic(lambda: solve_joint(scenario), rounds=ROUNDS, iterations=1,
                              warmup_rounds=1)
     assert sol.status == "success"
     benchmark.extra_info.update(K=4, M=4, N=8, kind="cold_solve", iterations=sol.iterations,
-                                energy=sol.energy, status=sol.status)
+                                energy=sol.energy, status=sol.status,
+                                **_profile(sol))
 
 
 def test_warm_sweep_step(benchmark):
@@ -52,11 +76,11 @@ def test_warm_sweep_step(benchmark):
     previous = solve_joint(base)
     target = base.replace(t_move=1.0)
     solve_joint(target, warm_start=previous)  # build the warm-start solver outside timing
-    sol = benchmark.pedantic(lambda: solve_joint(target, warm_start=previous), rounds=10,
+    sol = benchmark.pedantic(lambda: solve_joint(target, warm_start=previous), rounds=ROUNDS,
                              iterations=1)
     assert sol.ok
     benchmark.extra_info.update(K=4, M=4, N=8, kind="warm_step", iterations=sol.iterations,
-                                energy=sol.energy, status=sol.status)
+                                energy=sol.energy, status=sol.status, **_profile(sol))
 
 
 @pytest.mark.scaling
@@ -70,7 +94,8 @@ def test_solve_scaling_N(benchmark, N, seed):
     sol = benchmark.pedantic(lambda: solve_joint(scenario), rounds=1, iterations=1)
     benchmark.extra_info.update(K=4, M=4, N=N, seed=seed, kind="solve_N",
                                 iterations=sol.iterations, energy=sol.energy,
-                                status=sol.status, solver_status=sol.solver_status)
+                                status=sol.status, solver_status=sol.solver_status,
+                                **_profile(sol))
     assert sol.ok, sol.solver_status
 
 
@@ -83,5 +108,5 @@ def test_solve_large(benchmark, shape):
     get_solver(K, M, N, True)
     sol = benchmark.pedantic(lambda: solve_joint(scenario), rounds=1, iterations=1)
     benchmark.extra_info.update(K=K, M=M, N=N, kind="solve_large", iterations=sol.iterations,
-                                energy=sol.energy, status=sol.status)
+                                energy=sol.energy, status=sol.status, **_profile(sol))
     assert sol.ok, sol.solver_status

@@ -34,6 +34,12 @@ symbolic per-slot Jacobian/Hessian (SX, built once per (K, M)) are mapped over t
 scattered into the global sparse matrices by constant selection matrices, plus the analytic
 terms of the propulsion/speed couplings in q. This is the same derivative CasADi's AD gives
 (tested), about 50x cheaper per evaluation than MX colouring through the map at K = M = 8.
+These two callbacks are compiled to C (:mod:`casadi_uav.codegen`, cached on disk) when a
+compiler is available; small problems also expand the NLP functions to SX.
+
+Default start (one joint IPOPT solve, see :func:`_pipeline`): the straight line with
+X[n] = (START_TRACE_X / M) I and P = START_POWER; a fixed-trajectory first stage is used only
+as a fallback. Timings, profile and the experiments behind these choices: docs/performance.md.
 """
 
 from __future__ import annotations
@@ -47,6 +53,7 @@ import casadi as ca
 import numpy as np
 
 from .channel import channel_coefficients, real_embedding
+from .codegen import codegen_enabled, compiled_function
 from .scenario import Scenario
 from .solution import Solution
 from .trajectories import TRAJECTORIES, random_trajectory, straight_line
@@ -73,6 +80,12 @@ DEFAULT_IPOPT_OPTIONS: dict[str, Any] = {
     "max_iter": 3000,
     "mu_strategy": "adaptive",
     "honor_original_bounds": "yes",
+    # No relaxation of the bounds P >= 0, E >= 0 (IPOPT's default relaxes them by 1e-8):
+    # measured on seeds 0-49 of the paper scenario, same iterations, bound violations 0.
+    "bound_relax_factor": 0.0,
+    # Skip IPOPT's residual check of each KKT solve: measured on seeds 0-49 of the paper
+    # scenario, identical iterations, energies and violations, ~10 % less time per solve.
+    "fast_step_computation": "yes",
     "print_level": 0,
     "sb": "yes",
 }
@@ -89,10 +102,19 @@ WARM_START_OPTIONS: dict[str, Any] = {
 #: Eigenvalues of X[n] above RANK_REL_TOL * max(1, largest) count towards its rank.
 RANK_REL_TOL = 1e-6
 #: Trace of each X[n] in the default start, W (V = 0 is degenerate: start full rank).
-START_TRACE_X = 0.05
+#: 0.01 W measured best of {0.01, 0.05, 0.2} W on seeds 0-49 (paper size: median 33
+#: iterations, never above the old fixed-stage pipeline's energy by > 1e-4); scaling it
+#: with 1/N (energy per slot ~ 1/N) or using 0.001-0.003 W cost iterations at N = 32-128
+#: (only N = 256 gained on some seeds; measured, docs/performance.md).
+START_TRACE_X = 0.01
 #: Trace of X[n] given to slots with X[n] = 0 when a joint solve starts from a fixed-trajectory
 #: optimum, W.
 START_JITTER = 1e-4
+#: Largest NLP (number of variables) whose functions are expanded from MX to SX by default
+#: (measured: halves the callback time at paper size, for +0.09 s build; the expansion's
+#: build time grows with N: +0.47 s at N = 32, +1.0 s at N = 64, +5.4 s at K = M = 8,
+#: N = 32, so larger problems keep MX).
+EXPAND_MAX_VARIABLES = 1000
 #: Device power of the default start, W.
 START_POWER = 0.01
 #: Lower bound of the lifted interference ratio y (> -1 keeps log(1 + SINR) defined; y >= 0 at
@@ -337,6 +359,15 @@ class JointNLP:
         used for the benchmarks).
     ipopt_options : dict, optional
         IPOPT options overriding :data:`DEFAULT_IPOPT_OPTIONS` (e.g. ``{"max_iter": 1}``).
+    expand : bool, optional
+        Expand the NLP functions and the derivative functions from MX to SX (cheaper
+        evaluations, longer build). Default: only when the NLP has at most
+        :data:`EXPAND_MAX_VARIABLES` variables.
+    codegen : bool, optional
+        Compile the constraint Jacobian and Lagrangian Hessian callbacks to C
+        (:mod:`casadi_uav.codegen`, cached on disk; the first build of a shape compiles,
+        ~1-3 s). Default: when a C compiler is available and ``CASADI_UAV_CODEGEN`` is not
+        ``0``. Falls back to the uncompiled functions on any compile failure.
 
     Attributes
     ----------
@@ -347,14 +378,30 @@ class JointNLP:
     """
 
     def __init__(self, K: int, M: int, N: int, fixed_trajectory: bool = False,
-                 ipopt_options: dict | None = None) -> None:
+                 ipopt_options: dict | None = None, expand: bool | None = None,
+                 codegen: bool | None = None) -> None:
         self.layout = _Layout(int(K), int(M), int(N), bool(fixed_trajectory))
         self.K, self.M, self.N = self.layout.K, self.layout.M, self.layout.N
         self.fixed_trajectory = self.layout.fixed
         self.ipopt_options = dict(DEFAULT_IPOPT_OPTIONS)
         self.ipopt_options.update(ipopt_options or {})
+        if expand is None:
+            expand = self.layout.nx <= EXPAND_MAX_VARIABLES
+        self.expand = bool(expand)
         t0 = time.perf_counter()
         self._build_problem()
+        # Derivative callbacks (shared by the cold and warm solvers): compiled C if possible,
+        # else SX (expand) or MX.
+        self.codegen = False
+        if codegen_enabled() if codegen is None else codegen:
+            jac_c = compiled_function(self._jac_g)
+            hess_c = compiled_function(self._hess_lag)
+            if jac_c is not None and hess_c is not None:
+                self._jac_g, self._hess_lag = jac_c, hess_c
+                self.codegen = True
+        if self.expand and not self.codegen:
+            self._jac_g = self._jac_g.expand()
+            self._hess_lag = self._hess_lag.expand()
         self._cold = self._make_solver(self.ipopt_options)
         self.build_time = time.perf_counter() - t0
         self._warm: ca.Function | None = None
@@ -393,7 +440,7 @@ class JointNLP:
             par = slot_par
         glob = ca.vertcat(ca.vec(devices), R, scal)
 
-        c, wpt_energy, _, harvested, _ = slot_map(Z, par, glob)
+        c, _, _, harvested, _ = slot_map(Z, par, glob)
         bits_fraction = ca.sum2(c[:K, :])  # (14a) / R_k
         E_prev = ca.horzcat(ca.MX.zeros(K, 1), E[:, : N - 1])
         energy_res = E - E_prev + c[3 * K: 4 * K, :]  # (14b) as a state
@@ -401,7 +448,11 @@ class JointNLP:
         step = q_full[:, 1:] - q_full[:, :-1]
         step2 = ca.sum1(step**2)  # ||q[n+1]-q[n]||^2 of the N + 1 flights
         propulsion = tau * ca.sum2(step2) / t_move**2  # (12)
-        objective = propulsion + ca.sum2(wpt_energy)  # (14)
+        # (14); the WPT energy (T/N)(1 + kappa) sum_n trace X[n] (13) written directly in S
+        # (= the slot map's wpt_energy output) so that evaluating f and grad f does not
+        # evaluate the whole slot map (measured: nlp_f + nlp_grad_f 0.29 s of a 1.1 s solve
+        # at N = 128 before).
+        objective = propulsion + dt * (1.0 + kappa) * ca.sumsqr(S)
         g = [bits_fraction, ca.vec(c[K: 2 * K, :]), ca.vec(c[2 * K: 3 * K, :]),
              ca.vec(energy_res), ca.vec(c[4 * K, :])]
         speed_scale = 1.0 / (v_max * t_move) ** 2
@@ -536,7 +587,8 @@ class JointNLP:
         nlp = {"x": self._x, "p": self._p, "f": self._f, "g": self._g}
         opts = {"ipopt." + k: v for k, v in options.items()}
         opts.update({"print_time": False, "record_time": True, "error_on_fail": False,
-                     "jac_g": self._jac_g, "hess_lag": self._hess_lag})
+                     "jac_g": self._jac_g, "hess_lag": self._hess_lag,
+                     "expand": self.expand})
         solver = ca.nlpsol("joint_nlp", "ipopt", nlp, opts)
         _BUILD_COUNT += 1
         return solver
@@ -633,7 +685,9 @@ class JointNLP:
         Solution
             ``status`` from :func:`casadi_uav.solution.verdict`; IPOPT's ``return_status`` in
             ``solver_status``; primal/dual vectors in ``info["nlp_x"]``, ``"nlp_lam_x"``,
-            ``"nlp_lam_g"``; ``info["marginal_bit_cost"]`` (J/bit) and ``info["x_rank"]``.
+            ``"nlp_lam_g"``; ``info["marginal_bit_cost"]`` (J/bit) and ``info["x_rank"]``;
+            ``info["ipopt_wall_time"]`` (s, IPOPT call) and ``info["callback_wall_time"]``
+            (s, of which in the NLP function/derivative evaluations).
         """
         self._check(scenario)
         p = self.parameters(scenario, q_fixed)
@@ -662,6 +716,10 @@ class JointNLP:
             fixed_trajectory=self.fixed_trajectory, warm_started=warm,
             marginal_bit_cost=(-lam_g[gs["bits"]] / scenario.R).tolist(),
             x_rank=numerical_rank(X),
+            # profile of this solve (s): IPOPT's wall time, of which in the NLP callbacks
+            ipopt_wall_time=float(stats.get("t_wall_total", math.nan)),
+            callback_wall_time=float(sum(v for k, v in stats.items()
+                                         if k.startswith("t_wall_nlp"))),
         )
         status = "success" if (bool(stats.get("success", False)) and finite) else "feasible"
         sol = Solution(scenario=scenario, method=method, q=q, P=P, X=X, status=status,
@@ -757,19 +815,19 @@ def _better(a: Solution | None, b: Solution) -> Solution:
     return b if b.energy < a.energy else a
 
 
-def _pipeline(scenario: Scenario, q0: np.ndarray, ipopt_options: dict | None,
-              start_name: str) -> Solution:
-    """Default start: fixed-trajectory solve on q0, then the joint NLP from its primal point.
+def _fixed_stage_pipeline(scenario: Scenario, q0: np.ndarray, ipopt_options: dict | None,
+                          start_name: str) -> Solution:
+    """Fallback start: fixed-trajectory solve on q0, then the joint NLP from its primal point.
 
     The joint solve is a cold IPOPT start (no multipliers) from the fixed-trajectory optimum,
     with slots where X[n] = 0 given a small full-rank factor (trace X = START_JITTER W), since
-    V = 0 is a degenerate point of X = V V^H. Measured on seeds 0-49 of the paper scenario this
-    beat both a direct cold start and a dual warm start from the fixed stage (see report).
-    If the fixed stage fails, the joint NLP starts from :meth:`JointNLP.default_x0` on q0.
+    V = 0 is a degenerate point of X = V V^H. If the fixed stage fails, the joint NLP starts
+    from :meth:`JointNLP.default_x0` on q0.
     """
     fixed = solve_fixed_trajectory(scenario, q0, ipopt_options=ipopt_options)
     nlp = _nlp_for(scenario, False, ipopt_options)
-    info = {"start": start_name, "fixed_stage_status": fixed.solver_status,
+    info = {"start": start_name, "start_strategy": "fixed_stage",
+            "fixed_stage_status": fixed.solver_status,
             "fixed_stage_iterations": fixed.iterations}
     if fixed.ok:
         x0 = nlp.encode(scenario, q0, fixed.P, fixed.X, jitter=START_JITTER)
@@ -779,6 +837,29 @@ def _pipeline(scenario: Scenario, q0: np.ndarray, ipopt_options: dict | None,
     sol.iterations += fixed.iterations
     sol.solve_time += fixed.solve_time
     return sol
+
+
+def _pipeline(scenario: Scenario, q0: np.ndarray, ipopt_options: dict | None,
+              start_name: str) -> Solution:
+    """One start: the joint NLP directly from :meth:`JointNLP.default_x0` on q0; only if
+    IPOPT does not succeed, the fixed-stage pipeline (:func:`_fixed_stage_pipeline`) too, and
+    the better of the two is returned (iterations and solve times add up).
+
+    Measured on seeds 0-49 of the paper scenario: the direct start needs a median 33 IPOPT
+    iterations (max 60) against 65 (max 242) for the fixed-stage pipeline, succeeds on 50/50,
+    and its energy is never above the pipeline's by more than 3e-9 (relative).
+    """
+    nlp = _nlp_for(scenario, False, ipopt_options)
+    sol = nlp.run(scenario, nlp.default_x0(scenario, q0),
+                  info={"start": start_name, "start_strategy": "direct"})
+    if sol.status == "success":
+        return sol
+    fallback = _fixed_stage_pipeline(scenario, q0, ipopt_options, start_name)
+    best = _better(sol, fallback)
+    best.iterations = sol.iterations + fallback.iterations
+    best.solve_time = sol.solve_time + fallback.solve_time
+    best.info["direct_status"] = sol.solver_status
+    return best
 
 
 def solve_joint(scenario: Scenario, *, warm_start: Solution | None = None, starts: int = 1,

@@ -35,7 +35,8 @@ def main(argv: list[str] | None = None) -> int:
         iterations.append(sol.iterations)
         worst_violation = max(worst_violation, sol.max_violation)
         print(f"seed {seed:3d}  {sol.status:>8s}  {sol.solver_status:<28s} "
-              f"iters {sol.iterations:5d}  E = {sol.energy:.6f} J  viol = {sol.max_violation:.1e}")
+              f"iters {sol.iterations:5d}  E = {sol.energy:.6f} J  viol = {sol.max_violation:.1e}"
+              f"  start {sol.info.get('start_strategy', '?')}")
         if sol.status != "success":
             failures.append(seed)
     wall = time.perf_counter() - t0

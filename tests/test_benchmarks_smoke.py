@@ -1,10 +1,13 @@
 """Run every benchmark once at its smallest size, so the benchmark suite cannot rot.
 
-Timings are not asserted (``--benchmark-disable`` runs each benchmark body once).
+Timings are not asserted (quick mode: smallest sizes, 2 rounds; the JSON written is the one
+``make_performance_doc.py`` reads). The doc generator and the
+quality study (``benchmarks/quality.py --quick``) run on their smallest inputs too.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -12,15 +15,61 @@ import sys
 import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+#: Wall-time cap of each subprocess, s (a hang fails the test instead of blocking the run).
+SUBPROCESS_TIMEOUT = 900
+#: Benchmarks of the quick run (every benchmark at its smallest size).
+EXPECTED_BENCHMARKS = 8
+#: Seeds of ``quality.py --quick``.
+QUICK_QUALITY_SEEDS = 3
+
+
+def _run(args: list[str], tmp_path) -> subprocess.CompletedProcess:
+    env = dict(os.environ, CASADI_UAV_BENCH_QUICK="1", MPLBACKEND="Agg",
+               OMP_NUM_THREADS="1")
+    return subprocess.run([sys.executable, *args], cwd=ROOT, env=env, capture_output=True,
+                          text=True, timeout=SUBPROCESS_TIMEOUT)
 
 
 @pytest.mark.slow
-def test_benchmarks_run_at_smallest_size(tmp_path):
-    env = dict(os.environ, CASADI_UAV_BENCH_QUICK="1", MPLBACKEND="Agg")
-    proc = subprocess.run(
-        [sys.executable, "-m", "pytest", "benchmarks", "-q", "--benchmark-disable", "-p",
-         "no:cacheprovider"],
-        cwd=ROOT, env=env, capture_output=True, text=True, timeout=900,
-    )
+def test_benchmarks_and_doc_at_smallest_size(tmp_path):
+    results = tmp_path / "bench.json"
+    proc = _run(["-m", "pytest", "benchmarks", "-q", "-p", "no:cacheprovider",
+                 f"--benchmark-json={results}"], tmp_path)
     assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-2000:]
-    assert " passed" in proc.stdout
+    assert f"{EXPECTED_BENCHMARKS} passed" in proc.stdout, proc.stdout[-2000:]
+    data = json.loads(results.read_text())
+    kinds = {b["extra_info"].get("kind") for b in data["benchmarks"]}
+    assert {"build", "cold_solve", "warm_step", "solve_N", "solve_large", "sca",
+            "joint_e2e"} <= kinds
+    doc = tmp_path / "performance.md"
+    notes = tmp_path / "notes.md"
+    notes.write_text("## Hand-written notes\n")  # replaces the default profile notes
+    proc = _run([os.path.join("benchmarks", "make_performance_doc.py"), str(results),
+                 "--out", str(doc), "--append", str(notes), "--quality", ""], tmp_path)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    text = doc.read_text()
+    for heading in ("## Paper size", "## Scaling in N", "## Larger arrays",
+                    "### Where the time goes", "## Hand-written notes"):
+        assert heading in text
+    assert (tmp_path / "performance_scaling.png").exists()
+
+
+@pytest.mark.slow
+def test_quality_study_quick(tmp_path):
+    stem = tmp_path / "quality"
+    proc = _run([os.path.join("benchmarks", "quality.py"), "--quick", "--out", str(stem)],
+                tmp_path)
+    assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-2000:]
+    data = json.loads((tmp_path / "quality.json").read_text())
+    assert len(data["rows"]) == QUICK_QUALITY_SEEDS
+    assert data["summary"]["targets_met"] is True
+    assert data["summary"]["single_success"] == QUICK_QUALITY_SEEDS
+    doc = tmp_path / "performance.md"
+    results = tmp_path / "empty.json"
+    results.write_text(json.dumps({"benchmarks": []}))
+    proc = _run([os.path.join("benchmarks", "make_performance_doc.py"), str(results),
+                 "--out", str(doc), "--no-plot", "--append", "",
+                 "--quality", str(tmp_path / "quality.json")],
+                tmp_path)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "## Quality at paper size" in doc.read_text()

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from casadi_uav import Scenario, Solution, evaluate, joint
+from casadi_uav import Scenario, Solution, codegen, evaluate, joint
 from casadi_uav.trajectories import benchmark2, straight_line
 
 #: Relative agreement of the CasADi expressions with the NumPy evaluator.
@@ -22,7 +22,13 @@ ABS_TOL_ENERGY = 1e-9
 REL_TOL_OPTIMUM = 1e-7
 #: Seeds of the robustness check and the number of IPOPT successes required.
 ROBUSTNESS_SEEDS = range(50)
-ROBUSTNESS_MIN_SUCCESS = 49
+ROBUSTNESS_MIN_SUCCESS = 50
+#: IPOPT iterations of the default start on paper seed 0 must stay below this (measured 38;
+#: the fixed-stage pipeline it replaced took 77).
+MAX_ITERATIONS_PAPER_SEED0 = 60
+#: Relative agreement of the direct start and the fixed-stage fallback on the paper seeds
+#: where both reach the same optimum (measured <= 3e-9 on seeds 0-49).
+REL_TOL_SAME_OPTIMUM = 1e-6
 
 
 @pytest.fixture(scope="module")
@@ -82,7 +88,96 @@ def test_custom_derivatives_match_casadi_ad():
                                    rtol=REL_TOL_EXPRESSIONS, atol=1e-12)
 
 
+def test_expanded_and_mx_solvers_agree():
+    """expand=True (SX functions) and expand=False (MX) give the same derivatives and
+    the same IPOPT iterates (same problem, same arithmetic up to round-off)."""
+    scenario = Scenario.generate(4, N=5)
+    rng = np.random.default_rng(3)
+    sx = joint.JointNLP(4, 4, 5, expand=True, codegen=False)
+    mx = joint.JointNLP(4, 4, 5, expand=False, codegen=False)
+    assert sx.expand and not mx.expand and not sx.codegen
+    x = rng.uniform(0.1, 1.0, sx.layout.nx)
+    p = sx.parameters(scenario)
+    lam_g = rng.normal(size=sx.layout.ng)
+    import casadi as ca
+
+    for a, b in ((sx._jac_g(x, p)[1], mx._jac_g(x, p)[1]),
+                 (sx._hess_lag(x, p, 0.3, lam_g), mx._hess_lag(x, p, 0.3, lam_g))):
+        np.testing.assert_allclose(np.array(ca.densify(a)), np.array(ca.densify(b)),
+                                   rtol=REL_TOL_EXPRESSIONS, atol=1e-12)
+    q0 = straight_line(scenario)
+    sol_sx = sx.run(scenario, sx.default_x0(scenario, q0))
+    sol_mx = mx.run(scenario, mx.default_x0(scenario, q0))
+    assert sol_sx.status == sol_mx.status == "success"
+    assert sol_sx.energy == pytest.approx(sol_mx.energy, rel=REL_TOL_OPTIMUM)
+
+
+@pytest.mark.skipif(not codegen.codegen_enabled(), reason="no C compiler")
+def test_compiled_derivatives_equal_uncompiled():
+    """The C-compiled Jacobian/Hessian callbacks (casadi_uav.codegen) equal the MX ones."""
+    import casadi as ca
+
+    scenario = Scenario.generate(5, N=6)
+    rng = np.random.default_rng(5)
+    for fixed in (False, True):
+        compiled = joint.JointNLP(4, 4, 6, fixed_trajectory=fixed, codegen=True)
+        plain = joint.JointNLP(4, 4, 6, fixed_trajectory=fixed, codegen=False, expand=False)
+        assert compiled.codegen and not plain.codegen
+        x = rng.uniform(0.1, 1.0, compiled.layout.nx)
+        p = compiled.parameters(scenario, rng.uniform(-1, 1, (6, 2)) if fixed else None)
+        lam_g = rng.normal(size=compiled.layout.ng)
+        for a, b in ((compiled._jac_g(x, p)[1], plain._jac_g(x, p)[1]),
+                     (compiled._hess_lag(x, p, 0.4, lam_g), plain._hess_lag(x, p, 0.4, lam_g))):
+            np.testing.assert_allclose(np.array(ca.densify(a)), np.array(ca.densify(b)),
+                                       rtol=REL_TOL_EXPRESSIONS, atol=1e-12)
+
+
+def test_codegen_can_be_disabled(monkeypatch):
+    import casadi as ca
+
+    monkeypatch.setenv("CASADI_UAV_CODEGEN", "0")
+    assert not codegen.codegen_enabled()
+    x = ca.SX.sym("x")
+    assert codegen.compiled_function(ca.Function("square", [x], [x**2])) is None
+    assert not joint.JointNLP(4, 4, 3).codegen
+
+
+def test_expand_default_follows_problem_size():
+    small = joint.JointNLP(4, 4, 8, codegen=False)  # 400 variables
+    assert small.expand and small.layout.nx <= joint.EXPAND_MAX_VARIABLES
+    assert not joint.JointNLP(4, 4, 32, codegen=False).expand  # 1600 > EXPAND_MAX_VARIABLES
+
+
 # ------------------------------------------------------------------------ paper scenario
+def test_default_start_is_direct_and_short(paper, paper_joint):
+    assert paper_joint.info["start_strategy"] == "direct"
+    assert paper_joint.status == "success"
+    assert paper_joint.iterations <= MAX_ITERATIONS_PAPER_SEED0
+    assert "fixed_stage_iterations" not in paper_joint.info
+    timing = paper_joint.info
+    assert 0.0 <= timing["callback_wall_time"] <= timing["ipopt_wall_time"]
+
+
+@pytest.mark.parametrize("seed", [0, 10])
+def test_direct_start_matches_fixed_stage_pipeline(seed):
+    """The fixed-stage pipeline (fallback) reaches the direct start's optimum (or worse)."""
+    scenario = Scenario.generate(seed)
+    direct = joint.solve_joint(scenario)
+    staged = joint._fixed_stage_pipeline(scenario, straight_line(scenario), None, "default")
+    assert staged.status == direct.status == "success"
+    assert staged.info["start_strategy"] == "fixed_stage"
+    assert staged.iterations > staged.info["fixed_stage_iterations"] > 0
+    assert direct.energy <= staged.energy * (1 + REL_TOL_SAME_OPTIMUM)
+
+
+def test_failed_direct_start_falls_back_to_fixed_stage(paper):
+    """When the direct start does not succeed, the fallback runs and iterations add up."""
+    sol = joint.solve_joint(paper, ipopt_options={"max_iter": 3})
+    assert sol.info["direct_status"] == "Maximum_Iterations_Exceeded"
+    # direct (3) + fixed stage (3) + joint from the fixed stage (3)
+    assert sol.iterations == 9
+    assert sol.status != "success"
+
 @pytest.mark.parametrize("t_move", [0.5, 1.0, 2.0])
 def test_joint_beats_both_benchmarks(paper, t_move):
     scenario = paper.replace(t_move=t_move)
