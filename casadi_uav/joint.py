@@ -54,6 +54,7 @@ import numpy as np
 
 from .channel import channel_coefficients, real_embedding
 from .codegen import codegen_enabled, compiled_function
+from .diagnosis import certified_short_devices, explain_failure, trajectory_possible
 from .scenario import Scenario
 from .solution import Solution
 from .trajectories import TRAJECTORIES, random_trajectory, straight_line
@@ -891,11 +892,13 @@ def solve_joint(scenario: Scenario, *, warm_start: Solution | None = None, start
     """
     if starts < 1:
         raise ValueError(f"starts = {starts!r} must be >= 1")
+    if _certified_infeasible(scenario):
+        return _not_started(scenario, "joint")
     nlp = _nlp_for(scenario, False, ipopt_options)
     if warm_start is not None:
         x0, lam_x0, lam_g0 = _warm_vectors(nlp, scenario, warm_start, None)
-        return nlp.run(scenario, x0, lam_x0=lam_x0, lam_g0=lam_g0,
-                       info={"start": "warm_start"})
+        return explain_failure(nlp.run(scenario, x0, lam_x0=lam_x0, lam_g0=lam_g0,
+                                       info={"start": "warm_start"}))
     q_default = straight_line(scenario) if q0 is None else np.asarray(q0, float)
     best = _pipeline(scenario, q_default, ipopt_options,
                      "default" if q0 is None else "q0")
@@ -911,7 +914,21 @@ def solve_joint(scenario: Scenario, *, warm_start: Solution | None = None, start
         best.info["starts"] = starts
         best.info["total_iterations"] = total_iters
         best.info["total_solve_time"] = total_time
-    return best
+    return explain_failure(best)  # "infeasible" only when the certified bound proves it
+
+
+def _certified_infeasible(scenario: Scenario) -> bool:
+    """True when :mod:`casadi_uav.diagnosis` proves (14) infeasible without solving."""
+    return bool(certified_short_devices(scenario)) or not trajectory_possible(scenario)
+
+
+def _not_started(scenario: Scenario, method: str) -> Solution:
+    """Status "infeasible" with the certified diagnosis; IPOPT is not run (issue 7)."""
+    N, K, M = scenario.N, scenario.K, scenario.M
+    return explain_failure(Solution(
+        scenario=scenario, method=method, q=straight_line(scenario), P=np.zeros((N, K)),
+        X=np.zeros((N, M, M), complex), status="failed",
+        solver_status="not started: certified infeasible"))
 
 
 def solve_fixed_trajectory(scenario: Scenario, q: np.ndarray, *,

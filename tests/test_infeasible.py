@@ -59,3 +59,21 @@ def test_cli_prints_diagnosis_and_exits_1(impossible_file, tmp_path):
     assert proc.returncode == 1, proc.stdout + proc.stderr
     assert "Infeasible (certified)" in proc.stdout
     assert "Traceback" not in proc.stderr
+
+
+def test_joint_certified_infeasible_is_not_solved_and_has_diagnosis():
+    from casadi_uav.joint import solve_joint
+
+    sol = solve_joint(Scenario.generate(0, R=IMPOSSIBLE_R_BITS))
+    assert sol.status == "infeasible"
+    assert sol.solver_status == "not started: certified infeasible"
+    assert sol.info["infeasibility_certified"] is True
+    assert sol.info["diagnosis"]["devices_short"] == [0, 1, 2, 3]
+
+
+def test_joint_feasible_scenario_is_not_touched_by_the_diagnosis():
+    from casadi_uav.joint import solve_joint
+
+    sol = solve_joint(Scenario.generate(0))
+    assert sol.status == "success"
+    assert "diagnosis" not in sol.info
