@@ -139,7 +139,9 @@ def complex_from_json(obj: Any, name: str = "array") -> np.ndarray:
     if re.shape != im.shape:
         raise ValueError(f"field '{name}': real part has shape {re.shape} but imaginary part "
                          f"{im.shape}")
-    return re + 1j * im
+    out = np.empty(re.shape, complex)  # (re + 1j * im would turn inf * 0j into NaN)
+    out.real, out.imag = re, im
+    return out
 
 
 def _numeric_array(value: Any, name: str) -> np.ndarray:

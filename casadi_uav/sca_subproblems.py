@@ -232,6 +232,8 @@ def _solve(problem: cp.Problem, options: dict, variables: dict, first: int = 0
         try:
             with warnings.catch_warnings():  # "inaccurate" is recorded in the status instead
                 warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+                # cvxpy's own complex2real step warns for 1 x 1 Hermitian variables (M = 1)
+                warnings.filterwarnings("ignore", message="Initializing a Constant with a nest")
                 problem.solve(**attempts[attempt])
             status = str(problem.status)
         except cp.error.SolverError as exc:
