@@ -750,8 +750,9 @@ def explain_failure(solution: Solution, *, full: bool = False, **diagnose_option
 
     * infeasibility certified -> status ``"infeasible"`` (:func:`infeasible_solution`), with
       the solver's own status and the attempted point kept;
-    * the full diagnosis found a point meeting every demand -> that verified point is
-      returned (method name kept, ``info["recovered_by_diagnosis"] = True``);
+    * the full diagnosis found a point meeting every demand -> the scenario is feasible and
+      this method failed on it: the result stays ``"failed"``, ``info["diagnosis_point"]``
+      names the method, energy and status of the verified point (never relabelled);
     * otherwise the original status (``"failed"``) stays: nothing is proved;
       ``info["diagnosis"]`` says what is known.
 
@@ -776,16 +777,14 @@ def explain_failure(solution: Solution, *, full: bool = False, **diagnose_option
         diagnosis = diagnose(scenario, budget_solves=0, search_solves=0, attempted=solution,
                              tol=solution.tol)
     if diagnosis.feasible and diagnosis.best is not None:
+        # Another solver found a point meeting every demand: the scenario is feasible, this
+        # method failed on it. Keep the method's own (failed) result; say where the point is.
         best = diagnosis.best
-        recovered = Solution(scenario=scenario, method=solution.method, q=best.q, P=best.P,
-                             X=best.X, status=best.status, solver_status=best.solver_status,
-                             iterations=solution.iterations + best.iterations,
-                             build_time=solution.build_time,
-                             solve_time=solution.solve_time + best.solve_time,
-                             info=dict(best.info), tol=solution.tol)
-        recovered.info["recovered_by_diagnosis"] = True
-        recovered.info["first_attempt_status"] = solution.solver_status
-        return recovered
+        solution.info["diagnosis"] = diagnosis.to_dict()
+        solution.info["infeasibility_certified"] = False
+        solution.info["diagnosis_point"] = {"method": best.method, "energy": best.energy,
+                                            "status": best.status}
+        return solution
     if diagnosis.certified:
         return infeasible_solution(scenario, solution.method, diagnosis,
                                    solver_status=solution.solver_status, q=solution.q,

@@ -580,8 +580,8 @@ class JointNLP:
         # Numerical evaluation of the CasADi expressions (tests, casadi_expressions).
         self._expr = ca.Function(
             "expressions", [x, p],
-            [bits_fraction, (dt * harvested).T, objective, propulsion, E],
-            ["x", "p"], ["bits_fraction", "harvested", "energy", "propulsion", "stored"])
+            [bits_fraction, (dt * harvested).T, objective, propulsion, E, g],
+            ["x", "p"], ["bits_fraction", "harvested", "energy", "propulsion", "stored", "g"])
 
     def _make_solver(self, options: dict) -> ca.Function:
         global _BUILD_COUNT
@@ -738,11 +738,16 @@ class JointNLP:
         p = self.parameters(scenario, q if self.fixed_trajectory else None)
         out = self._expr(x=x, p=p)
         bits_fraction = np.array(out["bits_fraction"]).ravel()
+        g = np.array(out["g"]).ravel()
+        gs = self.layout.g_slices()
         return {
             "bits": bits_fraction * scenario.R,
             "harvested": np.array(out["harvested"]),
             "energy": float(out["energy"]),
             "propulsion_energy": float(out["propulsion"]),
+            # Residuals of the lifting equalities y = tr(D X)/c and w = tr(G X), computed by
+            # CasADi from the factor S (0 when the real-arithmetic expansion is right).
+            "lifting_residual": {name: g[gs[name]] for name in ("interference", "harvest")},
         }
 
 

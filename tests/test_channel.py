@@ -14,6 +14,8 @@ REL_TOL_AGREEMENT = 1e-12
 REL_TOL_PSD = 1e-12
 #: Number of random decision points per scenario.
 N_RANDOM_POINTS = 5
+#: Relative error of |z_k h_k|^2 = 1 per unit condition number of H (round-off of (7)).
+REL_TOL_ZF_PER_COND = 1e-13
 
 
 def _random_point(scenario, rng, rank):
@@ -75,7 +77,7 @@ def test_coefficients_shapes_and_structure(paper_scenario):
     assert coeffs.gain.shape == coeffs.noise.shape == (N, K)
     assert coeffs.interference.shape == coeffs.harvest.shape == (N, K, M, M)
     cond = np.linalg.cond(np.swapaxes(sc.h, 1, 2))
-    np.testing.assert_allclose(coeffs.gain, 1.0, rtol=1e-13 * np.max(cond))
+    np.testing.assert_allclose(coeffs.gain, 1.0, rtol=REL_TOL_ZF_PER_COND * np.max(cond))
     Z = model.zero_forcing(sc.h)
     np.testing.assert_allclose(coeffs.noise, sc.sigma2 * np.sum(np.abs(Z) ** 2, -1),
                                rtol=REL_TOL_AGREEMENT)

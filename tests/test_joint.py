@@ -10,6 +10,10 @@ from casadi_uav.trajectories import benchmark2, straight_line
 
 #: Relative agreement of the CasADi expressions with the NumPy evaluator.
 REL_TOL_EXPRESSIONS = 1e-9
+#: Absolute floor of derivative comparisons (entries that are 0 up to round-off).
+ABS_TOL_DERIVATIVE = 1e-12
+#: Largest residual of the lifting equalities y = tr(D X)/c, w = tr(G X) at an encoded point.
+ABS_TOL_LIFTING = 1e-9
 #: Feasibility tolerance of the evaluator (project standard).
 FEAS_TOL = 1e-6
 #: Relative agreement of the multiplier-based dE/dR_k with a central finite difference.
@@ -62,6 +66,24 @@ def test_casadi_expressions_equal_evaluator(seed):
     assert expr["energy"] == pytest.approx(report.energy, rel=REL_TOL_EXPRESSIONS)
     assert expr["propulsion_energy"] == pytest.approx(report.propulsion_energy,
                                                       rel=REL_TOL_EXPRESSIONS)
+    # The bits and harvest above use the lifted y, w (filled by encode from NumPy); the
+    # lifting equalities tie them to CasADi's own real-arithmetic tr(A V V^H) from S.
+    for name, residual in expr["lifting_residual"].items():
+        assert np.max(np.abs(residual)) <= ABS_TOL_LIFTING, name
+
+
+def test_lifting_residual_detects_a_wrong_covariance():
+    """The residual check above can fail: encode X but evaluate CasADi's S of another X."""
+    scenario = Scenario.generate(101)
+    q, P, X = _random_decision(scenario, np.random.default_rng(5))
+    nlp = joint.get_solver(*scenario.shape)
+    x = nlp.encode(scenario, q, P, X)
+    x_other = nlp.encode(scenario, q, P, 2.0 * X)
+    s = nlp.layout.x_slices()["S"]
+    x[s] = x_other[s]  # S of 2X, lifted y, w of X
+    g = np.array(nlp._expr(x=x, p=nlp.parameters(scenario))["g"]).ravel()
+    gs = nlp.layout.g_slices()
+    assert np.max(np.abs(g[gs["harvest"]])) > 1e3 * ABS_TOL_LIFTING
 
 
 def test_custom_derivatives_match_casadi_ad():
@@ -82,10 +104,10 @@ def test_custom_derivatives_match_casadi_ad():
         jac = nlp._jac_g(x, p)[1]
         hess = nlp._hess_lag(x, p, lam_f, lam_g)
         np.testing.assert_allclose(np.array(ca.densify(jac)), np.array(ca.densify(jac_ref)),
-                                   rtol=REL_TOL_EXPRESSIONS, atol=1e-12)
+                                   rtol=REL_TOL_EXPRESSIONS, atol=ABS_TOL_DERIVATIVE)
         np.testing.assert_allclose(np.array(ca.densify(hess)),
                                    np.array(ca.densify(hess_ref)),
-                                   rtol=REL_TOL_EXPRESSIONS, atol=1e-12)
+                                   rtol=REL_TOL_EXPRESSIONS, atol=ABS_TOL_DERIVATIVE)
 
 
 def test_expanded_and_mx_solvers_agree():
@@ -104,7 +126,7 @@ def test_expanded_and_mx_solvers_agree():
     for a, b in ((sx._jac_g(x, p)[1], mx._jac_g(x, p)[1]),
                  (sx._hess_lag(x, p, 0.3, lam_g), mx._hess_lag(x, p, 0.3, lam_g))):
         np.testing.assert_allclose(np.array(ca.densify(a)), np.array(ca.densify(b)),
-                                   rtol=REL_TOL_EXPRESSIONS, atol=1e-12)
+                                   rtol=REL_TOL_EXPRESSIONS, atol=ABS_TOL_DERIVATIVE)
     q0 = straight_line(scenario)
     sol_sx = sx.run(scenario, sx.default_x0(scenario, q0))
     sol_mx = mx.run(scenario, mx.default_x0(scenario, q0))
@@ -129,7 +151,7 @@ def test_compiled_derivatives_equal_uncompiled():
         for a, b in ((compiled._jac_g(x, p)[1], plain._jac_g(x, p)[1]),
                      (compiled._hess_lag(x, p, 0.4, lam_g), plain._hess_lag(x, p, 0.4, lam_g))):
             np.testing.assert_allclose(np.array(ca.densify(a)), np.array(ca.densify(b)),
-                                       rtol=REL_TOL_EXPRESSIONS, atol=1e-12)
+                                       rtol=REL_TOL_EXPRESSIONS, atol=ABS_TOL_DERIVATIVE)
 
 
 def test_codegen_can_be_disabled(monkeypatch):
@@ -246,6 +268,11 @@ def test_one_built_solver_reused_across_seeds():
     for seed in (12, 13, 14):
         sol = joint.solve_joint(Scenario.generate(seed))
         assert sol.ok
+    # other moving times and physical parameters are NLP parameters too: no rebuild
+    for changes in ({"t_move": 2.0}, {"t_move": 0.5, "p_max": 5.0, "R": np.full(4, 200.0)}):
+        sol = joint.solve_joint(Scenario.generate(12).replace(**changes))
+        assert sol.ok
+        assert sol.scenario.t_move == changes["t_move"]
     assert joint.get_solver(4, 4, 8) is first
     assert joint.build_count() == count
 

@@ -13,6 +13,8 @@ from casadi_uav.solution import FEASIBILITY_TOL, STATUSES, verdict
 
 #: Relative tolerance between the Solution's energy and a direct evaluate() call (same code).
 REL_TOL_ENERGY = 1e-15
+#: Round-off allowed on a planted violation, W.
+ABS_TOL_VIOLATION = 1e-12
 
 
 @pytest.fixture
@@ -41,7 +43,7 @@ def test_infeasible_point_claimed_success_is_downgraded(paper_scenario, paper_fe
         sol = Solution(paper_scenario, "bad", q, P, X, status=claimed)
         assert sol.status == "failed"
         assert not sol.ok and not sol.feasible
-        assert sol.max_violation == pytest.approx(1e-3, abs=1e-12)
+        assert sol.max_violation == pytest.approx(1e-3, abs=ABS_TOL_VIOLATION)
 
 
 def test_violation_below_tolerance_stays_feasible(paper_scenario, paper_feasible_point):
