@@ -772,7 +772,11 @@ def explain_failure(solution: Solution, *, full: bool = False, **diagnose_option
         return solution
     scenario = solution.scenario
     if full:
-        diagnosis = diagnose(scenario, attempted=solution, tol=solution.tol, **diagnose_options)
+        # Reuse the failed result as the verdict at full demand only when it came from the
+        # diagnosis' own solver (the joint NLP); a failed SCA run says nothing about it.
+        reuse = solution if solution.method == "joint" and "solve" not in diagnose_options \
+            else None
+        diagnosis = diagnose(scenario, attempted=reuse, tol=solution.tol, **diagnose_options)
     else:
         diagnosis = diagnose(scenario, budget_solves=0, search_solves=0, attempted=solution,
                              tol=solution.tol)

@@ -45,6 +45,7 @@ as a fallback. Timings, profile and the experiments behind these choices: docs/p
 from __future__ import annotations
 
 import math
+import threading
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -123,6 +124,9 @@ START_POWER = 0.01
 Y_LOWER = -0.5
 
 _BUILD_COUNT = 0
+#: Serialises solver construction and solves across threads (e.g. a multi-threaded Dask
+#: worker): CasADi solver objects and their stats are not thread-safe.
+_SOLVE_LOCK = threading.RLock()
 
 
 def build_count() -> int:
@@ -595,13 +599,14 @@ class JointNLP:
         return solver
 
     def _warm_solver(self) -> ca.Function:
-        if self._warm is None:
-            t0 = time.perf_counter()
-            opts = dict(self.ipopt_options)
-            opts.update(WARM_START_OPTIONS)
-            self._warm = self._make_solver(opts)
-            self.warm_build_time = time.perf_counter() - t0
-        return self._warm
+        with _SOLVE_LOCK:
+            if self._warm is None:
+                t0 = time.perf_counter()
+                opts = dict(self.ipopt_options)
+                opts.update(WARM_START_OPTIONS)
+                self._warm = self._make_solver(opts)
+                self.warm_build_time = time.perf_counter() - t0
+            return self._warm
 
     # ------------------------------------------------------------- data
     def _check(self, scenario: Scenario) -> None:
@@ -698,10 +703,11 @@ class JointNLP:
                 "lbg": self.lbg, "ubg": self.ubg}
         if warm:
             args.update(lam_x0=lam_x0, lam_g0=lam_g0)
-        t0 = time.perf_counter()
-        out = solver(**args)
-        solve_time = time.perf_counter() - t0
-        stats = solver.stats()
+        with _SOLVE_LOCK:  # a CasADi solver is not thread-safe: one solve (+ stats) at a time
+            t0 = time.perf_counter()
+            out = solver(**args)
+            solve_time = time.perf_counter() - t0
+            stats = solver.stats()
         x = np.array(out["x"]).ravel()
         lam_g = np.array(out["lam_g"]).ravel()
         lam_x = np.array(out["lam_x"]).ravel()
@@ -758,9 +764,10 @@ _CACHE: dict[tuple, JointNLP] = {}
 def get_solver(K: int, M: int, N: int, fixed_trajectory: bool = False) -> JointNLP:
     """Cached :class:`JointNLP` with the default options (built once per shape and mode)."""
     key = (int(K), int(M), int(N), bool(fixed_trajectory))
-    if key not in _CACHE:
-        _CACHE[key] = JointNLP(*key)
-    return _CACHE[key]
+    with _SOLVE_LOCK:
+        if key not in _CACHE:
+            _CACHE[key] = JointNLP(*key)
+        return _CACHE[key]
 
 
 def _nlp_for(scenario: Scenario, fixed: bool, ipopt_options: dict | None) -> JointNLP:
@@ -902,8 +909,18 @@ def solve_joint(scenario: Scenario, *, warm_start: Solution | None = None, start
     nlp = _nlp_for(scenario, False, ipopt_options)
     if warm_start is not None:
         x0, lam_x0, lam_g0 = _warm_vectors(nlp, scenario, warm_start, None)
-        return explain_failure(nlp.run(scenario, x0, lam_x0=lam_x0, lam_g0=lam_g0,
-                                       info={"start": "warm_start"}))
+        warm = nlp.run(scenario, x0, lam_x0=lam_x0, lam_g0=lam_g0,
+                       info={"start": "warm_start"})
+        if warm.status == "success":
+            return warm
+        # A failed warm start (e.g. a far neighbour in a sweep) must not lose the point: fall
+        # back to the default cold start and keep the better result.
+        cold = _pipeline(scenario, straight_line(scenario), ipopt_options, "default")
+        cold.info["warm_start_status"] = warm.solver_status
+        best = _better(warm, cold)
+        best.iterations = warm.iterations + cold.iterations
+        best.solve_time = warm.solve_time + cold.solve_time
+        return explain_failure(best)
     q_default = straight_line(scenario) if q0 is None else np.asarray(q0, float)
     best = _pipeline(scenario, q_default, ipopt_options,
                      "default" if q0 is None else "q0")

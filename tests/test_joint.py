@@ -367,3 +367,38 @@ def test_default_start_robust_on_seeds_0_to_49():
         assert sol.status in ("success", "failed")
     assert successes >= ROBUSTNESS_MIN_SUCCESS
     assert worst <= FEAS_TOL
+
+
+def test_solves_from_two_threads_equal_serial_solves():
+    """One cached solver shared by threads (e.g. a multi-threaded Dask worker) stays correct."""
+    import threading
+
+    seeds = [20, 21, 22, 23]
+    serial = {s: joint.solve_joint(Scenario.generate(s)) for s in seeds}
+    threaded: dict[int, Solution] = {}
+
+    def work(part):
+        for s in part:
+            threaded[s] = joint.solve_joint(Scenario.generate(s))
+
+    threads = [threading.Thread(target=work, args=(part,)) for part in (seeds[:2], seeds[2:])]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for s in seeds:
+        assert threaded[s].iterations == serial[s].iterations
+        np.testing.assert_array_equal(threaded[s].q, serial[s].q)
+        np.testing.assert_array_equal(threaded[s].X, serial[s].X)
+
+
+def test_failed_warm_start_falls_back_to_a_cold_start(paper, paper_joint):
+    """A warm start that cannot work (NaN primal vector) still returns the optimum."""
+    broken = Solution(scenario=paper, method="joint", q=paper_joint.q, P=paper_joint.P,
+                      X=paper_joint.X, status="success",
+                      info=dict(paper_joint.info,
+                                nlp_x=[float("nan")] * len(paper_joint.info["nlp_x"])))
+    sol = joint.solve_joint(paper, warm_start=broken)
+    assert sol.status == "success"
+    assert sol.info["warm_start_status"]
+    assert sol.energy == pytest.approx(paper_joint.energy, rel=REL_TOL_SAME_OPTIMUM)
