@@ -314,15 +314,21 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     out = _out_dir(args, os.path.join("results", "sweep"))
     result = sweep_t(scenario, t_values, args.schemes, options=_options(args),
                      progress=not args.no_progress)
-    for p in result.save(out):
-        _say(f"wrote {p}")
-    _draw_sweep_figures(result, out, plot_energy_vs_t, plot_convergence)
     bad = [r for r in result.rows if not r["feasible"]]
+    # A sweep with failures never replaces an existing complete one: it goes next to it.
+    stem = "sweep.failed" if bad and os.path.exists(os.path.join(out, "sweep.json")) \
+        else "sweep"
+    for p in result.save(out, stem=stem):
+        _say(f"wrote {p}")
+    if stem == "sweep":
+        _draw_sweep_figures(result, out, plot_energy_vs_t, plot_convergence)
     for r in result.rows:
         _say(f"t = {r['t_move']:<6.3g} {r['scheme']:>16s}  {r['status']:>10s}  "
              f"E = {r['energy']:.6g} J")
-    if len(bad) == len(result.rows):
-        raise SolverFailure("no scheme returned a feasible point at any t")
+    if bad:
+        raise SolverFailure(f"{len(bad)} of {len(result.rows)} (scheme, t) points have no "
+                            "feasible result: " + ", ".join(
+                                f"{r['scheme']} at t = {r['t_move']:.3g} s" for r in bad[:6]))
     return EXIT_OK
 
 
@@ -367,6 +373,11 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
              f"{row['std']:>10.3g} {row['median']:>10.4g} {row['win_rate']:>8.2f}")
     if all(row["n_feasible"] == 0 for row in result.summary):
         raise SolverFailure("no scheme returned a feasible point on any draw")
+    crashed = sorted({d["seed"] for d in result.draws for r in d["records"].values()
+                      if r.get("status") == "error"})
+    if crashed:
+        raise SolverFailure(f"a solver raised on draw(s) {crashed} (recomputed on the next "
+                            "run; infeasible verdicts on other draws are results)")
     return EXIT_OK
 
 

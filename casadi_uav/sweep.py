@@ -415,7 +415,11 @@ def _valid_draw(obj: Any, seed: int, config: dict) -> bool:
     if not isinstance(obj, dict) or obj.get("seed") != seed or obj.get("config") != config:
         return False
     records = obj.get("records")
-    return isinstance(records, dict) and set(records) == set(config["schemes"])
+    if not isinstance(records, dict) or set(records) != set(config["schemes"]):
+        return False
+    # A draw where a solver raised (status "error") is recomputed on resume: a crash may be
+    # transient, and an infeasible/failed verdict is the only result kept as final.
+    return not any(isinstance(r, dict) and r.get("status") == "error" for r in records.values())
 
 
 def load_draws(out_dir: str | os.PathLike) -> list[dict]:

@@ -293,3 +293,21 @@ def test_sweep_records_solver_crash_and_rejects_bad_t():
     assert res.rows[0]["status"] == "error" and not res.rows[0]["feasible"]
     with pytest.raises(ValueError, match="t_values"):
         sweep_t(Scenario.generate(3, N=4), [0.0, 1.0], progress=False, solve_fn=broken)
+
+
+def test_monte_carlo_recomputes_draws_where_a_solver_raised(tmp_path):
+    """A crash is not a result: on resume only the draw whose solver raised is solved again."""
+    out = tmp_path / "mc"
+
+    def flaky(scenario, scheme, warm_start=None, options=None):
+        if scheme == "joint" and scenario.extras["seed"] == 4:
+            raise RuntimeError("transient crash")
+        return hand_solve(scenario, scheme)
+
+    first = monte_carlo([3, 4], out, schemes=MC_SCHEMES, overrides=MC_OVERRIDES,
+                        parallel=False, progress=False, solve_fn=flaky)
+    assert first.computed == [3, 4]
+    second = monte_carlo([3, 4], out, schemes=MC_SCHEMES, overrides=MC_OVERRIDES,
+                         parallel=False, progress=False, solve_fn=hand_solve)
+    assert second.computed == [4] and second.reused == [3]
+    assert read_json(draw_path(out, 4))["records"]["joint"]["status"] != "error"
