@@ -122,7 +122,9 @@ def _common_options() -> argparse.ArgumentParser:
     o = common.add_argument_group("output")
     o.add_argument("--out", metavar="PATH", help="where result files are written")
     o.add_argument("--no-progress", action="store_true", help="hide progress bars")
-    o.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    # SUPPRESS: a subcommand's --debug must not reset the top-level "casadi-uav --debug ..."
+    o.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                   help="show tracebacks on errors")
     return common
 
 
@@ -276,18 +278,21 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         try:
             sol = solve_scheme(scenario, method, options=options.get(method))
         except Exception as exc:
-            if args.debug:
+            if getattr(args, "debug", False):
                 traceback.print_exc()
             failed.append(f"{method} raised {type(exc).__name__}: {exc}")
             continue
         _say(sol.summary())
         solutions[method] = sol
         rows.append(solution_record(sol, scheme=method))
-        sol.save(os.path.join(out, "solutions", f"{method}.json"))
+        sol.save(os.path.join(out, "solutions", f"{method}.json"))  # never replaced by a failure
         if not sol.ok:
             failed.append(f"{method}: {sol.status}")
-    write_csv(os.path.join(out, "comparison.csv"), rows)
-    write_json(os.path.join(out, "comparison.json"), {"scenario_seed": scenario.extras.get(
+    # A comparison with failures never replaces an existing one: it is written next to it.
+    stem = "comparison.failed" if failed and os.path.exists(
+        os.path.join(out, "comparison.json")) else "comparison"
+    write_csv(os.path.join(out, f"{stem}.csv"), rows)
+    write_json(os.path.join(out, f"{stem}.json"), {"scenario_seed": scenario.extras.get(
         "seed"), "rows": rows})
     if solutions:
         plot_trajectories(scenario, solutions, os.path.join(out, "fig1_trajectories"))
