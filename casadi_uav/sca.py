@@ -23,8 +23,11 @@ device area, :func:`casadi_uav.trajectories.benchmark2`, speed-projected): it pa
 devices, where path gains are high, and Fig. 1 puts the optimum between the two benchmarks.
 The uniform SINR start with its feasibility problem is tried first; when it is infeasible
 (NOTES.md item 1) the phase-1 restriction :class:`~casadi_uav.sca_subproblems.ScheduleRestriction`
-(energy-ordered schedules, every solution truly feasible) is used. ``info["start"]`` records
-which ("uniform" or "phase1").
+(energy-ordered schedules, every solution truly feasible) is used; if every schedule fails at
+every initial trajectory, the last resort is the fixed-trajectory optimum of the joint NLP
+(:func:`casadi_uav.joint.solve_fixed_trajectory`, a local IPOPT solve), used only if
+:func:`~casadi_uav.model.evaluate` accepts it. ``info["start"]`` records which ("uniform",
+"phase1" or "phase1-nlp"). See :func:`solve_sca` for the exact order.
 """
 
 from __future__ import annotations
@@ -47,7 +50,13 @@ from .sca_subproblems import (
 )
 from .scenario import Scenario
 from .solution import FEASIBILITY_TOL, Solution
-from .trajectories import benchmark1, benchmark2, project_speed, straight_line
+from .trajectories import (
+    benchmark1,
+    benchmark2,
+    project_speed,
+    random_trajectory,
+    straight_line,
+)
 
 __all__ = ["solve_sca", "solve_sca_fixed_trajectory", "comparison_rows", "VARIANTS",
            "OBJECTIVE_FLOOR"]
@@ -147,6 +156,31 @@ class _ScaRun:
         t_bar, e_bar = self.true_sinr_and_den(q, P, X)
         return {"start": "phase1", "P": P, "X": X, "t_bar": t_bar, "e_bar": e_bar,
                 "uniform_status": res.status, "phase1_charging_slots": n_charge}
+
+    def nlp_start(self, q: np.ndarray) -> dict | None:
+        """Last-resort start at ``q``: the fixed-trajectory optimum of the joint NLP.
+
+        :func:`casadi_uav.joint.solve_fixed_trajectory` (IPOPT, a local solve of the
+        non-convex problem (14) with q fixed; imported lazily, joint.py is another module).
+        Used only if :func:`~casadi_uav.model.evaluate` finds it feasible (tol 1e-6); the
+        expansion point is the true SINR and denominator of (9) there, as for phase 1.
+        """
+        try:
+            from .joint import solve_fixed_trajectory
+        except ImportError:  # joint.py unavailable: no last resort
+            return None
+        start = time.perf_counter()
+        nlp = solve_fixed_trajectory(self.scenario, q)
+        result = SubproblemResult(status=f"nlp: {nlp.status} ({nlp.solver_status})",
+                                  solved=True, objective=float(nlp.energy),
+                                  wall_time=time.perf_counter() - start, values={})
+        P, X = np.maximum(np.asarray(nlp.P, float), 0.0), np.asarray(nlp.X, complex)
+        entry = self.record(0, 0, 0, result, (q, P, X), stage="phase1-nlp")
+        if not entry["feasible"]:
+            return None
+        t_bar, e_bar = self.true_sinr_and_den(q, P, X)
+        return {"start": "phase1-nlp", "P": P, "X": X, "t_bar": t_bar, "e_bar": e_bar,
+                "uniform_status": "failed (see history, stage 'uniform')"}
 
     # ----------------------------------------------------------------- loop 1 (steps 3-5)
     def _accept(self, entry: dict) -> bool:
@@ -290,19 +324,54 @@ def _check_options(max_outer: int, max_inner: int, tol: float) -> None:
 
 
 def _start_or_infeasible(run: _ScaRun, candidates, info: dict):
-    """Try the start at each candidate trajectory; return (name, q, start) or None."""
+    """Try the start at each candidate trajectory; return (name, q, start) or None.
+
+    Order: uniform, else phase 1 (n_c = 1..N) at each candidate in turn; only when all of
+    these fail, the last resort :meth:`_ScaRun.nlp_start` at each candidate in turn.
+    """
     for name, q in candidates:
         start = run.start(q)
         if start is not None:
             return name, q, start
         info.setdefault("start_failures", []).append(name)
+    for name, q in candidates:
+        start = run.nlp_start(q)
+        if start is not None:
+            return name, q, start
+        info.setdefault("start_failures", []).append(f"{name} (phase1-nlp)")
     return None
 
 
 def solve_sca(scenario: Scenario, *, variant: str = "paper", q0=None, max_outer: int = 20,
               max_inner: int = 30, tol: float = 1e-4, solver: str = "CLARABEL",
-              verbose: bool = False) -> Solution:
+              verbose: bool = False, starts: int = 1, seed: int = 0) -> Solution:
     """Solve problem (14) with the two-loop SCA of Algorithm 1.
+
+    Starts (Sec. IV-C; NOTES.md item 1), tried in this order until one is accepted by
+    :func:`~casadi_uav.model.evaluate` (tol 1e-6):
+
+    1. at each initial trajectory in turn (``q0`` if given, else benchmark 2, the straight
+       line, benchmark 1, all speed-projected): the uniform SINR start (the second "(24)"),
+       else the phase-1 restriction :class:`~casadi_uav.sca_subproblems.ScheduleRestriction`
+       for n_c = 1..N (the feasible schedule of least energy is used); ``info["start"]`` is
+       ``"uniform"`` or ``"phase1"``;
+    2. only if every one of these fails at every initial trajectory: the fixed-trajectory
+       optimum of the joint NLP (:func:`casadi_uav.joint.solve_fixed_trajectory`) at each
+       initial trajectory in turn, used only if the evaluator accepts it;
+       ``info["start"] == "phase1-nlp"``.
+
+    No start is *guaranteed* to be found for a feasible scenario: problem (14) is non-convex
+    at a fixed trajectory, phase 1 is a convex restriction and the last resort is a local NLP
+    solve. Scenarios that are provably infeasible are caught by the certified bounds of
+    :mod:`casadi_uav.diagnosis` (before any solve, and again on failure by
+    :func:`~casadi_uav.diagnosis.explain_failure`).
+
+    Deviation from the printed problems (19)/(24) in the ``"paper"`` variant: the sub-problems
+    demand R_k (1 + 1e-7) bits (``BITS_MARGIN``) and a stored energy (14b) of at least 1e-6 J
+    (``ENERGY_MARGIN``) instead of R_k and 0, because Clarabel's accuracy (often
+    "AlmostSolved", ~1e-7) would otherwise show up as violations at the evaluator's 1e-6
+    tolerance. The conservative variant lowers these margins to the current iterate's values
+    (:func:`~casadi_uav.sca_subproblems.margins_for`), never below R_k and 0.
 
     Parameters
     ----------
@@ -311,11 +380,11 @@ def solve_sca(scenario: Scenario, *, variant: str = "paper", q0=None, max_outer:
         Surrogates of (16) and (21): as printed ((18), (23)) or conservative inner bounds
         (module docstring).
     q0 : array, shape (N, 2), optional
-        Initial hover points q^(0), m. Default: benchmark 2 (speed-projected); if neither the
-        uniform nor the phase-1 start is feasible there, the straight line and benchmark 1 are
-        tried. A given ``q0`` is used as is (it should satisfy (14d)).
+        Initial hover points q^(0) of the first start, m. Default: benchmark 2
+        (speed-projected), then the straight line and benchmark 1 if no start is found there.
+        A given ``q0`` is used as is (it should satisfy (14d)).
     max_outer : int
-        Cap on complete outer loops (steps 3-9).
+        Cap on complete outer loops (steps 3-9), per start.
     max_inner : int
         Cap on solves of each inner loop (steps 3-5 and 6-8).
     tol : float
@@ -323,25 +392,35 @@ def solve_sca(scenario: Scenario, *, variant: str = "paper", q0=None, max_outer:
     solver : {"CLARABEL", "SCS"}
     verbose : bool
         Print one line per conic solve.
+    starts : int
+        Number of SCA runs: the default (or ``q0``) trajectory first, then ``starts - 1``
+        runs from :func:`~casadi_uav.trajectories.random_trajectory` with
+        ``numpy.random.default_rng(seed)``. The best feasible result is returned.
+    seed : int
+        Seed of the random initial trajectories (unused when ``starts == 1``).
 
     Returns
     -------
     Solution
         Method ``"sca-paper"`` or ``"sca-conservative"``: the best feasible iterate (by
-        :func:`~casadi_uav.model.evaluate`). ``iterations`` = total conic solves (start
-        included). ``info``: ``start`` ("uniform"/"phase1"), ``initial_trajectory``,
-        ``history`` (one dict per solve: outer, inner, loop (0 = start, 1, 2), stage, objective
-        (J), energy (J, evaluate), max_violation, worst_constraint, feasible, accepted (used
-        as the next expansion point), wall_time (s), solver_status),
-        ``outer_iterations``, ``inner_iterations`` (per outer: {"loop1": n, "loop2": n}),
-        ``outer_energies`` / ``outer_feasible`` (true energy / feasibility after each complete
-        outer loop; Fig. 3), ``converged``, ``best_index`` (history index returned).
+        :func:`~casadi_uav.model.evaluate`) of the best start. ``iterations`` = total conic
+        solves of that start (start included). ``info``: ``start``
+        ("uniform"/"phase1"/"phase1-nlp"), ``initial_trajectory``, ``history`` (one dict per
+        solve: outer, inner, loop (0 = start, 1, 2), stage, objective (J), energy (J,
+        evaluate), max_violation, worst_constraint, feasible, accepted (used as the next
+        expansion point), wall_time (s), solver_status), ``outer_iterations``,
+        ``inner_iterations`` (per outer: {"loop1": n, "loop2": n}), ``outer_energies`` /
+        ``outer_feasible`` (true energy / feasibility after each complete outer loop; Fig. 3),
+        ``converged``, ``best_index`` (history index returned), ``starts`` (one dict per
+        start: initial_trajectory, start, status, energy (J), feasible) and ``best_start``
+        (index into ``starts``).
         Status ``"failed"`` if no start was found or no iterate is feasible; either becomes
         ``"infeasible"`` (with ``info["diagnosis"]``) when the certified bound of
         :mod:`casadi_uav.diagnosis` proves the scenario infeasible.
     """
     _check_options(max_outer, max_inner, tol)
-    wall_start = time.perf_counter()
+    if int(starts) < 1:
+        raise ValueError(f"starts = {starts!r} must be >= 1")
     if certified_short_devices(scenario) or not trajectory_possible(scenario):
         # Proved infeasible without any solve (issue 7): don't start the SCA at all.
         N, K, M = scenario.N, scenario.K, scenario.M
@@ -349,25 +428,46 @@ def solve_sca(scenario: Scenario, *, variant: str = "paper", q0=None, max_outer:
             scenario=scenario, method=f"sca-{variant}", q=straight_line(scenario),
             P=np.zeros((N, K)), X=np.zeros((N, M, M), complex), status="failed",
             solver_status="not started: certified infeasible", info={"variant": variant}))
+    candidate_lists = [[("q0", _check_q(scenario, q0))] if q0 is not None
+                       else _default_trajectories(scenario)]
+    rng = np.random.default_rng(seed)
+    for index in range(1, int(starts)):
+        candidate_lists.append([(f"random{index}", random_trajectory(scenario, rng))])
+    results = [_solve_sca_once(scenario, variant, candidates, max_outer, max_inner, tol,
+                               solver, verbose) for candidates in candidate_lists]
+    summaries = [{"initial_trajectory": sol.info.get("initial_trajectory",
+                                                     candidates[0][0]),
+                  "start": sol.info.get("start"), "status": sol.status,
+                  "energy": float(sol.energy), "feasible": bool(sol.feasible)}
+                 for sol, candidates in zip(results, candidate_lists, strict=True)]
+    feasible = [i for i, sol in enumerate(results) if sol.feasible]
+    best = min(feasible, key=lambda i: results[i].energy) if feasible else 0
+    chosen = results[best]
+    chosen.info.update(starts=summaries, best_start=best)
+    return explain_failure(chosen)
+
+
+def _solve_sca_once(scenario: Scenario, variant: str, candidates, max_outer: int,
+                    max_inner: int, tol: float, solver: str, verbose: bool) -> Solution:
+    """One SCA run (start, then outer loops) from the first candidate that yields a start."""
+    wall_start = time.perf_counter()
     run = _ScaRun(scenario, variant, solver, verbose, with_trajectory=True)
     info: dict = {"mode": "joint"}
-    candidates = ([("q0", _check_q(scenario, q0))] if q0 is not None
-                  else _default_trajectories(scenario))
     started = _start_or_infeasible(run, candidates, info)
     if started is None:
-        info.update(start=None, start_diagnosis="neither the uniform start nor any phase-1 "
-                    "schedule is feasible at the initial trajectories "
-                    + ", ".join(info["start_failures"]),
+        info.update(start=None, start_diagnosis="neither the uniform start, nor any phase-1 "
+                    "schedule, nor the NLP last resort is feasible at the initial "
+                    "trajectories " + ", ".join(info["start_failures"]),
                     variant=variant, history=run.history, outer_iterations=0,
                     inner_iterations=[])
         sc = scenario
         # No start is not a proof: "infeasible" only when the certified bound says so.
-        return explain_failure(Solution(
+        return Solution(
             scenario=sc, method=f"sca-{variant}", q=candidates[0][1],
             P=np.zeros((sc.N, sc.K)), X=np.zeros((sc.N, sc.M, sc.M), complex),
             status="failed", solver_status="no feasible start", iterations=run.solves,
             build_time=run.build_time,
-            solve_time=time.perf_counter() - wall_start - run.build_time, info=info))
+            solve_time=time.perf_counter() - wall_start - run.build_time, info=info)
     name, q, start = started
     info.update(start=start["start"], initial_trajectory=name,
                 uniform_status=start["uniform_status"])
@@ -395,8 +495,7 @@ def solve_sca(scenario: Scenario, *, variant: str = "paper", q0=None, max_outer:
         previous_energy = report.energy
     info.update(outer_iterations=len(inner_counts), inner_iterations=inner_counts,
                 outer_energies=outer_energies, outer_feasible=outer_feasible)
-    return explain_failure(run.solution(q, info, converged, status_text,
-                                        time.perf_counter() - wall_start))
+    return run.solution(q, info, converged, status_text, time.perf_counter() - wall_start)
 
 
 def solve_sca_fixed_trajectory(scenario: Scenario, q, *, variant: str = "paper",
@@ -404,7 +503,8 @@ def solve_sca_fixed_trajectory(scenario: Scenario, q, *, variant: str = "paper",
                                solver: str = "CLARABEL", verbose: bool = False) -> Solution:
     """Loop 1 of Algorithm 1 only: minimise the WPT energy at a fixed trajectory (SDP (19)).
 
-    Same start (uniform, else phase 1) and stopping rule (step 5) as :func:`solve_sca`.
+    Same starts (uniform, else phase 1, else the NLP last resort "phase1-nlp") and stopping
+    rule (step 5) as :func:`solve_sca`.
 
     Parameters
     ----------
@@ -432,10 +532,12 @@ def solve_sca_fixed_trajectory(scenario: Scenario, q, *, variant: str = "paper",
     info: dict = {"mode": "fixed-trajectory"}
     start = run.start(q)
     if start is None:
+        start = run.nlp_start(q)  # last resort, as in solve_sca
+    if start is None:
         sc = scenario
         info.update(start=None, variant=variant, history=run.history, outer_iterations=0,
                     inner_iterations=[], start_diagnosis="neither the uniform start nor any "
-                    "phase-1 schedule is feasible at this trajectory")
+                    "phase-1 schedule nor the NLP last resort is feasible at this trajectory")
         return explain_failure(Solution(
             scenario=sc, method=f"sca-{variant}", q=q, P=np.zeros((sc.N, sc.K)),
             X=np.zeros((sc.N, sc.M, sc.M), complex), status="failed",

@@ -107,6 +107,19 @@ def bilinear_taylor(t, e, t_bar, e_bar):
 
     t_bar e_bar + e_bar (t - t_bar) + t_bar (e - e_bar). NOT a bound in either direction
     (NOTES.md item 2): t e - taylor = (t - t_bar)(e - e_bar) takes both signs.
+
+    Parameters
+    ----------
+    t, e : array_like
+        The two factors (broadcast together). In (18): SINR t (dimensionless) and the
+        denominator e of (9), W; in (23): path gain r, 1/m^2, and f = L^2 + d^2, m^2.
+    t_bar, e_bar : array_like
+        Expansion point, same units as ``t`` and ``e``.
+
+    Returns
+    -------
+    ndarray
+        The Taylor form, units of t e (W in (18), dimensionless in (23)).
     """
     t, e, t_bar, e_bar = map(np.asarray, (t, e, t_bar, e_bar))
     return t_bar * e_bar + e_bar * (t - t_bar) + t_bar * (e - e_bar)
@@ -119,6 +132,20 @@ def bilinear_upper_bound(t, e, t_bar, e_bar):
     difference is (sqrt(c) t - e / sqrt(c))^2 / 2 >= 0; equality at e = c t, in particular at
     (t_bar, e_bar). So P r g >= bound implies (16), P r g >= t e (conservative). Needs
     t_bar, e_bar > 0.
+
+    Parameters
+    ----------
+    t : array_like
+        SINR of (9), dimensionless.
+    e : array_like
+        Denominator of (9) (interference plus noise), W.
+    t_bar, e_bar : array_like
+        Expansion point (> 0), same units as ``t`` and ``e``.
+
+    Returns
+    -------
+    ndarray
+        The upper bound of t e, W.
     """
     t, e, t_bar, e_bar = map(np.asarray, (t, e, t_bar, e_bar))
     c = e_bar / t_bar
@@ -141,6 +168,18 @@ def inverse_lower_bound(f, f_bar):
     Bound direction: 1/f is convex on f > 0, so it lies above its tangent; equality at
     f = f_bar. Hence r <= 2/f_bar - f/f_bar^2 implies r <= 1/f, i.e. (21) r f <= 1
     (conservative). With r_bar = 1/f_bar this is exactly (23) (f_bar r + r_bar f <= 2).
+
+    Parameters
+    ----------
+    f : array_like
+        L^2 + ||q - q_k||^2 of (22), m^2 (> 0).
+    f_bar : array_like
+        Expansion point (> 0), m^2.
+
+    Returns
+    -------
+    ndarray
+        The lower bound of 1/f (a path gain, eq. (1)), 1/m^2.
     """
     f, f_bar = np.asarray(f), np.asarray(f_bar)
     return 2.0 / f_bar - f / f_bar**2
@@ -153,7 +192,21 @@ def interference_plus_noise(coeffs: ChannelCoefficients, X: np.ndarray) -> np.nd
 
 
 def harvest_trace(coeffs: ChannelCoefficients, X: np.ndarray) -> np.ndarray:
-    """trace(G_k[n] X[n]), shape (N, K), W: harvested power (11) before eta r_k[n]."""
+    """trace(G_k[n] X[n]): harvested power (11) before the factor eta r_k[n].
+
+    Parameters
+    ----------
+    coeffs : ChannelCoefficients
+        :func:`casadi_uav.channel.channel_coefficients` of the scenario (harvest matrices G).
+    X : ndarray, shape (N, M, M), complex
+        Energy-signal covariances, W.
+
+    Returns
+    -------
+    ndarray, shape (N, K)
+        trace(G_k[n] X[n]), W per unit path gain; eta r_k[n] times it is the harvested
+        power of (11), W.
+    """
     return np.real(np.einsum("nkij,nji->nk", coeffs.harvest, X))
 
 
@@ -473,7 +526,9 @@ class TrajectorySOCP:
         self.r = cp.Variable((N, K), nonneg=True, name="r")
         self.f = cp.Variable((N, K), name="f")
         self.snr_per_gain = cp.Parameter((N, K), nonneg=True, name="a")  # P g / den
-        self.harvest_coef = cp.Parameter((N, K), nonneg=True, name="dt_eta_trGX")
+        # Not sign-constrained: a slightly non-PSD X from the cone solver can give a trace(G X)
+        # of -1e-9; clipping it at 0 would make (14b) here disagree with evaluate.
+        self.harvest_coef = cp.Parameter((N, K), name="dt_eta_trGX")
         self.spent = cp.Parameter((N, K), nonneg=True, name="dt_P")
         self.f_bar = cp.Parameter((N, K), nonneg=True, name="f_bar")
         self.r_bar = cp.Parameter((N, K), nonneg=True, name="r_bar")
@@ -483,7 +538,11 @@ class TrajectorySOCP:
         full = cp.vstack([scenario.q_start[None, :], self.q, scenario.q_end[None, :]])
         flights = full[1:, :] - full[:-1, :]
         propulsion = scenario.tau / scenario.t_move**2 * cp.sum_squares(flights)  # (12)
-        cons = [cp.norm(flights, 2, axis=1) <= scenario.v_max * scenario.t_move]  # (20b)
+        #: ||q[n+1] - q[n]||, m, n = 0..N: the left side of (20b).
+        self.flight_norms = cp.norm(flights, 2, axis=1)
+        #: Propulsion energy (12) summed over the N + 1 flights, J.
+        self.propulsion = propulsion
+        cons = [self.flight_norms <= scenario.v_max * scenario.t_move]  # (20b)
         for k in range(K):
             cons.append(cp.sum(cp.square(self.q - scenario.devices[k][None, :]), axis=1)
                         + scenario.L**2 <= self.f[:, k])  # (22)
@@ -508,7 +567,7 @@ class TrajectorySOCP:
         P = np.maximum(np.asarray(P, float), 0.0)
         den = interference_plus_noise(coeffs, X)
         self.snr_per_gain.value = P * coeffs.gain / den
-        self.harvest_coef.value = sc.slot_time * sc.eta * np.maximum(harvest_trace(coeffs, X), 0)
+        self.harvest_coef.value = sc.slot_time * sc.eta * harvest_trace(coeffs, X)
         self.spent.value = sc.slot_time * P
 
     def set_point(self, r_bar: np.ndarray, f_bar: np.ndarray) -> None:

@@ -4,6 +4,7 @@ Usage::
 
     python examples/solve_sca.py --seed 0 --variant conservative --out sca.json
     python examples/solve_sca.py --scenario-file scenario.json --quick --no-plot
+    python examples/solve_sca.py --seed 0 --starts 2   # default start + 1 random trajectory
 
 Exit status: 0 if the returned point is feasible, 1 if not, 2 on bad input.
 """
@@ -21,6 +22,9 @@ from casadi_uav.sca import VARIANTS, solve_sca
 #: Caps of --quick (smoke runs): outer and inner loops.
 QUICK_MAX_OUTER = 2
 QUICK_MAX_INNER = 8
+#: Starts of a full run (default trajectory + random ones, as examples/solve_joint.py);
+#: --quick uses 1.
+DEFAULT_STARTS = 4
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -32,19 +36,26 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                         help="solution JSON (default results/solve_sca.json)")
     parser.add_argument("--no-plot", action="store_true", help="do not draw the figures")
     parser.add_argument("--quick", action="store_true", help="few iterations (smoke test)")
+    parser.add_argument("--starts", type=int, default=None,
+                        help=f"number of starts (default {DEFAULT_STARTS}; 1 with --quick): "
+                             "the default trajectory, then random trajectories")
     parser.add_argument("--variant", choices=VARIANTS, default="paper")
     return parser.parse_args(argv)
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    starts = args.starts if args.starts is not None else (1 if args.quick else DEFAULT_STARTS)
+    if starts < 1:
+        print(f"error: --starts must be >= 1, got {starts}", file=sys.stderr)
+        return 2
     try:
         scenario = load_or_generate(args.scenario_file, args.seed, t_move=args.t_move)
     except (ScenarioFileError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     caps = {"max_outer": QUICK_MAX_OUTER, "max_inner": QUICK_MAX_INNER} if args.quick else {}
-    solution = solve_sca(scenario, variant=args.variant, **caps)
+    solution = solve_sca(scenario, variant=args.variant, starts=starts, seed=args.seed, **caps)
     if not solution.ok:  # issue 7: a diagnosis in one or two lines, exit status 1
         solution = explain_failure(solution, full=not args.quick)
     info = solution.info
@@ -58,6 +69,9 @@ def main(argv: list[str] | None = None) -> int:
         print(info["diagnosis"]["message"])
     print(f"start: {info.get('start')}  outer loops: {info.get('outer_iterations')}  "
           f"conic solves: {solution.iterations}  status: {solution.solver_status}")
+    for i, row in enumerate(info.get("starts", [])):
+        print(f"start {i}: {row['initial_trajectory']:>10s} {str(row['start']):>10s} "
+              f"{row['status']:>8s} E {row['energy']:.6f} J feasible {row['feasible']}")
     if args.out:
         written = solution.save(args.out)  # a failed run never replaces an existing result
         print(f"wrote {written}")

@@ -28,6 +28,8 @@ from casadi_uav.solution import FEASIBILITY_TOL, STATUSES, Solution
 JOINT_EXAMPLES = 30
 #: Hypothesis examples of the solve_sca property (each SCA run costs many conic solves).
 SCA_EXAMPLES = 8
+#: Hypothesis examples of the solve_sca property at the full sizes (M <= 6, N <= 12).
+SCA_LARGE_EXAMPLES = 3
 #: Hypothesis examples of the scenario-file corruption property.
 CORRUPTION_EXAMPLES = 300
 #: Outer/inner caps of the SCA runs in the property (keeps the file fast; a capped run must
@@ -83,6 +85,10 @@ def check_honest(scenario: Scenario, sol: Solution) -> None:
               or bool(np.any(bound < scenario.R * (1 - FEASIBILITY_TOL))))
     if proved:
         assert not sol.ok, sol.summary()
+        assert sol.status == "infeasible", sol.summary()  # proved -> said so
+    if sol.status == "infeasible":  # never without a diagnosis
+        assert isinstance(sol.info.get("diagnosis"), dict), sol.summary()
+        assert sol.info["diagnosis"]["message"]
     event(f"{sol.method}: status {sol.status}" + ("; proved infeasible" if proved else ""))
 
 
@@ -269,3 +275,11 @@ def test_solve_joint_identical_in_a_new_process():
     out = subprocess.run([sys.executable, "-c", _DIGEST_SCRIPT], capture_output=True,
                          text=True, check=True, env=env)
     assert out.stdout.strip() == here
+
+
+@settings(max_examples=SCA_LARGE_EXAMPLES, **COMMON_SETTINGS)
+@given(scenario=scenarios(), variant=st.sampled_from(["paper", "conservative"]))
+def test_solve_sca_never_crashes_or_lies_up_to_m6_n12(scenario, variant):
+    """The same property at the sizes of the issue (K <= M <= 6, N <= 12), fewer examples."""
+    sol = solve_sca(scenario, variant=variant, max_outer=SCA_MAX_OUTER, max_inner=SCA_MAX_INNER)
+    check_honest(scenario, sol)

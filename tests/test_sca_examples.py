@@ -42,3 +42,14 @@ def test_compare_quick_writes_the_table(tmp_path):
     methods = [row["method"] for row in rows]
     assert "sca-paper" in methods and "sca-conservative" in methods
     assert all(row["feasible"] for row in rows if row["method"].startswith("sca"))
+
+
+def test_solve_sca_starts_flag(tmp_path):
+    out = tmp_path / "sol.json"
+    result = run("solve_sca.py", "--seed", "0", "--quick", "--no-plot", "--starts", "2",
+                 "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    assert "start 0:" in result.stdout and "start 1:    random1" in result.stdout
+    assert json.loads(out.read_text())["feasible"] is True
+    bad = run("solve_sca.py", "--starts", "0", "--no-plot")
+    assert bad.returncode == 2 and "--starts" in bad.stderr
