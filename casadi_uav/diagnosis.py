@@ -572,7 +572,7 @@ def _message(scenario: Scenario, d: Diagnosis) -> str:
     if d.feasible:
         return "Feasible: a verified point meets every demand R_k."
     devices = d.devices_short
-    names = ", ".join(str(k) for k in devices)
+    names = ", ".join(str(k + 1) for k in devices)  # k = 1..K as in the paper
     if d.certified:
         first = (f"Infeasible (certified): device(s) {names} can upload at most "
                  f"{_fmt_list(d.certified_bits_upper[devices])} bit < R = "

@@ -138,7 +138,7 @@ def test_huge_demand_certified_and_named():
     assert d.certified
     assert d.devices_short == [0, 1]
     assert np.all(d.certified_bits_upper < 1e6)
-    assert "device(s) 0, 1" in d.message
+    assert "device(s) 1, 2" in d.message
     assert "certified" in d.message
     assert d.message.count("\n") <= 1
     assert d.upper_fraction == pytest.approx(float(np.min(d.certified_bits_upper)) / 1e6,
