@@ -83,7 +83,8 @@ def main(argv: list[str] | None = None) -> int:
     print("bits per device (joint) vs R_k:")
     for k, (bits, need) in enumerate(zip(joint.report.bits, scenario.R, strict=True)):
         cost = joint.info["marginal_bit_cost"][k]
-        print(f"  device {k + 1}: {bits:10.4f} bit  (R_k = {need:g} bit, dE/dR_k = {cost:.3e} J/bit)")
+        print(f"  device {k + 1}: {bits:10.4f} bit  (R_k = {need:g} bit, "
+              f"dE/dR_k = {cost:.3e} J/bit)")
 
     written = joint.save(args.out)  # a failed run never replaces an existing result
     print(f"wrote {written}")
