@@ -8,6 +8,9 @@ temporary file, then renamed: safe when several processes compile the same funct
 loaded with :func:`casadi.external`. Any failure (no compiler, compile error, unwritable
 cache) returns ``None`` so that callers fall back to the uncompiled function.
 
+This is a build cache of compiled code, not results I/O: results and scenario files are
+written only by :mod:`casadi_uav.io` (and figures by :mod:`casadi_uav.plotting`).
+
 Environment:
 
 * ``CASADI_UAV_CODEGEN=0`` disables compilation;

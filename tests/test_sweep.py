@@ -311,3 +311,24 @@ def test_monte_carlo_recomputes_draws_where_a_solver_raised(tmp_path):
                          parallel=False, progress=False, solve_fn=hand_solve)
     assert second.computed == [4] and second.reused == [3]
     assert read_json(draw_path(out, 4))["records"]["joint"]["status"] != "error"
+
+
+def test_monte_carlo_real_solvers_on_a_two_thread_dask_worker(tmp_path):
+    """The real joint NLP on a multi-threaded Dask worker equals the serial run bit for bit
+    (the solvers are shared by the worker's threads)."""
+    distributed = pytest.importorskip("distributed")
+    seeds = [3, 4, 5, 6]
+    schemes = ("joint", "benchmark2")
+    serial = monte_carlo(seeds, None, schemes=schemes, overrides=MC_OVERRIDES,
+                         parallel=False, progress=False)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                                  protocol="tcp://", host="127.0.0.1", scheduler_port=0,
+                                  dashboard_address=None) as cluster:
+        threaded = monte_carlo(seeds, tmp_path / "dask", schemes=schemes,
+                               overrides=MC_OVERRIDES, scheduler=cluster.scheduler_address,
+                               progress=False)
+    assert energies_by_seed(threaded) == energies_by_seed(serial)
+    for d_serial, d_threaded in zip(serial.draws, threaded.draws, strict=True):
+        for scheme in schemes:
+            assert (d_threaded["records"][scheme]["iterations"]
+                    == d_serial["records"][scheme]["iterations"])
