@@ -88,7 +88,18 @@ def zero_forcing(h: np.ndarray) -> np.ndarray:
 
 
 def distorted_covariance(scenario: Scenario, X: np.ndarray) -> np.ndarray:
-    """W[n] = X[n] + kappa diag(X[n]): covariance of x + e_out, eqs. (4) and (6a)."""
+    """W[n] = X[n] + kappa diag(X[n]): covariance of x + e_out, eqs. (4) and (6a).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    X : array of complex, shape (N, M, M)
+        Energy-beam covariances, W.
+
+    Returns
+    -------
+    numpy.ndarray of complex, shape (N, M, M), W
+    """
     X = np.asarray(X, complex)
     diag = np.einsum("nii->ni", X)
     W = X.copy()
@@ -144,6 +155,14 @@ def harvested_power(scenario: Scenario, q: np.ndarray, X: np.ndarray) -> np.ndar
     Deviation: the paper prints h^T W h, which is complex; E|y_k|^2 from (10) is
     h^T W conj(h), which is real.
 
+    Parameters
+    ----------
+    scenario : Scenario
+    q : array, shape (N, 2)
+        Hover points, m.
+    X : array of complex, shape (N, M, M)
+        Energy-beam covariances, W.
+
     Returns
     -------
     numpy.ndarray, shape (N, K), W
@@ -155,23 +174,71 @@ def harvested_power(scenario: Scenario, q: np.ndarray, X: np.ndarray) -> np.ndar
 
 
 def wpt_power(scenario: Scenario, X: np.ndarray) -> np.ndarray:
-    """P_wpt[n] = trace(X[n] + kappa diag X[n]) = (1 + kappa) trace X[n], eq. (13), W."""
+    """P_wpt[n] = trace(X[n] + kappa diag X[n]) = (1 + kappa) trace X[n], eq. (13).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    X : array of complex, shape (N, M, M)
+        Energy-beam covariances, W.
+
+    Returns
+    -------
+    numpy.ndarray, shape (N,), W
+    """
     return (1.0 + scenario.kappa) * np.real(np.einsum("nii->n", np.asarray(X, complex)))
 
 
 def flight_lengths(scenario: Scenario, q: np.ndarray) -> np.ndarray:
-    """Lengths ||q[n+1] - q[n]|| of the N + 1 flights, n = 0..N, m (eqs. (12), (14c))."""
+    """Lengths ||q[n+1] - q[n]|| of the N + 1 flights, n = 0..N (eqs. (12), (14c)).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    q : array, shape (N, 2)
+        Hover points, m.
+
+    Returns
+    -------
+    numpy.ndarray, shape (N + 1,), m
+    """
     full = full_trajectory(scenario, q)
     return np.linalg.norm(np.diff(full, axis=0), axis=1)
 
 
 def propulsion_energy(scenario: Scenario, q: np.ndarray) -> np.ndarray:
-    """E_p[n] = tau ||q[n+1] - q[n]||^2 / t^2 for the N + 1 flights, eq. (12), J."""
+    """E_p[n] = tau ||q[n+1] - q[n]||^2 / t^2 for the N + 1 flights, eq. (12).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    q : array, shape (N, 2)
+        Hover points, m.
+
+    Returns
+    -------
+    numpy.ndarray, shape (N + 1,), J
+    """
     return scenario.tau * flight_lengths(scenario, q) ** 2 / scenario.t_move**2
 
 
 def uploaded_bits(scenario: Scenario, q: np.ndarray, P: np.ndarray, X: np.ndarray) -> np.ndarray:
-    """Bits sum_n (T/N) B log2(1 + SINR_k[n]) per device, left side of (14a), bit."""
+    """Bits sum_n (T/N) B log2(1 + SINR_k[n]) per device, left side of (14a).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    q : array, shape (N, 2)
+        Hover points, m.
+    P : array, shape (N, K)
+        Device powers, W.
+    X : array of complex, shape (N, M, M)
+        Energy-beam covariances, W.
+
+    Returns
+    -------
+    numpy.ndarray, shape (K,), bit
+    """
     return scenario.slot_time * scenario.B * np.sum(np.log2(1.0 + sinr(scenario, q, P, X)), 0)
 
 
