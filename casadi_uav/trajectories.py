@@ -18,7 +18,6 @@ __all__ = [
     "straight_line",
     "random_trajectory",
     "project_speed",
-    "interpolate_trajectory",
     "BENCHMARK2_HALF_SPAN",
     "TRAJECTORIES",
 ]
@@ -126,29 +125,6 @@ def random_trajectory(scenario: Scenario, rng: np.random.Generator,
     if np.linalg.norm(axis) > 0:
         q = q[np.argsort(q @ axis)]
     return project_speed(scenario, q)
-
-
-def interpolate_trajectory(q: np.ndarray, n_new: int) -> np.ndarray:
-    """Resample hover points to ``n_new`` points by linear interpolation in slot index.
-
-    Used by coarse-to-fine warm starts (solve N/2, interpolate to N).
-
-    Parameters
-    ----------
-    q : ndarray, shape (N, 2), m
-    n_new : int
-
-    Returns
-    -------
-    ndarray, shape (n_new, 2), m
-    """
-    q = np.asarray(q, float)
-    n_old = q.shape[0]
-    if n_old == 1:
-        return np.repeat(q, n_new, axis=0)
-    s_old = (np.arange(n_old) + 0.5) / n_old
-    s_new = (np.arange(n_new) + 0.5) / n_new
-    return np.column_stack([np.interp(s_new, s_old, q[:, d]) for d in range(2)])
 
 
 #: Named trajectories, for CLIs and sweeps.
