@@ -405,10 +405,17 @@ def plot_slots(solution: Solution, path: str | os.PathLike, *,
     trace_x = np.real(np.einsum("nii->n", solution.X))
     fig, axes = plt.subplots(3, 1, figsize=(6.4, 7.2), sharex=True)
     axes[0].bar(slots, trace_x, color="gold", edgecolor="black", lw=0.5)
-    axes[0].axhline(sc.p_max / (1 + sc.kappa), color="grey", ls=":", lw=1,
-                    label="$P_{max}/(1+\\kappa)$")
+    cap = sc.p_max / (1 + sc.kappa)
+    peak = float(np.max(trace_x)) if trace_x.size else 0.0
+    if peak >= 0.5 * cap:  # show the cap (14d) only when the beam comes near it
+        axes[0].axhline(cap, color="grey", ls=":", lw=1, label="$P_{max}/(1+\\kappa)$")
+        axes[0].legend(fontsize=7, loc="upper right")
+    else:  # scale to the data, so small beams stay visible
+        axes[0].set_ylim(0.0, 1.15 * peak if peak > 0 else 1.0)
+        axes[0].text(0.99, 0.95, f"$P_{{max}}/(1+\\kappa)$ = {cap:.3g} W (off scale)",
+                     transform=axes[0].transAxes, ha="right", va="top", fontsize=7,
+                     color="grey")
     axes[0].set_ylabel("trace X[n] (W)")
-    axes[0].legend(fontsize=7, loc="upper right")
     width = 0.8 / sc.K
     for k in range(sc.K):
         axes[1].bar(slots - 0.4 + (k + 0.5) * width, solution.P[:, k], width=width,
