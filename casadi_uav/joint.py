@@ -771,9 +771,16 @@ def get_solver(K: int, M: int, N: int, fixed_trajectory: bool = False) -> JointN
 
 
 def _nlp_for(scenario: Scenario, fixed: bool, ipopt_options: dict | None) -> JointNLP:
-    if ipopt_options:
-        return JointNLP(scenario.K, scenario.M, scenario.N, fixed, ipopt_options)
-    return get_solver(scenario.K, scenario.M, scenario.N, fixed)
+    """Cached solver of the scenario's shape; solvers with custom IPOPT options are cached
+    too (by their options), so e.g. a diagnosis' many solves build once."""
+    if not ipopt_options:
+        return get_solver(scenario.K, scenario.M, scenario.N, fixed)
+    key = (scenario.K, scenario.M, scenario.N, bool(fixed),
+           tuple(sorted((str(k), repr(v)) for k, v in ipopt_options.items())))
+    with _SOLVE_LOCK:
+        if key not in _CACHE:
+            _CACHE[key] = JointNLP(scenario.K, scenario.M, scenario.N, fixed, ipopt_options)
+        return _CACHE[key]
 
 
 def casadi_expressions(scenario: Scenario, q, P, X) -> dict[str, Any]:

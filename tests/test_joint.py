@@ -402,3 +402,16 @@ def test_failed_warm_start_falls_back_to_a_cold_start(paper, paper_joint):
     assert sol.status == "success"
     assert sol.info["warm_start_status"]
     assert sol.energy == pytest.approx(paper_joint.energy, rel=REL_TOL_SAME_OPTIMUM)
+
+
+def test_solver_with_custom_options_is_built_once():
+    """Repeated solves with the same IPOPT options (e.g. the diagnosis' bisection) reuse one
+    built solver; other options get their own."""
+    options = {"max_iter": 700}
+    joint.solve_joint(Scenario.generate(30), ipopt_options=options)
+    count = joint.build_count()
+    for seed in (31, 32):
+        assert joint.solve_joint(Scenario.generate(seed), ipopt_options=dict(options)).ok
+    assert joint.build_count() == count
+    joint.solve_joint(Scenario.generate(31), ipopt_options={"max_iter": 701})
+    assert joint.build_count() > count
