@@ -324,6 +324,8 @@ def test_multistart_never_worse_than_single_start():
         assert multi.ok
         assert multi.energy <= single.energy
         assert multi.info["starts"] == 3
+        # the random starts were really solved (not just the default start returned)
+        assert multi.info["total_iterations"] > single.iterations
     with pytest.raises(ValueError, match="starts"):
         joint.solve_joint(scenario, starts=0)
 
