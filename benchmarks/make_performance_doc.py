@@ -178,9 +178,9 @@ def build_markdown(data: dict) -> tuple[str, list[dict]]:
                          f"{row.get('iterations', '')} | "
                          f"{_target(row['kind'], row.get('N'), row['median'])} |")
     lines.append("")
-    lines.append("Build medians are with the codegen cache warm (C callbacks already compiled, "
-                 "`casadi_uav.codegen`); \"first build\" is the first build of that shape in "
-                 "the benchmark process, which compiles when the cache is cold.")
+    lines.append("\"first build\" is the first build of that shape in the benchmark process "
+                 "(no compiler is involved by default: the derivative callbacks are MX, "
+                 "`casadi_uav.codegen` is opt-in); the build median is over 3 later builds.")
     lines.append("")
     return "\n".join(lines), scaling
 

@@ -30,8 +30,7 @@ def _profile(sol) -> dict:
 
 
 def _first_build(K: int, M: int, N: int) -> float:
-    """Wall time of a first build in this process, s (compiles the C callbacks when the
-    codegen cache does not hold them yet; later builds load them)."""
+    """Wall time of the first build of a shape in this process, s."""
     t0 = time.perf_counter()
     JointNLP(K, M, N)
     return time.perf_counter() - t0
@@ -39,22 +38,22 @@ def _first_build(K: int, M: int, N: int) -> float:
 
 @pytest.mark.parametrize("N", N_VALUES)
 def test_build(benchmark, N):
-    """Build time of the joint NLP (problem (14)) for K = M = 4 (codegen cache warm)."""
+    """Build time of the joint NLP (problem (14)) for K = M = 4."""
     first = _first_build(4, 4, N)
     nlp = benchmark.pedantic(lambda: JointNLP(4, 4, N), rounds=3, iterations=1)
     benchmark.extra_info.update(K=4, M=4, N=N, kind="build", nx=nlp.layout.nx,
                                 first_build_time=first, codegen=nlp.codegen,
-                                expand=nlp.expand)
+                                expand=nlp.expand, factor=nlp.factor)
 
 
 @pytest.mark.parametrize("shape", LARGE_SHAPES, ids=lambda s: "K{}-M{}-N{}".format(*s))
 def test_build_large(benchmark, shape):
-    """Build time for larger arrays (codegen cache warm)."""
+    """Build time for larger arrays."""
     K, M, N = shape
     first = _first_build(K, M, N)
     nlp = benchmark.pedantic(lambda: JointNLP(K, M, N), rounds=3, iterations=1)
     benchmark.extra_info.update(K=K, M=M, N=N, kind="build", first_build_time=first,
-                                codegen=nlp.codegen, expand=nlp.expand)
+                                codegen=nlp.codegen, expand=nlp.expand, factor=nlp.factor)
 
 
 def test_cold_solve_paper(benchmark):

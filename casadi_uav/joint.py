@@ -7,10 +7,15 @@ Formulation (all equation numbers are the paper's; conventions of NOTES.md):
   V = V_re + j V_im in C^{M x M}. X is PSD by construction and of any rank: every PSD M x M
   matrix has such a factor (e.g. V = U Lambda^{1/2} from its eigen-decomposition), and its
   rank is at most M, so an M x M factor loses no generality (footnote 2: rank of X is free).
+  Two parametrisations (``factor``): "full" (all 2 M^2 real entries of V) and "triangular"
+  (V lower triangular with a real diagonal, M^2 entries: the complex Cholesky factor, which
+  every PSD matrix has, so again no loss of generality; it removes the unitary freedom
+  V -> V U, a singular direction of the Lagrangian Hessian). Small N use "full", larger N
+  "triangular" (:func:`default_factor`; measured, docs/performance.md).
 * Complex quadratic forms in real arithmetic: with S = [V_re; V_im] (2M x M) and
-  E = :func:`casadi_uav.channel.real_embedding` (A), trace(A X) = trace(S^T E S), computed as
-  <E, S S^T> (the same number; the 2M x 2M product S S^T is formed once per slot and shared by
-  all 2K forms, which keeps the per-slot cost O(K M^2 + M^3)).
+  E = :func:`casadi_uav.channel.real_embedding` (A), trace(A X) = trace(S^T E S), computed
+  for all 2K forms of a slot from one dense product S^T [E_1 ... E_2K] (MX matrix products,
+  evaluated natively by CasADi), which also gives their Jacobians 2 E_k S.
 * Lifted per-slot scalars (a standard, exact reformulation that keeps the Hessian sparse):
   y_k[n] = trace(D_k X[n]) / c_k[n] (interference-to-noise ratio, SINR (9)) and
   w_k[n] = trace(G_k X[n]) (received power before path loss, (11)), tied to S by equality
@@ -28,14 +33,14 @@ Formulation (all equation numbers are the paper's; conventions of NOTES.md):
 
 Build once, solve many: :class:`JointNLP` builds an ``nlpsol`` once per shape (K, M, N, mode);
 every scenario number enters through the NLP parameter vector ``p``. Per-slot expressions are
-one SX :class:`casadi.Function` mapped over the N slots. The constraint Jacobian and the
-Hessian of the Lagrangian are passed to IPOPT explicitly (``jac_g``, ``hess_lag``): the exact
-symbolic per-slot Jacobian/Hessian (SX, built once per (K, M)) are mapped over the slots and
-scattered into the global sparse matrices by constant selection matrices, plus the analytic
-terms of the propulsion/speed couplings in q. This is the same derivative CasADi's AD gives
-(tested), about 50x cheaper per evaluation than MX colouring through the map at K = M = 8.
-These two callbacks are compiled to C (:mod:`casadi_uav.codegen`, cached on disk) when a
-compiler is available; small problems also expand the NLP functions to SX.
+Functions mapped over the N slots: the quadratic forms in MX (dense products), the rest in SX.
+The constraint Jacobian and the Hessian of the Lagrangian are passed to IPOPT explicitly
+(``jac_g``, ``hess_lag``): the exact symbolic per-slot Jacobian/Hessian of the SX part, the
+products 2 E_k S and the Hessian blocks I_M (x) 2 sum_k mu_k E_k of the quadratic forms, and
+the analytic terms of the propulsion/speed couplings in q, mapped over the slots and
+scattered into the global sparse matrices by constant selection matrices. This is the same
+derivative CasADi's AD gives (tested). Building takes tens of milliseconds at paper size and
+needs no compiler; compiling the callbacks to C (:mod:`casadi_uav.codegen`) is optional.
 
 Default start (one joint IPOPT solve, see :func:`_pipeline`): the straight line with
 X[n] = (START_TRACE_X / M) I and P = START_POWER; a fixed-trajectory first stage is used only
@@ -72,6 +77,8 @@ __all__ = [
     "DEFAULT_IPOPT_OPTIONS",
     "WARM_START_OPTIONS",
     "build_count",
+    "default_factor",
+    "FACTORS",
 ]
 
 #: IPOPT options of every solver (tight: results must pass the evaluator at 1e-6).
@@ -112,11 +119,12 @@ START_TRACE_X = 0.01
 #: Trace of X[n] given to slots with X[n] = 0 when a joint solve starts from a fixed-trajectory
 #: optimum, W.
 START_JITTER = 1e-4
-#: Largest NLP (number of variables) whose functions are expanded from MX to SX by default
-#: (measured: halves the callback time at paper size, for +0.09 s build; the expansion's
-#: build time grows with N: +0.47 s at N = 32, +1.0 s at N = 64, +5.4 s at K = M = 8,
-#: N = 32, so larger problems keep MX).
-EXPAND_MAX_VARIABLES = 1000
+#: Largest N whose default factor of X[n] is "full"; larger N use "triangular" (measured,
+#: docs/performance.md: at N = 8 the full factor reached a lower local optimum than the
+#: triangular one on 2 of seeds 0-49 (by up to 1.9 %), never the reverse; from N = 32 on the
+#: triangular factor needs fewer iterations at N = 256 (74-134 against 91-293 on seeds 0-4),
+#: is faster per iteration, and reached the same or lower energies on every seed measured).
+FULL_FACTOR_MAX_SLOTS = 16
 #: Device power of the default start, W.
 START_POWER = 0.01
 #: Lower bound of the lifted interference ratio y (> -1 keeps log(1 + SINR) defined; y >= 0 at
@@ -143,10 +151,11 @@ class _Layout:
     M: int
     N: int
     fixed: bool
+    factor: str = "full"
 
     @property
-    def n_s(self) -> int:  # entries of S = [V_re; V_im] (2M x M), column-major
-        return 2 * self.M * self.M
+    def n_s(self) -> int:  # free entries of S = [V_re; V_im] (2M x M)
+        return len(_factor_positions(self.M, self.factor))
 
     def x_blocks(self) -> list[tuple[str, int, int]]:
         """(name, rows, N) of each variable block, in x order (each is rows x N col-major)."""
@@ -202,30 +211,72 @@ class _Layout:
         return self.n_slot_params * self.N + self.n_global_params
 
 
-# --------------------------------------------------------------------------- symbolic pieces
-def _slot_functions(K: int, M: int, fixed: bool) -> dict[str, ca.Function]:
-    """Per-slot physics and its exact derivatives as SX Functions (mapped over slots).
+#: Parametrisations of X[n] = V V^H: "triangular" (V lower triangular with a real diagonal,
+#: M^2 real entries: the complex Cholesky factor, which every PSD matrix has) or "full"
+#: (V any M x M complex matrix, 2 M^2 entries, with the redundant unitary freedom V -> V U).
+FACTORS = ("triangular", "full")
 
-    Slot inputs: ``z`` = the slot's variables (q (2, joint mode only), P (K), S (2M^2,
-    column-major 2M x M), y (K), w (K)), ``slot_par`` = embedded D/c and G per device,
-    gain/noise per device (and q in fixed mode), ``glob`` = devices (2K), R (K) and the nine
-    scalars (dt, B, L^2, eta, kappa, tau, t_move, v_max, p_max).
+
+def _factor_positions(M: int, factor: str) -> np.ndarray:
+    """Indices of the free entries of S = [V_re; V_im] (2M x M, column-major vec).
+
+    "full": all 2 M^2; "triangular": Re V[i, j] for i >= j and Im V[i, j] for i > j (M^2).
+    """
+    if factor not in FACTORS:
+        raise ValueError(f"unknown factor {factor!r}; use one of {FACTORS}")
+    rows, cols = np.meshgrid(np.arange(2 * M), np.arange(M), indexing="ij")
+    if factor == "full":
+        keep = np.ones((2 * M, M), bool)
+    else:
+        re_part = rows < M
+        keep = np.where(re_part, rows >= cols, rows - M > cols)
+    return np.flatnonzero(keep.reshape(-1, order="F"))
+
+
+def default_factor(N: int) -> str:
+    """Default parametrisation of X[n] for N slots: "full" up to FULL_FACTOR_MAX_SLOTS."""
+    return "full" if N <= FULL_FACTOR_MAX_SLOTS else "triangular"
+
+
+# --------------------------------------------------------------------------- symbolic pieces
+def _slot_functions(K: int, M: int, fixed: bool,
+                    factor: str) -> dict[str, ca.Function]:
+    """Per-slot physics and its exact derivatives (mapped over the slots).
+
+    Slot inputs: ``z`` = the slot's variables (q (2, joint mode only), P (K), S (the free
+    factor entries, :func:`_factor_positions`), y (K), w (K)), ``slot_par`` = embedded D/c
+    and G per device, gain/noise per device (and q in fixed mode), ``glob`` = devices (2K),
+    R (K) and the nine scalars (dt, B, L^2, eta, kappa, tau, t_move, v_max, p_max).
+
+    The only terms of the slot that involve many operations are the 2K quadratic forms
+    trace(E_k X) = trace(S^T E_k S) (E_k = embedded D_k / c_k, (9), then G_k, (11)). They
+    are dense matrix products, written in MX (``"quad"``, ``"quad_hess"``), which CasADi
+    evaluates natively without code generation; everything else is SX, with the quadratic
+    forms as an input ``quad`` (they enter the constraints linearly, so no second-order
+    cross terms are lost).
 
     Returns a dict of Functions:
 
-    * ``"slot"``: z, slot_par, glob -> constraint contributions c (4K + 1) =
+    * ``"quad"`` (MX): s, slot_par -> quad (2K) = [trace(D_k X) / c_k, trace(G_k X)] and
+      ``products`` = S^T [E_1 ... E_2K] (M x 4MK); block k holds (E_k S)^T, so
+      d quad_k / d S = 2 E_k S;
+    * ``"quad_hess"`` (MX): mu (2K), slot_par -> vec(sum_k mu_k E_k) (4M^2); the Hessian of
+      sum_k mu_k quad_k in column j of S is 2 sum_k mu_k E_k (every column alike);
+    * ``"slot"`` (SX): z, quad, slot_par, glob -> constraint contributions c (4K + 1) =
       [(T/N) B / R_k log2(1 + SINR_k) (14a)/(9), y - trace(D X)/c, w - trace(G X),
       -(T/N)(P_hp,k - P_k) (14b)/(11), P_wpt / P_max (13)/(14d)], the slot's WPT energy
       (T/N) P_wpt (objective (14)), and (diagnostics) rate, harvested power, trace X;
-    * ``"jac"``: z, slot_par, glob -> dc/dz (exact, symbolic);
-    * ``"hess"``: z, slot_par, glob, weights (4K + 2) -> Hessian in z of
-      weights . [c, wpt_energy] (symmetric, exact, symbolic).
+    * ``"jac"`` (SX): z, slot_par, glob -> dc/dz with ``quad`` held fixed;
+    * ``"hess"`` (SX): z, slot_par, glob, weights (4K + 2) -> Hessian in z of
+      weights . [c, wpt_energy] with ``quad`` held fixed (symmetric).
     """
     q_var = ca.SX.sym("q", 2)
     P = ca.SX.sym("P", K)
-    s = ca.SX.sym("S", 2 * M * M)
+    positions = _factor_positions(M, factor)
+    s = ca.SX.sym("S", positions.size)
     y = ca.SX.sym("y", K)
     w = ca.SX.sym("w", K)
+    quad = ca.SX.sym("quad", 2 * K)
     n_emb = (2 * M) ** 2
     base = ca.SX.sym("slot_par", 2 * K * n_emb + K)
     glob = ca.SX.sym("glob", 3 * K + 9)
@@ -242,13 +293,9 @@ def _slot_functions(K: int, M: int, fixed: bool) -> dict[str, ca.Function]:
     dt, B, L2, eta, kappa = (glob[3 * K + i] for i in range(5))
     p_max = glob[3 * K + 8]
 
-    S = ca.reshape(s, 2 * M, M)
-    ss_vec = ca.vec(ca.mtimes(S, S.T))  # trace(S^T E S) = <E, S S^T>
-    D_emb = ca.reshape(base[: K * n_emb], n_emb, K)  # column k: vec of embedded D_k / c_k
-    G_emb = ca.reshape(base[K * n_emb: 2 * K * n_emb], n_emb, K)
     gain_over_noise = base[2 * K * n_emb:]
-    interference = ca.mtimes(D_emb.T, ss_vec)  # trace(D_k X) / c_k, (9)
-    received = ca.mtimes(G_emb.T, ss_vec)  # trace(G_k X), (11)
+    interference = quad[:K]  # trace(D_k X) / c_k, (9)
+    received = quad[K:]  # trace(G_k X), (11)
     diff = ca.repmat(q, 1, K) - devices
     r = 1.0 / (L2 + ca.sum1(diff**2).T)  # path gain (1)
     sinr = P * r * gain_over_noise / (1.0 + y)  # SINR (9): denominator c (1 + y)
@@ -262,12 +309,31 @@ def _slot_functions(K: int, M: int, fixed: bool) -> dict[str, ca.Function]:
     weights = ca.SX.sym("weights", c.numel() + 1)
     lagrangian = ca.dot(weights, ca.vertcat(c, wpt_energy))
     hess = ca.hessian(lagrangian, z)[0]
+    jac = ca.jacobian(c, z)
+    # jac and hess do not depend on quad (it enters c linearly, with constant coefficients).
     names = ["z", "slot_par", "glob"]
+
+    # Quadratic forms in MX: S (2M x M) from its free entries by a constant selection.
+    s_mx = ca.MX.sym("S", positions.size)
+    emb_mx = ca.MX.sym("embedded", 2 * K * n_emb)
+    select = ca.DM.triplet(positions.tolist(), list(range(positions.size)),
+                           ca.DM.ones(positions.size), 2 * M * M, positions.size)
+    S_mx = ca.reshape(ca.mtimes(select, s_mx), 2 * M, M)
+    stacked = ca.reshape(emb_mx, 2 * M, 2 * M * 2 * K)  # [E_1 ... E_2K], each 2M x 2M
+    products = ca.mtimes(S_mx.T, stacked)  # block k: S^T E_k = (E_k S)^T (E_k symmetric)
+    quad_mx = ca.mtimes(ca.reshape(products, 2 * M * M, 2 * K).T, ca.vec(S_mx.T))
+    mu = ca.MX.sym("mu", 2 * K)
+    weighted = ca.mtimes(ca.reshape(emb_mx, n_emb, 2 * K), mu)  # vec(sum_k mu_k E_k)
     return {
-        "slot": ca.Function("slot", [z, par, glob],
+        "quad": ca.Function("slot_quad", [s_mx, emb_mx], [quad_mx, products],
+                            ["s", "embedded"], ["quad", "products"]),
+        "quad_hess": ca.Function("slot_quad_hess", [mu, emb_mx], [weighted],
+                                 ["mu", "embedded"], ["weighted"]),
+        "slot": ca.Function("slot", [z, quad, par, glob],
                             [c, wpt_energy, rate, harvested, trace_x],
-                            names, ["c", "wpt_energy", "rate", "harvested", "trace_x"]),
-        "jac": ca.Function("slot_jac", [z, par, glob], [ca.jacobian(c, z)], names, ["jac"]),
+                            ["z", "quad", "slot_par", "glob"],
+                            ["c", "wpt_energy", "rate", "harvested", "trace_x"]),
+        "jac": ca.Function("slot_jac", [z, par, glob], [jac], names, ["jac"]),
         "hess": ca.Function("slot_hess", [z, par, glob, weights], [hess],
                             names + ["weights"], ["hess"]),
     }
@@ -327,25 +393,40 @@ def numerical_rank(X: np.ndarray, rel_tol: float = RANK_REL_TOL) -> list[int]:
     return ranks
 
 
-def _factor(X: np.ndarray) -> np.ndarray:
-    """S = [V_re; V_im] (2M x M, column-major vec) with V V^H = X (eigen-factor), per slot."""
+def _factor(X: np.ndarray, factor: str) -> np.ndarray:
+    """Free entries of S = [V_re; V_im] with V V^H = X, per slot (columns).
+
+    "full": the eigen-factor V = U Lambda^{1/2}; "triangular": its QR-based lower-triangular
+    version L = R^H (V^H = Q R, so X = R^H R), rows rescaled by unit phases so that the
+    diagonal of L is real and >= 0 (the complex Cholesky factor, also for singular X).
+    """
     X = np.asarray(X, complex)
     N, M, _ = X.shape
-    out = np.zeros((2 * M * M, N))
+    positions = _factor_positions(M, factor)
+    out = np.zeros((positions.size, N))
     for n in range(N):
         ev, U = np.linalg.eigh(0.5 * (X[n] + X[n].conj().T))
         V = U * np.sqrt(np.maximum(ev, 0.0))[None, :]
-        S = np.vstack([V.real, V.imag])
-        out[:, n] = S.reshape(-1, order="F")
+        if factor == "triangular":
+            R = np.linalg.qr(V.conj().T, mode="r")
+            d = np.diag(R)
+            phase = np.where(np.abs(d) > 0, d / np.where(d == 0, 1, np.abs(d)), 1.0)
+            V = (R / phase[:, None]).conj().T  # L = (D^* R)^H, diagonal |R_ii| >= 0
+            V = np.tril(V)
+        S = np.vstack([V.real, V.imag]).reshape(-1, order="F")
+        out[:, n] = S[positions]
     return out
 
 
-def _covariance(s: np.ndarray, M: int) -> np.ndarray:
-    """X[n] = V V^H from the columns of s (2M^2 x N)."""
+def _covariance(s: np.ndarray, M: int, factor: str) -> np.ndarray:
+    """X[n] = V V^H from the free factor entries in the columns of s (see _factor)."""
     N = s.shape[1]
+    positions = _factor_positions(M, factor)
     X = np.zeros((N, M, M), complex)
     for n in range(N):
-        S = s[:, n].reshape(2 * M, M, order="F")
+        full = np.zeros(2 * M * M)
+        full[positions] = s[:, n]
+        S = full.reshape(2 * M, M, order="F")
         V = S[:M] + 1j * S[M:]
         X[n] = V @ V.conj().T
     return X
@@ -364,15 +445,19 @@ class JointNLP:
         used for the benchmarks).
     ipopt_options : dict, optional
         IPOPT options overriding :data:`DEFAULT_IPOPT_OPTIONS` (e.g. ``{"max_iter": 1}``).
-    expand : bool, optional
-        Expand the NLP functions and the derivative functions from MX to SX (cheaper
-        evaluations, longer build). Default: only when the NLP has at most
-        :data:`EXPAND_MAX_VARIABLES` variables.
+    expand : bool
+        Expand the NLP functions and the derivative functions from MX to SX. Default False:
+        the dense matrix products of the quadratic forms are cheaper as MX nodes than as
+        scalar SX operations (measured: paper size, seeds 0-19, 47 ms vs 40 ms median).
     codegen : bool, optional
         Compile the constraint Jacobian and Lagrangian Hessian callbacks to C
-        (:mod:`casadi_uav.codegen`, cached on disk; the first build of a shape compiles,
-        ~1-3 s). Default: when a C compiler is available and ``CASADI_UAV_CODEGEN`` is not
-        ``0``. Falls back to the uncompiled functions on any compile failure.
+        (:mod:`casadi_uav.codegen`, cached on disk; the first build of a shape compiles).
+        Default: only if ``CASADI_UAV_CODEGEN=1`` (measured: no faster than the MX
+        callbacks, whose heavy parts are native matrix products). Falls back to the
+        uncompiled functions on any compile failure.
+    factor : {"full", "triangular"}, optional
+        Parametrisation of X[n] = V V^H (:data:`FACTORS`). Default: "full" for
+        N <= :data:`FULL_FACTOR_MAX_SLOTS`, else "triangular".
 
     Attributes
     ----------
@@ -383,15 +468,16 @@ class JointNLP:
     """
 
     def __init__(self, K: int, M: int, N: int, fixed_trajectory: bool = False,
-                 ipopt_options: dict | None = None, expand: bool | None = None,
-                 codegen: bool | None = None) -> None:
-        self.layout = _Layout(int(K), int(M), int(N), bool(fixed_trajectory))
+                 ipopt_options: dict | None = None, expand: bool = False,
+                 codegen: bool | None = None, factor: str | None = None) -> None:
+        if factor is None:
+            factor = default_factor(int(N))
+        self.layout = _Layout(int(K), int(M), int(N), bool(fixed_trajectory), str(factor))
         self.K, self.M, self.N = self.layout.K, self.layout.M, self.layout.N
         self.fixed_trajectory = self.layout.fixed
         self.ipopt_options = dict(DEFAULT_IPOPT_OPTIONS)
         self.ipopt_options.update(ipopt_options or {})
-        if expand is None:
-            expand = self.layout.nx <= EXPAND_MAX_VARIABLES
+        self.factor = self.layout.factor
         self.expand = bool(expand)
         t0 = time.perf_counter()
         self._build_problem()
@@ -416,7 +502,7 @@ class JointNLP:
     def _build_problem(self) -> None:
         lay = self.layout
         K, M, N = lay.K, lay.M, lay.N
-        fns = _slot_functions(K, M, lay.fixed)
+        fns = _slot_functions(K, M, lay.fixed, lay.factor)
         self.slot_functions = fns
         slot_map = fns["slot"].map(N)
 
@@ -444,8 +530,11 @@ class JointNLP:
             Z = ca.vertcat(q, P, S, y, w)
             par = slot_par
         glob = ca.vertcat(ca.vec(devices), R, scal)
+        n_emb_all = 2 * K * (2 * M) ** 2
+        embedded = slot_par[:n_emb_all, :]  # (2K (2M)^2, N): vec(E_k) of every slot
+        quad, products = fns["quad"].map(N)(S, embedded)  # (2K, N), (M, 4MK N)
 
-        c, _, _, harvested, _ = slot_map(Z, par, glob)
+        c, _, _, harvested, _ = slot_map(Z, quad, par, glob)
         bits_fraction = ca.sum2(c[:K, :])  # (14a) / R_k
         E_prev = ca.horzcat(ca.MX.zeros(K, 1), E[:, : N - 1])
         energy_res = E - E_prev + c[3 * K: 4 * K, :]  # (14b) as a state
@@ -502,6 +591,21 @@ class JointNLP:
         vals += [np.ones(K * N), -np.ones(K * (N - 1))]
         n_src += 1
         sources = [jac_map.nz[:], one]
+        # d c_(K+k) / d S = -2 E_k S (rows "interference" then "harvest"), from the products
+        # S^T E_k: entry (j, 2M k + i) of a slot's block is (E_k S)[i, j].
+        positions = _factor_positions(M, lay.factor)
+        s_offset = (0 if lay.fixed else 2) + K
+        pos_i, pos_j = positions % (2 * M), positions // (2 * M)
+        n_prod = M * 4 * M * K  # products per slot
+        quad_k = np.arange(2 * K)
+        local = ((2 * M * quad_k[:, None] + pos_i[None, :]) * M + pos_j[None, :])  # (2K, n_s)
+        for n in range(N):
+            rows.append(np.repeat(c_index[K + quad_k, n], positions.size))
+            cols.append(np.tile(z_index[s_offset + np.arange(positions.size), n], 2 * K))
+            src.append(n_src + n * n_prod + local.ravel())
+            vals.append(np.full(local.size, -2.0))
+        sources.append(products.nz[:])
+        n_src += n_prod * N
         if not lay.fixed:
             q_index = z_index[:2, :]  # (2, N)
             flights = np.arange(N + 1)
@@ -543,6 +647,24 @@ class JointNLP:
         vals = [np.ones(int(keep.sum()))]
         n_src = nnz_h * N
         sources = [hess_map.nz[:]]
+        # S block of the quadratic forms: the Lagrangian holds -sum_k lam_(K+k) quad_k, whose
+        # Hessian in column j of S is -2 A, A = sum_k lam_(K+k) E_k (the same A for all j).
+        weighted = fns["quad_hess"].map(N)(ca.vertcat(lam_int, lam_harv), embedded)
+        n_emb = (2 * M) ** 2
+        pairs = [(a, b) for a in range(positions.size) for b in range(positions.size)
+                 if pos_j[a] == pos_j[b] and a <= b]  # same column of S, upper triangle
+        pa = np.array([a for a, _ in pairs])
+        pb = np.array([b for _, b in pairs])
+        local = pos_i[pa] + 2 * M * pos_i[pb]  # entry (i_a, i_b) of A, column-major
+        for n in range(N):
+            ga = z_index[s_offset + pa, n]
+            gb = z_index[s_offset + pb, n]
+            rows.append(np.minimum(ga, gb))
+            cols.append(np.maximum(ga, gb))
+            src.append(n_src + n * n_emb + local)
+            vals.append(np.full(local.size, -2.0))
+        sources.append(weighted.nz[:])
+        n_src += n_emb * N
         if not lay.fixed:
             # flight i joins q[i-1] and q[i]; Hessian of c_i/2 ||q[i] - q[i-1]||^2 with
             # c_i = 2 (lam_f tau / t^2 + lam_speed_i / (V_max t)^2)
@@ -647,7 +769,7 @@ class JointNLP:
             tr = np.real(np.einsum("nii->n", X))
             for n in np.flatnonzero(tr < jitter):
                 X[n] = X[n] + (jitter / M) * np.eye(M)
-        s = _factor(X)
+        s = _factor(X, self.layout.factor)
         coef = channel_coefficients(scenario)
         y = (np.real(np.einsum("nkij,nji->nk", coef.interference, X)) / coef.noise).T
         w = np.real(np.einsum("nkij,nji->nk", coef.harvest, X)).T
@@ -670,7 +792,7 @@ class JointNLP:
 
         q = np.array(q_fixed, float) if self.fixed_trajectory else block("q", 2).T
         P = np.maximum(block("P", K).T, 0.0)
-        X = _covariance(block("S", 2 * M * M), M)
+        X = _covariance(block("S", self.layout.n_s), M, self.layout.factor)
         return q, P, X
 
     def default_x0(self, scenario: Scenario, q0: np.ndarray) -> np.ndarray:
@@ -809,9 +931,11 @@ def _warm_vectors(nlp: JointNLP, scenario: Scenario, warm: Solution,
         return nlp.encode(scenario, warm.q if q_fixed is None else q_fixed, warm.P, warm.X,
                           jitter=1e-6), None, None
     x, lam_x, lam_g = (np.asarray(v, float) for v in (x, lam_x, lam_g))
-    src = _Layout(nlp.K, nlp.M, nlp.N, src_fixed)
+    src = _Layout(nlp.K, nlp.M, nlp.N, src_fixed, nlp.layout.factor)
     if x.size != src.nx or lam_g.size != src.ng:
-        raise ValueError("warm-start vectors do not match the problem shape")
+        # e.g. a result saved by a solver with another factor of X: keep its decision only
+        return nlp.encode(scenario, warm.q if q_fixed is None else q_fixed, warm.P, warm.X,
+                          jitter=1e-6), None, None
     if src_fixed == nlp.fixed_trajectory:
         return x, lam_x, lam_g
     nq = 2 * nlp.N

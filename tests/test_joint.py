@@ -86,14 +86,15 @@ def test_lifting_residual_detects_a_wrong_covariance():
     assert np.max(np.abs(g[gs["harvest"]])) > 1e3 * ABS_TOL_LIFTING
 
 
-def test_custom_derivatives_match_casadi_ad():
+@pytest.mark.parametrize("factor", joint.FACTORS)
+def test_custom_derivatives_match_casadi_ad(factor):
     """The assembled Jacobian and Hessian equal CasADi's own AD of the same NLP."""
     import casadi as ca
 
     scenario = Scenario.generate(3, N=5)
     rng = np.random.default_rng(7)
     for fixed in (False, True):
-        nlp = joint.JointNLP(4, 4, 5, fixed_trajectory=fixed)
+        nlp = joint.JointNLP(4, 4, 5, fixed_trajectory=fixed, factor=factor)
         x = rng.uniform(0.1, 1.0, nlp.layout.nx)
         p = nlp.parameters(scenario, rng.uniform(-1, 1, (5, 2)) if fixed else None)
         lam_f, lam_g = 0.7, rng.normal(size=nlp.layout.ng)
@@ -134,7 +135,7 @@ def test_expanded_and_mx_solvers_agree():
     assert sol_sx.energy == pytest.approx(sol_mx.energy, rel=REL_TOL_OPTIMUM)
 
 
-@pytest.mark.skipif(not codegen.codegen_enabled(), reason="no C compiler")
+@pytest.mark.skipif(not codegen.compiler_available(), reason="no C compiler")
 def test_compiled_derivatives_equal_uncompiled():
     """The C-compiled Jacobian/Hessian callbacks (casadi_uav.codegen) equal the MX ones."""
     import casadi as ca
@@ -154,20 +155,57 @@ def test_compiled_derivatives_equal_uncompiled():
                                        rtol=REL_TOL_EXPRESSIONS, atol=ABS_TOL_DERIVATIVE)
 
 
-def test_codegen_can_be_disabled(monkeypatch):
+def test_codegen_is_opt_in(monkeypatch):
     import casadi as ca
 
-    monkeypatch.setenv("CASADI_UAV_CODEGEN", "0")
+    monkeypatch.delenv("CASADI_UAV_CODEGEN", raising=False)
     assert not codegen.codegen_enabled()
+    assert not joint.JointNLP(4, 4, 3).codegen
+    monkeypatch.setenv("CASADI_UAV_CC", "no-such-compiler-casadi-uav")
+    monkeypatch.setenv("CASADI_UAV_CODEGEN", "1")
+    assert not codegen.codegen_enabled()  # requested, but no compiler: off
     x = ca.SX.sym("x")
     assert codegen.compiled_function(ca.Function("square", [x], [x**2])) is None
     assert not joint.JointNLP(4, 4, 3).codegen
 
 
-def test_expand_default_follows_problem_size():
-    small = joint.JointNLP(4, 4, 8, codegen=False)  # 400 variables
-    assert small.expand and small.layout.nx <= joint.EXPAND_MAX_VARIABLES
-    assert not joint.JointNLP(4, 4, 32, codegen=False).expand  # 1600 > EXPAND_MAX_VARIABLES
+def test_default_evaluation_and_factor_follow_problem_size():
+    small = joint.JointNLP(4, 4, 8)
+    assert not small.expand and not small.codegen
+    assert small.factor == "full" and small.layout.n_s == 2 * 4 * 4
+    large = joint.JointNLP(4, 4, joint.FULL_FACTOR_MAX_SLOTS + 1)
+    assert large.factor == "triangular" and large.layout.n_s == 4 * 4
+    with pytest.raises(ValueError, match="unknown factor"):
+        joint.JointNLP(4, 4, 3, factor="cholesky")
+
+
+@pytest.mark.parametrize("rank", [4, 2, 1, 0])
+def test_triangular_factor_is_cholesky_and_exact(rank):
+    """_factor("triangular") gives a lower-triangular V with a real diagonal >= 0 and
+    V V^H = X, also for rank-deficient X (and X = 0)."""
+    rng = np.random.default_rng(rank)
+    A = rng.normal(size=(3, 4, rank)) + 1j * rng.normal(size=(3, 4, rank))
+    X = A @ np.conj(np.swapaxes(A, 1, 2))
+    s = joint._factor(X, "triangular")
+    assert s.shape == (16, 3)
+    positions = joint._factor_positions(4, "triangular")
+    for n in range(3):
+        full = np.zeros(32)
+        full[positions] = s[:, n]
+        S = full.reshape(8, 4, order="F")
+        V = S[:4] + 1j * S[4:]
+        assert np.allclose(V, np.tril(V), atol=0) and np.all(np.diag(V).real >= 0)
+        assert np.all(np.diag(V).imag == 0)
+    np.testing.assert_allclose(joint._covariance(s, 4, "triangular"), X, atol=ABS_TOL_LIFTING)
+
+
+def test_factors_reach_the_same_optimum(paper, paper_joint):
+    """Both parametrisations of X solve the paper scenario, seed 0, to the same energy."""
+    nlp = joint.JointNLP(4, 4, 8, factor="triangular")
+    sol = nlp.run(paper, nlp.default_x0(paper, straight_line(paper)))
+    assert sol.status == "success"
+    assert evaluate(paper, sol.q, sol.P, sol.X).max_violation <= FEAS_TOL
+    assert sol.energy == pytest.approx(paper_joint.energy, rel=REL_TOL_SAME_OPTIMUM)
 
 
 # ------------------------------------------------------------------------ paper scenario
@@ -417,3 +455,14 @@ def test_solver_with_custom_options_is_built_once():
     assert joint.build_count() == count
     joint.solve_joint(Scenario.generate(31), ipopt_options={"max_iter": 701})
     assert joint.build_count() > count
+
+
+def test_warm_start_from_other_factor_keeps_the_decision(paper, paper_joint):
+    """A result whose NLP vectors have another layout (another factor of X) warm-starts
+    from its decision (q, P, X) instead of raising."""
+    nlp = joint.JointNLP(4, 4, 8, factor="triangular")
+    other = nlp.run(paper, nlp.default_x0(paper, straight_line(paper)))
+    assert len(other.info["nlp_x"]) != joint.get_solver(4, 4, 8).layout.nx
+    sol = joint.solve_joint(paper, warm_start=other)
+    assert sol.status == "success"
+    assert sol.energy == pytest.approx(paper_joint.energy, rel=REL_TOL_SAME_OPTIMUM)
