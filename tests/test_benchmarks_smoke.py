@@ -2,7 +2,8 @@
 
 Timings are not asserted (quick mode: smallest sizes, 2 rounds; the JSON written is the one
 ``make_performance_doc.py`` reads). The doc generator and the
-quality study (``benchmarks/quality.py --quick``) run on their smallest inputs too.
+quality study (``benchmarks/quality.py --quick``) and the factor study
+(``benchmarks/factors.py --quick``) run on their smallest inputs too.
 """
 
 from __future__ import annotations
@@ -21,6 +22,8 @@ SUBPROCESS_TIMEOUT = 900
 EXPECTED_BENCHMARKS = 8
 #: Seeds of ``quality.py --quick``.
 QUICK_QUALITY_SEEDS = 3
+#: Seeds of ``factors.py --quick`` (N = 8).
+QUICK_FACTOR_SEEDS = 2
 
 
 def _run(args: list[str], tmp_path) -> subprocess.CompletedProcess:
@@ -73,3 +76,17 @@ def test_quality_study_quick(tmp_path):
                 tmp_path)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "## Quality at paper size" in doc.read_text()
+
+
+@pytest.mark.slow
+def test_factor_study_quick(tmp_path):
+    stem = tmp_path / "factors"
+    proc = _run([os.path.join("benchmarks", "factors.py"), "--quick", "--out", str(stem)],
+                tmp_path)
+    assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-2000:]
+    data = json.loads((tmp_path / "factors.json").read_text())
+    assert len(data["rows"]) == QUICK_FACTOR_SEEDS
+    assert all(r["full_ok"] and r["triangular_ok"] for r in data["rows"])
+    # seeds 0 and 1 of the paper size: both factors reach the same optimum
+    assert data["summary"][0]["triangular_higher"] == []
+    assert data["summary"][0]["triangular_lower"] == []
