@@ -95,6 +95,10 @@ DEFAULT_IPOPT_OPTIONS: dict[str, Any] = {
     # Skip IPOPT's residual check of each KKT solve: measured on seeds 0-49 of the paper
     # scenario, identical iterations, energies and violations, ~10 % less time per solve.
     "fast_step_computation": "yes",
+    # MUMPS ordering QAMD instead of its automatic choice: measured (K = M = 4, seeds 0-4,
+    # same iterations except one seed each at N = 128 and 256) neutral up to N = 128, 1.4x
+    # faster at N = 256 (11.9 s vs 17.0 s in total), 7.2 s vs 9.7 s at N = 512 (seed 0).
+    "mumps_pivot_order": 6,
     "print_level": 0,
     "sb": "yes",
 }
