@@ -95,13 +95,16 @@ DEFAULT_IPOPT_OPTIONS: dict[str, Any] = {
     # Skip IPOPT's residual check of each KKT solve: measured on seeds 0-49 of the paper
     # scenario, identical iterations, energies and violations, ~10 % less time per solve.
     "fast_step_computation": "yes",
-    # MUMPS ordering QAMD instead of its automatic choice: measured (K = M = 4, seeds 0-4,
-    # same iterations except one seed each at N = 128 and 256) neutral up to N = 128, 1.4x
-    # faster at N = 256 (11.9 s vs 17.0 s in total), 7.2 s vs 9.7 s at N = 512 (seed 0).
-    "mumps_pivot_order": 6,
     "print_level": 0,
     "sb": "yes",
 }
+#: Extra IPOPT options of NLPs with at least LARGE_NLP_VARIABLES variables: MUMPS ordering
+#: QAMD instead of its automatic choice. Measured (K = M = 4, seeds 0-4): 1.4x faster at
+#: N = 256 (11.9 s vs 17.0 s in total; 8704 variables), 7.2 s vs 9.7 s at N = 512 (seed 0);
+#: neutral at N = 64-128; at paper size seed 0 one more iteration and ~9 % slower.
+LARGE_NLP_IPOPT_OPTIONS: dict[str, Any] = {"mumps_pivot_order": 6}
+#: Smallest number of NLP variables that gets LARGE_NLP_IPOPT_OPTIONS.
+LARGE_NLP_VARIABLES = 8000
 #: Extra IPOPT options of the warm-start variant (need their own solver instance).
 WARM_START_OPTIONS: dict[str, Any] = {
     "warm_start_init_point": "yes",
@@ -448,7 +451,9 @@ class JointNLP:
         If True, q is a parameter and only (P, X) are optimised (the fixed-trajectory mode
         used for the benchmarks).
     ipopt_options : dict, optional
-        IPOPT options overriding :data:`DEFAULT_IPOPT_OPTIONS` (e.g. ``{"max_iter": 1}``).
+        IPOPT options overriding :data:`DEFAULT_IPOPT_OPTIONS` (and, for NLPs with at least
+        :data:`LARGE_NLP_VARIABLES` variables, :data:`LARGE_NLP_IPOPT_OPTIONS`), e.g.
+        ``{"max_iter": 1}``.
     expand : bool
         Expand the NLP functions and the derivative functions from MX to SX. Default False:
         the dense matrix products of the quadratic forms are cheaper as MX nodes than as
@@ -480,6 +485,8 @@ class JointNLP:
         self.K, self.M, self.N = self.layout.K, self.layout.M, self.layout.N
         self.fixed_trajectory = self.layout.fixed
         self.ipopt_options = dict(DEFAULT_IPOPT_OPTIONS)
+        if self.layout.nx >= LARGE_NLP_VARIABLES:
+            self.ipopt_options.update(LARGE_NLP_IPOPT_OPTIONS)
         self.ipopt_options.update(ipopt_options or {})
         self.factor = self.layout.factor
         self.expand = bool(expand)

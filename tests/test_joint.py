@@ -466,3 +466,13 @@ def test_warm_start_from_other_factor_keeps_the_decision(paper, paper_joint):
     sol = joint.solve_joint(paper, warm_start=other)
     assert sol.status == "success"
     assert sol.energy == pytest.approx(paper_joint.energy, rel=REL_TOL_SAME_OPTIMUM)
+
+
+def test_large_nlp_options_follow_size_and_yield_to_user_options():
+    assert "mumps_pivot_order" not in joint.JointNLP(4, 4, 8).ipopt_options
+    big = joint.JointNLP(4, 4, 256)
+    assert big.layout.nx >= joint.LARGE_NLP_VARIABLES
+    assert big.ipopt_options["mumps_pivot_order"] == joint.LARGE_NLP_IPOPT_OPTIONS[
+        "mumps_pivot_order"]
+    assert joint.JointNLP(4, 4, 256, ipopt_options={"mumps_pivot_order": 7}
+                          ).ipopt_options["mumps_pivot_order"] == 7
