@@ -49,6 +49,7 @@ as a fallback. Timings, profile and the experiments behind these choices: docs/p
 
 from __future__ import annotations
 
+import functools
 import math
 import threading
 import time
@@ -224,10 +225,12 @@ class _Layout:
 FACTORS = ("triangular", "full")
 
 
+@functools.cache
 def _factor_positions(M: int, factor: str) -> np.ndarray:
     """Indices of the free entries of S = [V_re; V_im] (2M x M, column-major vec).
 
     "full": all 2 M^2; "triangular": Re V[i, j] for i >= j and Im V[i, j] for i > j (M^2).
+    Cached; the returned array is read-only.
     """
     if factor not in FACTORS:
         raise ValueError(f"unknown factor {factor!r}; use one of {FACTORS}")
@@ -237,7 +240,9 @@ def _factor_positions(M: int, factor: str) -> np.ndarray:
     else:
         re_part = rows < M
         keep = np.where(re_part, rows >= cols, rows - M > cols)
-    return np.flatnonzero(keep.reshape(-1, order="F"))
+    positions = np.flatnonzero(keep.reshape(-1, order="F"))
+    positions.setflags(write=False)
+    return positions
 
 
 def default_factor(N: int) -> str:
