@@ -127,11 +127,12 @@ START_TRACE_X = 0.01
 #: Trace of X[n] given to slots with X[n] = 0 when a joint solve starts from a fixed-trajectory
 #: optimum, W.
 START_JITTER = 1e-4
-#: Largest N whose default factor of X[n] is "full"; larger N use "triangular" (measured,
-#: docs/performance.md: at N = 8 the full factor reached a lower local optimum than the
-#: triangular one on 2 of seeds 0-49 (by up to 1.9 %), never the reverse; from N = 32 on the
-#: triangular factor needs fewer iterations at N = 256 (74-134 against 91-293 on seeds 0-4),
-#: is faster per iteration, and reached the same or lower energies on every seed measured).
+#: Largest N whose default factor of X[n] is "full"; larger N use "triangular" (measured with
+#: benchmarks/factors.py, docs/performance.md: at N = 8 the full factor reached a lower local
+#: optimum than the triangular one on 2 of seeds 0-49 (by up to 1.9 %), never the reverse,
+#: and at N = 16 on 1 of seeds 0-9; for N = 32-256 both reached the same energies on every
+#: seed measured, the triangular factor in similar or less time at N = 32-128 (more but
+#: cheaper iterations) and in far fewer iterations at N = 256 (74-131 against 91-293)).
 FULL_FACTOR_MAX_SLOTS = 16
 #: Device power of the default start, W.
 START_POWER = 0.01
