@@ -106,7 +106,9 @@ def save_figure(fig: matplotlib.figure.Figure, path: str | os.PathLike) -> list[
             fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=f".{fmt}", dir=folder)
             try:
                 with os.fdopen(fd, "wb") as fh:
-                    fig.savefig(fh, format=fmt, dpi=FIGURE_DPI, bbox_inches="tight")
+                    # no creation date in the PDF: the same figure gives the same bytes
+                    fig.savefig(fh, format=fmt, dpi=FIGURE_DPI, bbox_inches="tight",
+                                metadata={"CreationDate": None} if fmt == "pdf" else None)
                 os.chmod(tmp, 0o644)  # mkstemp creates 0600; figures are for everyone
                 os.replace(tmp, target)
             except BaseException:

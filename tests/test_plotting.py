@@ -120,6 +120,22 @@ def test_save_figure_creates_folder_and_keeps_other_suffixes(tmp_path):
     assert all(os.path.getsize(p) > 0 for p in paths)
 
 
+def test_saved_figures_are_byte_identical_across_saves(tmp_path):
+    """The same figure saved twice (seconds apart) gives the same PNG and PDF bytes."""
+    import time
+
+    import matplotlib.pyplot as plt
+
+    contents = []
+    for name in ("first", "second"):
+        fig, ax = plt.subplots()
+        ax.plot([0, 1], [0, 2])
+        paths = save_figure(fig, tmp_path / name)
+        contents.append([open(p, "rb").read() for p in paths])
+        time.sleep(1.1)  # a creation date in seconds would differ
+    assert contents[0] == contents[1]
+
+
 def _draws() -> list[dict]:
     draws = []
     for seed in range(5):
