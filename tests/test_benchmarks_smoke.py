@@ -33,6 +33,14 @@ def _run(args: list[str], tmp_path) -> subprocess.CompletedProcess:
                           text=True, timeout=SUBPROCESS_TIMEOUT)
 
 
+def _quick_study(name: str, tmp_path) -> dict:
+    """Run ``benchmarks/<name>.py --quick --out <tmp>/<name>``; its JSON output (exit 0)."""
+    proc = _run([os.path.join("benchmarks", f"{name}.py"), "--quick", "--out",
+                 str(tmp_path / name)], tmp_path)
+    assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-2000:]
+    return json.loads((tmp_path / f"{name}.json").read_text())
+
+
 @pytest.mark.slow
 def test_benchmarks_and_doc_at_smallest_size(tmp_path):
     results = tmp_path / "bench.json"
@@ -59,11 +67,7 @@ def test_benchmarks_and_doc_at_smallest_size(tmp_path):
 
 @pytest.mark.slow
 def test_quality_study_quick(tmp_path):
-    stem = tmp_path / "quality"
-    proc = _run([os.path.join("benchmarks", "quality.py"), "--quick", "--out", str(stem)],
-                tmp_path)
-    assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-2000:]
-    data = json.loads((tmp_path / "quality.json").read_text())
+    data = _quick_study("quality", tmp_path)
     assert len(data["rows"]) == QUICK_QUALITY_SEEDS
     assert data["summary"]["targets_met"] is True
     assert data["summary"]["single_success"] == QUICK_QUALITY_SEEDS
@@ -80,11 +84,7 @@ def test_quality_study_quick(tmp_path):
 
 @pytest.mark.slow
 def test_factor_study_quick(tmp_path):
-    stem = tmp_path / "factors"
-    proc = _run([os.path.join("benchmarks", "factors.py"), "--quick", "--out", str(stem)],
-                tmp_path)
-    assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-2000:]
-    data = json.loads((tmp_path / "factors.json").read_text())
+    data = _quick_study("factors", tmp_path)
     assert len(data["rows"]) == QUICK_FACTOR_SEEDS
     assert all(r["full_ok"] and r["triangular_ok"] for r in data["rows"])
     # seeds 0 and 1 of the paper size: both factors reach the same optimum
