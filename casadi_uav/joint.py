@@ -939,6 +939,11 @@ def marginal_bit_cost(solution: Solution) -> np.ndarray:
 def _warm_vectors(nlp: JointNLP, scenario: Scenario, warm: Solution,
                   q_fixed: np.ndarray | None):
     """(x0, lam_x0, lam_g0) for ``nlp`` from a previous solution (same or other mode)."""
+    K, M, N = nlp.K, nlp.M, nlp.N
+    if np.shape(warm.P) != (N, K) or np.shape(warm.X) != (N, M, M):
+        raise ValueError(f"warm start has P {np.shape(warm.P)} and X {np.shape(warm.X)}, but "
+                         f"the problem has (K, M, N) = {(K, M, N)}: P must be {(N, K)}, "
+                         f"X {(N, M, M)}")
     info = warm.info or {}
     x = info.get("nlp_x")
     lam_x = info.get("nlp_lam_x")

@@ -476,3 +476,9 @@ def test_large_nlp_options_follow_size_and_yield_to_user_options():
         "mumps_pivot_order"]
     assert joint.JointNLP(4, 4, 256, ipopt_options={"mumps_pivot_order": 7}
                           ).ipopt_options["mumps_pivot_order"] == 7
+
+
+def test_warm_start_of_another_shape_is_a_clear_error(paper):
+    other = joint.solve_joint(Scenario.generate(0, N=6))
+    with pytest.raises(ValueError, match=r"warm start has P \(6, 4\)"):
+        joint.solve_joint(paper, warm_start=other)
