@@ -7,7 +7,7 @@ with a real diagonal (M^2 entries, the complex Cholesky factor). For each N and 
 fallback), and the study reports IPOPT iterations, solve time (s, median of ``--repeats``),
 energy (J, problem (14)), the evaluator's verdict, and the relative energy difference
 (E_triangular - E_full) / E_full. This is the measurement behind
-:func:`casadi_uav.joint.default_factor`.
+:func:`casadi_uav.joint.factor.default_factor`.
 
 Usage::
 
@@ -34,7 +34,8 @@ SAME_OPTIMUM_TOL = 1e-6
 def study(N: int, seeds: range, repeats: int) -> list[dict]:
     """Rows (one per seed) comparing the two factors at N slots."""
     from casadi_uav import Scenario
-    from casadi_uav.joint import FACTORS, JointNLP
+    from casadi_uav.joint import JointNLP
+    from casadi_uav.joint.factor import FACTORS
     from casadi_uav.trajectories import straight_line
 
     solvers = {f: JointNLP(4, 4, N, factor=f) for f in FACTORS}

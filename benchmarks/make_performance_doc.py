@@ -179,8 +179,8 @@ def build_markdown(data: dict) -> tuple[str, list[dict]]:
                          f"{_target(row['kind'], row.get('N'), row['median'])} |")
     lines.append("")
     lines.append("\"first build\" is the first build of that shape in the benchmark process "
-                 "(no compiler is involved by default: the derivative callbacks are MX, "
-                 "`casadi_uav.codegen` is opt-in); the build median is over 3 later builds.")
+                 "(no compiler is involved: the derivative callbacks are MX); the build median "
+                 "is over 3 later builds.")
     lines.append("")
     return "\n".join(lines), scaling
 

@@ -42,8 +42,7 @@ def test_build(benchmark, N):
     first = _first_build(4, 4, N)
     nlp = benchmark.pedantic(lambda: JointNLP(4, 4, N), rounds=3, iterations=1)
     benchmark.extra_info.update(K=4, M=4, N=N, kind="build", nx=nlp.layout.nx,
-                                first_build_time=first, codegen=nlp.codegen,
-                                expand=nlp.expand, factor=nlp.factor)
+                                first_build_time=first, factor=nlp.factor)
 
 
 @pytest.mark.parametrize("shape", LARGE_SHAPES, ids=lambda s: "K{}-M{}-N{}".format(*s))
@@ -53,7 +52,7 @@ def test_build_large(benchmark, shape):
     first = _first_build(K, M, N)
     nlp = benchmark.pedantic(lambda: JointNLP(K, M, N), rounds=3, iterations=1)
     benchmark.extra_info.update(K=K, M=M, N=N, kind="build", first_build_time=first,
-                                codegen=nlp.codegen, expand=nlp.expand, factor=nlp.factor)
+                                factor=nlp.factor)
 
 
 def test_cold_solve_paper(benchmark):

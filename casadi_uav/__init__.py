@@ -2,23 +2,42 @@
 
 Reproduces and extends Hou, Yang, Shikh-Bahaei, "Energy-Efficient Data Collection and Wireless
 Power Transfer Using A MIMO Full-Duplex UAV": problem (14) solved jointly with CasADi + IPOPT,
-and the paper's two-loop SCA (Algorithm 1) with cvxpy + Clarabel.
+and the paper's two-loop SCA (Algorithm 1) with cvxpy + Clarabel. The mathematics, as
+implemented, is in docs/formulation.md.
+
+The public API::
+
+    Scenario, load_scenario, save_scenario          # problem data (Section IV defaults)
+    solve_joint, solve_sca, solve_benchmark         # the methods; METHODS names them all
+    Solution, evaluate, save_solution, load_solution  # results, the independent evaluator
+    diagnose                                        # why a demand is out of reach
+    JointOptions, ScaOptions                        # solver settings
 """
 
-from .channel import ChannelCoefficients, channel_coefficients
-from .io import load_scenario, save_scenario
-from .model import Report, evaluate
+from .diagnosis import diagnose
+from .io import load_scenario, load_solution, save_scenario, save_solution
+from .joint import solve_benchmark, solve_joint
+from .methods import METHODS
+from .model import evaluate
+from .options import JointOptions, ScaOptions
+from .sca import solve_sca
 from .scenario import Scenario
 from .solution import Solution
 
 __all__ = [
-    "ChannelCoefficients",
-    "Report",
     "Scenario",
     "Solution",
-    "channel_coefficients",
     "evaluate",
     "load_scenario",
     "save_scenario",
+    "load_solution",
+    "save_solution",
+    "solve_joint",
+    "solve_sca",
+    "solve_benchmark",
+    "diagnose",
+    "METHODS",
+    "JointOptions",
+    "ScaOptions",
 ]
-__version__ = "0.1.0"
+__version__ = "0.2.0"

@@ -2,11 +2,14 @@
 
 Subcommands::
 
-    casadi-uav solve      --method joint|sca-paper|sca-conservative|benchmark1|benchmark2
+    casadi-uav solve      --method NAME                        (one method of METHODS)
     casadi-uav compare    [--methods joint,sca-paper,...]      (table + Fig. 1 + breakdown)
     casadi-uav sweep      [--t-values 0.5,1,2 | --t-min --t-max --t-points]  (Figs. 2, 3)
     casadi-uav montecarlo [--n-seeds 20 --workers 2 | --scheduler tcp://...]
     casadi-uav figures    --results DIR                        (redraw from saved results)
+
+Method names, their choices in every option and their labels come from
+:data:`casadi_uav.METHODS`; ``--schemes`` is a deprecated alias of ``--methods``.
 
 The scenario comes from ``--scenario-file`` (JSON of :mod:`casadi_uav.io`) or is generated
 from ``--seed`` with the overrides ``--t-move --N --K --M``.
@@ -25,14 +28,38 @@ import traceback
 from collections.abc import Sequence
 from typing import Any
 
-__all__ = ["main", "build_parser", "InputError", "EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT"]
+import matplotlib
+import numpy as np
+
+from .diagnosis import explain_failure
+from .io import (
+    ScenarioFileError,
+    load_scenario,
+    load_solution,
+    save_solution,
+    write_csv,
+    write_json,
+)
+from .methods import METHODS, get_method
+from .plotting import (
+    plot_convergence,
+    plot_energy_breakdown,
+    plot_energy_vs_t,
+    plot_slots,
+    plot_trajectories,
+)
+from .scenario import Scenario
+from .sweep import DEFAULT_METHODS, SweepResult, monte_carlo, solution_record, sweep_t
+
+__all__ = ["main", "build_parser", "InputError", "EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT",
+           "EXIT_INTERRUPTED"]
 
 EXIT_OK = 0
 EXIT_FAILED = 1
 EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 130
 
 PROG = "casadi-uav"
-METHODS = ("joint", "sca-paper", "sca-conservative", "benchmark1", "benchmark2")
 
 
 class InputError(Exception):
@@ -99,6 +126,22 @@ def _method_list(text: str) -> list[str]:
     return names
 
 
+class _DeprecatedAlias(argparse.Action):
+    """``--schemes``: the old name of ``--methods`` (kept for one release, with a warning)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(f"warning: {option_string} is deprecated; use --methods", file=sys.stderr)
+        setattr(namespace, self.dest, values)
+
+
+def _add_methods_option(p: argparse.ArgumentParser, default: Sequence[str]) -> None:
+    p.add_argument("--methods", type=_method_list, default=list(default),
+                   help=f"comma-separated methods of {', '.join(METHODS)} "
+                   f"(default {','.join(default)})")
+    p.add_argument("--schemes", type=_method_list, dest="methods", action=_DeprecatedAlias,
+                   help="deprecated alias of --methods")
+
+
 # --------------------------------------------------------------------------- parser
 def _common_options() -> argparse.ArgumentParser:
     common = argparse.ArgumentParser(add_help=False)
@@ -114,7 +157,8 @@ def _common_options() -> argparse.ArgumentParser:
     g.add_argument("--M", type=_positive_int, help="number of UAV antennas (default 4)")
     s = common.add_argument_group("solvers")
     s.add_argument("--starts", type=_positive_int, default=1,
-                   help="joint NLP: number of starts (default 1)")
+                   help="methods with multi-start (joint NLP, SCA): number of starts "
+                   "(default 1)")
     s.add_argument("--max-outer", type=_positive_int, default=20,
                    help="SCA: maximum outer iterations (default 20)")
     s.add_argument("--max-inner", type=_positive_int, default=30,
@@ -140,7 +184,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("solve", parents=[common], help="solve one method on one scenario",
                        description="Solve one method; print its summary; write the solution "
                        "JSON to --out (file, or folder -> <method>.json).")
-    p.add_argument("--method", required=True, choices=METHODS, help="method to run")
+    p.add_argument("--method", required=True, choices=list(METHODS),
+                   help="method to run: " + "; ".join(f"{m.name}: {m.description}"
+                                                      for m in METHODS.values()))
     p.add_argument("--no-diagnose", action="store_true",
                    help="on failure, skip the (solver-based) infeasibility diagnosis")
     p.add_argument("--plot", action="store_true",
@@ -150,8 +196,7 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Run several methods on one scenario; write "
                        "comparison.csv/json, solutions/*.json, Fig. 1 and the energy breakdown "
                        "to --out (folder, default results/compare).")
-    p.add_argument("--methods", type=_method_list, default=list(METHODS),
-                   help=f"comma-separated methods (default {','.join(METHODS)})")
+    _add_methods_option(p, list(METHODS))
 
     p = sub.add_parser("sweep", parents=[common], help="energy vs moving time t (Figs. 2, 3)",
                        description="Sweep the moving time t (joint NLP warm-started along the "
@@ -162,19 +207,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--t-min", type=_positive_float, default=0.5, help="first t, s (0.5)")
     p.add_argument("--t-max", type=_positive_float, default=3.0, help="last t, s (3)")
     p.add_argument("--t-points", type=_positive_int, default=11, help="number of t (11)")
-    p.add_argument("--schemes", type=_method_list,
-                   default=["joint", "sca-paper", "benchmark1", "benchmark2"],
-                   help="comma-separated schemes (default joint,sca-paper,benchmark1,"
-                   "benchmark2)")
+    _add_methods_option(p, DEFAULT_METHODS)
 
-    p = sub.add_parser("montecarlo", parents=[common], help="schemes over many random draws",
+    p = sub.add_parser("montecarlo", parents=[common], help="methods over many random draws",
                        description="Monte-Carlo study over seeds --seed .. --seed+n-1: mean, "
-                       "spread and win rate per scheme. One JSON file per draw in --out "
+                       "spread and win rate per method. One JSON file per draw in --out "
                        "(default results/montecarlo); rerunning resumes.")
     p.add_argument("--n-seeds", type=_positive_int, default=20, help="number of draws (20)")
-    p.add_argument("--schemes", type=_method_list,
-                   default=["joint", "sca-paper", "benchmark1", "benchmark2"],
-                   help="comma-separated schemes")
+    _add_methods_option(p, DEFAULT_METHODS)
     p.add_argument("--workers", type=_positive_int, help="worker processes (default: cores)")
     p.add_argument("--serial", action="store_true", help="solve in this process")
     p.add_argument("--scheduler", metavar="ADDRESS",
@@ -188,10 +228,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 # --------------------------------------------------------------------------- helpers
-def _scenario(args: argparse.Namespace):
-    from .io import ScenarioFileError, load_scenario
-    from .scenario import Scenario
-
+def _scenario(args: argparse.Namespace) -> Scenario:
     if args.scenario_file:
         for name in ("N", "K", "M"):
             if getattr(args, name) is not None:
@@ -214,10 +251,20 @@ def _scenario(args: argparse.Namespace):
         raise InputError(f"invalid scenario: {exc}") from None
 
 
-def _options(args: argparse.Namespace) -> dict[str, dict]:
-    sca = {"max_outer": args.max_outer, "max_inner": args.max_inner}
-    return {"joint": {"starts": args.starts} if args.starts > 1 else {},
-            "sca-paper": dict(sca), "sca-conservative": dict(sca)}
+def _options(args: argparse.Namespace, methods: Sequence[str]) -> dict[str, Any]:
+    """The options object of each method from the solver flags (--starts, --max-*)."""
+    flags = {"starts": args.starts, "max_outer": args.max_outer, "max_inner": args.max_inner}
+    options = {}
+    for name in methods:
+        method = get_method(name)
+        fields = {k: v for k, v in flags.items() if k in method.option_fields()}
+        if "starts" in fields and not method.multi_start:
+            del fields["starts"]
+        try:
+            options[name] = method.options(**fields)
+        except ValueError as exc:
+            raise InputError(str(exc)) from None
+    return options
 
 
 def _out_dir(args: argparse.Namespace, default: str) -> str:
@@ -233,15 +280,12 @@ def _say(text: str) -> None:
 
 # --------------------------------------------------------------------------- commands
 def _cmd_solve(args: argparse.Namespace) -> int:
-    from .sweep import solve_scheme
-
     scenario = _scenario(args)
-    sol = solve_scheme(scenario, args.method, options=_options(args).get(args.method))
+    method = get_method(args.method)
+    sol = method.run(scenario, _options(args, [args.method])[args.method])
     if not sol.ok and not args.no_diagnose:
-        from .diagnosis import explain_failure
-
         _say("no feasible result; diagnosing (certified bounds, reachable fraction) ...")
-        sol = explain_failure(sol, full=True)
+        sol = explain_failure(sol)
     _say(sol.summary())
     if "diagnosis" in sol.info and isinstance(sol.info["diagnosis"], dict):
         _say(sol.info["diagnosis"]["message"])
@@ -249,11 +293,9 @@ def _cmd_solve(args: argparse.Namespace) -> int:
         out = args.out
         if os.path.isdir(out) or out.endswith(os.sep):
             out = os.path.join(out, f"{args.method}.json")
-        out = sol.save(out)
+        out = save_solution(sol, out)
         _say(f"wrote {out}")
         if args.plot:
-            from .plotting import plot_slots, plot_trajectories
-
             base = os.path.splitext(out)[0]
             for p in (plot_trajectories(scenario, {args.method: sol}, base + "_trajectory")
                       + plot_slots(sol, base + "_slots")):
@@ -266,17 +308,13 @@ def _cmd_solve(args: argparse.Namespace) -> int:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from .io import write_csv, write_json
-    from .plotting import plot_energy_breakdown, plot_trajectories
-    from .sweep import solution_record, solve_scheme
-
     scenario = _scenario(args)
     out = _out_dir(args, os.path.join("results", "compare"))
-    options = _options(args)
+    options = _options(args, args.methods)
     solutions, rows, failed = {}, [], []
     for method in args.methods:
         try:
-            sol = solve_scheme(scenario, method, options=options.get(method))
+            sol = get_method(method).run(scenario, options[method])
         except Exception as exc:
             if getattr(args, "debug", False):
                 traceback.print_exc()
@@ -284,8 +322,9 @@ def _cmd_compare(args: argparse.Namespace) -> int:
             continue
         _say(sol.summary())
         solutions[method] = sol
-        rows.append(solution_record(sol, scheme=method))
-        sol.save(os.path.join(out, "solutions", f"{method}.json"))  # never replaced by a failure
+        rows.append(solution_record(sol, method=method))
+        # never replaced by a failure
+        save_solution(sol, os.path.join(out, "solutions", f"{method}.json"))
         if not sol.ok:
             failed.append(f"{method}: {sol.status}")
     # A comparison with failures never replaces an existing one: it is written next to it.
@@ -304,11 +343,6 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    import numpy as np
-
-    from .plotting import plot_convergence, plot_energy_vs_t
-    from .sweep import sweep_t
-
     scenario = _scenario(args)
     if args.t_values:
         t_values = args.t_values
@@ -317,7 +351,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             raise InputError("--t-max must be >= --t-min")
         t_values = [float(t) for t in np.linspace(args.t_min, args.t_max, args.t_points)]
     out = _out_dir(args, os.path.join("results", "sweep"))
-    result = sweep_t(scenario, t_values, args.schemes, options=_options(args),
+    result = sweep_t(scenario, t_values, args.methods, options=_options(args, args.methods),
                      progress=not args.no_progress)
     bad = [r for r in result.rows if not r["feasible"]]
     # A sweep with failures never replaces an existing complete one: it goes next to it.
@@ -326,31 +360,29 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     for p in result.save(out, stem=stem):
         _say(f"wrote {p}")
     if stem == "sweep":
-        _draw_sweep_figures(result, out, plot_energy_vs_t, plot_convergence)
+        _draw_sweep_figures(result, out)
     for r in result.rows:
-        _say(f"t = {r['t_move']:<6.3g} {r['scheme']:>16s}  {r['status']:>10s}  "
+        _say(f"t = {r['t_move']:<6.3g} {r['method']:>16s}  {r['status']:>10s}  "
              f"E = {r['energy']:.6g} J")
     if bad:
-        raise SolverFailure(f"{len(bad)} of {len(result.rows)} (scheme, t) points have no "
+        raise SolverFailure(f"{len(bad)} of {len(result.rows)} (method, t) points have no "
                             "feasible result: " + ", ".join(
-                                f"{r['scheme']} at t = {r['t_move']:.3g} s" for r in bad[:6]))
+                                f"{r['method']} at t = {r['t_move']:.3g} s" for r in bad[:6]))
     return EXIT_OK
 
 
-def _draw_sweep_figures(result, out: str, plot_energy_vs_t, plot_convergence) -> None:
+def _draw_sweep_figures(result: SweepResult, out: str) -> None:
     for p in plot_energy_vs_t(result, os.path.join(out, "fig2_energy_vs_t")):
         _say(f"wrote {p}")
     joint = {r["t_move"]: r["energy"] for r in result.rows
-             if r["scheme"] == "joint" and r["feasible"]}
-    for scheme, hist in result.histories.items():
-        stem = "fig3_convergence" if scheme == "sca-paper" else f"fig3_convergence_{scheme}"
+             if r["method"] == "joint" and r["feasible"]}
+    for method, hist in result.histories.items():
+        stem = "fig3_convergence" if method == "sca-paper" else f"fig3_convergence_{method}"
         for p in plot_convergence(hist, joint, os.path.join(out, stem)):
             _say(f"wrote {p}")
 
 
 def _cmd_montecarlo(args: argparse.Namespace) -> int:
-    from .sweep import monte_carlo
-
     if args.scenario_file:
         raise InputError("--scenario-file cannot be used with montecarlo (draws are generated "
                          "from seeds)")
@@ -359,25 +391,23 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
     if args.t_move is not None:
         overrides["t_move"] = args.t_move
     try:
-        from .scenario import Scenario
-
         Scenario.generate(args.seed, **overrides)
     except ValueError as exc:
         raise InputError(f"invalid scenario: {exc}") from None
     out = _out_dir(args, os.path.join("results", "montecarlo"))
-    options = {s: o for s, o in _options(args).items() if s in args.schemes}
-    result = monte_carlo(range(args.seed, args.seed + args.n_seeds), out, schemes=args.schemes,
+    options = _options(args, args.methods)
+    result = monte_carlo(range(args.seed, args.seed + args.n_seeds), out, methods=args.methods,
                          overrides=overrides, options=options, workers=args.workers,
                          parallel=not args.serial, scheduler=args.scheduler,
                          progress=not args.no_progress)
     _say(f"{len(result.computed)} draws solved, {len(result.reused)} read back from {out}")
-    _say(f"{'scheme':>16s} {'feasible':>8s} {'mean J':>10s} {'std J':>10s} {'median J':>10s} "
+    _say(f"{'method':>16s} {'feasible':>8s} {'mean J':>10s} {'std J':>10s} {'median J':>10s} "
          f"{'win rate':>8s}")
     for row in result.summary:
-        _say(f"{row['scheme']:>16s} {row['n_feasible']:>8d} {row['mean']:>10.4g} "
+        _say(f"{row['method']:>16s} {row['n_feasible']:>8d} {row['mean']:>10.4g} "
              f"{row['std']:>10.3g} {row['median']:>10.4g} {row['win_rate']:>8.2f}")
     if all(row["n_feasible"] == 0 for row in result.summary):
-        raise SolverFailure("no scheme returned a feasible point on any draw")
+        raise SolverFailure("no method returned a feasible point on any draw")
     crashed = sorted({d["seed"] for d in result.draws for r in d["records"].values()
                       if r.get("status") == "error"})
     if crashed:
@@ -387,17 +417,6 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
 
 
 def _cmd_figures(args: argparse.Namespace) -> int:
-    from .io import ScenarioFileError
-    from .plotting import (
-        plot_convergence,
-        plot_energy_breakdown,
-        plot_energy_vs_t,
-        plot_slots,
-        plot_trajectories,
-    )
-    from .solution import Solution
-    from .sweep import SweepResult
-
     results = args.results
     if not os.path.isdir(results):
         raise InputError(f"--results: '{results}' is not a folder")
@@ -409,7 +428,7 @@ def _cmd_figures(args: argparse.Namespace) -> int:
             sweep = SweepResult.load(sweep_file)
         except (ScenarioFileError, ValueError, KeyError) as exc:
             raise InputError(f"--results: {sweep_file}: {exc}") from None
-        _draw_sweep_figures(sweep, out, plot_energy_vs_t, plot_convergence)
+        _draw_sweep_figures(sweep, out)
         drew += 1
     sol_dir = os.path.join(results, "solutions")
     if os.path.isdir(sol_dir):
@@ -417,7 +436,7 @@ def _cmd_figures(args: argparse.Namespace) -> int:
         for name in sorted(os.listdir(sol_dir)):
             if name.endswith(".json"):
                 try:
-                    sol = Solution.load(os.path.join(sol_dir, name))
+                    sol = load_solution(os.path.join(sol_dir, name))
                 except ScenarioFileError as exc:
                     raise InputError(f"--results: {exc}") from None
                 solutions[sol.method] = sol
@@ -450,6 +469,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
+    matplotlib.use("Agg")  # files only: never open a window
     parser = build_parser()
     try:
         args: Any = parser.parse_args(argv)
@@ -466,7 +486,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_FAILED
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
     except Exception as exc:  # a solver crash: exit 1, one line unless --debug
         if debug:
             traceback.print_exc()

@@ -1,4 +1,4 @@
-"""Scenario and solution JSON files: the only module (with plotting) that touches files.
+"""Scenario and solution JSON, and CSV tables: all serialisation of the package.
 
 Scenario JSON (exact field names, read by other tools)::
 
@@ -13,9 +13,15 @@ Solution JSON::
 
     {"scenario": <scenario object>, "method": str, "q": [N][2], "P": [N][K],
      "X": {"real": [N][M][M], "imag": ...}, "energy", "propulsion_energy", "wpt_energy": J,
-     "status": str, ...extra keys (solver_status, iterations, timings, history, ...)}
+     "status": str, "converged": bool, ...extra keys (solver_status, iterations, timings,
+     violations, info: {history, diagnosis, ...})}
 
-Every write is atomic: a temporary file in the same folder, then ``os.replace``.
+Loading a solution re-evaluates its decision and applies the package's verdict
+(:func:`casadi_uav.solution.verdict`) at the package's own tolerance: the stored ``status``
+only tells whether the solver converged ("success"), a stored ``tol`` is informative only.
+
+Every write is atomic: a temporary file in the same folder, then ``os.replace``. Figures are
+written by :mod:`casadi_uav.plotting` (the same way).
 Python's ``json`` writes floats with ``repr``, so a round trip is exact.
 """
 
@@ -29,16 +35,24 @@ from typing import Any
 
 import numpy as np
 
+from .model import FEASIBILITY_TOL
 from .scenario import Scenario
+from .solution import Solution
 
 __all__ = [
     "atomic_write_text",
     "write_json",
     "read_json",
+    "json_ready",
     "scenario_to_dict",
     "scenario_from_dict",
     "save_scenario",
     "load_scenario",
+    "solution_to_dict",
+    "solution_from_dict",
+    "save_solution",
+    "load_solution",
+    "load_or_generate",
     "complex_to_json",
     "complex_from_json",
     "ScenarioFileError",
@@ -83,12 +97,13 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> None:
         raise
 
 
-def _plain(value: Any) -> Any:
-    """Convert NumPy values into JSON-ready Python values (complex as real/imag dicts)."""
+def json_ready(value: Any) -> Any:
+    """Convert NumPy values into JSON-ready Python values (complex as real/imag dicts,
+    NaN as null, +-inf as "inf"/"-inf")."""
     if isinstance(value, np.ndarray):
         if np.iscomplexobj(value):
-            return _plain(complex_to_json(value))
-        return _plain(value.tolist())
+            return json_ready(complex_to_json(value))
+        return json_ready(value.tolist())
     if isinstance(value, (np.floating,)):
         value = float(value)  # then the non-finite rule below (NaN -> null, inf -> "inf")
     if isinstance(value, (np.integer,)):
@@ -96,9 +111,9 @@ def _plain(value: Any) -> Any:
     if isinstance(value, (np.bool_,)):
         return bool(value)
     if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items()}
+        return {str(k): json_ready(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
+        return [json_ready(v) for v in value]
     if isinstance(value, float) and not math.isfinite(value):
         return None if math.isnan(value) else ("inf" if value > 0 else "-inf")
     return value
@@ -106,7 +121,7 @@ def _plain(value: Any) -> Any:
 
 def write_json(path: str | os.PathLike, obj: Any) -> None:
     """Write ``obj`` (NumPy values allowed) as indented JSON, atomically."""
-    atomic_write_text(path, json.dumps(_plain(obj), indent=1, allow_nan=False) + "\n")
+    atomic_write_text(path, json.dumps(json_ready(obj), indent=1, allow_nan=False) + "\n")
 
 
 def read_json(path: str | os.PathLike) -> Any:
@@ -171,7 +186,7 @@ def scenario_to_dict(scenario: Scenario) -> dict:
         out[name] = complex_to_json(getattr(scenario, name))
     for key, value in scenario.extras.items():
         if key not in out:
-            out[key] = _plain(value)
+            out[key] = json_ready(value)
     return out
 
 
@@ -200,6 +215,122 @@ def scenario_from_dict(obj: Any) -> Scenario:
         kwargs[name] = complex_from_json(obj[name], name)
     kwargs["extras"] = {k: v for k, v in obj.items() if k not in REQUIRED_FIELDS}
     return Scenario(**kwargs)
+
+
+# --------------------------------------------------------------------------- solutions
+def solution_to_dict(solution: Solution) -> dict[str, Any]:
+    """Solution JSON object (module docstring) as a dict.
+
+    Parameters
+    ----------
+    solution : Solution
+
+    Returns
+    -------
+    dict
+    """
+    r = solution.report
+    return {
+        "scenario": scenario_to_dict(solution.scenario),
+        "method": solution.method,
+        "q": solution.q.tolist(),
+        "P": solution.P.tolist(),
+        "X": complex_to_json(solution.X),
+        "energy": r.energy,
+        "propulsion_energy": r.propulsion_energy,
+        "wpt_energy": r.wpt_energy,
+        "status": solution.status,
+        "converged": solution.converged,
+        "solver_status": solution.solver_status,
+        "iterations": int(solution.iterations),
+        "build_time": float(solution.build_time),
+        "solve_time": float(solution.solve_time),
+        "max_violation": r.max_violation,
+        "violations": dict(r.violations),
+        "feasible": bool(solution.feasible),
+        "bits": r.bits.tolist(),
+        "tol": FEASIBILITY_TOL,
+        "info": solution.info,
+    }
+
+
+def solution_from_dict(obj: Any) -> Solution:
+    """Rebuild a solution from its JSON object: the report and the status are recomputed.
+
+    The solver's convergence claim is the stored ``converged`` (files without it: stored
+    status ``"success"``); feasibility is judged again by the evaluator at the package's
+    tolerance, whatever the file says.
+
+    Raises
+    ------
+    ValueError
+        Naming the missing or invalid field.
+    """
+    if not isinstance(obj, dict):
+        raise ValueError("a solution must be a JSON object")
+    for key in ("scenario", "method", "q", "P", "X", "status"):
+        if key not in obj:
+            raise ValueError(f"solution is missing field '{key}'")
+    scenario = scenario_from_dict(obj["scenario"])
+    converged = obj.get("converged", obj["status"] == "success")
+    if not isinstance(converged, bool):
+        raise ValueError(f"solution field 'converged' must be true or false, got {converged!r}")
+    info = obj.get("info", {})
+    if not isinstance(info, dict):
+        raise ValueError("solution field 'info' must be an object")
+    return Solution(
+        scenario=scenario, method=str(obj["method"]),
+        q=_numeric_array(obj["q"], "q"), P=_numeric_array(obj["P"], "P"),
+        X=complex_from_json(obj["X"], "X"), converged=converged,
+        solver_status=str(obj.get("solver_status", "")),
+        iterations=int(obj.get("iterations", 0)),
+        build_time=float(obj.get("build_time", 0.0)),
+        solve_time=float(obj.get("solve_time", 0.0)), info=dict(info))
+
+
+def save_solution(solution: Solution, path: str | os.PathLike, *,
+                  replace_with_failure: bool = False) -> str:
+    """Write the solution JSON to ``path`` atomically; return the path written.
+
+    An existing result is never silently replaced by a failed run: when ``solution`` is not
+    ``ok`` (status ``failed``/``infeasible``) and ``path`` already exists, it is written next
+    to it as ``<name>.failed.json`` instead (unless ``replace_with_failure``).
+
+    Parameters
+    ----------
+    solution : Solution
+    path : str or PathLike
+        Destination file.
+    replace_with_failure : bool
+        Overwrite an existing file even with a failed result.
+
+    Returns
+    -------
+    str
+        The path actually written.
+    """
+    path = os.fspath(path)
+    if not solution.ok and os.path.exists(path) and not replace_with_failure:
+        stem = path[:-5] if path.endswith(".json") else path
+        path = stem + ".failed.json"
+    write_json(path, solution_to_dict(solution))
+    return path
+
+
+def load_solution(path: str | os.PathLike) -> Solution:
+    """Read a solution JSON file (re-verified, :func:`solution_from_dict`).
+
+    Raises
+    ------
+    ScenarioFileError
+        With the file name and the reason.
+    """
+    try:
+        return solution_from_dict(read_json(path))
+    except ScenarioFileError:
+        raise
+    except (ValueError, TypeError) as exc:
+        raise ScenarioFileError(f"{os.fspath(path)}: {exc}") from None
 
 
 def save_scenario(scenario: Scenario, path: str | os.PathLike) -> None:
@@ -258,7 +389,7 @@ def write_csv(path: str | os.PathLike, rows: list[dict], fieldnames: list[str] |
 
 
 def _csv_cell(value: Any) -> Any:
-    value = _plain(value)
+    value = json_ready(value)
     if value is None:
         return ""
     if isinstance(value, float):

@@ -32,6 +32,8 @@ __all__ = [
     "uploaded_bits",
     "full_trajectory",
     "check_decision",
+    "FEASIBILITY_TOL",
+    "VIOLATION_UNITS",
 ]
 
 
@@ -260,6 +262,10 @@ def check_decision(scenario: Scenario, q, P, X) -> tuple[np.ndarray, np.ndarray,
     return out[0], out[1], out[2]
 
 
+#: Tolerance at which the evaluator calls a point feasible (every violation, in the units of
+#: :data:`VIOLATION_UNITS`). The package's own: a tolerance stored in a file is never used.
+FEASIBILITY_TOL = 1e-6
+
 #: Units of each entry of :attr:`Report.violations`.
 VIOLATION_UNITS = {
     "bits": "fraction of R_k (14a)",
@@ -317,7 +323,7 @@ class Report:
         values = np.array(list(self.violations.values()), dtype=float)
         return float(np.max(np.where(np.isnan(values), np.inf, values)))
 
-    def feasible(self, tol: float = 1e-6) -> bool:
+    def feasible(self, tol: float = FEASIBILITY_TOL) -> bool:
         """True when every constraint of (14) holds to ``tol`` (in the units of each)."""
         return self.max_violation <= tol
 

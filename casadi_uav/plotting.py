@@ -1,16 +1,18 @@
-"""Figures (matplotlib, Agg backend): the only module of the package that draws.
+"""Figures (matplotlib's object-oriented API, no pyplot): the only module that draws.
 
-* :func:`plot_trajectories`     Fig. 1: horizontal-plane trajectories of the schemes;
+* :func:`plot_trajectories`     Fig. 1: horizontal-plane trajectories of the methods;
 * :func:`plot_energy_vs_t`      Fig. 2: energy versus moving time t, benchmark crossing marked;
 * :func:`plot_convergence`      Fig. 3: SCA energy versus complete outer iteration;
-* :func:`plot_energy_breakdown` propulsion (12) versus WPT (13) energy per scheme;
+* :func:`plot_energy_breakdown` propulsion (12) versus WPT (13) energy per method;
 * :func:`plot_slots`            per-slot trace X[n], P_k[n] and stored energy (14b);
-* :func:`plot_monte_carlo`      energy and solve-time spread per scheme over random draws;
-* :func:`plot_pairwise`         energy of one scheme against another, draw by draw.
+* :func:`plot_monte_carlo`      energy and solve-time spread per method over random draws;
+* :func:`plot_pairwise`         energy of one method against another, draw by draw.
 
 Every function writes a PNG and a PDF (``path`` with or without a ``.png``/``.pdf`` suffix),
-each through a temporary file and a rename (atomic), and returns the paths written.
-Energies are J, powers W, positions m, times s.
+each through a temporary file and a rename (atomic), and returns the paths written. Figures
+are :class:`matplotlib.figure.Figure` objects drawn without pyplot, so importing this module
+never touches the matplotlib backend. Labels, colours and markers come from
+:data:`casadi_uav.METHODS`. Energies are J, powers W, positions m, times s.
 """
 
 from __future__ import annotations
@@ -21,20 +23,18 @@ import tempfile
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-import matplotlib
+import matplotlib.ticker
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import matplotlib.ticker  # noqa: E402
-import numpy as np  # noqa: E402
-
-from .model import full_trajectory  # noqa: E402
-from .scenario import Scenario  # noqa: E402
-from .solution import Solution  # noqa: E402
+from .io import read_csv, read_json
+from .methods import METHODS
+from .model import full_trajectory
+from .scenario import Scenario
+from .solution import Solution
+from .sweep import crossing_points, outer_loop_energies
 
 __all__ = [
-    "SCHEME_LABELS",
-    "SCHEME_COLORS",
     "save_figure",
     "plot_trajectories",
     "plot_energy_vs_t",
@@ -45,42 +45,36 @@ __all__ = [
     "plot_pairwise",
 ]
 
-#: Legend label of each scheme.
-SCHEME_LABELS = {
-    "joint": "joint NLP (IPOPT)",
-    "sca-paper": "SCA, paper (Alg. 1)",
-    "sca-conservative": "SCA, conservative",
-    "benchmark1": "benchmark 1 (hover at centre)",
-    "benchmark2": "benchmark 2 (line y = 0)",
-}
-#: Fixed colour of each scheme (same in every figure).
-SCHEME_COLORS = {
-    "joint": "tab:red",
-    "sca-paper": "tab:blue",
-    "sca-conservative": "tab:cyan",
-    "benchmark1": "tab:green",
-    "benchmark2": "tab:orange",
-}
-#: Short tick label of each scheme (box plots).
-SCHEME_SHORT = {"joint": "joint NLP", "sca-paper": "SCA paper", "sca-conservative": "SCA cons.",
-                "benchmark1": "bench. 1", "benchmark2": "bench. 2"}
-_MARKERS = {"joint": "o", "sca-paper": "s", "sca-conservative": "D", "benchmark1": "^",
-            "benchmark2": "v"}
 #: Points closer than this are drawn as one numbered hover point, m.
 _SAME_POINT_TOL = 1e-3
 FIGURE_DPI = 150
 
 
 def _label(name: str) -> str:
-    return SCHEME_LABELS.get(name, name)
+    return METHODS[name].label if name in METHODS else name
+
+
+def _short(name: str) -> str:
+    return METHODS[name].short_label if name in METHODS else name
 
 
 def _color(name: str, index: int) -> str:
-    return SCHEME_COLORS.get(name, f"C{index % 10}")
+    return METHODS[name].color if name in METHODS else f"C{index % 10}"
 
 
-def save_figure(fig: matplotlib.figure.Figure, path: str | os.PathLike) -> list[str]:
-    """Write ``fig`` as PNG and PDF next to each other, atomically, and close it.
+def _marker(name: str) -> str:
+    return METHODS[name].marker if name in METHODS else "o"
+
+
+def _subplots(nrows: int = 1, ncols: int = 1, **kwargs: Any):
+    """A new Figure and its axes (no pyplot, no global state)."""
+    figsize = kwargs.pop("figsize", None)
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots(nrows, ncols, **kwargs)
+
+
+def save_figure(fig: Figure, path: str | os.PathLike) -> list[str]:
+    """Write ``fig`` as PNG and PDF next to each other, atomically.
 
     Parameters
     ----------
@@ -100,24 +94,21 @@ def save_figure(fig: matplotlib.figure.Figure, path: str | os.PathLike) -> list[
     folder = os.path.dirname(os.path.abspath(base))
     os.makedirs(folder, exist_ok=True)
     written = []
-    try:
-        for fmt in ("png", "pdf"):
-            target = f"{base}.{fmt}"
-            fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=f".{fmt}", dir=folder)
-            try:
-                with os.fdopen(fd, "wb") as fh:
-                    # no creation date in the PDF: the same figure gives the same bytes
-                    fig.savefig(fh, format=fmt, dpi=FIGURE_DPI, bbox_inches="tight",
-                                metadata={"CreationDate": None} if fmt == "pdf" else None)
-                os.chmod(tmp, 0o644)  # mkstemp creates 0600; figures are for everyone
-                os.replace(tmp, target)
-            except BaseException:
-                if os.path.exists(tmp):
-                    os.unlink(tmp)
-                raise
-            written.append(target)
-    finally:
-        plt.close(fig)
+    for fmt in ("png", "pdf"):
+        target = f"{base}.{fmt}"
+        fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=f".{fmt}", dir=folder)
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                # no creation date in the PDF: the same figure gives the same bytes
+                fig.savefig(fh, format=fmt, dpi=FIGURE_DPI, bbox_inches="tight",
+                            metadata={"CreationDate": None} if fmt == "pdf" else None)
+            os.chmod(tmp, 0o644)  # mkstemp creates 0600; figures are for everyone
+            os.replace(tmp, target)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            raise
+        written.append(target)
     return written
 
 
@@ -143,7 +134,7 @@ def _slot_text(members: list[int]) -> str:
 
 def plot_trajectories(scenario: Scenario, solutions: Mapping[str, Solution],
                       path: str | os.PathLike, *, title: str | None = None) -> list[str]:
-    """Fig. 1: trajectories of the schemes projected on the horizontal plane.
+    """Fig. 1: trajectories of the methods projected on the horizontal plane.
 
     Draws q_ui -> q[1] -> ... -> q[N] -> q_uf of each solution (14c), the numbered hover
     points (slot n = 1..N; coinciding points share one label, e.g. "1-8"), the devices and the
@@ -154,7 +145,7 @@ def plot_trajectories(scenario: Scenario, solutions: Mapping[str, Solution],
     scenario : Scenario
         Gives devices, start and end.
     solutions : mapping of str to Solution
-        Scheme name -> solution (any subset of joint, SCA, benchmark 1, benchmark 2).
+        Method name -> solution (any methods of :data:`casadi_uav.METHODS`).
     path : str or PathLike
         Output path (PNG + PDF).
     title : str, optional
@@ -164,7 +155,7 @@ def plot_trajectories(scenario: Scenario, solutions: Mapping[str, Solution],
     list of str
         Paths written.
     """
-    fig, ax = plt.subplots(figsize=(6.4, 5.6))
+    fig, ax = _subplots(figsize=(6.4, 5.6))
     offsets = [(6, 6), (6, -12), (-14, 6), (-14, -12), (8, 0)]
     for i, (name, sol) in enumerate(solutions.items()):
         color = _color(name, i)
@@ -172,7 +163,7 @@ def plot_trajectories(scenario: Scenario, solutions: Mapping[str, Solution],
         status = "" if sol.ok else f" [{sol.status}]"
         ax.plot(full[:, 0], full[:, 1], "-", color=color, lw=1.6, alpha=0.85,
                 label=f"{_label(name)}: {sol.energy:.4g} J{status}")
-        ax.plot(sol.q[:, 0], sol.q[:, 1], _MARKERS.get(name, "o"), color=color, ms=6,
+        ax.plot(sol.q[:, 0], sol.q[:, 1], _marker(name), color=color, ms=6,
                 mec="black", mew=0.5)
         dx, dy = offsets[i % len(offsets)]
         for centre, members in _group_points(sol.q):
@@ -197,8 +188,6 @@ def plot_trajectories(scenario: Scenario, solutions: Mapping[str, Solution],
 # --------------------------------------------------------------------------- Fig. 2
 def _sweep_rows(table: Any) -> list[dict]:
     """Rows of a sweep table given as SweepResult, list of dicts, or a .csv/.json path."""
-    from .io import read_csv, read_json
-
     if hasattr(table, "rows"):
         return list(table.rows)
     if isinstance(table, (str, os.PathLike)):
@@ -219,7 +208,7 @@ def _curves(rows: Sequence[dict]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     for r in rows:
         energy = r.get("energy")
         ok = _truthy(r.get("feasible")) and energy is not None
-        curves.setdefault(r["scheme"], []).append(
+        curves.setdefault(r.get("method", r.get("method")), []).append(
             (float(r["t_move"]), float(energy) if ok else math.nan))
     return {s: (np.array([p[0] for p in sorted(v)]), np.array([p[1] for p in sorted(v)]))
             for s, v in curves.items()}
@@ -227,7 +216,7 @@ def _curves(rows: Sequence[dict]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
 
 def plot_energy_vs_t(sweep_table: Any, path: str | os.PathLike, *,
                      title: str | None = None) -> list[str]:
-    """Fig. 2: total UAV energy (14) versus moving time t for each scheme.
+    """Fig. 2: total UAV energy (14) versus moving time t for each method.
 
     Infeasible / failed points are left out of the curves (marked with a grey x at the
     bottom). Where benchmark 1 and benchmark 2 cross, the crossing t (linear interpolation,
@@ -236,7 +225,7 @@ def plot_energy_vs_t(sweep_table: Any, path: str | os.PathLike, *,
     Parameters
     ----------
     sweep_table : SweepResult, list of dict, or path of sweep.csv / sweep.json
-        Rows with ``scheme, t_move (s), energy (J), feasible``.
+        Rows with ``method, t_move (s), energy (J), feasible``.
     path : str or PathLike
         Output path (PNG + PDF).
     title : str, optional
@@ -246,17 +235,15 @@ def plot_energy_vs_t(sweep_table: Any, path: str | os.PathLike, *,
     list of str
         Paths written.
     """
-    from .sweep import crossing_points
-
     curves = _curves(_sweep_rows(sweep_table))
-    fig, ax = plt.subplots(figsize=(6.4, 4.6))
+    fig, ax = _subplots(figsize=(6.4, 4.6))
     all_e = np.concatenate([e for _, e in curves.values()]) if curves else np.array([])
     finite = all_e[np.isfinite(all_e)]
     bottom = float(finite.min()) if finite.size else 0.0
-    for i, (scheme, (t, e)) in enumerate(curves.items()):
-        color = _color(scheme, i)
-        ax.plot(t, e, "-", marker=_MARKERS.get(scheme, "o"), color=color, ms=5,
-                label=_label(scheme))
+    for i, (method, (t, e)) in enumerate(curves.items()):
+        color = _color(method, i)
+        ax.plot(t, e, "-", marker=_marker(method), color=color, ms=5,
+                label=_label(method))
         bad = ~np.isfinite(e)
         if bad.any():
             ax.plot(t[bad], np.full(bad.sum(), bottom), "x", color=color, ms=8, mew=2)
@@ -309,11 +296,9 @@ def plot_convergence(histories: Mapping[float, Any], joint_energies: Mapping[flo
     list of str
         Paths written.
     """
-    from .sweep import outer_loop_energies
-
     joint_energies = {float(t): float(e) for t, e in (joint_energies or {}).items()}
     with_ref = any(math.isfinite(e) for e in joint_energies.values())
-    fig, axes = plt.subplots(1, 2 if with_ref else 1, figsize=(11 if with_ref else 6.4, 4.4),
+    fig, axes = _subplots(1, 2 if with_ref else 1, figsize=(11 if with_ref else 6.4, 4.4),
                              squeeze=False)
     ax, gap_ax = axes[0][0], (axes[0][1] if with_ref else None)
     for i, t in enumerate(sorted(histories, key=float)):
@@ -349,7 +334,7 @@ def plot_convergence(histories: Mapping[float, Any], joint_energies: Mapping[flo
 # --------------------------------------------------------------------------- breakdown
 def plot_energy_breakdown(solutions: Mapping[str, Solution], path: str | os.PathLike, *,
                           title: str | None = None) -> list[str]:
-    """Stacked bars of propulsion energy (12) and WPT energy (13) per scheme.
+    """Stacked bars of propulsion energy (12) and WPT energy (13) per method.
 
     Parameters
     ----------
@@ -366,7 +351,7 @@ def plot_energy_breakdown(solutions: Mapping[str, Solution], path: str | os.Path
     names = list(solutions)
     prop = np.array([solutions[n].report.propulsion_energy for n in names])
     wpt = np.array([solutions[n].report.wpt_energy for n in names])
-    fig, ax = plt.subplots(figsize=(max(4.5, 1.4 * len(names) + 1.5), 4.4))
+    fig, ax = _subplots(figsize=(max(4.5, 1.4 * len(names) + 1.5), 4.4))
     x = np.arange(len(names))
     ax.bar(x, prop, color="tab:gray", label="propulsion (12)")
     ax.bar(x, wpt, bottom=prop, color="gold", edgecolor="black", lw=0.4, label="WPT (13)")
@@ -380,7 +365,7 @@ def plot_energy_breakdown(solutions: Mapping[str, Solution], path: str | os.Path
     ax.set_ylim(0, 1.18 * float(np.max(prop + wpt)) if len(names) else 1)
     ax.legend(fontsize=8)
     ax.grid(True, axis="y", alpha=0.3)
-    ax.set_title(title or "Energy breakdown per scheme", fontsize=10)
+    ax.set_title(title or "Energy breakdown per method", fontsize=10)
     return save_figure(fig, path)
 
 
@@ -405,7 +390,7 @@ def plot_slots(solution: Solution, path: str | os.PathLike, *,
     r = solution.report
     slots = np.arange(1, sc.N + 1)
     trace_x = np.real(np.einsum("nii->n", solution.X))
-    fig, axes = plt.subplots(3, 1, figsize=(6.4, 7.2), sharex=True)
+    fig, axes = _subplots(3, 1, figsize=(6.4, 7.2), sharex=True)
     axes[0].bar(slots, trace_x, color="gold", edgecolor="black", lw=0.5)
     cap = sc.p_max / (1 + sc.kappa)
     peak = float(np.max(trace_x)) if trace_x.size else 0.0
@@ -439,16 +424,16 @@ def plot_slots(solution: Solution, path: str | os.PathLike, *,
 
 
 # --------------------------------------------------------------------------- Monte Carlo
-def _draw_values(draws: Sequence[dict], scheme: str, key: str) -> np.ndarray:
-    vals = [float(d["records"][scheme][key]) for d in draws
-            if scheme in d["records"] and d["records"][scheme]["feasible"]]
+def _draw_values(draws: Sequence[dict], method: str, key: str) -> np.ndarray:
+    vals = [float(d["records"][method][key]) for d in draws
+            if method in d["records"] and d["records"][method]["feasible"]]
     return np.array(vals, float)
 
 
 def plot_monte_carlo(draws: Sequence[dict], path: str | os.PathLike, *,
-                     schemes: Sequence[str] | None = None,
+                     methods: Sequence[str] | None = None,
                      title: str | None = None) -> list[str]:
-    """Box plots over Monte-Carlo draws: energy (J) and solve time (s) of each scheme.
+    """Box plots over Monte-Carlo draws: energy (J) and solve time (s) of each method.
 
     Only feasible results enter the boxes; the tick labels give the number of feasible
     draws and the win rate (win = lowest feasible energy on the draw).
@@ -459,7 +444,7 @@ def plot_monte_carlo(draws: Sequence[dict], path: str | os.PathLike, *,
         Results of :func:`casadi_uav.sweep.run_draw` (``MonteCarloResult.draws``).
     path : str or PathLike
         Output path (PNG + PDF).
-    schemes : sequence of str, optional
+    methods : sequence of str, optional
         Order of the boxes (default: order of the first draw).
     title : str, optional
 
@@ -468,27 +453,27 @@ def plot_monte_carlo(draws: Sequence[dict], path: str | os.PathLike, *,
     list of str
         Paths written.
     """
-    if schemes is None:
-        schemes = list(draws[0]["records"]) if draws else []
+    if methods is None:
+        methods = list(draws[0]["records"]) if draws else []
     n = len(draws)
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.4))
+    fig, axes = _subplots(1, 2, figsize=(11, 4.4))
     labels = []
-    for s in schemes:
+    for s in methods:
         wins = sum(1 for d in draws if d.get("winner") == s)
         feas = len(_draw_values(draws, s, "energy"))
-        labels.append(f"{SCHEME_SHORT.get(s, s)}\nfeasible {feas}/{n}\nwins {wins}/{n}")
+        labels.append(f"{_short(s)}\nfeasible {feas}/{n}\nwins {wins}/{n}")
     for ax, key, unit in ((axes[0], "energy", "total UAV energy (J)"),
                           (axes[1], "solve_time", "solve time (s)")):
-        data = [_draw_values(draws, s, key) for s in schemes]
+        data = [_draw_values(draws, s, key) for s in methods]
         pos = [i for i, v in enumerate(data) if v.size]
         if pos:
             box = ax.boxplot([data[i] for i in pos], positions=pos, widths=0.6,
                              patch_artist=True, showmeans=True)
             for patch, i in zip(box["boxes"], pos, strict=True):
-                patch.set_facecolor(_color(schemes[i], i))
+                patch.set_facecolor(_color(methods[i], i))
                 patch.set_alpha(0.55)
-        ax.set_xticks(range(len(schemes)), labels, fontsize=7)
-        ax.set_xlim(-0.6, len(schemes) - 0.4)
+        ax.set_xticks(range(len(methods)), labels, fontsize=7)
+        ax.set_xlim(-0.6, len(methods) - 0.4)
         ax.set_ylabel(unit)
         ax.grid(True, axis="y", alpha=0.3)
     axes[1].set_yscale("log")
@@ -496,19 +481,19 @@ def plot_monte_carlo(draws: Sequence[dict], path: str | os.PathLike, *,
     return save_figure(fig, path)
 
 
-def plot_pairwise(draws: Sequence[dict], scheme_x: str, scheme_y: str,
+def plot_pairwise(draws: Sequence[dict], method_x: str, method_y: str,
                   path: str | os.PathLike, *, title: str | None = None) -> list[str]:
-    """Scatter of the energy of ``scheme_y`` against ``scheme_x`` on each draw (J).
+    """Scatter of the energy of ``method_y`` against ``method_x`` on each draw (J).
 
-    Points above the diagonal are draws where ``scheme_x`` found the lower energy. Draws
+    Points above the diagonal are draws where ``method_x`` found the lower energy. Draws
     where only one of the two is feasible are listed in the title count but not drawn.
 
     Parameters
     ----------
     draws : list of dict
         Results of :func:`casadi_uav.sweep.run_draw`.
-    scheme_x, scheme_y : str
-        Schemes on the horizontal and vertical axes.
+    method_x, method_y : str
+        Methods on the horizontal and vertical axes.
     path : str or PathLike
         Output path (PNG + PDF).
     title : str, optional
@@ -520,21 +505,21 @@ def plot_pairwise(draws: Sequence[dict], scheme_x: str, scheme_y: str,
     """
     xs, ys = [], []
     for d in draws:
-        rx, ry = d["records"].get(scheme_x), d["records"].get(scheme_y)
+        rx, ry = d["records"].get(method_x), d["records"].get(method_y)
         if rx and ry and rx["feasible"] and ry["feasible"]:
             xs.append(float(rx["energy"]))
             ys.append(float(ry["energy"]))
     x, y = np.array(xs), np.array(ys)
-    fig, ax = plt.subplots(figsize=(5.2, 5.0))
-    ax.scatter(x, y, s=22, color=_color(scheme_y, 0), edgecolor="black", lw=0.4)
+    fig, ax = _subplots(figsize=(5.2, 5.0))
+    ax.scatter(x, y, s=22, color=_color(method_y, 0), edgecolor="black", lw=0.4)
     if x.size:
         lo, hi = float(min(x.min(), y.min())), float(max(x.max(), y.max()))
         pad = 0.05 * (hi - lo or 1.0)
         ax.plot([lo - pad, hi + pad], [lo - pad, hi + pad], "k--", lw=1, label="equal energy")
         ax.legend(fontsize=8)
     above = int(np.sum(y > x * (1 + 1e-9)))
-    ax.set_xlabel(f"{_label(scheme_x)} energy (J)")
-    ax.set_ylabel(f"{_label(scheme_y)} energy (J)")
+    ax.set_xlabel(f"{_label(method_x)} energy (J)")
+    ax.set_ylabel(f"{_label(method_y)} energy (J)")
     ax.grid(True, alpha=0.3)
     ax.set_title(title or f"{x.size}/{len(draws)} draws with both feasible; "
                           f"{above} above the diagonal", fontsize=9)
@@ -557,7 +542,7 @@ def plot_scaling(rows: Sequence[Mapping[str, float]], path: str | os.PathLike) -
     list of str
         Paths written (PNG first).
     """
-    fig, ax = plt.subplots(figsize=(5.5, 4.0))
+    fig, ax = _subplots(figsize=(5.5, 4.0))
     n = np.array([float(r["N"]) for r in rows])
     for key, label, marker in (("build", "build (nlpsol)", "s"), ("solve", "cold solve", "o")):
         t = np.array([float(r.get(key, math.nan)) for r in rows])

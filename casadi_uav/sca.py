@@ -36,9 +36,11 @@ import time
 
 import numpy as np
 
+from .bounds import certified_infeasible
 from .channel import channel_coefficients
-from .diagnosis import certified_short_devices, explain_failure, trajectory_possible
-from .model import evaluate, path_gain
+from .joint import solve_fixed_trajectory
+from .model import FEASIBILITY_TOL, evaluate, path_gain
+from .options import ScaOptions
 from .sca_subproblems import (
     PowerBeamSDP,
     ScheduleRestriction,
@@ -49,7 +51,7 @@ from .sca_subproblems import (
     interference_plus_noise,
 )
 from .scenario import Scenario
-from .solution import FEASIBILITY_TOL, Solution
+from .solution import Solution
 from .trajectories import (
     benchmark1,
     benchmark2,
@@ -58,8 +60,7 @@ from .trajectories import (
     straight_line,
 )
 
-__all__ = ["solve_sca", "solve_sca_fixed_trajectory", "comparison_rows", "VARIANTS",
-           "OBJECTIVE_FLOOR"]
+__all__ = ["solve_sca", "solve_sca_fixed_trajectory", "VARIANTS", "OBJECTIVE_FLOOR"]
 
 #: Supported variants of the surrogates of (16) and (21).
 VARIANTS = ("paper", "conservative")
@@ -161,14 +162,10 @@ class _ScaRun:
         """Last-resort start at ``q``: the fixed-trajectory optimum of the joint NLP.
 
         :func:`casadi_uav.joint.solve_fixed_trajectory` (IPOPT, a local solve of the
-        non-convex problem (14) with q fixed; imported lazily, joint.py is another module).
+        non-convex problem (14) with q fixed).
         Used only if :func:`~casadi_uav.model.evaluate` finds it feasible (tol 1e-6); the
         expansion point is the true SINR and denominator of (9) there, as for phase 1.
         """
-        try:
-            from .joint import solve_fixed_trajectory
-        except ImportError:  # joint.py unavailable: no last resort
-            return None
         start = time.perf_counter()
         nlp = solve_fixed_trajectory(self.scenario, q)
         result = SubproblemResult(status=f"nlp: {nlp.status} ({nlp.solver_status})",
@@ -287,16 +284,16 @@ class _ScaRun:
             q, P, X = self.best["q"], self.best["P"], self.best["X"]
             info["best_index"] = self.best["index"]
             from_sca = self.best["loop"] in (1, 2)
-            status = "success" if (converged and from_sca) else "feasible"
+            converged = converged and from_sca
             if not from_sca:
                 solver_status += "; no SCA iterate was feasible, returning the start point"
         else:
             q = q_fallback
             P, X = np.zeros((sc.N, sc.K)), np.zeros((sc.N, sc.M, sc.M), complex)
             info["best_index"] = None
-            status = "failed"
+            converged = False
         return Solution(scenario=sc, method=f"sca-{self.variant}", q=q, P=P, X=X,
-                        status=status, solver_status=solver_status, iterations=self.solves,
+                        converged=converged, solver_status=solver_status, iterations=self.solves,
                         build_time=self.build_time,
                         solve_time=max(total_time - self.build_time, 0.0), info=info)
 
@@ -316,11 +313,26 @@ def _check_q(scenario: Scenario, q) -> np.ndarray:
     return q
 
 
-def _check_options(max_outer: int, max_inner: int, tol: float) -> None:
-    if int(max_outer) < 1 or int(max_inner) < 1:
-        raise ValueError("max_outer and max_inner must be >= 1")
-    if not tol > 0:
-        raise ValueError(f"tol = {tol!r} must be > 0")
+def _options(options: ScaOptions | dict | None, overrides: dict) -> ScaOptions:
+    if options is None:
+        options = ScaOptions()
+    elif isinstance(options, dict):
+        options = ScaOptions.from_dict(options)
+    elif not isinstance(options, ScaOptions):
+        raise TypeError(f"options must be ScaOptions, a dict or None, got "
+                        f"{type(options).__name__}")
+    if overrides:
+        options = ScaOptions.from_dict({**options.to_dict(), **overrides})
+    return options
+
+
+def _not_started(scenario: Scenario, variant: str, q: np.ndarray) -> Solution:
+    """A certified-infeasible scenario: the SCA is not started (status "infeasible")."""
+    N, K, M = scenario.N, scenario.K, scenario.M
+    return Solution(scenario=scenario, method=f"sca-{variant}", q=q, P=np.zeros((N, K)),
+                    X=np.zeros((N, M, M), complex),
+                    solver_status="not started: certified infeasible",
+                    info={"variant": variant})
 
 
 def _start_or_infeasible(run: _ScaRun, candidates, info: dict):
@@ -342,9 +354,8 @@ def _start_or_infeasible(run: _ScaRun, candidates, info: dict):
     return None
 
 
-def solve_sca(scenario: Scenario, *, variant: str = "paper", q0=None, max_outer: int = 20,
-              max_inner: int = 30, tol: float = 1e-4, solver: str = "CLARABEL",
-              verbose: bool = False, starts: int = 1, seed: int = 0) -> Solution:
+def solve_sca(scenario: Scenario, options: ScaOptions | dict | None = None, *,
+              variant: str = "paper", q0=None, **option_fields) -> Solution:
     """Solve problem (14) with the two-loop SCA of Algorithm 1.
 
     Starts (Sec. IV-C; NOTES.md item 1), tried in this order until one is accepted by
@@ -363,8 +374,7 @@ def solve_sca(scenario: Scenario, *, variant: str = "paper", q0=None, max_outer:
     No start is *guaranteed* to be found for a feasible scenario: problem (14) is non-convex
     at a fixed trajectory, phase 1 is a convex restriction and the last resort is a local NLP
     solve. Scenarios that are provably infeasible are caught by the certified bounds of
-    :mod:`casadi_uav.diagnosis` (before any solve, and again on failure by
-    :func:`~casadi_uav.diagnosis.explain_failure`).
+    :mod:`casadi_uav.bounds` (before any solve, and again by the verdict of every result).
 
     Deviation from the printed problems (19)/(24) in the ``"paper"`` variant: the sub-problems
     demand R_k (1 + 1e-7) bits (``BITS_MARGIN``) and a stored energy (14b) of at least 1e-6 J
@@ -376,6 +386,11 @@ def solve_sca(scenario: Scenario, *, variant: str = "paper", q0=None, max_outer:
     Parameters
     ----------
     scenario : Scenario
+    options : ScaOptions or dict, optional
+        Loop caps, tolerance, conic solver, starts (:class:`casadi_uav.options.ScaOptions`;
+        default: its defaults). ``starts`` runs the default (or ``q0``) trajectory first,
+        then ``starts - 1`` runs from :func:`~casadi_uav.trajectories.random_trajectory`
+        with ``numpy.random.default_rng(seed)``; the best feasible result is returned.
     variant : {"paper", "conservative"}
         Surrogates of (16) and (21): as printed ((18), (23)) or conservative inner bounds
         (module docstring).
@@ -383,21 +398,9 @@ def solve_sca(scenario: Scenario, *, variant: str = "paper", q0=None, max_outer:
         Initial hover points q^(0) of the first start, m. Default: benchmark 2
         (speed-projected), then the straight line and benchmark 1 if no start is found there.
         A given ``q0`` is used as is (it should satisfy (14d)).
-    max_outer : int
-        Cap on complete outer loops (steps 3-9), per start.
-    max_inner : int
-        Cap on solves of each inner loop (steps 3-5 and 6-8).
-    tol : float
-        Relative-change tolerance of the stopping rules of steps 5, 8 and 10.
-    solver : {"CLARABEL", "SCS"}
-    verbose : bool
-        Print one line per conic solve.
-    starts : int
-        Number of SCA runs: the default (or ``q0``) trajectory first, then ``starts - 1``
-        runs from :func:`~casadi_uav.trajectories.random_trajectory` with
-        ``numpy.random.default_rng(seed)``. The best feasible result is returned.
-    seed : int
-        Seed of the random initial trajectories (unused when ``starts == 1``).
+    **option_fields
+        Fields of :class:`~casadi_uav.options.ScaOptions` overriding ``options`` (e.g.
+        ``max_outer=5``).
 
     Returns
     -------
@@ -416,25 +419,21 @@ def solve_sca(scenario: Scenario, *, variant: str = "paper", q0=None, max_outer:
         (index into ``starts``).
         Status ``"failed"`` if no start was found or no iterate is feasible; either becomes
         ``"infeasible"`` (with ``info["diagnosis"]``) when the certified bound of
-        :mod:`casadi_uav.diagnosis` proves the scenario infeasible.
+        :mod:`casadi_uav.bounds` proves the scenario infeasible.
     """
-    _check_options(max_outer, max_inner, tol)
-    if int(starts) < 1:
-        raise ValueError(f"starts = {starts!r} must be >= 1")
-    if certified_short_devices(scenario) or not trajectory_possible(scenario):
-        # Proved infeasible without any solve (issue 7): don't start the SCA at all.
-        N, K, M = scenario.N, scenario.K, scenario.M
-        return explain_failure(Solution(
-            scenario=scenario, method=f"sca-{variant}", q=straight_line(scenario),
-            P=np.zeros((N, K)), X=np.zeros((N, M, M), complex), status="failed",
-            solver_status="not started: certified infeasible", info={"variant": variant}))
+    options = _options(options, option_fields)
+    if variant not in VARIANTS:
+        raise ValueError(f"variant {variant!r} must be one of {VARIANTS}")
+    if certified_infeasible(scenario):
+        # Proved infeasible without any solve: don't start the SCA at all.
+        return _not_started(scenario, variant, straight_line(scenario))
     candidate_lists = [[("q0", _check_q(scenario, q0))] if q0 is not None
                        else _default_trajectories(scenario)]
-    rng = np.random.default_rng(seed)
-    for index in range(1, int(starts)):
+    rng = np.random.default_rng(options.seed)
+    for index in range(1, options.starts):
         candidate_lists.append([(f"random{index}", random_trajectory(scenario, rng))])
-    results = [_solve_sca_once(scenario, variant, candidates, max_outer, max_inner, tol,
-                               solver, verbose) for candidates in candidate_lists]
+    results = [_solve_sca_once(scenario, variant, candidates, options)
+               for candidates in candidate_lists]
     summaries = [{"initial_trajectory": sol.info.get("initial_trajectory",
                                                      candidates[0][0]),
                   "start": sol.info.get("start"), "status": sol.status,
@@ -443,15 +442,15 @@ def solve_sca(scenario: Scenario, *, variant: str = "paper", q0=None, max_outer:
     feasible = [i for i, sol in enumerate(results) if sol.feasible]
     best = min(feasible, key=lambda i: results[i].energy) if feasible else 0
     chosen = results[best]
-    chosen.info.update(starts=summaries, best_start=best)
-    return explain_failure(chosen)
+    return chosen.replace(info={**chosen.info, "starts": summaries, "best_start": best})
 
 
-def _solve_sca_once(scenario: Scenario, variant: str, candidates, max_outer: int,
-                    max_inner: int, tol: float, solver: str, verbose: bool) -> Solution:
+def _solve_sca_once(scenario: Scenario, variant: str, candidates,
+                    options: ScaOptions) -> Solution:
     """One SCA run (start, then outer loops) from the first candidate that yields a start."""
     wall_start = time.perf_counter()
-    run = _ScaRun(scenario, variant, solver, verbose, with_trajectory=True)
+    max_outer, max_inner, tol = options.max_outer, options.max_inner, options.tol
+    run = _ScaRun(scenario, variant, options.solver, options.verbose, with_trajectory=True)
     info: dict = {"mode": "joint"}
     started = _start_or_infeasible(run, candidates, info)
     if started is None:
@@ -465,7 +464,7 @@ def _solve_sca_once(scenario: Scenario, variant: str, candidates, max_outer: int
         return Solution(
             scenario=sc, method=f"sca-{variant}", q=candidates[0][1],
             P=np.zeros((sc.N, sc.K)), X=np.zeros((sc.N, sc.M, sc.M), complex),
-            status="failed", solver_status="no feasible start", iterations=run.solves,
+            solver_status="no feasible start", iterations=run.solves,
             build_time=run.build_time,
             solve_time=time.perf_counter() - wall_start - run.build_time, info=info)
     name, q, start = started
@@ -498,9 +497,8 @@ def _solve_sca_once(scenario: Scenario, variant: str, candidates, max_outer: int
     return run.solution(q, info, converged, status_text, time.perf_counter() - wall_start)
 
 
-def solve_sca_fixed_trajectory(scenario: Scenario, q, *, variant: str = "paper",
-                               max_inner: int = 30, tol: float = 1e-4,
-                               solver: str = "CLARABEL", verbose: bool = False) -> Solution:
+def solve_sca_fixed_trajectory(scenario: Scenario, q, options: ScaOptions | dict | None = None,
+                               *, variant: str = "paper", **option_fields) -> Solution:
     """Loop 1 of Algorithm 1 only: minimise the WPT energy at a fixed trajectory (SDP (19)).
 
     Same starts (uniform, else phase 1, else the NLP last resort "phase1-nlp") and stopping
@@ -511,13 +509,12 @@ def solve_sca_fixed_trajectory(scenario: Scenario, q, *, variant: str = "paper",
     scenario : Scenario
     q : array, shape (N, 2)
         Fixed hover points, m.
+    options : ScaOptions or dict, optional
+        ``max_inner`` (cap on solves of (19)), ``tol`` (step 5), ``solver``, ``verbose``
+        apply.
     variant : {"paper", "conservative"}
-    max_inner : int
-        Cap on solves of (19).
-    tol : float
-        Relative-change tolerance of step 5.
-    solver : {"CLARABEL", "SCS"}
-    verbose : bool
+    **option_fields
+        Fields of :class:`~casadi_uav.options.ScaOptions` overriding ``options``.
 
     Returns
     -------
@@ -525,10 +522,11 @@ def solve_sca_fixed_trajectory(scenario: Scenario, q, *, variant: str = "paper",
         Method ``"sca-paper"`` / ``"sca-conservative"`` with ``info["mode"] ==
         "fixed-trajectory"``; ``info`` as in :func:`solve_sca` (one outer loop, no loop 2).
     """
-    _check_options(1, max_inner, tol)
+    options = _options(options, option_fields)
+    max_inner, tol = options.max_inner, options.tol
     wall_start = time.perf_counter()
     q = _check_q(scenario, q)
-    run = _ScaRun(scenario, variant, solver, verbose, with_trajectory=False)
+    run = _ScaRun(scenario, variant, options.solver, options.verbose, with_trajectory=False)
     info: dict = {"mode": "fixed-trajectory"}
     start = run.start(q)
     if start is None:
@@ -538,12 +536,12 @@ def solve_sca_fixed_trajectory(scenario: Scenario, q, *, variant: str = "paper",
         info.update(start=None, variant=variant, history=run.history, outer_iterations=0,
                     inner_iterations=[], start_diagnosis="neither the uniform start nor any "
                     "phase-1 schedule nor the NLP last resort is feasible at this trajectory")
-        return explain_failure(Solution(
+        return Solution(
             scenario=sc, method=f"sca-{variant}", q=q, P=np.zeros((sc.N, sc.K)),
-            X=np.zeros((sc.N, sc.M, sc.M), complex), status="failed",
+            X=np.zeros((sc.N, sc.M, sc.M), complex),
             solver_status="no feasible start", iterations=run.solves,
             build_time=run.build_time,
-            solve_time=time.perf_counter() - wall_start - run.build_time, info=info))
+            solve_time=time.perf_counter() - wall_start - run.build_time, info=info)
     info.update(start=start["start"], initial_trajectory="fixed",
                 uniform_status=start["uniform_status"])
     _, _, n1, ok1, converged = run.loop1_run(q, start["P"], start["X"], start["t_bar"],
@@ -551,57 +549,4 @@ def solve_sca_fixed_trajectory(scenario: Scenario, q, *, variant: str = "paper",
     info.update(outer_iterations=1, inner_iterations=[{"loop1": n1, "loop2": 0}])
     text = ("converged" if converged else
             "max_inner reached" if ok1 else "no iterate of (19) accepted")
-    return explain_failure(run.solution(q, info, converged, text,
-                                        time.perf_counter() - wall_start))
-
-
-#: Caps of quick comparison runs (smoke tests): SCA outer and inner loops.
-QUICK_MAX_OUTER = 2
-QUICK_MAX_INNER = 8
-
-
-def comparison_rows(scenario: Scenario, *, quick: bool = False) -> list[dict]:
-    """Joint NLP vs both SCA variants on one scenario: one flat dict per method.
-
-    Parameters
-    ----------
-    scenario : Scenario
-    quick : bool
-        Cap the SCA loops (``QUICK_MAX_OUTER``, ``QUICK_MAX_INNER``) for smoke runs.
-
-    Returns
-    -------
-    list of dict
-        Keys: method, status, energy (J), propulsion_energy (J), wpt_energy (J), feasible,
-        max_violation, outer_iterations, inner_iterations (total solves of loops 1 and 2;
-        IPOPT iterations for the joint NLP), start, wall_time (s). If
-        :mod:`casadi_uav.joint` cannot be imported its row has status "unavailable".
-    """
-    caps = {"max_outer": QUICK_MAX_OUTER, "max_inner": QUICK_MAX_INNER} if quick else {}
-    rows = []
-    try:
-        from .joint import solve_joint
-    except ImportError as exc:  # joint.py is another engineer's module
-        rows.append({"method": "joint", "status": f"unavailable ({exc})"})
-        solve_joint = None
-    solutions = []
-    if solve_joint is not None:
-        start = time.perf_counter()
-        solutions.append((solve_joint(scenario), time.perf_counter() - start))
-    for variant in VARIANTS:
-        start = time.perf_counter()
-        solutions.append((solve_sca(scenario, variant=variant, **caps),
-                          time.perf_counter() - start))
-    for sol, wall in solutions:
-        inner = sol.info.get("inner_iterations")
-        rows.append({
-            "method": sol.method, "status": sol.status, "energy": sol.energy,
-            "propulsion_energy": sol.report.propulsion_energy,
-            "wpt_energy": sol.report.wpt_energy, "feasible": bool(sol.feasible),
-            "max_violation": sol.max_violation,
-            "outer_iterations": sol.info.get("outer_iterations", ""),
-            "inner_iterations": (sum(c["loop1"] + c["loop2"] for c in inner)
-                                 if isinstance(inner, list) else sol.iterations),
-            "start": sol.info.get("start", ""), "wall_time": wall,
-        })
-    return rows
+    return run.solution(q, info, converged, text, time.perf_counter() - wall_start)

@@ -1,6 +1,6 @@
 """Scenario of problem (14): every parameter, device positions and channel draws.
 
-The defaults are the parameters of Section IV of the paper (see ``shared/paper/NOTES.md``):
+The defaults are the parameters of Section IV of the paper (docs/formulation.md, section 1):
 K = M = 4, N = 8, T = 60 s, B = 10 Hz, R_k = 256 bit, L = 2 m, q_ui = [-1, -1],
 q_uf = [1, -1], V_max = 10 m/s, P_max = 10 W, kappa = 0.005, beta = 0.01, eta = tau = 0.6,
 sigma_0^2 = 0.01 and a moving time t = 1 s.
@@ -70,6 +70,18 @@ def rician(rng: np.random.Generator, shape: tuple[int, ...], k_factor: float) ->
     return mu + math.sqrt(nu2 / 2.0) * (re + 1j * im)
 
 
+def _same_value(a: Any, b: Any) -> bool:
+    """Exact equality of nested extras (NumPy arrays compared as arrays, not elementwise)."""
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        a, b = np.asarray(a), np.asarray(b)
+        return a.shape == b.shape and bool(np.array_equal(a, b))
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_same_value(a[k], b[k]) for k in a)
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        return len(a) == len(b) and all(_same_value(x, y) for x, y in zip(a, b, strict=True))
+    return bool(a == b)
+
+
 def _fail(name: str, value: Any, rule: str) -> None:
     raise ValueError(f"Scenario field '{name}' = {value!r} is invalid: {rule}")
 
@@ -103,8 +115,8 @@ class Scenario:
     eta : float
         Energy-harvesting efficiency (11), 0 < eta <= 1.
     tau : float
-        Propulsion energy coefficient of (12), J s^2 / m^2 (E_p = tau v^2 ... per flight;
-        see NOTES.md: E_p[n] = tau ||q[n+1] - q[n]||^2 / t^2, in J).
+        Propulsion energy coefficient of (12), J s^2 / m^2: a flight of length d in the moving
+        time t costs E_p = tau d^2 / t^2, J.
     sigma2 : float
         Receiver noise power sigma_0^2, W.
     t_move : float
@@ -308,18 +320,6 @@ class Scenario:
         """Problem shape (K, M, N)."""
         return (self.K, self.M, self.N)
 
-    def to_json(self, path: str) -> None:
-        """Write the scenario JSON (format of ``casadi_uav.io``) atomically to ``path``."""
-        from .io import save_scenario
-
-        save_scenario(self, path)
-
-    def to_dict(self) -> dict[str, Any]:
-        """Return the scenario JSON object as a Python dict."""
-        from .io import scenario_to_dict
-
-        return scenario_to_dict(self)
-
     def equals(self, other: Scenario) -> bool:
         """Exact (bit-identical) equality of every field and array."""
         if not isinstance(other, Scenario):
@@ -330,10 +330,7 @@ class Scenario:
                 if a.shape != b.shape or not np.array_equal(a, b):
                     return False
             elif f.name == "extras":
-                from .io import _plain
-
-                # Compare the JSON form: extras may hold NumPy arrays (whose == is elementwise).
-                if _plain(a) != _plain(b):
+                if not _same_value(a, b):
                     return False
             elif a != b:
                 return False

@@ -1,72 +1,103 @@
-"""One solution object that every method returns (joint NLP, SCA, benchmarks).
+"""One immutable result object that every method returns (joint NLP, SCA, benchmarks).
 
-A :class:`Solution` holds the decision (q, P, X), the independent :func:`~casadi_uav.evaluate`
-report computed from it, the solver's own status, and timings. ``status`` is the project's
-verdict, never the solver's alone:
+A :class:`Solution` holds the decision (q, P, X), the solver's own claims (did it converge,
+its status text, iterations, timings) and what the package concludes from them. That
+conclusion, ``status``, is never the solver's alone: it is derived on construction, always
+by :func:`verdict`, from the solver's convergence flag, the independent evaluator
+(:func:`casadi_uav.evaluate`) and the certified bounds (:mod:`casadi_uav.bounds`):
 
 * ``"success"``    the solver converged and the evaluator finds the point feasible;
 * ``"feasible"``   the evaluator finds the point feasible but the solver did not report
   convergence (e.g. iteration cap): usable, possibly sub-optimal;
-* ``"infeasible"`` the scenario (or the sub-problem) was found infeasible; ``info["diagnosis"]``
-  explains;
-* ``"failed"``     the solver failed and the point is not feasible; ``solver_status`` says why.
+* ``"infeasible"`` the point is not feasible and the certified bounds PROVE that no point is;
+* ``"failed"``     the point is not feasible and nothing is proved; ``solver_status`` says why.
+
+A result that is not feasible carries ``info["diagnosis"]`` (at least the certified part) and
+``info["infeasibility_certified"]``. Serialisation is in :mod:`casadi_uav.io`.
 """
 
 from __future__ import annotations
 
-import os
+import copy
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from .model import Report, evaluate
+from .bounds import certified_diagnosis
+from .model import FEASIBILITY_TOL, Report, evaluate
 from .scenario import Scenario
 
-__all__ = ["Solution", "FEASIBILITY_TOL", "verdict"]
+__all__ = ["Solution", "FEASIBILITY_TOL", "STATUSES", "verdict"]
 
-#: Default tolerance of :meth:`Report.feasible` used to call a result feasible.
-FEASIBILITY_TOL = 1e-6
-
+#: The project statuses (module docstring).
 STATUSES = ("success", "feasible", "infeasible", "failed")
+#: Fields whose change needs a new evaluation of the decision.
+_DECISION_FIELDS = ("scenario", "q", "P", "X")
 
 
-def verdict(solver_converged: bool, report: Report, tol: float = FEASIBILITY_TOL) -> str:
-    """Project status from the solver's convergence flag and the evaluator's report."""
+def verdict(converged: bool, report: Report, certified_infeasible: bool,
+            tol: float = FEASIBILITY_TOL) -> str:
+    """The project status of a result (module docstring); the only place statuses are set.
+
+    Parameters
+    ----------
+    converged : bool
+        The solver reports convergence (IPOPT success; SCA stopping rule met).
+    report : Report
+        The evaluator's report of the decision.
+    certified_infeasible : bool
+        The certified bounds prove the scenario infeasible.
+    tol : float
+        Feasibility tolerance (units of ``model.VIOLATION_UNITS``).
+
+    Returns
+    -------
+    str
+        One of :data:`STATUSES`.
+    """
     if report.feasible(tol):
-        return "success" if solver_converged else "feasible"
-    return "failed"
+        return "success" if converged else "feasible"
+    return "infeasible" if certified_infeasible else "failed"
 
 
-@dataclass
+def _frozen_array(value: Any, dtype: type) -> np.ndarray:
+    arr = np.array(value, dtype=dtype)
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
 class Solution:
-    """Result of one method on one scenario.
+    """Result of one method on one scenario (immutable; :meth:`replace` returns a new one).
 
     Attributes
     ----------
     scenario : Scenario
     method : str
-        ``"joint"``, ``"sca-paper"``, ``"sca-conservative"``, ``"benchmark1"``, ...
+        A name of :data:`casadi_uav.METHODS` (e.g. ``"joint"``, ``"sca-paper"``).
     q : ndarray, shape (N, 2)
         Hover points, m.
     P : ndarray, shape (N, K)
         Device powers, W.
     X : ndarray of complex, shape (N, M, M)
         Energy-beam covariances, W.
-    status : str
-        One of ``STATUSES`` (see module docstring).
+    converged : bool
+        The solver's own convergence claim (input of :func:`verdict`).
     solver_status : str
-        The solver's own status string (e.g. IPOPT's ``return_status``).
+        The solver's own status text (e.g. IPOPT's ``return_status``).
     iterations : int
         Solver iterations (IPOPT iterations; SCA: total conic solves).
     build_time, solve_time : float
         Wall time to build the solver and to solve, s.
     info : dict
         Method-specific extras (history, marginal bit cost, ranks, start used, diagnosis...).
-    tol : float
-        Feasibility tolerance used for ``status``.
+        A copy owned by this solution; the package never changes it after construction.
+    status : str
+        Derived by :func:`verdict` on construction (module docstring).
     report : Report
-        Computed by :func:`evaluate` from (q, P, X) on construction.
+        Computed by :func:`casadi_uav.evaluate` from (q, P, X) on construction.
     """
 
     scenario: Scenario
@@ -74,27 +105,81 @@ class Solution:
     q: np.ndarray
     P: np.ndarray
     X: np.ndarray
-    status: str
+    converged: bool = False
     solver_status: str = ""
     iterations: int = 0
     build_time: float = 0.0
     solve_time: float = 0.0
     info: dict = field(default_factory=dict)
-    tol: float = FEASIBILITY_TOL
+    status: str = field(init=False)
     report: Report = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        if self.status not in STATUSES:
-            raise ValueError(f"status {self.status!r} is not one of {STATUSES}")
-        self.q = np.array(self.q, float)
-        self.P = np.array(self.P, float)
-        self.X = np.array(self.X, complex)
-        self.report = evaluate(self.scenario, self.q, self.P, self.X)
-        if self.status in ("success", "feasible") and not self.report.feasible(self.tol):
-            # Never call a point feasible that the evaluator rejects.
-            self.status = "failed"
+        set_ = object.__setattr__
+        set_(self, "q", _frozen_array(self.q, float))
+        set_(self, "P", _frozen_array(self.P, float))
+        set_(self, "X", _frozen_array(self.X, complex))
+        set_(self, "method", str(self.method))
+        set_(self, "converged", bool(self.converged))
+        set_(self, "solver_status", str(self.solver_status))
+        set_(self, "iterations", int(self.iterations))
+        set_(self, "build_time", float(self.build_time))
+        set_(self, "solve_time", float(self.solve_time))
+        set_(self, "info", dict(self.info or {}))
+        set_(self, "report", evaluate(self.scenario, self.q, self.P, self.X))
+        self._judge()
+
+    def _judge(self) -> None:
+        """Set ``status`` by :func:`verdict`; attach the certified diagnosis when not ok."""
+        if self.report.feasible(self.tol):
+            object.__setattr__(self, "status", verdict(self.converged, self.report, False,
+                                                       self.tol))
+            return
+        if isinstance(self.info.get("diagnosis"), dict) and "certified" in self.info[
+                "diagnosis"]:
+            certified = bool(self.info["diagnosis"]["certified"])
+        else:
+            diagnosis = certified_diagnosis(self.scenario, self.tol)
+            certified = diagnosis.certified
+            self.info["diagnosis"] = diagnosis.to_dict()
+        self.info["infeasibility_certified"] = certified
+        object.__setattr__(self, "status", verdict(self.converged, self.report, certified,
+                                                   self.tol))
+
+    # --------------------------------------------------------------- changes
+    def replace(self, **changes: Any) -> Solution:
+        """A new solution with some fields changed (the verdict is applied again).
+
+        Changing ``scenario``, ``q``, ``P`` or ``X`` re-evaluates the decision; other changes
+        (iterations, timings, info, ...) keep the report.
+
+        Parameters
+        ----------
+        **changes
+            Fields of :class:`Solution` (not ``status`` or ``report``, which are derived).
+        """
+        bad = sorted(set(changes) & {"status", "report"})
+        if bad:
+            raise ValueError(f"{bad} are derived by the verdict and cannot be set")
+        if any(name in changes for name in _DECISION_FIELDS):
+            return dataclasses.replace(self, **changes)
+        new = copy.copy(self)
+        info = changes.pop("info", None)
+        object.__setattr__(new, "info", dict(self.info if info is None else info))
+        for name, value in changes.items():
+            if name not in {f.name for f in dataclasses.fields(self) if f.init}:
+                raise TypeError(f"Solution has no field {name!r}")
+            object.__setattr__(new, name, type(getattr(self, name))(value))
+        new._judge()
+        return new
 
     # --------------------------------------------------------------- convenience
+    @property
+    def tol(self) -> float:
+        """Feasibility tolerance of ``status``: always the package's own
+        (:data:`casadi_uav.model.FEASIBILITY_TOL`)."""
+        return FEASIBILITY_TOL
+
     @property
     def feasible(self) -> bool:
         """True when the evaluator finds (q, P, X) feasible at ``tol``."""
@@ -122,97 +207,3 @@ class Solution:
                 f"(prop {r.propulsion_energy:.4g}, WPT {r.wpt_energy:.4g})  "
                 f"viol = {r.max_violation:.1e}  iters = {self.iterations}  "
                 f"t = {self.solve_time:.3g} s")
-
-    # --------------------------------------------------------------- JSON
-    def to_dict(self) -> dict[str, Any]:
-        """Solution JSON object (see :mod:`casadi_uav.io`)."""
-        from .io import complex_to_json, scenario_to_dict
-
-        r = self.report
-        return {
-            "scenario": scenario_to_dict(self.scenario),
-            "method": self.method,
-            "q": self.q.tolist(),
-            "P": self.P.tolist(),
-            "X": complex_to_json(self.X),
-            "energy": r.energy,
-            "propulsion_energy": r.propulsion_energy,
-            "wpt_energy": r.wpt_energy,
-            "status": self.status,
-            "solver_status": self.solver_status,
-            "iterations": int(self.iterations),
-            "build_time": float(self.build_time),
-            "solve_time": float(self.solve_time),
-            "max_violation": r.max_violation,
-            "violations": dict(r.violations),
-            "feasible": bool(self.feasible),
-            "bits": r.bits.tolist(),
-            "tol": self.tol,
-            "info": self.info,
-        }
-
-    @classmethod
-    def from_dict(cls, obj: dict[str, Any]) -> Solution:
-        """Rebuild a solution from its JSON object (the report is recomputed)."""
-        from .io import complex_from_json, scenario_from_dict
-
-        if not isinstance(obj, dict):
-            raise ValueError("a solution must be a JSON object")
-        for key in ("scenario", "method", "q", "P", "X", "status"):
-            if key not in obj:
-                raise ValueError(f"solution is missing field '{key}'")
-        scenario = scenario_from_dict(obj["scenario"])
-        return cls(
-            scenario=scenario,
-            method=str(obj["method"]),
-            q=np.array(obj["q"], float),
-            P=np.array(obj["P"], float),
-            X=complex_from_json(obj["X"], "X"),
-            status=str(obj["status"]),
-            solver_status=str(obj.get("solver_status", "")),
-            iterations=int(obj.get("iterations", 0)),
-            build_time=float(obj.get("build_time", 0.0)),
-            solve_time=float(obj.get("solve_time", 0.0)),
-            info=dict(obj.get("info", {})),
-            tol=float(obj.get("tol", FEASIBILITY_TOL)),
-        )
-
-    def save(self, path: str | os.PathLike, *, replace_with_failure: bool = False) -> str:
-        """Write the solution JSON to ``path`` atomically; return the path written.
-
-        An existing result is never silently replaced by a failed run: when this solution is
-        not ``ok`` (status ``failed``/``infeasible``) and ``path`` already exists, it is written
-        next to it as ``<name>.failed.json`` instead (unless ``replace_with_failure``).
-
-        Parameters
-        ----------
-        path : str or PathLike
-            Destination file.
-        replace_with_failure : bool
-            Overwrite an existing file even with a failed result.
-
-        Returns
-        -------
-        str
-            The path actually written.
-        """
-        from .io import write_json
-
-        path = os.fspath(path)
-        if not self.ok and os.path.exists(path) and not replace_with_failure:
-            stem = path[:-5] if path.endswith(".json") else path
-            path = stem + ".failed.json"
-        write_json(path, self.to_dict())
-        return path
-
-    @classmethod
-    def load(cls, path: str | os.PathLike) -> Solution:
-        """Read a solution JSON file."""
-        from .io import ScenarioFileError, read_json
-
-        try:
-            return cls.from_dict(read_json(path))
-        except ScenarioFileError:
-            raise
-        except (ValueError, TypeError) as exc:
-            raise ScenarioFileError(f"{os.fspath(path)}: {exc}") from None

@@ -1,9 +1,9 @@
-"""Parameter sweeps and Monte-Carlo studies of the schemes of Section IV.
+"""Parameter sweeps and Monte-Carlo studies of the methods of :data:`casadi_uav.METHODS`.
 
 * :func:`sweep_t` -- energy versus moving time t (Fig. 2 and Fig. 3 of the paper): the joint
   NLP is warm-started along the sweep (each t starts from the previous t's solution); the
   benchmarks and SCA are solved at each t from their own starts.
-* :func:`monte_carlo` -- the schemes over many random draws (seeds) of the scenario: mean,
+* :func:`monte_carlo` -- the methods over many random draws (seeds) of the scenario: mean,
   spread (std, quartiles) and win rate (win = lowest feasible energy on a draw). Draws run in
   worker processes ('spawn' context) or on a Dask distributed cluster; each finished draw is
   written to its own JSON file, so an interrupted study resumes where it stopped.
@@ -16,23 +16,27 @@ I/O goes through :mod:`casadi_uav.io`; energies are J, times s.
 from __future__ import annotations
 
 import math
+import multiprocessing as mp
 import os
 import sys
 import time
 from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from tqdm import tqdm
 
+from .io import json_ready, read_json, write_csv, write_json
+from .methods import METHODS, get_method
 from .scenario import Scenario
 from .solution import Solution
 
 __all__ = [
-    "SCHEMES",
-    "DEFAULT_SCHEMES",
+    "DEFAULT_METHODS",
     "DEFAULT_T_VALUES",
-    "solve_scheme",
+    "solve_method",
     "solution_record",
     "outer_loop_energies",
     "solution_outer_energies",
@@ -44,70 +48,50 @@ __all__ = [
     "MonteCarloResult",
     "monte_carlo",
     "summarize",
-    "load_draws",
 ]
 
-#: Every scheme name this module can solve.
-SCHEMES = ("joint", "sca-paper", "sca-conservative", "benchmark1", "benchmark2")
-#: The four schemes of Fig. 2 (the proposed SCA, our joint NLP and the two benchmarks).
-DEFAULT_SCHEMES = ("joint", "sca-paper", "benchmark1", "benchmark2")
+#: The four methods of Fig. 2 (the proposed SCA, our joint NLP and the two benchmarks).
+DEFAULT_METHODS = ("joint", "sca-paper", "benchmark1", "benchmark2")
 #: Moving times t of the default sweep, s (Fig. 2: 0.5 s to 3 s, 11 points).
 DEFAULT_T_VALUES = tuple(float(t) for t in np.linspace(0.5, 3.0, 11))
 
 #: Name pattern of one Monte-Carlo draw file in the output folder.
 DRAW_FILE = "draw_{seed:06d}.json"
 #: Version of the draw-file layout; files of another version are recomputed.
-DRAW_FORMAT = 1
+DRAW_FORMAT = 2
 
 SolveFn = Callable[..., Solution]
 
 
 # --------------------------------------------------------------------------- solving
-def solve_scheme(scenario: Scenario, scheme: str, *, warm_start: Solution | None = None,
-                 options: dict | None = None) -> Solution:
-    """Solve one scheme on one scenario (solvers are imported lazily).
+def solve_method(scenario: Scenario, method: str, *, warm_start: Solution | None = None,
+                 options: Any = None) -> Solution:
+    """Solve one method of :data:`casadi_uav.METHODS` on one scenario.
 
     Parameters
     ----------
     scenario : Scenario
-    scheme : str
-        One of :data:`SCHEMES`: ``"joint"`` (CasADi + IPOPT, :func:`casadi_uav.joint.solve_joint`),
-        ``"sca-paper"`` / ``"sca-conservative"`` (Algorithm 1, :func:`casadi_uav.sca.solve_sca`),
-        ``"benchmark1"`` / ``"benchmark2"`` (fixed trajectories of Section IV,
-        :func:`casadi_uav.joint.solve_benchmark`).
+    method : str
+        A name of :data:`casadi_uav.METHODS`.
     warm_start : Solution, optional
-        Previous joint solution (used by ``"joint"`` only).
-    options : dict, optional
-        Extra keyword arguments of the solver (e.g. ``{"max_outer": 5}`` for SCA).
+        Previous result (used by methods with the warm-start capability only).
+    options : options dataclass or dict, optional
+        The method's options (e.g. ``{"max_outer": 5}`` for an SCA method).
 
     Returns
     -------
     Solution
     """
-    opts = dict(options or {})
-    if scheme == "joint":
-        from .joint import solve_joint
-
-        return solve_joint(scenario, warm_start=warm_start, **opts)
-    if scheme in ("benchmark1", "benchmark2"):
-        from .joint import solve_benchmark
-
-        return solve_benchmark(scenario, scheme, **opts)
-    if scheme in ("sca-paper", "sca-conservative"):
-        from .sca import solve_sca
-
-        return solve_sca(scenario, variant=scheme.removeprefix("sca-"), **opts)
-    raise ValueError(f"unknown scheme '{scheme}'; expected one of {', '.join(SCHEMES)}")
+    return get_method(method).run(scenario, options, warm_start=warm_start)
 
 
-def _check_schemes(schemes: Iterable[str]) -> tuple[str, ...]:
-    schemes = tuple(schemes)
-    if not schemes:
-        raise ValueError("schemes must name at least one scheme")
-    for scheme in schemes:
-        if scheme not in SCHEMES:
-            raise ValueError(f"unknown scheme '{scheme}'; expected one of {', '.join(SCHEMES)}")
-    return schemes
+def _check_methods(methods: Iterable[str]) -> tuple[str, ...]:
+    methods = tuple(methods)
+    if not methods:
+        raise ValueError("methods must name at least one method")
+    for method in methods:
+        get_method(method)
+    return methods
 
 
 def outer_loop_energies(history: Sequence[dict]) -> list[float]:
@@ -160,14 +144,14 @@ def solution_record(solution: Solution, **extra: Any) -> dict:
     Returns
     -------
     dict
-        ``scheme, status, feasible, energy, propulsion_energy, wpt_energy`` (J),
+        ``method, status, feasible, energy, propulsion_energy, wpt_energy`` (J),
         ``max_violation, worst_constraint, iterations, build_time, solve_time`` (s),
         ``outer_loops`` (SCA only) and ``extra``.
     """
     r = solution.report
     outer = solution_outer_energies(solution)
     record = {
-        "scheme": solution.method,
+        "method": solution.method,
         "status": solution.status,
         "feasible": bool(solution.feasible),
         "energy": float(r.energy),
@@ -184,9 +168,9 @@ def solution_record(solution: Solution, **extra: Any) -> dict:
     return record
 
 
-def _error_record(scheme: str, exc: BaseException, **extra: Any) -> dict:
+def _error_record(method: str, exc: BaseException, **extra: Any) -> dict:
     """Record of a solver that raised: energy NaN, status ``"error"``."""
-    record = {"scheme": scheme, "status": "error", "feasible": False, "energy": math.nan,
+    record = {"method": method, "status": "error", "feasible": False, "energy": math.nan,
               "propulsion_energy": math.nan, "wpt_energy": math.nan,
               "max_violation": math.nan, "worst_constraint": None, "iterations": 0,
               "build_time": 0.0, "solve_time": 0.0, "outer_loops": None,
@@ -203,7 +187,7 @@ def crossing_points(t: Sequence[float], a: Sequence[float], b: Sequence[float]) 
     t : sequence of float
         Increasing moving times, s.
     a, b : sequence of float
-        Energies of two schemes at ``t``, J (NaN entries are skipped).
+        Energies of two methods at ``t``, J (NaN entries are skipped).
 
     Returns
     -------
@@ -236,13 +220,13 @@ class SweepResult:
     Attributes
     ----------
     rows : list of dict
-        One :func:`solution_record` per (t, scheme), with column ``t_move`` (s).
+        One :func:`solution_record` per (t, method), with column ``t_move`` (s).
     histories : dict
-        ``{scheme: {t: [energy at the end of each outer loop, J]}}`` for SCA schemes (Fig. 3).
+        ``{method: {t: [energy at the end of each outer loop, J]}}`` for SCA methods (Fig. 3).
     solutions : dict
-        ``{scheme: {t: Solution}}`` when ``keep_solutions`` was set, else empty.
+        ``{method: {t: Solution}}`` when ``keep_solutions`` was set, else empty.
     config : dict
-        Seed / overrides / schemes / t values used.
+        Seed / methods / t values / options used.
     """
 
     rows: list[dict]
@@ -250,10 +234,10 @@ class SweepResult:
     solutions: dict = field(default_factory=dict)
     config: dict = field(default_factory=dict)
 
-    def energies(self, scheme: str) -> tuple[np.ndarray, np.ndarray]:
-        """(t values, s; energies, J, NaN where not feasible) of one scheme, sorted by t."""
+    def energies(self, method: str) -> tuple[np.ndarray, np.ndarray]:
+        """(t values, s; energies, J, NaN where not feasible) of one method, sorted by t."""
         pts = sorted((r["t_move"], r["energy"] if r["feasible"] else math.nan)
-                     for r in self.rows if r["scheme"] == scheme)
+                     for r in self.rows if r["method"] == method)
         return (np.array([p[0] for p in pts], float), np.array([p[1] for p in pts], float))
 
     def to_dict(self) -> dict:
@@ -264,17 +248,16 @@ class SweepResult:
 
     @classmethod
     def from_dict(cls, obj: dict) -> SweepResult:
-        """Inverse of :meth:`to_dict`."""
+        """Inverse of :meth:`to_dict` (files of earlier versions name the method "scheme")."""
         if not isinstance(obj, dict) or "rows" not in obj:
             raise ValueError("a sweep result must be a JSON object with field 'rows'")
+        rows = [_renamed_scheme(r) for r in obj["rows"]]
         hist = {s: {float(t): list(v) for t, v in h.items()}
                 for s, h in obj.get("histories", {}).items()}
-        return cls(rows=list(obj["rows"]), histories=hist, config=dict(obj.get("config", {})))
+        return cls(rows=rows, histories=hist, config=dict(obj.get("config", {})))
 
     def save(self, folder: str | os.PathLike, stem: str = "sweep") -> list[str]:
         """Write ``<stem>.csv`` and ``<stem>.json`` in ``folder``; return the paths."""
-        from .io import write_csv, write_json
-
         os.makedirs(folder, exist_ok=True)
         csv_path = os.path.join(folder, f"{stem}.csv")
         json_path = os.path.join(folder, f"{stem}.json")
@@ -285,22 +268,33 @@ class SweepResult:
     @classmethod
     def load(cls, path: str | os.PathLike) -> SweepResult:
         """Read a ``sweep.json`` written by :meth:`save`."""
-        from .io import read_json
-
         return cls.from_dict(read_json(path))
 
 
-def _progress(total: int, enabled: bool, desc: str):
-    from tqdm import tqdm
+def _plain_options(options: dict | None) -> dict[str, dict]:
+    """``{method: options}`` with every options object as a plain dict (JSON, pickling)."""
+    out = {}
+    for method, value in (options or {}).items():
+        out[method] = value.to_dict() if hasattr(value, "to_dict") else dict(value or {})
+    return out
 
+
+def _renamed_scheme(row: Any) -> Any:
+    """A record of an earlier version ("scheme" for "method") in today's form."""
+    if isinstance(row, dict) and "method" not in row and "scheme" in row:
+        row = {("method" if k == "scheme" else k): v for k, v in row.items()}
+    return row
+
+
+def _progress(total: int, enabled: bool, desc: str):
     return tqdm(total=total, file=sys.stderr, disable=not enabled, desc=desc, leave=False)
 
 
 def sweep_t(scenario: Scenario, t_values: Sequence[float] = DEFAULT_T_VALUES,
-            schemes: Sequence[str] = DEFAULT_SCHEMES, *, warm_start: bool = True,
+            methods: Sequence[str] = DEFAULT_METHODS, *, warm_start: bool = True,
             options: dict[str, dict] | None = None, keep_solutions: bool = False,
-            progress: bool = True, solve_fn: SolveFn = solve_scheme) -> SweepResult:
-    """Energy of each scheme versus moving time t (Fig. 2), SCA convergence (Fig. 3).
+            progress: bool = True, solve_fn: SolveFn = solve_method) -> SweepResult:
+    """Energy of each method versus moving time t (Fig. 2), SCA convergence (Fig. 3).
 
     The channel draw, devices and every other parameter stay those of ``scenario``; only
     ``t_move`` changes. Runs in this process (the warm-start chain is sequential).
@@ -310,25 +304,26 @@ def sweep_t(scenario: Scenario, t_values: Sequence[float] = DEFAULT_T_VALUES,
     scenario : Scenario
     t_values : sequence of float
         Moving times t, s (sorted increasingly before solving; default 0.5..3 s, 11 points).
-    schemes : sequence of str
-        Subset of :data:`SCHEMES`.
+    methods : sequence of str
+        Subset of :data:`casadi_uav.METHODS`.
     warm_start : bool
-        Warm-start the joint NLP at each t from the joint solution at the previous t.
+        Warm-start each method that can (capability ``warm_start`` of
+        :data:`casadi_uav.METHODS`) at each t from its own result at the previous t.
     options : dict, optional
-        ``{scheme: solver keyword arguments}``.
+        ``{method: options}`` (options dataclass or dict of its fields).
     keep_solutions : bool
         Keep every :class:`Solution` in :attr:`SweepResult.solutions`.
     progress : bool
         Show a tqdm progress bar on stderr.
     solve_fn : callable
-        ``solve_fn(scenario, scheme, warm_start=..., options=...) -> Solution``; default
-        :func:`solve_scheme` (tests pass cheap stand-ins).
+        ``solve_fn(scenario, method, warm_start=..., options=...) -> Solution``; default
+        :func:`solve_method` (tests pass cheap stand-ins).
 
     Returns
     -------
     SweepResult
     """
-    schemes = _check_schemes(schemes)
+    methods = _check_methods(methods)
     t_sorted = sorted(float(t) for t in t_values)
     if not t_sorted or any(not (t > 0 and math.isfinite(t)) for t in t_sorted):
         raise ValueError(f"t_values must be finite moving times > 0 s, got {list(t_values)}")
@@ -336,29 +331,31 @@ def sweep_t(scenario: Scenario, t_values: Sequence[float] = DEFAULT_T_VALUES,
     rows: list[dict] = []
     histories: dict[str, dict[float, list[float]]] = {}
     solutions: dict[str, dict[float, Solution]] = {}
-    previous_joint: Solution | None = None
-    with _progress(len(t_sorted) * len(schemes), progress, "sweep t") as bar:
+    previous: dict[str, Solution] = {}
+    with _progress(len(t_sorted) * len(methods), progress, "sweep t") as bar:
         for t in t_sorted:
             sc = scenario.replace(t_move=t)
-            for scheme in schemes:
-                start = previous_joint if (scheme == "joint" and warm_start) else None
+            for method in methods:
+                chained = warm_start and METHODS[method].warm_start
+                start = previous.get(method) if chained else None
                 try:
-                    sol = solve_fn(sc, scheme, warm_start=start, options=options.get(scheme))
+                    sol = solve_fn(sc, method, warm_start=start, options=options.get(method))
                 except Exception as exc:  # a solver crash is a data point, not a stop
-                    rows.append(_error_record(scheme, exc, t_move=t))
+                    rows.append(_error_record(method, exc, t_move=t))
                     bar.update(1)
                     continue
-                rows.append(solution_record(sol, t_move=t, scheme=scheme))
+                rows.append(solution_record(sol, t_move=t, method=method))
                 outer = solution_outer_energies(sol)
                 if outer:
-                    histories.setdefault(scheme, {})[t] = outer
-                if scheme == "joint" and sol.ok:
-                    previous_joint = sol
+                    histories.setdefault(method, {})[t] = outer
+                if chained and sol.ok:
+                    previous[method] = sol
                 if keep_solutions:
-                    solutions.setdefault(scheme, {})[t] = sol
+                    solutions.setdefault(method, {})[t] = sol
                 bar.update(1)
-    config = {"seed": scenario.extras.get("seed"), "schemes": list(schemes),
-              "t_values": t_sorted, "warm_start": warm_start, "options": options,
+    config = {"seed": scenario.extras.get("seed"), "methods": list(methods),
+              "t_values": t_sorted, "warm_start": warm_start,
+              "options": _plain_options(options),
               "N": scenario.N, "K": scenario.K, "M": scenario.M}
     return SweepResult(rows=rows, histories=histories, solutions=solutions, config=config)
 
@@ -369,42 +366,40 @@ def draw_path(out_dir: str | os.PathLike, seed: int) -> str:
     return os.path.join(os.fspath(out_dir), DRAW_FILE.format(seed=int(seed)))
 
 
-def _config_key(overrides: dict, schemes: Sequence[str], options: dict) -> dict:
+def _config_key(overrides: dict, methods: Sequence[str], options: dict) -> dict:
     """What makes two draws of the same seed comparable (stored in every draw file)."""
-    from .io import _plain
-
-    return _plain({"format": DRAW_FORMAT, "overrides": overrides, "schemes": list(schemes),
-                   "options": options})
+    return json_ready({"format": DRAW_FORMAT, "overrides": overrides, "methods": list(methods),
+                       "options": options})
 
 
 def run_draw(task: dict) -> dict:
-    """Solve every scheme on one random draw (runs in a worker process or Dask worker).
+    """Solve every method on one random draw (runs in a worker process or Dask worker).
 
     Parameters
     ----------
     task : dict
-        ``{"seed": int, "overrides": dict (Scenario.generate keywords), "schemes": list,
-        "options": {scheme: dict}, "config": dict, "solve_fn": callable or None}``.
+        ``{"seed": int, "overrides": dict (Scenario.generate keywords), "methods": list,
+        "options": {method: dict}, "config": dict, "solve_fn": callable or None}``.
 
     Returns
     -------
     dict
-        ``{"seed", "config", "records": {scheme: record}, "winner", "wall_time" (s),
-        "worker_pid"}`` (plain Python values only). ``winner`` is the scheme with the
-        lowest feasible energy (None if no scheme is feasible).
+        ``{"seed", "config", "records": {method: record}, "winner", "wall_time" (s),
+        "worker_pid"}`` (plain Python values only). ``winner`` is the method with the
+        lowest feasible energy (None if no method is feasible).
     """
     started = time.perf_counter()
     seed = int(task["seed"])
-    solve_fn = task.get("solve_fn") or solve_scheme
+    solve_fn = task.get("solve_fn") or solve_method
     scenario = Scenario.generate(seed, **task.get("overrides", {}))
     options = task.get("options", {})
     records: dict[str, dict] = {}
-    for scheme in task["schemes"]:
+    for method in task["methods"]:
         try:
-            sol = solve_fn(scenario, scheme, warm_start=None, options=options.get(scheme))
-            records[scheme] = solution_record(sol, seed=seed, scheme=scheme)
-        except Exception as exc:  # keep the other schemes of this draw
-            records[scheme] = _error_record(scheme, exc, seed=seed)
+            sol = solve_fn(scenario, method, warm_start=None, options=options.get(method))
+            records[method] = solution_record(sol, seed=seed, method=method)
+        except Exception as exc:  # keep the other methods of this draw
+            records[method] = _error_record(method, exc, seed=seed)
     feasible = {s: r["energy"] for s, r in records.items() if r["feasible"]}
     winner = min(feasible, key=feasible.get) if feasible else None
     return {"seed": seed, "config": task["config"], "records": records, "winner": winner,
@@ -415,67 +410,49 @@ def _valid_draw(obj: Any, seed: int, config: dict) -> bool:
     if not isinstance(obj, dict) or obj.get("seed") != seed or obj.get("config") != config:
         return False
     records = obj.get("records")
-    if not isinstance(records, dict) or set(records) != set(config["schemes"]):
+    if not isinstance(records, dict) or set(records) != set(config["methods"]):
         return False
     # A draw where a solver raised (status "error") is recomputed on resume: a crash may be
     # transient, and an infeasible/failed verdict is the only result kept as final.
     return not any(isinstance(r, dict) and r.get("status") == "error" for r in records.values())
 
 
-def load_draws(out_dir: str | os.PathLike) -> list[dict]:
-    """Every readable draw file of a Monte-Carlo folder, sorted by seed."""
-    from .io import ScenarioFileError, read_json
-
-    draws = []
-    if not os.path.isdir(out_dir):
-        return draws
-    for name in sorted(os.listdir(out_dir)):
-        if name.startswith("draw_") and name.endswith(".json"):
-            try:
-                obj = read_json(os.path.join(out_dir, name))
-            except ScenarioFileError:
-                continue
-            if isinstance(obj, dict) and "records" in obj:
-                draws.append(obj)
-    return sorted(draws, key=lambda d: d["seed"])
-
-
-def summarize(draws: Sequence[dict], schemes: Sequence[str] | None = None) -> list[dict]:
-    """Mean, spread and win rate of each scheme over Monte-Carlo draws.
+def summarize(draws: Sequence[dict], methods: Sequence[str] | None = None) -> list[dict]:
+    """Mean, spread and win rate of each method over Monte-Carlo draws.
 
     Parameters
     ----------
     draws : list of dict
         Results of :func:`run_draw`.
-    schemes : sequence of str, optional
-        Default: every scheme found in the draws.
+    methods : sequence of str, optional
+        Default: every method found in the draws.
 
     Returns
     -------
     list of dict
-        One row per scheme: ``n_draws, n_feasible, feasible_rate, wins, win_rate`` (win =
+        One row per method: ``n_draws, n_feasible, feasible_rate, wins, win_rate`` (win =
         lowest feasible energy on the draw), ``mean, std`` (sample std, ddof = 1),
         ``min, q1, median, q3, max`` of the energy over its feasible draws (J),
         ``mean_gap`` (mean relative excess over the draw's best feasible energy, on draws
-        where the scheme is feasible) and ``mean_solve_time`` (s).
+        where the method is feasible) and ``mean_solve_time`` (s).
     """
-    if schemes is None:
-        schemes = []
+    if methods is None:
+        methods = []
         for d in draws:
             for s in d["records"]:
-                if s not in schemes:
-                    schemes.append(s)
+                if s not in methods:
+                    methods.append(s)
     rows = []
     n = len(draws)
-    for scheme in schemes:
+    for method in methods:
         energies, gaps, times = [], [], []
         wins = 0
         for d in draws:
-            rec = d["records"].get(scheme)
+            rec = d["records"].get(method)
             if rec is None:
                 continue
             times.append(float(rec.get("solve_time") or 0.0))
-            if d.get("winner") == scheme:
+            if d.get("winner") == method:
                 wins += 1
             if rec["feasible"]:
                 energies.append(float(rec["energy"]))
@@ -488,7 +465,7 @@ def summarize(draws: Sequence[dict], schemes: Sequence[str] | None = None) -> li
             stats.update(mean=float(e.mean()), std=float(e.std(ddof=1)) if e.size > 1 else 0.0,
                          min=float(q[0]), q1=float(q[1]), median=float(q[2]), q3=float(q[3]),
                          max=float(q[4]))
-        rows.append({"scheme": scheme, "n_draws": n, "n_feasible": int(e.size),
+        rows.append({"method": method, "n_draws": n, "n_feasible": int(e.size),
                      "feasible_rate": e.size / n if n else math.nan, "wins": wins,
                      "win_rate": wins / n if n else math.nan, **stats,
                      "mean_gap": float(np.mean(gaps)) if gaps else math.nan,
@@ -519,20 +496,20 @@ class MonteCarloResult:
     out_dir: str | None = None
 
     def records(self) -> list[dict]:
-        """Flat table: one row per (seed, scheme), with a ``winner`` flag."""
+        """Flat table: one row per (seed, method), with a ``winner`` flag."""
         rows = []
         for d in self.draws:
-            for scheme, rec in d["records"].items():
-                rows.append({**rec, "seed": d["seed"], "winner": d.get("winner") == scheme})
+            for method, rec in d["records"].items():
+                rows.append({**rec, "seed": d["seed"], "winner": d.get("winner") == method})
         return rows
 
 
 def monte_carlo(seeds: Iterable[int], out_dir: str | os.PathLike | None = None, *,
-                schemes: Sequence[str] = DEFAULT_SCHEMES, overrides: dict | None = None,
+                methods: Sequence[str] = DEFAULT_METHODS, overrides: dict | None = None,
                 options: dict[str, dict] | None = None, workers: int | None = None,
                 parallel: bool = True, scheduler: Any = None, progress: bool = True,
                 solve_fn: SolveFn | None = None) -> MonteCarloResult:
-    """Run the schemes on random draws ``Scenario.generate(seed, **overrides)``.
+    """Run the methods on random draws ``Scenario.generate(seed, **overrides)``.
 
     Parameters
     ----------
@@ -540,14 +517,14 @@ def monte_carlo(seeds: Iterable[int], out_dir: str | os.PathLike | None = None, 
         One draw per seed.
     out_dir : str or PathLike, optional
         Folder of the draw files ``draw_<seed>.json`` and of ``summary.csv/json``,
-        ``records.csv``. A draw whose file exists and matches (seed, overrides, schemes,
+        ``records.csv``. A draw whose file exists and matches (seed, overrides, methods,
         options) is read back instead of solved (resume). ``None``: keep in memory only.
-    schemes : sequence of str
-        Subset of :data:`SCHEMES`.
+    methods : sequence of str
+        Subset of :data:`casadi_uav.METHODS`.
     overrides : dict, optional
         Keywords of :meth:`Scenario.generate` (e.g. ``{"N": 4, "t_move": 1.5}``).
     options : dict, optional
-        ``{scheme: solver keyword arguments}``.
+        ``{method: options}`` (options dataclass or dict of its fields).
     workers : int, optional
         Number of worker processes (default: ``os.cpu_count()``, at most the number of draws
         to solve).
@@ -559,23 +536,21 @@ def monte_carlo(seeds: Iterable[int], out_dir: str | os.PathLike | None = None, 
     progress : bool
         tqdm progress bar on stderr.
     solve_fn : callable, optional
-        Replacement of :func:`solve_scheme`; must be picklable (a module-level function) for
+        Replacement of :func:`solve_method`; must be picklable (a module-level function) for
         worker processes.
 
     Returns
     -------
     MonteCarloResult
     """
-    from .io import read_json, write_csv, write_json
-
     seeds = [int(s) for s in seeds]
     if len(set(seeds)) != len(seeds):
         raise ValueError("seeds must be distinct")
-    schemes = _check_schemes(schemes)
+    methods = _check_methods(methods)
     overrides = dict(overrides or {})
-    options = dict(options or {})
+    options = _plain_options(options)
     Scenario.generate(seeds[0] if seeds else 0, **overrides)  # validate overrides up front
-    config = _config_key(overrides, schemes, options)
+    config = _config_key(overrides, methods, options)
     out = os.fspath(out_dir) if out_dir is not None else None
     if out is not None:
         os.makedirs(out, exist_ok=True)
@@ -594,7 +569,7 @@ def monte_carlo(seeds: Iterable[int], out_dir: str | os.PathLike | None = None, 
                     done[seed] = obj
                     reused.append(seed)
     todo = [s for s in seeds if s not in done]
-    tasks = [{"seed": s, "overrides": overrides, "schemes": list(schemes), "options": options,
+    tasks = [{"seed": s, "overrides": overrides, "methods": list(methods), "options": options,
               "config": config, "solve_fn": solve_fn} for s in todo]
 
     def finish(result: dict) -> None:
@@ -616,7 +591,7 @@ def monte_carlo(seeds: Iterable[int], out_dir: str | os.PathLike | None = None, 
                 bar.update(1)
 
     draws = [done[s] for s in sorted(done)]
-    summary = summarize(draws, schemes)
+    summary = summarize(draws, methods)
     result = MonteCarloResult(draws=draws, summary=summary, computed=sorted(todo),
                               reused=sorted(reused), out_dir=out)
     if out is not None:
@@ -628,8 +603,6 @@ def monte_carlo(seeds: Iterable[int], out_dir: str | os.PathLike | None = None, 
 
 
 def _run_processes(tasks: list[dict], workers: int | None, finish, bar) -> None:
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor, as_completed
 
     n = min(len(tasks), workers or os.cpu_count() or 1)
     with ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn")) as pool:
@@ -640,13 +613,15 @@ def _run_processes(tasks: list[dict], workers: int | None, finish, bar) -> None:
 
 
 def _run_dask(tasks: list[dict], scheduler: Any, finish, bar) -> None:
-    from distributed import Client, as_completed
+    # Dask is an optional dependency (extra "dask"): imported only when a scheduler is given.
+    from distributed import Client
+    from distributed import as_completed as dask_completed
 
     own = isinstance(scheduler, str)
     client = Client(scheduler) if own else scheduler
     try:
         futures = [client.submit(run_draw, task, pure=False) for task in tasks]
-        for fut in as_completed(futures):
+        for fut in dask_completed(futures):
             finish(fut.result())
             bar.update(1)
     finally:

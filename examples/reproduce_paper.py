@@ -11,13 +11,13 @@ Writes under ``--out`` (default ``results/``):
 * ``fig1_trajectories.png/pdf``  trajectories at t = 1 s (joint NLP, SCA, benchmarks 1 and 2);
 * ``fig2_energy_vs_t.png/pdf``   energy vs moving time t, benchmark crossing annotated;
 * ``fig3_convergence.png/pdf``   SCA energy per complete outer loop, joint NLP as reference;
-* ``energy_breakdown.png/pdf``, ``slots_<scheme>.png/pdf``;
+* ``energy_breakdown.png/pdf``, ``slots_<method>.png/pdf``;
 * ``comparison.csv``, ``comparison.md``  (t = 1 s table), ``sweep.csv``, ``sweep.json``,
-  ``solutions/<scheme>.json``.
+  ``solutions/<method>.json``.
 
 The paper's figures use its own (unpublished) channel draw; ours is ``Scenario.generate(seed)``
 with the Section IV parameters, so the numbers differ; the shapes are what is compared
-(shared/paper/NOTES.md, "What the paper reports").
+(README, "Paper's claims next to what we measure").
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ import argparse
 import os
 import sys
 
-from casadi_uav import Scenario
+from casadi_uav import METHODS, Scenario, save_solution
 from casadi_uav.io import atomic_write_text, write_csv
 from casadi_uav.plotting import (
     plot_convergence,
@@ -36,15 +36,14 @@ from casadi_uav.plotting import (
     plot_trajectories,
 )
 from casadi_uav.sweep import (
+    DEFAULT_METHODS,
     DEFAULT_T_VALUES,
     crossing_points,
     solution_record,
-    solve_scheme,
     sweep_t,
 )
 
-SCHEMES = ("joint", "sca-paper", "benchmark1", "benchmark2")
-#: Moving time of Fig. 1 and the comparison table, s (the paper gives none; NOTES.md).
+#: Moving time of Fig. 1 and the comparison table, s (the paper gives none).
 FIG1_T_MOVE = 1.0
 #: Quick mode (tests): fewer slots, three moving times, capped SCA loops.
 QUICK_N = 4
@@ -55,10 +54,10 @@ FIG3_MAX_CURVES = 4
 
 
 def _markdown_table(rows: list[dict]) -> str:
-    head = "| scheme | status | energy (J) | propulsion (J) | WPT (J) | max violation | " \
+    head = "| method | status | energy (J) | propulsion (J) | WPT (J) | max violation | " \
            "solve time (s) |\n|---|---|---|---|---|---|---|\n"
     body = "".join(
-        f"| {r['scheme']} | {r['status']} | {r['energy']:.5g} | {r['propulsion_energy']:.4g} "
+        f"| {r['method']} | {r['status']} | {r['energy']:.5g} | {r['propulsion_energy']:.4g} "
         f"| {r['wpt_energy']:.4g} | {r['max_violation']:.1e} | {r['solve_time']:.3g} |\n"
         for r in rows)
     return head + body
@@ -90,27 +89,27 @@ def main(argv: list[str] | None = None) -> int:
     scenario = Scenario.generate(args.seed, N=n_slots, t_move=FIG1_T_MOVE)
     print(f"scenario: {scenario!r}")
 
-    # Fig. 1 + comparison table at t = 1 s
+    # Fig. 1 + comparison table at t = 1 s: the four methods of Fig. 2, from the registry
     solutions, rows = {}, []
-    for scheme in SCHEMES:
+    for name in DEFAULT_METHODS:
         try:
-            sol = solve_scheme(scenario, scheme, options=options.get(scheme))
-        except Exception as exc:  # keep going: report which scheme is missing
-            print(f"{scheme}: raised {type(exc).__name__}: {exc}", file=sys.stderr)
+            sol = METHODS[name].run(scenario, options.get(name))
+        except Exception as exc:  # keep going: report which method is missing
+            print(f"{name}: raised {type(exc).__name__}: {exc}", file=sys.stderr)
             continue
         print(sol.summary())
-        solutions[scheme] = sol
-        rows.append(solution_record(sol, scheme=scheme, t_move=FIG1_T_MOVE))
-        sol.save(os.path.join(out, "solutions", f"{scheme}.json"))
+        solutions[name] = sol
+        rows.append(solution_record(sol, t_move=FIG1_T_MOVE))
+        save_solution(sol, os.path.join(out, "solutions", f"{name}.json"))
     write_csv(os.path.join(out, "comparison.csv"), rows)
     atomic_write_text(os.path.join(out, "comparison.md"), _markdown_table(rows))
     plot_trajectories(scenario, solutions, os.path.join(out, "fig1_trajectories"))
     plot_energy_breakdown(solutions, os.path.join(out, "energy_breakdown"))
-    for scheme, sol in solutions.items():
-        plot_slots(sol, os.path.join(out, f"slots_{scheme}"))
+    for name, sol in solutions.items():
+        plot_slots(sol, os.path.join(out, f"slots_{name}"))
 
     # Fig. 2 + Fig. 3: sweep over t (joint NLP warm-started along the sweep)
-    result = sweep_t(scenario, t_values, SCHEMES, options=options,
+    result = sweep_t(scenario, t_values, DEFAULT_METHODS, options=options,
                      progress=not args.no_progress)
     result.save(out)
     plot_energy_vs_t(result, os.path.join(out, "fig2_energy_vs_t"))
@@ -122,7 +121,7 @@ def main(argv: list[str] | None = None) -> int:
     hist = result.histories.get("sca-paper", {})
     shown = {t: hist[t] for t in _fig3_subset(sorted(hist))}
     joint = {r["t_move"]: r["energy"] for r in result.rows
-             if r["scheme"] == "joint" and r["feasible"]}
+             if r["method"] == "joint" and r["feasible"]}
     if shown:
         plot_convergence(shown, joint, os.path.join(out, "fig3_convergence"))
         for t, energies in sorted(hist.items()):
@@ -131,9 +130,9 @@ def main(argv: list[str] | None = None) -> int:
     else:
         print("no SCA history: Fig. 3 not drawn", file=sys.stderr)
     for r in result.rows:
-        print(f"t = {r['t_move']:<5.3g} {r['scheme']:>12s} {r['status']:>10s} "
+        print(f"t = {r['t_move']:<5.3g} {r['method']:>12s} {r['status']:>10s} "
               f"E = {r['energy']:.5g} J")
-    complete = len(solutions) == len(SCHEMES) and bool(shown)
+    complete = len(solutions) == len(DEFAULT_METHODS) and bool(shown)
     print(f"wrote {out}")
     return 0 if complete else 1
 

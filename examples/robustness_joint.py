@@ -15,14 +15,14 @@ import argparse
 import sys
 import time
 
+from casadi_uav import Scenario, solve_joint
+
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=50, help="number of seeds (default 50)")
     parser.add_argument("--quick", action="store_true", help="10 seeds only")
     args = parser.parse_args(argv)
-    from casadi_uav import Scenario
-    from casadi_uav.joint import solve_joint
 
     n_seeds = 10 if args.quick else args.seeds
     if n_seeds < 1:

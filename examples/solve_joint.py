@@ -14,9 +14,12 @@ not, 2 on bad input (unreadable scenario file, invalid values).
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import sys
+
+from casadi_uav import Scenario, load_scenario, save_solution, solve_benchmark, solve_joint
+from casadi_uav.diagnosis import explain_failure
+from casadi_uav.plotting import plot_trajectories
 
 #: Starts of the full run (default start + random trajectories); --quick uses 1.
 DEFAULT_STARTS = 4
@@ -38,65 +41,58 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
-def fail(message: str) -> int:
-    print(f"error: {message}", file=sys.stderr)
-    return 2
-
-
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
-
-    from casadi_uav.diagnosis import explain_failure
-    from casadi_uav.io import ScenarioFileError, load_or_generate
-    from casadi_uav.joint import solve_benchmark, solve_joint
-
     starts = args.starts if args.starts is not None else (1 if args.quick else DEFAULT_STARTS)
-    if starts < 1:
-        return fail(f"--starts must be >= 1, got {starts}")
-    if args.t_move is not None and not (math.isfinite(args.t_move) and args.t_move > 0):
-        return fail(f"--t-move must be a finite number > 0, got {args.t_move}")
-    try:
-        scenario = load_or_generate(args.scenario_file, args.seed, t_move=args.t_move)
-    except (ScenarioFileError, ValueError) as exc:
-        return fail(str(exc))
 
+    # 1. The scenario: a file, or the paper's Section IV parameters on our own channel draw.
+    try:
+        scenario = (load_scenario(args.scenario_file) if args.scenario_file
+                    else Scenario.generate(args.seed))
+        if args.t_move is not None:
+            scenario = scenario.replace(t_move=args.t_move)
+        if starts < 1:
+            raise ValueError(f"--starts must be >= 1, got {starts}")
+    except ValueError as exc:  # a bad file or value names the field
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+    # 2. The joint NLP: one IPOPT solve per start; the best verified point is returned.
     joint = solve_joint(scenario, starts=starts, seed=args.seed)
-    if not joint.ok:  # issue 7: say why, in one or two lines, and exit with status 1
-        joint = explain_failure(joint, full=not args.quick)
+    if not joint.ok:  # say why in one or two lines, keep the result, exit 1
+        if not args.quick:
+            joint = explain_failure(joint)
         print(f"joint NLP: status {joint.status} ({joint.solver_status})")
-        if isinstance(joint.info.get("diagnosis"), dict):
-            print(joint.info["diagnosis"]["message"])
-        print(f"wrote {joint.save(args.out)}")
+        print(joint.info["diagnosis"]["message"])
+        print(f"wrote {save_solution(joint, args.out)}")
         return 1
+
+    # 3. The benchmarks of Section IV: fixed trajectories, optimal P and X.
     results = {"joint": joint,
                "benchmark1": solve_benchmark(scenario, "benchmark1"),
                "benchmark2": solve_benchmark(scenario, "benchmark2")}
-
     print(f"{scenario!r}, starts = {starts}")
     print(f"{'method':>11s} {'status':>9s} {'E total/J':>10s} {'E prop/J':>9s} {'E WPT/J':>9s} "
           f"{'max viol':>9s} {'iters':>6s} {'build/s':>8s} {'solve/s':>8s}  IPOPT status")
     for name, sol in results.items():
-        r = sol.report
+        r = sol.report  # every number comes from the independent evaluator
         print(f"{name:>11s} {sol.status:>9s} {r.energy:10.5f} {r.propulsion_energy:9.5f} "
               f"{r.wpt_energy:9.5f} {r.max_violation:9.1e} {sol.iterations:6d} "
               f"{sol.build_time:8.3f} {sol.solve_time:8.3f}  {sol.solver_status}")
+
+    # 4. What each device's bits cost: the multiplier of (14a).
     print("bits per device (joint) vs R_k:")
     for k, (bits, need) in enumerate(zip(joint.report.bits, scenario.R, strict=True)):
         cost = joint.info["marginal_bit_cost"][k]
         print(f"  device {k + 1}: {bits:10.4f} bit  (R_k = {need:g} bit, "
               f"dE/dR_k = {cost:.3e} J/bit)")
 
-    written = joint.save(args.out)  # a failed run never replaces an existing result
-    print(f"wrote {written}")
+    # 5. Files: the solution JSON (a failed run never replaces a result) and a figure.
+    print(f"wrote {save_solution(joint, args.out)}")
     if not args.no_plot:
-        try:
-            from casadi_uav.plotting import plot_trajectories
-        except ImportError:
-            print("note: casadi_uav.plotting.plot_trajectories is not available; no figure")
-        else:
-            png = os.path.splitext(args.out)[0] + "_trajectory.png"
-            plot_trajectories(scenario, results, png)
-            print(f"wrote {png}")
+        png = os.path.splitext(args.out)[0] + "_trajectory.png"
+        plot_trajectories(scenario, results, png)
+        print(f"wrote {png}")
     return 0 if joint.feasible else 1
 
 

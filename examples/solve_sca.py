@@ -15,13 +15,13 @@ import argparse
 import os
 import sys
 
+from casadi_uav import ScaOptions, Scenario, load_scenario, save_solution, solve_sca
 from casadi_uav.diagnosis import explain_failure
-from casadi_uav.io import ScenarioFileError, load_or_generate
-from casadi_uav.sca import VARIANTS, solve_sca
+from casadi_uav.plotting import plot_trajectories
+from casadi_uav.sca import VARIANTS
 
-#: Caps of --quick (smoke runs): outer and inner loops.
-QUICK_MAX_OUTER = 2
-QUICK_MAX_INNER = 8
+#: Loop caps of --quick (smoke runs).
+QUICK_OPTIONS = {"max_outer": 2, "max_inner": 8}
 #: Starts of a full run (default trajectory + random ones, as examples/solve_joint.py);
 #: --quick uses 1.
 DEFAULT_STARTS = 4
@@ -46,18 +46,23 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     starts = args.starts if args.starts is not None else (1 if args.quick else DEFAULT_STARTS)
-    if starts < 1:
-        print(f"error: --starts must be >= 1, got {starts}", file=sys.stderr)
-        return 2
     try:
-        scenario = load_or_generate(args.scenario_file, args.seed, t_move=args.t_move)
-    except (ScenarioFileError, ValueError) as exc:
+        scenario = (load_scenario(args.scenario_file) if args.scenario_file
+                    else Scenario.generate(args.seed))
+        if args.t_move is not None:
+            scenario = scenario.replace(t_move=args.t_move)
+        if starts < 1:
+            raise ValueError(f"--starts must be >= 1, got {starts}")
+        options = ScaOptions(starts=starts, seed=args.seed,
+                             **(QUICK_OPTIONS if args.quick else {}))
+    except ValueError as exc:  # a bad file or value names the field
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    caps = {"max_outer": QUICK_MAX_OUTER, "max_inner": QUICK_MAX_INNER} if args.quick else {}
-    solution = solve_sca(scenario, variant=args.variant, starts=starts, seed=args.seed, **caps)
-    if not solution.ok:  # issue 7: a diagnosis in one or two lines, exit status 1
-        solution = explain_failure(solution, full=not args.quick)
+
+    # Algorithm 1: loop 1 (SDP (19)) and loop 2 (SOCP (24)) until the energy settles.
+    solution = solve_sca(scenario, options, variant=args.variant)
+    if not solution.ok and not args.quick:  # a diagnosis in one or two lines, exit status 1
+        solution = explain_failure(solution)
     info = solution.info
     print(f"{'outer':>5s} {'energy [J]':>12s} {'feasible':>8s}")
     for i, (energy, ok) in enumerate(zip(info.get("outer_energies", []),
@@ -65,7 +70,7 @@ def main(argv: list[str] | None = None) -> int:
                                      start=1):
         print(f"{i:5d} {energy:12.6f} {str(ok):>8s}")
     print(solution.summary())
-    if isinstance(info.get("diagnosis"), dict):
+    if not solution.ok:
         print(info["diagnosis"]["message"])
     print(f"start: {info.get('start')}  outer loops: {info.get('outer_iterations')}  "
           f"conic solves: {solution.iterations}  status: {solution.solver_status}")
@@ -73,15 +78,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"start {i}: {row['initial_trajectory']:>10s} {str(row['start']):>10s} "
               f"{row['status']:>8s} E {row['energy']:.6f} J feasible {row['feasible']}")
     if args.out:
-        written = solution.save(args.out)  # a failed run never replaces an existing result
-        print(f"wrote {written}")
-    if not args.no_plot and args.out:
-        from casadi_uav.plotting import plot_trajectories
-
-        base = os.path.splitext(args.out)[0]
-        for path in plot_trajectories(scenario, {solution.method: solution},
-                                      base + "_trajectory"):
-            print(f"wrote {path}")
+        print(f"wrote {save_solution(solution, args.out)}")  # never replaces a result by a failure
+        if not args.no_plot:
+            base = os.path.splitext(args.out)[0]
+            for path in plot_trajectories(scenario, {solution.method: solution},
+                                          base + "_trajectory"):
+                print(f"wrote {path}")
     return 0 if solution.feasible else 1
 
 

@@ -11,8 +11,7 @@ import numpy as np
 import pytest
 
 from casadi_uav import Scenario, evaluate
-from casadi_uav.diagnosis import MAX_ERROR_CHARS, format_error
-from casadi_uav.io import REQUIRED_FIELDS, ScenarioFileError, load_scenario
+from casadi_uav.io import REQUIRED_FIELDS, ScenarioFileError, load_scenario, scenario_to_dict
 from casadi_uav.joint import solve_joint
 from casadi_uav.sca import solve_sca
 
@@ -26,7 +25,7 @@ def names_field(message: str, field: str) -> bool:
 
 
 def valid_obj() -> dict:
-    return copy.deepcopy(VALID.to_dict())
+    return copy.deepcopy(scenario_to_dict(VALID))
 
 
 def load_error(tmp_path, text: str) -> str:
@@ -38,7 +37,6 @@ def load_error(tmp_path, text: str) -> str:
     message = str(info.value)
     assert "\n" not in message
     assert str(path) in message
-    assert format_error(info.value) == message or len(message) > MAX_ERROR_CHARS
     return message
 
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from casadi_uav import Scenario, channel_coefficients, model
-from casadi_uav.channel import real_embedding
+from casadi_uav import Scenario, model
+from casadi_uav.channel import channel_coefficients, real_embedding
 
 #: Relative agreement of two implementations of the same formula (round-off only).
 REL_TOL_AGREEMENT = 1e-12

@@ -11,8 +11,7 @@ import pytest
 
 from casadi_uav import Scenario
 from casadi_uav.cli import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, main
-from casadi_uav.io import read_csv, save_scenario
-from casadi_uav.solution import Solution
+from casadi_uav.io import load_solution, read_csv, save_scenario, scenario_to_dict
 
 #: The energy a `solve` writes must be the evaluator's, exactly (JSON floats round-trip).
 REL_TOL_ENERGY = 1e-12
@@ -67,7 +66,7 @@ def test_bad_scenario_files_exit_2(tmp_path, capsys):
     line = _one_line_error(err)
     assert "--scenario-file" in line and "malformed JSON" in line
 
-    obj = Scenario.generate(0, N=3).to_dict()
+    obj = scenario_to_dict(Scenario.generate(0, N=3))
     obj["p_max"] = -1.0
     invalid = tmp_path / "invalid.json"
     invalid.write_text(json.dumps(obj))
@@ -106,7 +105,7 @@ def test_solve_success_writes_solution(tmp_path, capsys):
     code, stdout, _ = run(["solve", "--method", "benchmark1", "--N", "3", "--seed", "2",
                            "--out", str(out), "--plot"], capsys)
     assert code == EXIT_OK
-    sol = Solution.load(out / "benchmark1.json")
+    sol = load_solution(out / "benchmark1.json")
     assert sol.ok and sol.method == "benchmark1"
     with open(out / "benchmark1.json") as fh:
         stored = json.load(fh)
@@ -130,7 +129,7 @@ def test_compare_and_figures(tmp_path, capsys):
     code, _, _ = run(["compare", "--methods", "joint,benchmark1,benchmark2", "--N", "3",
                       "--out", str(out)], capsys)
     assert code == EXIT_OK
-    rows = {r["scheme"]: r for r in read_csv(out / "comparison.csv")}
+    rows = {r["method"]: r for r in read_csv(out / "comparison.csv")}
     assert set(rows) == {"joint", "benchmark1", "benchmark2"}
     assert all(r["feasible"] for r in rows.values())
     assert os.path.getsize(out / "fig1_trajectories.png") > 0
@@ -146,7 +145,7 @@ def test_compare_and_figures(tmp_path, capsys):
 def test_sweep_command_writes_table_and_fig2(tmp_path, capsys):
     pytest.importorskip("casadi_uav.joint")
     out = tmp_path / "sw"
-    code, _, _ = run(["sweep", "--t-values", "0.8,1.6", "--schemes", "joint,benchmark2",
+    code, _, _ = run(["sweep", "--t-values", "0.8,1.6", "--methods", "joint,benchmark2",
                       "--N", "3", "--out", str(out), "--no-progress"], capsys)
     assert code == EXIT_OK
     rows = read_csv(out / "sweep.csv")
@@ -167,13 +166,16 @@ def test_python_dash_m_and_console_script():
 def test_montecarlo_command_resumes(tmp_path, capsys):
     pytest.importorskip("casadi_uav.joint")
     out = tmp_path / "mc"
-    argv = ["montecarlo", "--n-seeds", "2", "--seed", "5", "--N", "3", "--schemes",
+    argv = ["montecarlo", "--n-seeds", "2", "--seed", "5", "--N", "3", "--methods",
             "benchmark1,benchmark2", "--serial", "--no-progress", "--out", str(out)]
     code, stdout, _ = run(argv, capsys)
     assert code == EXIT_OK and "2 draws solved, 0 read back" in stdout
-    code, stdout, _ = run(argv, capsys)
+    # the deprecated spelling --schemes still works (one release), with a warning
+    old = [("--schemes" if a == "--methods" else a) for a in argv]
+    code, stdout, err = run(old, capsys)
     assert code == EXIT_OK and "0 draws solved, 2 read back" in stdout
-    rows = {r["scheme"]: r for r in read_csv(out / "summary.csv")}
+    assert "--schemes is deprecated" in err
+    rows = {r["method"]: r for r in read_csv(out / "summary.csv")}
     assert rows["benchmark1"]["wins"] + rows["benchmark2"]["wins"] == 2
     code, _, err = run(argv[:-2] + ["--scenario-file", "x.json"], capsys)
     assert code == EXIT_BAD_INPUT and "--scenario-file" in _one_line_error(err)
@@ -190,6 +192,6 @@ def test_reproduce_paper_quick(tmp_path):
     for stem in ("fig1_trajectories", "fig2_energy_vs_t", "fig3_convergence"):
         for ext in (".png", ".pdf"):
             assert os.path.getsize(tmp_path / f"{stem}{ext}") > 0
-    rows = {r["scheme"]: r for r in read_csv(tmp_path / "comparison.csv")}
+    rows = {r["method"]: r for r in read_csv(tmp_path / "comparison.csv")}
     assert set(rows) == {"joint", "sca-paper", "benchmark1", "benchmark2"}
     assert "complete outer loops" in proc.stdout

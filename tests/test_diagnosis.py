@@ -7,19 +7,17 @@ import json
 import numpy as np
 import pytest
 
-from casadi_uav import Scenario, evaluate
-from casadi_uav.diagnosis import (
-    Diagnosis,
+from casadi_uav import Scenario, evaluate, solve_sca
+from casadi_uav.bounds import (
     certified_bits_upper,
     certified_min_value,
     certified_short_devices,
-    diagnose,
-    format_error,
-    infeasible_solution,
     path_gain_upper,
     trajectory_possible,
     water_filling_bits,
 )
+from casadi_uav.diagnosis import Diagnosis, diagnose, explain_failure
+from casadi_uav.io import solution_to_dict
 from casadi_uav.joint import solve_joint
 from casadi_uav.solution import FEASIBILITY_TOL
 
@@ -216,8 +214,6 @@ def test_feasible_scenario_diagnosed_feasible(small_scenario):
     assert d.feasible and d.achievable_fraction == 1.0
     assert d.devices_short == [] and not d.certified
     assert d.solves == 1
-    with pytest.raises(ValueError, match="feasible"):
-        infeasible_solution(small_scenario, "joint", d)
 
 
 def test_attempted_solution_is_reused(small_scenario):
@@ -228,35 +224,35 @@ def test_attempted_solution_is_reused(small_scenario):
     assert calls == [] and d.feasible and d.solves == 0
 
 
-def test_infeasible_solution_carries_diagnosis():
+def test_explain_failure_attaches_the_full_diagnosis():
     scenario = small(R=1e6)
-    d = quick_diagnose(scenario, search_p_max=False, search_T=False)
-    sol = infeasible_solution(scenario, "joint", d, solver_status="Infeasible_Problem_Detected")
-    assert sol.status == "infeasible"
-    assert sol.info["diagnosis"]["devices_short"] == [0, 1]
-    assert sol.info["diagnosis"]["certified"] is True
-    # The best verified point is reported: its bits violation is the shortfall.
-    assert sol.report.violations["bits"] == pytest.approx(1.0 - np.min(sol.report.bits) / 1e6,
-                                                          rel=REL_TOL_BITS)
-    text = json.dumps(sol.to_dict(), allow_nan=False)
-    again = json.loads(text)
-    assert again["info"]["diagnosis"]["message"] == d.message
+    sol = solve_joint(scenario)
+    assert sol.status == "infeasible" and sol.solver_status.startswith("not started")
+    assert sol.info["diagnosis"]["solves"] == 0  # the certified part, attached by the verdict
+    explained = explain_failure(sol, budget_solves=TEST_BUDGET, search_solves=TEST_SEARCH,
+                                solve=capped_solve, search_p_max=False, search_T=False)
+    assert explained is not sol and sol.info["diagnosis"]["solves"] == 0
+    assert explained.status == "infeasible"
+    np.testing.assert_array_equal(explained.P, sol.P)  # the method's own decision is kept
+    d = explained.info["diagnosis"]
+    assert d["devices_short"] == [0, 1] and d["certified"] is True
+    assert d["solves"] > 0 and 0 < d["achievable_fraction"] < 1
+    again = json.loads(json.dumps(solution_to_dict(explained), allow_nan=False))
+    assert again["info"]["diagnosis"]["message"] == d["message"]
 
 
-def test_infeasible_solution_without_point_uses_zeros():
-    scenario = small(q_end=(60.0, 0.0))
-    d = diagnose(scenario)
-    sol = infeasible_solution(scenario, "sca-paper", d)
-    assert sol.status == "infeasible"
-    assert np.all(sol.P == 0.0) and np.all(sol.X == 0.0)
-    assert sol.q.shape == (scenario.N, 2)
-
-
-def test_format_error_one_line_and_capped():
-    exc = ValueError("scenario field 'R'\n  must be a number, got " + "x" * 1000)
-    text = format_error(exc)
-    assert "\n" not in text and text.startswith("scenario field 'R'")
-    assert len(text) <= 300
+def test_explain_failure_never_relabels_another_methods_failure(small_scenario):
+    """The diagnosis finds a feasible point with the joint NLP; the SCA result that failed
+    (capped at one inner loop here) stays failed and names the point."""
+    failed = solve_sca(small_scenario, max_outer=1, max_inner=1).replace(
+        P=np.zeros((small_scenario.N, small_scenario.K)))
+    assert failed.status == "failed"
+    explained = explain_failure(failed, budget_solves=TEST_BUDGET, search_solves=0,
+                                solve=capped_solve)
+    assert explained.status == "failed"
+    assert explained.info["diagnosis_point"]["method"] == "joint"
+    assert explained.info["diagnosis_point"]["status"] == "success"
+    assert explain_failure(capped_solve(small_scenario)).status == "success"  # ok: unchanged
 
 
 def test_certified_short_devices_cheap_check(paper_scenario):

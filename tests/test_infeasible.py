@@ -10,7 +10,7 @@ import sys
 
 import pytest
 
-from casadi_uav import Scenario
+from casadi_uav import Scenario, save_scenario
 from casadi_uav.sca import solve_sca
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -21,7 +21,7 @@ IMPOSSIBLE_R_BITS = 1e6
 @pytest.fixture(scope="module")
 def impossible_file(tmp_path_factory):
     path = tmp_path_factory.mktemp("inf") / "impossible.json"
-    Scenario.generate(0, R=IMPOSSIBLE_R_BITS).to_json(path)
+    save_scenario(Scenario.generate(0, R=IMPOSSIBLE_R_BITS), path)
     return path
 
 

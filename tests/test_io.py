@@ -16,6 +16,7 @@ from casadi_uav.io import (
     complex_to_json,
     read_json,
     scenario_from_dict,
+    scenario_to_dict,
     write_json,
 )
 
@@ -42,10 +43,10 @@ def test_scenario_round_trip_is_exact(tmp_path, seed, overrides):
     loaded = load_scenario(path)
     assert loaded.equals(scenario)
     assert loaded.h.tobytes() == scenario.h.tobytes()
-    # Scenario.to_json / to_dict go through the same code.
-    scenario.to_json(tmp_path / "t.json")
+    # save_scenario / scenario_to_dict go through the same code.
+    save_scenario(scenario, tmp_path / "t.json")
     assert load_scenario(tmp_path / "t.json").equals(scenario)
-    assert scenario_from_dict(scenario.to_dict()).equals(scenario)
+    assert scenario_from_dict(scenario_to_dict(scenario)).equals(scenario)
 
 
 def test_scenario_json_field_names(scenario_file):

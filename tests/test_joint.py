@@ -5,7 +5,18 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from casadi_uav import Scenario, Solution, codegen, evaluate, joint
+from casadi_uav import (
+    JointOptions,
+    Scenario,
+    Solution,
+    evaluate,
+    joint,
+    load_solution,
+    save_solution,
+)
+from casadi_uav.joint import factor as factors
+from casadi_uav.joint import solver as joint_solver
+from casadi_uav.joint import starts as joint_starts
 from casadi_uav.trajectories import benchmark2, straight_line
 
 #: Relative agreement of the CasADi expressions with the NumPy evaluator.
@@ -79,14 +90,14 @@ def test_lifting_residual_detects_a_wrong_covariance():
     nlp = joint.get_solver(*scenario.shape)
     x = nlp.encode(scenario, q, P, X)
     x_other = nlp.encode(scenario, q, P, 2.0 * X)
-    s = nlp.layout.x_slices()["S"]
+    s = nlp.layout.x_slices["S"]
     x[s] = x_other[s]  # S of 2X, lifted y, w of X
     g = np.array(nlp._expr(x=x, p=nlp.parameters(scenario))["g"]).ravel()
-    gs = nlp.layout.g_slices()
+    gs = nlp.layout.g_slices
     assert np.max(np.abs(g[gs["harvest"]])) > 1e3 * ABS_TOL_LIFTING
 
 
-@pytest.mark.parametrize("factor", joint.FACTORS)
+@pytest.mark.parametrize("factor", factors.FACTORS)
 def test_custom_derivatives_match_casadi_ad(factor):
     """The assembled Jacobian and Hessian equal CasADi's own AD of the same NLP."""
     import casadi as ca
@@ -98,10 +109,11 @@ def test_custom_derivatives_match_casadi_ad(factor):
         x = rng.uniform(0.1, 1.0, nlp.layout.nx)
         p = nlp.parameters(scenario, rng.uniform(-1, 1, (5, 2)) if fixed else None)
         lam_f, lam_g = 0.7, rng.normal(size=nlp.layout.ng)
-        jac_ref = ca.Function("j", [nlp._x, nlp._p], [ca.jacobian(nlp._g, nlp._x)])(x, p)
-        lagrangian = lam_f * nlp._f + ca.dot(ca.MX(lam_g), nlp._g)
-        hess_ref = ca.Function("h", [nlp._x, nlp._p],
-                               [ca.triu(ca.hessian(lagrangian, nlp._x)[0])])(x, p)
+        sym = nlp.nlp
+        jac_ref = ca.Function("j", [sym.x, sym.p], [ca.jacobian(sym.g, sym.x)])(x, p)
+        lagrangian = lam_f * sym.f + ca.dot(ca.MX(lam_g), sym.g)
+        hess_ref = ca.Function("h", [sym.x, sym.p],
+                               [ca.triu(ca.hessian(lagrangian, sym.x)[0])])(x, p)
         jac = nlp._jac_g(x, p)[1]
         hess = nlp._hess_lag(x, p, lam_f, lam_g)
         np.testing.assert_allclose(np.array(ca.densify(jac)), np.array(ca.densify(jac_ref)),
@@ -111,72 +123,15 @@ def test_custom_derivatives_match_casadi_ad(factor):
                                    rtol=REL_TOL_EXPRESSIONS, atol=ABS_TOL_DERIVATIVE)
 
 
-def test_expanded_and_mx_solvers_agree():
-    """expand=True (SX functions) and expand=False (MX) give the same derivatives and
-    the same IPOPT iterates (same problem, same arithmetic up to round-off)."""
-    scenario = Scenario.generate(4, N=5)
-    rng = np.random.default_rng(3)
-    sx = joint.JointNLP(4, 4, 5, expand=True, codegen=False)
-    mx = joint.JointNLP(4, 4, 5, expand=False, codegen=False)
-    assert sx.expand and not mx.expand and not sx.codegen
-    x = rng.uniform(0.1, 1.0, sx.layout.nx)
-    p = sx.parameters(scenario)
-    lam_g = rng.normal(size=sx.layout.ng)
-    import casadi as ca
-
-    for a, b in ((sx._jac_g(x, p)[1], mx._jac_g(x, p)[1]),
-                 (sx._hess_lag(x, p, 0.3, lam_g), mx._hess_lag(x, p, 0.3, lam_g))):
-        np.testing.assert_allclose(np.array(ca.densify(a)), np.array(ca.densify(b)),
-                                   rtol=REL_TOL_EXPRESSIONS, atol=ABS_TOL_DERIVATIVE)
-    q0 = straight_line(scenario)
-    sol_sx = sx.run(scenario, sx.default_x0(scenario, q0))
-    sol_mx = mx.run(scenario, mx.default_x0(scenario, q0))
-    assert sol_sx.status == sol_mx.status == "success"
-    assert sol_sx.energy == pytest.approx(sol_mx.energy, rel=REL_TOL_OPTIMUM)
-
-
-@pytest.mark.skipif(not codegen.compiler_available(), reason="no C compiler")
-def test_compiled_derivatives_equal_uncompiled():
-    """The C-compiled Jacobian/Hessian callbacks (casadi_uav.codegen) equal the MX ones."""
-    import casadi as ca
-
-    scenario = Scenario.generate(5, N=6)
-    rng = np.random.default_rng(5)
-    for fixed in (False, True):
-        compiled = joint.JointNLP(4, 4, 6, fixed_trajectory=fixed, codegen=True)
-        plain = joint.JointNLP(4, 4, 6, fixed_trajectory=fixed, codegen=False, expand=False)
-        assert compiled.codegen and not plain.codegen
-        x = rng.uniform(0.1, 1.0, compiled.layout.nx)
-        p = compiled.parameters(scenario, rng.uniform(-1, 1, (6, 2)) if fixed else None)
-        lam_g = rng.normal(size=compiled.layout.ng)
-        for a, b in ((compiled._jac_g(x, p)[1], plain._jac_g(x, p)[1]),
-                     (compiled._hess_lag(x, p, 0.4, lam_g), plain._hess_lag(x, p, 0.4, lam_g))):
-            np.testing.assert_allclose(np.array(ca.densify(a)), np.array(ca.densify(b)),
-                                       rtol=REL_TOL_EXPRESSIONS, atol=ABS_TOL_DERIVATIVE)
-
-
-def test_codegen_is_opt_in(monkeypatch):
-    import casadi as ca
-
-    monkeypatch.delenv("CASADI_UAV_CODEGEN", raising=False)
-    assert not codegen.codegen_enabled()
-    assert not joint.JointNLP(4, 4, 3).codegen
-    monkeypatch.setenv("CASADI_UAV_CC", "no-such-compiler-casadi-uav")
-    monkeypatch.setenv("CASADI_UAV_CODEGEN", "1")
-    assert not codegen.codegen_enabled()  # requested, but no compiler: off
-    x = ca.SX.sym("x")
-    assert codegen.compiled_function(ca.Function("square", [x], [x**2])) is None
-    assert not joint.JointNLP(4, 4, 3).codegen
-
-
-def test_default_evaluation_and_factor_follow_problem_size():
+def test_default_factor_follows_problem_size():
     small = joint.JointNLP(4, 4, 8)
-    assert not small.expand and not small.codegen
-    assert small.factor == "full" and small.layout.n_s == 2 * 4 * 4
-    large = joint.JointNLP(4, 4, joint.FULL_FACTOR_MAX_SLOTS + 1)
-    assert large.factor == "triangular" and large.layout.n_s == 4 * 4
+    assert small.factor == "full" and small.formulation.n_s == 2 * 4 * 4
+    large = joint.JointNLP(4, 4, factors.FULL_FACTOR_MAX_SLOTS + 1)
+    assert large.factor == "triangular" and large.formulation.n_s == 4 * 4
     with pytest.raises(ValueError, match="unknown factor"):
         joint.JointNLP(4, 4, 3, factor="cholesky")
+    with pytest.raises(ValueError, match="unknown factor"):
+        JointOptions(factor="cholesky")
 
 
 @pytest.mark.parametrize("rank", [4, 2, 1, 0])
@@ -186,9 +141,9 @@ def test_triangular_factor_is_cholesky_and_exact(rank):
     rng = np.random.default_rng(rank)
     A = rng.normal(size=(3, 4, rank)) + 1j * rng.normal(size=(3, 4, rank))
     X = A @ np.conj(np.swapaxes(A, 1, 2))
-    s = joint._factor(X, "triangular")
+    s = factors.factor_of(X, "triangular")
     assert s.shape == (16, 3)
-    positions = joint._factor_positions(4, "triangular")
+    positions = factors.factor_positions(4, "triangular")
     for n in range(3):
         full = np.zeros(32)
         full[positions] = s[:, n]
@@ -196,7 +151,7 @@ def test_triangular_factor_is_cholesky_and_exact(rank):
         V = S[:4] + 1j * S[4:]
         assert np.allclose(V, np.tril(V), atol=0) and np.all(np.diag(V).real >= 0)
         assert np.all(np.diag(V).imag == 0)
-    np.testing.assert_allclose(joint._covariance(s, 4, "triangular"), X, atol=ABS_TOL_LIFTING)
+    np.testing.assert_allclose(factors.covariance(s, 4, "triangular"), X, atol=ABS_TOL_LIFTING)
 
 
 def test_factors_reach_the_same_optimum(paper, paper_joint):
@@ -223,7 +178,8 @@ def test_direct_start_matches_fixed_stage_pipeline(seed):
     """The fixed-stage pipeline (fallback) reaches the direct start's optimum (or worse)."""
     scenario = Scenario.generate(seed)
     direct = joint.solve_joint(scenario)
-    staged = joint._fixed_stage_pipeline(scenario, straight_line(scenario), None, "default")
+    staged = joint_starts._fixed_stage_pipeline(scenario, straight_line(scenario),
+                                                JointOptions(), "default")
     assert staged.status == direct.status == "success"
     assert staged.info["start_strategy"] == "fixed_stage"
     assert staged.iterations > staged.info["fixed_stage_iterations"] > 0
@@ -258,7 +214,7 @@ def test_paper_solution_fields(paper, paper_joint):
     assert sol.iterations > 0 and sol.build_time > 0 and sol.solve_time > 0
     assert np.all(sol.report.bits >= paper.R * (1 - FEAS_TOL))
     ranks = sol.info["x_rank"]
-    assert ranks == joint.numerical_rank(sol.X)
+    assert ranks == factors.numerical_rank(sol.X)
     assert len(ranks) == paper.N and all(0 <= r <= paper.M for r in ranks)
     cost = np.asarray(sol.info["marginal_bit_cost"])
     assert cost.shape == (paper.K,) and np.all(cost >= 0)
@@ -302,7 +258,7 @@ def test_benchmark_energy_equals_fixed_trajectory(paper):
 def test_one_built_solver_reused_across_seeds():
     first = joint.get_solver(4, 4, 8)
     joint.solve_joint(Scenario.generate(11))  # builds the fixed-mode solver if needed
-    count = joint.build_count()
+    count = joint_solver.build_count()
     for seed in (12, 13, 14):
         sol = joint.solve_joint(Scenario.generate(seed))
         assert sol.ok
@@ -312,7 +268,7 @@ def test_one_built_solver_reused_across_seeds():
         assert sol.ok
         assert sol.scenario.t_move == changes["t_move"]
     assert joint.get_solver(4, 4, 8) is first
-    assert joint.build_count() == count
+    assert joint_solver.build_count() == count
 
 
 def test_solver_rejects_other_shape():
@@ -345,8 +301,8 @@ def test_warm_start_sweep_saves_iterations(paper):
 
 def test_warm_start_from_loaded_json(paper, paper_joint, tmp_path):
     path = tmp_path / "joint.json"
-    paper_joint.save(path)
-    loaded = Solution.load(path)
+    save_solution(paper_joint, path)
+    loaded = load_solution(path)
     warm = joint.solve_joint(paper, warm_start=loaded)
     assert warm.status == "success"
     assert warm.energy == pytest.approx(paper_joint.energy, rel=REL_TOL_OPTIMUM)
@@ -435,7 +391,7 @@ def test_solves_from_two_threads_equal_serial_solves():
 def test_failed_warm_start_falls_back_to_a_cold_start(paper, paper_joint):
     """A warm start that cannot work (NaN primal vector) still returns the optimum."""
     broken = Solution(scenario=paper, method="joint", q=paper_joint.q, P=paper_joint.P,
-                      X=paper_joint.X, status="success",
+                      X=paper_joint.X, converged=True,
                       info=dict(paper_joint.info,
                                 nlp_x=[float("nan")] * len(paper_joint.info["nlp_x"])))
     sol = joint.solve_joint(paper, warm_start=broken)
@@ -449,12 +405,12 @@ def test_solver_with_custom_options_is_built_once():
     built solver; other options get their own."""
     options = {"max_iter": 700}
     joint.solve_joint(Scenario.generate(30), ipopt_options=options)
-    count = joint.build_count()
+    count = joint_solver.build_count()
     for seed in (31, 32):
         assert joint.solve_joint(Scenario.generate(seed), ipopt_options=dict(options)).ok
-    assert joint.build_count() == count
+    assert joint_solver.build_count() == count
     joint.solve_joint(Scenario.generate(31), ipopt_options={"max_iter": 701})
-    assert joint.build_count() > count
+    assert joint_solver.build_count() > count
 
 
 def test_warm_start_from_other_factor_keeps_the_decision(paper, paper_joint):
@@ -471,8 +427,8 @@ def test_warm_start_from_other_factor_keeps_the_decision(paper, paper_joint):
 def test_large_nlp_options_follow_size_and_yield_to_user_options():
     assert "mumps_pivot_order" not in joint.JointNLP(4, 4, 8).ipopt_options
     big = joint.JointNLP(4, 4, 256)
-    assert big.layout.nx >= joint.LARGE_NLP_VARIABLES
-    assert big.ipopt_options["mumps_pivot_order"] == joint.LARGE_NLP_IPOPT_OPTIONS[
+    assert big.layout.nx >= joint_solver.LARGE_NLP_VARIABLES
+    assert big.ipopt_options["mumps_pivot_order"] == joint_solver.LARGE_NLP_IPOPT_OPTIONS[
         "mumps_pivot_order"]
     assert joint.JointNLP(4, 4, 256, ipopt_options={"mumps_pivot_order": 7}
                           ).ipopt_options["mumps_pivot_order"] == 7

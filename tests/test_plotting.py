@@ -7,9 +7,12 @@ here in reduced form) so the plotting tests do not depend on the solvers.
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
+from matplotlib.figure import Figure
 
 from casadi_uav import Scenario, Solution
 from casadi_uav import trajectories as traj
@@ -41,7 +44,7 @@ def _solution(scenario: Scenario, q: np.ndarray, method: str) -> Solution:
     P = rng.uniform(0.0, 0.5, size=(scenario.N, scenario.K))
     X = np.zeros((scenario.N, scenario.M, scenario.M), complex)
     X[0] = 2.0 * np.eye(scenario.M)
-    return Solution(scenario, method, q, P, X, status="success")
+    return Solution(scenario, method, q, P, X, converged=True)
 
 
 @pytest.fixture(scope="module")
@@ -76,11 +79,11 @@ def _sweep_rows() -> list[dict]:
     t = [0.5, 1.0, 2.0, 3.0]
     rows = []
     for i, tv in enumerate(t):
-        rows += [{"t_move": tv, "scheme": "benchmark1", "energy": 10.0 / tv**2 + 1.0,
+        rows += [{"t_move": tv, "method": "benchmark1", "energy": 10.0 / tv**2 + 1.0,
                   "feasible": True},
-                 {"t_move": tv, "scheme": "benchmark2", "energy": 5.0 / tv**2 + 2.0,
+                 {"t_move": tv, "method": "benchmark2", "energy": 5.0 / tv**2 + 2.0,
                   "feasible": True},
-                 {"t_move": tv, "scheme": "joint", "energy": 3.0 / tv**2 + 0.5,
+                 {"t_move": tv, "method": "joint", "energy": 3.0 / tv**2 + 0.5,
                   "feasible": i != 1}]  # one infeasible point, drawn as a marker
     return rows
 
@@ -110,9 +113,8 @@ def test_breakdown_and_slots(solutions, tmp_path):
 
 
 def test_save_figure_creates_folder_and_keeps_other_suffixes(tmp_path):
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots()
+    fig = Figure()
+    ax = fig.subplots()
     ax.plot([0, 1], [0, 1])
     target = tmp_path / "new" / "deeper" / "name.v2"
     paths = save_figure(fig, target)
@@ -124,11 +126,10 @@ def test_saved_figures_are_byte_identical_across_saves(tmp_path):
     """The same figure saved twice (seconds apart) gives the same PNG and PDF bytes."""
     import time
 
-    import matplotlib.pyplot as plt
-
     contents = []
     for name in ("first", "second"):
-        fig, ax = plt.subplots()
+        fig = Figure()
+        ax = fig.subplots()
         ax.plot([0, 1], [0, 2])
         paths = save_figure(fig, tmp_path / name)
         contents.append([open(p, "rb").read() for p in paths])
@@ -151,3 +152,12 @@ def test_monte_carlo_figures(tmp_path):
     draws = _draws()
     _check_written(plot_monte_carlo(draws, tmp_path / "mc"), tmp_path)
     _check_written(plot_pairwise(draws, "a", "b", tmp_path / "pair"), tmp_path)
+
+
+def test_importing_the_package_leaves_the_matplotlib_backend_alone():
+    """No module forces a backend or imports pyplot on import (the CLI sets Agg itself)."""
+    code = ("import sys, casadi_uav, casadi_uav.plotting, casadi_uav.cli; "
+            "print('matplotlib.pyplot' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.strip() == "False"

@@ -18,8 +18,15 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from casadi_uav import Scenario, evaluate
-from casadi_uav.diagnosis import certified_bits_upper, diagnose, trajectory_possible
-from casadi_uav.io import REQUIRED_FIELDS, SCALAR_FIELDS, ScenarioFileError, load_scenario
+from casadi_uav.bounds import certified_bits_upper, trajectory_possible
+from casadi_uav.diagnosis import diagnose
+from casadi_uav.io import (
+    REQUIRED_FIELDS,
+    SCALAR_FIELDS,
+    ScenarioFileError,
+    load_scenario,
+    scenario_to_dict,
+)
 from casadi_uav.joint import solve_joint
 from casadi_uav.sca import solve_sca
 from casadi_uav.solution import FEASIBILITY_TOL, STATUSES, Solution
@@ -108,7 +115,7 @@ def test_solve_sca_never_crashes_or_lies(scenario, variant):
 
 # --------------------------------------------------------------------------- corrupted files
 VALID = Scenario.generate(3, K=2, M=3, N=2)
-VALID_DICT = VALID.to_dict()
+VALID_DICT = scenario_to_dict(VALID)
 #: Scalars that may be negative-tested (every scalar has a sign rule in Scenario).
 POSITIVE_FIELDS = SCALAR_FIELDS + ("R",)
 

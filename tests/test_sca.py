@@ -7,7 +7,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from casadi_uav import Scenario, channel_coefficients, evaluate, sca_subproblems
+from casadi_uav import Scenario, evaluate, sca_subproblems
+from casadi_uav.channel import channel_coefficients
 from casadi_uav.model import _interference_plus_noise, path_gain
 from casadi_uav.sca import solve_sca, solve_sca_fixed_trajectory
 from casadi_uav.sca_subproblems import (

@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from casadi_uav import Solution
+from casadi_uav import load_solution
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCRIPT = os.path.join(ROOT, "examples", "solve_joint.py")
@@ -28,7 +28,7 @@ def test_quick_run_writes_feasible_solution(tmp_path):
     proc = _run("--quick", "--no-plot", "--out", str(out))
     assert proc.returncode == 0, proc.stderr
     assert "benchmark1" in proc.stdout and "benchmark2" in proc.stdout
-    sol = Solution.load(out)
+    sol = load_solution(out)
     assert sol.method == "joint"
     assert sol.status == "success"
     assert sol.feasible

@@ -14,8 +14,9 @@ import os
 import numpy as np
 import pytest
 
-from casadi_uav import Scenario, Solution, channel_coefficients
+from casadi_uav import Scenario, Solution
 from casadi_uav import trajectories as traj
+from casadi_uav.channel import channel_coefficients
 from casadi_uav.io import read_csv, read_json, write_json
 from casadi_uav.model import path_gain
 from casadi_uav.sweep import (
@@ -42,7 +43,7 @@ REL_TOL_JOINT_VS_BENCHMARK = 1e-6
 #: Margin of the constructive stand-in solution (P and X 1 % above the minimum).
 HAND_MARGIN = 1.01
 MC_OVERRIDES = {"N": 4}
-MC_SCHEMES = ("benchmark1", "benchmark2", "joint")
+MC_METHODS = ("benchmark1", "benchmark2", "joint")
 
 
 def hand_solution(scenario: Scenario, q: np.ndarray, method: str) -> Solution:
@@ -63,14 +64,14 @@ def hand_solution(scenario: Scenario, q: np.ndarray, method: str) -> Solution:
     per_unit_trace = scenario.eta * r[0] * np.real(np.einsum("kii->k", coeff.harvest[0])) / M
     X = np.zeros((N, M, M), complex)
     X[0] = HAND_MARGIN * np.max(need / (dt * per_unit_trace)) / M * np.eye(M)
-    return Solution(scenario, method, q, P, X, status="success")
+    return Solution(scenario, method, q, P, X, converged=True)
 
 
-def hand_solve(scenario: Scenario, scheme: str, warm_start=None, options=None) -> Solution:
-    """Stand-in for solve_scheme (module level, so worker processes can unpickle it)."""
+def hand_solve(scenario: Scenario, method: str, warm_start=None, options=None) -> Solution:
+    """Stand-in for solve_method (module level, so worker processes can unpickle it)."""
     q = {"benchmark1": traj.benchmark1, "benchmark2": traj.benchmark2}.get(
-        scheme, lambda sc: 0.5 * traj.benchmark1(sc) + 0.5 * traj.benchmark2(sc))(scenario)
-    return hand_solution(scenario, q, scheme)
+        method, lambda sc: 0.5 * traj.benchmark1(sc) + 0.5 * traj.benchmark2(sc))(scenario)
+    return hand_solution(scenario, q, method)
 
 
 def energies_by_seed(result) -> dict:
@@ -116,7 +117,7 @@ def test_summarize_mean_spread_and_win_rate():
         return {"seed": seed, "records": recs, "winner": min(feas, key=feas.get)}
 
     draws = [draw(0, 1.0, 2.0), draw(1, 3.0, 2.0), draw(2, 5.0, 4.0), draw(3, 0.5, 1.0, False)]
-    rows = {r["scheme"]: r for r in summarize(draws)}
+    rows = {r["method"]: r for r in summarize(draws)}
     a, b = rows["a"], rows["b"]
     assert a["n_draws"] == 4 and a["n_feasible"] == 3 and b["n_feasible"] == 4
     assert a["wins"] == 1 and b["wins"] == 3
@@ -138,45 +139,45 @@ def test_hand_solution_is_feasible_on_benchmark1():
 def test_monte_carlo_resumes_only_missing_and_invalid_draws(tmp_path):
     out = tmp_path / "mc"
     seeds = [3, 4, 5, 6]
-    first = monte_carlo(seeds, out, schemes=MC_SCHEMES, overrides=MC_OVERRIDES,
+    first = monte_carlo(seeds, out, methods=MC_METHODS, overrides=MC_OVERRIDES,
                         parallel=False, progress=False, solve_fn=hand_solve)
     assert first.computed == seeds and first.reused == []
     mtimes = {s: os.stat(draw_path(out, s)).st_mtime_ns for s in seeds}
     os.remove(draw_path(out, 5))
     with open(draw_path(out, 6), "w") as fh:  # a torn write: invalid JSON
         fh.write('{"seed": 6, "rec')
-    second = monte_carlo(seeds, out, schemes=MC_SCHEMES, overrides=MC_OVERRIDES,
+    second = monte_carlo(seeds, out, methods=MC_METHODS, overrides=MC_OVERRIDES,
                          parallel=False, progress=False, solve_fn=hand_solve)
     assert second.computed == [5, 6] and second.reused == [3, 4]
     for s in (3, 4):
         assert os.stat(draw_path(out, s)).st_mtime_ns == mtimes[s]
     assert energies_by_seed(second) == energies_by_seed(first)
     # a changed configuration (other N) invalidates every file
-    third = monte_carlo(seeds[:1], out, schemes=MC_SCHEMES, overrides={"N": 5},
+    third = monte_carlo(seeds[:1], out, methods=MC_METHODS, overrides={"N": 5},
                         parallel=False, progress=False, solve_fn=hand_solve)
     assert third.computed == [3]
     # outputs for plotting / tables
     summary = read_csv(out / "summary.csv")
-    assert [r["scheme"] for r in summary] == list(MC_SCHEMES)
+    assert [r["method"] for r in summary] == list(MC_METHODS)
     assert read_json(out / "summary.json")["seeds"] == [3]
 
 
 def test_monte_carlo_records_winner_and_feasibility():
-    res = monte_carlo([3], None, schemes=MC_SCHEMES, overrides=MC_OVERRIDES, parallel=False,
+    res = monte_carlo([3], None, methods=MC_METHODS, overrides=MC_OVERRIDES, parallel=False,
                       progress=False, solve_fn=hand_solve)
     (draw,) = res.draws
     feas = {s: r["energy"] for s, r in draw["records"].items() if r["feasible"]}
     assert feas, "the benchmark-1 stand-in is feasible on seed 3"
     assert draw["winner"] == min(feas, key=feas.get)
-    rows = {r["scheme"]: r for r in res.summary}
+    rows = {r["method"]: r for r in res.summary}
     assert sum(r["wins"] for r in rows.values()) == 1
 
 
 def test_monte_carlo_process_pool_matches_serial(tmp_path):
     seeds = [3, 4, 7]
-    serial = monte_carlo(seeds, None, schemes=MC_SCHEMES, overrides=MC_OVERRIDES,
+    serial = monte_carlo(seeds, None, methods=MC_METHODS, overrides=MC_OVERRIDES,
                          parallel=False, progress=False, solve_fn=hand_solve)
-    pooled = monte_carlo(seeds, tmp_path / "pool", schemes=MC_SCHEMES,
+    pooled = monte_carlo(seeds, tmp_path / "pool", methods=MC_METHODS,
                          overrides=MC_OVERRIDES, workers=2, progress=False,
                          solve_fn=hand_solve)
     assert pooled.computed == seeds
@@ -189,17 +190,17 @@ def test_monte_carlo_process_pool_matches_serial(tmp_path):
 def test_monte_carlo_on_dask_local_cluster_matches_serial(tmp_path):
     distributed = pytest.importorskip("distributed")
     seeds = [3, 4]
-    serial = monte_carlo(seeds, None, schemes=MC_SCHEMES, overrides=MC_OVERRIDES,
+    serial = monte_carlo(seeds, None, methods=MC_METHODS, overrides=MC_OVERRIDES,
                          parallel=False, progress=False, solve_fn=hand_solve)
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
                                   protocol="tcp://", host="127.0.0.1", scheduler_port=0,
                                   dashboard_address=None) as cluster:
         assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")  # loopback only
         with distributed.Client(cluster) as client:
-            by_client = monte_carlo(seeds, tmp_path / "dask", schemes=MC_SCHEMES,
+            by_client = monte_carlo(seeds, tmp_path / "dask", methods=MC_METHODS,
                                     overrides=MC_OVERRIDES, scheduler=client, progress=False,
                                     solve_fn=hand_solve)
-        by_address = monte_carlo(seeds, tmp_path / "dask2", schemes=MC_SCHEMES,
+        by_address = monte_carlo(seeds, tmp_path / "dask2", methods=MC_METHODS,
                                  overrides=MC_OVERRIDES, scheduler=cluster.scheduler_address,
                                  progress=False, solve_fn=hand_solve)
     assert energies_by_seed(by_client) == energies_by_seed(serial)
@@ -210,12 +211,12 @@ def test_monte_carlo_on_dask_local_cluster_matches_serial(tmp_path):
 
 
 def test_run_draw_keeps_going_when_a_solver_raises():
-    def broken(scenario, scheme, warm_start=None, options=None):
-        if scheme == "joint":
+    def broken(scenario, method, warm_start=None, options=None):
+        if method == "joint":
             raise RuntimeError("solver exploded")
-        return hand_solve(scenario, scheme)
+        return hand_solve(scenario, method)
 
-    out = run_draw({"seed": 3, "overrides": MC_OVERRIDES, "schemes": list(MC_SCHEMES),
+    out = run_draw({"seed": 3, "overrides": MC_OVERRIDES, "methods": list(MC_METHODS),
                     "options": {}, "config": {}, "solve_fn": broken})
     assert out["records"]["joint"]["status"] == "error"
     assert "solver exploded" in out["records"]["joint"]["error"]
@@ -224,8 +225,8 @@ def test_run_draw_keeps_going_when_a_solver_raises():
 
 
 def test_monte_carlo_rejects_bad_input(tmp_path):
-    with pytest.raises(ValueError, match="unknown scheme 'nope'"):
-        monte_carlo([1], tmp_path, schemes=("nope",), progress=False)
+    with pytest.raises(ValueError, match="unknown method 'nope'"):
+        monte_carlo([1], tmp_path, methods=("nope",), progress=False)
     with pytest.raises(ValueError, match="'K'"):
         monte_carlo([1], tmp_path, overrides={"K": 5}, progress=False)
     with pytest.raises(ValueError, match="distinct"):
@@ -285,7 +286,7 @@ def test_sweep_is_deterministic():
 
 
 def test_sweep_records_solver_crash_and_rejects_bad_t():
-    def broken(scenario, scheme, warm_start=None, options=None):
+    def broken(scenario, method, warm_start=None, options=None):
         raise RuntimeError("boom")
 
     res = sweep_t(Scenario.generate(3, N=4), [1.0], ("joint",), progress=False,
@@ -299,15 +300,15 @@ def test_monte_carlo_recomputes_draws_where_a_solver_raised(tmp_path):
     """A crash is not a result: on resume only the draw whose solver raised is solved again."""
     out = tmp_path / "mc"
 
-    def flaky(scenario, scheme, warm_start=None, options=None):
-        if scheme == "joint" and scenario.extras["seed"] == 4:
+    def flaky(scenario, method, warm_start=None, options=None):
+        if method == "joint" and scenario.extras["seed"] == 4:
             raise RuntimeError("transient crash")
-        return hand_solve(scenario, scheme)
+        return hand_solve(scenario, method)
 
-    first = monte_carlo([3, 4], out, schemes=MC_SCHEMES, overrides=MC_OVERRIDES,
+    first = monte_carlo([3, 4], out, methods=MC_METHODS, overrides=MC_OVERRIDES,
                         parallel=False, progress=False, solve_fn=flaky)
     assert first.computed == [3, 4]
-    second = monte_carlo([3, 4], out, schemes=MC_SCHEMES, overrides=MC_OVERRIDES,
+    second = monte_carlo([3, 4], out, methods=MC_METHODS, overrides=MC_OVERRIDES,
                          parallel=False, progress=False, solve_fn=hand_solve)
     assert second.computed == [4] and second.reused == [3]
     assert read_json(draw_path(out, 4))["records"]["joint"]["status"] != "error"
@@ -318,17 +319,17 @@ def test_monte_carlo_real_solvers_on_a_two_thread_dask_worker(tmp_path):
     (the solvers are shared by the worker's threads)."""
     distributed = pytest.importorskip("distributed")
     seeds = [3, 4, 5, 6]
-    schemes = ("joint", "benchmark2")
-    serial = monte_carlo(seeds, None, schemes=schemes, overrides=MC_OVERRIDES,
+    methods = ("joint", "benchmark2")
+    serial = monte_carlo(seeds, None, methods=methods, overrides=MC_OVERRIDES,
                          parallel=False, progress=False)
     with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
                                   protocol="tcp://", host="127.0.0.1", scheduler_port=0,
                                   dashboard_address=None) as cluster:
-        threaded = monte_carlo(seeds, tmp_path / "dask", schemes=schemes,
+        threaded = monte_carlo(seeds, tmp_path / "dask", methods=methods,
                                overrides=MC_OVERRIDES, scheduler=cluster.scheduler_address,
                                progress=False)
     assert energies_by_seed(threaded) == energies_by_seed(serial)
     for d_serial, d_threaded in zip(serial.draws, threaded.draws, strict=True):
-        for scheme in schemes:
-            assert (d_threaded["records"][scheme]["iterations"]
-                    == d_serial["records"][scheme]["iterations"])
+        for method in methods:
+            assert (d_threaded["records"][method]["iterations"]
+                    == d_serial["records"][method]["iterations"])

@@ -1,0 +1,425 @@
+"""Certified (solver-free) bounds of problem (14), and the record of what is known about it.
+
+Everything here is proved without a solver and holds at every point the evaluator accepts
+(violations <= the tolerance delta = :data:`casadi_uav.model.FEASIBILITY_TOL`):
+
+* :func:`trajectory_possible` -- some trajectory meets (14c)-(14d) at all;
+* :func:`path_gain_upper` -- the largest path gain (1) any speed-feasible trajectory reaches;
+* :func:`certified_bits_upper` -- an upper bound on the bits each device can upload
+  (docs/formulation.md, section 5: reach, harvest, causality at n = N, SINR, water-filling);
+* :func:`certified_min_value` -- proved lower bounds on the P_max and T any feasible
+  scenario needs.
+
+A bound below R_k (1 - delta), or no possible trajectory, proves (14) infeasible
+(:func:`certified_infeasible`). :class:`Diagnosis` records what is known about a scenario:
+the certified numbers from here and, filled in by :func:`casadi_uav.diagnosis.diagnose`,
+the VERIFIED ones that need a solver (an evaluator-accepted point exists). A solver failure
+proves nothing; it only steers the searches.
+
+The paper has no infeasibility analysis; this module is ours.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .channel import channel_coefficients
+from .model import FEASIBILITY_TOL
+from .scenario import Scenario
+
+__all__ = [
+    "Diagnosis",
+    "certified_diagnosis",
+    "certified_infeasible",
+    "certified_bits_upper",
+    "certified_short_devices",
+    "certified_min_value",
+    "water_filling_bits",
+    "path_gain_upper",
+    "trajectory_possible",
+    "diagnosis_message",
+    "ROUNDOFF_MARGIN",
+]
+
+#: Relative margin added to the certified bound for floating-point round-off (dimensionless).
+ROUNDOFF_MARGIN = 1e-9
+#: Bisection steps of the (solver-free) certified minimum of P_max / T.
+_CERTIFIED_BISECTION_STEPS = 100
+#: Doublings of the certified minimum search before it returns the last proved value.
+_CERTIFIED_MAX_DOUBLINGS = 64
+
+
+# --------------------------------------------------------------------------- certified bound
+def trajectory_possible(scenario: Scenario, tol: float = FEASIBILITY_TOL) -> bool:
+    """Whether some trajectory meets (14c)-(14d): ||q_uf - q_ui|| <= (N + 1) v t.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    tol : float
+        Speed tolerance of the evaluator, m/s (v = v_max + tol).
+
+    Returns
+    -------
+    bool
+    """
+    reach = (scenario.N + 1) * (scenario.v_max + tol) * scenario.t_move
+    return float(np.linalg.norm(scenario.q_end - scenario.q_start)) <= reach
+
+
+def path_gain_upper(scenario: Scenario, tol: float = FEASIBILITY_TOL) -> np.ndarray:
+    """Upper bound r_up[n, k] on the path gain (1) at any trajectory meeting (14c)-(14d).
+
+    Step 1 of docs/formulation.md, section 5: q[n] lies within n v t of q_ui and
+    (N + 1 - n) v t of q_uf
+    (v = v_max + tol), so its distance to device k is at least
+    max(0, ||q_k - q_ui|| - n v t, ||q_k - q_uf|| - (N + 1 - n) v t).
+
+    Returns
+    -------
+    numpy.ndarray, shape (N, K), 1/m^2 (every entry <= 1 / L^2)
+    """
+    step = (scenario.v_max + tol) * scenario.t_move
+    n = np.arange(1, scenario.N + 1)[:, None]
+    from_start = np.linalg.norm(scenario.devices - scenario.q_start, axis=1)[None, :]
+    from_end = np.linalg.norm(scenario.devices - scenario.q_end, axis=1)[None, :]
+    d_lo = np.maximum(0.0, np.maximum(from_start - n * step,
+                                      from_end - (scenario.N + 1 - n) * step))
+    return 1.0 / (scenario.L**2 + d_lo**2)
+
+
+def water_filling_bits(gains: np.ndarray, energy: float, slot_time: float,
+                       bandwidth: float) -> float:
+    """max sum_n dt B log2(1 + a_n P_n) s.t. sum_n dt P_n <= E, P_n >= 0 (water-filling).
+
+    Closed form: sort 1/a_n ascending; with m active slots the water level is
+    mu = (E / dt + sum_{i<=m} 1/a_i) / m, valid when 1/a_m < mu (and mu <= 1/a_{m+1}); the
+    value is dt B sum_{i<=m} log2(mu a_i).
+
+    Parameters
+    ----------
+    gains : array, shape (N,)
+        SINR per watt a_n, 1/W (>= 0; +inf gives an infinite value).
+    energy : float
+        Energy budget E, J.
+    slot_time : float
+        dt, s.
+    bandwidth : float
+        B, Hz.
+
+    Returns
+    -------
+    float
+        Bits, bit (0 when E <= 0 or every a_n = 0).
+    """
+    a = np.asarray(gains, float).ravel()
+    if np.any(np.isinf(a)):
+        return math.inf
+    a = a[a > 0]
+    if energy <= 0 or a.size == 0:
+        return 0.0
+    inv = np.sort(1.0 / a)
+    budget = energy / slot_time  # sum of P_n, W
+    cumulative = np.cumsum(inv)
+    m_active = 1
+    for m in range(1, inv.size + 1):
+        mu = (budget + cumulative[m - 1]) / m
+        if mu > inv[m - 1]:
+            m_active = m
+        else:
+            break
+    mu = (budget + cumulative[m_active - 1]) / m_active
+    return float(slot_time * bandwidth * np.sum(np.log2(mu / inv[:m_active])))
+
+
+def certified_bits_upper(scenario: Scenario, tol: float = FEASIBILITY_TOL) -> np.ndarray:
+    """Certified upper bound on the bits each device can upload, (14a) (docs/formulation.md,
+    section 5).
+
+    Valid at every (q, P, X) whose evaluator violations are all <= ``tol``: if
+    ``certified_bits_upper(s)[k] < s.R[k] * (1 - tol)``, no such point exists.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    tol : float
+        Evaluator tolerance delta (units of ``model.VIOLATION_UNITS``).
+
+    Returns
+    -------
+    numpy.ndarray, shape (K,), bit
+        All zeros when no trajectory meets (14c)-(14d) (then nothing is feasible).
+    """
+    K, M, N = scenario.shape
+    if not trajectory_possible(scenario, tol):
+        return np.zeros(K)
+    dt = scenario.slot_time
+    coef = channel_coefficients(scenario)
+    r_up = path_gain_upper(scenario, tol)  # (N, K)
+    lam_harvest = np.linalg.eigvalsh(coef.harvest)[..., -1]  # (N, K), lambda_max(G_k[n])
+    lam_interf = np.linalg.eigvalsh(coef.interference)[..., -1]  # lambda_max(D_k[n])
+    trace_cap = (scenario.p_max + tol) / (1.0 + scenario.kappa) + M * tol  # W, step 2
+    harvest_cap = dt * scenario.eta * r_up * np.maximum(lam_harvest, 0.0) * trace_cap
+    energy = np.sum(harvest_cap, axis=0) + tol * (1.0 + N * dt)  # E_k, J (step 3)
+    noise_floor = coef.noise - M * tol * np.maximum(lam_interf, 0.0)  # step 4, W
+    with np.errstate(divide="ignore"):
+        sinr_per_watt = np.where(noise_floor > 0, r_up * coef.gain / noise_floor, np.inf)
+    bits = np.array([water_filling_bits(sinr_per_watt[:, k], float(energy[k]), dt,
+                                        scenario.B) for k in range(K)])
+    return bits * (1.0 + ROUNDOFF_MARGIN)
+
+
+def _short_devices(scenario: Scenario, bound: np.ndarray, tol: float) -> list[int]:
+    return [int(k) for k in np.flatnonzero(bound < scenario.R * (1.0 - tol))]
+
+
+def certified_short_devices(scenario: Scenario, tol: float = FEASIBILITY_TOL) -> list[int]:
+    """Devices (0-based) PROVED unable to upload R_k (solver-free, cheap: one eigen-solve).
+
+    Every device when no trajectory meets (14c)-(14d). An empty list proves nothing.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    tol : float
+        Evaluator tolerance.
+
+    Returns
+    -------
+    list of int
+    """
+    if not trajectory_possible(scenario, tol):
+        return list(range(scenario.K))
+    return _short_devices(scenario, certified_bits_upper(scenario, tol), tol)
+
+
+def certified_min_value(scenario: Scenario, name: str, tol: float = FEASIBILITY_TOL
+                        ) -> float | None:
+    """Smallest ``p_max`` or ``T`` at which the certified bound no longer proves infeasibility.
+
+    The bound grows with P_max and with T (both scale the energy budget; T also the slot
+    time), so below the returned value the scenario is certified infeasible: it is a proved
+    LOWER bound on the feasible P_max (W) or T (s). Solver-free (bisection on the bound).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    name : {"p_max", "T"}
+    tol : float
+
+    Returns
+    -------
+    float or None
+        None when no trajectory meets (14c)-(14d) (no value of P_max or T helps).
+    """
+    if name not in ("p_max", "T"):
+        raise ValueError(f"name {name!r} must be 'p_max' or 'T'")
+    if not trajectory_possible(scenario, tol):
+        return None
+
+    def proves_infeasible(value: float) -> bool:
+        changed = scenario.replace(**{name: value})
+        return bool(_short_devices(changed, certified_bits_upper(changed, tol), tol))
+
+    current = float(getattr(scenario, name))
+    if not proves_infeasible(current):
+        lo, hi = 0.0, current
+    else:
+        lo, hi = current, 2.0 * current
+        for _ in range(_CERTIFIED_MAX_DOUBLINGS):
+            if not proves_infeasible(hi):
+                break
+            lo, hi = hi, 2.0 * hi
+        else:
+            return float(lo)  # still proved infeasible at 2^64 x the value: lo is a bound
+    for _ in range(_CERTIFIED_BISECTION_STEPS):
+        mid = 0.5 * (lo + hi)
+        if mid <= lo or mid >= hi:
+            break
+        if mid > 0 and proves_infeasible(mid):
+            lo = mid
+        else:
+            hi = mid
+    return float(lo) if lo > 0 else 0.0
+
+
+# --------------------------------------------------------------------------- the diagnosis
+@dataclass
+class Diagnosis:
+    """What is known about the feasibility of a scenario (certified vs verified numbers).
+
+    Attributes
+    ----------
+    devices_short : list of int
+        Devices (0-based) that cannot meet their demand R_k: the certified ones if any;
+        otherwise those below R_k at the best verified point (not proved).
+    certified_bits_upper : ndarray, shape (K,)
+        Certified upper bound on each device's bits, bit.
+    achievable_fraction : float
+        Common max-min fraction of R reached at an evaluator-verified point (lower bound;
+        0.0 if none found, 1.0 if the scenario itself was solved).
+    per_device_upper_fraction : ndarray, shape (K,)
+        min(1, certified_bits_upper / R) (certified upper bound per device).
+    min_p_max : float or None
+        Smallest P_max found (W) at which a solve is verified feasible (None: not searched,
+        not needed, or not found cheaply).
+    min_T : float or None
+        Same for the total hover time T, s.
+    certified : bool
+        True when infeasibility of the scenario is PROVED (bound < R, or no trajectory).
+    message : str
+        One or two lines for humans.
+    upper_fraction : float
+        Certified upper bound on the common fraction, min_k per_device_upper_fraction.
+    achieved_fraction_per_device : ndarray, shape (K,)
+        bits_k / R_k (capped at 1) of the best verified point (zeros if none).
+    min_p_max_lower, min_T_lower : float or None
+        Certified lower bounds on the P_max (W) and T (s) any feasible scenario needs.
+    trajectory_possible : bool
+        False when no trajectory meets (14c)-(14d).
+    solves : int
+        Solver calls made.
+    attempts : list of dict
+        Each solver call: what, value, status, feasible.
+    best : casadi_uav.Solution or None
+        The best verified point (demands scaled to its fraction); not in :meth:`to_dict`.
+    """
+
+    devices_short: list
+    certified_bits_upper: np.ndarray
+    achievable_fraction: float
+    per_device_upper_fraction: np.ndarray
+    min_p_max: float | None
+    min_T: float | None
+    certified: bool
+    message: str
+    upper_fraction: float = 1.0
+    achieved_fraction_per_device: np.ndarray | None = None
+    min_p_max_lower: float | None = None
+    min_T_lower: float | None = None
+    trajectory_possible: bool = True
+    solves: int = 0
+    attempts: list = field(default_factory=list)
+    best: Any = field(default=None, repr=False)
+
+    @property
+    def feasible(self) -> bool:
+        """True when a verified point meets every demand (achievable fraction 1)."""
+        return self.achievable_fraction >= 1.0
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict (every field except ``best``)."""
+        def arr(v):
+            return None if v is None else [float(x) for x in np.asarray(v, float)]
+
+        return {
+            "devices_short": [int(k) for k in self.devices_short],
+            "certified_bits_upper": arr(self.certified_bits_upper),
+            "achievable_fraction": float(self.achievable_fraction),
+            "per_device_upper_fraction": arr(self.per_device_upper_fraction),
+            "min_p_max": None if self.min_p_max is None else float(self.min_p_max),
+            "min_T": None if self.min_T is None else float(self.min_T),
+            "certified": bool(self.certified),
+            "message": self.message,
+            "upper_fraction": float(self.upper_fraction),
+            "achieved_fraction_per_device": arr(self.achieved_fraction_per_device),
+            "min_p_max_lower": None if self.min_p_max_lower is None
+            else float(self.min_p_max_lower),
+            "min_T_lower": None if self.min_T_lower is None else float(self.min_T_lower),
+            "trajectory_possible": bool(self.trajectory_possible),
+            "solves": int(self.solves),
+            "attempts": list(self.attempts),
+        }
+
+
+def _fmt_list(values) -> str:
+    return ", ".join(f"{v:.4g}" for v in values)
+
+
+def diagnosis_message(scenario: Scenario, d: Diagnosis) -> str:
+    """One or two lines for humans: what is proved, what is verified."""
+    if not d.trajectory_possible:
+        distance = float(np.linalg.norm(scenario.q_end - scenario.q_start))
+        flights = scenario.N + 1
+        reach = flights * scenario.v_max * scenario.t_move
+        need = distance / (flights * scenario.t_move)
+        return (f"Infeasible (certified): q_ui -> q_uf is {distance:.4g} m but N + 1 = "
+                f"{flights} flights of t_move = {scenario.t_move:.4g} s at v_max = "
+                f"{scenario.v_max:.4g} m/s cover at most {reach:.4g} m; needs "
+                f"v_max >= {need:.4g} m/s (14d).")
+    if d.feasible:
+        return "Feasible: a verified point meets every demand R_k."
+    devices = d.devices_short
+    names = ", ".join(str(k + 1) for k in devices)  # k = 1..K as in the paper
+    if d.certified:
+        first = (f"Infeasible (certified): device(s) {names} can upload at most "
+                 f"{_fmt_list(d.certified_bits_upper[devices])} bit < R = "
+                 f"{_fmt_list(scenario.R[devices])} bit (energy / path-loss bound).")
+    else:
+        first = (f"No feasible point found (infeasibility NOT proved: certified bounds "
+                 f"{_fmt_list(d.certified_bits_upper)} bit >= R); short at the best point: "
+                 f"device(s) {names or 'none'}.")
+    second = (f"Common fraction of R: {d.achievable_fraction:.4g} achieved (verified), "
+              f"<= {d.upper_fraction:.4g} (certified)")
+    if d.min_p_max is not None:
+        second += f"; feasible with P_max = {d.min_p_max:.4g} W"
+    elif d.min_p_max_lower is not None:
+        second += f"; P_max must be >= {d.min_p_max_lower:.4g} W"
+    if d.min_T is not None:
+        second += f"; feasible with T = {d.min_T:.4g} s"
+    elif d.min_T_lower is not None:
+        second += f"; T must be >= {d.min_T_lower:.4g} s"
+    return first + "\n" + second + "."
+
+
+
+
+def certified_infeasible(scenario: Scenario, tol: float = FEASIBILITY_TOL) -> bool:
+    """True when (14) is PROVED infeasible without a solver (cheap: one eigen-solve per slot).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    tol : float
+        Evaluator tolerance delta (units of ``model.VIOLATION_UNITS``).
+
+    Returns
+    -------
+    bool
+        No trajectory meets (14c)-(14d), or some certified bit bound is below R_k (1 - tol).
+    """
+    return bool(certified_short_devices(scenario, tol))
+
+
+def certified_diagnosis(scenario: Scenario, tol: float = FEASIBILITY_TOL) -> Diagnosis:
+    """The solver-free part of a diagnosis: certified bounds only, no verified numbers.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    tol : float
+        Evaluator tolerance.
+
+    Returns
+    -------
+    Diagnosis
+        ``achievable_fraction`` 0 (nothing verified), ``solves`` 0; ``certified`` tells
+        whether infeasibility is proved.
+    """
+    K = scenario.K
+    possible = trajectory_possible(scenario, tol)
+    bound = certified_bits_upper(scenario, tol)
+    per_upper = np.minimum(1.0, bound / scenario.R)
+    short = _short_devices(scenario, bound, tol) if possible else list(range(K))
+    diagnosis = Diagnosis(
+        devices_short=short, certified_bits_upper=bound, achievable_fraction=0.0,
+        per_device_upper_fraction=per_upper, min_p_max=None, min_T=None,
+        certified=bool(short) or not possible, message="",
+        upper_fraction=float(np.min(per_upper)), achieved_fraction_per_device=np.zeros(K),
+        trajectory_possible=possible)
+    diagnosis.message = diagnosis_message(scenario, diagnosis)
+    return diagnosis

@@ -1,0 +1,238 @@
+"""Exact sparse derivatives of the joint NLP, assembled from the mapped slot Functions.
+
+IPOPT gets the constraint Jacobian and the Hessian of the Lagrangian explicitly (``jac_g``,
+``hess_lag``; docs/formulation.md, section 2.5). Both are the same derivatives CasADi's AD
+gives (``tests/test_joint.py::test_custom_derivatives_match_casadi_ad``), built from
+
+* the exact symbolic per-slot Jacobian and Hessian of the SX slot function (quadratic forms
+  held fixed: they enter the outputs linearly, with constant coefficients);
+* the quadratic forms trace(E_k X) = trace(S^T E_k S): Jacobian 2 E_k S from the dense
+  products S^T E_k, Hessian blocks I_M (x) 2 sum_k mu_k E_k;
+* the constant +-1 of the running states and the analytic propulsion/speed terms in q,
+
+mapped over the slots and scattered into the global sparse matrices by constant selection
+matrices (:func:`assembly`), so the cost of building stays linear in N.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from .factor import factor_positions
+from .structure import Layout, SlotFunctions, SymbolicNLP
+
+__all__ = ["assembly", "constraint_jacobian", "lagrangian_hessian"]
+
+
+def assembly(n_rows: int, n_cols: int, rows: np.ndarray, cols: np.ndarray, src: np.ndarray,
+             n_src: int, vals: np.ndarray) -> tuple[ca.Sparsity, ca.DM]:
+    """Sparse matrix assembly: entry e of the result at (rows[e], cols[e]) receives
+    vals[e] * source[src[e]] (duplicates summed).
+
+    Parameters
+    ----------
+    n_rows, n_cols : int
+        Shape of the result.
+    rows, cols, src : ndarray of int
+        Position and source index of each contribution.
+    n_src : int
+        Length of the source vector.
+    vals : ndarray
+        Constant factor of each contribution.
+
+    Returns
+    -------
+    sparsity : casadi.Sparsity
+        Sparsity of the result.
+    selection : casadi.DM, shape (nnz, n_src)
+        The result's nonzeros (CasADi column-major order) are ``selection @ source``.
+    """
+    rows = np.asarray(rows, np.int64)
+    cols = np.asarray(cols, np.int64)
+    keys = cols * n_rows + rows
+    uniq, inverse = np.unique(keys, return_inverse=True)
+    sp = ca.Sparsity.triplet(n_rows, n_cols, (uniq % n_rows).tolist(),
+                             (uniq // n_rows).tolist())
+    # Sum duplicate (position, source) pairs before building the selection matrix.
+    pair = inverse.astype(np.int64) * n_src + np.asarray(src, np.int64)
+    pair_u, pair_inv = np.unique(pair, return_inverse=True)
+    pair_vals = np.bincount(pair_inv, weights=np.asarray(vals, float))
+    selection = ca.DM.triplet((pair_u // n_src).tolist(), (pair_u % n_src).tolist(),
+                              ca.DM(pair_vals), int(uniq.size), int(n_src))
+    return sp, selection
+
+
+class _Indices:
+    """Global indices of the slot variables and slot outputs, per slot."""
+
+    def __init__(self, formulation, layout: Layout) -> None:
+        N = layout.N
+        cols_n = np.arange(N)
+        xs, gs = layout.x_slices, layout.g_slices
+        self.z = np.vstack([np.arange(xs[b.name].start, xs[b.name].stop).reshape(
+            b.rows, N, order="F") for b in layout.slot_blocks])  # (n_z, N)
+        c_rows = []
+        for o in layout.outputs:
+            k = np.arange(o.rows)[:, None]
+            if o.kind == "sum":
+                c_rows.append(np.repeat(gs[o.name].start + k, N, axis=1))
+            else:
+                c_rows.append(gs[o.name].start + o.rows * cols_n[None, :] + k)
+        self.c = np.vstack(c_rows)  # (n_c, N) global row of slot output i at slot n
+        # slot output row of each quadratic form (its lifting row)
+        self.form_row = np.empty(formulation.n_forms, np.int64)
+        for o in layout.outputs:
+            if o.kind == "lifting":
+                start, stop = o.forms
+                self.form_row[start:stop] = layout.c_offset(o.name) + np.arange(o.rows)
+        positions = factor_positions(formulation.M, formulation.factor)
+        self.positions = positions
+        self.s_offset = layout.z_offset("S")
+        M = formulation.M
+        self.pos_i, self.pos_j = positions % (2 * M), positions // (2 * M)
+
+
+def constraint_jacobian(formulation, layout: Layout, nlp: SymbolicNLP,
+                        fns: SlotFunctions) -> ca.Function:
+    """The Function (x, p) -> (g, jac_g) given to IPOPT as ``jac_g``."""
+    N, M, Q = layout.N, formulation.M, formulation.n_forms
+    idx = _Indices(formulation, layout)
+    xs = layout.x_slices
+    jac_map = fns.jac.map(N)(nlp.z, nlp.slot_par, nlp.glob)
+    jsp = fns.jac.sparsity_out(0)
+    jr, jc = (np.array(v) for v in jsp.get_triplet())
+    nnz_j = jr.size
+    rows = [idx.c[jr, :].T.ravel()]
+    cols = [idx.z[jc, :].T.ravel()]
+    src = [np.arange(nnz_j * N)]
+    vals = [np.ones(nnz_j * N)]
+    n_src = nnz_j * N
+    sources = [jac_map.nz[:], ca.MX.ones(1)]
+    one = n_src
+    n_src += 1
+    # running states: +1 at state[n], -1 at state[n-1]
+    for s in layout.states:
+        c_off = layout.c_offset(s.output)
+        s_rows = idx.c[c_off: c_off + s.rows, :]
+        s_index = np.arange(xs[s.name].start, xs[s.name].stop).reshape(s.rows, N, order="F")
+        rows += [s_rows.ravel(), s_rows[:, 1:].ravel()]
+        cols += [s_index.ravel(), s_index[:, :-1].ravel()]
+        src += [np.full(s.rows * N, one), np.full(s.rows * (N - 1), one)]
+        vals += [np.ones(s.rows * N), -np.ones(s.rows * (N - 1))]
+    # d (lifted - quad_k) / d S = -2 E_k S, from the products S^T E_k: entry (j, 2M k + i)
+    # of a slot's block is (E_k S)[i, j].
+    positions = idx.positions
+    n_prod = M * 2 * M * Q  # products per slot
+    forms = np.arange(Q)
+    local = ((2 * M * forms[:, None] + idx.pos_i[None, :]) * M + idx.pos_j[None, :])  # (Q, n_s)
+    for n in range(N):
+        rows.append(np.repeat(idx.c[idx.form_row, n], positions.size))
+        cols.append(np.tile(idx.z[idx.s_offset + np.arange(positions.size), n], Q))
+        src.append(n_src + n * n_prod + local.ravel())
+        vals.append(np.full(local.size, -2.0))
+    sources.append(nlp.products.nz[:])
+    n_src += n_prod * N
+    if not layout.fixed:
+        q_index = idx.z[:2, :]  # (2, N)
+        flights = np.arange(N + 1)
+        speed_rows = layout.g_slices["speed"].start + flights
+        for coord in range(2):
+            ahead = flights < N  # d speed_i / d q[i]
+            behind = flights >= 1  # d speed_i / d q[i-1]
+            rows += [speed_rows[ahead], speed_rows[behind]]
+            cols += [q_index[coord, flights[ahead]], q_index[coord, flights[behind] - 1]]
+            src += [n_src + 2 * flights[ahead] + coord, n_src + 2 * flights[behind] + coord]
+            vals += [np.ones(ahead.sum()), -np.ones(behind.sum())]
+        sources.append(ca.vec(2.0 * nlp.step * nlp.speed_scale))
+        n_src += 2 * (N + 1)
+    jac_sp, jac_sel = assembly(layout.ng, layout.nx, np.concatenate(rows), np.concatenate(cols),
+                               np.concatenate(src), n_src, np.concatenate(vals))
+    jac = ca.MX(jac_sp, ca.mtimes(jac_sel, ca.vertcat(*sources)))
+    return ca.Function("nlp_jac_g", [nlp.x, nlp.p], [nlp.g, jac], ["x", "p"],
+                       ["g", "jac_g_x"])
+
+
+def lagrangian_hessian(formulation, layout: Layout, nlp: SymbolicNLP, fns: SlotFunctions,
+                       table) -> ca.Function:
+    """The Function (x, p, lam_f, lam_g) -> triu(Hessian of the Lagrangian) (``hess_lag``)."""
+    N, M = layout.N, formulation.M
+    idx = _Indices(formulation, layout)
+    gs = layout.g_slices
+    lam_f = ca.MX.sym("lam_f")
+    lam_g = ca.MX.sym("lam_g", layout.ng)
+    per_slot = {}
+    weights = []
+    for o in layout.outputs:
+        lam = lam_g[gs[o.name]]
+        if o.kind == "sum":
+            per_slot[o.name] = ca.repmat(lam, 1, N)
+        else:
+            per_slot[o.name] = ca.reshape(lam, o.rows, N)
+        weights.append(per_slot[o.name])
+    weights.append(ca.repmat(lam_f, 1, N))
+    hess_map = fns.hess.map(N)(nlp.z, nlp.slot_par, nlp.glob, ca.vertcat(*weights))
+    hsp = fns.hess.sparsity_out(0)
+    hr, hc = (np.array(v) for v in hsp.get_triplet())
+    nnz_h = hr.size
+    h_rows = idx.z[hr, :].T.ravel()
+    h_cols = idx.z[hc, :].T.ravel()
+    keep = h_rows <= h_cols
+    rows = [h_rows[keep]]
+    cols = [h_cols[keep]]
+    src = [np.arange(nnz_h * N)[keep]]
+    vals = [np.ones(int(keep.sum()))]
+    n_src = nnz_h * N
+    sources = [hess_map.nz[:]]
+    # S block of the quadratic forms: the Lagrangian holds -sum_k mu_k quad_k (mu_k the
+    # multiplier of quad_k's lifting row), whose Hessian in column j of S is -2 A,
+    # A = sum_k mu_k E_k (the same A for all j).
+    mu = []
+    for o in layout.outputs:
+        if o.kind == "lifting":
+            mu.append((o.forms[0], per_slot[o.name]))
+    mu = ca.vertcat(*[m for _, m in sorted(mu, key=lambda item: item[0])])
+    weighted = fns.quad_hess.map(N)(mu, nlp.forms)
+    n_emb = (2 * M) ** 2
+    positions = idx.positions
+    pos_i, pos_j = idx.pos_i, idx.pos_j
+    pairs = [(a, b) for a in range(positions.size) for b in range(positions.size)
+             if pos_j[a] == pos_j[b] and a <= b]  # same column of S, upper triangle
+    pa = np.array([a for a, _ in pairs])
+    pb = np.array([b for _, b in pairs])
+    local = pos_i[pa] + 2 * M * pos_i[pb]  # entry (i_a, i_b) of A, column-major
+    for n in range(N):
+        ga = idx.z[idx.s_offset + pa, n]
+        gb = idx.z[idx.s_offset + pb, n]
+        rows.append(np.minimum(ga, gb))
+        cols.append(np.maximum(ga, gb))
+        src.append(n_src + n * n_emb + local)
+        vals.append(np.full(local.size, -2.0))
+    sources.append(weighted.nz[:])
+    n_src += n_emb * N
+    if not layout.fixed:
+        # flight i joins q[i-1] and q[i]; Hessian of c_i/2 ||q[i] - q[i-1]||^2 with
+        # c_i = 2 (lam_f tau / t^2 + lam_speed_i / (V_max t)^2)
+        q_index = idx.z[:2, :]
+        flights = np.arange(N + 1)
+        for coord in range(2):
+            ahead = flights < N
+            behind = flights >= 1
+            both = ahead & behind
+            a_idx = q_index[coord, flights[behind] - 1]
+            b_idx = q_index[coord, flights[ahead]]
+            rows += [b_idx, a_idx, q_index[coord, flights[both] - 1]]
+            cols += [b_idx, a_idx, q_index[coord, flights[both]]]
+            src += [n_src + flights[ahead], n_src + flights[behind], n_src + flights[both]]
+            vals += [np.ones(ahead.sum()), np.ones(behind.sum()), -np.ones(both.sum())]
+        sym = table.symbols
+        lam_speed = lam_g[gs["speed"]]
+        sources.append(2.0 * (lam_f * sym["tau"] / sym["t_move"] ** 2
+                              + lam_speed * nlp.speed_scale))
+        n_src += N + 1
+    hess_sp, hess_sel = assembly(layout.nx, layout.nx, np.concatenate(rows),
+                                 np.concatenate(cols), np.concatenate(src), n_src,
+                                 np.concatenate(vals))
+    hess = ca.MX(hess_sp, ca.mtimes(hess_sel, ca.vertcat(*sources)))
+    return ca.Function("nlp_hess_l", [nlp.x, nlp.p, lam_f, lam_g], [hess],
+                       ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])

@@ -1,0 +1,233 @@
+"""Problem (14) of the paper, one hover slot at a time: the full-duplex formulation.
+
+The physics of one slot n (docs/formulation.md, section 2.3), with the lifted scalars
+y_k = trace(D_k X) / c_k (interference-to-noise ratio of (9)) and w_k = trace(G_k X)
+(received RF power before path loss, (11)):
+
+* path gain (1):          r_k = 1 / (L^2 + ||q - q_k||^2);
+* SINR (9):               P_k r_k g_k / (c_k (1 + y_k));
+* (14a), summed:          sum_n (T/N) B log2(1 + SINR_k[n]) / R_k >= 1;
+* lifting:                y_k - trace(D_k X) / c_k = 0,  w_k - trace(G_k X) = 0;
+* (14b), a state:         E_k[n] = E_k[n-1] + (T/N)(P_hp,k[n] - P_k[n]) >= 0, E_k[0] = 0,
+  with P_hp,k = eta r_k w_k (11);
+* (14d), P_max:           (1 + kappa) trace X / P_max <= 1 (13);
+* objective (14):         (T/N)(1 + kappa) trace X per slot (13), plus the propulsion (12)
+  and the speed rows (14c)-(14d) shared by every formulation
+  (:mod:`casadi_uav.joint.structure`).
+
+Every scenario number is an NLP parameter (:meth:`FullDuplex.parameters`). Deviations from the
+paper's print (harvested power read as eta r h^T W conj(h); (14b) as a state) are stated once
+in docs/formulation.md, section 6.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from ..channel import channel_coefficients, real_embedding
+from ..scenario import Scenario
+from .factor import covariance, default_factor, factor_of, factor_positions
+from .parameters import Parameter, ParameterTable
+from .structure import Block, Output, State
+
+__all__ = ["FullDuplex", "START_TRACE_X", "START_POWER", "Y_LOWER", "scenario_parameters"]
+
+#: Trace of each X[n] in the default start, W (V = 0 is degenerate: start full rank;
+#: measured best of several values, docs/performance.md, "Default start").
+START_TRACE_X = 0.01
+#: Device power of the default start, W.
+START_POWER = 0.01
+#: Lower bound of the lifted interference ratio y (> -1 keeps log(1 + SINR) defined; y >= 0 at
+#: any consistent point, so the bound is never active).
+Y_LOWER = -0.5
+
+
+def _coefficients(scenario: Scenario, context: dict) -> Any:
+    """Channel coefficients of a scenario, computed once per parameter vector."""
+    if "coefficients" not in context:
+        context["coefficients"] = channel_coefficients(scenario)
+    return context["coefficients"]
+
+
+def scenario_parameters(K: int, M: int, N: int, fixed: bool, forms) -> list[Parameter]:
+    """The parameter entries every formulation shares, with the slot's quadratic forms.
+
+    Parameters
+    ----------
+    K, M, N : int
+        Devices, antennas, slots.
+    fixed : bool
+        Fixed-trajectory mode: the trajectory is the slot parameter ``q_fixed`` (m).
+    forms : Parameter
+        The formulation's embedded quadratic-form matrices (first slot entry).
+
+    Returns
+    -------
+    list of Parameter
+    """
+
+    def scalar(name: str, unit: str, read) -> Parameter:
+        return Parameter(name, 1, "global", unit, lambda s, **c: [read(s)])
+
+    entries = [
+        forms,
+        Parameter("gain_over_noise", K, "slot", "g_k / c_k of (9), 1/W",
+                  lambda s, **c: (_coefficients(s, c["cache"]).gain
+                                  / _coefficients(s, c["cache"]).noise).T),
+    ]
+    if fixed:
+        entries.append(Parameter("q_fixed", 2, "slot", "fixed hover points q[n], m",
+                                 lambda s, **c: np.asarray(c["q_fixed"], float).T))
+    entries += [
+        Parameter("devices", 2 * K, "global", "device positions q_k (x, y per device), m",
+                  lambda s, **c: s.devices.T.reshape(-1, order="F")),
+        Parameter("R", K, "global", "demands R_k, bit", lambda s, **c: s.R),
+        scalar("dt", "slot time T / N, s", lambda s: s.slot_time),
+        scalar("B", "bandwidth, Hz", lambda s: s.B),
+        scalar("L2", "altitude squared L^2, m^2", lambda s: s.L**2),
+        scalar("eta", "harvesting efficiency (11)", lambda s: s.eta),
+        scalar("kappa", "transmit distortion (4)", lambda s: s.kappa),
+        scalar("tau", "propulsion coefficient (12), J s^2/m^2", lambda s: s.tau),
+        scalar("t_move", "moving time t, s", lambda s: s.t_move),
+        scalar("v_max", "speed limit V_max (14d), m/s", lambda s: s.v_max),
+        scalar("p_max", "WPT power limit P_max (14d), W", lambda s: s.p_max),
+        Parameter("q_start", 2, "global", "start q_ui (14c), m", lambda s, **c: s.q_start),
+        Parameter("q_end", 2, "global", "end q_uf (14c), m", lambda s, **c: s.q_end),
+    ]
+    return entries
+
+
+class FullDuplex:
+    """The paper's model: the UAV charges and receives at the same time in every slot.
+
+    Parameters
+    ----------
+    K, M, N : int
+        Devices, antennas, slots.
+    fixed : bool
+        Fixed-trajectory mode (q is a parameter).
+    factor : {"full", "triangular"}, optional
+        Parametrisation of X[n] (:mod:`casadi_uav.joint.factor`); default by N.
+    """
+
+    name = "full-duplex"
+
+    def __init__(self, K: int, M: int, N: int, fixed: bool, factor: str | None = None) -> None:
+        self.K, self.M, self.N, self.fixed = int(K), int(M), int(N), bool(fixed)
+        self.factor = default_factor(self.N) if factor is None else str(factor)
+        self.n_s = int(factor_positions(self.M, self.factor).size)
+        K = self.K
+        self.n_forms = 2 * K  # D_k / c_k (9), then G_k (11)
+        self.blocks = [Block("P", K, 0.0), Block("S", self.n_s), Block("y", K, Y_LOWER),
+                       Block("w", K)]
+        self.states = [State("E", K, output="energy", lower=0.0)]
+        inf = math.inf
+        self.outputs = [
+            Output("bits", K, "sum", 1.0, inf),  # (14a) / R_k
+            Output("interference", K, "lifting", forms=(0, K)),  # y - tr(D X)/c
+            Output("harvest", K, "lifting", forms=(K, 2 * K)),  # w - tr(G X)
+            Output("energy", K, "state"),  # (14b): loss of E per slot
+            Output("p_max", 1, "slot", -inf, 1.0),  # (14d)
+        ]
+        #: Lifted variable of each lifting output.
+        self.lifted = {"interference": "y", "harvest": "w"}
+
+    # ------------------------------------------------------------- parameters
+    def parameters(self) -> ParameterTable:
+        """The named parameter table of this shape (:mod:`casadi_uav.joint.parameters`)."""
+        K, M, N = self.K, self.M, self.N
+
+        def forms(s: Scenario, **c: Any) -> np.ndarray:
+            coef = _coefficients(s, c["cache"])
+            D = coef.interference / coef.noise[:, :, None, None]
+            D_emb = real_embedding(D).reshape(N, K, (2 * M) ** 2, order="C")
+            G_emb = real_embedding(coef.harvest).reshape(N, K, (2 * M) ** 2, order="C")
+            # real_embedding is symmetric, so row- vs column-major flattening agree.
+            return np.concatenate([D_emb.reshape(N, -1), G_emb.reshape(N, -1)], axis=1).T
+
+        entry = Parameter("forms", 2 * K * (2 * M) ** 2, "slot",
+                          "embedded D_k / c_k (9) and G_k (11) per device, 1/W and 1", forms)
+        return ParameterTable(scenario_parameters(K, M, N, self.fixed, entry), N)
+
+    # ------------------------------------------------------------- physics
+    def slot_physics(self, v: dict, quad: ca.SX, par: dict) -> dict:
+        """One slot's outputs (module docstring) from its variables ``v``, its quadratic
+        forms ``quad`` = [trace(D_k X) / c_k, trace(G_k X)] and its parameters ``par``."""
+        K = self.K
+        q, P, s, y, w = v["q"], v["P"], v["S"], v["y"], v["w"]
+        devices = ca.reshape(par["devices"], 2, K)
+        diff = ca.repmat(q, 1, K) - devices
+        r = 1.0 / (par["L2"] + ca.sum1(diff**2).T)  # path gain (1)
+        sinr = P * r * par["gain_over_noise"] / (1.0 + y)  # SINR (9): denominator c (1 + y)
+        rate = ca.log(1.0 + sinr) / math.log(2.0)  # log2(1 + SINR)
+        harvested = par["eta"] * r * w  # P_hp (11), W
+        trace_x = ca.sumsqr(s)  # trace(V V^H) = ||S||_F^2
+        wpt = (1.0 + par["kappa"]) * trace_x  # P_wpt (13), W
+        dt = par["dt"]
+        return {
+            "bits": dt * par["B"] * rate / par["R"],
+            "interference": y - quad[:K],
+            "harvest": w - quad[K:],
+            "energy": -dt * (harvested - P),
+            "p_max": wpt / par["p_max"],
+            "objective": dt * wpt,
+            "diagnostics": {"rate": rate, "harvested": harvested, "trace_x": trace_x},
+        }
+
+    def objective(self, sym: dict, S: ca.MX) -> ca.MX:
+        """WPT energy (T/N)(1 + kappa) sum_n trace X[n] of (13)-(14), written in S, J."""
+        return sym["dt"] * (1.0 + sym["kappa"]) * ca.sumsqr(S)
+
+    # ------------------------------------------------------------- decisions
+    def encode(self, scenario: Scenario, q: np.ndarray, P: np.ndarray, X: np.ndarray,
+               jitter: float = 0.0) -> dict[str, np.ndarray]:
+        """Blocks (rows, N) of a decision (q, P, X), with consistent lifted y, w and E.
+
+        Parameters
+        ----------
+        scenario : Scenario
+        q : ndarray, shape (N, 2)
+            Hover points, m.
+        P : ndarray, shape (N, K)
+            Device powers, W (negative entries are clipped to 0).
+        X : ndarray of complex, shape (N, M, M)
+            Covariances, W.
+        jitter : float
+            If > 0, slots with trace X < jitter get a small full-rank factor with
+            trace X = jitter W (V = 0 is a degenerate point of X = V V^H).
+
+        Returns
+        -------
+        dict of str to ndarray
+        """
+        M = self.M
+        q = np.asarray(q, float)
+        P = np.maximum(np.asarray(P, float), 0.0)
+        X = np.array(X, complex)
+        if jitter > 0:
+            tr = np.real(np.einsum("nii->n", X))
+            for n in np.flatnonzero(tr < jitter):
+                X[n] = X[n] + (jitter / M) * np.eye(M)
+        s = factor_of(X, self.factor)
+        coef = channel_coefficients(scenario)
+        y = (np.real(np.einsum("nkij,nji->nk", coef.interference, X)) / coef.noise).T
+        w = np.real(np.einsum("nkij,nji->nk", coef.harvest, X)).T
+        r = 1.0 / (scenario.L**2 + np.sum((q[:, None, :] - scenario.devices[None]) ** 2, -1))
+        harvested = scenario.eta * r * w.T
+        E = np.cumsum(scenario.slot_time * (harvested - P), axis=0).T
+        E = np.maximum(E, 0.0)
+        return {"q": q.T, "P": P.T, "S": s, "y": y, "w": w, "E": E}
+
+    def decode(self, blocks: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """The decision (P (N, K), W; X (N, M, M), W) of named primal blocks."""
+        return {"P": np.maximum(blocks["P"].T, 0.0),
+                "X": covariance(blocks["S"], self.M, self.factor)}
+
+    def default_decision(self) -> dict[str, np.ndarray]:
+        """The default start's P and X: X[n] = (START_TRACE_X / M) I, P = START_POWER."""
+        X = np.repeat((START_TRACE_X / self.M) * np.eye(self.M)[None], self.N, axis=0)
+        return {"P": np.full((self.N, self.K), START_POWER), "X": X.astype(complex)}

@@ -1,0 +1,126 @@
+"""One ordered table of the NLP parameters: it yields both the CasADi symbols and the vector p.
+
+Every number of a scenario enters the joint NLP as a parameter, so one built solver serves
+every scenario of its shape (docs/formulation.md, section 2.6). A :class:`Parameter` names
+one entry, its shape, unit and how to read its value from a scenario; a
+:class:`ParameterTable` lays the entries out in order. The same table gives
+
+* the symbols: ``table.symbols[name]`` (MX, shape (rows, cols)) and ``table.p`` (their
+  concatenation, the ``p`` of ``nlpsol``);
+* the numeric vector: ``table.vector(scenario, **context)`` in exactly that order.
+
+Entries of kind ``"slot"`` have one column per slot (their symbols are (rows, N)); entries
+of kind ``"global"`` are shared by every slot.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from ..scenario import Scenario
+
+__all__ = ["Parameter", "ParameterTable"]
+
+ValueFn = Callable[..., Any]
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One named block of the NLP parameter vector.
+
+    Attributes
+    ----------
+    name : str
+        Symbol name, e.g. ``"dt"``.
+    rows : int
+        Rows of the block (per slot for ``kind == "slot"``).
+    kind : {"slot", "global"}
+        ``"slot"``: one column per slot; ``"global"``: one column.
+    unit : str
+        Unit and meaning, for humans.
+    value : callable
+        ``value(scenario, **context)`` -> array of shape (rows,) for a global entry or
+        (rows, N) for a slot entry.
+    """
+
+    name: str
+    rows: int
+    kind: str
+    unit: str
+    value: ValueFn
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("slot", "global"):
+            raise ValueError(f"parameter {self.name}: kind {self.kind!r} must be 'slot' or "
+                             "'global'")
+
+
+class ParameterTable:
+    """The ordered parameter entries of one NLP shape.
+
+    Parameters
+    ----------
+    entries : sequence of Parameter
+        In the order of the vector p.
+    N : int
+        Number of slots (columns of the slot entries).
+    """
+
+    def __init__(self, entries: Sequence[Parameter], N: int) -> None:
+        names = [e.name for e in entries]
+        if len(set(names)) != len(names):
+            raise ValueError(f"duplicate parameter names in {names}")
+        self.entries = tuple(entries)
+        self.N = int(N)
+        self.symbols: dict[str, ca.MX] = {
+            e.name: ca.MX.sym(e.name, e.rows, self.N if e.kind == "slot" else 1)
+            for e in self.entries}
+        self.p = ca.veccat(*[ca.vec(self.symbols[e.name]) for e in self.entries])
+
+    def names(self, kind: str) -> list[str]:
+        """Names of the entries of one kind, in table order."""
+        return [e.name for e in self.entries if e.kind == kind]
+
+    def rows(self, kind: str) -> int:
+        """Total rows of the entries of one kind (per slot for ``"slot"``)."""
+        return sum(e.rows for e in self.entries if e.kind == kind)
+
+    def stacked(self, kind: str) -> ca.MX:
+        """The symbols of one kind stacked vertically ((rows, N) or (rows, 1))."""
+        return ca.vertcat(*[self.symbols[name] for name in self.names(kind)])
+
+    def split(self, kind: str, column: Any) -> dict[str, Any]:
+        """Split a stacked column (SX or MX) of one kind into named pieces."""
+        out, start = {}, 0
+        for e in self.entries:
+            if e.kind == kind:
+                out[e.name] = column[start: start + e.rows]
+                start += e.rows
+        return out
+
+    def vector(self, scenario: Scenario, **context: Any) -> np.ndarray:
+        """The numeric parameter vector p of a scenario, in table order.
+
+        Parameters
+        ----------
+        scenario : Scenario
+        **context
+            Extra inputs of the value functions (e.g. ``q_fixed``).
+
+        Returns
+        -------
+        ndarray, shape (size of p,)
+        """
+        parts = []
+        for e in self.entries:
+            value = np.asarray(e.value(scenario, **context), float)
+            shape = (e.rows, self.N) if e.kind == "slot" else (e.rows,)
+            if value.shape != shape and not (e.kind == "global" and value.size == e.rows):
+                raise ValueError(f"parameter {e.name} has shape {value.shape}, expected {shape}")
+            parts.append(value.reshape(-1, order="F"))
+        return np.concatenate(parts)

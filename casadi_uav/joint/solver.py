@@ -1,0 +1,341 @@
+"""Build, cache and run the joint NLP: one ``nlpsol`` per shape, reused for every scenario.
+
+:class:`JointNLP` builds the NLP of a formulation (:mod:`casadi_uav.joint.formulation`) over
+its slots once per shape (K, M, N, mode, factor, IPOPT options); every scenario number enters
+through the parameter vector p (:mod:`casadi_uav.joint.parameters`). The warm-start variant
+(IPOPT's ``warm_start_init_point``) is a second solver, built on first use. :func:`get_solver`
+caches the instances; CasADi solver objects are not thread-safe, so builds and solves take
+one process-wide lock (:data:`SOLVE_LOCK`).
+
+:meth:`JointNLP.run` is one IPOPT call. It returns a :class:`casadi_uav.Solution`, whose
+status the verdict derives (converged = IPOPT's ``success`` with a finite point); an IPOPT
+stop caused by Ctrl-C is raised as ``KeyboardInterrupt``, never reported as a result.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from ..scenario import Scenario
+from ..solution import Solution
+from .derivatives import constraint_jacobian, lagrangian_hessian
+from .factor import numerical_rank
+from .formulation import FullDuplex
+from .structure import Layout, slot_functions, symbolic_nlp
+
+__all__ = ["JointNLP", "get_solver", "build_count", "casadi_expressions",
+           "DEFAULT_IPOPT_OPTIONS", "WARM_START_OPTIONS", "LARGE_NLP_IPOPT_OPTIONS",
+           "LARGE_NLP_VARIABLES", "SOLVE_LOCK", "FORMULATIONS"]
+
+#: IPOPT options of every solver (tight: results must pass the evaluator at 1e-6; the
+#: measurements behind each choice are in docs/performance.md, "IPOPT options").
+DEFAULT_IPOPT_OPTIONS: dict[str, Any] = {
+    "tol": 1e-9,
+    "constr_viol_tol": 1e-10,
+    "acceptable_iter": 0,  # never stop at an "acceptable" point
+    "max_iter": 3000,
+    "mu_strategy": "adaptive",
+    "honor_original_bounds": "yes",
+    "bound_relax_factor": 0.0,  # P >= 0 and E >= 0 are never relaxed
+    "fast_step_computation": "yes",
+    "print_level": 0,
+    "sb": "yes",
+}
+#: Extra IPOPT options of NLPs with at least LARGE_NLP_VARIABLES variables (MUMPS ordering
+#: QAMD; docs/performance.md, "IPOPT options").
+LARGE_NLP_IPOPT_OPTIONS: dict[str, Any] = {"mumps_pivot_order": 6}
+#: Smallest number of NLP variables that gets LARGE_NLP_IPOPT_OPTIONS.
+LARGE_NLP_VARIABLES = 8000
+#: Extra IPOPT options of the warm-start variant (need their own solver instance).
+WARM_START_OPTIONS: dict[str, Any] = {
+    "warm_start_init_point": "yes",
+    "warm_start_bound_push": 1e-9,
+    "warm_start_bound_frac": 1e-9,
+    "warm_start_mult_bound_push": 1e-9,
+    "warm_start_slack_bound_push": 1e-9,
+    "warm_start_slack_bound_frac": 1e-9,
+    "mu_init": 1e-8,
+}
+#: Formulations by name.
+FORMULATIONS = {FullDuplex.name: FullDuplex}
+#: Serialises solver construction and solves across threads (e.g. a multi-threaded Dask
+#: worker): CasADi solver objects and their stats are not thread-safe.
+SOLVE_LOCK = threading.RLock()
+#: IPOPT return statuses that mean the user interrupted the solve.
+_INTERRUPT_STATUSES = ("User_Requested_Stop",)
+
+_BUILD_COUNT = 0
+
+
+def build_count() -> int:
+    """Number of ``nlpsol`` instances built so far in this process (cold and warm)."""
+    return _BUILD_COUNT
+
+
+class JointNLP:
+    """The NLP of one formulation and shape, built once and reused for any scenario.
+
+    Parameters
+    ----------
+    K, M, N : int
+        Devices, antennas, slots.
+    fixed_trajectory : bool
+        If True, q is a parameter and only the slot variables are optimised (the
+        fixed-trajectory mode of the benchmarks).
+    ipopt_options : dict, optional
+        Overrides of :data:`DEFAULT_IPOPT_OPTIONS` (and, for NLPs with at least
+        :data:`LARGE_NLP_VARIABLES` variables, of :data:`LARGE_NLP_IPOPT_OPTIONS`).
+    factor : {"full", "triangular"}, optional
+        Parametrisation of X[n] (:mod:`casadi_uav.joint.factor`); default by N.
+    formulation : str
+        A key of :data:`FORMULATIONS` (default the paper's full-duplex model).
+
+    Attributes
+    ----------
+    formulation : object
+        The slot description (e.g. :class:`~casadi_uav.joint.formulation.FullDuplex`).
+    layout : Layout
+        Offsets of the blocks in x and g.
+    table : ParameterTable
+        The named parameter vector.
+    build_time : float
+        Wall time of building the cold-start solver, s.
+    warm_build_time : float
+        Wall time of building the warm-start solver (built on first use), s.
+    """
+
+    def __init__(self, K: int, M: int, N: int, fixed_trajectory: bool = False,
+                 ipopt_options: dict | None = None, factor: str | None = None,
+                 formulation: str = FullDuplex.name) -> None:
+        if formulation not in FORMULATIONS:
+            raise ValueError(f"unknown formulation {formulation!r}; use one of "
+                             f"{sorted(FORMULATIONS)}")
+        t0 = time.perf_counter()
+        form = FORMULATIONS[formulation](int(K), int(M), int(N), bool(fixed_trajectory), factor)
+        self.formulation = form
+        self.K, self.M, self.N = form.K, form.M, form.N
+        self.fixed_trajectory = form.fixed
+        self.factor = form.factor
+        self.layout = Layout(self.N, self.fixed_trajectory, form.blocks, form.states,
+                             form.outputs)
+        self.ipopt_options = dict(DEFAULT_IPOPT_OPTIONS)
+        if self.layout.nx >= LARGE_NLP_VARIABLES:
+            self.ipopt_options.update(LARGE_NLP_IPOPT_OPTIONS)
+        self.ipopt_options.update(ipopt_options or {})
+        self.table = form.parameters()
+        self.slot_functions = slot_functions(form, self.layout, self.table)
+        self.nlp = symbolic_nlp(form, self.layout, self.table, self.slot_functions)
+        self._jac_g = constraint_jacobian(form, self.layout, self.nlp, self.slot_functions)
+        self._hess_lag = lagrangian_hessian(form, self.layout, self.nlp, self.slot_functions,
+                                            self.table)
+        self.lbx, self.ubx, self.lbg, self.ubg = self.layout.bounds()
+        nlp = self.nlp
+        # Numerical evaluation of the CasADi expressions (cross-checks with the evaluator).
+        names = (["g", "f", "propulsion"] + [f"sum_{k}" for k in nlp.sums]
+                 + [f"state_{k}" for k in nlp.states] + list(nlp.diagnostics))
+        self._expr = ca.Function(
+            "expressions", [nlp.x, nlp.p],
+            [nlp.g, nlp.f, nlp.propulsion, *nlp.sums.values(), *nlp.states.values(),
+             *nlp.diagnostics.values()], ["x", "p"], names)
+        self._cold = self._make_solver(self.ipopt_options)
+        self.build_time = time.perf_counter() - t0
+        self._warm: ca.Function | None = None
+        self.warm_build_time = 0.0
+
+    # ------------------------------------------------------------- construction
+    def _make_solver(self, options: dict) -> ca.Function:
+        global _BUILD_COUNT
+        problem = {"x": self.nlp.x, "p": self.nlp.p, "f": self.nlp.f, "g": self.nlp.g}
+        opts = {"ipopt." + k: v for k, v in options.items()}
+        opts.update({"print_time": False, "record_time": True, "error_on_fail": False,
+                     "jac_g": self._jac_g, "hess_lag": self._hess_lag})
+        solver = ca.nlpsol("joint_nlp", "ipopt", problem, opts)
+        _BUILD_COUNT += 1
+        return solver
+
+    def _warm_solver(self) -> ca.Function:
+        with SOLVE_LOCK:
+            if self._warm is None:
+                t0 = time.perf_counter()
+                opts = dict(self.ipopt_options)
+                opts.update(WARM_START_OPTIONS)
+                self._warm = self._make_solver(opts)
+                self.warm_build_time = time.perf_counter() - t0
+            return self._warm
+
+    # ------------------------------------------------------------- data
+    def _check(self, scenario: Scenario) -> None:
+        if scenario.shape != (self.K, self.M, self.N):
+            raise ValueError(f"scenario shape {scenario.shape} does not match the solver's "
+                             f"(K, M, N) = {(self.K, self.M, self.N)}")
+
+    def parameters(self, scenario: Scenario, q: np.ndarray | None = None) -> np.ndarray:
+        """NLP parameter vector p of a scenario (and, in fixed mode, the trajectory q (N, 2))."""
+        self._check(scenario)
+        context: dict[str, Any] = {"cache": {}}
+        if self.fixed_trajectory:
+            if q is None:
+                raise ValueError("fixed-trajectory mode needs the trajectory q (N, 2)")
+            q = np.asarray(q, float)
+            if q.shape != (self.N, 2):
+                raise ValueError(f"q has shape {q.shape}, expected {(self.N, 2)}")
+            context["q_fixed"] = q
+        return self.table.vector(scenario, **context)
+
+    def encode(self, scenario: Scenario, q, P, X, jitter: float = 0.0) -> np.ndarray:
+        """Primal vector x of a decision (q, P, X), with consistent lifted values and states.
+
+        Parameters
+        ----------
+        jitter : float
+            If > 0, slots whose covariance has trace < jitter get a small full-rank factor
+            (V = 0 is a degenerate point of X = V V^H), W.
+        """
+        blocks = self.formulation.encode(scenario, q, P, X, jitter)
+        return self.layout.x_vector(blocks)
+
+    def decode(self, x: np.ndarray, q_fixed: np.ndarray | None = None):
+        """(q (N, 2), P (N, K), X (N, M, M)) from a primal vector x."""
+        blocks = self.layout.x_blocks(x)
+        q = np.array(q_fixed, float) if self.fixed_trajectory else blocks["q"].T
+        decision = self.formulation.decode(blocks)
+        return q, decision["P"], decision["X"]
+
+    def default_x0(self, scenario: Scenario, q0: np.ndarray) -> np.ndarray:
+        """Default start on trajectory q0: the formulation's default decision, lifted values
+        and states consistent (states clipped at their bounds)."""
+        start = self.formulation.default_decision()
+        return self.encode(scenario, q0, start["P"], start["X"])
+
+    # ------------------------------------------------------------- solve
+    def run(self, scenario: Scenario, x0: np.ndarray, *, q_fixed: np.ndarray | None = None,
+            lam_x0: np.ndarray | None = None, lam_g0: np.ndarray | None = None,
+            method: str = "joint", info: dict | None = None) -> Solution:
+        """One IPOPT solve from x0 (warm-start variant when multipliers are given).
+
+        Returns
+        -------
+        Solution
+            Converged when IPOPT reports success at a finite point; IPOPT's
+            ``return_status`` in ``solver_status``; primal/dual vectors in
+            ``info["nlp_x"]``, ``"nlp_lam_x"``, ``"nlp_lam_g"``; ``info["marginal_bit_cost"]``
+            (J/bit) and ``info["x_rank"]``; ``info["ipopt_wall_time"]`` (s, IPOPT call) and
+            ``info["callback_wall_time"]`` (s, of which in the NLP callbacks).
+
+        Raises
+        ------
+        KeyboardInterrupt
+            When IPOPT stopped because of Ctrl-C (it reports that as a status).
+        """
+        self._check(scenario)
+        p = self.parameters(scenario, q_fixed)
+        warm = lam_x0 is not None and lam_g0 is not None
+        solver = self._warm_solver() if warm else self._cold
+        args = {"x0": x0, "p": p, "lbx": self.lbx, "ubx": self.ubx,
+                "lbg": self.lbg, "ubg": self.ubg}
+        if warm:
+            args.update(lam_x0=lam_x0, lam_g0=lam_g0)
+        with SOLVE_LOCK:  # a CasADi solver is not thread-safe: one solve (+ stats) at a time
+            t0 = time.perf_counter()
+            out = solver(**args)
+            solve_time = time.perf_counter() - t0
+            stats = solver.stats()
+        return_status = str(stats.get("return_status", "unknown"))
+        if return_status in _INTERRUPT_STATUSES or "KeyboardInterrupt" in return_status:
+            raise KeyboardInterrupt(f"IPOPT stopped: {return_status}")
+        x = np.array(out["x"]).ravel()
+        lam_g = np.array(out["lam_g"]).ravel()
+        lam_x = np.array(out["lam_x"]).ravel()
+        finite = bool(np.all(np.isfinite(x)))
+        if finite:
+            q, P, X = self.decode(x, q_fixed)
+        else:  # a NaN start or evaluation error: report the start, never a solution
+            q, P, X = self.decode(np.nan_to_num(np.asarray(x0, float)), q_fixed)
+        gs = self.layout.g_slices
+        extra = dict(info or {})
+        extra.update(
+            nlp_x=x.tolist(), nlp_lam_x=lam_x.tolist(), nlp_lam_g=lam_g.tolist(),
+            fixed_trajectory=self.fixed_trajectory, warm_started=warm,
+            marginal_bit_cost=(-lam_g[gs["bits"]] / scenario.R).tolist(),
+            x_rank=numerical_rank(X),
+            ipopt_wall_time=float(stats.get("t_wall_total", math.nan)),
+            callback_wall_time=float(sum(v for k, v in stats.items()
+                                         if k.startswith("t_wall_nlp"))),
+        )
+        return Solution(scenario=scenario, method=method, q=q, P=P, X=X,
+                        converged=bool(stats.get("success", False)) and finite,
+                        solver_status=return_status,
+                        iterations=int(stats.get("iter_count", 0)),
+                        build_time=self.warm_build_time if warm else self.build_time,
+                        solve_time=solve_time, info=extra)
+
+    def expressions(self, scenario: Scenario, q, P, X) -> dict[str, Any]:
+        """The CasADi expressions evaluated numerically at (q, P, X) (for cross-checks).
+
+        Returns
+        -------
+        dict
+            ``bits`` (K,), bit; ``harvested`` (N, K), J per slot; ``energy`` and
+            ``propulsion_energy``, J; ``stored`` (N, K), J; ``lifting_residual``: the residual
+            of each lifting row (0 when the real-arithmetic expansion is right).
+        """
+        x = self.encode(scenario, q, P, X)
+        p = self.parameters(scenario, q if self.fixed_trajectory else None)
+        out = self._expr(x=x, p=p)
+        g = np.array(out["g"]).ravel()
+        gs = self.layout.g_slices
+        lifting = [o.name for o in self.layout.outputs if o.kind == "lifting"]
+        return {
+            "bits": np.array(out["sum_bits"]).ravel() * scenario.R,
+            "harvested": scenario.slot_time * np.array(out["harvested"]).T,
+            "energy": float(out["f"]),
+            "propulsion_energy": float(out["propulsion"]),
+            "stored": np.array(out["state_E"]).T,
+            "lifting_residual": {name: g[gs[name]] for name in lifting},
+        }
+
+
+# --------------------------------------------------------------------------- cache
+_CACHE: dict[tuple, JointNLP] = {}
+
+
+def get_solver(K: int, M: int, N: int, fixed_trajectory: bool = False, *,
+               ipopt_options: dict | None = None, factor: str | None = None,
+               formulation: str = FullDuplex.name) -> JointNLP:
+    """Cached :class:`JointNLP` (built once per shape, mode, options and factor).
+
+    Parameters
+    ----------
+    K, M, N : int
+    fixed_trajectory : bool
+    ipopt_options : dict, optional
+        Overrides of :data:`DEFAULT_IPOPT_OPTIONS` (part of the cache key).
+    factor : {"full", "triangular"}, optional
+    formulation : str
+        A key of :data:`FORMULATIONS`.
+
+    Returns
+    -------
+    JointNLP
+    """
+    options = tuple(sorted((str(k), repr(v)) for k, v in (ipopt_options or {}).items()))
+    key = (formulation, int(K), int(M), int(N), bool(fixed_trajectory), options, factor)
+    with SOLVE_LOCK:
+        if key not in _CACHE:
+            _CACHE[key] = JointNLP(K, M, N, fixed_trajectory, dict(ipopt_options or {}),
+                                   factor=factor, formulation=formulation)
+        return _CACHE[key]
+
+
+def casadi_expressions(scenario: Scenario, q, P, X) -> dict[str, Any]:
+    """Bits (K,), harvested energy per slot (N, K) (J) and total energy (J) from the CasADi
+    expressions of the joint NLP at (q, P, X), for cross-checks with
+    :func:`casadi_uav.evaluate` (see :meth:`JointNLP.expressions`)."""
+    nlp = get_solver(scenario.K, scenario.M, scenario.N, False)
+    return nlp.expressions(scenario, q, P, X)

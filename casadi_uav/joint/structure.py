@@ -1,0 +1,367 @@
+"""The stage structure every joint-NLP formulation shares (docs/formulation.md, section 2).
+
+A formulation (e.g. :class:`casadi_uav.joint.formulation.FullDuplex`) only describes one hover
+slot: its variables (:class:`Block`), its running states (:class:`State`), the rows it adds
+to the constraints (:class:`Output`) and their physics. This module turns that description
+into the NLP over N slots, the same way for every formulation:
+
+* x = [q (joint mode), the slot blocks, the states], each block (rows x N) column-major;
+* g = the outputs in order (an output of kind ``"sum"`` is summed over the slots into one
+  row per entry, the others give rows x N), then the N + 1 speed rows (14d) in joint mode;
+* a state s (e.g. the stored energy E of (14b)) obeys s[n] = s[n-1] - loss[n], s[0] = 0,
+  written as the equality rows s[n] - s[n-1] + loss[n] = 0 (kind ``"state"``);
+* an output of kind ``"lifting"`` is lifted - trace(E_k X) for the quadratic forms k it
+  names, computed from the factor S (:mod:`casadi_uav.joint.factor`) by one dense product;
+* the trajectory terms are shared: propulsion (12) in the objective and the speed rows
+  (14d), which couple neighbouring slots only.
+
+Per-slot expressions are CasADi Functions mapped over the N slots, so building stays cheap
+as N grows; the exact derivatives are assembled from them in
+:mod:`casadi_uav.joint.derivatives`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from .factor import factor_matrix
+
+__all__ = ["Block", "State", "Output", "Layout", "SlotFunctions", "slot_functions",
+           "SymbolicNLP", "symbolic_nlp"]
+
+INF = math.inf
+
+
+@dataclass(frozen=True)
+class Block:
+    """A per-slot variable block: ``rows`` entries in every slot, with simple bounds."""
+
+    name: str
+    rows: int
+    lower: float = -INF
+    upper: float = INF
+
+
+@dataclass(frozen=True)
+class State:
+    """A running state (rows per slot): state[n] = state[n-1] - output[n], state[0] = 0.
+
+    ``output`` names the slot :class:`Output` (kind ``"state"``) that is the loss per slot.
+    """
+
+    name: str
+    rows: int
+    output: str
+    lower: float = 0.0
+    upper: float = INF
+
+
+@dataclass(frozen=True)
+class Output:
+    """Rows a slot adds to the constraints g.
+
+    Attributes
+    ----------
+    name : str
+    rows : int
+    kind : {"sum", "slot", "lifting", "state"}
+        ``"sum"``: summed over the slots, one row per entry, bounds on the sum;
+        ``"slot"``: one row per entry and slot; ``"lifting"``: lifted - quadratic form, = 0;
+        ``"state"``: the loss of a :class:`State` (the state rows are = 0).
+    lower, upper : float
+        Bounds of the rows (``"sum"``, ``"slot"``).
+    forms : tuple of int
+        ``"lifting"``: the range [start, stop) of the slot's quadratic forms it lifts.
+    """
+
+    name: str
+    rows: int
+    kind: str
+    lower: float = 0.0
+    upper: float = 0.0
+    forms: tuple[int, int] = (0, 0)
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("sum", "slot", "lifting", "state"):
+            raise ValueError(f"output {self.name}: unknown kind {self.kind!r}")
+
+
+class Layout:
+    """Offsets of the variable blocks in x and of the constraint blocks in g.
+
+    Parameters
+    ----------
+    N : int
+        Slots.
+    fixed : bool
+        Fixed-trajectory mode (q is a parameter, no speed rows).
+    blocks : list of Block
+        The formulation's per-slot variables (without q).
+    states : list of State
+    outputs : list of Output
+    """
+
+    def __init__(self, N: int, fixed: bool, blocks: list[Block], states: list[State],
+                 outputs: list[Output]) -> None:
+        self.N, self.fixed = int(N), bool(fixed)
+        self.slot_blocks = ([] if fixed else [Block("q", 2)]) + list(blocks)
+        self.states = list(states)
+        self.outputs = list(outputs)
+        self.x_slices: dict[str, slice] = {}
+        start = 0
+        for b in self.slot_blocks + self.states:
+            self.x_slices[b.name] = slice(start, start + b.rows * self.N)
+            start += b.rows * self.N
+        self.nx = start
+        self.g_slices: dict[str, slice] = {}
+        start = 0
+        for o in self.outputs:
+            length = o.rows if o.kind == "sum" else o.rows * self.N
+            self.g_slices[o.name] = slice(start, start + length)
+            start += length
+        if not self.fixed:
+            self.g_slices["speed"] = slice(start, start + self.N + 1)
+            start += self.N + 1
+        self.ng = start
+        self.n_z = sum(b.rows for b in self.slot_blocks)  # slot variables per slot
+
+    def block_rows(self, name: str) -> int:
+        """Rows per slot of a variable block or state."""
+        for b in self.slot_blocks + self.states:
+            if b.name == name:
+                return b.rows
+        raise KeyError(name)
+
+    def z_offset(self, name: str) -> int:
+        """Offset of a slot block inside the stacked slot variables z."""
+        offset = 0
+        for b in self.slot_blocks:
+            if b.name == name:
+                return offset
+            offset += b.rows
+        raise KeyError(name)
+
+    def c_offset(self, name: str) -> int:
+        """Offset of an output inside the stacked slot outputs c."""
+        offset = 0
+        for o in self.outputs:
+            if o.name == name:
+                return offset
+            offset += o.rows
+        raise KeyError(name)
+
+    @property
+    def n_c(self) -> int:
+        """Slot outputs per slot."""
+        return sum(o.rows for o in self.outputs)
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(lbx, ubx, lbg, ubg): simple bounds of every block and row (shape-only)."""
+        lbx, ubx = np.full(self.nx, -INF), np.full(self.nx, INF)
+        for b in self.slot_blocks + self.states:
+            lbx[self.x_slices[b.name]] = b.lower
+            ubx[self.x_slices[b.name]] = b.upper
+        lbg, ubg = np.zeros(self.ng), np.zeros(self.ng)
+        for o in self.outputs:
+            if o.kind in ("sum", "slot"):
+                lbg[self.g_slices[o.name]] = o.lower
+                ubg[self.g_slices[o.name]] = o.upper
+        if not self.fixed:
+            lbg[self.g_slices["speed"]], ubg[self.g_slices["speed"]] = -INF, 1.0
+        return lbx, ubx, lbg, ubg
+
+    def x_vector(self, blocks: dict[str, np.ndarray]) -> np.ndarray:
+        """x from named blocks, each of shape (rows, N)."""
+        return np.concatenate([np.asarray(blocks[b.name], float).reshape(-1, order="F")
+                               for b in self.slot_blocks + self.states])
+
+    def x_blocks(self, x: np.ndarray) -> dict[str, np.ndarray]:
+        """Named blocks (rows, N) of a primal vector x."""
+        x = np.asarray(x, float).ravel()
+        return {b.name: x[self.x_slices[b.name]].reshape(b.rows, self.N, order="F")
+                for b in self.slot_blocks + self.states}
+
+
+@dataclass
+class SlotFunctions:
+    """The per-slot Functions (mapped over the slots by :func:`symbolic_nlp`).
+
+    * ``quad`` (MX): s, forms -> quad (Q) = [trace(E_k X)]_k and ``products`` =
+      S^T [E_1 ... E_Q] (M x 2MQ); block k holds (E_k S)^T, so d quad_k / d S = 2 E_k S;
+    * ``quad_hess`` (MX): mu (Q), forms -> vec(sum_k mu_k E_k) (4M^2): the Hessian of
+      sum_k mu_k quad_k in each column of S is 2 sum_k mu_k E_k;
+    * ``slot`` (SX): z, quad, slot_par, glob -> c (the stacked outputs), the slot's objective
+      term, then the formulation's diagnostics;
+    * ``jac`` (SX): z, slot_par, glob -> dc/dz with ``quad`` held fixed (it enters c
+      linearly, so nothing is lost);
+    * ``hess`` (SX): z, slot_par, glob, weights -> Hessian in z of weights . [c, objective]
+      with ``quad`` held fixed.
+    """
+
+    quad: ca.Function
+    quad_hess: ca.Function
+    slot: ca.Function
+    jac: ca.Function
+    hess: ca.Function
+    diagnostics: tuple[str, ...]
+
+
+def slot_functions(formulation: Any, layout: Layout, table: Any) -> SlotFunctions:
+    """Build the per-slot Functions of a formulation (see :class:`SlotFunctions`).
+
+    Parameters
+    ----------
+    formulation : object
+        Provides ``M``, ``factor``, ``n_forms``, ``n_s`` and
+        ``slot_physics(v, quad, par)`` -> dict with one SX column per output name,
+        ``"objective"`` and ``"diagnostics"`` (a dict of named SX columns).
+    layout : Layout
+    table : ParameterTable
+        Slot entries (kind "slot") and global entries of the parameter vector.
+    """
+    M, Q = formulation.M, formulation.n_forms
+    v = {b.name: ca.SX.sym(b.name, b.rows) for b in layout.slot_blocks}
+    z = ca.vertcat(*v.values())
+    quad = ca.SX.sym("quad", Q)
+    slot_par = ca.SX.sym("slot_par", table.rows("slot"))
+    glob = ca.SX.sym("glob", table.rows("global"))
+    par = dict(table.split("slot", slot_par))
+    par.update(table.split("global", glob))
+    if layout.fixed:
+        v["q"] = par["q_fixed"]
+    phys = formulation.slot_physics(v, quad, par)
+    c = ca.vertcat(*[phys[o.name] for o in layout.outputs])
+    objective = phys["objective"]
+    diagnostics = phys.get("diagnostics", {})
+    weights = ca.SX.sym("weights", c.numel() + 1)
+    lagrangian = ca.dot(weights, ca.vertcat(c, objective))
+    hess = ca.hessian(lagrangian, z)[0]
+    jac = ca.jacobian(c, z)
+    names = ["z", "slot_par", "glob"]
+
+    # Quadratic forms in MX: S (2M x M) from its free entries by a constant selection.
+    n_emb = (2 * M) ** 2
+    s_mx = ca.MX.sym("S", formulation.n_s)
+    forms_mx = ca.MX.sym("forms", Q * n_emb)
+    S_mx = factor_matrix(s_mx, M, formulation.factor)
+    stacked = ca.reshape(forms_mx, 2 * M, 2 * M * Q)  # [E_1 ... E_Q], each 2M x 2M
+    products = ca.mtimes(S_mx.T, stacked)  # block k: S^T E_k = (E_k S)^T (E_k symmetric)
+    quad_mx = ca.mtimes(ca.reshape(products, 2 * M * M, Q).T, ca.vec(S_mx.T))
+    mu = ca.MX.sym("mu", Q)
+    weighted = ca.mtimes(ca.reshape(forms_mx, n_emb, Q), mu)  # vec(sum_k mu_k E_k)
+    return SlotFunctions(
+        quad=ca.Function("slot_quad", [s_mx, forms_mx], [quad_mx, products],
+                         ["s", "forms"], ["quad", "products"]),
+        quad_hess=ca.Function("slot_quad_hess", [mu, forms_mx], [weighted],
+                              ["mu", "forms"], ["weighted"]),
+        slot=ca.Function("slot", [z, quad, slot_par, glob],
+                         [c, objective, *diagnostics.values()],
+                         ["z", "quad", "slot_par", "glob"],
+                         ["c", "objective", *diagnostics.keys()]),
+        jac=ca.Function("slot_jac", [z, slot_par, glob], [jac], names, ["jac"]),
+        hess=ca.Function("slot_hess", [z, slot_par, glob, weights], [hess],
+                         names + ["weights"], ["hess"]),
+        diagnostics=tuple(diagnostics.keys()))
+
+
+@dataclass
+class SymbolicNLP:
+    """The NLP of a formulation over N slots, in CasADi symbols.
+
+    Attributes
+    ----------
+    x, p, g, f : casadi.MX
+        Variables, parameters, constraints and objective.
+    z, slot_par, glob : casadi.MX
+        The slot variables (n_z x N), slot parameters and global parameters as mapped.
+    forms : casadi.MX
+        The slot parameter rows of the embedded quadratic-form matrices (Q (2M)^2 x N).
+    products : casadi.MX
+        S^T [E_1 ... E_Q] of every slot, mapped (for the Jacobian).
+    step : casadi.MX
+        q[n+1] - q[n] of the N + 1 flights (2 x N + 1); zeros in fixed mode.
+    propulsion : casadi.MX
+        Propulsion energy (12), J.
+    sums, states, diagnostics : dict of casadi.MX
+        Each "sum" output summed over the slots; each state (rows x N); each diagnostic of
+        the slot function (rows x N).
+    speed_scale : casadi.MX
+        1 / (V_max t)^2 of the speed rows (14d), s^2/m^2.
+    """
+
+    x: ca.MX
+    p: ca.MX
+    g: ca.MX
+    f: ca.MX
+    z: ca.MX
+    slot_par: ca.MX
+    glob: ca.MX
+    forms: ca.MX
+    products: ca.MX
+    step: ca.MX
+    propulsion: ca.MX
+    sums: dict
+    states: dict
+    diagnostics: dict
+    speed_scale: ca.MX
+
+
+def symbolic_nlp(formulation: Any, layout: Layout, table: Any,
+                 fns: SlotFunctions) -> SymbolicNLP:
+    """Assemble x, g and f of a formulation over its N slots (module docstring).
+
+    The objective is the propulsion energy (12) plus ``formulation.objective(sym, S)`` (the
+    WPT energy written directly in the factor entries S, so evaluating f and its gradient
+    does not evaluate the slot map).
+    """
+    N = layout.N
+    sym = table.symbols
+    var = {b.name: ca.MX.sym(b.name, b.rows, N) for b in layout.slot_blocks + layout.states}
+    if layout.fixed:
+        q = sym["q_fixed"]
+    else:
+        q = var["q"]
+    z = ca.vertcat(*[var[b.name] for b in layout.slot_blocks])
+    slot_par = table.stacked("slot")
+    glob = table.stacked("global")
+    forms = sym["forms"]
+    quad, products = fns.quad.map(N)(var["S"], forms)
+    slot_out = fns.slot.map(N)(z, quad, slot_par, glob)
+    c = slot_out[0]
+    diagnostics = dict(zip(fns.diagnostics, slot_out[2:], strict=True))
+
+    g, sums, states = [], {}, {}
+    state_of = {s.output: s for s in layout.states}
+    offset = 0
+    for o in layout.outputs:
+        rows = c[offset: offset + o.rows, :]
+        offset += o.rows
+        if o.kind == "sum":
+            sums[o.name] = ca.sum2(rows)
+            g.append(sums[o.name])
+        elif o.kind == "state":
+            s = state_of[o.name]
+            value = var[s.name]
+            previous = ca.horzcat(ca.MX.zeros(s.rows, 1), value[:, : N - 1])
+            states[s.name] = value
+            g.append(ca.vec(value - previous + rows))
+        else:
+            g.append(ca.vec(rows))
+    q_full = ca.horzcat(sym["q_start"], q, sym["q_end"])
+    step = q_full[:, 1:] - q_full[:, :-1]
+    step2 = ca.sum1(step**2)  # ||q[n+1] - q[n]||^2 of the N + 1 flights
+    propulsion = sym["tau"] * ca.sum2(step2) / sym["t_move"] ** 2  # (12)
+    speed_scale = 1.0 / (sym["v_max"] * sym["t_move"]) ** 2
+    if not layout.fixed:
+        g.append(ca.vec(step2) * speed_scale)  # (14d), speed
+    objective = propulsion + formulation.objective(sym, var["S"])
+    x = ca.veccat(*[var[b.name] for b in layout.slot_blocks + layout.states])
+    return SymbolicNLP(x=x, p=table.p, g=ca.veccat(*g), f=objective, z=z,
+                       slot_par=slot_par, glob=glob, forms=forms, products=products,
+                       step=step, propulsion=propulsion, sums=sums, states=states,
+                       diagnostics=diagnostics, speed_scale=speed_scale)

@@ -1,0 +1,195 @@
+"""The one registry of solution methods: :data:`METHODS`, by name.
+
+Every front end reads it: the CLI's choices, the sweep and Monte-Carlo method lists, the
+plot labels, colours and markers. A :class:`Method` maps a name to its solve callable, its
+options class, its labels and style, and its capabilities. Adding a method is one entry here
+plus its solve function; the contract test (``tests/test_methods.py``) then checks it on the
+catalogue of problems (``tests/problems.py``) for free.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from .joint import solve_benchmark, solve_fixed_trajectory, solve_joint
+from .options import JointOptions, ScaOptions
+from .sca import solve_sca, solve_sca_fixed_trajectory
+from .scenario import Scenario
+from .solution import Solution
+
+__all__ = ["Method", "METHODS", "get_method", "method_names"]
+
+#: solve(scenario, options, warm_start) -> Solution
+SolveFn = Callable[[Scenario, Any, "Solution | None"], Solution]
+#: solve_fixed(scenario, q, options) -> Solution at the given trajectory q (N, 2), m
+FixedFn = Callable[[Scenario, Any, Any], Solution]
+
+
+@dataclass(frozen=True)
+class Method:
+    """One solution method of problem (14) and what it can do.
+
+    Attributes
+    ----------
+    name : str
+        Registry key, also ``Solution.method`` of its results.
+    label : str
+        Legend label.
+    short_label : str
+        Tick label of box plots.
+    color, marker : str
+        Matplotlib colour and marker, the same in every figure.
+    solve : callable
+        ``solve(scenario, options, warm_start) -> Solution``.
+    options_type : type
+        Its options dataclass (:class:`~casadi_uav.options.JointOptions` or
+        :class:`~casadi_uav.options.ScaOptions`).
+    description : str
+        One line for ``--help``.
+    optimises_trajectory : bool
+        False for the benchmarks (their trajectory is fixed by definition).
+    solve_fixed : callable or None
+        Capability "fixed trajectory": ``solve_fixed(scenario, q, options)`` optimises the
+        rest at a given trajectory; None if the method has no such mode.
+    warm_start : bool
+        Capability: accepts a previous result as warm start.
+    multi_start : bool
+        Capability: ``options.starts > 1`` runs extra random starts.
+    """
+
+    name: str
+    label: str
+    short_label: str
+    color: str
+    marker: str
+    solve: SolveFn
+    options_type: type
+    description: str
+    optimises_trajectory: bool = True
+    solve_fixed: FixedFn | None = None
+    warm_start: bool = False
+    multi_start: bool = False
+
+    def options(self, value: Any = None, **fields: Any) -> Any:
+        """This method's options from None, an options object or a dict, plus ``fields``.
+
+        Raises
+        ------
+        ValueError
+            An unknown or invalid field (named), or ``starts > 1`` for a method without
+            multi-start.
+        """
+        if value is None:
+            value = self.options_type()
+        elif isinstance(value, Mapping):
+            value = self.options_type.from_dict(value)
+        elif not isinstance(value, self.options_type):
+            raise TypeError(f"method {self.name}: options must be {self.options_type.__name__}"
+                            f", a dict or None, got {type(value).__name__}")
+        if fields:
+            value = self.options_type.from_dict({**value.to_dict(), **fields})
+        if getattr(value, "starts", 1) > 1 and not self.multi_start:
+            raise ValueError(f"method {self.name} has no multi-start; starts must be 1")
+        return value
+
+    def run(self, scenario: Scenario, options: Any = None, *,
+            warm_start: Solution | None = None) -> Solution:
+        """Solve ``scenario`` with this method.
+
+        Parameters
+        ----------
+        scenario : Scenario
+        options : options dataclass, dict or None
+            See :meth:`options`.
+        warm_start : Solution, optional
+            Used only by methods with the warm-start capability (ignored otherwise).
+
+        Returns
+        -------
+        Solution
+        """
+        opts = self.options(options)
+        return self.solve(scenario, opts, warm_start if self.warm_start else None)
+
+    def option_fields(self) -> tuple[str, ...]:
+        """Names of the fields of this method's options."""
+        return tuple(f.name for f in dataclasses.fields(self.options_type))
+
+
+def _joint(scenario: Scenario, options: JointOptions, warm_start: Solution | None) -> Solution:
+    return solve_joint(scenario, options, warm_start=warm_start)
+
+
+def _joint_fixed(scenario: Scenario, q, options: JointOptions) -> Solution:
+    return solve_fixed_trajectory(scenario, q, options)
+
+
+def _sca(variant: str) -> SolveFn:
+    def solve(scenario: Scenario, options: ScaOptions, warm_start: Solution | None) -> Solution:
+        return solve_sca(scenario, options, variant=variant)
+
+    solve.__name__ = f"solve_sca_{variant}"
+    return solve
+
+
+def _sca_fixed(variant: str) -> FixedFn:
+    def solve(scenario: Scenario, q, options: ScaOptions) -> Solution:
+        return solve_sca_fixed_trajectory(scenario, q, options, variant=variant)
+
+    solve.__name__ = f"solve_sca_fixed_{variant}"
+    return solve
+
+
+def _benchmark(name: str) -> SolveFn:
+    def solve(scenario: Scenario, options: JointOptions, warm_start: Solution | None
+              ) -> Solution:
+        return solve_benchmark(scenario, name, options)
+
+    solve.__name__ = f"solve_{name}"
+    return solve
+
+
+#: Every method, by name, in the order of tables and legends.
+METHODS: dict[str, Method] = {m.name: m for m in (
+    Method("joint", "joint NLP (IPOPT)", "joint NLP", "tab:red", "o", _joint, JointOptions,
+           "problem (14) jointly in (q, P, X), CasADi + IPOPT (our method)",
+           solve_fixed=_joint_fixed, warm_start=True, multi_start=True),
+    Method("sca-paper", "SCA, paper (Alg. 1)", "SCA paper", "tab:blue", "s", _sca("paper"),
+           ScaOptions, "the paper's two-loop SCA, surrogates (18), (23) as printed",
+           solve_fixed=_sca_fixed("paper"), multi_start=True),
+    Method("sca-conservative", "SCA, conservative", "SCA cons.", "tab:cyan", "D",
+           _sca("conservative"), ScaOptions,
+           "the two-loop SCA with surrogates that are true bounds",
+           solve_fixed=_sca_fixed("conservative"), multi_start=True),
+    Method("benchmark1", "benchmark 1 (hover at centre)", "bench. 1", "tab:green", "^",
+           _benchmark("benchmark1"), JointOptions,
+           "Section IV benchmark 1: hover at [0, 0], optimal P and X",
+           optimises_trajectory=False),
+    Method("benchmark2", "benchmark 2 (line y = 0)", "bench. 2", "tab:orange", "v",
+           _benchmark("benchmark2"), JointOptions,
+           "Section IV benchmark 2: N points on y = 0, optimal P and X",
+           optimises_trajectory=False),
+)}
+
+
+def method_names() -> tuple[str, ...]:
+    """Names of :data:`METHODS`, in order."""
+    return tuple(METHODS)
+
+
+def get_method(name: str) -> Method:
+    """The :class:`Method` called ``name``.
+
+    Raises
+    ------
+    ValueError
+        Naming the unknown method and the known ones.
+    """
+    try:
+        return METHODS[name]
+    except KeyError:
+        raise ValueError(f"unknown method '{name}'; expected one of "
+                         f"{', '.join(METHODS)}") from None

@@ -1,0 +1,150 @@
+"""Settings of the solvers, as documented frozen dataclasses (one place for every default).
+
+* :class:`JointOptions` -- the joint NLP (:func:`casadi_uav.solve_joint`, the benchmarks);
+* :class:`ScaOptions`   -- the two-loop SCA of Algorithm 1 (:func:`casadi_uav.solve_sca`).
+
+Each validates itself on construction (a bad value raises ``ValueError`` naming the field)
+and converts to and from a plain dict (:meth:`to_dict`, :meth:`from_dict`), so options can
+travel to worker processes and into result files. Change one with
+``dataclasses.replace(options, starts=4)``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+__all__ = ["JointOptions", "ScaOptions", "FACTORS", "SCA_SOLVERS"]
+
+#: Parametrisations of X[n] = V V^H of the joint NLP (docs/formulation.md, section 2.2).
+FACTORS = ("triangular", "full")
+#: Conic solvers the SCA sub-problems support.
+SCA_SOLVERS = ("CLARABEL", "SCS")
+
+
+def _positive_int(owner: str, name: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ValueError(f"{owner}.{name} = {value!r} must be an integer >= 1")
+    return int(value)
+
+
+def _int(owner: str, name: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ValueError(f"{owner}.{name} = {value!r} must be an integer")
+    return int(value)
+
+
+class _Options:
+    """Plain-dict conversion shared by the option classes."""
+
+    def to_dict(self) -> dict[str, Any]:
+        """The fields as a plain dict (JSON-ready)."""
+        out = {}
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            out[f.name] = dict(value) if isinstance(value, Mapping) else value
+        return out
+
+    @classmethod
+    def from_dict(cls, values: Mapping[str, Any] | None) -> Any:
+        """Build from a dict of (some) fields; an unknown key raises ``ValueError``."""
+        values = dict(values or {})
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(f"{cls.__name__} has no option(s) {unknown}; known: "
+                             f"{sorted(known)}")
+        return cls(**values)
+
+
+@dataclass(frozen=True)
+class JointOptions(_Options):
+    """Options of the joint NLP (CasADi + IPOPT).
+
+    Attributes
+    ----------
+    starts : int
+        Number of starts: the default start, then ``starts - 1`` random trajectories
+        (:func:`casadi_uav.trajectories.random_trajectory` with ``default_rng(seed)``). The
+        best verified result is returned, so more starts never give a worse energy.
+        Default 1.
+    seed : int
+        Seed of the random trajectories of the extra starts. Default 0.
+    ipopt_options : mapping of str to value
+        Overrides of :data:`casadi_uav.joint.solver.DEFAULT_IPOPT_OPTIONS` (e.g.
+        ``{"max_iter": 800}``). A solver is built once per distinct set of overrides.
+        Default: none.
+    factor : {"full", "triangular"} or None
+        Parametrisation of X[n] (:data:`FACTORS`). None picks by size
+        (:func:`casadi_uav.joint.factor.default_factor`). Default None.
+    """
+
+    starts: int = 1
+    seed: int = 0
+    ipopt_options: Mapping[str, Any] = field(default_factory=dict)
+    factor: str | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "starts", _positive_int("JointOptions", "starts", self.starts))
+        object.__setattr__(self, "seed", _int("JointOptions", "seed", self.seed))
+        if not isinstance(self.ipopt_options, Mapping):
+            raise ValueError(f"JointOptions.ipopt_options = {self.ipopt_options!r} must be a "
+                             "mapping of IPOPT option names to values")
+        object.__setattr__(self, "ipopt_options", dict(self.ipopt_options))
+        if self.factor is not None and self.factor not in FACTORS:
+            raise ValueError(f"JointOptions.factor = {self.factor!r}: unknown factor; use one "
+                             f"of {FACTORS} or None")
+
+
+@dataclass(frozen=True)
+class ScaOptions(_Options):
+    """Options of the two-loop SCA (Algorithm 1, cvxpy + Clarabel).
+
+    The surrogate variant ("paper" or "conservative") is part of the method name
+    (``sca-paper``, ``sca-conservative``), not an option.
+
+    Attributes
+    ----------
+    max_outer : int
+        Cap on complete outer loops (steps 3-9 of Algorithm 1), per start. Default 20.
+    max_inner : int
+        Cap on solves of each inner loop (steps 3-5 and 6-8). Default 30.
+    tol : float
+        Relative-change tolerance of the stopping rules of steps 5, 8 and 10 (> 0).
+        Default 1e-4.
+    solver : {"CLARABEL", "SCS"}
+        Conic solver of the sub-problems. Default "CLARABEL".
+    verbose : bool
+        Print one line per conic solve. Default False.
+    starts : int
+        Number of SCA runs: the default initial trajectory first, then ``starts - 1``
+        random trajectories with ``default_rng(seed)``. Default 1.
+    seed : int
+        Seed of the random initial trajectories. Default 0.
+    """
+
+    max_outer: int = 20
+    max_inner: int = 30
+    tol: float = 1e-4
+    solver: str = "CLARABEL"
+    verbose: bool = False
+    starts: int = 1
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("max_outer", "max_inner", "starts"):
+            object.__setattr__(self, name, _positive_int("ScaOptions", name, getattr(self, name)))
+        object.__setattr__(self, "seed", _int("ScaOptions", "seed", self.seed))
+        tol = self.tol
+        if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not (
+                tol > 0 and math.isfinite(tol)):
+            raise ValueError(f"ScaOptions.tol = {tol!r} must be a finite number > 0")
+        object.__setattr__(self, "tol", float(tol))
+        if not isinstance(self.solver, str) or self.solver.upper() not in SCA_SOLVERS:
+            raise ValueError(f"ScaOptions.solver = {self.solver!r} is not supported; use one "
+                             f"of {SCA_SOLVERS}")
+        object.__setattr__(self, "solver", self.solver.upper())
+        object.__setattr__(self, "verbose", bool(self.verbose))
