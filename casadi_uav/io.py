@@ -7,6 +7,8 @@ Scenario JSON (exact field names, read by other tools)::
      "R": [K], "q_start": [2], "q_end": [2], "devices": [K][2],
      "h": {"real": [N][K][M], "imag": [N][K][M]},
      "H_si": {"real": [N][M][M], "imag": [N][M][M]},
+     "harvester": {"model": "logistic", "a": 1/W, "b": W, "p_sat": W}   (optional; absent
+                  means the paper's linear model, {"model": "linear"}),
      ...optional extra keys (seed, k_factor_device, k_factor_si, name) kept as they are}
 
 Solution JSON::
@@ -65,6 +67,8 @@ SCALAR_FIELDS = ("K", "M", "N", "T", "B", "L", "v_max", "p_max", "kappa", "beta"
 ARRAY_FIELDS = ("R", "q_start", "q_end", "devices")
 COMPLEX_FIELDS = ("h", "H_si")
 REQUIRED_FIELDS = SCALAR_FIELDS + ARRAY_FIELDS + COMPLEX_FIELDS
+#: Fields that may be absent (then their default applies).
+OPTIONAL_FIELDS = ("harvester",)
 
 
 class ScenarioFileError(ValueError):
@@ -184,6 +188,8 @@ def scenario_to_dict(scenario: Scenario) -> dict:
         out[name] = getattr(scenario, name).tolist()
     for name in COMPLEX_FIELDS:
         out[name] = complex_to_json(getattr(scenario, name))
+    if not scenario.harvester.linear:  # absent = linear: files of linear scenarios unchanged
+        out["harvester"] = scenario.harvester.to_dict()
     for key, value in scenario.extras.items():
         if key not in out:
             out[key] = json_ready(value)
@@ -213,7 +219,9 @@ def scenario_from_dict(obj: Any) -> Scenario:
         kwargs[name] = _numeric_array(obj[name], name)
     for name in COMPLEX_FIELDS:
         kwargs[name] = complex_from_json(obj[name], name)
-    kwargs["extras"] = {k: v for k, v in obj.items() if k not in REQUIRED_FIELDS}
+    kwargs["harvester"] = obj.get("harvester")
+    kwargs["extras"] = {k: v for k, v in obj.items()
+                        if k not in REQUIRED_FIELDS + OPTIONAL_FIELDS}
     return Scenario(**kwargs)
 
 

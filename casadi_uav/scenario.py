@@ -15,7 +15,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Scenario", "rician", "PAPER_DEFAULTS"]
+__all__ = ["Scenario", "Harvester", "rician", "PAPER_DEFAULTS", "HARVESTER_MODELS",
+           "BOSHKOVSKA_LOGISTIC"]
 
 #: Section IV parameters (scalars only); arrays are drawn by :meth:`Scenario.generate`.
 PAPER_DEFAULTS: dict[str, Any] = {
@@ -68,6 +69,97 @@ def rician(rng: np.random.Generator, shape: tuple[int, ...], k_factor: float) ->
     re = rng.standard_normal(shape)
     im = rng.standard_normal(shape)
     return mu + math.sqrt(nu2 / 2.0) * (re + 1j * im)
+
+
+#: Known harvester models: the paper's linear eta p_in, and the logistic (saturating) model.
+HARVESTER_MODELS = ("linear", "logistic")
+#: Parameters of the logistic harvester measured by Boshkovska et al. (a in 1/W, b and p_sat
+#: in W).
+BOSHKOVSKA_LOGISTIC = {"model": "logistic", "a": 150.0, "b": 0.014, "p_sat": 0.024}
+
+
+@dataclass(frozen=True)
+class Harvester:
+    """The energy harvester of every device: received RF power p_in -> harvested power.
+
+    ``"linear"`` is the paper's (11): Phi(p_in) = eta p_in. ``"logistic"`` saturates
+    (docs/formulation.md, section 7.2):
+    Phi(p_in) = p_sat (sigma(a (p_in - b)) - Omega) / (1 - Omega), sigma the logistic
+    function, Omega = sigma(-a b), so Phi(0) = 0 and Phi < p_sat; ``eta`` is not used then.
+
+    Attributes
+    ----------
+    model : {"linear", "logistic"}
+    a : float or None
+        Steepness, 1/W (logistic only, > 0).
+    b : float or None
+        Turning point, W (logistic only, > 0).
+    p_sat : float or None
+        Saturation power, W (logistic only, > 0).
+    """
+
+    model: str = "linear"
+    a: float | None = None
+    b: float | None = None
+    p_sat: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.model not in HARVESTER_MODELS:
+            _fail("harvester.model", self.model, f"must be one of {list(HARVESTER_MODELS)}")
+        names = ("a", "b", "p_sat")
+        if self.model == "linear":
+            given = [n for n in names if getattr(self, n) is not None]
+            if given:
+                _fail(f"harvester.{given[0]}", getattr(self, given[0]),
+                      "is not a parameter of the linear model (it uses eta)")
+            return
+        for name in names:
+            value = getattr(self, name)
+            if value is None:
+                _fail(f"harvester.{name}", value, "is required by the logistic model")
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer,
+                                                                 np.floating)):
+                _fail(f"harvester.{name}", value, "must be a real number")
+            value = float(value)
+            if not (math.isfinite(value) and value > 0):
+                _fail(f"harvester.{name}", value, "must be a finite number > 0")
+            object.__setattr__(self, name, value)
+        if self.a * self.b > 700.0:
+            _fail("harvester.a", self.a, f"times b = {self.b} must be <= 700 (exp(a b) must "
+                  "stay finite)")
+
+    @classmethod
+    def from_value(cls, value: Any) -> Harvester:
+        """A Harvester from a Harvester, a dict ``{"model": ..., ...}`` or None (linear).
+
+        Raises
+        ------
+        ValueError
+            Naming the unknown key or the invalid field (``harvester.<name>``).
+        """
+        if value is None:
+            return cls()
+        if isinstance(value, Harvester):
+            return value
+        if not isinstance(value, dict):
+            _fail("harvester", value, 'must be an object like {"model": "linear"}')
+        unknown = sorted(set(value) - {"model", "a", "b", "p_sat"})
+        if unknown:
+            _fail("harvester", value, f"has unknown key(s) {unknown}")
+        if "model" not in value:
+            _fail("harvester", value, "needs a 'model'")
+        return cls(**value)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON object of the harvester."""
+        if self.model == "linear":
+            return {"model": "linear"}
+        return {"model": self.model, "a": self.a, "b": self.b, "p_sat": self.p_sat}
+
+    @property
+    def linear(self) -> bool:
+        """True for the paper's linear model."""
+        return self.model == "linear"
 
 
 def _same_value(a: Any, b: Any) -> bool:
@@ -131,6 +223,9 @@ class Scenario:
         Small-scale fading h_k[n] = ``h[n, k]`` (dimensionless).
     H_si : numpy.ndarray of complex, shape (N, M, M)
         Self-interference channel H_u[n] (dimensionless).
+    harvester : Harvester
+        Harvest model of the devices (:class:`Harvester`; a dict is accepted). Default the
+        paper's linear eta p_in.
     extras : dict
         Optional metadata (seed, K-factors, name); kept through JSON round trips.
     """
@@ -155,6 +250,7 @@ class Scenario:
     devices: np.ndarray
     h: np.ndarray
     H_si: np.ndarray
+    harvester: Harvester = field(default_factory=Harvester)
     extras: dict = field(default_factory=dict)
 
     # ------------------------------------------------------------------ validation
@@ -210,6 +306,7 @@ class Scenario:
                   f"{deficient.tolist()}>", f"the K = {K} device channels h_k[n] must be "
                   "linearly independent in every slot (zero forcing (7))")
         self._set_array("H_si", complex, (N, M, M))
+        object.__setattr__(self, "harvester", Harvester.from_value(self.harvester))
         if not isinstance(self.extras, dict):
             _fail("extras", self.extras, "must be a dict")
         object.__setattr__(self, "extras", dict(self.extras))
@@ -256,7 +353,8 @@ class Scenario:
             Half side of the square deployment area, m (paper: 1).
         **overrides
             Any field of :class:`Scenario`. ``R`` may be a scalar (same demand for every
-            device). Passing ``devices``, ``h`` or ``H_si`` replaces the drawn array.
+            device). Passing ``devices``, ``h`` or ``H_si`` replaces the drawn array;
+            ``harvester`` may be a dict such as :data:`BOSHKOVSKA_LOGISTIC`.
 
         Returns
         -------
@@ -295,6 +393,7 @@ class Scenario:
             devices=overrides.get("devices", devices),
             h=overrides.get("h", h),
             H_si=overrides.get("H_si", H_si),
+            harvester=overrides.get("harvester"),
             extras=extras,
         )
         return cls(**params)
@@ -332,11 +431,15 @@ class Scenario:
             elif f.name == "extras":
                 if not _same_value(a, b):
                     return False
+            elif f.name == "harvester":
+                if a.to_dict() != b.to_dict():
+                    return False
             elif a != b:
                 return False
         return True
 
     def __repr__(self) -> str:
         seed = self.extras.get("seed")
+        harvester = "" if self.harvester.linear else f", harvester={self.harvester.model}"
         return (f"Scenario(K={self.K}, M={self.M}, N={self.N}, T={self.T}, t_move={self.t_move}, "
-                f"R={self.R.tolist()}, seed={seed})")
+                f"R={self.R.tolist()}, seed={seed}{harvester})")

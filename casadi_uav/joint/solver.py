@@ -8,13 +8,21 @@ caches the instances; CasADi solver objects are not thread-safe, so builds and s
 one process-wide lock (:data:`SOLVE_LOCK`).
 
 :meth:`JointNLP.run` is one IPOPT call. It returns a :class:`casadi_uav.Solution`, whose
-status the verdict derives (converged = IPOPT's ``success`` with a finite point); an IPOPT
-stop caused by Ctrl-C is raised as ``KeyboardInterrupt``, never reported as a result.
+status the verdict derives (converged = IPOPT's ``success`` with a finite point).
+
+Ctrl-C: CasADi evaluates the NLP callbacks inside IPOPT, which catches exceptions there and
+carries on, so Python's KeyboardInterrupt would be swallowed and the solve would run to its
+end. In the main thread, :meth:`JointNLP.run` therefore installs its own SIGINT handler for the
+duration of the solve: it only sets a flag, which an IPOPT iteration callback
+(:class:`_StopRequest`, every :data:`INTERRUPT_CHECK_STEP` iterations) turns into IPOPT's
+"User_Requested_Stop"; ``run`` then raises ``KeyboardInterrupt``. An interrupted solve is
+never reported as a result.
 """
 
 from __future__ import annotations
 
 import math
+import signal
 import threading
 import time
 from typing import Any
@@ -31,7 +39,7 @@ from .structure import Layout, slot_functions, symbolic_nlp
 
 __all__ = ["JointNLP", "get_solver", "build_count", "casadi_expressions",
            "DEFAULT_IPOPT_OPTIONS", "WARM_START_OPTIONS", "LARGE_NLP_IPOPT_OPTIONS",
-           "LARGE_NLP_VARIABLES", "SOLVE_LOCK", "FORMULATIONS"]
+           "LARGE_NLP_VARIABLES", "SOLVE_LOCK", "FORMULATIONS", "INTERRUPT_CHECK_STEP"]
 
 #: IPOPT options of every solver (tight: results must pass the evaluator at 1e-6; the
 #: measurements behind each choice are in docs/performance.md, "IPOPT options").
@@ -67,10 +75,62 @@ FORMULATIONS = {FullDuplex.name: FullDuplex}
 #: Serialises solver construction and solves across threads (e.g. a multi-threaded Dask
 #: worker): CasADi solver objects and their stats are not thread-safe.
 SOLVE_LOCK = threading.RLock()
-#: IPOPT return statuses that mean the user interrupted the solve.
-_INTERRUPT_STATUSES = ("User_Requested_Stop",)
+#: IPOPT iterations between two checks of a pending Ctrl-C (the check is a Python call:
+#: every iteration cost ~8 % of a paper-size solve, every 5th iteration ~1 %).
+INTERRUPT_CHECK_STEP = 5
+#: Set by the SIGINT handler of a running solve (module docstring).
+_INTERRUPT = threading.Event()
 
 _BUILD_COUNT = 0
+
+
+class _StopRequest(ca.Callback):
+    """IPOPT iteration callback: asks IPOPT to stop once Ctrl-C was pressed (returns 1)."""
+
+    def __init__(self, nx: int, ng: int, n_p: int) -> None:
+        ca.Callback.__init__(self)
+        self._sizes = {"f": 1, "x": nx, "lam_x": nx, "g": ng, "lam_g": ng, "lam_p": n_p}
+        self.construct("stop_request", {})
+
+    def get_n_in(self) -> int:
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self) -> int:
+        return 1
+
+    def get_name_in(self, i: int) -> str:
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i: int) -> str:
+        return "stop"
+
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
+        return ca.Sparsity.dense(self._sizes[ca.nlpsol_out(i)])
+
+    def eval(self, arg: Any) -> list:
+        return [1 if _INTERRUPT.is_set() else 0]
+
+
+def _on_sigint(signum: int, frame: Any) -> None:
+    _INTERRUPT.set()
+
+
+class _InterruptGuard:
+    """Within the main thread: route SIGINT to :data:`_INTERRUPT` during a solve."""
+
+    def __enter__(self) -> _InterruptGuard:
+        self.previous = None
+        if threading.current_thread() is threading.main_thread():
+            _INTERRUPT.clear()
+            self.previous = signal.signal(signal.SIGINT, _on_sigint)
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        if self.previous is not None:
+            signal.signal(signal.SIGINT, self.previous)
+            if _INTERRUPT.is_set():
+                _INTERRUPT.clear()
+                raise KeyboardInterrupt("interrupted during an IPOPT solve")
 
 
 def build_count() -> int:
@@ -143,6 +203,7 @@ class JointNLP:
             "expressions", [nlp.x, nlp.p],
             [nlp.g, nlp.f, nlp.propulsion, *nlp.sums.values(), *nlp.states.values(),
              *nlp.diagnostics.values()], ["x", "p"], names)
+        self._stop_request = _StopRequest(self.layout.nx, self.layout.ng, nlp.p.numel())
         self._cold = self._make_solver(self.ipopt_options)
         self.build_time = time.perf_counter() - t0
         self._warm: ca.Function | None = None
@@ -154,7 +215,9 @@ class JointNLP:
         problem = {"x": self.nlp.x, "p": self.nlp.p, "f": self.nlp.f, "g": self.nlp.g}
         opts = {"ipopt." + k: v for k, v in options.items()}
         opts.update({"print_time": False, "record_time": True, "error_on_fail": False,
-                     "jac_g": self._jac_g, "hess_lag": self._hess_lag})
+                     "jac_g": self._jac_g, "hess_lag": self._hess_lag,
+                     "iteration_callback": self._stop_request,
+                     "iteration_callback_step": INTERRUPT_CHECK_STEP})
         solver = ca.nlpsol("joint_nlp", "ipopt", problem, opts)
         _BUILD_COUNT += 1
         return solver
@@ -231,7 +294,7 @@ class JointNLP:
         Raises
         ------
         KeyboardInterrupt
-            When IPOPT stopped because of Ctrl-C (it reports that as a status).
+            When Ctrl-C was pressed during the solve (module docstring).
         """
         self._check(scenario)
         p = self.parameters(scenario, q_fixed)
@@ -241,14 +304,13 @@ class JointNLP:
                 "lbg": self.lbg, "ubg": self.ubg}
         if warm:
             args.update(lam_x0=lam_x0, lam_g0=lam_g0)
-        with SOLVE_LOCK:  # a CasADi solver is not thread-safe: one solve (+ stats) at a time
+        # a CasADi solver is not thread-safe: one solve (+ stats) at a time
+        with SOLVE_LOCK, _InterruptGuard():
             t0 = time.perf_counter()
             out = solver(**args)
             solve_time = time.perf_counter() - t0
             stats = solver.stats()
         return_status = str(stats.get("return_status", "unknown"))
-        if return_status in _INTERRUPT_STATUSES or "KeyboardInterrupt" in return_status:
-            raise KeyboardInterrupt(f"IPOPT stopped: {return_status}")
         x = np.array(out["x"]).ravel()
         lam_g = np.array(out["lam_g"]).ravel()
         lam_x = np.array(out["lam_x"]).ravel()
