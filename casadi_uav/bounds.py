@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from .channel import channel_coefficients
-from .model import FEASIBILITY_TOL
+from .model import FEASIBILITY_TOL, harvest_function
 from .scenario import Scenario
 
 __all__ = [
@@ -136,11 +136,16 @@ def water_filling_bits(gains: np.ndarray, energy: float, slot_time: float,
     return float(slot_time * bandwidth * np.sum(np.log2(mu / inv[:m_active])))
 
 
-def certified_bits_upper(scenario: Scenario, tol: float = FEASIBILITY_TOL) -> np.ndarray:
+def certified_bits_upper(scenario: Scenario, tol: float = FEASIBILITY_TOL, *,
+                         unlimited_power: bool = False) -> np.ndarray:
     """Certified upper bound on the bits each device can upload, (14a) (docs/formulation.md,
     section 5).
 
-    Valid at every (q, P, X) whose evaluator violations are all <= ``tol``: if
+    Valid at every (q, P, X) whose evaluator violations are all <= ``tol``, for the
+    full-duplex design and the half-duplex one (section 7.1: only the WPT part of a slot
+    harvests, the upload part has no interference, so both steps of the bound stay upper
+    bounds), and for both harvesters (the harvest per slot is at most
+    (T/N) Phi(p_in,max), and Phi <= p_sat for the logistic model): if
     ``certified_bits_upper(s)[k] < s.R[k] * (1 - tol)``, no such point exists.
 
     Parameters
@@ -148,6 +153,9 @@ def certified_bits_upper(scenario: Scenario, tol: float = FEASIBILITY_TOL) -> np
     scenario : Scenario
     tol : float
         Evaluator tolerance delta (units of ``model.VIOLATION_UNITS``).
+    unlimited_power : bool
+        Bound the limit P_max -> infinity instead (finite only for a saturating harvester:
+        each slot then harvests at most (T/N) p_sat).
 
     Returns
     -------
@@ -163,7 +171,16 @@ def certified_bits_upper(scenario: Scenario, tol: float = FEASIBILITY_TOL) -> np
     lam_harvest = np.linalg.eigvalsh(coef.harvest)[..., -1]  # (N, K), lambda_max(G_k[n])
     lam_interf = np.linalg.eigvalsh(coef.interference)[..., -1]  # lambda_max(D_k[n])
     trace_cap = (scenario.p_max + tol) / (1.0 + scenario.kappa) + M * tol  # W, step 2
-    harvest_cap = dt * scenario.eta * r_up * np.maximum(lam_harvest, 0.0) * trace_cap
+    harvester = scenario.harvester
+    if unlimited_power:
+        if harvester.linear:
+            return np.full(K, math.inf)
+        harvest_cap = dt * np.full((N, K), harvester.p_sat)
+    elif harvester.linear:
+        harvest_cap = dt * scenario.eta * r_up * np.maximum(lam_harvest, 0.0) * trace_cap
+    else:  # Phi is increasing: the largest received power gives the largest harvest
+        p_in_max = r_up * np.maximum(lam_harvest, 0.0) * trace_cap
+        harvest_cap = dt * harvest_function(harvester, scenario.eta, p_in_max)
     energy = np.sum(harvest_cap, axis=0) + tol * (1.0 + N * dt)  # E_k, J (step 3)
     noise_floor = coef.noise - M * tol * np.maximum(lam_interf, 0.0)  # step 4, W
     with np.errstate(divide="ignore"):
@@ -214,12 +231,17 @@ def certified_min_value(scenario: Scenario, name: str, tol: float = FEASIBILITY_
     Returns
     -------
     float or None
-        None when no trajectory meets (14c)-(14d) (no value of P_max or T helps).
+        None when no trajectory meets (14c)-(14d) (no value of P_max or T helps);
+        ``math.inf`` when the bound proves infeasibility for every value (P_max with a
+        saturating harvester) or up to 2^64 times the current value (the search cap).
     """
     if name not in ("p_max", "T"):
         raise ValueError(f"name {name!r} must be 'p_max' or 'T'")
     if not trajectory_possible(scenario, tol):
         return None
+    if name == "p_max" and _short_devices(
+            scenario, certified_bits_upper(scenario, tol, unlimited_power=True), tol):
+        return math.inf  # even unlimited power is not enough (the harvest saturates)
 
     def proves_infeasible(value: float) -> bool:
         changed = scenario.replace(**{name: value})
@@ -235,7 +257,7 @@ def certified_min_value(scenario: Scenario, name: str, tol: float = FEASIBILITY_
                 break
             lo, hi = hi, 2.0 * hi
         else:
-            return float(lo)  # still proved infeasible at 2^64 x the value: lo is a bound
+            return math.inf  # still proved infeasible at 2^64 x the value
     for _ in range(_CERTIFIED_BISECTION_STEPS):
         mid = 0.5 * (lo + hi)
         if mid <= lo or mid >= hi:
@@ -367,10 +389,14 @@ def diagnosis_message(scenario: Scenario, d: Diagnosis) -> str:
               f"<= {d.upper_fraction:.4g} (certified)")
     if d.min_p_max is not None:
         second += f"; feasible with P_max = {d.min_p_max:.4g} W"
+    elif d.min_p_max_lower is not None and math.isinf(d.min_p_max_lower):
+        second += "; no P_max makes it feasible (certified)"
     elif d.min_p_max_lower is not None:
         second += f"; P_max must be >= {d.min_p_max_lower:.4g} W"
     if d.min_T is not None:
         second += f"; feasible with T = {d.min_T:.4g} s"
+    elif d.min_T_lower is not None and math.isinf(d.min_T_lower):
+        second += "; no T makes it feasible (certified)"
     elif d.min_T_lower is not None:
         second += f"; T must be >= {d.min_T_lower:.4g} s"
     return first + "\n" + second + "."

@@ -14,7 +14,8 @@ Scenario JSON (exact field names, read by other tools)::
 Solution JSON::
 
     {"scenario": <scenario object>, "method": str, "q": [N][2], "P": [N][K],
-     "X": {"real": [N][M][M], "imag": ...}, "energy", "propulsion_energy", "wpt_energy": J,
+     "X": {"real": [N][M][M], "imag": ...}, "alpha": [N] (half-duplex designs only),
+     "energy", "propulsion_energy", "wpt_energy": J,
      "status": str, "converged": bool, ...extra keys (solver_status, iterations, timings,
      violations, info: {history, diagnosis, ...})}
 
@@ -258,6 +259,7 @@ def solution_to_dict(solution: Solution) -> dict[str, Any]:
         "feasible": bool(solution.feasible),
         "bits": r.bits.tolist(),
         "tol": FEASIBILITY_TOL,
+        **({} if solution.alpha is None else {"alpha": solution.alpha.tolist()}),
         "info": solution.info,
     }
 
@@ -286,6 +288,7 @@ def solution_from_dict(obj: Any) -> Solution:
     info = obj.get("info", {})
     if not isinstance(info, dict):
         raise ValueError("solution field 'info' must be an object")
+    alpha = _numeric_array(obj["alpha"], "alpha") if obj.get("alpha") is not None else None
     return Solution(
         scenario=scenario, method=str(obj["method"]),
         q=_numeric_array(obj["q"], "q"), P=_numeric_array(obj["P"], "P"),
@@ -293,7 +296,7 @@ def solution_from_dict(obj: Any) -> Solution:
         solver_status=str(obj.get("solver_status", "")),
         iterations=int(obj.get("iterations", 0)),
         build_time=float(obj.get("build_time", 0.0)),
-        solve_time=float(obj.get("solve_time", 0.0)), info=dict(info))
+        solve_time=float(obj.get("solve_time", 0.0)), info=dict(info), alpha=alpha)
 
 
 def save_solution(solution: Solution, path: str | os.PathLike, *,

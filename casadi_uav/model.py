@@ -5,9 +5,15 @@ feasible only if the :class:`Report` says so. The formulas are written directly 
 paper's definitions (zero forcing, diag, traces), independently of the coefficient matrices
 that the CasADi and cvxpy builders use (:mod:`casadi_uav.channel`).
 
-Conventions (NOTES.md): h_k[n] = ``scenario.h[n, k]``; W[n] = X[n] + kappa diag(X[n]);
-harvested power (11) is read as eta r h^T W conj(h) (real), deviating from the printed
-eta r h^T W h, which is not real for complex h.
+Conventions (docs/formulation.md, section 1): h_k[n] = ``scenario.h[n, k]``;
+W[n] = X[n] + kappa diag(X[n]); the received RF power of (11) is r h^T W conj(h) (real; the
+paper prints h^T W h, which is not real for complex h), and the harvested power is
+Phi(p_in) of the scenario's harvester: eta p_in (linear, the paper) or the logistic model.
+
+Two designs are evaluated (:func:`evaluate`): the paper's full-duplex UAV (charging and
+receiving at once in every slot), and the half-duplex baseline (``alpha`` given: slot n is
+split into a WPT part alpha[n] (T/N) and an upload part (1 - alpha[n]) (T/N);
+docs/formulation.md, section 7.1).
 """
 
 from __future__ import annotations
@@ -16,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .scenario import Scenario
+from .scenario import Harvester, Scenario
 
 __all__ = [
     "Report",
@@ -26,6 +32,9 @@ __all__ = [
     "distorted_covariance",
     "sinr",
     "harvested_power",
+    "received_power",
+    "harvest_function",
+    "logistic",
     "wpt_power",
     "flight_lengths",
     "propulsion_energy",
@@ -151,11 +160,15 @@ def sinr(scenario: Scenario, q: np.ndarray, P: np.ndarray, X: np.ndarray) -> np.
     return np.asarray(P, float) * r * gain / _interference_plus_noise(scenario, X)
 
 
-def harvested_power(scenario: Scenario, q: np.ndarray, X: np.ndarray) -> np.ndarray:
-    """Harvested power P_hp,k[n] = eta r_k h_k^T W conj(h_k), eq. (11) (read as in NOTES.md).
+def _received_quadratic(scenario: Scenario, X: np.ndarray) -> np.ndarray:
+    """h_k^T W conj(h_k), shape (N, K), W (the received power of (11) before path loss)."""
+    W = distorted_covariance(scenario, X)
+    h = scenario.h
+    return np.real(np.einsum("nkm,nml,nkl->nk", h, W, np.conj(h)))
 
-    Deviation: the paper prints h^T W h, which is complex; E|y_k|^2 from (10) is
-    h^T W conj(h), which is real.
+
+def received_power(scenario: Scenario, q: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """Received RF power p_in,k[n] = r_k h_k^T W conj(h_k) of (11), before harvesting.
 
     Parameters
     ----------
@@ -169,10 +182,71 @@ def harvested_power(scenario: Scenario, q: np.ndarray, X: np.ndarray) -> np.ndar
     -------
     numpy.ndarray, shape (N, K), W
     """
-    W = distorted_covariance(scenario, X)
-    h = scenario.h
-    quad = np.real(np.einsum("nkm,nml,nkl->nk", h, W, np.conj(h)))
-    return scenario.eta * path_gain(scenario, q) * quad
+    return path_gain(scenario, q) * _received_quadratic(scenario, X)
+
+
+def logistic(z: np.ndarray) -> np.ndarray:
+    """The logistic function 1 / (1 + exp(-z)), written as (1 + tanh(z / 2)) / 2 (no overflow).
+
+    Parameters
+    ----------
+    z : array_like
+
+    Returns
+    -------
+    numpy.ndarray
+    """
+    return 0.5 * (1.0 + np.tanh(0.5 * np.asarray(z, float)))
+
+
+def harvest_function(harvester: Harvester, eta: float, p_in: np.ndarray) -> np.ndarray:
+    """Harvested power Phi(p_in) of a device, W (docs/formulation.md, section 7.2).
+
+    Parameters
+    ----------
+    harvester : Harvester
+        ``"linear"``: Phi = eta p_in (11); ``"logistic"``:
+        Phi = p_sat (logistic(a (p_in - b)) - Omega) / (1 - Omega), Omega = logistic(-a b).
+    eta : float
+        Efficiency of the linear model (dimensionless).
+    p_in : array_like
+        Received RF power, W.
+
+    Returns
+    -------
+    numpy.ndarray, W (0 at p_in = 0, increasing; below p_sat for the logistic model)
+    """
+    p_in = np.asarray(p_in, float)
+    if harvester.linear:
+        return eta * p_in
+    omega = logistic(-harvester.a * harvester.b)
+    return harvester.p_sat * (logistic(harvester.a * (p_in - harvester.b)) - omega) / (1.0
+                                                                                      - omega)
+
+
+def harvested_power(scenario: Scenario, q: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """Harvested power P_hp,k[n] = Phi(r_k h_k^T W conj(h_k)), eq. (11) with the scenario's
+    harvester (linear: eta r_k h_k^T W conj(h_k)).
+
+    Deviation: the paper prints h^T W h, which is complex; E|y_k|^2 from (10) is
+    h^T W conj(h), which is real (docs/formulation.md, section 6).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    q : array, shape (N, 2)
+        Hover points, m.
+    X : array of complex, shape (N, M, M)
+        Energy-beam covariances, W.
+
+    Returns
+    -------
+    numpy.ndarray, shape (N, K), W
+    """
+    quad = _received_quadratic(scenario, X)
+    if scenario.harvester.linear:  # the paper's (11), in this exact order of operations
+        return scenario.eta * path_gain(scenario, q) * quad
+    return harvest_function(scenario.harvester, scenario.eta, path_gain(scenario, q) * quad)
 
 
 def wpt_power(scenario: Scenario, X: np.ndarray) -> np.ndarray:
@@ -224,8 +298,32 @@ def propulsion_energy(scenario: Scenario, q: np.ndarray) -> np.ndarray:
     return scenario.tau * flight_lengths(scenario, q) ** 2 / scenario.t_move**2
 
 
-def uploaded_bits(scenario: Scenario, q: np.ndarray, P: np.ndarray, X: np.ndarray) -> np.ndarray:
-    """Bits sum_n (T/N) B log2(1 + SINR_k[n]) per device, left side of (14a).
+def half_duplex_sinr(scenario: Scenario, q: np.ndarray, P: np.ndarray) -> np.ndarray:
+    """SINR_k[n] of the upload part of a half-duplex slot: the UAV is silent, so (9) has no
+    self-interference and no transmit distortion: P_k r_k / (sigma^2 ||z_k||^2).
+
+    It equals :func:`sinr` with X[n] = 0 (docs/formulation.md, section 7.1).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    q : array, shape (N, 2)
+        Hover points, m.
+    P : array, shape (N, K)
+        Upload powers during the upload part, W.
+
+    Returns
+    -------
+    numpy.ndarray, shape (N, K), dimensionless
+    """
+    silent = np.zeros((scenario.N, scenario.M, scenario.M), complex)
+    return sinr(scenario, q, P, silent)
+
+
+def uploaded_bits(scenario: Scenario, q: np.ndarray, P: np.ndarray, X: np.ndarray,
+                  alpha: np.ndarray | None = None) -> np.ndarray:
+    """Bits per device, left side of (14a): sum_n (T/N) B log2(1 + SINR_k[n]) (full duplex),
+    or sum_n (1 - alpha[n]) (T/N) B log2(1 + SINR_k[n]) of the upload parts (half duplex).
 
     Parameters
     ----------
@@ -236,20 +334,30 @@ def uploaded_bits(scenario: Scenario, q: np.ndarray, P: np.ndarray, X: np.ndarra
         Device powers, W.
     X : array of complex, shape (N, M, M)
         Energy-beam covariances, W.
+    alpha : array, shape (N,), optional
+        Half duplex: the WPT fraction of each slot (dimensionless, in [0, 1]).
 
     Returns
     -------
     numpy.ndarray, shape (K,), bit
     """
-    return scenario.slot_time * scenario.B * np.sum(np.log2(1.0 + sinr(scenario, q, P, X)), 0)
+    if alpha is None:
+        return scenario.slot_time * scenario.B * np.sum(np.log2(1.0 + sinr(scenario, q, P, X)),
+                                                        0)
+    upload = (1.0 - np.asarray(alpha, float))[:, None]
+    rate = np.log2(1.0 + half_duplex_sinr(scenario, q, P))
+    return scenario.slot_time * scenario.B * np.sum(upload * rate, 0)
 
 
-def check_decision(scenario: Scenario, q, P, X) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Convert and validate a decision (q, P, X); raise ``ValueError`` on bad shape or NaN."""
+def check_decision(scenario: Scenario, q, P, X, alpha=None):
+    """Convert and validate a decision (q, P, X[, alpha]); raise ``ValueError`` on bad shape or
+    NaN. Returns the arrays (alpha only when given)."""
     K, M, N = scenario.shape
     out = []
-    for name, value, dtype, shape in (("q", q, float, (N, 2)), ("P", P, float, (N, K)),
-                                      ("X", X, complex, (N, M, M))):
+    fields = [("q", q, float, (N, 2)), ("P", P, float, (N, K)), ("X", X, complex, (N, M, M))]
+    if alpha is not None:
+        fields.append(("alpha", alpha, float, (N,)))
+    for name, value, dtype, shape in fields:
         try:
             arr = np.array(value, dtype=dtype)
         except (TypeError, ValueError) as exc:
@@ -259,7 +367,7 @@ def check_decision(scenario: Scenario, q, P, X) -> tuple[np.ndarray, np.ndarray,
         if not np.all(np.isfinite(arr)):
             raise ValueError(f"{name} contains NaN or inf")
         out.append(arr)
-    return out[0], out[1], out[2]
+    return tuple(out)
 
 
 #: Tolerance at which the evaluator calls a point feasible (every violation, in the units of
@@ -275,6 +383,7 @@ VIOLATION_UNITS = {
     "X_hermitian": "W, max |X - X^H|",
     "X_psd": "W, -min eigenvalue",
     "P_nonnegative": "W, -min P",
+    "alpha_range": "distance of the WPT fractions alpha[n] from [0, 1] (half duplex only)",
 }
 
 
@@ -302,6 +411,8 @@ class Report:
         Speed of each flight, m/s.
     violations : dict of str to float
         Worst violation (>= 0) of each constraint, units in ``VIOLATION_UNITS``.
+    alpha : ndarray, shape (N,), or None
+        Half duplex: the WPT fraction of each slot; None for the full-duplex design.
     """
 
     energy: float
@@ -316,6 +427,7 @@ class Report:
     stored_energy: np.ndarray
     speed: np.ndarray
     violations: dict = field(default_factory=dict)
+    alpha: np.ndarray | None = None
 
     @property
     def max_violation(self) -> float:
@@ -337,12 +449,14 @@ class Report:
         """Plain-Python (JSON-ready) copy."""
         out = {}
         for key, value in self.__dict__.items():
+            if key == "alpha" and value is None:
+                continue
             out[key] = value.tolist() if isinstance(value, np.ndarray) else value
         out["max_violation"] = self.max_violation
         return out
 
 
-def evaluate(scenario: Scenario, q, P, X) -> Report:
+def evaluate(scenario: Scenario, q, P, X, alpha=None) -> Report:
     """Evaluate a decision of problem (14): energy, bits and every constraint.
 
     Parameters
@@ -351,9 +465,13 @@ def evaluate(scenario: Scenario, q, P, X) -> Report:
     q : array, shape (N, 2)
         Hover points q_u[1..N], m (q[0] = q_ui and q[N+1] = q_uf are fixed, (14c)).
     P : array, shape (N, K)
-        Device transmit powers, W.
+        Device transmit powers, W (half duplex: during the upload part of each slot).
     X : array of complex, shape (N, M, M)
-        Energy-beam covariances, W.
+        Energy-beam covariances, W (half duplex: during the WPT part of each slot).
+    alpha : array, shape (N,), optional
+        Half-duplex design (docs/formulation.md, section 7.1): slot n spends alpha[n] T/N on
+        WPT (no upload) and (1 - alpha[n]) T/N on uploads (the UAV silent: no
+        self-interference). None: the paper's full-duplex design.
 
     Returns
     -------
@@ -364,6 +482,8 @@ def evaluate(scenario: Scenario, q, P, X) -> Report:
     ValueError
         If an array has the wrong shape or contains NaN/inf.
     """
+    if alpha is not None:
+        return _evaluate_half_duplex(scenario, *check_decision(scenario, q, P, X, alpha))
     q, P, X = check_decision(scenario, q, P, X)
     dt = scenario.slot_time
     # Evaluate the physics on the Hermitian part and report asymmetry as its own violation.
@@ -402,4 +522,58 @@ def evaluate(scenario: Scenario, q, P, X) -> Report:
         stored_energy=stored,
         speed=speed,
         violations=violations,
+    )
+
+
+def _evaluate_half_duplex(scenario: Scenario, q: np.ndarray, P: np.ndarray, X: np.ndarray,
+                          alpha: np.ndarray) -> Report:
+    """:func:`evaluate` of the half-duplex design (docs/formulation.md, section 7.1).
+
+    Per slot n (dt = T/N): bits (1 - alpha) dt B log2(1 + P r / (sigma^2 ||z||^2)); harvest
+    alpha dt Phi(p_in(X)); spent (1 - alpha) dt P; WPT energy alpha dt (1 + kappa) trace X;
+    the cap (1 + kappa) trace X <= P_max applies in slots with a WPT part (alpha > 0).
+    Fractions are clipped to [0, 1] for the physics; leaving it is the violation
+    ``alpha_range``.
+    """
+    dt = scenario.slot_time
+    Xh = 0.5 * (X + np.conj(np.swapaxes(X, 1, 2)))
+    a = np.clip(alpha, 0.0, 1.0)
+    upload = 1.0 - a
+    Pplus = np.maximum(P, 0.0)
+    Ep = propulsion_energy(scenario, q)
+    p_peak = wpt_power(scenario, Xh)  # power during the WPT part, W
+    p_wpt = a * p_peak  # slot-average WPT power, W
+    s = half_duplex_sinr(scenario, q, Pplus)
+    bits = dt * scenario.B * np.sum(upload[:, None] * np.log2(1.0 + s), axis=0)
+    harvested = dt * a[:, None] * harvested_power(scenario, q, Xh)
+    spent = dt * upload[:, None] * P
+    stored = np.cumsum(harvested - spent, axis=0)
+    speed = flight_lengths(scenario, q) / scenario.t_move
+    min_eig = float(np.min(np.linalg.eigvalsh(Xh))) if X.size else 0.0
+    charging = a > 0
+    p_over = float(np.max(p_peak[charging] - scenario.p_max)) if np.any(charging) else 0.0
+    violations = {
+        "bits": float(np.max(np.maximum(0.0, (scenario.R - bits) / scenario.R))),
+        "energy_causality": float(max(0.0, -np.min(stored))),
+        "speed": float(max(0.0, np.max(speed - scenario.v_max))),
+        "p_max": float(max(0.0, p_over)),
+        "X_hermitian": float(np.max(np.abs(X - np.conj(np.swapaxes(X, 1, 2))))),
+        "X_psd": float(max(0.0, -min_eig)),
+        "P_nonnegative": float(max(0.0, -np.min(P))),
+        "alpha_range": float(max(0.0, -np.min(alpha), np.max(alpha) - 1.0)),
+    }
+    return Report(
+        energy=float(np.sum(Ep) + dt * np.sum(p_wpt)),
+        propulsion_energy=float(np.sum(Ep)),
+        wpt_energy=float(dt * np.sum(p_wpt)),
+        propulsion_per_flight=Ep,
+        wpt_power=p_wpt,
+        bits=bits,
+        sinr=s,
+        harvested=harvested,
+        spent=spent,
+        stored_energy=stored,
+        speed=speed,
+        violations=violations,
+        alpha=alpha,
     )

@@ -34,7 +34,7 @@ __all__ = ["Solution", "FEASIBILITY_TOL", "STATUSES", "verdict"]
 #: The project statuses (module docstring).
 STATUSES = ("success", "feasible", "infeasible", "failed")
 #: Fields whose change needs a new evaluation of the decision.
-_DECISION_FIELDS = ("scenario", "q", "P", "X")
+_DECISION_FIELDS = ("scenario", "q", "P", "X", "alpha")
 
 
 def verdict(converged: bool, report: Report, certified_infeasible: bool,
@@ -94,6 +94,10 @@ class Solution:
     info : dict
         Method-specific extras (history, marginal bit cost, ranks, start used, diagnosis...).
         A copy owned by this solution; the package never changes it after construction.
+    alpha : ndarray, shape (N,), or None
+        Half-duplex designs (method ``joint-hd``): the WPT fraction of each slot; then ``P``
+        is the upload power during the upload part and ``X`` the beam during the WPT part
+        (docs/formulation.md, section 7.1). None for the full-duplex design.
     status : str
         Derived by :func:`verdict` on construction (module docstring).
     report : Report
@@ -111,6 +115,7 @@ class Solution:
     build_time: float = 0.0
     solve_time: float = 0.0
     info: dict = field(default_factory=dict)
+    alpha: np.ndarray | None = None
     status: str = field(init=False)
     report: Report = field(init=False, repr=False)
 
@@ -126,7 +131,9 @@ class Solution:
         set_(self, "build_time", float(self.build_time))
         set_(self, "solve_time", float(self.solve_time))
         set_(self, "info", dict(self.info or {}))
-        set_(self, "report", evaluate(self.scenario, self.q, self.P, self.X))
+        if self.alpha is not None:
+            set_(self, "alpha", _frozen_array(self.alpha, float))
+        set_(self, "report", evaluate(self.scenario, self.q, self.P, self.X, self.alpha))
         self._judge()
 
     def _judge(self) -> None:
@@ -169,6 +176,8 @@ class Solution:
         for name, value in changes.items():
             if name not in {f.name for f in dataclasses.fields(self) if f.init}:
                 raise TypeError(f"Solution has no field {name!r}")
+            if name == "alpha":
+                raise TypeError("alpha is part of the decision")  # pragma: no cover
             object.__setattr__(new, name, type(getattr(self, name))(value))
         new._judge()
         return new
@@ -179,6 +188,11 @@ class Solution:
         """Feasibility tolerance of ``status``: always the package's own
         (:data:`casadi_uav.model.FEASIBILITY_TOL`)."""
         return FEASIBILITY_TOL
+
+    @property
+    def half_duplex(self) -> bool:
+        """True for a half-duplex design (``alpha`` given)."""
+        return self.alpha is not None
 
     @property
     def feasible(self) -> bool:
