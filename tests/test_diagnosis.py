@@ -17,7 +17,7 @@ from casadi_uav.bounds import (
     water_filling_bits,
 )
 from casadi_uav.diagnosis import Diagnosis, diagnose, explain_failure
-from casadi_uav.io import solution_to_dict
+from casadi_uav.io import json_ready, solution_to_dict
 from casadi_uav.joint import solve_joint
 from casadi_uav.solution import FEASIBILITY_TOL
 
@@ -237,7 +237,7 @@ def test_explain_failure_attaches_the_full_diagnosis():
     d = explained.info["diagnosis"]
     assert d["devices_short"] == [0, 1] and d["certified"] is True
     assert d["solves"] > 0 and 0 < d["achievable_fraction"] < 1
-    again = json.loads(json.dumps(solution_to_dict(explained), allow_nan=False))
+    again = json.loads(json.dumps(json_ready(solution_to_dict(explained)), allow_nan=False))
     assert again["info"]["diagnosis"]["message"] == d["message"]
 
 
