@@ -14,7 +14,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from .joint import solve_benchmark, solve_fixed_trajectory, solve_joint
+from .joint import solve_benchmark, solve_fixed_trajectory, solve_joint, solve_joint_hd
 from .options import JointOptions, ScaOptions
 from .sca import solve_sca, solve_sca_fixed_trajectory
 from .scenario import Scenario
@@ -58,6 +58,9 @@ class Method:
         Capability: accepts a previous result as warm start.
     multi_start : bool
         Capability: ``options.starts > 1`` runs extra random starts.
+    harvesters : tuple of str
+        Harvester models (:data:`casadi_uav.scenario.HARVESTER_MODELS`) it supports;
+        :meth:`run` refuses others with a ``ValueError`` naming the harvester.
     """
 
     name: str
@@ -72,6 +75,7 @@ class Method:
     solve_fixed: FixedFn | None = None
     warm_start: bool = False
     multi_start: bool = False
+    harvesters: tuple[str, ...] = ("linear", "logistic")
 
     def options(self, value: Any = None, **fields: Any) -> Any:
         """This method's options from None, an options object or a dict, plus ``fields``.
@@ -112,7 +116,15 @@ class Method:
         Solution
         """
         opts = self.options(options)
+        self.check_scenario(scenario)
         return self.solve(scenario, opts, warm_start if self.warm_start else None)
+
+    def check_scenario(self, scenario: Scenario) -> None:
+        """Raise ``ValueError`` when this method cannot solve ``scenario`` (its harvester)."""
+        if scenario.harvester.model not in self.harvesters:
+            raise ValueError(f"method {self.name} supports the harvester(s) "
+                             f"{', '.join(self.harvesters)}, not "
+                             f"'{scenario.harvester.model}'")
 
     def option_fields(self) -> tuple[str, ...]:
         """Names of the fields of this method's options."""
@@ -125,6 +137,16 @@ def _joint(scenario: Scenario, options: JointOptions, warm_start: Solution | Non
 
 def _joint_fixed(scenario: Scenario, q, options: JointOptions) -> Solution:
     return solve_fixed_trajectory(scenario, q, options)
+
+
+def _joint_hd(scenario: Scenario, options: JointOptions, warm_start: Solution | None
+              ) -> Solution:
+    return solve_joint_hd(scenario, options, warm_start=warm_start)
+
+
+def _joint_hd_fixed(scenario: Scenario, q, options: JointOptions) -> Solution:
+    return solve_fixed_trajectory(scenario, q, options, method="joint-hd",
+                                  formulation="half-duplex")
 
 
 def _sca(variant: str) -> SolveFn:
@@ -157,13 +179,17 @@ METHODS: dict[str, Method] = {m.name: m for m in (
     Method("joint", "joint NLP (IPOPT)", "joint NLP", "tab:red", "o", _joint, JointOptions,
            "problem (14) jointly in (q, P, X), CasADi + IPOPT (our method)",
            solve_fixed=_joint_fixed, warm_start=True, multi_start=True),
+    Method("joint-hd", "joint NLP, half duplex", "joint HD", "tab:purple", "P", _joint_hd,
+           JointOptions, "half-duplex baseline: each slot split into a WPT part and an upload "
+           "part, CasADi + IPOPT", solve_fixed=_joint_hd_fixed, warm_start=True,
+           multi_start=True),
     Method("sca-paper", "SCA, paper (Alg. 1)", "SCA paper", "tab:blue", "s", _sca("paper"),
            ScaOptions, "the paper's two-loop SCA, surrogates (18), (23) as printed",
-           solve_fixed=_sca_fixed("paper"), multi_start=True),
+           solve_fixed=_sca_fixed("paper"), multi_start=True, harvesters=("linear",)),
     Method("sca-conservative", "SCA, conservative", "SCA cons.", "tab:cyan", "D",
            _sca("conservative"), ScaOptions,
            "the two-loop SCA with surrogates that are true bounds",
-           solve_fixed=_sca_fixed("conservative"), multi_start=True),
+           solve_fixed=_sca_fixed("conservative"), multi_start=True, harvesters=("linear",)),
     Method("benchmark1", "benchmark 1 (hover at centre)", "bench. 1", "tab:green", "^",
            _benchmark("benchmark1"), JointOptions,
            "Section IV benchmark 1: hover at [0, 0], optimal P and X",

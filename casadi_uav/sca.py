@@ -326,6 +326,14 @@ def _options(options: ScaOptions | dict | None, overrides: dict) -> ScaOptions:
     return options
 
 
+def _check_harvester(scenario: Scenario) -> None:
+    """The SCA's surrogates are linear in the harvested power: only the linear harvester."""
+    if not scenario.harvester.linear:
+        raise ValueError(f"the SCA supports only the linear harvester (its surrogates are "
+                         f"linear in the harvest); this scenario's harvester is "
+                         f"'{scenario.harvester.model}': use a joint NLP method")
+
+
 def _not_started(scenario: Scenario, variant: str, q: np.ndarray) -> Solution:
     """A certified-infeasible scenario: the SCA is not started (status "infeasible")."""
     N, K, M = scenario.N, scenario.K, scenario.M
@@ -422,6 +430,7 @@ def solve_sca(scenario: Scenario, options: ScaOptions | dict | None = None, *,
         :mod:`casadi_uav.bounds` proves the scenario infeasible.
     """
     options = _options(options, option_fields)
+    _check_harvester(scenario)
     if variant not in VARIANTS:
         raise ValueError(f"variant {variant!r} must be one of {VARIANTS}")
     if certified_infeasible(scenario):
@@ -523,6 +532,7 @@ def solve_sca_fixed_trajectory(scenario: Scenario, q, options: ScaOptions | dict
         "fixed-trajectory"``; ``info`` as in :func:`solve_sca` (one outer loop, no loop 2).
     """
     options = _options(options, option_fields)
+    _check_harvester(scenario)
     max_inner, tol = options.max_inner, options.tol
     wall_start = time.perf_counter()
     q = _check_q(scenario, q)

@@ -29,12 +29,14 @@ import casadi as ca
 import numpy as np
 
 from ..channel import channel_coefficients, real_embedding
+from ..model import harvest_function, logistic
 from ..scenario import Scenario
 from .factor import covariance, default_factor, factor_of, factor_positions
 from .parameters import Parameter, ParameterTable
 from .structure import Block, Output, State
 
-__all__ = ["FullDuplex", "START_TRACE_X", "START_POWER", "Y_LOWER", "scenario_parameters"]
+__all__ = ["FullDuplex", "START_TRACE_X", "START_POWER", "Y_LOWER", "scenario_parameters",
+           "harvester_parameters", "harvested_power"]
 
 #: Trace of each X[n] in the default start, W (V = 0 is degenerate: start full rank;
 #: measured best of several values, docs/performance.md, "Default start").
@@ -51,6 +53,46 @@ def _coefficients(scenario: Scenario, context: dict) -> Any:
     if "coefficients" not in context:
         context["coefficients"] = channel_coefficients(scenario)
     return context["coefficients"]
+
+
+def harvester_parameters(model: str) -> list[Parameter]:
+    """Parameter entries of a harvester model (none for the linear one, which uses eta).
+
+    The logistic model (docs/formulation.md, section 7.2) needs a (1/W), b (W), p_sat (W)
+    and Omega = logistic(-a b) (dimensionless, computed in NumPy exactly as the evaluator).
+    """
+    if model == "linear":
+        return []
+    if model != "logistic":
+        raise ValueError(f"unknown harvester model {model!r}")
+
+    def read(name: str):
+        return lambda s, **c: [getattr(_check_harvester(s, model), name)]
+
+    return [
+        Parameter("harvest_a", 1, "global", "logistic steepness a, 1/W", read("a")),
+        Parameter("harvest_b", 1, "global", "logistic turning point b, W", read("b")),
+        Parameter("harvest_p_sat", 1, "global", "saturation power p_sat, W", read("p_sat")),
+        Parameter("harvest_omega", 1, "global", "Omega = logistic(-a b)",
+                  lambda s, **c: [float(logistic(-s.harvester.a * s.harvester.b))]),
+    ]
+
+
+def _check_harvester(scenario: Scenario, model: str):
+    if scenario.harvester.model != model:
+        raise ValueError(f"the scenario's harvester is {scenario.harvester.model!r} but the "
+                         f"solver was built for {model!r}")
+    return scenario.harvester
+
+
+def harvested_power(model: str, p_in: ca.SX, par: dict) -> ca.SX:
+    """Phi(p_in) of the harvester model in CasADi, W (the same formula as
+    :func:`casadi_uav.model.harvest_function`); ``par`` holds the slot's parameters."""
+    if model == "linear":
+        return par["eta"] * p_in
+    sigma = 0.5 * (1.0 + ca.tanh(0.5 * par["harvest_a"] * (p_in - par["harvest_b"])))
+    omega = par["harvest_omega"]
+    return par["harvest_p_sat"] * (sigma - omega) / (1.0 - omega)
 
 
 def scenario_parameters(K: int, M: int, N: int, fixed: bool, forms) -> list[Parameter]:
@@ -112,12 +154,17 @@ class FullDuplex:
         Fixed-trajectory mode (q is a parameter).
     factor : {"full", "triangular"}, optional
         Parametrisation of X[n] (:mod:`casadi_uav.joint.factor`); default by N.
+    harvester : {"linear", "logistic"}
+        Harvester model of (11) (docs/formulation.md, section 7.2); a solver is built per
+        model (the formula differs), its parameters are NLP parameters.
     """
 
     name = "full-duplex"
 
-    def __init__(self, K: int, M: int, N: int, fixed: bool, factor: str | None = None) -> None:
+    def __init__(self, K: int, M: int, N: int, fixed: bool, factor: str | None = None,
+                 harvester: str = "linear") -> None:
         self.K, self.M, self.N, self.fixed = int(K), int(M), int(N), bool(fixed)
+        self.harvester = str(harvester)
         self.factor = default_factor(self.N) if factor is None else str(factor)
         self.n_s = int(factor_positions(self.M, self.factor).size)
         K = self.K
@@ -151,7 +198,8 @@ class FullDuplex:
 
         entry = Parameter("forms", 2 * K * (2 * M) ** 2, "slot",
                           "embedded D_k / c_k (9) and G_k (11) per device, 1/W and 1", forms)
-        return ParameterTable(scenario_parameters(K, M, N, self.fixed, entry), N)
+        return ParameterTable(scenario_parameters(K, M, N, self.fixed, entry)
+                              + harvester_parameters(self.harvester), N)
 
     # ------------------------------------------------------------- physics
     def slot_physics(self, v: dict, quad: ca.SX, par: dict) -> dict:
@@ -164,7 +212,10 @@ class FullDuplex:
         r = 1.0 / (par["L2"] + ca.sum1(diff**2).T)  # path gain (1)
         sinr = P * r * par["gain_over_noise"] / (1.0 + y)  # SINR (9): denominator c (1 + y)
         rate = ca.log(1.0 + sinr) / math.log(2.0)  # log2(1 + SINR)
-        harvested = par["eta"] * r * w  # P_hp (11), W
+        if self.harvester == "linear":
+            harvested = par["eta"] * r * w  # P_hp (11), W
+        else:
+            harvested = harvested_power(self.harvester, r * w, par)  # Phi(p_in), W
         trace_x = ca.sumsqr(s)  # trace(V V^H) = ||S||_F^2
         wpt = (1.0 + par["kappa"]) * trace_x  # P_wpt (13), W
         dt = par["dt"]
@@ -178,13 +229,13 @@ class FullDuplex:
             "diagnostics": {"rate": rate, "harvested": harvested, "trace_x": trace_x},
         }
 
-    def objective(self, sym: dict, S: ca.MX) -> ca.MX:
+    def objective(self, sym: dict, var: dict) -> ca.MX:
         """WPT energy (T/N)(1 + kappa) sum_n trace X[n] of (13)-(14), written in S, J."""
-        return sym["dt"] * (1.0 + sym["kappa"]) * ca.sumsqr(S)
+        return sym["dt"] * (1.0 + sym["kappa"]) * ca.sumsqr(var["S"])
 
     # ------------------------------------------------------------- decisions
     def encode(self, scenario: Scenario, q: np.ndarray, P: np.ndarray, X: np.ndarray,
-               jitter: float = 0.0) -> dict[str, np.ndarray]:
+               jitter: float = 0.0, alpha: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """Blocks (rows, N) of a decision (q, P, X), with consistent lifted y, w and E.
 
         Parameters
@@ -199,6 +250,9 @@ class FullDuplex:
         jitter : float
             If > 0, slots with trace X < jitter get a small full-rank factor with
             trace X = jitter W (V = 0 is a degenerate point of X = V V^H).
+        alpha : ndarray, optional
+            Ignored (a half-duplex decision used as a start: its P and X are taken as they
+            are).
 
         Returns
         -------
@@ -217,13 +271,17 @@ class FullDuplex:
         y = (np.real(np.einsum("nkij,nji->nk", coef.interference, X)) / coef.noise).T
         w = np.real(np.einsum("nkij,nji->nk", coef.harvest, X)).T
         r = 1.0 / (scenario.L**2 + np.sum((q[:, None, :] - scenario.devices[None]) ** 2, -1))
-        harvested = scenario.eta * r * w.T
+        if self.harvester == "linear":
+            harvested = scenario.eta * r * w.T
+        else:
+            harvested = harvest_function(scenario.harvester, scenario.eta, r * w.T)
         E = np.cumsum(scenario.slot_time * (harvested - P), axis=0).T
         E = np.maximum(E, 0.0)
         return {"q": q.T, "P": P.T, "S": s, "y": y, "w": w, "E": E}
 
-    def decode(self, blocks: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        """The decision (P (N, K), W; X (N, M, M), W) of named primal blocks."""
+    def decode(self, blocks: dict[str, np.ndarray], scenario: Scenario) -> dict[str, np.ndarray]:
+        """The decision (P (N, K), W; X (N, M, M), W) of named primal blocks (no ``alpha``:
+        full duplex)."""
         return {"P": np.maximum(blocks["P"].T, 0.0),
                 "X": covariance(blocks["S"], self.M, self.factor)}
 

@@ -35,6 +35,7 @@ from ..solution import Solution
 from .derivatives import constraint_jacobian, lagrangian_hessian
 from .factor import numerical_rank
 from .formulation import FullDuplex
+from .half_duplex import HalfDuplex
 from .structure import Layout, slot_functions, symbolic_nlp
 
 __all__ = ["JointNLP", "get_solver", "build_count", "casadi_expressions",
@@ -70,8 +71,8 @@ WARM_START_OPTIONS: dict[str, Any] = {
     "warm_start_slack_bound_frac": 1e-9,
     "mu_init": 1e-8,
 }
-#: Formulations by name.
-FORMULATIONS = {FullDuplex.name: FullDuplex}
+#: Formulations by name: the paper's full-duplex model and the half-duplex baseline.
+FORMULATIONS = {FullDuplex.name: FullDuplex, HalfDuplex.name: HalfDuplex}
 #: Serialises solver construction and solves across threads (e.g. a multi-threaded Dask
 #: worker): CasADi solver objects and their stats are not thread-safe.
 SOLVE_LOCK = threading.RLock()
@@ -155,6 +156,8 @@ class JointNLP:
         Parametrisation of X[n] (:mod:`casadi_uav.joint.factor`); default by N.
     formulation : str
         A key of :data:`FORMULATIONS` (default the paper's full-duplex model).
+    harvester : {"linear", "logistic"}
+        Harvester model the NLP is built for (scenarios must use the same model).
 
     Attributes
     ----------
@@ -172,16 +175,18 @@ class JointNLP:
 
     def __init__(self, K: int, M: int, N: int, fixed_trajectory: bool = False,
                  ipopt_options: dict | None = None, factor: str | None = None,
-                 formulation: str = FullDuplex.name) -> None:
+                 formulation: str = FullDuplex.name, harvester: str = "linear") -> None:
         if formulation not in FORMULATIONS:
             raise ValueError(f"unknown formulation {formulation!r}; use one of "
                              f"{sorted(FORMULATIONS)}")
         t0 = time.perf_counter()
-        form = FORMULATIONS[formulation](int(K), int(M), int(N), bool(fixed_trajectory), factor)
+        form = FORMULATIONS[formulation](int(K), int(M), int(N), bool(fixed_trajectory), factor,
+                                         harvester)
         self.formulation = form
         self.K, self.M, self.N = form.K, form.M, form.N
         self.fixed_trajectory = form.fixed
         self.factor = form.factor
+        self.harvester = form.harvester
         self.layout = Layout(self.N, self.fixed_trajectory, form.blocks, form.states,
                              form.outputs)
         self.ipopt_options = dict(DEFAULT_IPOPT_OPTIONS)
@@ -237,6 +242,9 @@ class JointNLP:
         if scenario.shape != (self.K, self.M, self.N):
             raise ValueError(f"scenario shape {scenario.shape} does not match the solver's "
                              f"(K, M, N) = {(self.K, self.M, self.N)}")
+        if scenario.harvester.model != self.harvester:
+            raise ValueError(f"the scenario's harvester is {scenario.harvester.model!r} but "
+                             f"this solver was built for {self.harvester!r}")
 
     def parameters(self, scenario: Scenario, q: np.ndarray | None = None) -> np.ndarray:
         """NLP parameter vector p of a scenario (and, in fixed mode, the trajectory q (N, 2))."""
@@ -251,30 +259,41 @@ class JointNLP:
             context["q_fixed"] = q
         return self.table.vector(scenario, **context)
 
-    def encode(self, scenario: Scenario, q, P, X, jitter: float = 0.0) -> np.ndarray:
-        """Primal vector x of a decision (q, P, X), with consistent lifted values and states.
+    def encode(self, scenario: Scenario, q, P, X, jitter: float = 0.0,
+               alpha: np.ndarray | None = None) -> np.ndarray:
+        """Primal vector x of a decision (q, P, X[, alpha]), with consistent lifted values and
+        states.
 
         Parameters
         ----------
         jitter : float
             If > 0, slots whose covariance has trace < jitter get a small full-rank factor
             (V = 0 is a degenerate point of X = V V^H), W.
+        alpha : ndarray, shape (N,), optional
+            WPT fractions of a half-duplex decision (used by the half-duplex formulation).
         """
-        blocks = self.formulation.encode(scenario, q, P, X, jitter)
+        blocks = self.formulation.encode(scenario, q, P, X, jitter, alpha)
         return self.layout.x_vector(blocks)
 
-    def decode(self, x: np.ndarray, q_fixed: np.ndarray | None = None):
-        """(q (N, 2), P (N, K), X (N, M, M)) from a primal vector x."""
+    def decision(self, scenario: Scenario, x: np.ndarray,
+                 q_fixed: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """The physical decision of a primal vector x: ``q`` (N, 2), ``P`` (N, K), ``X``
+        (N, M, M) and, for the half-duplex formulation, ``alpha`` (N,)."""
         blocks = self.layout.x_blocks(x)
         q = np.array(q_fixed, float) if self.fixed_trajectory else blocks["q"].T
-        decision = self.formulation.decode(blocks)
-        return q, decision["P"], decision["X"]
+        return {"q": q, **self.formulation.decode(blocks, scenario)}
+
+    def decode(self, x: np.ndarray, q_fixed: np.ndarray | None = None,
+               scenario: Scenario | None = None):
+        """(q (N, 2), P (N, K), X (N, M, M)) from a primal vector x (see :meth:`decision`)."""
+        d = self.decision(scenario, x, q_fixed)
+        return d["q"], d["P"], d["X"]
 
     def default_x0(self, scenario: Scenario, q0: np.ndarray) -> np.ndarray:
         """Default start on trajectory q0: the formulation's default decision, lifted values
         and states consistent (states clipped at their bounds)."""
         start = self.formulation.default_decision()
-        return self.encode(scenario, q0, start["P"], start["X"])
+        return self.encode(scenario, q0, start["P"], start["X"], alpha=start.get("alpha"))
 
     # ------------------------------------------------------------- solve
     def run(self, scenario: Scenario, x0: np.ndarray, *, q_fixed: np.ndarray | None = None,
@@ -316,9 +335,10 @@ class JointNLP:
         lam_x = np.array(out["lam_x"]).ravel()
         finite = bool(np.all(np.isfinite(x)))
         if finite:
-            q, P, X = self.decode(x, q_fixed)
+            decision = self.decision(scenario, x, q_fixed)
         else:  # a NaN start or evaluation error: report the start, never a solution
-            q, P, X = self.decode(np.nan_to_num(np.asarray(x0, float)), q_fixed)
+            decision = self.decision(scenario, np.nan_to_num(np.asarray(x0, float)), q_fixed)
+        X = decision["X"]
         gs = self.layout.g_slices
         extra = dict(info or {})
         extra.update(
@@ -330,15 +350,16 @@ class JointNLP:
             callback_wall_time=float(sum(v for k, v in stats.items()
                                          if k.startswith("t_wall_nlp"))),
         )
-        return Solution(scenario=scenario, method=method, q=q, P=P, X=X,
+        return Solution(scenario=scenario, method=method, q=decision["q"], P=decision["P"],
+                        X=X, alpha=decision.get("alpha"),
                         converged=bool(stats.get("success", False)) and finite,
                         solver_status=return_status,
                         iterations=int(stats.get("iter_count", 0)),
                         build_time=self.warm_build_time if warm else self.build_time,
                         solve_time=solve_time, info=extra)
 
-    def expressions(self, scenario: Scenario, q, P, X) -> dict[str, Any]:
-        """The CasADi expressions evaluated numerically at (q, P, X) (for cross-checks).
+    def expressions(self, scenario: Scenario, q, P, X, alpha=None) -> dict[str, Any]:
+        """The CasADi expressions evaluated numerically at (q, P, X[, alpha]) (cross-checks).
 
         Returns
         -------
@@ -347,7 +368,7 @@ class JointNLP:
             ``propulsion_energy``, J; ``stored`` (N, K), J; ``lifting_residual``: the residual
             of each lifting row (0 when the real-arithmetic expansion is right).
         """
-        x = self.encode(scenario, q, P, X)
+        x = self.encode(scenario, q, P, X, alpha=alpha)
         p = self.parameters(scenario, q if self.fixed_trajectory else None)
         out = self._expr(x=x, p=p)
         g = np.array(out["g"]).ravel()
@@ -369,7 +390,7 @@ _CACHE: dict[tuple, JointNLP] = {}
 
 def get_solver(K: int, M: int, N: int, fixed_trajectory: bool = False, *,
                ipopt_options: dict | None = None, factor: str | None = None,
-               formulation: str = FullDuplex.name) -> JointNLP:
+               formulation: str = FullDuplex.name, harvester: str = "linear") -> JointNLP:
     """Cached :class:`JointNLP` (built once per shape, mode, options and factor).
 
     Parameters
@@ -381,23 +402,29 @@ def get_solver(K: int, M: int, N: int, fixed_trajectory: bool = False, *,
     factor : {"full", "triangular"}, optional
     formulation : str
         A key of :data:`FORMULATIONS`.
+    harvester : {"linear", "logistic"}
 
     Returns
     -------
     JointNLP
     """
     options = tuple(sorted((str(k), repr(v)) for k, v in (ipopt_options or {}).items()))
-    key = (formulation, int(K), int(M), int(N), bool(fixed_trajectory), options, factor)
+    key = (formulation, harvester, int(K), int(M), int(N), bool(fixed_trajectory), options,
+           factor)
     with SOLVE_LOCK:
         if key not in _CACHE:
             _CACHE[key] = JointNLP(K, M, N, fixed_trajectory, dict(ipopt_options or {}),
-                                   factor=factor, formulation=formulation)
+                                   factor=factor, formulation=formulation,
+                                   harvester=harvester)
         return _CACHE[key]
 
 
-def casadi_expressions(scenario: Scenario, q, P, X) -> dict[str, Any]:
+def casadi_expressions(scenario: Scenario, q, P, X, alpha=None) -> dict[str, Any]:
     """Bits (K,), harvested energy per slot (N, K) (J) and total energy (J) from the CasADi
-    expressions of the joint NLP at (q, P, X), for cross-checks with
-    :func:`casadi_uav.evaluate` (see :meth:`JointNLP.expressions`)."""
-    nlp = get_solver(scenario.K, scenario.M, scenario.N, False)
-    return nlp.expressions(scenario, q, P, X)
+    expressions of the joint NLP at (q, P, X) -- of the half-duplex NLP when ``alpha`` is
+    given -- for cross-checks with :func:`casadi_uav.evaluate` (see
+    :meth:`JointNLP.expressions`)."""
+    formulation = FullDuplex.name if alpha is None else HalfDuplex.name
+    nlp = get_solver(scenario.K, scenario.M, scenario.N, False, formulation=formulation,
+                     harvester=scenario.harvester.model)
+    return nlp.expressions(scenario, q, P, X, alpha)

@@ -3,6 +3,8 @@
 * :func:`solve_joint` -- problem (14) in (q, P, X): the default start (straight line,
   X[n] = (START_TRACE_X / M) I, P = START_POWER), a fixed-trajectory first stage only as a
   fallback, optional random extra starts, or a warm start from a previous result;
+* :func:`solve_joint_hd` -- the same for the half-duplex baseline (docs/formulation.md,
+  section 7.1), method ``"joint-hd"``;
 * :func:`solve_fixed_trajectory` -- optimal P and X at a given trajectory;
 * :func:`solve_benchmark` -- the benchmark trajectories of Section IV at optimal P and X.
 
@@ -21,11 +23,13 @@ from ..options import JointOptions
 from ..scenario import Scenario
 from ..solution import Solution
 from ..trajectories import TRAJECTORIES, random_trajectory, straight_line
+from .formulation import FullDuplex
+from .half_duplex import HalfDuplex
 from .solver import JointNLP, get_solver
 from .structure import Layout
 
-__all__ = ["solve_joint", "solve_fixed_trajectory", "solve_benchmark", "marginal_bit_cost",
-           "BENCHMARKS", "START_JITTER"]
+__all__ = ["solve_joint", "solve_joint_hd", "solve_fixed_trajectory", "solve_benchmark",
+           "marginal_bit_cost", "BENCHMARKS", "START_JITTER"]
 
 #: Trace of X[n] given to slots with X[n] = 0 when a joint solve starts from a fixed-trajectory
 #: optimum, W.
@@ -49,9 +53,11 @@ def _options(options: JointOptions | dict | None, overrides: dict) -> JointOptio
     return options
 
 
-def _nlp(scenario: Scenario, fixed: bool, options: JointOptions) -> JointNLP:
+def _nlp(scenario: Scenario, fixed: bool, options: JointOptions,
+         formulation: str = FullDuplex.name) -> JointNLP:
     return get_solver(scenario.K, scenario.M, scenario.N, fixed,
-                      ipopt_options=options.ipopt_options, factor=options.factor)
+                      ipopt_options=options.ipopt_options, factor=options.factor,
+                      formulation=formulation, harvester=scenario.harvester.model)
 
 
 def marginal_bit_cost(solution: Solution) -> np.ndarray:
@@ -84,14 +90,17 @@ def _warm_vectors(nlp: JointNLP, scenario: Scenario, warm: Solution,
     lam_g = info.get("nlp_lam_g")
     src_fixed = bool(info.get("fixed_trajectory", False))
     q_start = warm.q if q_fixed is None else q_fixed
-    if x is None or lam_x is None or lam_g is None:
-        return nlp.encode(scenario, q_start, warm.P, warm.X, jitter=_WARM_JITTER), None, None
+    same_design = (warm.alpha is not None) == (nlp.formulation.name == HalfDuplex.name)
+    if x is None or lam_x is None or lam_g is None or not same_design:
+        return nlp.encode(scenario, q_start, warm.P, warm.X, jitter=_WARM_JITTER,
+                          alpha=warm.alpha), None, None
     x, lam_x, lam_g = (np.asarray(v, float) for v in (x, lam_x, lam_g))
     form = nlp.formulation
     src = Layout(N, src_fixed, form.blocks, form.states, form.outputs)
     if x.size != src.nx or lam_g.size != src.ng:
         # e.g. a result saved by a solver with another factor of X: keep its decision only
-        return nlp.encode(scenario, q_start, warm.P, warm.X, jitter=_WARM_JITTER), None, None
+        return nlp.encode(scenario, q_start, warm.P, warm.X, jitter=_WARM_JITTER,
+                          alpha=warm.alpha), None, None
     if src_fixed == nlp.fixed_trajectory:
         return x, lam_x, lam_g
     nq = 2 * N
@@ -123,7 +132,8 @@ def _combined(best: Solution, parts: list[Solution], **info: Any) -> Solution:
 
 
 def _fixed_stage_pipeline(scenario: Scenario, q0: np.ndarray, options: JointOptions,
-                          start_name: str) -> Solution:
+                          start_name: str, formulation: str = FullDuplex.name,
+                          method: str = "joint") -> Solution:
     """Fallback start: fixed-trajectory solve on q0, then the joint NLP from its primal point.
 
     The joint solve is a cold IPOPT start (no multipliers) from the fixed-trajectory optimum,
@@ -131,21 +141,22 @@ def _fixed_stage_pipeline(scenario: Scenario, q0: np.ndarray, options: JointOpti
     V = 0 is a degenerate point of X = V V^H. If the fixed stage fails, the joint NLP starts
     from :meth:`JointNLP.default_x0` on q0.
     """
-    fixed = solve_fixed_trajectory(scenario, q0, options)
-    nlp = _nlp(scenario, False, options)
+    fixed = solve_fixed_trajectory(scenario, q0, options, formulation=formulation)
+    nlp = _nlp(scenario, False, options, formulation)
     info = {"start": start_name, "start_strategy": "fixed_stage",
             "fixed_stage_status": fixed.solver_status,
             "fixed_stage_iterations": fixed.iterations}
     if fixed.ok:
-        x0 = nlp.encode(scenario, q0, fixed.P, fixed.X, jitter=START_JITTER)
+        x0 = nlp.encode(scenario, q0, fixed.P, fixed.X, jitter=START_JITTER, alpha=fixed.alpha)
     else:
         x0 = nlp.default_x0(scenario, q0)
-    sol = nlp.run(scenario, x0, info=info)
+    sol = nlp.run(scenario, x0, info=info, method=method)
     return _combined(sol, [sol, fixed])
 
 
 def _pipeline(scenario: Scenario, q0: np.ndarray, options: JointOptions,
-              start_name: str) -> Solution:
+              start_name: str, formulation: str = FullDuplex.name,
+              method: str = "joint") -> Solution:
     """One start: the joint NLP directly from :meth:`JointNLP.default_x0` on q0; only if
     IPOPT does not succeed, the fixed-stage pipeline (:func:`_fixed_stage_pipeline`) too, and
     the better of the two is returned (iterations and solve times add up).
@@ -154,21 +165,59 @@ def _pipeline(scenario: Scenario, q0: np.ndarray, options: JointOptions,
     direct start needs a median 33 IPOPT iterations, succeeds on 50/50, and its energy is
     never above the pipeline's by more than 3e-9 (relative).
     """
-    nlp = _nlp(scenario, False, options)
-    sol = nlp.run(scenario, nlp.default_x0(scenario, q0),
+    nlp = _nlp(scenario, False, options, formulation)
+    sol = nlp.run(scenario, nlp.default_x0(scenario, q0), method=method,
                   info={"start": start_name, "start_strategy": "direct"})
     if sol.status == "success":
         return sol
-    fallback = _fixed_stage_pipeline(scenario, q0, options, start_name)
+    fallback = _fixed_stage_pipeline(scenario, q0, options, start_name, formulation, method)
     return _combined(_better(sol, fallback), [sol, fallback], direct_status=sol.solver_status)
 
 
-def _not_started(scenario: Scenario, method: str) -> Solution:
+def _not_started(scenario: Scenario, method: str, half_duplex: bool = False) -> Solution:
     """A certified-infeasible scenario: IPOPT is not run (status "infeasible")."""
     N, K, M = scenario.N, scenario.K, scenario.M
     return Solution(scenario=scenario, method=method, q=straight_line(scenario),
                     P=np.zeros((N, K)), X=np.zeros((N, M, M), complex),
+                    alpha=np.zeros(N) if half_duplex else None,
                     solver_status="not started: certified infeasible")
+
+
+def _solve(scenario: Scenario, options: JointOptions, warm_start: Solution | None,
+           q0: np.ndarray | None, formulation: str, method: str) -> Solution:
+    """The joint NLP of one formulation: certified gate, warm or default start, multi-start."""
+    if certified_infeasible(scenario):
+        return _not_started(scenario, method, formulation == HalfDuplex.name)
+    nlp = _nlp(scenario, False, options, formulation)
+    if warm_start is not None:
+        x0, lam_x0, lam_g0 = _warm_vectors(nlp, scenario, warm_start, None)
+        warm = nlp.run(scenario, x0, lam_x0=lam_x0, lam_g0=lam_g0, method=method,
+                       info={"start": "warm_start"})
+        if warm.status == "success":
+            return warm
+        # A failed warm start (e.g. a far neighbour in a sweep) must not lose the point: fall
+        # back to the default cold start and keep the better result.
+        cold = _pipeline(scenario, straight_line(scenario), options, "default", formulation,
+                         method)
+        cold = cold.replace(info={**cold.info, "warm_start_status": warm.solver_status})
+        return _combined(_better(warm, cold), [warm, cold])
+    q_default = straight_line(scenario) if q0 is None else np.asarray(q0, float)
+    best = _pipeline(scenario, q_default, options, "default" if q0 is None else "q0",
+                     formulation, method)
+    if options.starts == 1:
+        return best
+    rng = np.random.default_rng(options.seed)
+    runs = [best]
+    for i in range(1, options.starts):
+        cand = _pipeline(scenario, random_trajectory(scenario, rng), options, f"random_{i}",
+                         formulation, method)
+        runs.append(cand)
+        best = _better(best, cand)
+    total_iterations = sum(s.iterations for s in runs)
+    total_time = sum(s.solve_time for s in runs)
+    return best.replace(info={**best.info, "starts": options.starts,
+                              "total_iterations": total_iterations,
+                              "total_solve_time": total_time})
 
 
 # --------------------------------------------------------------------------- public API
@@ -198,40 +247,42 @@ def solve_joint(scenario: Scenario, options: JointOptions | dict | None = None, 
         Method ``"joint"``; ``info["start"]`` names the start that won.
     """
     options = _options(options, option_fields)
-    if certified_infeasible(scenario):
-        return _not_started(scenario, "joint")
-    nlp = _nlp(scenario, False, options)
-    if warm_start is not None:
-        x0, lam_x0, lam_g0 = _warm_vectors(nlp, scenario, warm_start, None)
-        warm = nlp.run(scenario, x0, lam_x0=lam_x0, lam_g0=lam_g0,
-                       info={"start": "warm_start"})
-        if warm.status == "success":
-            return warm
-        # A failed warm start (e.g. a far neighbour in a sweep) must not lose the point: fall
-        # back to the default cold start and keep the better result.
-        cold = _pipeline(scenario, straight_line(scenario), options, "default")
-        cold = cold.replace(info={**cold.info, "warm_start_status": warm.solver_status})
-        return _combined(_better(warm, cold), [warm, cold])
-    q_default = straight_line(scenario) if q0 is None else np.asarray(q0, float)
-    best = _pipeline(scenario, q_default, options, "default" if q0 is None else "q0")
-    if options.starts == 1:
-        return best
-    rng = np.random.default_rng(options.seed)
-    runs = [best]
-    for i in range(1, options.starts):
-        cand = _pipeline(scenario, random_trajectory(scenario, rng), options, f"random_{i}")
-        runs.append(cand)
-        best = _better(best, cand)
-    total_iterations = sum(s.iterations for s in runs)
-    total_time = sum(s.solve_time for s in runs)
-    return best.replace(info={**best.info, "starts": options.starts,
-                              "total_iterations": total_iterations,
-                              "total_solve_time": total_time})
+    return _solve(scenario, options, warm_start, q0, FullDuplex.name, "joint")
+
+
+def solve_joint_hd(scenario: Scenario, options: JointOptions | dict | None = None, *,
+                   warm_start: Solution | None = None, q0: np.ndarray | None = None,
+                   **option_fields: Any) -> Solution:
+    """Solve the half-duplex baseline jointly in (q, alpha, P, X) with IPOPT.
+
+    Each slot is split into a WPT part alpha[n] T/N (beam X[n], no uploads) and an upload
+    part (1 - alpha[n]) T/N (powers P[n], the UAV silent); docs/formulation.md, section 7.1.
+    Same starts, multi-start and warm starts as :func:`solve_joint`.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    options : JointOptions or dict, optional
+    warm_start : Solution, optional
+        A previous result; a full-duplex one is used as a start with alpha = 0.5.
+    q0 : ndarray, shape (N, 2), optional
+        Initial trajectory of the default start, m.
+    **option_fields
+        Fields of :class:`~casadi_uav.options.JointOptions` overriding ``options``.
+
+    Returns
+    -------
+    Solution
+        Method ``"joint-hd"``, with ``alpha`` (N,).
+    """
+    options = _options(options, option_fields)
+    return _solve(scenario, options, warm_start, q0, HalfDuplex.name, "joint-hd")
 
 
 def solve_fixed_trajectory(scenario: Scenario, q: np.ndarray,
                            options: JointOptions | dict | None = None, *,
                            warm_start: Solution | None = None, method: str = "fixed_trajectory",
+                           formulation: str = FullDuplex.name,
                            **option_fields: Any) -> Solution:
     """Optimal P and X of problem (14) for a given trajectory q (fixed-trajectory mode).
 
@@ -246,6 +297,8 @@ def solve_fixed_trajectory(scenario: Scenario, q: np.ndarray,
         Previous result (same trajectory preferred) for a warm start.
     method : str
         Name stored in the returned :class:`Solution`.
+    formulation : {"full-duplex", "half-duplex"}
+        The design (:data:`casadi_uav.joint.solver.FORMULATIONS`).
     **option_fields
         Fields of :class:`~casadi_uav.options.JointOptions` overriding ``options``.
 
@@ -255,7 +308,7 @@ def solve_fixed_trajectory(scenario: Scenario, q: np.ndarray,
     """
     options = _options(options, option_fields)
     q = np.asarray(q, float)
-    nlp = _nlp(scenario, True, options)
+    nlp = _nlp(scenario, True, options, formulation)
     if warm_start is not None:
         x0, lam_x0, lam_g0 = _warm_vectors(nlp, scenario, warm_start, q)
         return nlp.run(scenario, x0, q_fixed=q, lam_x0=lam_x0, lam_g0=lam_g0, method=method,

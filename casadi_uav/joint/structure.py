@@ -315,9 +315,9 @@ def symbolic_nlp(formulation: Any, layout: Layout, table: Any,
                  fns: SlotFunctions) -> SymbolicNLP:
     """Assemble x, g and f of a formulation over its N slots (module docstring).
 
-    The objective is the propulsion energy (12) plus ``formulation.objective(sym, S)`` (the
-    WPT energy written directly in the factor entries S, so evaluating f and its gradient
-    does not evaluate the slot map).
+    The objective is the propulsion energy (12) plus ``formulation.objective(sym, var)`` (the
+    WPT energy written directly in the variables, e.g. the factor entries S, so evaluating f
+    and its gradient does not evaluate the slot map).
     """
     N = layout.N
     sym = table.symbols
@@ -359,7 +359,7 @@ def symbolic_nlp(formulation: Any, layout: Layout, table: Any,
     speed_scale = 1.0 / (sym["v_max"] * sym["t_move"]) ** 2
     if not layout.fixed:
         g.append(ca.vec(step2) * speed_scale)  # (14d), speed
-    objective = propulsion + formulation.objective(sym, var["S"])
+    objective = propulsion + formulation.objective(sym, var)
     x = ca.veccat(*[var[b.name] for b in layout.slot_blocks + layout.states])
     return SymbolicNLP(x=x, p=table.p, g=ca.veccat(*g), f=objective, z=z,
                        slot_par=slot_par, glob=glob, forms=forms, products=products,

@@ -1,0 +1,303 @@
+"""The variants beyond the paper: the half-duplex baseline and the logistic harvester.
+
+Physics against a Monte-Carlo simulation of the signals, the CasADi builders against the
+evaluator, the assembled derivatives against CasADi's AD, and the solvers against each other
+(docs/formulation.md, section 7).
+"""
+
+from __future__ import annotations
+
+import json
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from casadi_uav import METHODS, Scenario, evaluate, load_solution, model, save_solution, solve_sca
+from casadi_uav.bounds import certified_bits_upper, certified_infeasible, certified_min_value
+from casadi_uav.joint import JointNLP, casadi_expressions, solve_joint, solve_joint_hd
+from casadi_uav.scenario import BOSHKOVSKA_LOGISTIC, Harvester
+
+#: Samples of each Monte-Carlo check, and the number of standard errors allowed.
+MC_SAMPLES = 200_000
+MC_STANDARD_ERRORS = 5.0
+#: Agreement of the CasADi expressions with the evaluator (same formulas, other arithmetic).
+REL_TOL_EXPRESSIONS = 1e-9
+#: Absolute floor of derivative comparisons (entries that are 0 up to round-off).
+ABS_TOL_DERIVATIVE = 1e-12
+#: Feasibility tolerance of the evaluator (project standard).
+FEAS_TOL = 1e-6
+#: Relative optimality slack when comparing local optima of the same NLP.
+REL_TOL_OPTIMUM = 1e-7
+
+
+def _complex_gaussian(rng, cov, n):
+    L = np.linalg.cholesky(cov + 1e-300 * np.eye(cov.shape[0]))
+    z = (rng.standard_normal((n, cov.shape[0])) + 1j * rng.standard_normal(
+        (n, cov.shape[0]))) / np.sqrt(2)
+    return z @ L.T
+
+
+def _random_decision(scenario: Scenario, rng, alpha: bool = False):
+    K, M, N = scenario.shape
+    q = rng.uniform(-1.0, 1.0, (N, 2))
+    P = rng.uniform(0.0, 0.1, (N, K))
+    V = rng.normal(size=(N, M, M)) + 1j * rng.normal(size=(N, M, M))
+    X = 0.05 * V @ np.conj(np.swapaxes(V, 1, 2))
+    if alpha:
+        return q, P, X, rng.uniform(0.05, 0.95, N)
+    return q, P, X
+
+
+@pytest.fixture(scope="module")
+def logistic() -> Scenario:
+    return Scenario.generate(0, harvester=BOSHKOVSKA_LOGISTIC)
+
+
+# --------------------------------------------------------------------------- physics
+def test_half_duplex_sinr_matches_monte_carlo(paper_scenario, rng):
+    """Upload part of a half-duplex slot: y = sum_k sqrt(P_k r_k) h_k s_k + v (the UAV is
+    silent: no x, no e_out, no e_in); after zero forcing, the signal power is P_k r_k and the
+    residual power sigma^2 ||z_k||^2 (standard errors as in tests/test_model.py)."""
+    sc = paper_scenario
+    q = np.column_stack([np.linspace(-0.75, 0.75, sc.N), np.zeros(sc.N)])
+    r = model.path_gain(sc, q)
+    Z = model.zero_forcing(sc.h)
+    target = 0.5  # SINR of every device
+    noise = sc.sigma2 * np.sum(np.abs(Z) ** 2, axis=-1)
+    P = target * noise / r
+    np.testing.assert_allclose(model.half_duplex_sinr(sc, q, P), target, rtol=1e-12)
+    n = MC_SAMPLES
+    qpsk = np.exp(1j * np.pi / 4 * (2 * np.arange(4) + 1))
+    for slot in range(sc.N):
+        symbols = rng.choice(qpsk, size=(n, sc.K))
+        v = _complex_gaussian(rng, sc.sigma2 * np.eye(sc.M), n)
+        y = (symbols * np.sqrt(P[slot] * r[slot])) @ sc.h[slot] + v
+        out = y @ Z[slot].T
+        a = np.mean(out * np.conj(symbols), axis=0)
+        residual = np.mean(np.abs(out - a * symbols) ** 2, axis=0)
+        np.testing.assert_allclose(np.abs(a) ** 2, P[slot] * r[slot],
+                                   rtol=MC_STANDARD_ERRORS * np.sqrt(2 / (n * target)))
+        np.testing.assert_allclose(residual, noise[slot], rtol=MC_STANDARD_ERRORS / np.sqrt(n))
+
+
+def test_logistic_harvest_matches_monte_carlo_of_the_received_power(logistic, rng):
+    """The logistic model maps the received RF power of (10), measured by simulation, to the
+    harvested power: Phi(mean |y_k|^2) agrees with model.harvested_power within the error
+    propagated through Phi' (delta method)."""
+    sc = logistic
+    q = np.column_stack([np.linspace(-0.75, 0.75, sc.N), np.zeros(sc.N)])
+    X = np.repeat(0.01 * np.eye(sc.M)[None], sc.N, axis=0).astype(complex)
+    p_in = model.received_power(sc, q, X)
+    expected = model.harvested_power(sc, q, X)
+    np.testing.assert_allclose(expected, model.harvest_function(sc.harvester, sc.eta, p_in),
+                               rtol=1e-15)
+    r = model.path_gain(sc, q)
+    n = MC_SAMPLES
+    h = 1e-7
+    for slot in range(sc.N):
+        x = _complex_gaussian(rng, X[slot], n)
+        e_out = _complex_gaussian(rng, sc.kappa * np.diag(np.diag(X[slot]).real), n)
+        y = np.sqrt(r[slot]) * ((x + e_out) @ sc.h[slot].T)
+        measured_p = np.mean(np.abs(y) ** 2, axis=0)
+        slope = (model.harvest_function(sc.harvester, sc.eta, p_in[slot] + h)
+                 - model.harvest_function(sc.harvester, sc.eta, p_in[slot] - h)) / (2 * h)
+        tol = MC_STANDARD_ERRORS * slope * p_in[slot] / np.sqrt(n) + 1e-15
+        error = np.abs(model.harvest_function(sc.harvester, sc.eta, measured_p)
+                       - expected[slot])
+        assert np.all(error <= tol), (slot, error, tol)
+
+
+def test_logistic_function_shape():
+    hv = Harvester(**BOSHKOVSKA_LOGISTIC)
+    p = np.array([0.0, 1e-4, 0.014, 0.05, 1.0, 1e6, -1e6])
+    phi = model.harvest_function(hv, 0.6, p)
+    assert phi[0] == pytest.approx(0.0, abs=1e-18)
+    assert np.all(np.diff(phi[:4]) > 0) and np.all(phi[:4] < hv.p_sat)
+    assert np.all(phi <= hv.p_sat) and phi[5] == pytest.approx(hv.p_sat, rel=1e-12)
+    # the closed form with exp, far from overflow
+    omega = 1 / (1 + np.exp(hv.a * hv.b))
+    by_hand = (hv.p_sat / (1 + np.exp(-hv.a * (p[:5] - hv.b))) - hv.p_sat * omega) / (1 - omega)
+    np.testing.assert_allclose(phi[:5], by_hand, rtol=1e-12, atol=1e-18)
+    np.testing.assert_array_equal(model.harvest_function(Harvester(), 0.6, p), 0.6 * p)
+
+
+def test_half_duplex_upload_slot_equals_a_full_duplex_slot_without_beam(paper_scenario, rng):
+    """alpha[n] = 0 (upload only) gives the SINR and bits of a full-duplex slot with X = 0."""
+    sc = paper_scenario
+    q, P, X = _random_decision(sc, rng)
+    silent = np.zeros_like(X)
+    hd = evaluate(sc, q, P, X, alpha=np.zeros(sc.N))
+    fd = evaluate(sc, q, P, silent)
+    np.testing.assert_array_equal(hd.sinr, fd.sinr)
+    np.testing.assert_array_equal(hd.bits, fd.bits)
+    np.testing.assert_array_equal(hd.spent, fd.spent)
+    assert hd.wpt_energy == fd.wpt_energy == 0.0 and np.all(hd.harvested == 0.0)
+
+
+def test_half_duplex_evaluation_by_hand(paper_scenario, rng):
+    sc = paper_scenario
+    q, P, X, alpha = _random_decision(sc, rng, alpha=True)
+    rep = evaluate(sc, q, P, X, alpha=alpha)
+    dt = sc.slot_time
+    full = evaluate(sc, q, P, X)  # its harvest/propulsion pieces, per slot
+    np.testing.assert_allclose(rep.harvested, alpha[:, None] * full.harvested, rtol=1e-13)
+    np.testing.assert_allclose(rep.spent, (1 - alpha)[:, None] * dt * P, rtol=1e-13)
+    np.testing.assert_allclose(rep.wpt_energy, dt * np.sum(alpha * full.wpt_power),
+                               rtol=1e-13)
+    rate = np.log2(1 + model.half_duplex_sinr(sc, q, P))
+    np.testing.assert_allclose(rep.bits, dt * sc.B * np.sum((1 - alpha)[:, None] * rate, 0),
+                               rtol=1e-13)
+    assert rep.propulsion_energy == full.propulsion_energy
+    assert rep.violations["alpha_range"] == 0.0
+    # the P_max cap binds only where the slot has a WPT part
+    big = X.copy()
+    big[0] *= 10 * sc.p_max / np.real(np.trace(big[0]))
+    alpha0 = alpha.copy()
+    alpha0[0] = 0.0
+    assert evaluate(sc, q, P, big, alpha=alpha0).violations["p_max"] == 0.0
+    assert evaluate(sc, q, P, big, alpha=alpha).violations["p_max"] > 1.0
+    assert evaluate(sc, q, P, X, alpha=alpha + 0.5).violations["alpha_range"] > 0.4
+    with pytest.raises(ValueError, match="alpha"):
+        evaluate(sc, q, P, X, alpha=np.zeros(sc.N + 1))
+
+
+# --------------------------------------------------------------------------- builders
+@pytest.mark.parametrize("formulation, harvester", [("full-duplex", "logistic"),
+                                                    ("half-duplex", "linear"),
+                                                    ("half-duplex", "logistic")])
+def test_casadi_expressions_equal_evaluator(formulation, harvester, rng):
+    hv = BOSHKOVSKA_LOGISTIC if harvester == "logistic" else None
+    for seed in (100, 101):
+        sc = Scenario.generate(seed, harvester=hv)
+        decision = _random_decision(sc, rng, alpha=formulation == "half-duplex")
+        expr = casadi_expressions(sc, *decision)
+        rep = evaluate(sc, *decision)
+        np.testing.assert_allclose(expr["bits"], rep.bits, rtol=REL_TOL_EXPRESSIONS)
+        np.testing.assert_allclose(expr["harvested"], rep.harvested, rtol=REL_TOL_EXPRESSIONS)
+        assert expr["energy"] == pytest.approx(rep.energy, rel=REL_TOL_EXPRESSIONS)
+        for name, residual in expr["lifting_residual"].items():
+            assert np.max(np.abs(residual)) <= 1e-9, name
+
+
+@pytest.mark.parametrize("formulation, harvester, factor", [
+    ("full-duplex", "logistic", "full"), ("half-duplex", "linear", "full"),
+    ("half-duplex", "logistic", "triangular")])
+def test_custom_derivatives_match_casadi_ad(formulation, harvester, factor):
+    hv = BOSHKOVSKA_LOGISTIC if harvester == "logistic" else None
+    scenario = Scenario.generate(3, N=4, harvester=hv)
+    rng = np.random.default_rng(7)
+    for fixed in (False, True):
+        nlp = JointNLP(4, 4, 4, fixed_trajectory=fixed, factor=factor,
+                       formulation=formulation, harvester=harvester)
+        x = rng.uniform(0.1, 0.9, nlp.layout.nx)
+        p = nlp.parameters(scenario, rng.uniform(-1, 1, (4, 2)) if fixed else None)
+        lam_f, lam_g = 0.7, rng.normal(size=nlp.layout.ng)
+        sym = nlp.nlp
+        jac_ref = ca.Function("j", [sym.x, sym.p], [ca.jacobian(sym.g, sym.x)])(x, p)
+        lagrangian = lam_f * sym.f + ca.dot(ca.MX(lam_g), sym.g)
+        hess_ref = ca.Function("h", [sym.x, sym.p],
+                               [ca.triu(ca.hessian(lagrangian, sym.x)[0])])(x, p)
+        np.testing.assert_allclose(np.array(ca.densify(nlp._jac_g(x, p)[1])),
+                                   np.array(ca.densify(jac_ref)),
+                                   rtol=REL_TOL_EXPRESSIONS, atol=ABS_TOL_DERIVATIVE)
+        np.testing.assert_allclose(np.array(ca.densify(nlp._hess_lag(x, p, lam_f, lam_g))),
+                                   np.array(ca.densify(hess_ref)),
+                                   rtol=REL_TOL_EXPRESSIONS, atol=ABS_TOL_DERIVATIVE)
+
+
+def test_a_solver_refuses_a_scenario_of_another_harvester(paper_scenario, logistic):
+    with pytest.raises(ValueError, match="harvester"):
+        JointNLP(4, 4, 8).parameters(logistic)
+    with pytest.raises(ValueError, match="harvester"):
+        JointNLP(4, 4, 8, harvester="logistic").parameters(paper_scenario)
+
+
+# --------------------------------------------------------------------------- solvers
+@pytest.fixture(scope="module")
+def paper_hd():
+    return solve_joint_hd(Scenario.generate(0))
+
+
+def test_joint_hd_solution(paper_hd, tmp_path):
+    sol = paper_hd
+    sc = sol.scenario
+    assert sol.method == "joint-hd" and sol.status == "success"
+    assert sol.alpha.shape == (sc.N,) and np.all((sol.alpha >= 0) & (sol.alpha <= 1))
+    rep = evaluate(sc, sol.q, sol.P, sol.X, alpha=sol.alpha)
+    assert rep.max_violation <= FEAS_TOL and np.all(rep.bits >= sc.R * (1 - FEAS_TOL))
+    assert sol.energy == rep.energy
+    path = tmp_path / "hd.json"
+    save_solution(sol, path)
+    assert len(json.loads(path.read_text())["alpha"]) == sc.N
+    loaded = load_solution(path)
+    np.testing.assert_array_equal(loaded.alpha, sol.alpha)
+    assert loaded.status == "success" and loaded.energy == sol.energy
+    warm = solve_joint_hd(sc, warm_start=loaded)
+    assert warm.status == "success" and warm.iterations < sol.iterations
+    assert warm.energy == pytest.approx(sol.energy, rel=REL_TOL_OPTIMUM)
+
+
+def test_joint_hd_fixed_trajectory_is_not_better_than_the_joint_hd(paper_hd):
+    fixed = METHODS["joint-hd"].solve_fixed(paper_hd.scenario, paper_hd.q, None)
+    assert fixed.status == "success" and fixed.alpha is not None
+    assert fixed.energy == pytest.approx(paper_hd.energy, rel=1e-6)
+    line = METHODS["joint-hd"].solve_fixed(
+        paper_hd.scenario, np.column_stack([np.linspace(-0.8, 0.8, 8), np.zeros(8)]), None)
+    assert line.ok and line.energy >= paper_hd.energy * (1 - REL_TOL_OPTIMUM)
+
+
+@pytest.mark.parametrize("method", ["joint", "joint-hd"])
+def test_logistic_scenario_solves_with_starts(logistic, method):
+    single = METHODS[method].run(logistic)
+    assert single.ok and single.max_violation <= FEAS_TOL
+    multi = METHODS[method].run(logistic, {"starts": 2, "seed": 1})
+    assert multi.ok and multi.info["starts"] == 2
+    assert multi.energy <= single.energy
+
+
+def test_sca_refuses_the_logistic_harvester(logistic):
+    with pytest.raises(ValueError, match="logistic"):
+        solve_sca(logistic)
+    with pytest.raises(ValueError, match="logistic"):
+        METHODS["sca-conservative"].run(logistic)
+
+
+def test_linear_harvester_results_unchanged_bit_for_bit():
+    """The recorded energies of main before the variants (benchmarks/reference_energies.json)
+    are reproduced exactly by the joint NLP and the benchmarks."""
+    import os
+
+    path = os.path.join(os.path.dirname(__file__), "..", "benchmarks", "reference_energies.json")
+    with open(path, encoding="utf-8") as fh:
+        reference = json.load(fh)["energies"]
+    for seed in range(10):
+        sc = Scenario.generate(seed)
+        assert solve_joint(sc).energy == reference["joint"][str(seed)]
+    sc = Scenario.generate(0)
+    for name in ("benchmark1", "benchmark2"):
+        assert METHODS[name].run(sc).energy == reference[name]["0"]
+
+
+# --------------------------------------------------------------------------- bounds
+def test_logistic_harvest_caps_the_certified_bound(logistic):
+    """Per slot a device harvests at most p_sat T/N: a demand beyond what that energy can
+    upload is certified infeasible for every P_max; the linear model never is."""
+    lin = Scenario.generate(0)
+    assert np.all(certified_bits_upper(logistic) <= certified_bits_upper(lin))
+    cap = certified_bits_upper(logistic, unlimited_power=True)
+    assert np.all(np.isfinite(cap))
+    assert np.all(np.isinf(certified_bits_upper(lin, unlimited_power=True)))
+    demand = logistic.replace(R=np.full(logistic.K, 1.5 * float(np.max(cap))))
+    assert certified_infeasible(demand)
+    assert certified_min_value(demand, "p_max") == np.inf
+    for method in ("joint", "joint-hd"):
+        sol = METHODS[method].run(demand)
+        assert sol.status == "infeasible" and sol.iterations == 0
+
+
+def test_certified_bound_holds_for_half_duplex_solutions(paper_hd, logistic):
+    """The bound is an upper bound on the bits of every feasible half-duplex point."""
+    for sol in (paper_hd, solve_joint_hd(logistic)):
+        assert sol.ok
+        assert np.all(sol.report.bits <= certified_bits_upper(sol.scenario))
