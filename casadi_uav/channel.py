@@ -8,7 +8,8 @@ optimisation builders take them as numerical parameters:
   with g_k = |z_k h_k|^2 (= 1 under zero forcing (7)), c_k = sigma^2 ||z_k||^2 and
   D_k = kappa diag(|z_k H_u|^2) + beta sum_i |z_k,i|^2 (a_i^H a_i + kappa diag(|a_i|^2)),
   a_i the i-th row of H_u (E_out from (4), E_in from the approximation after (9)).
-* harvested power (11), read as in NOTES.md: P_hp,k[n] = eta r_k[n] trace(G_k[n] X[n]) with
+* harvested power (11), read as in docs/formulation.md, section 6, item 1:
+  P_hp,k[n] = eta r_k[n] trace(G_k[n] X[n]) with
   G_k = conj(h_k) h_k^T + kappa diag(|h_k|^2).
 * P_wpt (13) = (1 + kappa) trace X[n].
 

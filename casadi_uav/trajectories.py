@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .model import flight_lengths
 from .scenario import Scenario
 
 __all__ = [
@@ -39,7 +40,8 @@ def benchmark1(scenario: Scenario) -> np.ndarray:
 def benchmark2(scenario: Scenario) -> np.ndarray:
     """Benchmark 2 (Section IV): N evenly spaced points from [-0.7778, 0] to [0.7778, 0].
 
-    Both ends are included (NOTES.md); with N = 1 the single point is [0, 0].
+    Both ends are included (docs/formulation.md, section 6, item 10); with N = 1 the
+    single point is [0, 0].
 
     Returns
     -------
@@ -80,8 +82,6 @@ def project_speed(scenario: Scenario, q: np.ndarray) -> np.ndarray:
         ||q[n+1] - q[n]|| <= V_max t for all n; the straight line itself always does when
         ||q_uf - q_ui|| <= (N + 1) V_max t.
     """
-    from .model import flight_lengths
-
     q = np.asarray(q, float)
     line = straight_line(scenario)
     limit = scenario.v_max * scenario.t_move

@@ -35,7 +35,7 @@ def _sinr_from_coefficients(scenario, coeffs, q, P, X):
 
 
 def _harvest_from_coefficients(scenario, coeffs, q, X):
-    """P_hp = eta r trace(G X), eq. (11) read as in NOTES.md."""
+    """P_hp = eta r trace(G X), eq. (11) read as in docs/formulation.md, section 6, item 1."""
     r = model.path_gain(scenario, q)
     return scenario.eta * r * np.real(np.einsum("nkml,nlm->nk", coeffs.harvest, X))
 

@@ -18,7 +18,7 @@ MC_STANDARD_ERRORS = 5.0
 
 
 def test_paper_defaults(paper_scenario):
-    """Section IV parameters (NOTES.md) are the defaults of Scenario.generate."""
+    """Section V parameters (docs/formulation.md, 1.2) are the defaults of Scenario.generate."""
     sc = paper_scenario
     assert (sc.K, sc.M, sc.N) == (4, 4, 8)
     assert (sc.T, sc.B, sc.L, sc.v_max, sc.p_max) == (60.0, 10.0, 2.0, 10.0, 10.0)
@@ -69,7 +69,7 @@ def test_scenario_is_immutable(paper_scenario):
 
 @pytest.mark.parametrize("k_factor", [0.0, 0.1, 1.0, 10.0])
 def test_rician_moments(k_factor, rng):
-    """CN(mu, nu^2) with mu^2 / nu^2 = K-factor, mu^2 + nu^2 = 1 (NOTES.md)."""
+    """CN(mu, nu^2) with mu^2 / nu^2 = K-factor, mu^2 + nu^2 = 1 (docs/formulation.md, 1.3)."""
     samples = rician(rng, (RICIAN_SAMPLES,), k_factor)
     nu2 = 1.0 / (1.0 + k_factor)
     mu = math.sqrt(k_factor * nu2)
@@ -189,7 +189,17 @@ def test_paper_defaults_table_matches_generate():
 
 def test_equals_with_numpy_extras():
     """(Bug fixed: extras holding a NumPy array made equals() raise ValueError.)"""
-    a = Scenario.generate(0, extras={"weights": np.array([1.0, 2.0])})
-    assert a.equals(Scenario.generate(0, extras={"weights": np.array([1.0, 2.0])}))
-    assert not a.equals(Scenario.generate(0, extras={"weights": np.array([1.0, 3.0])}))
+    a = Scenario.generate(0, extras={"meta": {"weights": np.array([1.0, 2.0])}})
+    assert a.equals(Scenario.generate(0, extras={"meta": {"weights": np.array([1.0, 2.0])}}))
+    assert not a.equals(Scenario.generate(0, extras={"meta": {"weights": np.array([1.0, 3.0])}}))
     assert not a.equals(Scenario.generate(0))
+
+
+def test_extras_keys_are_restricted(paper_scenario):
+    """Only the keys generate records, a name and a free-form meta dict (issue 14, item 12)."""
+    with pytest.raises(ValueError, match="'extras'.*weights.*meta"):
+        Scenario.generate(0, extras={"weights": [1.0]})
+    with pytest.raises(ValueError, match="'meta'.*object"):
+        paper_scenario.replace(extras={"meta": [1, 2]})
+    with pytest.raises(ValueError, match="'name'.*string"):
+        paper_scenario.replace(extras={"name": 3})

@@ -160,6 +160,8 @@ class FullDuplex:
     """
 
     name = "full-duplex"
+    #: Iteration cap of the direct start before the fallback (None: IPOPT's max_iter).
+    direct_max_iter = None
 
     def __init__(self, K: int, M: int, N: int, fixed: bool, factor: str | None = None,
                  harvester: str = "linear") -> None:

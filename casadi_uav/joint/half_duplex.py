@@ -67,6 +67,12 @@ START_ALPHA = 0.5
 PART_EPS = 1e-12
 #: Floor of the part lengths inside the perspectives (no 0 / 0 at the bounds).
 PART_FLOOR = 1e-300
+#: IPOPT iteration cap of the direct start before the fixed-stage fallback runs. A slot with
+#: neither a beam nor uploads leaves alpha undetermined (a flat direction); IPOPT can then
+#: creep for thousands of iterations (seed 3 of the paper scenario: 3000 without converging,
+#: while the fallback converges in 57). Direct starts that converge take 22-47 iterations on
+#: seeds 0-9 (docs/performance.md, "Half duplex").
+DIRECT_MAX_ITER = 150
 
 
 class HalfDuplex:
@@ -85,6 +91,8 @@ class HalfDuplex:
     """
 
     name = "half-duplex"
+    #: Iteration cap of the direct start (:data:`DIRECT_MAX_ITER`).
+    direct_max_iter = DIRECT_MAX_ITER
 
     def __init__(self, K: int, M: int, N: int, fixed: bool, factor: str | None = None,
                  harvester: str = "linear") -> None:

@@ -14,6 +14,7 @@ all: the result is status ``"infeasible"`` with the certified diagnosis.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import numpy as np
@@ -25,7 +26,7 @@ from ..solution import Solution
 from ..trajectories import TRAJECTORIES, random_trajectory, straight_line
 from .formulation import FullDuplex
 from .half_duplex import HalfDuplex
-from .solver import JointNLP, get_solver
+from .solver import DEFAULT_IPOPT_OPTIONS, JointNLP, get_solver
 from .structure import Layout
 
 __all__ = ["solve_joint", "solve_joint_hd", "solve_fixed_trajectory", "solve_benchmark",
@@ -166,6 +167,11 @@ def _pipeline(scenario: Scenario, q0: np.ndarray, options: JointOptions,
     never above the pipeline's by more than 3e-9 (relative).
     """
     nlp = _nlp(scenario, False, options, formulation)
+    cap = nlp.formulation.direct_max_iter
+    limit = options.ipopt_options.get("max_iter", DEFAULT_IPOPT_OPTIONS["max_iter"])
+    if cap is not None and cap < limit:  # a shorter first try (see the formulation)
+        nlp = _nlp(scenario, False, dataclasses.replace(
+            options, ipopt_options={**options.ipopt_options, "max_iter": cap}), formulation)
     sol = nlp.run(scenario, nlp.default_x0(scenario, q0), method=method,
                   info={"start": start_name, "start_strategy": "direct"})
     if sol.status == "success":
