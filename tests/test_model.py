@@ -7,7 +7,7 @@ import warnings
 
 import numpy as np
 import pytest
-from conftest import FEASIBLE_CHARGE_FRACTION
+from problems import FEASIBLE_CHARGE_FRACTION
 
 from casadi_uav import Scenario, evaluate, model
 from casadi_uav.model import VIOLATION_UNITS

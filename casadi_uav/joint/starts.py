@@ -9,7 +9,8 @@
 * :func:`solve_benchmark` -- the benchmark trajectories of Section IV at optimal P and X.
 
 A scenario the certified bounds prove infeasible (:mod:`casadi_uav.bounds`) is not solved at
-all: the result is status ``"infeasible"`` with the certified diagnosis.
+all, by any of these functions: the result is status ``"infeasible"`` with the certified
+diagnosis.
 """
 
 from __future__ import annotations
@@ -180,10 +181,13 @@ def _pipeline(scenario: Scenario, q0: np.ndarray, options: JointOptions,
     return _combined(_better(sol, fallback), [sol, fallback], direct_status=sol.solver_status)
 
 
-def _not_started(scenario: Scenario, method: str, half_duplex: bool = False) -> Solution:
-    """A certified-infeasible scenario: IPOPT is not run (status "infeasible")."""
+def _not_started(scenario: Scenario, method: str, half_duplex: bool = False,
+                 q: np.ndarray | None = None) -> Solution:
+    """A certified-infeasible scenario: IPOPT is not run (status "infeasible"); the decision
+    is q (default the straight line) with P = 0 and X = 0."""
     N, K, M = scenario.N, scenario.K, scenario.M
-    return Solution(scenario=scenario, method=method, q=straight_line(scenario),
+    q = straight_line(scenario) if q is None else q
+    return Solution(scenario=scenario, method=method, q=q,
                     P=np.zeros((N, K)), X=np.zeros((N, M, M), complex),
                     alpha=np.zeros(N) if half_duplex else None,
                     solver_status="not started: certified infeasible")
@@ -314,6 +318,8 @@ def solve_fixed_trajectory(scenario: Scenario, q: np.ndarray,
     """
     options = _options(options, option_fields)
     q = np.asarray(q, float)
+    if certified_infeasible(scenario):
+        return _not_started(scenario, method, formulation == HalfDuplex.name, q)
     nlp = _nlp(scenario, True, options, formulation)
     if warm_start is not None:
         x0, lam_x0, lam_g0 = _warm_vectors(nlp, scenario, warm_start, q)
