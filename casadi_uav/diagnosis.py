@@ -10,23 +10,37 @@ Three kinds of numbers, kept apart on purpose (docs/formulation.md, section 5):
   possible;
 * neither: a solver failure at some value proves nothing; it only steers the bisections.
 
-:func:`diagnose` runs all three; :func:`explain_failure` attaches a full diagnosis to a
-failed result (for command lines and examples). Every result that is not feasible already
-carries the certified part (:class:`casadi_uav.Solution`).
+:func:`diagnose` runs all three; :func:`explain_failure` attaches a diagnosis to a failed
+result (for command lines and examples). Every result that is not feasible already carries
+the certified part (:class:`casadi_uav.Solution`).
+
+Time: the solver-based steps run under a budget of solver calls and, optionally, of wall time
+(``time_budget``, s): once it is spent the searches stop with what they verified, and every
+solve of the default solver is capped to the time left (IPOPT ``max_wall_time``). A capped or
+stopped search only makes the verified numbers conservative. The certified lower bounds on
+P_max and T are searched within the accepted range of the field
+(:data:`casadi_uav.scenario.SCALAR_RANGES`): when even the top of the range is proved
+infeasible the message says that no accepted value helps, never a search cap as a
+requirement.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import math
+import sys
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from tqdm import tqdm
 
 from .bounds import (
     Diagnosis,
     certified_bits_upper,
-    certified_min_value,
+    certified_infeasible,
     diagnosis_message,
     trajectory_possible,
 )
@@ -36,7 +50,7 @@ from .bounds import (
 from .joint import solve_joint
 from .model import FEASIBILITY_TOL, uploaded_bits
 from .options import JointOptions
-from .scenario import Scenario
+from .scenario import SCALAR_RANGES, Scenario, accepted_range
 from .solution import Solution
 
 __all__ = [
@@ -44,7 +58,9 @@ __all__ = [
     "diagnose",
     "achievable_fraction",
     "min_feasible_value",
+    "certified_lower_bound",
     "explain_failure",
+    "MIN_SOLVE_SECONDS",
     "DEFAULT_BUDGET_SOLVES",
     "DEFAULT_SEARCH_SOLVES",
     "MAX_DOUBLINGS",
@@ -65,6 +81,10 @@ MAX_DOUBLINGS = 3
 #: The solver searches for P_max / T are skipped when the certified lower bound exceeds the
 #: current value by more than this factor (such values are numerically absurd).
 MAX_SEARCH_FACTOR = 1e6
+#: A search under a time budget starts no solve with less than this left, s.
+MIN_SOLVE_SECONDS = 0.1
+#: Bisection steps of :func:`certified_lower_bound` (geometric, then arithmetic).
+_CERTIFIED_STEPS = 200
 
 Solver = Callable[[Scenario], Solution]
 
@@ -90,6 +110,51 @@ def _default_solver(scenario: Scenario) -> Solution:
     return solve_joint(scenario, JointOptions(ipopt_options=DIAGNOSIS_IPOPT_OPTIONS))
 
 
+def _wall_cap(remaining: float) -> float:
+    """IPOPT wall-time cap of one solve with ``remaining`` seconds left, s.
+
+    A third of what is left (a solve of :func:`casadi_uav.joint.solve_joint` may run IPOPT
+    up to three times: direct start, then the fixed-stage fallback), rounded down to a power
+    of two so that few distinct solvers are built (the cap is part of the solver's options).
+    """
+    return 2.0 ** math.floor(math.log2(max(remaining / 3.0, 1.0 / 64.0)))
+
+
+def _budget_solver(deadline: float) -> Solver:
+    """The default solver with every IPOPT run capped to the time left before ``deadline``."""
+    def solve(scenario: Scenario) -> Solution:
+        cap = _wall_cap(deadline - time.monotonic())
+        options = {**DIAGNOSIS_IPOPT_OPTIONS, "max_wall_time": cap}
+        return solve_joint(scenario, JointOptions(ipopt_options=options))
+
+    return solve
+
+
+class _Budget:
+    """Solver calls and wall time left to the searches of one diagnosis, and its progress."""
+
+    def __init__(self, seconds: float | None, bar: Any = None) -> None:
+        self.deadline = None if seconds is None else time.monotonic() + float(seconds)
+        self.bar = bar
+        self.stopped = False  # set when the time ran out before a search was done
+
+    def allows_solve(self) -> bool:
+        if self.deadline is None or self.deadline - time.monotonic() >= MIN_SOLVE_SECONDS:
+            return True
+        self.stopped = True
+        return False
+
+    def record(self, attempt: _Attempt) -> None:
+        if self.bar is not None:
+            self.bar.set_postfix_str(f"{attempt.what} = {attempt.value:.4g}: "
+                                     f"{'feasible' if attempt.feasible else attempt.status}",
+                                     refresh=False)
+            self.bar.update(1)
+
+
+_NO_BUDGET = _Budget(None)
+
+
 def _attempt(solve: Solver, scenario: Scenario, what: str, value: float,
              tol: float) -> _Attempt:
     sol = solve(scenario)
@@ -105,7 +170,8 @@ def _reached_fraction(scenario: Scenario, sol: Solution) -> np.ndarray:
 
 def achievable_fraction(scenario: Scenario, *, budget_solves: int = DEFAULT_BUDGET_SOLVES,
                         upper: float = 1.0, solve: Solver | None = None,
-                        tol: float = FEASIBILITY_TOL, attempted: Solution | None = None
+                        tol: float = FEASIBILITY_TOL, attempted: Solution | None = None,
+                        _budget: _Budget = _NO_BUDGET
                         ) -> tuple[float, Solution | None, list[_Attempt]]:
     """Largest common fraction alpha in (0, 1] found such that R -> alpha R is feasible.
 
@@ -149,8 +215,11 @@ def achievable_fraction(scenario: Scenario, *, budget_solves: int = DEFAULT_BUDG
             sol = attempted
             att = _Attempt("R_fraction", 1.0, sol.status, bool(sol.report.feasible(tol)), sol)
         else:
+            if not _budget.allows_solve():
+                break
             att = _attempt(solve, scenario.replace(R=alpha * scenario.R), "R_fraction",
                            alpha, tol)
+            _budget.record(att)
         attempts.append(att)
         if att.feasible:
             # Both alpha (accepted by the evaluator at demands alpha R) and min_k bits_k / R_k
@@ -171,15 +240,18 @@ def achievable_fraction(scenario: Scenario, *, budget_solves: int = DEFAULT_BUDG
 def min_feasible_value(scenario: Scenario, name: str, *, start: float | None = None,
                        budget_solves: int = DEFAULT_SEARCH_SOLVES,
                        max_doublings: int = MAX_DOUBLINGS, solve: Solver | None = None,
-                       tol: float = FEASIBILITY_TOL, start_known_infeasible: bool = False
+                       tol: float = FEASIBILITY_TOL, start_known_infeasible: bool = False,
+                       _budget: _Budget = _NO_BUDGET
                        ) -> tuple[float | None, Solution | None, list[_Attempt]]:
     """Smallest ``p_max`` (W) or ``T`` (s) found at which a solve is feasible, if cheap.
 
     Feasibility is monotone in both (a larger P_max keeps every point feasible; a larger T
     scales harvested energy, spent energy and bits alike), so the search is: solve at
     ``start``; if not feasible, double up to ``max_doublings`` times; once a feasible value
-    is found, bisect between the last failure and it with the remaining budget. The result
-    is VERIFIED (an evaluator-accepted point exists there); the true minimum may be lower.
+    is found, bisect between the last failure and it with the remaining budget. Values above
+    the field's accepted range (:data:`casadi_uav.scenario.SCALAR_RANGES`) are not tried.
+    The result is VERIFIED (an evaluator-accepted point exists there); the true minimum may
+    be lower.
 
     Parameters
     ----------
@@ -209,14 +281,18 @@ def min_feasible_value(scenario: Scenario, name: str, *, start: float | None = N
     value = float(getattr(scenario, name) if start is None else start)
     attempts: list[_Attempt] = []
     failed_at = value if start_known_infeasible else 0.0
+    top = SCALAR_RANGES[name][1]
     tries = [value * 2.0**i for i in range(1 if start_known_infeasible else 0,
                                            max_doublings + 1)]
+    if tries and tries[-1] > top:  # stay in the accepted range; try its top once
+        tries = [v for v in tries if v < top] + ([top] if top > failed_at else [])
     found: float | None = None
     best: Solution | None = None
     for candidate in tries:
-        if len(attempts) >= budget_solves:
+        if len(attempts) >= budget_solves or not _budget.allows_solve():
             break
         att = _attempt(solve, scenario.replace(**{name: candidate}), name, candidate, tol)
+        _budget.record(att)
         attempts.append(att)
         if att.feasible:
             found, best = candidate, att.solution
@@ -225,8 +301,11 @@ def min_feasible_value(scenario: Scenario, name: str, *, start: float | None = N
     if found is None:
         return None, None, attempts
     while len(attempts) < budget_solves and failed_at > 0 and found - failed_at > 1e-3 * found:
+        if not _budget.allows_solve():
+            break
         mid = 0.5 * (failed_at + found)
         att = _attempt(solve, scenario.replace(**{name: mid}), name, mid, tol)
+        _budget.record(att)
         attempts.append(att)
         if att.feasible:
             found, best = mid, att.solution
@@ -235,16 +314,103 @@ def min_feasible_value(scenario: Scenario, name: str, *, start: float | None = N
     return found, best, attempts
 
 
+def certified_lower_bound(scenario: Scenario, name: str, tol: float = FEASIBILITY_TOL
+                          ) -> tuple[float | None, bool]:
+    """Proved lower bound on the feasible ``p_max`` (W) or ``T`` (s), within its range.
+
+    Like :func:`casadi_uav.bounds.certified_min_value` (solver-free bisection on the
+    certified bound, which grows with P_max and with T), but searched only within the
+    accepted range of the field (:data:`casadi_uav.scenario.SCALAR_RANGES`), so it neither
+    builds scenarios outside it nor reports the end of a search as a requirement.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    name : {"p_max", "T"}
+    tol : float
+
+    Returns
+    -------
+    value : float or None
+        The largest value found at which the bound still proves (14) infeasible (every value
+        below it is proved infeasible too); 0.0 when even the bottom of the range is not
+        proved infeasible; None when no trajectory meets (14c)-(14d) (no value helps).
+    beyond_range : bool
+        True when the top of the range is proved infeasible (``value`` is that top): no
+        accepted value of the field makes the scenario feasible.
+    """
+    if name not in ("p_max", "T"):
+        raise ValueError(f"name {name!r} must be 'p_max' or 'T'")
+    if not trajectory_possible(scenario, tol):
+        return None, False
+    low, high = SCALAR_RANGES[name][:2]
+
+    def proved(value: float) -> bool:
+        return certified_infeasible(scenario.replace(**{name: value}), tol)
+
+    if proved(high):
+        return float(high), True
+    current = float(getattr(scenario, name))
+    if proved(current):
+        lo, hi = current, high
+    elif proved(low):
+        lo, hi = low, current
+    else:
+        return 0.0, False
+    for _ in range(_CERTIFIED_STEPS):  # geometric while the bracket is wide, then arithmetic
+        mid = math.sqrt(lo * hi) if hi > 2.0 * lo else 0.5 * (lo + hi)
+        if not lo < mid < hi:
+            break
+        if proved(mid):
+            lo = mid
+        else:
+            hi = mid
+    return float(lo), False
+
+
+def _message(scenario: Scenario, d: Diagnosis, beyond: dict[str, bool], stopped: bool,
+             hint: str | None) -> str:
+    """The two-line message: :func:`casadi_uav.bounds.diagnosis_message`, with a bound at the
+    top of the accepted range said as such (never as a requirement), a search stopped by the
+    time budget said so, and an optional hint."""
+    def informative(name: str, lower: float | None) -> float | None:
+        # a bound at the top of the range is no requirement; one the scenario already meets
+        # says nothing
+        if lower is None or beyond.get(name) or lower <= float(getattr(scenario, name)):
+            return None
+        return lower
+
+    shown = dataclasses.replace(d, min_p_max_lower=informative("p_max", d.min_p_max_lower),
+                                min_T_lower=informative("T", d.min_T_lower))
+    text = diagnosis_message(scenario, shown)
+    if "\n" not in text:
+        return text
+    extra = []
+    for name, label in (("p_max", "P_max"), ("T", "T")):
+        if beyond.get(name) and getattr(d, "min_p_max" if name == "p_max" else "min_T") is None:
+            extra.append(f"no {label} in the accepted range ({accepted_range(name)}) suffices "
+                         "(certified)")
+    if stopped:
+        extra.append("search stopped by the time budget")
+    if hint:
+        extra.append(hint)
+    if not extra:
+        return text
+    return text.rstrip(".") + "; " + "; ".join(extra) + "."
+
+
 def diagnose(scenario: Scenario, *, budget_solves: int = DEFAULT_BUDGET_SOLVES,
              search_solves: int = DEFAULT_SEARCH_SOLVES, search_p_max: bool = True,
              search_T: bool = True, solve: Solver | None = None,
-             attempted: Solution | None = None, tol: float = FEASIBILITY_TOL) -> Diagnosis:
+             attempted: Solution | None = None, tol: float = FEASIBILITY_TOL,
+             time_budget: float | None = None, progress: bool = False,
+             hint: str | None = None) -> Diagnosis:
     """Diagnose a scenario of (14): certified bounds, verified max-min fraction, fixes.
 
     Steps: (1) :func:`certified_bits_upper` (free); (2) :func:`achievable_fraction` (at most
     ``budget_solves`` solves); (3) if the scenario was not solved, :func:`min_feasible_value`
     for P_max and for T, each starting at the larger of the current value and its certified
-    lower bound :func:`certified_min_value` (at most ``search_solves`` solves each).
+    lower bound :func:`certified_lower_bound` (at most ``search_solves`` solves each).
 
     Parameters
     ----------
@@ -257,12 +423,21 @@ def diagnose(scenario: Scenario, *, budget_solves: int = DEFAULT_BUDGET_SOLVES,
         Whether to search the smallest feasible P_max / T.
     solve : callable Scenario -> Solution, optional
         Solver used for every verified number (default :func:`casadi_uav.joint.solve_joint`
-        with :data:`DIAGNOSIS_IPOPT_OPTIONS`).
+        with :data:`DIAGNOSIS_IPOPT_OPTIONS`; under a ``time_budget`` each of its IPOPT runs
+        is also capped to the time left).
     attempted : Solution, optional
         A result already computed on ``scenario`` (e.g. the failed solve), reused at
         fraction 1 instead of solving again.
     tol : float
         Evaluator tolerance.
+    time_budget : float, optional
+        Wall time of all solver-based steps together, s (None: only the solve counts cap
+        them). When it runs out, the searches stop with what they verified and the message
+        says so.
+    progress : bool
+        A tqdm progress bar (one step per solve) on stderr.
+    hint : str, optional
+        Appended to the second line of the message (e.g. how to search deeper).
 
     Returns
     -------
@@ -275,38 +450,51 @@ def diagnose(scenario: Scenario, *, budget_solves: int = DEFAULT_BUDGET_SOLVES,
     upper = float(np.min(per_upper))
     certified_short = short_devices(scenario, bound, tol) if possible else list(range(K))
     certified = bool(certified_short) or not possible
+    total = budget_solves + (search_solves * (int(search_p_max) + int(search_T)))
+    bar = tqdm(total=total, file=sys.stderr, disable=not progress, desc="diagnosis",
+               leave=False) if possible else None
+    budget = _Budget(time_budget, bar)
+    if solve is None and time_budget is not None:
+        solve = _budget_solver(budget.deadline)
     attempts: list[_Attempt] = []
     fraction, best = 0.0, None
-    if possible:
-        fraction, best, attempts = achievable_fraction(
-            scenario, budget_solves=budget_solves, upper=upper, solve=solve, tol=tol,
-            attempted=attempted)
+    beyond: dict[str, bool] = {}
+    min_p_max = min_T = None
+    p_lower = t_lower = None
+    try:
+        if possible:
+            fraction, best, attempts = achievable_fraction(
+                scenario, budget_solves=budget_solves, upper=upper, solve=solve, tol=tol,
+                attempted=attempted, _budget=budget)
+        # The scenario itself (fraction 1) failed only if the bisection actually tried it.
+        full_demand_failed = any(a.what == "R_fraction" and a.value >= 1.0 and not a.feasible
+                                 for a in attempts)
+        if possible and fraction < 1.0:
+            p_lower, beyond["p_max"] = certified_lower_bound(scenario, "p_max", tol)
+            t_lower, beyond["T"] = certified_lower_bound(scenario, "T", tol)
+            for name, lower, wanted in (("p_max", p_lower, search_p_max),
+                                        ("T", t_lower, search_T)):
+                if not wanted or search_solves <= 0 or lower is None or beyond[name]:
+                    continue
+                current = float(getattr(scenario, name))
+                if lower > MAX_SEARCH_FACTOR * current:
+                    continue
+                start = max(current, lower)
+                value, _, found = min_feasible_value(
+                    scenario, name, start=start, budget_solves=search_solves, solve=solve,
+                    tol=tol, start_known_infeasible=start <= current and full_demand_failed,
+                    _budget=budget)
+                attempts += found
+                if name == "p_max":
+                    min_p_max = value
+                else:
+                    min_T = value
+    finally:
+        if bar is not None:
+            bar.close()
     reached = (_reached_fraction(scenario, best) if best is not None else np.zeros(K))
     if fraction >= 1.0 and best is not None:
         reached = np.ones(K)
-    min_p_max = min_T = None
-    p_lower = t_lower = None
-    # The scenario itself (fraction 1) failed only if the bisection actually tried it.
-    full_demand_failed = any(a.what == "R_fraction" and a.value >= 1.0 and not a.feasible
-                             for a in attempts)
-    if possible and fraction < 1.0:
-        p_lower = certified_min_value(scenario, "p_max", tol)
-        t_lower = certified_min_value(scenario, "T", tol)
-        for name, lower, wanted in (("p_max", p_lower, search_p_max), ("T", t_lower, search_T)):
-            if not wanted or search_solves <= 0 or lower is None:
-                continue
-            current = float(getattr(scenario, name))
-            if lower > MAX_SEARCH_FACTOR * current:
-                continue
-            start = max(current, lower)
-            value, _, found = min_feasible_value(
-                scenario, name, start=start, budget_solves=search_solves, solve=solve,
-                tol=tol, start_known_infeasible=start <= current and full_demand_failed)
-            attempts += found
-            if name == "p_max":
-                min_p_max = value
-            else:
-                min_T = value
     if certified_short:
         short = certified_short
     elif fraction < 1.0:
@@ -320,23 +508,33 @@ def diagnose(scenario: Scenario, *, budget_solves: int = DEFAULT_BUDGET_SOLVES,
         achieved_fraction_per_device=reached, min_p_max_lower=p_lower, min_T_lower=t_lower,
         trajectory_possible=possible, solves=sum(a.solution is not attempted for a in attempts),
         attempts=[a.to_dict() for a in attempts], best=best)
-    diagnosis.message = diagnosis_message(scenario, diagnosis)
+    diagnosis.message = _message(scenario, diagnosis, beyond, budget.stopped, hint)
     return diagnosis
 
 
-def explain_failure(solution: Solution, **diagnose_options: Any) -> Solution:
-    """A result that is not ``ok`` with the full :func:`diagnose` attached (a new Solution).
+def explain_failure(solution: Solution, *, time_budget: float | None = None,
+                    search: bool = True, progress: bool = False, hint: str | None = None,
+                    **diagnose_options: Any) -> Solution:
+    """A result that is not ``ok`` with a :func:`diagnose` attached (a new Solution).
 
     ``ok`` results are returned unchanged. The decision and the status stay the method's own
     (the status is the verdict: ``"infeasible"`` only when the certified bounds prove it);
-    ``info["diagnosis"]`` becomes the full diagnosis (tens of solves: for command lines and
-    examples), and when it found a point meeting every demand, ``info["diagnosis_point"]``
-    names its method, energy and status (the scenario is feasible; this method failed on
-    it, and is never relabelled).
+    ``info["diagnosis"]`` becomes the diagnosis, and when it found a point meeting every
+    demand, ``info["diagnosis_point"]`` names its method, energy and status (the scenario is
+    feasible; this method failed on it, and is never relabelled).
 
     Parameters
     ----------
     solution : Solution
+    time_budget : float, optional
+        Wall time of the solver-based steps, s (:func:`diagnose`).
+    search : bool
+        Also search the smallest P_max and T found to work (the full diagnosis, tens of
+        solves); False: certified verdict and reachable fraction only.
+    progress : bool
+        tqdm progress bar on stderr.
+    hint : str, optional
+        Appended to the message (:func:`diagnose`).
     **diagnose_options
         Passed to :func:`diagnose` (e.g. ``budget_solves``, ``solve``).
 
@@ -350,7 +548,10 @@ def explain_failure(solution: Solution, **diagnose_options: Any) -> Solution:
     # diagnosis' own solver (the joint NLP); a failed SCA run says nothing about it.
     reuse = solution if solution.method == "joint" and "solve" not in diagnose_options \
         else None
-    diagnosis = diagnose(solution.scenario, attempted=reuse, **diagnose_options)
+    if not search:
+        diagnose_options = {"search_p_max": False, "search_T": False, **diagnose_options}
+    diagnosis = diagnose(solution.scenario, attempted=reuse, time_budget=time_budget,
+                         progress=progress, hint=hint, **diagnose_options)
     info = {**solution.info, "diagnosis": diagnosis.to_dict(),
             "infeasibility_certified": bool(diagnosis.certified)}
     if diagnosis.feasible and diagnosis.best is not None:

@@ -9,7 +9,11 @@ Scenario JSON (exact field names, read by other tools)::
      "H_si": {"real": [N][M][M], "imag": [N][M][M]},
      "harvester": {"model": "logistic", "a": 1/W, "b": W, "p_sat": W}   (optional; absent
                   means the paper's linear model, {"model": "linear"}),
-     ...optional extra keys (seed, k_factor_device, k_factor_si, name) kept as they are}
+     "seed", "k_factor_device", "k_factor_si", "area_half_width", "name": optional metadata,
+     "meta": {...}   optional free-form notes}
+
+Any other top-level key is an error naming it (a misspelt field such as "sigma_2" must not
+be solved with other physics than the file meant).
 
 Solution JSON::
 
@@ -23,27 +27,42 @@ Loading a solution re-evaluates its decision and applies the package's verdict
 (:func:`casadi_uav.solution.verdict`) at the package's own tolerance: the stored ``status``
 only tells whether the solver converged ("success"), a stored ``tol`` is informative only.
 
-Every write is atomic: a temporary file in the same folder, then ``os.replace``. Figures are
-written by :mod:`casadi_uav.plotting` (the same way).
+Every write is atomic and durable (:func:`atomic_write_bytes`): a temporary file in the same
+folder, flushed and fsynced, renamed over the destination with ``os.replace``, then the folder
+is fsynced; the file gets the mode the user's umask gives new files. Figures are written by
+:mod:`casadi_uav.plotting` through the same function. Output folders and files are checked
+before any solving (:func:`check_output_folder`, :func:`check_output_file`).
+:func:`deferred_interrupt` holds a Ctrl-C until a set of result files is completely written.
 Python's ``json`` writes floats with ``repr``, so a round trip is exact.
 """
 
 from __future__ import annotations
 
+import contextlib
+import csv
+import io as _io
 import json
 import math
 import os
+import signal
 import tempfile
+import threading
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
 
 from .model import FEASIBILITY_TOL
-from .scenario import Scenario
+from .scenario import EXTRA_KEYS, Scenario
 from .solution import Solution
 
 __all__ = [
+    "atomic_write_bytes",
     "atomic_write_text",
+    "check_output_folder",
+    "check_output_file",
+    "OutputPathError",
+    "deferred_interrupt",
     "write_json",
     "read_json",
     "json_ready",
@@ -70,14 +89,83 @@ COMPLEX_FIELDS = ("h", "H_si")
 REQUIRED_FIELDS = SCALAR_FIELDS + ARRAY_FIELDS + COMPLEX_FIELDS
 #: Fields that may be absent (then their default applies).
 OPTIONAL_FIELDS = ("harvester",)
+#: Every top-level key a scenario file may have.
+KNOWN_FIELDS = REQUIRED_FIELDS + OPTIONAL_FIELDS + EXTRA_KEYS
+
+_UMASK_LOCK = threading.Lock()
 
 
 class ScenarioFileError(ValueError):
     """A scenario or solution file that cannot be read: names the file and the field."""
 
 
+class OutputPathError(ValueError):
+    """An output path that cannot be written: names the path and the reason."""
+
+
+def _new_file_mode() -> int:
+    """The mode ``open()`` gives a new file: 0o666 without the bits of the user's umask."""
+    try:  # Linux: read the umask without changing it
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return 0o666 & ~int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    with _UMASK_LOCK:
+        mask = os.umask(0o022)
+        os.umask(mask)
+    return 0o666 & ~mask
+
+
+def _fsync_folder(folder: str) -> None:
+    """fsync a folder, so that a rename in it survives a power cut (best effort)."""
+    try:
+        fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:  # some file systems cannot fsync a folder
+        pass
+    finally:
+        os.close(fd)
+
+
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
+    """Write ``data`` to ``path`` atomically and durably.
+
+    A temporary file in the same folder is written, flushed and fsynced, given the mode of
+    the user's umask (like any new file), renamed over ``path`` (``os.replace``), and the
+    folder is fsynced. On any error (or Ctrl-C) the temporary file is removed and an existing
+    ``path`` keeps its old content.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        Destination; its folder is created if missing.
+    data : bytes
+    """
+    path = os.fspath(path)
+    folder = os.path.dirname(os.path.abspath(path))
+    os.makedirs(folder, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=os.path.basename(path), dir=folder)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.chmod(tmp, _new_file_mode())  # mkstemp creates 0600
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    _fsync_folder(folder)
+
+
 def atomic_write_text(path: str | os.PathLike, text: str) -> None:
-    """Write ``text`` to ``path`` atomically (temporary file in the same folder, then rename).
+    """Write ``text`` (UTF-8) to ``path`` atomically (:func:`atomic_write_bytes`).
 
     Parameters
     ----------
@@ -86,20 +174,88 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> None:
     text : str
         Content (UTF-8).
     """
+    atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def check_output_folder(path: str | os.PathLike) -> str:
+    """Make sure result files can be written in folder ``path``, before any work is done.
+
+    Creates the folder (and its parents) if missing and writes and removes a probe file in
+    it, so a read-only folder or file system, a missing permission or a path under a regular
+    file is found at once (``os.access`` is not enough: it says yes to root and to some
+    read-only places).
+
+    Parameters
+    ----------
+    path : str or PathLike
+
+    Returns
+    -------
+    str
+        ``path``.
+
+    Raises
+    ------
+    OutputPathError
+        Naming the path and the reason.
+    """
     path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=os.path.basename(path), dir=folder)
+    if os.path.exists(path) and not os.path.isdir(path):
+        raise OutputPathError(f"'{path}' exists and is not a folder")
+    ancestor = os.path.abspath(path)
+    while not os.path.exists(ancestor) and os.path.dirname(ancestor) != ancestor:
+        ancestor = os.path.dirname(ancestor)
+    if not os.path.isdir(ancestor):
+        raise OutputPathError(f"'{path}' would be inside '{ancestor}', which is a file, not a "
+                              "folder")
     try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+        os.makedirs(path, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".write-probe-", dir=path)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise OutputPathError(f"cannot write in '{path}' ({exc.strerror or exc})") from None
+    return path
+
+
+def check_output_file(path: str | os.PathLike) -> str:
+    """Make sure a result file can be written at ``path`` (see :func:`check_output_folder`).
+
+    Raises
+    ------
+    OutputPathError
+        ``path`` is a folder, or its folder cannot be created or written in.
+    """
+    path = os.fspath(path)
+    if os.path.isdir(path):
+        raise OutputPathError(f"'{path}' is a folder, but a file is expected")
+    folder = os.path.dirname(os.path.abspath(path))
+    if os.path.exists(folder) and not os.path.isdir(folder):
+        raise OutputPathError(f"'{path}' would be inside '{folder}', which is a file, not a "
+                              "folder")
+    check_output_folder(folder)
+    return path
+
+
+@contextlib.contextmanager
+def deferred_interrupt() -> Iterator[None]:
+    """Hold a Ctrl-C (SIGINT) until the block ends, then raise ``KeyboardInterrupt``.
+
+    Used around the writing of a set of result files, so that an interrupt never leaves a
+    half-replaced set (e.g. a new ``sweep.csv`` next to an old ``sweep.json``). Outside the
+    main thread (where Python delivers signals) it does nothing.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    pending: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: pending.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if pending:
+        raise KeyboardInterrupt("interrupted while writing results (the files were completed)")
 
 
 def json_ready(value: Any) -> Any:
@@ -208,6 +364,12 @@ def scenario_from_dict(obj: Any) -> Scenario:
     if not isinstance(obj, dict):
         raise ValueError(f"a scenario must be a JSON object, got {type(obj).__name__}")
     missing = [name for name in REQUIRED_FIELDS if name not in obj]
+    unknown = [str(name) for name in obj if name not in KNOWN_FIELDS]
+    if unknown:
+        also = f" (and field(s) {', '.join(missing)} are missing)" if missing else ""
+        raise ValueError(f"scenario has unknown field(s) {', '.join(unknown)}{also}: not a "
+                         f"field of this version; known fields are {', '.join(KNOWN_FIELDS)}"
+                         " (free-form notes go into the object 'meta')")
     if missing:
         raise ValueError(f"scenario is missing field(s): {', '.join(missing)}")
     kwargs: dict[str, Any] = {}
@@ -221,8 +383,7 @@ def scenario_from_dict(obj: Any) -> Scenario:
     for name in COMPLEX_FIELDS:
         kwargs[name] = complex_from_json(obj[name], name)
     kwargs["harvester"] = obj.get("harvester")
-    kwargs["extras"] = {k: v for k, v in obj.items()
-                        if k not in REQUIRED_FIELDS + OPTIONAL_FIELDS}
+    kwargs["extras"] = {k: v for k, v in obj.items() if k in EXTRA_KEYS}
     return Scenario(**kwargs)
 
 
@@ -381,9 +542,6 @@ def write_csv(path: str | os.PathLike, rows: list[dict], fieldnames: list[str] |
     fieldnames : list of str, optional
         Column order; default: keys in order of first appearance over all rows.
     """
-    import csv
-    import io as _io
-
     if fieldnames is None:
         fieldnames = []
         for row in rows:
@@ -416,8 +574,6 @@ def read_csv(path: str | os.PathLike) -> list[dict]:
     ScenarioFileError
         If the file is missing or unreadable.
     """
-    import csv
-
     path = os.fspath(path)
     try:
         with open(path, encoding="utf-8", newline="") as fh:

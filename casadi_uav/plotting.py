@@ -9,7 +9,8 @@
 * :func:`plot_pairwise`         energy of one method against another, draw by draw.
 
 Every function writes a PNG and a PDF (``path`` with or without a ``.png``/``.pdf`` suffix),
-each through a temporary file and a rename (atomic), and returns the paths written. Figures
+each with :func:`casadi_uav.io.atomic_write_bytes` (atomic, fsynced, mode from the user's
+umask like the JSON and CSV results), and returns the paths written. Figures
 are :class:`matplotlib.figure.Figure` objects drawn without pyplot, so importing this module
 never touches the matplotlib backend. Labels, colours and markers come from
 :data:`casadi_uav.METHODS`. Energies are J, powers W, positions m, times s.
@@ -17,9 +18,9 @@ never touches the matplotlib backend. Labels, colours and markers come from
 
 from __future__ import annotations
 
+import io
 import math
 import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -27,7 +28,7 @@ import matplotlib.ticker
 import numpy as np
 from matplotlib.figure import Figure
 
-from .io import read_csv, read_json
+from .io import atomic_write_bytes, read_csv, read_json
 from .methods import METHODS
 from .model import full_trajectory
 from .scenario import Scenario
@@ -91,23 +92,14 @@ def save_figure(fig: Figure, path: str | os.PathLike) -> list[str]:
     base, ext = os.path.splitext(path)
     if ext.lower() not in (".png", ".pdf"):
         base = path
-    folder = os.path.dirname(os.path.abspath(base))
-    os.makedirs(folder, exist_ok=True)
     written = []
     for fmt in ("png", "pdf"):
         target = f"{base}.{fmt}"
-        fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=f".{fmt}", dir=folder)
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                # no creation date in the PDF: the same figure gives the same bytes
-                fig.savefig(fh, format=fmt, dpi=FIGURE_DPI, bbox_inches="tight",
-                            metadata={"CreationDate": None} if fmt == "pdf" else None)
-            os.chmod(tmp, 0o644)  # mkstemp creates 0600; figures are for everyone
-            os.replace(tmp, target)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
+        buffer = io.BytesIO()
+        # no creation date in the PDF: the same figure gives the same bytes
+        fig.savefig(buffer, format=fmt, dpi=FIGURE_DPI, bbox_inches="tight",
+                    metadata={"CreationDate": None} if fmt == "pdf" else None)
+        atomic_write_bytes(target, buffer.getvalue())  # atomic, durable, the user's umask
         written.append(target)
     return written
 

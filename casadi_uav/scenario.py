@@ -4,6 +4,12 @@ The defaults are the parameters of Section IV of the paper (docs/formulation.md,
 K = M = 4, N = 8, T = 60 s, B = 10 Hz, R_k = 256 bit, L = 2 m, q_ui = [-1, -1],
 q_uf = [1, -1], V_max = 10 m/s, P_max = 10 W, kappa = 0.005, beta = 0.01, eta = tau = 0.6,
 sigma_0^2 = 0.01 and a moving time t = 1 s.
+
+Every field has an accepted range (:data:`SCALAR_RANGES`, :data:`SIZE_LIMITS`,
+:data:`COORDINATE_LIMIT`, :data:`CHANNEL_LIMIT`, :data:`MIN_CHANNEL_SINGULAR_VALUE`,
+:data:`R_MAX`; the table is in the README, section "Reliability"): physically sensible, and
+small enough that every intermediate of the evaluator, the channel coefficients, the certified
+bounds and the solvers stays finite. A value outside it raises ``ValueError`` naming the field.
 """
 
 from __future__ import annotations
@@ -16,7 +22,9 @@ from typing import Any
 import numpy as np
 
 __all__ = ["Scenario", "Harvester", "rician", "PAPER_DEFAULTS", "HARVESTER_MODELS",
-           "BOSHKOVSKA_LOGISTIC"]
+           "BOSHKOVSKA_LOGISTIC", "SCALAR_RANGES", "SIZE_LIMITS", "COORDINATE_LIMIT",
+           "CHANNEL_LIMIT", "MIN_CHANNEL_SINGULAR_VALUE", "R_MAX", "EXTRA_KEYS",
+           "accepted_range"]
 
 #: Section IV parameters (scalars only); arrays are drawn by :meth:`Scenario.generate`.
 PAPER_DEFAULTS: dict[str, Any] = {
@@ -42,6 +50,107 @@ PAPER_K_FACTOR_DEVICE = 0.1
 PAPER_K_FACTOR_SI = 1.0
 
 _SCALARS = ("T", "B", "L", "v_max", "p_max", "kappa", "beta", "eta", "tau", "sigma2", "t_move")
+
+#: Accepted range of each scalar field: (low, high, low included, high included, unit).
+#: Physically sensible (a flight of at most ~11 days, altitudes 1 cm to 10 km, speeds up to
+#: Mach 3, powers 1 nW to 1 MW, noise from below thermal noise at 1 Hz up to 100 W,
+#: distortion coefficients below 1) and small enough that every intermediate stays finite
+#: (e.g. tau d^2 / t^2 <= 1e6 (2e6 m)^2 / (1e-3 s)^2 ~ 4e24 J; noise amplification of zero
+#: forcing <= 1 / MIN_CHANNEL_SINGULAR_VALUE^2 = 1e16).
+SCALAR_RANGES: dict[str, tuple[float, float, bool, bool, str]] = {
+    "T": (1e-3, 1e6, True, True, "s"),
+    "B": (1e-3, 1e9, True, True, "Hz"),
+    "L": (1e-2, 1e4, True, True, "m"),
+    "v_max": (1e-3, 1e3, True, True, "m/s"),
+    "p_max": (1e-9, 1e6, True, True, "W"),
+    "kappa": (0.0, 1.0, True, False, ""),
+    "beta": (0.0, 1.0, True, False, ""),
+    "eta": (0.0, 1.0, False, True, ""),
+    "tau": (1e-6, 1e6, True, True, "J s^2/m^2"),
+    "sigma2": (1e-21, 1e2, True, True, "W"),
+    "t_move": (1e-3, 1e5, True, True, "s"),
+}
+#: Largest number of antennas M (K <= M) and of hover slots N.
+SIZE_LIMITS = {"M": 64, "N": 10_000}
+#: Largest |coordinate| of q_start, q_end and the devices, m (1000 km).
+COORDINATE_LIMIT = 1e6
+#: Largest |entry| of the small-scale fading h and of the self-interference channel H_si
+#: (dimensionless; the generated draws have unit mean power).
+CHANNEL_LIMIT = 1e4
+#: Smallest singular value of each slot's K x M device-channel matrix h[n]: zero forcing (7)
+#: amplifies the noise by up to 1 / s_min^2, which stays <= 1e16.
+MIN_CHANNEL_SINGULAR_VALUE = 1e-8
+#: Largest demand R_k, bit (a terabit).
+R_MAX = 1e12
+#: Keys of ``extras`` (top-level keys of a scenario file besides the physical fields):
+#: what :meth:`Scenario.generate` records, a ``name`` and a free-form ``meta`` object.
+EXTRA_KEYS = ("seed", "k_factor_device", "k_factor_si", "area_half_width", "name", "meta")
+
+
+def _number(value: float) -> str:
+    return f"{value:g}"
+
+
+def accepted_range(name: str) -> str:
+    """The accepted range of a scalar field as text, e.g. ``"0.001 <= T <= 1e+06 s"``."""
+    low, high, low_in, high_in, unit = SCALAR_RANGES[name]
+    text = (f"{_number(low)} {'<=' if low_in else '<'} {name} {'<=' if high_in else '<'} "
+            f"{_number(high)}")
+    return f"{text} {unit}".rstrip()
+
+
+def _check_scalar_range(name: str, value: float) -> None:
+    low, high, low_in, high_in, _ = SCALAR_RANGES[name]
+    if name == "eta":
+        if not 0 < value <= 1:
+            _fail(name, value, "must satisfy 0 < eta <= 1")
+        return
+    if low == 0.0 and low_in and value < 0:
+        _fail(name, value, f"must be >= 0 (accepted range {accepted_range(name)})")
+    if low > 0 and value <= 0:
+        _fail(name, value, f"must be > 0 (accepted range {accepted_range(name)})")
+    below = value < low if low_in else value <= low
+    above = value > high if high_in else value >= high
+    if below or above:
+        _fail(name, value, f"is outside the accepted range {accepted_range(name)}")
+
+
+def _check_sizes(K: int, M: int, N: int) -> None:
+    """Integer sizes (already ints): 1 <= K <= M <= SIZE_LIMITS["M"], 1 <= N <= limit."""
+    if K < 1:
+        _fail("K", K, "must be >= 1")
+    if M < 1:
+        _fail("M", M, "must be >= 1")
+    if N < 1:
+        _fail("N", N, "must be >= 1")
+    if M > SIZE_LIMITS["M"]:
+        _fail("M", M, f"must be <= {SIZE_LIMITS['M']} (accepted range 1 <= M <= "
+              f"{SIZE_LIMITS['M']})")
+    if N > SIZE_LIMITS["N"]:
+        _fail("N", N, f"must be <= {SIZE_LIMITS['N']} (accepted range 1 <= N <= "
+              f"{SIZE_LIMITS['N']})")
+    if K > M:
+        _fail("K", K, f"must be <= M = {M} (zero forcing (7) needs K <= M)")
+
+
+def _check_extras(extras: dict) -> None:
+    unknown = [k for k in extras if k not in EXTRA_KEYS]
+    if unknown:
+        _fail("extras", sorted(map(str, unknown)), f"unknown key(s); extras may only hold "
+              f"{list(EXTRA_KEYS)} (free-form notes go into extras['meta'], a dict)")
+    if "meta" in extras and not isinstance(extras["meta"], dict):
+        _fail("meta", extras["meta"], "must be an object (a dict) of free-form notes")
+    if "name" in extras and not isinstance(extras["name"], str):
+        _fail("name", extras["name"], "must be a string")
+    if "seed" in extras and (isinstance(extras["seed"], bool)
+                             or not isinstance(extras["seed"], (int, np.integer))):
+        _fail("seed", extras["seed"], "must be an integer")
+    for key in ("k_factor_device", "k_factor_si", "area_half_width"):
+        if key in extras:
+            value = extras[key]
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer,
+                                                                 np.floating)):
+                _fail(key, value, "must be a number")
 
 
 def rician(rng: np.random.Generator, shape: tuple[int, ...], k_factor: float) -> np.ndarray:
@@ -227,7 +336,12 @@ class Scenario:
         Harvest model of the devices (:class:`Harvester`; a dict is accepted). Default the
         paper's linear eta p_in.
     extras : dict
-        Optional metadata (seed, K-factors, name); kept through JSON round trips.
+        Optional metadata, only the keys of :data:`EXTRA_KEYS`: what :meth:`generate`
+        records (seed, K-factors, area half width), a ``name`` and a free-form ``meta`` dict;
+        kept through JSON round trips (top-level keys of the file).
+
+    Every field must lie in its accepted range (module docstring); otherwise ``ValueError``
+    names the field.
     """
 
     K: int
@@ -263,14 +377,7 @@ class Scenario:
                 else:
                     _fail(name, value, "must be an integer")
             object.__setattr__(self, name, int(value))
-        if self.K < 1:
-            _fail("K", self.K, "must be >= 1")
-        if self.M < 1:
-            _fail("M", self.M, "must be >= 1")
-        if self.K > self.M:
-            _fail("K", self.K, f"must be <= M = {self.M} (zero forcing (7) needs K <= M)")
-        if self.N < 1:
-            _fail("N", self.N, "must be >= 1")
+        _check_sizes(self.K, self.M, self.N)
         for name in _SCALARS:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float, np.integer,
@@ -280,23 +387,23 @@ class Scenario:
             if not math.isfinite(value):
                 _fail(name, value, "must be finite")
             object.__setattr__(self, name, value)
-        for name in ("T", "B", "L", "sigma2", "p_max", "v_max", "t_move", "tau"):
-            if not getattr(self, name) > 0:
-                _fail(name, getattr(self, name), "must be > 0")
-        if not 0 < self.eta <= 1:
-            _fail("eta", self.eta, "must satisfy 0 < eta <= 1")
-        for name in ("kappa", "beta"):
-            if not getattr(self, name) >= 0:
-                _fail(name, getattr(self, name), "must be >= 0")
+            _check_scalar_range(name, value)
 
         K, M, N = self.K, self.M, self.N
         self._set_array("R", float, (K,))
         if np.any(self.R <= 0):
             _fail("R", self.R.tolist(), "every R_k must be > 0 (bit)")
-        self._set_array("q_start", float, (2,))
-        self._set_array("q_end", float, (2,))
-        self._set_array("devices", float, (K, 2))
+        if np.any(self.R > R_MAX):
+            _fail("R", self.R.tolist(), f"every R_k must be <= {_number(R_MAX)} bit (accepted "
+                  f"range 0 < R_k <= {_number(R_MAX)} bit)")
+        for name, shape in (("q_start", (2,)), ("q_end", (2,)), ("devices", (K, 2))):
+            self._set_array(name, float, shape)
+            if np.any(np.abs(getattr(self, name)) > COORDINATE_LIMIT):
+                _fail(name, f"<array with |coordinate| up to "
+                      f"{_number(float(np.max(np.abs(getattr(self, name)))))} m>",
+                      f"every coordinate must be within +-{_number(COORDINATE_LIMIT)} m")
         self._set_array("h", complex, (N, K, M))
+        self._check_channel("h")
         # Zero forcing (7) inverts H^H H: the K channels must be independent in every slot
         # (otherwise every solver and the evaluator would crash with "Singular matrix").
         ranks = np.linalg.matrix_rank(self.h)  # (N,), rank of each K x M matrix
@@ -305,11 +412,29 @@ class Scenario:
             _fail("h", f"<array of rank {ranks[deficient].tolist()} in slot(s) "
                   f"{deficient.tolist()}>", f"the K = {K} device channels h_k[n] must be "
                   "linearly independent in every slot (zero forcing (7))")
+        # Nearly dependent channels pass the rank test but make zero forcing amplify the noise
+        # beyond any finite use (and the NLP coefficients overflow): a floor on s_min.
+        s_min = np.linalg.svd(self.h, compute_uv=False)[:, -1]  # (N,), smallest of each slot
+        weak = np.flatnonzero(s_min < MIN_CHANNEL_SINGULAR_VALUE)
+        if weak.size:
+            _fail("h", f"<array with smallest singular value {_number(float(s_min.min()))} in "
+                  f"slot(s) {weak.tolist()}>", f"the K = {K} device channels are nearly "
+                  f"dependent; each slot's smallest singular value must be >= "
+                  f"{_number(MIN_CHANNEL_SINGULAR_VALUE)} (zero forcing (7) would amplify the "
+                  "noise beyond 1e16)")
         self._set_array("H_si", complex, (N, M, M))
+        self._check_channel("H_si")
         object.__setattr__(self, "harvester", Harvester.from_value(self.harvester))
         if not isinstance(self.extras, dict):
             _fail("extras", self.extras, "must be a dict")
+        _check_extras(self.extras)
         object.__setattr__(self, "extras", dict(self.extras))
+
+    def _check_channel(self, name: str) -> None:
+        largest = float(np.max(np.abs(getattr(self, name)))) if getattr(self, name).size else 0.0
+        if largest > CHANNEL_LIMIT:
+            _fail(name, f"<array with |entry| up to {_number(largest)}>",
+                  f"every |entry| must be <= {_number(CHANNEL_LIMIT)}")
 
     def _set_array(self, name: str, dtype: type, shape: tuple[int, ...]) -> None:
         value = getattr(self, name)
@@ -370,8 +495,12 @@ class Scenario:
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
                 _fail(name, value, "must be an integer >= 1")
         K, M, N = int(params["K"]), int(params["M"]), int(params["N"])
-        if K > M:
-            _fail("K", K, f"must be <= M = {M} (zero forcing (7) needs K <= M)")
+        _check_sizes(K, M, N)  # before drawing arrays of that size
+        if isinstance(area_half_width, bool) or not isinstance(
+                area_half_width, (int, float, np.integer, np.floating)) or not (
+                0 < area_half_width <= COORDINATE_LIMIT):
+            _fail("area_half_width", area_half_width,
+                  f"must be a number in (0, {_number(COORDINATE_LIMIT)}] m")
         rng = np.random.default_rng(seed)
         devices = rng.uniform(-area_half_width, area_half_width, size=(K, 2))
         h = rician(rng, (N, K, M), k_factor_device)

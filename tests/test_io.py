@@ -57,14 +57,39 @@ def test_scenario_json_field_names(scenario_file):
     assert obj["seed"] == 0  # extras are written at the top level
 
 
-def test_extra_keys_are_kept(scenario_file, tmp_path):
-    _edit(scenario_file, lambda o: o.update(name="field trial", notes={"a": [1, 2]}))
+def test_name_and_meta_are_kept(scenario_file, tmp_path):
+    _edit(scenario_file, lambda o: o.update(name="field trial", meta={"a": [1, 2]}))
     loaded = load_scenario(scenario_file)
     assert loaded.extras["name"] == "field trial"
-    assert loaded.extras["notes"] == {"a": [1, 2]}
+    assert loaded.extras["meta"] == {"a": [1, 2]}
     again = tmp_path / "again.json"
     save_scenario(loaded, again)
     assert load_scenario(again).equals(loaded)
+
+
+@pytest.mark.parametrize("key", ["sigma_2", "notes", "harvester_model", "P_max"])
+def test_unknown_top_level_field_is_an_error_naming_it(scenario_file, key):
+    """A misspelt or unknown field must not be solved with other physics (issue 14, item
+    12)."""
+    _edit(scenario_file, lambda o: o.update({key: 1.0}))
+    with pytest.raises(ScenarioFileError, match=f"unknown field.*{key}.*'meta'") as info:
+        load_scenario(scenario_file)
+    assert "\n" not in str(info.value)
+
+
+def test_misspelt_field_names_both_the_unknown_and_the_missing(scenario_file):
+    _edit(scenario_file, lambda o: o.update(sigma_2=o.pop("sigma2")))
+    with pytest.raises(ScenarioFileError, match="unknown field.*sigma_2.*missing.*sigma2"):
+        load_scenario(scenario_file)
+
+
+def test_files_of_earlier_versions_still_load(tmp_path):
+    """Every key Scenario.generate ever wrote into a file is still accepted."""
+    obj = scenario_to_dict(Scenario.generate(4, N=2))
+    assert {"seed", "k_factor_device", "k_factor_si", "area_half_width"} <= set(obj)
+    path = tmp_path / "old.json"
+    path.write_text(json.dumps(obj))
+    assert load_scenario(path).equals(Scenario.generate(4, N=2))
 
 
 def test_malformed_json(scenario_file):
@@ -170,8 +195,9 @@ def test_interrupted_atomic_write_keeps_old_file(tmp_path, monkeypatch):
 
 
 def test_numpy_extras_round_trip(tmp_path):
-    scenario = Scenario.generate(2, extras={"weights": np.array([0.5, 0.25]), "n": np.int64(3)})
+    scenario = Scenario.generate(2, extras={"meta": {"weights": np.array([0.5, 0.25]),
+                                                     "n": np.int64(3)}})
     save_scenario(scenario, tmp_path / "x.json")
     loaded = load_scenario(tmp_path / "x.json")
-    assert loaded.extras["weights"] == [0.5, 0.25] and loaded.extras["n"] == 3
+    assert loaded.extras["meta"] == {"weights": [0.5, 0.25], "n": 3}
     assert loaded.equals(scenario)

@@ -153,7 +153,7 @@ def _get(obj, path):
 def corruptions(draw):
     """(kind, field, JSON text) of one corrupted copy of VALID's file."""
     kind = draw(st.sampled_from(["delete", "wrong_type", "nan", "inf", "wrong_shape", "k_gt_m",
-                                 "negative", "truncate"]))
+                                 "negative", "truncate", "unknown", "out_of_range"]))
     obj = copy.deepcopy(VALID_DICT)
     field = draw(st.sampled_from(REQUIRED_FIELDS))
     if kind == "delete":
@@ -190,6 +190,12 @@ def corruptions(draw):
             obj["R"][draw(st.integers(0, len(obj["R"]) - 1))] = -draw(st.floats(0.0, 100.0))
         else:
             obj[field] = -abs(obj[field]) - draw(st.floats(0.0, 10.0))
+    elif kind == "unknown":  # a misspelt or unknown top-level field (issue 14, item 12)
+        field = draw(st.sampled_from([f"{field}_", field.upper() + "x", "notes", "sigma_2"]))
+        obj[field] = draw(st.sampled_from([1.0, "x", [1, 2], {"a": 1}]))
+    elif kind == "out_of_range":  # absurd but finite (issue 14, item 6)
+        field = draw(st.sampled_from(SCALAR_FIELDS))
+        obj[field] = draw(st.sampled_from([1e308, 1e30, -1e308]))
     text = json.dumps(obj, indent=1)
     if kind == "truncate":
         field = ""
