@@ -10,9 +10,10 @@ updating cvxpy parameters.
 Two variants:
 
 * ``"paper"``: (18) and (23) as printed, inner expansion points from the solver's (t, e) and
-  (r, f) (steps 4 and 7). Neither is a bound (NOTES.md item 2), so iterates can be slightly
-  infeasible; every iterate is judged by :func:`casadi_uav.model.evaluate` and the best FEASIBLE
-  iterate is returned (status ``"failed"`` if there is none).
+  (r, f) (steps 4 and 7). Neither is a bound (docs/formulation.md, section 6, item 5), so
+  iterates can be slightly infeasible; every iterate is judged by
+  :func:`casadi_uav.model.evaluate` and the best FEASIBLE iterate is returned (status
+  ``"failed"`` if there is none).
 * ``"conservative"``: convex inner approximations (AM-GM bound of t e, tangent bound of 1/f,
   :mod:`casadi_uav.sca_subproblems`) re-expanded at the true values after every solve. The
   previous iterate is feasible for every sub-problem, so every iterate is feasible and the
@@ -22,7 +23,8 @@ Start (Sec. IV-C): the initial trajectory defaults to benchmark 2 (evenly spaced
 device area, :func:`casadi_uav.trajectories.benchmark2`, speed-projected): it passes over the
 devices, where path gains are high, and Fig. 1 puts the optimum between the two benchmarks.
 The uniform SINR start with its feasibility problem is tried first; when it is infeasible
-(NOTES.md item 1) the phase-1 restriction :class:`~casadi_uav.sca_subproblems.ScheduleRestriction`
+(docs/formulation.md, section 6, item 6) the phase-1 restriction
+:class:`~casadi_uav.sca_subproblems.ScheduleRestriction`
 (energy-ordered schedules, every solution truly feasible) is used; if every schedule fails at
 every initial trajectory, the last resort is the fixed-trajectory optimum of the joint NLP
 (:func:`casadi_uav.joint.solve_fixed_trajectory`, a local IPOPT solve), used only if
@@ -34,6 +36,7 @@ from __future__ import annotations
 
 import time
 
+import cvxpy as cp
 import numpy as np
 
 from .bounds import certified_infeasible
@@ -366,8 +369,8 @@ def solve_sca(scenario: Scenario, options: ScaOptions | dict | None = None, *,
               variant: str = "paper", q0=None, **option_fields) -> Solution:
     """Solve problem (14) with the two-loop SCA of Algorithm 1.
 
-    Starts (Sec. IV-C; NOTES.md item 1), tried in this order until one is accepted by
-    :func:`~casadi_uav.model.evaluate` (tol 1e-6):
+    Starts (Sec. IV-C; docs/formulation.md, section 3.4), tried in this order until one is
+    accepted by :func:`~casadi_uav.model.evaluate` (tol 1e-6):
 
     1. at each initial trajectory in turn (``q0`` if given, else benchmark 2, the straight
        line, benchmark 1, all speed-projected): the uniform SINR start (the second "(24)"),
@@ -425,9 +428,13 @@ def solve_sca(scenario: Scenario, options: ScaOptions | dict | None = None, *,
         ``converged``, ``best_index`` (history index returned), ``starts`` (one dict per
         start: initial_trajectory, start, status, energy (J), feasible) and ``best_start``
         (index into ``starts``).
-        Status ``"failed"`` if no start was found or no iterate is feasible; either becomes
-        ``"infeasible"`` (with ``info["diagnosis"]``) when the certified bound of
-        :mod:`casadi_uav.bounds` proves the scenario infeasible.
+        Status ``"failed"`` if no start was found or no iterate is feasible, and also when a
+        numerical library raised during a run (the reason in ``info["error"]`` and
+        ``solver_status``; e.g. cvxpy refusing data, never an exception to the caller);
+        either becomes ``"infeasible"`` (with ``info["diagnosis"]``) when the certified
+        bound of :mod:`casadi_uav.bounds` proves the scenario infeasible. ``"success"``
+        means the stopping rule of step 10 held; ``"feasible"`` that the run stopped at
+        ``max_outer`` (``solver_status`` says which).
     """
     options = _options(options, option_fields)
     _check_harvester(scenario)
@@ -441,8 +448,8 @@ def solve_sca(scenario: Scenario, options: ScaOptions | dict | None = None, *,
     rng = np.random.default_rng(options.seed)
     for index in range(1, options.starts):
         candidate_lists.append([(f"random{index}", random_trajectory(scenario, rng))])
-    results = [_solve_sca_once(scenario, variant, candidates, options)
-               for candidates in candidate_lists]
+    results = [_guarded(_solve_sca_once, scenario, variant, candidates[0][1], scenario,
+                        variant, candidates, options) for candidates in candidate_lists]
     summaries = [{"initial_trajectory": sol.info.get("initial_trajectory",
                                                      candidates[0][0]),
                   "start": sol.info.get("start"), "status": sol.status,
@@ -452,6 +459,28 @@ def solve_sca(scenario: Scenario, options: ScaOptions | dict | None = None, *,
     best = min(feasible, key=lambda i: results[i].energy) if feasible else 0
     chosen = results[best]
     return chosen.replace(info={**chosen.info, "starts": summaries, "best_start": best})
+
+
+#: Errors of the numerical libraries that end a run as status "failed" (reason in
+#: ``info["error"]``) instead of escaping: e.g. cvxpy refusing a parameter value or data it
+#: cannot use, a linear-algebra failure, an overflow.
+_RUN_ERRORS = (ValueError, ArithmeticError, np.linalg.LinAlgError, cp.error.SolverError)
+
+
+def _guarded(run, scenario: Scenario, variant: str, q: np.ndarray, *args) -> Solution:
+    """``run(*args)``, or a ``failed`` Solution at ``q`` naming the error in ``info``."""
+    started = time.perf_counter()
+    try:
+        return run(*args)
+    except _RUN_ERRORS as exc:
+        N, K, M = scenario.N, scenario.K, scenario.M
+        reason = f"{type(exc).__name__}: {exc}"
+        return Solution(scenario=scenario, method=f"sca-{variant}", q=q,
+                        P=np.zeros((N, K)), X=np.zeros((N, M, M), complex),
+                        solver_status=f"error: {reason}",
+                        solve_time=time.perf_counter() - started,
+                        info={"variant": variant, "error": reason, "start": None,
+                              "history": [], "outer_iterations": 0, "inner_iterations": []})
 
 
 def _solve_sca_once(scenario: Scenario, variant: str, candidates,
@@ -533,9 +562,17 @@ def solve_sca_fixed_trajectory(scenario: Scenario, q, options: ScaOptions | dict
     """
     options = _options(options, option_fields)
     _check_harvester(scenario)
+    q = _check_q(scenario, q)
+    if variant not in VARIANTS:
+        raise ValueError(f"variant {variant!r} must be one of {VARIANTS}")
+    return _guarded(_solve_fixed_once, scenario, variant, q, scenario, q, options, variant)
+
+
+def _solve_fixed_once(scenario: Scenario, q: np.ndarray, options: ScaOptions,
+                      variant: str) -> Solution:
+    """Loop 1 at a fixed trajectory (:func:`solve_sca_fixed_trajectory`)."""
     max_inner, tol = options.max_inner, options.tol
     wall_start = time.perf_counter()
-    q = _check_q(scenario, q)
     run = _ScaRun(scenario, variant, options.solver, options.verbose, with_trajectory=False)
     info: dict = {"mode": "fixed-trajectory"}
     start = run.start(q)

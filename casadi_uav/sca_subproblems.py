@@ -11,13 +11,13 @@ parameters are precomputed in NumPy, so the compiled problem data are reused.
 * :class:`UniformStartFeasibility`  the second "(24)" of Sec. IV-C: min 0 s.t. (16), (17), (15c),
   (14b) with the uniform SINR t fixed, which makes (16) linear.
 * :class:`ScheduleRestriction`  the phase-1 start used when the uniform start is infeasible
-  (NOTES.md item 1): a convex restriction of the fixed-trajectory problem with the
-  interference-plus-noise of (9) fixed to a budget per slot (see its docstring).
+  (docs/formulation.md, section 6, item 6): a convex restriction of the fixed-trajectory
+  problem with the interference-plus-noise of (9) fixed to a budget per slot (see its docstring).
 
 Conventions shared by all builders (deviations from the paper, one line each):
 
 * objectives are energies in J: loop 1 minimises (T/N) sum_n P_wpt[n] (the paper's (19) omits the
-  factor T/N, NOTES.md item 3; same minimiser);
+  factor T/N, docs/formulation.md, section 6, item 3; same minimiser);
 * loop 2 minimises sum_{n=0}^{N} E_p[n]: the paper's (24) sums from n = 1, which omits the first
   flight q_ui -> q[1], but E_p[0] depends on q[1] (it is part of (14)), so it is included;
 * bits are demanded with a relative safety margin ``BITS_MARGIN`` (R_k (1 + 1e-7)) and the
@@ -29,6 +29,7 @@ Conventions shared by all builders (deviations from the paper, one line each):
 from __future__ import annotations
 
 import math
+import time
 import warnings
 from dataclasses import dataclass
 
@@ -106,7 +107,8 @@ def bilinear_taylor(t, e, t_bar, e_bar):
     """First-order Taylor form of t e at (t_bar, e_bar), the right side of (18) and (23).
 
     t_bar e_bar + e_bar (t - t_bar) + t_bar (e - e_bar). NOT a bound in either direction
-    (NOTES.md item 2): t e - taylor = (t - t_bar)(e - e_bar) takes both signs.
+    (docs/formulation.md, section 6, item 5): t e - taylor = (t - t_bar)(e - e_bar) takes
+    both signs.
 
     Parameters
     ----------
@@ -126,7 +128,7 @@ def bilinear_taylor(t, e, t_bar, e_bar):
 
 
 def bilinear_upper_bound(t, e, t_bar, e_bar):
-    """Convex UPPER bound of t e: (c t^2 + e^2 / c) / 2 with c = e_bar / t_bar (NOTES.md item 2).
+    """Convex UPPER bound of t e: (c t^2 + e^2 / c) / 2 with c = e_bar / t_bar (formulation.md 3.3).
 
     Bound direction: t e <= (c t^2 + e^2/c)/2 for every real t, e and c > 0, because the
     difference is (sqrt(c) t - e / sqrt(c))^2 / 2 >= 0; equality at e = c t, in particular at
@@ -223,9 +225,13 @@ def interference_cap(scenario: Scenario, coeffs: ChannelCoefficients) -> np.ndar
 def uniform_sinr(scenario: Scenario) -> np.ndarray:
     """Uniform initial SINR of Sec. IV-C: sum_n (T/N) B log2(1 + t) = R_k, shape (K,).
 
-    t_k = 2^(R_k (1 + BITS_MARGIN) / (T B)) - 1 (with the bits margin of this module).
+    t_k = 2^(R_k (1 + BITS_MARGIN) / (T B)) - 1 (with the bits margin of this module); +inf
+    when that overflows (a demand far beyond T B bits: the start problem then has no data a
+    cone solver accepts, and the start falls back to phase 1).
     """
-    return np.expm1(scenario.R * (1.0 + BITS_MARGIN) * math.log(2.0) / (scenario.T * scenario.B))
+    with np.errstate(over="ignore"):
+        return np.expm1(scenario.R * (1.0 + BITS_MARGIN) * math.log(2.0)
+                        / (scenario.T * scenario.B))
 
 
 def _coefficient_rows(A: np.ndarray) -> np.ndarray:
@@ -276,8 +282,6 @@ def fallback_options(options: dict) -> list[dict]:
 
 def _solve(problem: cp.Problem, options: dict, variables: dict, first: int = 0
            ) -> SubproblemResult:
-    import time
-
     start = time.perf_counter()
     attempts = [options, *fallback_options(options)][first:] or [options]
     attempt = 0
@@ -385,7 +389,7 @@ class PowerBeamSDP:
     stand-in for (16) P r g >= t e:
 
     * ``variant="paper"``: (18) exactly as printed, P r g >= e_bar t + t_bar e - t_bar e_bar
-      (not a bound, NOTES.md item 2: iterates can be infeasible);
+      (not a bound, docs/formulation.md, section 6, item 5: iterates can be infeasible);
     * ``variant="conservative"``: P r g >= (c t^2 + e^2/c)/2, c = e_bar/t_bar
       (:func:`bilinear_upper_bound`) where t_bar >= ``SINR_FLOOR``, else P r g >= e_cap t
       (:func:`bilinear_upper_bound_linear`); both imply (16), so every solution is feasible.
@@ -566,7 +570,10 @@ class TrajectorySOCP:
         sc = self.scenario
         P = np.maximum(np.asarray(P, float), 0.0)
         den = interference_plus_noise(coeffs, X)
-        self.snr_per_gain.value = P * coeffs.gain / den
+        # A slightly non-PSD X from the cone solver can make the denominator of (9) <= 0 when
+        # the noise is tiny (sigma^2 <= 1e-10): no SINR credit there, as in the evaluator.
+        with np.errstate(divide="ignore", invalid="ignore"):
+            self.snr_per_gain.value = np.where(den > 0, P * coeffs.gain / den, 0.0)
         self.harvest_coef.value = sc.slot_time * sc.eta * harvest_trace(coeffs, X)
         self.spent.value = sc.slot_time * P
 
@@ -590,7 +597,7 @@ class UniformStartFeasibility:
     """The second "(24)" of Sec. IV-C: find (P, X, e) with the uniform SINR t of (15a) fixed.
 
     minimise 0 s.t. (16) P r g >= t e (linear: t is fixed), (17), (15c), (14b), X >> 0.
-    Often infeasible (NOTES.md item 1); the status tells.
+    Often infeasible (docs/formulation.md, section 6, item 6); the status tells.
 
     Parameters
     ----------
@@ -630,7 +637,7 @@ class UniformStartFeasibility:
 
 
 class ScheduleRestriction:
-    """Phase-1 start: a convex restriction of the fixed-trajectory problem (NOTES.md item 1).
+    """Phase-1 start: a convex restriction of the fixed-trajectory problem (formulation.md 3.4).
 
     An energy-ordered schedule with n_c charging slots: slots n < n_c may charge and upload,
     slots n >= n_c only upload (X[n] = 0). With the denominator of (9) bounded by a budget
@@ -647,7 +654,7 @@ class ScheduleRestriction:
     the uniform start lacks (nothing is harvested before slot 1); (b) the restriction family is
     exhaustive in the limit: for ANY feasible (P*, X*) of the fixed-trajectory problem, the
     budgets e_hat = den(X*) give a restriction that contains (P*, X*); the schedules pick the
-    budgets of the time-separated solutions that NOTES.md item 4 reports as typical. It is not
+    budgets of the time-separated solutions (charge first, then upload) that are typical. It is not
     guaranteed feasible for every feasible scenario (no convex restriction of a non-convex
     problem can be), so the caller reports "infeasible" with a diagnosis when all n_c fail.
 

@@ -50,7 +50,8 @@ SMALL_SCENARIO_SEED = 0
 REL_TOL_JOINT_VS_SCA = 1e-6
 #: Seeds of the paper scenario on which both variants must converge.
 CONVERGENCE_SEEDS = tuple(range(10))
-#: Seed whose uniform start is infeasible (NOTES.md item 1), measured: seeds 1, 2, 3, 9.
+#: Seed whose uniform start is infeasible (docs/formulation.md, section 6, item 6), measured:
+#: seeds 1, 2, 3, 9.
 PHASE1_SEED = 2
 #: Seed 0 energies measured with this code (Clarabel 0.11.1, cvxpy 1.9.3), J.
 SEED0_ENERGY_PAPER = 2.238846
@@ -93,7 +94,8 @@ def test_tangent_of_inverse_is_a_lower_bound(rng):
 
 
 def test_paper_taylor_form_is_not_a_bound(rng):
-    """NOTES.md item 2: t e - taylor = (t - t_bar)(e - e_bar) takes both signs."""
+    """docs/formulation.md, section 6, item 5: t e - taylor = (t - t_bar)(e - e_bar) takes
+    both signs."""
     t, e, t_bar, e_bar = rng.uniform(1e-3, 10.0, size=(4, N_RANDOM_POINTS))
     gap = t * e - bilinear_taylor(t, e, t_bar, e_bar)
     np.testing.assert_allclose(gap, (t - t_bar) * (e - e_bar), rtol=REL_TOL_TAYLOR_GAP,
