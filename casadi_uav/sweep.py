@@ -8,6 +8,21 @@
   worker processes ('spawn' context) or on a Dask distributed cluster; each finished draw is
   written to its own JSON file, so an interrupted study resumes where it stopped.
 
+Reliability of a Monte-Carlo folder (README, "Reliability"):
+
+* the folder's configuration (effective scenario parameters, methods, options) is written to
+  ``study.json`` before the first draw; a run with another configuration is refused
+  (:class:`StudyConfigError`, naming the differences) and changes nothing;
+* every draw file stores each method's decision (q, P, X); on resume the decision is
+  re-evaluated by :func:`casadi_uav.evaluate` and a draw whose numbers do not match
+  (tampered, truncated, another version) is recomputed;
+* a draw where a solver raised never replaces a finished draw file (it goes next to it as
+  ``draw_<seed>.failed.json``);
+* Ctrl-C cancels the pending draws, keeps the finished ones and raises
+  :class:`StudyInterrupted` (a ``KeyboardInterrupt``) within seconds; pool workers ignore
+  SIGINT outside a solve, and exit on their own when the parent process dies (a watchdog
+  thread polls ``os.getppid()``).
+
 Workers never receive or return CasADi objects (they do not pickle): a task is a plain dict
 (seed + scenario overrides + options), a result a plain dict of numbers and strings. All file
 I/O goes through :mod:`casadi_uav.io`; energies are J, times s.
@@ -18,7 +33,9 @@ from __future__ import annotations
 import math
 import multiprocessing as mp
 import os
+import signal
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -28,9 +45,25 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from .io import json_ready, read_json, write_csv, write_json
+from .io import (
+    complex_from_json,
+    complex_to_json,
+    deferred_interrupt,
+    json_ready,
+    read_json,
+    write_csv,
+    write_json,
+)
 from .methods import METHODS, get_method
-from .scenario import Scenario
+from .model import FEASIBILITY_TOL, evaluate
+from .scenario import (
+    PAPER_DEFAULTS,
+    PAPER_K_FACTOR_DEVICE,
+    PAPER_K_FACTOR_SI,
+    PAPER_R_BITS,
+    Harvester,
+    Scenario,
+)
 from .solution import Solution
 
 __all__ = [
@@ -48,6 +81,9 @@ __all__ = [
     "MonteCarloResult",
     "monte_carlo",
     "summarize",
+    "study_config",
+    "StudyConfigError",
+    "StudyInterrupted",
 ]
 
 #: The four methods of Fig. 2 (the proposed SCA, our joint NLP and the two benchmarks).
@@ -57,8 +93,22 @@ DEFAULT_T_VALUES = tuple(float(t) for t in np.linspace(0.5, 3.0, 11))
 
 #: Name pattern of one Monte-Carlo draw file in the output folder.
 DRAW_FILE = "draw_{seed:06d}.json"
-#: Version of the draw-file layout; files of another version are recomputed.
-DRAW_FORMAT = 2
+#: Name pattern of a draw where a solver raised, kept next to a finished draw file.
+FAILED_DRAW_FILE = "draw_{seed:06d}.failed.json"
+#: The configuration of the study in its output folder.
+STUDY_FILE = "study.json"
+#: Version of the draw-file layout; files of another version are recomputed. Version 3 stores
+#: each method's decision (q, P, X), re-evaluated on resume.
+DRAW_FORMAT = 3
+#: Relative tolerance of the re-evaluated energies of a stored draw (JSON round trips are
+#: exact; this only absorbs a different BLAS).
+REVERIFY_REL_TOL = 1e-9
+#: Seconds between two checks of a pool worker that its parent process is still alive.
+WATCHDOG_PERIOD = 0.5
+#: Seconds the pool workers get to exit after an interrupt before they are killed.
+TERMINATE_GRACE = 2.0
+#: Seconds a Dask client waits for the scheduler before giving up.
+SCHEDULER_TIMEOUT = 10.0
 
 SolveFn = Callable[..., Solution]
 
@@ -366,10 +416,131 @@ def draw_path(out_dir: str | os.PathLike, seed: int) -> str:
     return os.path.join(os.fspath(out_dir), DRAW_FILE.format(seed=int(seed)))
 
 
-def _config_key(overrides: dict, methods: Sequence[str], options: dict) -> dict:
-    """What makes two draws of the same seed comparable (stored in every draw file)."""
-    return json_ready({"format": DRAW_FORMAT, "overrides": overrides, "methods": list(methods),
-                       "options": options})
+class StudyConfigError(ValueError):
+    """A Monte-Carlo run into a folder that holds a study with another configuration."""
+
+
+class StudyInterrupted(KeyboardInterrupt):
+    """Ctrl-C during :func:`monte_carlo`: pending draws cancelled, finished draws kept.
+
+    Attributes
+    ----------
+    kept : list of int
+        Seeds whose draw files are finished (this run and earlier ones).
+    out_dir : str or None
+    """
+
+    def __init__(self, kept: Sequence[int], out_dir: str | None) -> None:
+        self.kept = sorted(kept)
+        self.out_dir = out_dir
+        where = f" in {out_dir}" if out_dir else ""
+        super().__init__(f"{len(self.kept)} finished draw(s) kept{where}; the same command "
+                         "resumes")
+
+
+#: The Scenario.generate arguments a study gets when it does not override them.
+_GENERATE_DEFAULTS: dict[str, Any] = {
+    **PAPER_DEFAULTS, "R": PAPER_R_BITS, "k_factor_device": PAPER_K_FACTOR_DEVICE,
+    "k_factor_si": PAPER_K_FACTOR_SI, "area_half_width": 1.0, "harvester": {"model": "linear"}}
+
+
+def study_config(overrides: dict, methods: Sequence[str], options: dict) -> dict:
+    """The configuration of a Monte-Carlo study (stored in ``study.json`` and every draw).
+
+    Normalised, so that equal physics compare equal: ``scenario`` holds every argument of
+    :meth:`Scenario.generate` (defaults filled in), ``options`` every option of each method.
+
+    Parameters
+    ----------
+    overrides : dict
+        :meth:`Scenario.generate` keywords.
+    methods : sequence of str
+    options : dict
+        ``{method: options}`` (objects or dicts, possibly partial or missing).
+
+    Returns
+    -------
+    dict
+        ``{"format", "scenario", "methods", "options"}`` (JSON-ready).
+    """
+    scenario = {**_GENERATE_DEFAULTS, **overrides}
+    scenario["harvester"] = Harvester.from_value(scenario["harvester"]).to_dict()
+    full = {m: get_method(m).options((options or {}).get(m)).to_dict() for m in methods}
+    return json_ready({"format": DRAW_FORMAT, "scenario": scenario, "methods": list(methods),
+                       "options": full})
+
+
+def _comparable(config: Any) -> dict | None:
+    """A stored configuration (this or an earlier draw format) without its format number."""
+    if not isinstance(config, dict):
+        return None
+    try:
+        if "scenario" not in config and "overrides" in config:  # draw format 2
+            config = study_config(dict(config["overrides"]), config["methods"],
+                                  dict(config.get("options") or {}))
+        return {k: v for k, v in config.items() if k != "format"}
+    except (ValueError, TypeError, KeyError):
+        return None
+
+
+def _differences(stored: Any, wanted: Any, prefix: str = "") -> list[str]:
+    """Readable differences 'key: stored -> wanted' between two JSON values."""
+    if isinstance(stored, dict) and isinstance(wanted, dict):
+        out = []
+        for key in sorted(set(stored) | set(wanted), key=str):
+            name = f"{prefix}.{key}" if prefix else str(key)
+            if key not in stored:
+                out.append(f"{name}: not set -> {wanted[key]!r}")
+            elif key not in wanted:
+                out.append(f"{name}: {stored[key]!r} -> not set")
+            else:
+                out += _differences(stored[key], wanted[key], name)
+        return out
+    return [] if stored == wanted else [f"{prefix}: {stored!r} -> {wanted!r}"]
+
+
+def _folder_config(out: str) -> dict | None:
+    """The configuration of the study already in ``out``, or None for a folder without one.
+
+    ``study.json``; for folders of earlier versions the config of ``summary.json`` or of the
+    first readable draw file.
+    """
+    candidates = [os.path.join(out, STUDY_FILE), os.path.join(out, "summary.json")]
+    candidates += sorted(os.path.join(out, name) for name in os.listdir(out)
+                         if name.startswith("draw_") and name.endswith(".json")
+                         and not name.endswith(".failed.json"))
+    for path in candidates:
+        if not os.path.exists(path):
+            continue
+        try:
+            obj = read_json(path)
+        except ValueError:
+            continue
+        config = _comparable(obj.get("config") if isinstance(obj, dict) and "config" in obj
+                             else obj)
+        if config is not None:
+            return config
+    return None
+
+
+def _check_folder(out: str, config: dict) -> None:
+    """Refuse a folder holding a study with another configuration; else record ours."""
+    stored = _folder_config(out)
+    wanted = _comparable(config)
+    if stored is not None and stored != wanted:
+        diffs = _differences(stored, wanted)
+        shown = "; ".join(diffs[:4]) + (f"; ... ({len(diffs)} differences)"
+                                        if len(diffs) > 4 else "")
+        raise StudyConfigError(f"'{out}' holds a Monte-Carlo study with another configuration "
+                               f"(folder -> this run: {shown}); use another output folder, "
+                               "or the folder's settings to resume it")
+    study_path = os.path.join(out, STUDY_FILE)
+    try:
+        current = read_json(study_path) if os.path.exists(study_path) else None
+    except ValueError:
+        current = None
+    if current != config:
+        write_json(study_path, config)
 
 
 def run_draw(task: dict) -> dict:
@@ -397,24 +568,73 @@ def run_draw(task: dict) -> dict:
     for method in task["methods"]:
         try:
             sol = solve_fn(scenario, method, warm_start=None, options=options.get(method))
-            records[method] = solution_record(sol, seed=seed, method=method)
+            records[method] = {**solution_record(sol, seed=seed, method=method),
+                               "converged": bool(sol.converged), "decision": _decision(sol)}
         except Exception as exc:  # keep the other methods of this draw
             records[method] = _error_record(method, exc, seed=seed)
-    feasible = {s: r["energy"] for s, r in records.items() if r["feasible"]}
-    winner = min(feasible, key=feasible.get) if feasible else None
-    return {"seed": seed, "config": task["config"], "records": records, "winner": winner,
-            "wall_time": time.perf_counter() - started, "worker_pid": os.getpid()}
+    return {"seed": seed, "config": task["config"], "records": records,
+            "winner": _winner(records), "wall_time": time.perf_counter() - started,
+            "worker_pid": os.getpid()}
 
 
-def _valid_draw(obj: Any, seed: int, config: dict) -> bool:
+def _decision(sol: Solution) -> dict:
+    """The decision of a solution as JSON: q (N, 2) m, P (N, K) W, X (N, M, M) W."""
+    return {"q": sol.q.tolist(), "P": sol.P.tolist(), "X": complex_to_json(sol.X)}
+
+
+def _winner(records: dict) -> str | None:
+    """The method with the lowest feasible energy (None if none is feasible)."""
+    feasible = {s: r["energy"] for s, r in records.items() if r.get("feasible")}
+    return min(feasible, key=feasible.get) if feasible else None
+
+
+def _has_errors(draw: Any) -> bool:
+    records = draw.get("records") if isinstance(draw, dict) else None
+    return not isinstance(records, dict) or any(
+        not isinstance(r, dict) or r.get("status") == "error" for r in records.values())
+
+
+def _close(a: Any, b: float) -> bool:
+    return isinstance(a, (int, float)) and not isinstance(a, bool) and (
+        a == b or abs(a - b) <= REVERIFY_REL_TOL * max(abs(a), abs(b)))
+
+
+def _verified_draw(obj: Any, seed: int, config: dict, scenario: Scenario) -> dict | None:
+    """A stored draw whose every record matches its re-evaluated decision, else None.
+
+    Checks the seed, the configuration (this draw format), that every method has a record
+    without an error, and, re-evaluating each stored (q, P, X) with
+    :func:`casadi_uav.evaluate` on ``scenario``: the energies, the feasibility and a status
+    consistent with it. The winner is recomputed from the verified records.
+    """
     if not isinstance(obj, dict) or obj.get("seed") != seed or obj.get("config") != config:
-        return False
+        return None
     records = obj.get("records")
     if not isinstance(records, dict) or set(records) != set(config["methods"]):
-        return False
+        return None
     # A draw where a solver raised (status "error") is recomputed on resume: a crash may be
     # transient, and an infeasible/failed verdict is the only result kept as final.
-    return not any(isinstance(r, dict) and r.get("status") == "error" for r in records.values())
+    if _has_errors(obj):
+        return None
+    for rec in records.values():
+        decision = rec.get("decision")
+        if not isinstance(decision, dict):
+            return None
+        try:
+            report = evaluate(scenario, np.array(decision["q"], float),
+                              np.array(decision["P"], float),
+                              complex_from_json(decision["X"], "X"))
+        except (ValueError, TypeError, KeyError):
+            return None
+        feasible = bool(report.feasible(FEASIBILITY_TOL))
+        consistent = rec.get("status") in (("success", "feasible") if feasible
+                                           else ("failed", "infeasible"))
+        if not (consistent and rec.get("feasible") is feasible
+                and _close(rec.get("energy"), report.energy)
+                and _close(rec.get("propulsion_energy"), report.propulsion_energy)
+                and _close(rec.get("wpt_energy"), report.wpt_energy)):
+            return None
+    return {**obj, "winner": _winner(records)}
 
 
 def summarize(draws: Sequence[dict], methods: Sequence[str] | None = None) -> list[dict]:
@@ -500,7 +720,8 @@ class MonteCarloResult:
         rows = []
         for d in self.draws:
             for method, rec in d["records"].items():
-                rows.append({**rec, "seed": d["seed"], "winner": d.get("winner") == method})
+                row = {k: v for k, v in rec.items() if k != "decision"}
+                rows.append({**row, "seed": d["seed"], "winner": d.get("winner") == method})
         return rows
 
 
@@ -516,9 +737,12 @@ def monte_carlo(seeds: Iterable[int], out_dir: str | os.PathLike | None = None, 
     seeds : iterable of int
         One draw per seed.
     out_dir : str or PathLike, optional
-        Folder of the draw files ``draw_<seed>.json`` and of ``summary.csv/json``,
-        ``records.csv``. A draw whose file exists and matches (seed, overrides, methods,
-        options) is read back instead of solved (resume). ``None``: keep in memory only.
+        Folder of ``study.json`` (the configuration), the draw files ``draw_<seed>.json``
+        and of ``summary.csv/json``, ``records.csv``. A folder holding a study with another
+        configuration is refused (:class:`StudyConfigError`, nothing is changed). A draw
+        whose file exists, matches and re-evaluates to its stored numbers is read back
+        instead of solved (resume); a draw where a solver raised never replaces a finished
+        draw file. ``None``: keep in memory only.
     methods : sequence of str
         Subset of :data:`casadi_uav.METHODS`.
     overrides : dict, optional
@@ -542,6 +766,13 @@ def monte_carlo(seeds: Iterable[int], out_dir: str | os.PathLike | None = None, 
     Returns
     -------
     MonteCarloResult
+
+    Raises
+    ------
+    StudyConfigError
+        ``out_dir`` holds a study with another configuration (names the differences).
+    StudyInterrupted
+        Ctrl-C: pending draws cancelled, finished draw files kept, summary files untouched.
     """
     seeds = [int(s) for s in seeds]
     if len(set(seeds)) != len(seeds):
@@ -550,10 +781,11 @@ def monte_carlo(seeds: Iterable[int], out_dir: str | os.PathLike | None = None, 
     overrides = dict(overrides or {})
     options = _plain_options(options)
     Scenario.generate(seeds[0] if seeds else 0, **overrides)  # validate overrides up front
-    config = _config_key(overrides, methods, options)
+    config = study_config(overrides, methods, options)
     out = os.fspath(out_dir) if out_dir is not None else None
     if out is not None:
         os.makedirs(out, exist_ok=True)
+        _check_folder(out, config)
 
     done: dict[int, dict] = {}
     reused: list[int] = []
@@ -563,53 +795,125 @@ def monte_carlo(seeds: Iterable[int], out_dir: str | os.PathLike | None = None, 
             if os.path.exists(path):
                 try:
                     obj = read_json(path)
-                except ValueError:
+                except ValueError:  # truncated or unreadable: recomputed
                     continue
-                if _valid_draw(obj, seed, config):
-                    done[seed] = obj
+                verified = _verified_draw(obj, seed, config,
+                                          Scenario.generate(seed, **overrides))
+                if verified is not None:
+                    done[seed] = verified
                     reused.append(seed)
     todo = [s for s in seeds if s not in done]
-    tasks = [{"seed": s, "overrides": overrides, "methods": list(methods), "options": options,
-              "config": config, "solve_fn": solve_fn} for s in todo]
+    tasks = [{"seed": s, "overrides": overrides, "methods": list(methods),
+              "options": config["options"], "config": config, "solve_fn": solve_fn}
+             for s in todo]
 
     def finish(result: dict) -> None:
         done[result["seed"]] = result
         if out is not None:
-            write_json(draw_path(out, result["seed"]), result)
+            path = draw_path(out, result["seed"])
+            if _has_errors(result) and _finished_file(path):
+                # a failed draw never replaces a finished one: it goes next to it
+                path = os.path.join(out, FAILED_DRAW_FILE.format(seed=result["seed"]))
+            write_json(path, result)
 
-    with _progress(len(seeds), progress, "monte carlo") as bar:
-        bar.update(len(reused))
-        if not tasks:
-            pass
-        elif scheduler is not None:
-            _run_dask(tasks, scheduler, finish, bar)
-        elif parallel and len(tasks) > 1 and (workers is None or workers > 1):
-            _run_processes(tasks, workers, finish, bar)
-        else:
-            for task in tasks:
-                finish(run_draw(task))
-                bar.update(1)
+    try:
+        with _progress(len(seeds), progress, "monte carlo") as bar:
+            bar.update(len(reused))
+            if not tasks:
+                pass
+            elif scheduler is not None:
+                _run_dask(tasks, scheduler, finish, bar)
+            elif parallel and len(tasks) > 1 and (workers is None or workers > 1):
+                _run_processes(tasks, workers, finish, bar)
+            else:
+                for task in tasks:
+                    finish(run_draw(task))
+                    bar.update(1)
+    except KeyboardInterrupt:
+        kept = [s for s in done if not _has_errors(done[s])]
+        raise StudyInterrupted(kept, out) from None
 
     draws = [done[s] for s in sorted(done)]
     summary = summarize(draws, methods)
     result = MonteCarloResult(draws=draws, summary=summary, computed=sorted(todo),
                               reused=sorted(reused), out_dir=out)
     if out is not None:
-        write_csv(os.path.join(out, "summary.csv"), summary)
-        write_csv(os.path.join(out, "records.csv"), result.records())
-        write_json(os.path.join(out, "summary.json"), {"config": config, "seeds": seeds,
-                                                       "summary": summary})
+        with deferred_interrupt():  # the three files are written together or not at all
+            write_csv(os.path.join(out, "summary.csv"), summary)
+            write_csv(os.path.join(out, "records.csv"), result.records())
+            write_json(os.path.join(out, "summary.json"), {"config": config, "seeds": seeds,
+                                                           "summary": summary})
     return result
 
 
-def _run_processes(tasks: list[dict], workers: int | None, finish, bar) -> None:
+def _finished_file(path: str) -> bool:
+    """True when ``path`` holds a readable draw without solver errors."""
+    if not os.path.exists(path):
+        return False
+    try:
+        return not _has_errors(read_json(path))
+    except ValueError:
+        return False
 
+
+def _watch_parent(parent_pid: int) -> None:
+    """Worker thread: exit the worker process as soon as its parent is gone (SIGKILL of the
+    parent leaves no orphans; a new parent, init or a subreaper, has another pid)."""
+    while True:
+        time.sleep(WATCHDOG_PERIOD)
+        if os.getppid() != parent_pid:
+            os._exit(1)
+
+
+def _worker_init(parent_pid: int) -> None:
+    """Initializer of every pool worker: ignore Ctrl-C outside a solve (the parent decides;
+    a solve running when it comes stops and raises, :mod:`casadi_uav.joint.solver`), and
+    watch the parent."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_watch_parent, args=(parent_pid,), name="parent-watchdog",
+                     daemon=True).start()
+
+
+def _stop_workers(processes: list) -> None:
+    """Terminate pool workers (SIGTERM), then kill what is still alive after the grace."""
+    for proc in processes:
+        if proc.is_alive():
+            proc.terminate()
+    deadline = time.monotonic() + TERMINATE_GRACE
+    for proc in processes:
+        proc.join(max(0.0, deadline - time.monotonic()))
+        if proc.is_alive():
+            proc.kill()
+            proc.join(1.0)
+
+
+def _run_processes(tasks: list[dict], workers: int | None, finish, bar) -> None:
     n = min(len(tasks), workers or os.cpu_count() or 1)
-    with ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn")) as pool:
-        futures = [pool.submit(run_draw, task) for task in tasks]
+    pool = ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn"),
+                               initializer=_worker_init, initargs=(os.getpid(),))
+    futures = [pool.submit(run_draw, task) for task in tasks]
+    finished: set = set()
+    try:
         for fut in as_completed(futures):
+            finished.add(fut)
             finish(fut.result())
             bar.update(1)
+    except BaseException:
+        # Ctrl-C (here or in a worker's solve) or an error: cancel the pending draws, keep
+        # those that finished meanwhile, stop the workers now rather than after their draws.
+        for fut in futures:
+            fut.cancel()
+        processes = list((getattr(pool, "_processes", None) or {}).values())
+        try:
+            for fut in futures:
+                if fut not in finished and fut.done() and not fut.cancelled() \
+                        and fut.exception() is None:
+                    finish(fut.result())
+        finally:
+            pool.shutdown(wait=False, cancel_futures=True)
+            _stop_workers(processes)
+        raise
+    pool.shutdown(wait=True)
 
 
 def _run_dask(tasks: list[dict], scheduler: Any, finish, bar) -> None:
@@ -618,12 +922,17 @@ def _run_dask(tasks: list[dict], scheduler: Any, finish, bar) -> None:
     from distributed import as_completed as dask_completed
 
     own = isinstance(scheduler, str)
-    client = Client(scheduler) if own else scheduler
+    client = Client(scheduler, timeout=SCHEDULER_TIMEOUT) if own else scheduler
+    futures = []
     try:
         futures = [client.submit(run_draw, task, pure=False) for task in tasks]
         for fut in dask_completed(futures):
             finish(fut.result())
             bar.update(1)
+    except BaseException:
+        if futures:  # Ctrl-C or an error: the pending draws are not run
+            client.cancel(futures)
+        raise
     finally:
         if own:
             client.close()

@@ -21,6 +21,7 @@ from casadi_uav.io import read_csv, read_json, write_json
 from casadi_uav.model import path_gain
 from casadi_uav.sweep import (
     DEFAULT_T_VALUES,
+    StudyConfigError,
     SweepResult,
     crossing_points,
     draw_path,
@@ -152,14 +153,21 @@ def test_monte_carlo_resumes_only_missing_and_invalid_draws(tmp_path):
     for s in (3, 4):
         assert os.stat(draw_path(out, s)).st_mtime_ns == mtimes[s]
     assert energies_by_seed(second) == energies_by_seed(first)
-    # a changed configuration (other N) invalidates every file
-    third = monte_carlo(seeds[:1], out, methods=MC_METHODS, overrides={"N": 5},
-                        parallel=False, progress=False, solve_fn=hand_solve)
+    # a changed configuration (other N) is refused and changes nothing (issue 14, item 2)
+    before = {name: (out / name).read_bytes() for name in os.listdir(out)}
+    with pytest.raises(StudyConfigError, match=r"scenario\.N: 4 -> 5"):
+        monte_carlo(seeds[:1], out, methods=MC_METHODS, overrides={"N": 5},
+                    parallel=False, progress=False, solve_fn=hand_solve)
+    assert {name: (out / name).read_bytes() for name in os.listdir(out)} == before
+    third = monte_carlo(seeds[:1], tmp_path / "mc_n5", methods=MC_METHODS,
+                        overrides={"N": 5}, parallel=False, progress=False,
+                        solve_fn=hand_solve)
     assert third.computed == [3]
     # outputs for plotting / tables
     summary = read_csv(out / "summary.csv")
     assert [r["method"] for r in summary] == list(MC_METHODS)
-    assert read_json(out / "summary.json")["seeds"] == [3]
+    assert read_json(out / "summary.json")["seeds"] == seeds
+    assert read_json(tmp_path / "mc_n5" / "summary.json")["seeds"] == [3]
 
 
 def test_monte_carlo_records_winner_and_feasibility():
@@ -207,7 +215,7 @@ def test_monte_carlo_on_dask_local_cluster_matches_serial(tmp_path):
     assert energies_by_seed(by_address) == energies_by_seed(serial)
     assert sorted(os.listdir(tmp_path / "dask")) == sorted(
         [os.path.basename(draw_path(tmp_path, s)) for s in seeds]
-        + ["records.csv", "summary.csv", "summary.json"])
+        + ["records.csv", "study.json", "summary.csv", "summary.json"])
 
 
 def test_run_draw_keeps_going_when_a_solver_raises():
