@@ -15,16 +15,30 @@ The scenario comes from ``--scenario-file`` (JSON of :mod:`casadi_uav.io`) or is
 from ``--seed`` with the overrides ``--t-move --N --K --M``.
 
 Exit status: 0 success; 1 a solver failed or the result is infeasible; 2 bad input (bad
-JSON, invalid scenario, unknown option or method) with one line on stderr naming the field or
-option (no traceback unless ``--debug``).
+JSON, invalid scenario, unknown option or method, conflicting options, an output path that
+cannot be written, a Monte-Carlo folder of another configuration) with one line on stderr
+naming the field or option (no traceback unless ``--debug``); 130 interrupted (Ctrl-C).
+
+Reliability (README, "Reliability"): every input and the output path are checked before any
+solving; result files are written only when a command has its results, all together (a Ctrl-C
+during the writing is held until the set is complete), so an interrupt or a failure never
+replaces an existing result; a Monte-Carlo study keeps every finished draw.
+
+Infeasible demands: ``solve`` answers with the certified verdict and the verified reachable
+fraction within :data:`DEFAULT_ANSWER_SECONDS` of its start (paper size); the deeper searches
+for the P_max and T that work run only under ``--diagnose-budget SECONDS``, with a progress
+bar.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import os
 import sys
+import time
 import traceback
+import urllib.parse
 from collections.abc import Sequence
 from typing import Any
 
@@ -33,7 +47,11 @@ import numpy as np
 
 from .diagnosis import explain_failure
 from .io import (
+    OutputPathError,
     ScenarioFileError,
+    check_output_file,
+    check_output_folder,
+    deferred_interrupt,
     load_scenario,
     load_solution,
     save_solution,
@@ -49,7 +67,15 @@ from .plotting import (
     plot_trajectories,
 )
 from .scenario import Scenario
-from .sweep import DEFAULT_METHODS, SweepResult, monte_carlo, solution_record, sweep_t
+from .sweep import (
+    DEFAULT_METHODS,
+    StudyConfigError,
+    StudyInterrupted,
+    SweepResult,
+    monte_carlo,
+    solution_record,
+    sweep_t,
+)
 
 __all__ = ["main", "build_parser", "InputError", "EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT",
            "EXIT_INTERRUPTED"]
@@ -60,6 +86,16 @@ EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
 
 PROG = "casadi-uav"
+#: ``solve`` on an infeasible demand: the certified verdict and the reachable fraction come
+#: within this many seconds of the command's start (the fraction search gets what is left,
+#: at least MIN_FRACTION_SECONDS).
+DEFAULT_ANSWER_SECONDS = 6.5
+#: Least time the default reachable-fraction search gets, s.
+MIN_FRACTION_SECONDS = 1.0
+#: ``compare`` flags a method whose energy is more than this fraction above the best one.
+GAP_FLAG = 0.01
+#: Schemes of a Dask scheduler address.
+SCHEDULER_SCHEMES = ("tcp", "tls", "ucx", "inproc", "ws", "wss")
 
 
 class InputError(Exception):
@@ -108,6 +144,16 @@ def _nonnegative_int(text: str) -> int:
     return value
 
 
+def _nonnegative_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+    if not value >= 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"'{text}' must be a finite number >= 0")
+    return value
+
+
 def _float_list(text: str) -> list[float]:
     values = [_positive_float(part.strip()) for part in text.split(",") if part.strip()]
     if not values:
@@ -148,7 +194,7 @@ def _common_options() -> argparse.ArgumentParser:
     g = common.add_argument_group("scenario")
     g.add_argument("--scenario-file", metavar="JSON",
                    help="scenario JSON file (default: generate one from --seed)")
-    g.add_argument("--seed", type=_nonnegative_int, default=0,
+    g.add_argument("--seed", type=_nonnegative_int, default=None,
                    help="seed of the generated scenario (default 0)")
     g.add_argument("--t-move", type=_positive_float, metavar="S",
                    help="moving time t between hover points, s (default 1)")
@@ -188,7 +234,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="method to run: " + "; ".join(f"{m.name}: {m.description}"
                                                       for m in METHODS.values()))
     p.add_argument("--no-diagnose", action="store_true",
-                   help="on failure, skip the (solver-based) infeasibility diagnosis")
+                   help="on failure, skip the (solver-based) reachable-fraction search (the "
+                   "certified verdict is always given)")
+    p.add_argument("--diagnose-budget", type=_nonnegative_float, metavar="SECONDS",
+                   help="on failure, run the full diagnosis (reachable fraction and the "
+                   "smallest P_max / T found to work) for at most SECONDS, with a progress "
+                   f"bar (default: certified verdict and reachable fraction within "
+                   f"{DEFAULT_ANSWER_SECONDS:g} s)")
     p.add_argument("--plot", action="store_true",
                    help="also draw the trajectory and per-slot figures next to --out")
 
@@ -228,32 +280,66 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 # --------------------------------------------------------------------------- helpers
+def _warn(text: str) -> None:
+    print(f"warning: {text}", file=sys.stderr)
+
+
+def _overrides(args: argparse.Namespace) -> dict[str, Any]:
+    overrides = {name: getattr(args, name) for name in ("N", "K", "M")
+                 if getattr(args, name) is not None}
+    if args.t_move is not None:
+        overrides["t_move"] = args.t_move
+    return overrides
+
+
 def _scenario(args: argparse.Namespace) -> Scenario:
     if args.scenario_file:
         for name in ("N", "K", "M"):
             if getattr(args, name) is not None:
                 raise InputError(f"--{name} cannot be combined with --scenario-file (the "
                                  "file fixes the array shapes)")
+        if args.seed is not None:
+            raise InputError("--seed cannot be combined with --scenario-file (the file holds "
+                             "its own channel draw)")
         try:
             scenario = load_scenario(args.scenario_file)
         except ScenarioFileError as exc:
             raise InputError(f"--scenario-file: {exc}") from None
         if args.t_move is not None:
-            scenario = scenario.replace(t_move=args.t_move)
+            try:
+                scenario = scenario.replace(t_move=args.t_move)
+            except ValueError as exc:
+                raise InputError(f"--t-move: {exc}") from None
         return scenario
-    overrides = {name: getattr(args, name) for name in ("N", "K", "M")
-                 if getattr(args, name) is not None}
-    if args.t_move is not None:
-        overrides["t_move"] = args.t_move
     try:
-        return Scenario.generate(args.seed, **overrides)
+        return Scenario.generate(args.seed or 0, **_overrides(args))
     except ValueError as exc:
         raise InputError(f"invalid scenario: {exc}") from None
 
 
 def _options(args: argparse.Namespace, methods: Sequence[str]) -> dict[str, Any]:
-    """The options object of each method from the solver flags (--starts, --max-*)."""
+    """The options object of each method from the solver flags (--starts, --max-*).
+
+    ``--starts`` > 1 with no selected method that has multi-start is an input error; with
+    some, the others are named in a warning. ``--max-outer`` / ``--max-inner`` changed
+    without an SCA method: a warning.
+    """
     flags = {"starts": args.starts, "max_outer": args.max_outer, "max_inner": args.max_inner}
+    if args.starts > 1:
+        without = [m for m in methods if not get_method(m).multi_start]
+        if len(without) == len(methods):
+            raise InputError(f"--starts {args.starts}: {', '.join(methods)} ha"
+                             f"{'s' if len(methods) == 1 else 've'} no multi-start (methods "
+                             "with starts: "
+                             f"{', '.join(m.name for m in METHODS.values() if m.multi_start)})")
+        if without:
+            _warn(f"--starts applies to {', '.join(m for m in methods if m not in without)} "
+                  f"only; {', '.join(without)} solve once")
+    sca_flags = [f"--{k.replace('_', '-')}" for k in ("max_outer", "max_inner")
+                 if flags[k] != _DEFAULT_SCA_CAPS[k]]
+    if sca_flags and not any("max_outer" in get_method(m).option_fields() for m in methods):
+        _warn(f"{' and '.join(sca_flags)} only apply to the SCA methods, none of which is "
+              "selected")
     options = {}
     for name in methods:
         method = get_method(name)
@@ -267,11 +353,65 @@ def _options(args: argparse.Namespace, methods: Sequence[str]) -> dict[str, Any]
     return options
 
 
+#: Defaults of --max-outer / --max-inner (to tell whether they were changed).
+_DEFAULT_SCA_CAPS = {"max_outer": 20, "max_inner": 30}
+
+
 def _out_dir(args: argparse.Namespace, default: str) -> str:
+    """The output folder, checked (created, written in) before any solving."""
     out = args.out or default
-    if os.path.exists(out) and not os.path.isdir(out):
-        raise InputError(f"--out: '{out}' exists and is not a folder")
-    return out
+    try:
+        return check_output_folder(out)
+    except OutputPathError as exc:
+        raise InputError(f"--out: {exc}") from None
+
+
+def _solution_path(args: argparse.Namespace) -> str | None:
+    """The solution file of ``solve`` (``--out`` a file, or a folder -> <method>.json),
+    checked before solving; None without --out."""
+    if not args.out:
+        return None
+    out = args.out
+    try:
+        if os.path.isdir(out) or out.endswith(os.sep) or (os.altsep and out.endswith(
+                os.altsep)):
+            return os.path.join(check_output_folder(out), f"{args.method}.json")
+        return check_output_file(out)
+    except OutputPathError as exc:
+        raise InputError(f"--out: {exc}") from None
+
+
+def _t_values(args: argparse.Namespace, scenario: Scenario) -> list[float]:
+    """The moving times of ``sweep``, each checked against the range of t_move."""
+    if args.t_values:
+        t_values, option = args.t_values, "--t-values"
+    else:
+        if args.t_max < args.t_min:
+            raise InputError("--t-max must be >= --t-min")
+        t_values = [float(t) for t in np.linspace(args.t_min, args.t_max, args.t_points)]
+        option = "--t-min/--t-max"
+    for t in t_values:
+        try:
+            scenario.replace(t_move=t)
+        except ValueError as exc:
+            raise InputError(f"{option}: {exc}") from None
+    return t_values
+
+
+def _check_scheduler(address: str) -> None:
+    """A Dask scheduler address such as tcp://127.0.0.1:8786, and Dask installed."""
+    parsed = urllib.parse.urlsplit(address)
+    try:
+        port = parsed.port
+    except ValueError:
+        port = None
+    if parsed.scheme not in SCHEDULER_SCHEMES or (parsed.scheme != "inproc" and (
+            not parsed.hostname or port is None or not 0 < port < 65536)):
+        raise InputError(f"--scheduler: '{address}' is not a scheduler address like "
+                         f"tcp://127.0.0.1:8786 (schemes: {', '.join(SCHEDULER_SCHEMES)})")
+    if importlib.util.find_spec("distributed") is None:
+        raise InputError("--scheduler needs the optional dependency distributed "
+                         "(pip install 'casadi_uav[dask]')")
 
 
 def _say(text: str) -> None:
@@ -280,26 +420,41 @@ def _say(text: str) -> None:
 
 # --------------------------------------------------------------------------- commands
 def _cmd_solve(args: argparse.Namespace) -> int:
+    if args.plot and not args.out:
+        raise InputError("--plot needs --out (the figures are written next to the solution)")
+    if args.no_diagnose and args.diagnose_budget is not None:
+        raise InputError("--no-diagnose and --diagnose-budget contradict each other")
     scenario = _scenario(args)
     method = get_method(args.method)
-    sol = method.run(scenario, _options(args, [args.method])[args.method])
+    options = _options(args, [args.method])[args.method]
+    out = _solution_path(args)
+    sol = method.run(scenario, options)
     if not sol.ok and not args.no_diagnose:
-        _say("no feasible result; diagnosing (certified bounds, reachable fraction) ...")
-        sol = explain_failure(sol)
+        if args.diagnose_budget is None:
+            _say("no feasible result; diagnosing (certified bounds, reachable fraction) ...")
+            budget = max(MIN_FRACTION_SECONDS,
+                         args.started + DEFAULT_ANSWER_SECONDS - time.monotonic())
+            sol = explain_failure(sol, time_budget=budget, search=False,
+                                  hint="smallest P_max / T that work: --diagnose-budget "
+                                  "SECONDS")
+        else:
+            _say(f"no feasible result; diagnosing for at most {args.diagnose_budget:g} s "
+                 "(certified bounds, reachable fraction, P_max and T that work) ...")
+            sol = explain_failure(sol, time_budget=args.diagnose_budget, search=True,
+                                  progress=not args.no_progress)
     _say(sol.summary())
     if "diagnosis" in sol.info and isinstance(sol.info["diagnosis"], dict):
         _say(sol.info["diagnosis"]["message"])
-    if args.out:
-        out = args.out
-        if os.path.isdir(out) or out.endswith(os.sep):
-            out = os.path.join(out, f"{args.method}.json")
-        out = save_solution(sol, out)
-        _say(f"wrote {out}")
-        if args.plot:
-            base = os.path.splitext(out)[0]
-            for p in (plot_trajectories(scenario, {args.method: sol}, base + "_trajectory")
-                      + plot_slots(sol, base + "_slots")):
-                _say(f"wrote {p}")
+    if out:
+        with deferred_interrupt():  # the solution and its figures: all or nothing
+            out = save_solution(sol, out)
+            written = [out]
+            if args.plot:
+                base = os.path.splitext(out)[0]
+                written += (plot_trajectories(scenario, {args.method: sol}, base + "_trajectory")
+                            + plot_slots(sol, base + "_slots"))
+        for p in written:
+            _say(f"wrote {p}")
     if not sol.ok:
         raise SolverFailure(f"{args.method}: status {sol.status} (solver: {sol.solver_status}; "
                             f"worst constraint {sol.report.worst_constraint()} = "
@@ -307,10 +462,20 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _gaps(rows: list[dict]) -> tuple[str | None, dict[str, float]]:
+    """The best feasible method and each feasible method's relative gap to it."""
+    feasible = {r["method"]: r["energy"] for r in rows if r.get("feasible")}
+    if not feasible:
+        return None, {}
+    best = min(feasible, key=feasible.get)
+    ref = feasible[best]
+    return best, {m: ((e - ref) / abs(ref) if ref else 0.0) for m, e in feasible.items()}
+
+
 def _cmd_compare(args: argparse.Namespace) -> int:
     scenario = _scenario(args)
-    out = _out_dir(args, os.path.join("results", "compare"))
     options = _options(args, args.methods)
+    out = _out_dir(args, os.path.join("results", "compare"))
     solutions, rows, failed = {}, [], []
     for method in args.methods:
         try:
@@ -323,19 +488,32 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         _say(sol.summary())
         solutions[method] = sol
         rows.append(solution_record(sol, method=method))
-        # never replaced by a failure
-        save_solution(sol, os.path.join(out, "solutions", f"{method}.json"))
         if not sol.ok:
             failed.append(f"{method}: {sol.status}")
+    best, gaps = _gaps(rows)
+    for row in rows:
+        gap = gaps.get(row["method"])
+        row["gap_to_best"] = gap
+        row["gap_flag"] = bool(gap is not None and gap > GAP_FLAG)
+    for row in rows:
+        if row["gap_flag"]:
+            how = ("converged (its stopping rule held)" if row["status"] == "success" else
+                   "stopped at its iteration cap (status feasible)")
+            _say(f"note: {row['method']} is {100 * row['gap_to_best']:.3g} % above the best "
+                 f"method ({best}); it {how}")
     # A comparison with failures never replaces an existing one: it is written next to it.
     stem = "comparison.failed" if failed and os.path.exists(
         os.path.join(out, "comparison.json")) else "comparison"
-    write_csv(os.path.join(out, f"{stem}.csv"), rows)
-    write_json(os.path.join(out, f"{stem}.json"), {"scenario_seed": scenario.extras.get(
-        "seed"), "rows": rows})
-    if solutions:
-        plot_trajectories(scenario, solutions, os.path.join(out, "fig1_trajectories"))
-        plot_energy_breakdown(solutions, os.path.join(out, "energy_breakdown"))
+    with deferred_interrupt():  # results are written together, after every method ran
+        for method, sol in solutions.items():
+            save_solution(sol, os.path.join(out, "solutions", f"{method}.json"))
+        write_csv(os.path.join(out, f"{stem}.csv"), rows)
+        write_json(os.path.join(out, f"{stem}.json"), {
+            "scenario_seed": scenario.extras.get("seed"), "best": best, "gap_flag": GAP_FLAG,
+            "rows": rows})
+        if solutions:
+            plot_trajectories(scenario, solutions, os.path.join(out, "fig1_trajectories"))
+            plot_energy_breakdown(solutions, os.path.join(out, "energy_breakdown"))
     _say(f"wrote {out}")
     if failed:
         raise SolverFailure("; ".join(failed))
@@ -344,23 +522,21 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
     scenario = _scenario(args)
-    if args.t_values:
-        t_values = args.t_values
-    else:
-        if args.t_max < args.t_min:
-            raise InputError("--t-max must be >= --t-min")
-        t_values = [float(t) for t in np.linspace(args.t_min, args.t_max, args.t_points)]
+    t_values = _t_values(args, scenario)
+    options = _options(args, args.methods)
     out = _out_dir(args, os.path.join("results", "sweep"))
-    result = sweep_t(scenario, t_values, args.methods, options=_options(args, args.methods),
+    result = sweep_t(scenario, t_values, args.methods, options=options,
                      progress=not args.no_progress)
     bad = [r for r in result.rows if not r["feasible"]]
     # A sweep with failures never replaces an existing complete one: it goes next to it.
     stem = "sweep.failed" if bad and os.path.exists(os.path.join(out, "sweep.json")) \
         else "sweep"
-    for p in result.save(out, stem=stem):
+    with deferred_interrupt():  # the table, the JSON and the figures: all or nothing
+        written = result.save(out, stem=stem)
+        if stem == "sweep":
+            written += _draw_sweep_figures(result, out)
+    for p in written:
         _say(f"wrote {p}")
-    if stem == "sweep":
-        _draw_sweep_figures(result, out)
     for r in result.rows:
         _say(f"t = {r['t_move']:<6.3g} {r['method']:>16s}  {r['status']:>10s}  "
              f"E = {r['energy']:.6g} J")
@@ -371,35 +547,46 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _draw_sweep_figures(result: SweepResult, out: str) -> None:
-    for p in plot_energy_vs_t(result, os.path.join(out, "fig2_energy_vs_t")):
-        _say(f"wrote {p}")
+def _draw_sweep_figures(result: SweepResult, out: str) -> list[str]:
+    written = plot_energy_vs_t(result, os.path.join(out, "fig2_energy_vs_t"))
     joint = {r["t_move"]: r["energy"] for r in result.rows
              if r["method"] == "joint" and r["feasible"]}
     for method, hist in result.histories.items():
         stem = "fig3_convergence" if method == "sca-paper" else f"fig3_convergence_{method}"
-        for p in plot_convergence(hist, joint, os.path.join(out, stem)):
-            _say(f"wrote {p}")
+        written += plot_convergence(hist, joint, os.path.join(out, stem))
+    return written
 
 
 def _cmd_montecarlo(args: argparse.Namespace) -> int:
     if args.scenario_file:
         raise InputError("--scenario-file cannot be used with montecarlo (draws are generated "
                          "from seeds)")
-    overrides = {name: getattr(args, name) for name in ("N", "K", "M")
-                 if getattr(args, name) is not None}
-    if args.t_move is not None:
-        overrides["t_move"] = args.t_move
+    if args.serial and args.scheduler:
+        raise InputError("--serial and --scheduler contradict each other (solve here, or on "
+                         "the Dask cluster)")
+    if args.serial and args.workers is not None:
+        raise InputError("--serial and --workers contradict each other (--serial solves in "
+                         "this process)")
+    if args.scheduler and args.workers is not None:
+        raise InputError("--workers cannot be combined with --scheduler (the cluster has its "
+                         "own workers)")
+    if args.scheduler:
+        _check_scheduler(args.scheduler)
+    overrides = _overrides(args)
+    seed = args.seed or 0
     try:
-        Scenario.generate(args.seed, **overrides)
+        Scenario.generate(seed, **overrides)
     except ValueError as exc:
         raise InputError(f"invalid scenario: {exc}") from None
-    out = _out_dir(args, os.path.join("results", "montecarlo"))
     options = _options(args, args.methods)
-    result = monte_carlo(range(args.seed, args.seed + args.n_seeds), out, methods=args.methods,
-                         overrides=overrides, options=options, workers=args.workers,
-                         parallel=not args.serial, scheduler=args.scheduler,
-                         progress=not args.no_progress)
+    out = _out_dir(args, os.path.join("results", "montecarlo"))
+    try:
+        result = monte_carlo(range(seed, seed + args.n_seeds), out, methods=args.methods,
+                             overrides=overrides, options=options, workers=args.workers,
+                             parallel=not args.serial, scheduler=args.scheduler,
+                             progress=not args.no_progress)
+    except StudyConfigError as exc:
+        raise InputError(f"--out: {exc}") from None
     _say(f"{len(result.computed)} draws solved, {len(result.reused)} read back from {out}")
     _say(f"{'method':>16s} {'feasible':>8s} {'mean J':>10s} {'std J':>10s} {'median J':>10s} "
          f"{'win rate':>8s}")
@@ -420,38 +607,38 @@ def _cmd_figures(args: argparse.Namespace) -> int:
     results = args.results
     if not os.path.isdir(results):
         raise InputError(f"--results: '{results}' is not a folder")
-    out = _out_dir(args, results)
-    drew = 0
     sweep_file = os.path.join(results, "sweep.json")
+    sol_dir = os.path.join(results, "solutions")
+    sweep, solutions = None, {}
     if os.path.exists(sweep_file):
         try:
             sweep = SweepResult.load(sweep_file)
         except (ScenarioFileError, ValueError, KeyError) as exc:
             raise InputError(f"--results: {sweep_file}: {exc}") from None
-        _draw_sweep_figures(sweep, out)
-        drew += 1
-    sol_dir = os.path.join(results, "solutions")
     if os.path.isdir(sol_dir):
-        solutions = {}
         for name in sorted(os.listdir(sol_dir)):
-            if name.endswith(".json"):
+            if name.endswith(".json") and not name.endswith(".failed.json"):
                 try:
                     sol = load_solution(os.path.join(sol_dir, name))
                 except ScenarioFileError as exc:
                     raise InputError(f"--results: {exc}") from None
                 solutions[sol.method] = sol
+    if sweep is None and not solutions:
+        raise InputError(f"--results: '{results}' has neither sweep.json nor solutions/*.json")
+    out = _out_dir(args, results)
+    written: list[str] = []
+    with deferred_interrupt():
+        if sweep is not None:
+            written += _draw_sweep_figures(sweep, out)
         if solutions:
             scenario = next(iter(solutions.values())).scenario
-            written = plot_trajectories(scenario, solutions, os.path.join(out,
-                                                                          "fig1_trajectories"))
+            written += plot_trajectories(scenario, solutions,
+                                         os.path.join(out, "fig1_trajectories"))
             written += plot_energy_breakdown(solutions, os.path.join(out, "energy_breakdown"))
             for method, sol in solutions.items():
                 written += plot_slots(sol, os.path.join(out, f"slots_{method}"))
-            for p in written:
-                _say(f"wrote {p}")
-            drew += 1
-    if not drew:
-        raise InputError(f"--results: '{results}' has neither sweep.json nor solutions/*.json")
+    for p in written:
+        _say(f"wrote {p}")
     return EXIT_OK
 
 
@@ -460,19 +647,22 @@ COMMANDS = {"solve": _cmd_solve, "compare": _cmd_compare, "sweep": _cmd_sweep,
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the CLI; return the exit status (0 ok, 1 solver failure, 2 bad input).
+    """Run the CLI; return the exit status (0 ok, 1 solver failure, 2 bad input,
+    130 interrupted).
 
     Parameters
     ----------
     argv : sequence of str, optional
         Arguments without the program name (default ``sys.argv[1:]``).
     """
+    started = time.monotonic()
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
     matplotlib.use("Agg")  # files only: never open a window
     parser = build_parser()
     try:
         args: Any = parser.parse_args(argv)
+        args.started = started
         return COMMANDS[args.command](args)
     except InputError as exc:
         if debug:
@@ -484,8 +674,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             traceback.print_exc()
         print(f"failed: {exc}", file=sys.stderr)
         return EXIT_FAILED
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        # Raised by the solvers' SIGINT handling (or Python's own) before any result file
+        # was written; a Monte-Carlo study says how many finished draws it kept.
+        detail = f": {exc}" if isinstance(exc, StudyInterrupted) else ""
+        print(f"interrupted{detail}", file=sys.stderr)
         return EXIT_INTERRUPTED
     except Exception as exc:  # a solver crash: exit 1, one line unless --debug
         if debug:

@@ -1,0 +1,497 @@
+"""Reliability (issue 14): Ctrl-C, failed re-runs and unwritable outputs never cost a result;
+infeasible demands are answered quickly; resumed Monte-Carlo draws are re-verified.
+
+Signals are real: the commands run as subprocesses (``python -m casadi_uav``) and get a real
+SIGINT (to the process, or to its process group as a terminal's Ctrl-C does) or SIGKILL.
+Read-only folders are real: a read-only tmpfs mount where this machine allows it (tests run
+as root, for whom permission bits do not count), else a folder under /sys, where nobody can
+create files.
+"""
+
+from __future__ import annotations
+
+import glob
+import json
+import os
+import signal
+import stat
+import subprocess
+import sys
+import tempfile
+import time
+
+import pytest
+from test_sweep import hand_solve  # the cheap constructive stand-in of the solvers
+
+from casadi_uav import Scenario
+from casadi_uav.cli import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, main
+from casadi_uav.diagnosis import diagnose
+from casadi_uav.io import (
+    OutputPathError,
+    check_output_file,
+    check_output_folder,
+    deferred_interrupt,
+    read_json,
+    save_scenario,
+    write_json,
+)
+from casadi_uav.plotting import plot_energy_vs_t
+from casadi_uav.sca import solve_sca
+from casadi_uav.sweep import StudyInterrupted, draw_path, monte_carlo
+
+#: Seconds within which an interrupted command must have exited.
+INTERRUPT_LATENCY = 5.0
+#: Seconds within which the pool workers must be gone after the parent is killed.
+ORPHAN_LATENCY = 5.0
+#: Seconds a subprocess may take to reach the point where it is interrupted.
+STARTUP_TIMEOUT = 60.0
+#: Slack of the time budgets of the diagnosis (process start-up, the last capped solve), s.
+BUDGET_SLACK = 3.0
+
+MODULE = [sys.executable, "-m", "casadi_uav"]
+
+
+def folder_bytes(folder) -> dict[str, bytes]:
+    return {name: open(os.path.join(folder, name), "rb").read()
+            for name in sorted(os.listdir(folder))
+            if os.path.isfile(os.path.join(folder, name))}
+
+
+def one_line(err: str) -> str:
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and "Traceback" not in err, err
+    return lines[0]
+
+
+def wait_for(predicate, timeout: float = STARTUP_TIMEOUT, step: float = 0.05) -> None:
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() > deadline:
+            raise AssertionError("timed out waiting")
+        time.sleep(step)
+
+
+def interrupt(proc: subprocess.Popen, *, group: bool = False) -> tuple[int, float]:
+    """Send SIGINT (to the process or its group); return (exit status, seconds to exit)."""
+    sent = time.monotonic()
+    if group:
+        os.killpg(proc.pid, signal.SIGINT)
+    else:
+        proc.send_signal(signal.SIGINT)
+    code = proc.wait(timeout=30)
+    return code, time.monotonic() - sent
+
+
+class StderrReader:
+    """Non-blocking reader of a subprocess' stderr (to wait for its progress bar)."""
+
+    def __init__(self, proc: subprocess.Popen) -> None:
+        self.proc, self.text = proc, ""
+        os.set_blocking(proc.stderr.fileno(), False)
+
+    def has(self, needle: str) -> bool:
+        chunk = self.proc.stderr.read()
+        if chunk:
+            self.text += chunk.decode(errors="replace")
+        return needle in self.text
+
+
+# --------------------------------------------------------------------------- item 1: Ctrl-C
+def test_ctrl_c_during_a_sweep_exits_130_and_keeps_the_complete_sweep(tmp_path):
+    out = tmp_path / "sweep"
+    base = MODULE + ["sweep", "--t-values", "0.8,1.6", "--methods", "joint,benchmark2",
+                     "--out", str(out)]
+    first = subprocess.run(base + ["--N", "3", "--no-progress"], capture_output=True,
+                           timeout=120)
+    assert first.returncode == EXIT_OK, first.stderr[-2000:]
+    before = folder_bytes(out)
+    assert {"sweep.json", "sweep.csv", "fig2_energy_vs_t.png"} <= set(before)
+    # N = 256: each joint solve lasts ~2 s, so the interrupt comes during IPOPT
+    proc = subprocess.Popen(base + ["--N", "256"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    reader = StderrReader(proc)
+    wait_for(lambda: reader.has("sweep t"))
+    time.sleep(0.5)
+    code, latency = interrupt(proc)
+    reader.has("")
+    assert code == EXIT_INTERRUPTED, reader.text
+    assert latency < INTERRUPT_LATENCY
+    assert reader.text.strip().endswith("interrupted")
+    assert folder_bytes(out) == before  # byte for byte
+
+
+def test_ctrl_c_during_an_sca_solve_leaves_the_solution_file(tmp_path):
+    """The SCA (cvxpy + Clarabel) is interrupted too; the existing --out file stays."""
+    target = tmp_path / "sca.json"
+    target.write_text('{"placeholder": true}\n')
+    proc = subprocess.Popen(MODULE + ["solve", "--method", "sca-paper", "--N", "48", "--out",
+                                      str(target)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    time.sleep(4.0)  # imports, then the SCA (~10 s at N = 48)
+    assert proc.poll() is None, "the SCA finished before the interrupt"
+    code, latency = interrupt(proc)
+    assert code == EXIT_INTERRUPTED and latency < INTERRUPT_LATENCY
+    assert target.read_text() == '{"placeholder": true}\n'
+    assert sorted(os.listdir(tmp_path)) == ["sca.json"]  # no temporary or .failed file
+
+
+def test_an_interrupt_while_writing_waits_for_the_whole_set(tmp_path):
+    with pytest.raises(KeyboardInterrupt):
+        with deferred_interrupt():
+            write_json(tmp_path / "a.json", {"a": 1})
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.1)  # the handler runs here: no KeyboardInterrupt inside the block
+            write_json(tmp_path / "b.json", {"b": 2})
+    assert read_json(tmp_path / "a.json") == {"a": 1}
+    assert read_json(tmp_path / "b.json") == {"b": 2}
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+# --------------------------------------------------------------------------- items 3, 4
+def test_ctrl_c_to_a_parallel_montecarlo_cancels_pending_and_keeps_finished(tmp_path):
+    out = tmp_path / "mc"
+    argv = ["montecarlo", "--N", "128", "--methods", "joint", "--n-seeds", "8", "--workers",
+            "2", "--no-progress", "--out", str(out)]
+    proc = subprocess.Popen(MODULE + argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            start_new_session=True)  # its own group, as a terminal's job
+    wait_for(lambda: glob.glob(str(out / "draw_*.json")))
+    code, latency = interrupt(proc, group=True)
+    err = proc.stderr.read().decode()
+    assert code == EXIT_INTERRUPTED, err
+    assert latency < INTERRUPT_LATENCY
+    assert "finished draw(s) kept" in err
+    draws = sorted(glob.glob(str(out / "draw_*.json")))
+    assert 1 <= len(draws) < 8  # pending draws were cancelled, finished ones kept
+    assert not (out / "summary.json").exists()  # no summary of an unfinished study
+    seed = read_json(draws[0])["seed"]
+    # the kept draw is read back (re-verified), not solved again
+    again = subprocess.run(MODULE + ["montecarlo", "--N", "128", "--methods", "joint",
+                                     "--seed", str(seed), "--n-seeds", "1", "--serial",
+                                     "--no-progress", "--out", str(out)],
+                           capture_output=True, timeout=120)
+    assert again.returncode == EXIT_OK, again.stderr[-2000:]
+    assert b"0 draws solved, 1 read back" in again.stdout
+
+
+def _children(pid: int) -> list[int]:
+    """Pids whose parent is ``pid`` (Linux /proc)."""
+    kids = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as fh:
+                    fields = fh.read().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid:
+                kids.append(int(entry))
+    return kids
+
+
+def _running(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"  # a zombie has exited
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="needs Linux /proc")
+def test_pool_workers_and_resource_tracker_exit_when_the_parent_is_killed(tmp_path):
+    proc = subprocess.Popen(MODULE + ["montecarlo", "--N", "256", "--methods", "joint",
+                                      "--n-seeds", "8", "--workers", "2", "--no-progress",
+                                      "--out", str(tmp_path / "mc")],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    wait_for(lambda: len(_children(proc.pid)) >= 3)  # 2 workers + the resource tracker
+    time.sleep(2.0)  # the workers are solving
+    children = _children(proc.pid)
+    proc.kill()
+    proc.wait()
+    killed = time.monotonic()
+    wait_for(lambda: not any(_running(pid) for pid in children), timeout=ORPHAN_LATENCY)
+    assert time.monotonic() - killed < ORPHAN_LATENCY
+
+
+# --------------------------------------------------------------------------- items 2, 9
+def _mc_argv(out, *extra):
+    return ["montecarlo", "--seed", "5", "--n-seeds", "2", "--N", "3", "--methods",
+            "benchmark1,benchmark2", "--serial", "--no-progress", "--out", str(out), *extra]
+
+
+def test_montecarlo_of_another_configuration_is_refused_and_changes_nothing(tmp_path, capsys):
+    out = tmp_path / "mc"
+    assert main(_mc_argv(out)) == EXIT_OK
+    capsys.readouterr()
+    before = folder_bytes(out)
+    for extra, needle in ((["--t-move", "2"], "t_move: 1.0 -> 2.0"),
+                          (["--max-outer", "3", "--methods", "benchmark1,sca-paper"],
+                           "methods"),
+                          (["--t-move", "1e308"], "'t_move'")):
+        code = main(_mc_argv(out, *extra))
+        line = one_line(capsys.readouterr().err)
+        assert code == EXIT_BAD_INPUT and needle in line, line
+        assert folder_bytes(out) == before
+    # the same configuration resumes (an explicit --t-move 1 is the same physics)
+    assert main(_mc_argv(out, "--t-move", "1")) == EXIT_OK
+    assert "0 draws solved, 2 read back" in capsys.readouterr().out
+
+
+def broken_solve(scenario, method, warm_start=None, options=None):
+    raise RuntimeError("solver exploded")
+
+
+MC = {"methods": ("benchmark1", "benchmark2"), "overrides": {"N": 4}, "parallel": False,
+      "progress": False}
+
+
+def test_draw_files_carry_the_decision_and_a_resume_reverifies_it(tmp_path):
+    """Item 9: a resume re-evaluates every stored decision; mismatches are recomputed."""
+    out = tmp_path / "mc"
+    first = monte_carlo([3, 4, 5], out, solve_fn=hand_solve, **MC)
+    stored = read_json(draw_path(out, 3))
+    record = stored["records"]["benchmark1"]
+    assert set(record["decision"]) == {"q", "P", "X"} and stored["config"]["format"] == 3
+    # tamper with an energy, truncate another file: both are recomputed, the third is reused
+    record["energy"] *= 0.5
+    write_json(draw_path(out, 3), stored)
+    text = open(draw_path(out, 4)).read()
+    with open(draw_path(out, 4), "w") as fh:
+        fh.write(text[: len(text) // 2])
+    second = monte_carlo([3, 4, 5], out, solve_fn=hand_solve, **MC)
+    assert second.computed == [3, 4] and second.reused == [5]
+    assert [d["records"] for d in second.draws] == [d["records"] for d in first.draws]
+    # a decision that no longer gives its stored numbers (edited point) is recomputed too
+    stored = read_json(draw_path(out, 5))
+    stored["records"]["benchmark2"]["decision"]["P"][0][0] += 1.0
+    write_json(draw_path(out, 5), stored)
+    assert monte_carlo([5], out, solve_fn=hand_solve, **MC).computed == [5]
+
+
+def test_failed_draws_never_replace_finished_ones(tmp_path):
+    out = tmp_path / "mc"
+    monte_carlo([3], out, solve_fn=hand_solve, **MC)
+    finished = read_json(draw_path(out, 3))
+    finished["config"] = {**finished["config"], "format": 2}  # an earlier version's draw
+    write_json(draw_path(out, 3), finished)
+    result = monte_carlo([3], out, solve_fn=broken_solve, **MC)
+    assert result.computed == [3]
+    assert read_json(draw_path(out, 3)) == finished  # kept
+    failed = read_json(out / "draw_000003.failed.json")
+    assert failed["records"]["benchmark1"]["status"] == "error"
+
+
+def test_library_interrupt_keeps_finished_draws(tmp_path):
+    out = tmp_path / "mc"
+    calls = []
+
+    def interrupted(scenario, method, warm_start=None, options=None):
+        calls.append(scenario.extras["seed"])
+        if scenario.extras["seed"] == 4:
+            raise KeyboardInterrupt
+        return hand_solve(scenario, method)
+
+    with pytest.raises(StudyInterrupted) as info:
+        monte_carlo([3, 4, 5], out, solve_fn=interrupted, **MC)
+    assert info.value.kept == [3] and 5 not in calls
+    assert os.path.exists(draw_path(out, 3)) and not os.path.exists(draw_path(out, 4))
+    assert not (out / "summary.json").exists()
+
+
+# --------------------------------------------------------------------------- item 7: outputs
+@pytest.fixture
+def read_only_dir():
+    """A real folder nobody (root included) can create files in."""
+    mount_point = tempfile.mkdtemp(prefix="casadi-uav-ro-")
+    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", "ro,size=1m", "tmpfs",
+                              mount_point], capture_output=True).returncode == 0
+    path = mount_point if mounted else "/sys/casadi_uav_results"
+    try:
+        with pytest.raises(OSError):  # really read-only
+            tempfile.mkstemp(dir=path if mounted else "/sys")
+        yield path
+    finally:
+        if mounted:
+            subprocess.run(["umount", mount_point], check=False)
+        os.rmdir(mount_point)
+
+
+OUT_COMMANDS = [
+    ["solve", "--method", "joint", "--N", "3"],
+    ["compare", "--methods", "joint,benchmark1", "--N", "3"],
+    ["sweep", "--t-values", "1", "--methods", "joint", "--N", "3"],
+    ["montecarlo", "--n-seeds", "1", "--methods", "joint", "--N", "3", "--serial"],
+]
+
+
+@pytest.mark.parametrize("argv", OUT_COMMANDS, ids=lambda a: a[0])
+def test_unwritable_out_exits_2_naming_out_before_solving(argv, read_only_dir, tmp_path,
+                                                         capsys):
+    regular = tmp_path / "file.txt"
+    regular.write_text("x")
+    targets = [os.path.join(read_only_dir, "results"), str(regular / "results")]
+    if argv[0] != "solve":  # solve writes into a folder given as --out, others need one
+        targets.append(str(regular))
+    for target in targets:
+        started = time.monotonic()
+        code = main(argv + ["--out", target, "--no-progress"])
+        captured = capsys.readouterr()
+        assert code == EXIT_BAD_INPUT, captured.err
+        assert "--out" in one_line(captured.err)
+        assert "E =" not in captured.out and time.monotonic() - started < 5.0  # no solve
+
+
+def test_figures_into_a_read_only_folder(read_only_dir, tmp_path, capsys):
+    results = tmp_path / "res"
+    assert main(["sweep", "--t-values", "1", "--methods", "benchmark1", "--N", "3", "--out",
+                 str(results), "--no-progress"]) == EXIT_OK
+    capsys.readouterr()
+    code = main(["figures", "--results", str(results), "--out", read_only_dir])
+    assert code == EXIT_BAD_INPUT and "--out" in one_line(capsys.readouterr().err)
+
+
+def test_output_checks(read_only_dir, tmp_path):
+    with pytest.raises(OutputPathError, match="cannot write"):
+        check_output_folder(os.path.join(read_only_dir, "x"))
+    with pytest.raises(OutputPathError, match="a file is expected"):
+        check_output_file(tmp_path)
+    (tmp_path / "f").write_text("x")
+    with pytest.raises(OutputPathError, match="which is a file"):
+        check_output_file(tmp_path / "f" / "sol.json")
+    assert check_output_file(tmp_path / "new" / "sol.json").endswith("sol.json")
+    assert sorted(os.listdir(tmp_path / "new")) == []  # the probe file is gone
+
+
+# --------------------------------------------------------------------------- item 10
+def test_default_answer_to_an_infeasible_demand_is_quick(tmp_path, capsys, monkeypatch):
+    """Certified verdict and reachable fraction within the default answer time (2 s here;
+    6.5 s by default), at paper size."""
+    monkeypatch.setattr("casadi_uav.cli.DEFAULT_ANSWER_SECONDS", 2.0)
+    path = tmp_path / "demand.json"
+    save_scenario(Scenario.generate(0, R=1e6), path)
+    started = time.monotonic()
+    code = main(["solve", "--method", "joint", "--scenario-file", str(path)])
+    elapsed = time.monotonic() - started
+    out = capsys.readouterr().out
+    assert code == EXIT_FAILED and elapsed < 2.0 + BUDGET_SLACK
+    assert "Infeasible (certified)" in out and "achieved (verified)" in out
+    assert "--diagnose-budget" in out
+    assert "P_max must be" not in out  # the search top is not a requirement
+
+
+def test_diagnose_budget_bounds_the_full_search_and_shows_progress(tmp_path):
+    path = tmp_path / "weak.json"
+    save_scenario(Scenario.generate(0, N=4, p_max=0.02), path)
+    started = time.monotonic()
+    proc = subprocess.run(MODULE + ["solve", "--method", "joint", "--scenario-file", str(path),
+                                    "--diagnose-budget", "3"], capture_output=True, text=True,
+                          timeout=120)
+    elapsed = time.monotonic() - started
+    assert proc.returncode in (EXIT_OK, EXIT_FAILED), proc.stderr
+    if proc.returncode == EXIT_FAILED:
+        assert "diagnosis" in proc.stderr  # the tqdm bar
+        assert "common fraction" in proc.stdout.lower()
+    assert elapsed < 3.0 + 2 * BUDGET_SLACK
+
+
+def test_a_bound_at_the_top_of_the_range_is_no_requirement():
+    d = diagnose(Scenario.generate(1, K=2, M=3, N=3, R=1e6), budget_solves=1,
+                 search_solves=0)
+    assert d.certified
+    assert "no P_max in the accepted range" in d.message
+    assert "P_max must be" not in d.message
+
+
+# --------------------------------------------------------------------------- item 11
+@pytest.mark.parametrize("argv, needle", [
+    (["montecarlo", "--serial", "--scheduler", "tcp://127.0.0.1:8786"], "--serial"),
+    (["montecarlo", "--serial", "--workers", "4"], "--workers"),
+    (["montecarlo", "--workers", "2", "--scheduler", "tcp://127.0.0.1:8786"], "--workers"),
+    (["montecarlo", "--scheduler", "not-an-address"], "--scheduler"),
+    (["montecarlo", "--scheduler", "tcp://127.0.0.1:99999"], "--scheduler"),
+    (["solve", "--method", "joint", "--scenario-file", "x.json", "--seed", "3"], "--seed"),
+    (["solve", "--method", "benchmark1", "--starts", "4"], "--starts"),
+    (["compare", "--methods", "benchmark1,benchmark2", "--starts", "4"], "--starts"),
+    (["solve", "--method", "joint", "--plot"], "--plot"),
+    (["solve", "--method", "joint", "--no-diagnose", "--diagnose-budget", "5"],
+     "--diagnose-budget"),
+])
+def test_conflicting_or_malformed_options_exit_2(argv, needle, capsys):
+    started = time.monotonic()
+    code = main(argv)
+    assert code == EXIT_BAD_INPUT
+    assert needle in one_line(capsys.readouterr().err)
+    assert time.monotonic() - started < 5.0  # no connection attempt, no solve
+
+
+def test_starts_with_some_methods_without_starts_warns(tmp_path, capsys):
+    code = main(["compare", "--methods", "joint,benchmark1", "--N", "3", "--starts", "2",
+                 "--out", str(tmp_path)])
+    assert code == EXIT_OK
+    assert "warning: --starts applies to joint only; benchmark1" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------- items 12, 13
+def test_unknown_scenario_field_exits_2_naming_it(tmp_path, capsys):
+    path = tmp_path / "s.json"
+    save_scenario(Scenario.generate(0, N=3), path)
+    obj = json.loads(path.read_text())
+    obj["sigma_2"] = obj.pop("sigma2")
+    path.write_text(json.dumps(obj))
+    assert main(["solve", "--method", "joint", "--scenario-file", str(path)]) == EXIT_BAD_INPUT
+    line = one_line(capsys.readouterr().err)
+    assert "sigma_2" in line and "unknown" in line
+
+
+def test_compare_flags_gaps_over_one_percent(tmp_path, capsys):
+    out = tmp_path / "cmp"
+    assert main(["compare", "--methods", "joint,benchmark1", "--N", "3", "--out",
+                 str(out)]) == EXIT_OK
+    stdout = capsys.readouterr().out
+    rows = {r["method"]: r for r in read_json(out / "comparison.json")["rows"]}
+    assert rows["joint"]["gap_to_best"] == 0.0 and not rows["joint"]["gap_flag"]
+    gap = rows["benchmark1"]["gap_to_best"]
+    assert gap > 0.01 and rows["benchmark1"]["gap_flag"]
+    assert f"note: benchmark1 is {100 * gap:.3g} % above the best method (joint)" in stdout
+
+
+def test_sca_status_tells_converged_from_iteration_cap():
+    sc = Scenario.generate(2, K=2, M=3, N=3)
+    capped = solve_sca(sc, max_outer=1, max_inner=3)
+    assert capped.status == "feasible" and "max_outer reached" in capped.solver_status
+    converged = solve_sca(sc)
+    assert converged.status == "success" and "converged" in converged.solver_status
+
+
+def test_sca_library_error_is_a_failed_status(monkeypatch):
+    """Item 5: a numerical library raising inside a run gives status failed, reason in info."""
+    def refuse(*args, **kwargs):
+        raise ValueError("Parameter value must be nonnegative.")
+
+    monkeypatch.setattr("casadi_uav.sca.channel_coefficients", refuse)
+    sol = solve_sca(Scenario.generate(0, N=3))
+    assert sol.status == "failed"
+    assert "nonnegative" in sol.info["error"] and "error" in sol.solver_status
+
+
+# --------------------------------------------------------------------------- item 14
+def test_results_and_figures_get_the_users_umask_and_folders_are_fsynced(tmp_path,
+                                                                          monkeypatch):
+    synced = []
+    real_fsync = os.fsync
+
+    def fsync(fd):
+        synced.append(stat.S_ISDIR(os.fstat(fd).st_mode))
+        real_fsync(fd)
+
+    monkeypatch.setattr(os, "fsync", fsync)
+    old = os.umask(0o027)
+    try:
+        write_json(tmp_path / "a.json", {"a": 1})
+        paths = plot_energy_vs_t([{"t_move": 1.0, "method": "joint", "energy": 1.0,
+                                   "feasible": True}], tmp_path / "fig")
+    finally:
+        os.umask(old)
+    for path in [tmp_path / "a.json", *paths]:
+        assert stat.S_IMODE(os.stat(path).st_mode) == 0o640, path
+    assert True in synced and False in synced  # the file and its folder
