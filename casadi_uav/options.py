@@ -20,7 +20,7 @@ from typing import Any
 __all__ = ["JointOptions", "ScaOptions", "FACTORS", "SCA_SOLVERS"]
 
 #: Parametrisations of X[n] = V V^H of the joint NLP (docs/formulation.md, section 2.2).
-FACTORS = ("triangular", "full")
+FACTORS = ("triangular", "full", "rank1")
 #: Conic solvers the SCA sub-problems support.
 SCA_SOLVERS = ("CLARABEL", "SCS")
 

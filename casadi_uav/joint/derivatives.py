@@ -192,7 +192,7 @@ def lagrangian_hessian(formulation, layout: Layout, nlp: SymbolicNLP, fns: SlotF
         if o.kind == "lifting":
             mu.append((o.forms[0], per_slot[o.name]))
     mu = ca.vertcat(*[m for _, m in sorted(mu, key=lambda item: item[0])])
-    weighted = fns.quad_hess.map(N)(mu, nlp.forms)
+    weighted = fns.quad_hess.map(N)(mu, nlp.slot_par)
     n_emb = (2 * M) ** 2
     positions = idx.positions
     pos_i, pos_j = idx.pos_i, idx.pos_j

@@ -71,9 +71,11 @@ def factor_positions(M: int, factor: str) -> np.ndarray:
     rows, cols = np.meshgrid(np.arange(2 * M), np.arange(M), indexing="ij")
     if factor == "full":
         keep = np.ones((2 * M, M), bool)
-    else:
+    elif factor == "triangular":
         re_part = rows < M
         keep = np.where(re_part, rows >= cols, rows - M > cols)
+    else:  # rank1: the first column v of V, Re v all, Im v[i] for i > 0 (v[0] real)
+        keep = (cols == 0) & ((rows < M) | (rows > M))
     positions = np.flatnonzero(keep.reshape(-1, order="F"))
     positions.setflags(write=False)
     return positions
@@ -122,7 +124,13 @@ def factor_of(X: np.ndarray, factor: str) -> np.ndarray:
     for n in range(N):
         ev, U = np.linalg.eigh(0.5 * (X[n] + X[n].conj().T))
         V = U * np.sqrt(np.maximum(ev, 0.0))[None, :]
-        if factor == "triangular":
+        if factor == "rank1":  # the best rank-1 approximation, phase so that v[0] >= 0
+            v = V[:, -1]
+            if abs(v[0]) > 0:
+                v = v * (abs(v[0]) / v[0])
+            V = np.zeros((M, M), complex)
+            V[:, 0] = v
+        elif factor == "triangular":
             R = np.linalg.qr(V.conj().T, mode="r")
             d = np.diag(R)
             phase = np.where(np.abs(d) > 0, d / np.where(d == 0, 1, np.abs(d)), 1.0)

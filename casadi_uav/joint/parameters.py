@@ -9,8 +9,9 @@ one entry, its shape, unit and how to read its value from a scenario; a
   concatenation, the ``p`` of ``nlpsol``);
 * the numeric vector: ``table.vector(scenario, **context)`` in exactly that order.
 
-Entries of kind ``"slot"`` have one column per slot (their symbols are (rows, N)); entries
-of kind ``"global"`` are shared by every slot.
+Entries of kind ``"slot"`` have one column per slot; they are the rows of one symbol
+(``table.slot_symbol``, (rows, N)), so p starts with the slot data slot by slot. Entries of
+kind ``"global"`` are shared by every slot and follow in table order.
 """
 
 from __future__ import annotations
@@ -77,10 +78,20 @@ class ParameterTable:
             raise ValueError(f"duplicate parameter names in {names}")
         self.entries = tuple(entries)
         self.N = int(N)
-        self.symbols: dict[str, ca.MX] = {
-            e.name: ca.MX.sym(e.name, e.rows, self.N if e.kind == "slot" else 1)
-            for e in self.entries}
-        self.p = ca.veccat(*[ca.vec(self.symbols[e.name]) for e in self.entries])
+        # All slot entries are rows of ONE symbol (rows x N), so that a slot's parameters are
+        # one contiguous column: mapping over the slots then needs no copy of the data (a
+        # vertical concatenation of (rows x N) symbols is a transpose in CasADi's MX).
+        self.slot_symbol = ca.MX.sym("slot_par", self.rows("slot"), self.N)
+        self.symbols: dict[str, ca.MX] = {}
+        offset = 0
+        for e in self.entries:
+            if e.kind == "slot":
+                self.symbols[e.name] = self.slot_symbol[offset: offset + e.rows, :]
+                offset += e.rows
+            else:
+                self.symbols[e.name] = ca.MX.sym(e.name, e.rows, 1)
+        self.p = ca.veccat(self.slot_symbol,
+                           *[self.symbols[e.name] for e in self.entries if e.kind == "global"])
 
     def names(self, kind: str) -> list[str]:
         """Names of the entries of one kind, in table order."""
@@ -92,7 +103,19 @@ class ParameterTable:
 
     def stacked(self, kind: str) -> ca.MX:
         """The symbols of one kind stacked vertically ((rows, N) or (rows, 1))."""
+        if kind == "slot":
+            return self.slot_symbol
         return ca.vertcat(*[self.symbols[name] for name in self.names(kind)])
+
+    def offset(self, kind: str, name: str) -> int:
+        """Row offset of an entry inside the stacked entries of its kind."""
+        offset = 0
+        for e in self.entries:
+            if e.kind == kind:
+                if e.name == name:
+                    return offset
+                offset += e.rows
+        raise KeyError(name)
 
     def split(self, kind: str, column: Any) -> dict[str, Any]:
         """Split a stacked column (SX or MX) of one kind into named pieces."""
@@ -116,11 +139,15 @@ class ParameterTable:
         -------
         ndarray, shape (size of p,)
         """
-        parts = []
+        slot_parts, global_parts = [], []
         for e in self.entries:
             value = np.asarray(e.value(scenario, **context), float)
             shape = (e.rows, self.N) if e.kind == "slot" else (e.rows,)
             if value.shape != shape and not (e.kind == "global" and value.size == e.rows):
                 raise ValueError(f"parameter {e.name} has shape {value.shape}, expected {shape}")
-            parts.append(value.reshape(-1, order="F"))
-        return np.concatenate(parts)
+            if e.kind == "slot":
+                slot_parts.append(value)
+            else:
+                global_parts.append(value.ravel())
+        slot = np.vstack(slot_parts) if slot_parts else np.zeros((0, self.N))
+        return np.concatenate([slot.reshape(-1, order="F"), *global_parts])

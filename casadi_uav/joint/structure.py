@@ -51,7 +51,8 @@ class Block:
 class State:
     """A running state (rows per slot): state[n] = state[n-1] - output[n], state[0] = 0.
 
-    ``output`` names the slot :class:`Output` (kind ``"state"``) that is the loss per slot.
+    ``output`` names the slot :class:`Output` (kind ``"state"``) that is the loss per slot;
+    ``final_lower`` bounds the state after the last slot (e.g. the cumulative bits >= 1).
     """
 
     name: str
@@ -59,6 +60,7 @@ class State:
     output: str
     lower: float = 0.0
     upper: float = INF
+    final_lower: float | None = None
 
 
 @dataclass(frozen=True)
@@ -166,6 +168,10 @@ class Layout:
         for b in self.slot_blocks + self.states:
             lbx[self.x_slices[b.name]] = b.lower
             ubx[self.x_slices[b.name]] = b.upper
+        for s in self.states:
+            if s.final_lower is not None:  # the last column of the state block
+                last = self.x_slices[s.name].stop
+                lbx[last - s.rows: last] = s.final_lower
         lbg, ubg = np.zeros(self.ng), np.zeros(self.ng)
         for o in self.outputs:
             if o.kind in ("sum", "slot"):
@@ -191,9 +197,10 @@ class Layout:
 class SlotFunctions:
     """The per-slot Functions (mapped over the slots by :func:`symbolic_nlp`).
 
-    * ``quad`` (MX): s, forms -> quad (Q) = [trace(E_k X)]_k and ``products`` =
-      S^T [E_1 ... E_Q] (M x 2MQ); block k holds (E_k S)^T, so d quad_k / d S = 2 E_k S;
-    * ``quad_hess`` (MX): mu (Q), forms -> vec(sum_k mu_k E_k) (4M^2): the Hessian of
+    * ``quad`` (MX): s, slot_par -> quad (Q) = [trace(E_k X)]_k and ``products`` =
+      S^T [E_1 ... E_Q] (M x 2MQ); block k holds (E_k S)^T, so d quad_k / d S = 2 E_k S
+      (E_k are the rows ``forms`` of the slot's parameters);
+    * ``quad_hess`` (MX): mu (Q), slot_par -> vec(sum_k mu_k E_k) (4M^2): the Hessian of
       sum_k mu_k quad_k in each column of S is 2 sum_k mu_k E_k;
     * ``slot`` (SX): z, quad, slot_par, glob -> c (the stacked outputs), the slot's objective
       term, then the formulation's diagnostics;
@@ -244,21 +251,26 @@ def slot_functions(formulation: Any, layout: Layout, table: Any) -> SlotFunction
     jac = ca.jacobian(c, z)
     names = ["z", "slot_par", "glob"]
 
-    # Quadratic forms in MX: S (2M x M) from its free entries by a constant selection.
+    # Quadratic forms in MX: S (2M x M) from its free entries by a constant selection; the
+    # embedded matrices are rows of the slot's parameter column.
     n_emb = (2 * M) ** 2
     s_mx = ca.MX.sym("S", formulation.n_s)
-    forms_mx = ca.MX.sym("forms", Q * n_emb)
+    slot_par_mx = ca.MX.sym("slot_par", table.rows("slot"))
+    start = table.offset("slot", "forms")
+    forms_mx = slot_par_mx[start: start + Q * n_emb]
     S_mx = factor_matrix(s_mx, M, formulation.factor)
     stacked = ca.reshape(forms_mx, 2 * M, 2 * M * Q)  # [E_1 ... E_Q], each 2M x 2M
-    products = ca.mtimes(S_mx.T, stacked)  # block k: S^T E_k = (E_k S)^T (E_k symmetric)
+    # block k: S^T E_k = (E_k S)^T (E_k symmetric); dense, so that its nonzeros are laid out
+    # the same for every factor (a factor with all-zero columns of S has structural zeros)
+    products = ca.densify(ca.mtimes(S_mx.T, stacked))
     quad_mx = ca.mtimes(ca.reshape(products, 2 * M * M, Q).T, ca.vec(S_mx.T))
     mu = ca.MX.sym("mu", Q)
     weighted = ca.mtimes(ca.reshape(forms_mx, n_emb, Q), mu)  # vec(sum_k mu_k E_k)
     return SlotFunctions(
-        quad=ca.Function("slot_quad", [s_mx, forms_mx], [quad_mx, products],
-                         ["s", "forms"], ["quad", "products"]),
-        quad_hess=ca.Function("slot_quad_hess", [mu, forms_mx], [weighted],
-                              ["mu", "forms"], ["weighted"]),
+        quad=ca.Function("slot_quad", [s_mx, slot_par_mx], [quad_mx, products],
+                         ["s", "slot_par"], ["quad", "products"]),
+        quad_hess=ca.Function("slot_quad_hess", [mu, slot_par_mx], [weighted],
+                              ["mu", "slot_par"], ["weighted"]),
         slot=ca.Function("slot", [z, quad, slot_par, glob],
                          [c, objective, *diagnostics.values()],
                          ["z", "quad", "slot_par", "glob"],
@@ -279,8 +291,6 @@ class SymbolicNLP:
         Variables, parameters, constraints and objective.
     z, slot_par, glob : casadi.MX
         The slot variables (n_z x N), slot parameters and global parameters as mapped.
-    forms : casadi.MX
-        The slot parameter rows of the embedded quadratic-form matrices (Q (2M)^2 x N).
     products : casadi.MX
         S^T [E_1 ... E_Q] of every slot, mapped (for the Jacobian).
     step : casadi.MX
@@ -301,7 +311,6 @@ class SymbolicNLP:
     z: ca.MX
     slot_par: ca.MX
     glob: ca.MX
-    forms: ca.MX
     products: ca.MX
     step: ca.MX
     propulsion: ca.MX
@@ -329,8 +338,7 @@ def symbolic_nlp(formulation: Any, layout: Layout, table: Any,
     z = ca.vertcat(*[var[b.name] for b in layout.slot_blocks])
     slot_par = table.stacked("slot")
     glob = table.stacked("global")
-    forms = sym["forms"]
-    quad, products = fns.quad.map(N)(var["S"], forms)
+    quad, products = fns.quad.map(N)(var["S"], slot_par)
     slot_out = fns.slot.map(N)(z, quad, slot_par, glob)
     c = slot_out[0]
     diagnostics = dict(zip(fns.diagnostics, slot_out[2:], strict=True))
@@ -362,6 +370,6 @@ def symbolic_nlp(formulation: Any, layout: Layout, table: Any,
     objective = propulsion + formulation.objective(sym, var)
     x = ca.veccat(*[var[b.name] for b in layout.slot_blocks + layout.states])
     return SymbolicNLP(x=x, p=table.p, g=ca.veccat(*g), f=objective, z=z,
-                       slot_par=slot_par, glob=glob, forms=forms, products=products,
+                       slot_par=slot_par, glob=glob, products=products,
                        step=step, propulsion=propulsion, sums=sums, states=states,
                        diagnostics=diagnostics, speed_scale=speed_scale)
