@@ -124,10 +124,10 @@ def test_ctrl_c_during_an_sca_solve_leaves_the_solution_file(tmp_path):
     """The SCA (cvxpy + Clarabel) is interrupted too; the existing --out file stays."""
     target = tmp_path / "sca.json"
     target.write_text('{"placeholder": true}\n')
-    proc = subprocess.Popen(MODULE + ["solve", "--method", "sca-paper", "--N", "48", "--out",
+    proc = subprocess.Popen(MODULE + ["solve", "--method", "sca-paper", "--N", "64", "--out",
                                       str(target)], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE)
-    time.sleep(4.0)  # imports, then the SCA (~10 s at N = 48)
+    time.sleep(4.0)  # imports, then the SCA (well over 10 s at N = 64)
     assert proc.poll() is None, "the SCA finished before the interrupt"
     code, latency = interrupt(proc)
     assert code == EXIT_INTERRUPTED and latency < INTERRUPT_LATENCY
