@@ -7,8 +7,8 @@ Everything here is proved without a solver and holds at every point the evaluato
 * :func:`path_gain_upper` -- the largest path gain (1) any speed-feasible trajectory reaches;
 * :func:`certified_bits_upper` -- an upper bound on the bits each device can upload
   (docs/formulation.md, section 5: reach, harvest, causality at n = N, SINR, water-filling);
-* :func:`certified_min_value` -- proved lower bounds on the P_max and T any feasible
-  scenario needs.
+* :func:`certified_lower_bound` -- proved lower bounds on the P_max and T any feasible
+  scenario needs (within their accepted ranges).
 
 A bound below R_k (1 - delta), or no possible trajectory, proves (14) infeasible
 (:func:`certified_infeasible`). :class:`Diagnosis` records what is known about a scenario:
@@ -29,7 +29,7 @@ import numpy as np
 
 from .channel import channel_coefficients
 from .model import FEASIBILITY_TOL, harvest_function
-from .scenario import Scenario
+from .scenario import SCALAR_RANGES, Scenario
 
 __all__ = [
     "Diagnosis",
@@ -37,7 +37,7 @@ __all__ = [
     "certified_infeasible",
     "certified_bits_upper",
     "certified_short_devices",
-    "certified_min_value",
+    "certified_lower_bound",
     "water_filling_bits",
     "path_gain_upper",
     "trajectory_possible",
@@ -47,10 +47,8 @@ __all__ = [
 
 #: Relative margin added to the certified bound for floating-point round-off (dimensionless).
 ROUNDOFF_MARGIN = 1e-9
-#: Bisection steps of the (solver-free) certified minimum of P_max / T.
-_CERTIFIED_BISECTION_STEPS = 100
-#: Doublings of the certified minimum search before it returns the last proved value.
-_CERTIFIED_MAX_DOUBLINGS = 64
+#: Bisection steps of :func:`certified_lower_bound` (geometric, then arithmetic).
+_CERTIFIED_STEPS = 200
 
 
 # --------------------------------------------------------------------------- certified bound
@@ -214,13 +212,14 @@ def certified_short_devices(scenario: Scenario, tol: float = FEASIBILITY_TOL) ->
     return _short_devices(scenario, certified_bits_upper(scenario, tol), tol)
 
 
-def certified_min_value(scenario: Scenario, name: str, tol: float = FEASIBILITY_TOL
-                        ) -> float | None:
-    """Smallest ``p_max`` or ``T`` at which the certified bound no longer proves infeasibility.
+def certified_lower_bound(scenario: Scenario, name: str, tol: float = FEASIBILITY_TOL
+                          ) -> tuple[float | None, bool]:
+    """Proved lower bound on the feasible ``p_max`` (W) or ``T`` (s), within its range.
 
-    The bound grows with P_max and with T (both scale the energy budget; T also the slot
-    time), so below the returned value the scenario is certified infeasible: it is a proved
-    LOWER bound on the feasible P_max (W) or T (s). Solver-free (bisection on the bound).
+    Solver-free: a bisection on the certified bound, which grows with P_max and with T (both
+    scale the energy budget; T also the slot time), searched only within the accepted range
+    of the field (:data:`casadi_uav.scenario.SCALAR_RANGES`), so it neither builds scenarios
+    outside it nor reports the end of a search as a requirement.
 
     Parameters
     ----------
@@ -230,43 +229,42 @@ def certified_min_value(scenario: Scenario, name: str, tol: float = FEASIBILITY_
 
     Returns
     -------
-    float or None
-        None when no trajectory meets (14c)-(14d) (no value of P_max or T helps);
-        ``math.inf`` when the bound proves infeasibility for every value (P_max with a
-        saturating harvester) or up to 2^64 times the current value (the search cap).
+    value : float or None
+        The largest value found at which the bound still proves (14) infeasible (every value
+        below it is proved infeasible too); 0.0 when even the bottom of the range is not
+        proved infeasible; None when no trajectory meets (14c)-(14d) (no value helps).
+    beyond_range : bool
+        True when the top of the range is proved infeasible (``value`` is that top): no
+        accepted value of the field makes the scenario feasible.
     """
     if name not in ("p_max", "T"):
         raise ValueError(f"name {name!r} must be 'p_max' or 'T'")
     if not trajectory_possible(scenario, tol):
-        return None
-    if name == "p_max" and _short_devices(
-            scenario, certified_bits_upper(scenario, tol, unlimited_power=True), tol):
-        return math.inf  # even unlimited power is not enough (the harvest saturates)
+        return None, False
+    low, high = SCALAR_RANGES[name][:2]
 
-    def proves_infeasible(value: float) -> bool:
-        changed = scenario.replace(**{name: value})
-        return bool(_short_devices(changed, certified_bits_upper(changed, tol), tol))
+    def proved(value: float) -> bool:
+        return certified_infeasible(scenario.replace(**{name: value}), tol)
 
+    if proved(high):
+        return float(high), True
     current = float(getattr(scenario, name))
-    if not proves_infeasible(current):
-        lo, hi = 0.0, current
+    if proved(current):
+        lo, hi = current, high
+    elif proved(low):
+        lo, hi = low, current
     else:
-        lo, hi = current, 2.0 * current
-        for _ in range(_CERTIFIED_MAX_DOUBLINGS):
-            if not proves_infeasible(hi):
-                break
-            lo, hi = hi, 2.0 * hi
-        else:
-            return math.inf  # still proved infeasible at 2^64 x the value
-    for _ in range(_CERTIFIED_BISECTION_STEPS):
-        mid = 0.5 * (lo + hi)
-        if mid <= lo or mid >= hi:
+        return 0.0, False
+    for _ in range(_CERTIFIED_STEPS):  # geometric while the bracket is wide, then arithmetic
+        mid = math.sqrt(lo * hi) if hi > 2.0 * lo else 0.5 * (lo + hi)
+        if not lo < mid < hi:
             break
-        if mid > 0 and proves_infeasible(mid):
+        if proved(mid):
             lo = mid
         else:
             hi = mid
-    return float(lo) if lo > 0 else 0.0
+    return float(lo), False
+
 
 
 # --------------------------------------------------------------------------- the diagnosis

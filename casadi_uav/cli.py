@@ -6,6 +6,7 @@ Subcommands::
     casadi-uav compare    [--methods joint,sca-paper,...]      (table + Fig. 1 + breakdown)
     casadi-uav sweep      [--t-values 0.5,1,2 | --t-min --t-max --t-points]  (Figs. 2, 3)
     casadi-uav montecarlo [--n-seeds 20 --workers 2 | --scheduler tcp://...]
+    casadi-uav duplex     [--n-seeds 20 --betas ... --kappas ... --harvesters ...]  (E_FD/E_HD)
     casadi-uav figures    --results DIR                        (redraw from saved results)
 
 Method names, their choices in every option and their labels come from
@@ -46,6 +47,8 @@ import matplotlib
 import numpy as np
 
 from .diagnosis import explain_failure
+from .duplex import DEFAULT_BETAS, DEFAULT_KAPPAS, HARVESTERS, duplex_study
+from .duplex import QUICK as DUPLEX_QUICK
 from .io import (
     OutputPathError,
     ScenarioFileError,
@@ -61,6 +64,8 @@ from .io import (
 from .methods import METHODS, get_method
 from .plotting import (
     plot_convergence,
+    plot_duplex_ratio,
+    plot_duplex_slots,
     plot_energy_breakdown,
     plot_energy_vs_t,
     plot_slots,
@@ -161,6 +166,24 @@ def _float_list(text: str) -> list[float]:
     return values
 
 
+def _nonneg_float_list(text: str) -> list[float]:
+    values = [_nonnegative_float(part.strip()) for part in text.split(",") if part.strip()]
+    if not values:
+        raise argparse.ArgumentTypeError("needs at least one value, e.g. 0,0.005")
+    return values
+
+
+def _harvester_list(text: str) -> list[str]:
+    names = [part.strip() for part in text.split(",") if part.strip()]
+    for name in names:
+        if name not in HARVESTERS:
+            raise argparse.ArgumentTypeError(
+                f"unknown harvester '{name}' (choose from {', '.join(HARVESTERS)})")
+    if not names:
+        raise argparse.ArgumentTypeError("needs at least one harvester")
+    return names
+
+
 def _method_list(text: str) -> list[str]:
     names = [part.strip() for part in text.split(",") if part.strip()]
     for name in names:
@@ -225,7 +248,7 @@ def build_parser() -> argparse.ArgumentParser:
                      "MIMO full-duplex UAV: joint NLP (CasADi + IPOPT) vs SCA.")
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser,
-                                metavar="{solve,compare,sweep,montecarlo,figures}")
+                                metavar="{solve,compare,sweep,montecarlo,duplex,figures}")
 
     p = sub.add_parser("solve", parents=[common], help="solve one method on one scenario",
                        description="Solve one method; print its summary; write the solution "
@@ -271,6 +294,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--serial", action="store_true", help="solve in this process")
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="Dask scheduler address, e.g. tcp://127.0.0.1:8786")
+
+    p = sub.add_parser("duplex", parents=[common], help="where full duplex pays (E_FD / E_HD)",
+                       description="Full duplex (joint) vs half duplex (joint-hd): the energy "
+                       "ratio E_FD / E_HD over Monte-Carlo draws (seeds --seed .. "
+                       "--seed+n-1) as beta and kappa vary, for both harvesters. Resumable "
+                       "(one Monte-Carlo folder per point); writes duplex.json/csv, "
+                       "duplex_ratio.png/pdf and duplex_slots.png/pdf to --out (default "
+                       "results/duplex).")
+    p.add_argument("--n-seeds", type=_positive_int, default=20, help="number of draws (20)")
+    p.add_argument("--betas", type=_float_list, metavar="LIST",
+                   help="comma-separated beta values (default 9 values from 1e-5 to 1e-1)")
+    p.add_argument("--kappas", type=_nonneg_float_list, metavar="LIST",
+                   help="comma-separated kappa values (default 0,1e-4,1e-3,0.005)")
+    p.add_argument("--harvesters", type=_harvester_list, default=list(HARVESTERS),
+                   help=f"comma-separated harvesters (default {','.join(HARVESTERS)})")
+    p.add_argument("--quick", action="store_true",
+                   help="2 draws, 3 beta values, the paper's kappa, N = 4 (smoke run)")
+    p.add_argument("--workers", type=_positive_int, help="worker processes (default: cores)")
+    p.add_argument("--serial", action="store_true", help="solve in this process")
 
     p = sub.add_parser("figures", parents=[common], help="redraw figures from saved results",
                        description="Redraw figures from a results folder: sweep.json -> fig2, "
@@ -642,8 +684,68 @@ def _cmd_figures(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_duplex(args: argparse.Namespace) -> int:
+    if args.scenario_file:
+        raise InputError("--scenario-file cannot be used with duplex (draws are generated "
+                         "from seeds)")
+    if args.serial and args.workers is not None:
+        raise InputError("--serial and --workers contradict each other (--serial solves in "
+                         "this process)")
+    seed = args.seed or 0
+    overrides = _overrides(args)
+    if args.quick:
+        seeds = [seed + s for s in DUPLEX_QUICK["seeds"]]
+        betas = args.betas or list(DUPLEX_QUICK["betas"])
+        kappas = args.kappas or list(DUPLEX_QUICK["kappas"])
+        overrides = {**DUPLEX_QUICK["overrides"], **overrides}
+    else:
+        seeds = list(range(seed, seed + args.n_seeds))
+        betas = args.betas or list(DEFAULT_BETAS)
+        kappas = args.kappas or list(DEFAULT_KAPPAS)
+    try:
+        for kappa in kappas:
+            for beta in betas:
+                Scenario.generate(seed, **overrides, beta=beta, kappa=kappa)
+    except ValueError as exc:
+        raise InputError(f"invalid scenario: {exc}") from None
+    out = _out_dir(args, os.path.join("results", "duplex"))
+    try:
+        study = duplex_study(seeds, out, betas=betas, kappas=kappas,
+                             harvesters=args.harvesters, overrides=overrides,
+                             workers=args.workers, parallel=not args.serial,
+                             progress=not args.no_progress, write=False)
+    except StudyConfigError as exc:
+        raise InputError(f"--out: {exc}") from None
+    # the per-slot charts: one draw (the first seed) at the paper's beta and kappa
+    example = Scenario.generate(seeds[0], **overrides)
+    full, half = METHODS["joint"].run(example), METHODS["joint-hd"].run(example)
+    with deferred_interrupt():  # the tables and the figures: all or nothing
+        written = study.save(out)
+        written += plot_duplex_ratio(study, os.path.join(out, "duplex_ratio"))
+        written += plot_duplex_slots(full, half, os.path.join(out, "duplex_slots"))
+    for p in written:
+        _say(f"wrote {p}")
+    _say(f"{'harvester':>9s} {'kappa':>7s} {'beta':>8s} {'FD':>4s} {'HD':>4s} {'both':>4s} "
+         f"{'median':>7s} {'q1':>7s} {'q3':>7s} {'FD pays':>7s}")
+    for r in study.summary:
+        _say(f"{r['harvester']:>9s} {r['kappa']:>7.3g} {r['beta']:>8.2g} {r['n_fd']:>4d} "
+             f"{r['n_hd']:>4d} {r['n_both']:>4d} {r['ratio_median']:>7.4f} "
+             f"{r['ratio_q1']:>7.4f} {r['ratio_q3']:>7.4f} {r['fd_pays']:>7d}")
+    for t in study.thresholds:
+        where = ("at every beta" if t["pays_everywhere"] else
+                 f"for beta <= {t['beta_pays']:.3g}" if t["beta_pays"] is not None else
+                 "at no beta of the grid")
+        cross = "" if t["beta_cross"] is None else f" (median crosses 1 at beta = " \
+            f"{t['beta_cross']:.3g})"
+        _say(f"{t['harvester']} harvester, kappa = {t['kappa']:g}: full duplex pays "
+             f"{where}{cross}")
+    if not any(r["n_both"] for r in study.summary):
+        raise SolverFailure("no draw is served by both designs")
+    return EXIT_OK
+
+
 COMMANDS = {"solve": _cmd_solve, "compare": _cmd_compare, "sweep": _cmd_sweep,
-            "montecarlo": _cmd_montecarlo, "figures": _cmd_figures}
+            "montecarlo": _cmd_montecarlo, "duplex": _cmd_duplex, "figures": _cmd_figures}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -40,14 +40,14 @@ from tqdm import tqdm
 from .bounds import (
     Diagnosis,
     certified_bits_upper,
-    certified_infeasible,
+    certified_lower_bound,
     diagnosis_message,
     trajectory_possible,
 )
 from .bounds import (
     _short_devices as short_devices,
 )
-from .joint import solve_joint
+from .joint import solve_joint, solve_joint_hd
 from .model import FEASIBILITY_TOL, uploaded_bits
 from .options import JointOptions
 from .scenario import SCALAR_RANGES, Scenario, accepted_range
@@ -58,7 +58,6 @@ __all__ = [
     "diagnose",
     "achievable_fraction",
     "min_feasible_value",
-    "certified_lower_bound",
     "explain_failure",
     "MIN_SOLVE_SECONDS",
     "DEFAULT_BUDGET_SOLVES",
@@ -83,8 +82,6 @@ MAX_DOUBLINGS = 3
 MAX_SEARCH_FACTOR = 1e6
 #: A search under a time budget starts no solve with less than this left, s.
 MIN_SOLVE_SECONDS = 0.1
-#: Bisection steps of :func:`certified_lower_bound` (geometric, then arithmetic).
-_CERTIFIED_STEPS = 200
 
 Solver = Callable[[Scenario], Solution]
 
@@ -110,6 +107,12 @@ def _default_solver(scenario: Scenario) -> Solution:
     return solve_joint(scenario, JointOptions(ipopt_options=DIAGNOSIS_IPOPT_OPTIONS))
 
 
+def _default_solver_hd(scenario: Scenario) -> Solution:
+    """solve_joint_hd with :data:`DIAGNOSIS_IPOPT_OPTIONS` (the searches of a half-duplex
+    diagnosis)."""
+    return solve_joint_hd(scenario, JointOptions(ipopt_options=DIAGNOSIS_IPOPT_OPTIONS))
+
+
 def _wall_cap(remaining: float) -> float:
     """IPOPT wall-time cap of one solve with ``remaining`` seconds left, s.
 
@@ -120,12 +123,14 @@ def _wall_cap(remaining: float) -> float:
     return 2.0 ** math.floor(math.log2(max(remaining / 3.0, 1.0 / 64.0)))
 
 
-def _budget_solver(deadline: float) -> Solver:
+def _budget_solver(deadline: float, half_duplex: bool = False) -> Solver:
     """The default solver with every IPOPT run capped to the time left before ``deadline``."""
+    solver = solve_joint_hd if half_duplex else solve_joint
+
     def solve(scenario: Scenario) -> Solution:
         cap = _wall_cap(deadline - time.monotonic())
         options = {**DIAGNOSIS_IPOPT_OPTIONS, "max_wall_time": cap}
-        return solve_joint(scenario, JointOptions(ipopt_options=options))
+        return solver(scenario, JointOptions(ipopt_options=options))
 
     return solve
 
@@ -163,8 +168,9 @@ def _attempt(solve: Solver, scenario: Scenario, what: str, value: float,
 
 
 def _reached_fraction(scenario: Scenario, sol: Solution) -> np.ndarray:
-    """bits_k / R_k of a solution, per device, capped at 1 (evaluated on ``scenario``)."""
-    bits = uploaded_bits(scenario, sol.q, np.maximum(sol.P, 0.0), sol.X)
+    """bits_k / R_k of a solution, per device, capped at 1 (evaluated on ``scenario``; the
+    half-duplex design counts only the upload parts of its slots)."""
+    bits = uploaded_bits(scenario, sol.q, np.maximum(sol.P, 0.0), sol.X, sol.alpha)
     return np.minimum(1.0, bits / scenario.R)
 
 
@@ -314,60 +320,6 @@ def min_feasible_value(scenario: Scenario, name: str, *, start: float | None = N
     return found, best, attempts
 
 
-def certified_lower_bound(scenario: Scenario, name: str, tol: float = FEASIBILITY_TOL
-                          ) -> tuple[float | None, bool]:
-    """Proved lower bound on the feasible ``p_max`` (W) or ``T`` (s), within its range.
-
-    Like :func:`casadi_uav.bounds.certified_min_value` (solver-free bisection on the
-    certified bound, which grows with P_max and with T), but searched only within the
-    accepted range of the field (:data:`casadi_uav.scenario.SCALAR_RANGES`), so it neither
-    builds scenarios outside it nor reports the end of a search as a requirement.
-
-    Parameters
-    ----------
-    scenario : Scenario
-    name : {"p_max", "T"}
-    tol : float
-
-    Returns
-    -------
-    value : float or None
-        The largest value found at which the bound still proves (14) infeasible (every value
-        below it is proved infeasible too); 0.0 when even the bottom of the range is not
-        proved infeasible; None when no trajectory meets (14c)-(14d) (no value helps).
-    beyond_range : bool
-        True when the top of the range is proved infeasible (``value`` is that top): no
-        accepted value of the field makes the scenario feasible.
-    """
-    if name not in ("p_max", "T"):
-        raise ValueError(f"name {name!r} must be 'p_max' or 'T'")
-    if not trajectory_possible(scenario, tol):
-        return None, False
-    low, high = SCALAR_RANGES[name][:2]
-
-    def proved(value: float) -> bool:
-        return certified_infeasible(scenario.replace(**{name: value}), tol)
-
-    if proved(high):
-        return float(high), True
-    current = float(getattr(scenario, name))
-    if proved(current):
-        lo, hi = current, high
-    elif proved(low):
-        lo, hi = low, current
-    else:
-        return 0.0, False
-    for _ in range(_CERTIFIED_STEPS):  # geometric while the bracket is wide, then arithmetic
-        mid = math.sqrt(lo * hi) if hi > 2.0 * lo else 0.5 * (lo + hi)
-        if not lo < mid < hi:
-            break
-        if proved(mid):
-            lo = mid
-        else:
-            hi = mid
-    return float(lo), False
-
-
 def _message(scenario: Scenario, d: Diagnosis, beyond: dict[str, bool], stopped: bool,
              hint: str | None) -> str:
     """The two-line message: :func:`casadi_uav.bounds.diagnosis_message`, with a bound at the
@@ -404,7 +356,7 @@ def diagnose(scenario: Scenario, *, budget_solves: int = DEFAULT_BUDGET_SOLVES,
              search_T: bool = True, solve: Solver | None = None,
              attempted: Solution | None = None, tol: float = FEASIBILITY_TOL,
              time_budget: float | None = None, progress: bool = False,
-             hint: str | None = None) -> Diagnosis:
+             hint: str | None = None, half_duplex: bool = False) -> Diagnosis:
     """Diagnose a scenario of (14): certified bounds, verified max-min fraction, fixes.
 
     Steps: (1) :func:`certified_bits_upper` (free); (2) :func:`achievable_fraction` (at most
@@ -438,6 +390,9 @@ def diagnose(scenario: Scenario, *, budget_solves: int = DEFAULT_BUDGET_SOLVES,
         A tqdm progress bar (one step per solve) on stderr.
     hint : str, optional
         Appended to the second line of the message (e.g. how to search deeper).
+    half_duplex : bool
+        Diagnose the half-duplex design: the default solver is
+        :func:`casadi_uav.joint.solve_joint_hd` (the certified bounds hold for both designs).
 
     Returns
     -------
@@ -455,7 +410,9 @@ def diagnose(scenario: Scenario, *, budget_solves: int = DEFAULT_BUDGET_SOLVES,
                leave=False) if possible else None
     budget = _Budget(time_budget, bar)
     if solve is None and time_budget is not None:
-        solve = _budget_solver(budget.deadline)
+        solve = _budget_solver(budget.deadline, half_duplex)
+    elif solve is None:
+        solve = _default_solver_hd if half_duplex else _default_solver
     attempts: list[_Attempt] = []
     fraction, best = 0.0, None
     beyond: dict[str, bool] = {}
@@ -545,9 +502,11 @@ def explain_failure(solution: Solution, *, time_budget: float | None = None,
     if solution.ok:
         return solution
     # Reuse the failed result as the verdict at full demand only when it came from the
-    # diagnosis' own solver (the joint NLP); a failed SCA run says nothing about it.
-    reuse = solution if solution.method == "joint" and "solve" not in diagnose_options \
-        else None
+    # diagnosis' own solver (the joint NLP of its design); a failed SCA run says nothing.
+    half_duplex = solution.alpha is not None
+    own = "joint-hd" if half_duplex else "joint"
+    reuse = solution if solution.method == own and "solve" not in diagnose_options else None
+    diagnose_options.setdefault("half_duplex", half_duplex)
     if not search:
         diagnose_options = {"search_p_max": False, "search_T": False, **diagnose_options}
     diagnosis = diagnose(solution.scenario, attempted=reuse, time_budget=time_budget,

@@ -165,7 +165,7 @@ def duplex_study(seeds: Sequence[int], out_dir: str | os.PathLike, *,
                  harvesters: Sequence[str] = tuple(HARVESTERS),
                  overrides: dict | None = None, starts: dict[str, int] | None = None,
                  workers: int | None = None, parallel: bool = True,
-                 progress: bool = True) -> DuplexStudy:
+                 progress: bool = True, write: bool = True) -> DuplexStudy:
     """Run the full-duplex vs half-duplex study (module docstring).
 
     Parameters
@@ -187,6 +187,9 @@ def duplex_study(seeds: Sequence[int], out_dir: str | os.PathLike, *,
         Starts per harvester (default :data:`STUDY_STARTS`).
     workers, parallel, progress
         As in :func:`casadi_uav.sweep.monte_carlo`.
+    write : bool
+        Write the tables into ``out_dir`` (:meth:`DuplexStudy.save`); the Monte-Carlo folders
+        of the points are written in any case (they make the study resumable).
 
     Returns
     -------
@@ -251,5 +254,6 @@ def duplex_study(seeds: Sequence[int], out_dir: str | os.PathLike, *,
     config = {"seeds": seeds, "betas": betas, "kappas": kappas, "harvesters": list(harvesters),
               "overrides": overrides, "starts": {h: starts[h] for h in harvesters}}
     study = DuplexStudy(rows=rows, summary=summary, thresholds=thresholds, config=config)
-    study.save(out)
+    if write:
+        study.save(out)
     return study

@@ -6,7 +6,9 @@
 * :func:`plot_energy_breakdown` propulsion (12) versus WPT (13) energy per method;
 * :func:`plot_slots`            per-slot trace X[n], P_k[n] and stored energy (14b);
 * :func:`plot_monte_carlo`      energy and solve-time spread per method over random draws;
-* :func:`plot_pairwise`         energy of one method against another, draw by draw.
+* :func:`plot_pairwise`         energy of one method against another, draw by draw;
+* :func:`plot_duplex_ratio`     E_FD / E_HD against beta, per harvester and kappa;
+* :func:`plot_duplex_slots`     per-slot charts of a full- and a half-duplex solution.
 
 Every function writes a PNG and a PDF (``path`` with or without a ``.png``/``.pdf`` suffix),
 each with :func:`casadi_uav.io.atomic_write_bytes` (atomic, fsynced, mode from the user's
@@ -44,6 +46,8 @@ __all__ = [
     "plot_slots",
     "plot_monte_carlo",
     "plot_pairwise",
+    "plot_duplex_ratio",
+    "plot_duplex_slots",
 ]
 
 #: Points closer than this are drawn as one numbered hover point, m.
@@ -546,4 +550,126 @@ def plot_scaling(rows: Sequence[Mapping[str, float]], path: str | os.PathLike) -
     ax.set_title("Joint NLP, K = M = 4")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
+    return save_figure(fig, path)
+
+
+# --------------------------------------------------------------------------- duplex study
+def plot_duplex_ratio(study: Any, path: str | os.PathLike, *,
+                      title: str | None = None) -> list[str]:
+    """E_FD / E_HD against the receiver distortion beta, one panel per harvester.
+
+    One curve per transmit distortion kappa: the median ratio over the draws that both
+    designs serve, with the interquartile band (shaded) and the range (thin). Below the dashed
+    line at 1 full duplex needs less energy. Each point is annotated with how many draws each
+    design served (FD / HD of the draws).
+
+    Parameters
+    ----------
+    study : casadi_uav.duplex.DuplexStudy or its ``summary`` (list of dict)
+        Rows with ``harvester, kappa, beta, n_draws, n_fd, n_hd, n_both, ratio_median,
+        ratio_q1, ratio_q3, ratio_min, ratio_max``.
+    path : str or PathLike
+        Output path (PNG + PDF).
+    title : str, optional
+
+    Returns
+    -------
+    list of str
+        Paths written.
+    """
+    rows = list(study.summary if hasattr(study, "summary") else study)
+    harvesters = list(dict.fromkeys(r["harvester"] for r in rows))
+    fig, axes = _subplots(1, max(1, len(harvesters)), figsize=(5.6 * max(1, len(harvesters)),
+                                                               4.6), squeeze=False)
+    for ax, harvester in zip(axes[0], harvesters, strict=False):
+        mine = [r for r in rows if r["harvester"] == harvester]
+        kappas = sorted({float(r["kappa"]) for r in mine})
+        for i, kappa in enumerate(kappas):
+            pts = sorted((r for r in mine if float(r["kappa"]) == kappa),
+                         key=lambda r: float(r["beta"]))
+            b = np.array([float(r["beta"]) for r in pts])
+
+            def col(key, pts=pts):
+                return np.array([math.nan if r.get(key) is None else float(r[key])
+                                 for r in pts])
+
+            med, q1, q3 = col("ratio_median"), col("ratio_q1"), col("ratio_q3")
+            lo, hi = col("ratio_min"), col("ratio_max")
+            color = f"C{i % 10}"
+            ax.plot(b, med, "-o", color=color, ms=4, label=f"kappa = {kappa:g}")
+            ax.fill_between(b, q1, q3, color=color, alpha=0.25, lw=0)
+            ax.plot(b, lo, ":", color=color, lw=0.8)
+            ax.plot(b, hi, ":", color=color, lw=0.8)
+            if i == len(kappas) - 1:
+                for r, y in zip(pts, med, strict=True):
+                    if math.isfinite(y):
+                        ax.annotate(f"{r['n_fd']}/{r['n_hd']} of {r['n_draws']}",
+                                    (float(r["beta"]), y), textcoords="offset points",
+                                    xytext=(0, 7), ha="center", fontsize=6, color=color)
+        ax.axhline(1.0, color="black", ls="--", lw=1)
+        ax.set_xscale("log")
+        ax.set_xlabel("receiver distortion beta (self-interference suppression)")
+        ax.set_ylabel("E_FD / E_HD (median, IQR band, range dotted)")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
+        ax.set_title(f"{harvester} harvester (labels: draws served, FD/HD)", fontsize=9)
+    fig.suptitle(title or "Where full duplex pays: below 1, full duplex needs less energy",
+                 fontsize=10)
+    return save_figure(fig, path)
+
+
+def plot_duplex_slots(full: Solution, half: Solution, path: str | os.PathLike, *,
+                      title: str | None = None) -> list[str]:
+    """Per-slot charts of a full-duplex and a half-duplex solution side by side.
+
+    Top: the beam, trace X[n] (half duplex: its slot average alpha[n] trace X[n], with the WPT
+    fraction alpha[n] as markers on a second axis); middle: device powers P_k[n] (half
+    duplex: during the upload part); bottom: stored energy (14b) after each slot.
+
+    Parameters
+    ----------
+    full, half : Solution
+        Results of ``joint`` and ``joint-hd`` (``half.alpha`` given) on the same scenario.
+    path : str or PathLike
+        Output path (PNG + PDF).
+    title : str, optional
+
+    Returns
+    -------
+    list of str
+        Paths written.
+    """
+    fig, axes = _subplots(3, 2, figsize=(11.5, 7.6), sharex=True)
+    for col, sol in enumerate((full, half)):
+        sc = sol.scenario
+        slots = np.arange(1, sc.N + 1)
+        trace_x = np.real(np.einsum("nii->n", sol.X))
+        top = axes[0][col]
+        average = trace_x if sol.alpha is None else sol.alpha * trace_x
+        top.bar(slots, average, color="gold", edgecolor="black", lw=0.5)
+        top.set_ylabel("trace X[n] (W)" if sol.alpha is None else
+                       "alpha[n] trace X[n] (W, slot average)")
+        if sol.alpha is not None:
+            share = top.twinx()
+            share.plot(slots, sol.alpha, "s", color="tab:purple", ms=5,
+                       label="WPT fraction alpha[n]")
+            share.set_ylim(-0.05, 1.05)
+            share.set_ylabel("alpha[n]", color="tab:purple")
+        width = 0.8 / sc.K
+        for k in range(sc.K):
+            axes[1][col].bar(slots - 0.4 + (k + 0.5) * width, sol.P[:, k], width=width,
+                             color=f"C{k}", label=f"device {k + 1}")
+            axes[2][col].plot(slots, sol.report.stored_energy[:, k], "-o", color=f"C{k}",
+                              ms=3)
+        axes[1][col].set_ylabel("upload power P_k[n] (W)")
+        axes[1][col].legend(fontsize=6, ncol=min(sc.K, 4), loc="best")
+        axes[2][col].axhline(0.0, color="black", lw=0.6)
+        axes[2][col].set_ylabel("stored energy (J)")
+        axes[2][col].set_xlabel("hover slot n")
+        for ax in (axes[0][col], axes[1][col], axes[2][col]):
+            ax.grid(True, alpha=0.3)
+        design = "half duplex" if sol.alpha is not None else "full duplex"
+        axes[0][col].set_title(f"{design} ({_label(sol.method)}): E = {sol.energy:.4g} J, "
+                               f"{sol.status}", fontsize=9)
+    fig.suptitle(title or "Per slot: full duplex (left) and half duplex (right)", fontsize=10)
     return save_figure(fig, path)

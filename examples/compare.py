@@ -19,7 +19,7 @@ import sys
 import time
 
 from casadi_uav import METHODS, Scenario, load_scenario
-from casadi_uav.io import write_csv, write_json
+from casadi_uav.io import OutputPathError, check_output_file, write_csv, write_json
 from casadi_uav.sweep import solution_record
 
 COMPARED = ("joint", "sca-paper", "sca-conservative")
@@ -40,6 +40,11 @@ def main(argv: list[str] | None = None) -> int:
                     else Scenario.generate(args.seed))
         if args.t_move is not None:
             scenario = scenario.replace(t_move=args.t_move)
+        if args.out:
+            check_output_file(args.out)  # an unwritable --out is found before any solving
+    except OutputPathError as exc:
+        print(f"error: --out: {exc}", file=sys.stderr)
+        return 2
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -27,7 +27,7 @@ import os
 import sys
 
 from casadi_uav import METHODS, Scenario, save_solution
-from casadi_uav.io import atomic_write_text, write_csv
+from casadi_uav.io import OutputPathError, atomic_write_text, check_output_folder, write_csv
 from casadi_uav.plotting import (
     plot_convergence,
     plot_energy_breakdown,
@@ -85,7 +85,11 @@ def main(argv: list[str] | None = None) -> int:
     sca = dict(QUICK_SCA_OPTIONS) if args.quick else {}
     options = {"sca-paper": sca}
     out = args.out
-    os.makedirs(out, exist_ok=True)
+    try:
+        check_output_folder(out)  # an unwritable --out is found before any solving
+    except OutputPathError as exc:
+        print(f"error: --out: {exc}", file=sys.stderr)
+        return 2
     scenario = Scenario.generate(args.seed, N=n_slots, t_move=FIG1_T_MOVE)
     print(f"scenario: {scenario!r}")
 

@@ -19,10 +19,13 @@ import sys
 
 from casadi_uav import Scenario, load_scenario, save_solution, solve_benchmark, solve_joint
 from casadi_uav.diagnosis import explain_failure
+from casadi_uav.io import OutputPathError, check_output_file
 from casadi_uav.plotting import plot_trajectories
 
 #: Starts of the full run (default start + random trajectories); --quick uses 1.
 DEFAULT_STARTS = 4
+#: Wall-time budget of the diagnosis of a failed run, s.
+DIAGNOSIS_SECONDS = 5.0
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -53,15 +56,19 @@ def main(argv: list[str] | None = None) -> int:
             scenario = scenario.replace(t_move=args.t_move)
         if starts < 1:
             raise ValueError(f"--starts must be >= 1, got {starts}")
-    except ValueError as exc:  # a bad file or value names the field
+        check_output_file(args.out)  # an unwritable --out is found before any solving
+    except OutputPathError as exc:
+        print(f"error: --out: {exc}", file=sys.stderr)
+        return 2
+    except ValueError as exc:  # a bad file, value or output path names it
         print(f"error: {exc}", file=sys.stderr)
         return 2
 
     # 2. The joint NLP: one IPOPT solve per start; the best verified point is returned.
     joint = solve_joint(scenario, starts=starts, seed=args.seed)
     if not joint.ok:  # say why in one or two lines, keep the result, exit 1
-        if not args.quick:
-            joint = explain_failure(joint)
+        if not args.quick:  # the reachable fraction, within a few seconds
+            joint = explain_failure(joint, time_budget=DIAGNOSIS_SECONDS, search=False)
         print(f"joint NLP: status {joint.status} ({joint.solver_status})")
         print(joint.info["diagnosis"]["message"])
         print(f"wrote {save_solution(joint, args.out)}")

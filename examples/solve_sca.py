@@ -17,6 +17,7 @@ import sys
 
 from casadi_uav import ScaOptions, Scenario, load_scenario, save_solution, solve_sca
 from casadi_uav.diagnosis import explain_failure
+from casadi_uav.io import OutputPathError, check_output_file
 from casadi_uav.plotting import plot_trajectories
 from casadi_uav.sca import VARIANTS
 
@@ -25,6 +26,8 @@ QUICK_OPTIONS = {"max_outer": 2, "max_inner": 8}
 #: Starts of a full run (default trajectory + random ones, as examples/solve_joint.py);
 #: --quick uses 1.
 DEFAULT_STARTS = 4
+#: Wall-time budget of the diagnosis of a failed run, s.
+DIAGNOSIS_SECONDS = 5.0
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -53,8 +56,13 @@ def main(argv: list[str] | None = None) -> int:
             scenario = scenario.replace(t_move=args.t_move)
         if starts < 1:
             raise ValueError(f"--starts must be >= 1, got {starts}")
+        if args.out:
+            check_output_file(args.out)  # an unwritable --out is found before any solving
         options = ScaOptions(starts=starts, seed=args.seed,
                              **(QUICK_OPTIONS if args.quick else {}))
+    except OutputPathError as exc:
+        print(f"error: --out: {exc}", file=sys.stderr)
+        return 2
     except ValueError as exc:  # a bad file or value names the field
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -62,7 +70,7 @@ def main(argv: list[str] | None = None) -> int:
     # Algorithm 1: loop 1 (SDP (19)) and loop 2 (SOCP (24)) until the energy settles.
     solution = solve_sca(scenario, options, variant=args.variant)
     if not solution.ok and not args.quick:  # a diagnosis in one or two lines, exit status 1
-        solution = explain_failure(solution)
+        solution = explain_failure(solution, time_budget=DIAGNOSIS_SECONDS, search=False)
     info = solution.info
     print(f"{'outer':>5s} {'energy [J]':>12s} {'feasible':>8s}")
     for i, (energy, ok) in enumerate(zip(info.get("outer_energies", []),

@@ -15,7 +15,7 @@ from casadi_uav.io import load_solution, read_csv, save_scenario, scenario_to_di
 
 #: The energy a `solve` writes must be the evaluator's, exactly (JSON floats round-trip).
 REL_TOL_ENERGY = 1e-12
-SUBCOMMANDS = ("solve", "compare", "sweep", "montecarlo", "figures")
+SUBCOMMANDS = ("solve", "compare", "sweep", "montecarlo", "duplex", "figures")
 
 
 def run(argv, capsys):
@@ -195,3 +195,17 @@ def test_reproduce_paper_quick(tmp_path):
     rows = {r["method"]: r for r in read_csv(tmp_path / "comparison.csv")}
     assert set(rows) == {"joint", "sca-paper", "benchmark1", "benchmark2"}
     assert "complete outer loops" in proc.stdout
+
+
+def test_duplex_command_quick(tmp_path, capsys):
+    out = tmp_path / "duplex"
+    code, stdout, _ = run(["duplex", "--quick", "--serial", "--no-progress", "--out", str(out)],
+                          capsys)
+    assert code == EXIT_OK
+    assert "full duplex pays" in stdout
+    for name in ("duplex.json", "duplex_summary.csv", "duplex_ratio.png", "duplex_slots.pdf"):
+        assert (out / name).is_file()
+    rows = read_csv(out / "duplex_summary.csv")
+    assert {r["harvester"] for r in rows} == {"linear", "logistic"}
+    code, _, err = run(["duplex", "--quick", "--harvesters", "cubic"], capsys)
+    assert code == EXIT_BAD_INPUT and "cubic" in _one_line_error(err)

@@ -10,7 +10,7 @@ import pytest
 from casadi_uav import Scenario, evaluate, solve_sca
 from casadi_uav.bounds import (
     certified_bits_upper,
-    certified_min_value,
+    certified_lower_bound,
     certified_short_devices,
     path_gain_upper,
     trajectory_possible,
@@ -186,10 +186,10 @@ def test_min_T_when_reported_is_feasible():
         assert sol.feasible
 
 
-def test_certified_min_value_brackets_the_bound():
+def test_certified_lower_bound_brackets_the_bound():
     scenario = small(R=1e6)
-    t_lower = certified_min_value(scenario, "T")
-    assert t_lower is not None
+    t_lower, beyond = certified_lower_bound(scenario, "T")
+    assert t_lower is not None and not beyond
     short_below = scenario.replace(T=0.999 * t_lower)
     ok_above = scenario.replace(T=1.001 * t_lower)
     tol_r = 1 - FEASIBILITY_TOL

@@ -11,7 +11,7 @@ nbclient = pytest.importorskip("nbclient")
 
 NOTEBOOK_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
                             "notebooks")
-NOTEBOOKS = ("joint_vs_sca.ipynb", "reproduce_figures.ipynb")
+NOTEBOOKS = ("joint_vs_sca.ipynb", "reproduce_figures.ipynb", "full_vs_half_duplex.ipynb")
 #: Generous cap per cell in quick mode, s (a hang fails the test instead of blocking CI).
 CELL_TIMEOUT_S = 300
 
@@ -49,5 +49,7 @@ def test_notebook_runs_in_quick_mode(name, monkeypatch):
     text = "".join(o.get("text", "") for o in outputs if o.output_type == "stream")
     if name == "joint_vs_sca.ipynb":
         assert "2 draws solved now" in text and "sca-paper" in text
+    elif name == "full_vs_half_duplex.ipynb":
+        assert "full duplex pays" in text and "half duplex success" in text
     else:
         assert "complete outer loops" in text and "cross" in text

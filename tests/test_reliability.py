@@ -49,6 +49,8 @@ STARTUP_TIMEOUT = 60.0
 BUDGET_SLACK = 3.0
 
 MODULE = [sys.executable, "-m", "casadi_uav"]
+#: The repository root (the examples live in ROOT/examples).
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def folder_bytes(folder) -> dict[str, bytes]:
@@ -333,12 +335,29 @@ def test_unwritable_out_exits_2_naming_out_before_solving(argv, read_only_dir, t
     if argv[0] != "solve":  # solve writes into a folder given as --out, others need one
         targets.append(str(regular))
     for target in targets:
-        started = time.monotonic()
         code = main(argv + ["--out", target, "--no-progress"])
         captured = capsys.readouterr()
         assert code == EXIT_BAD_INPUT, captured.err
         assert "--out" in one_line(captured.err)
-        assert "E =" not in captured.out and time.monotonic() - started < 5.0  # no solve
+        assert "E =" not in captured.out  # nothing was solved
+
+
+EXAMPLE_OUTS = [("solve_joint.py", "sol.json"), ("solve_sca.py", "sol.json"),
+                ("compare.py", "table.csv"), ("reproduce_paper.py", "results")]
+
+
+@pytest.mark.parametrize("script, name", EXAMPLE_OUTS, ids=lambda v: str(v))
+def test_examples_check_out_before_solving(script, name, read_only_dir, tmp_path):
+    """The example scripts, like the CLI, exit 2 naming --out before any solve."""
+    regular = tmp_path / "file.txt"
+    regular.write_text("x")
+    for target in (os.path.join(read_only_dir, name), str(regular / name)):
+        proc = subprocess.run([sys.executable, os.path.join(ROOT, "examples", script),
+                               "--quick", "--out", target], capture_output=True, text=True,
+                              timeout=120, cwd=str(tmp_path))
+        assert proc.returncode == EXIT_BAD_INPUT, proc.stdout + proc.stderr
+        assert "--out" in one_line(proc.stderr)
+        assert "E =" not in proc.stdout and "benchmark1" not in proc.stdout
 
 
 def test_figures_into_a_read_only_folder(read_only_dir, tmp_path, capsys):

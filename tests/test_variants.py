@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 from casadi_uav import METHODS, Scenario, evaluate, load_solution, model, save_solution, solve_sca
-from casadi_uav.bounds import certified_bits_upper, certified_infeasible, certified_min_value
+from casadi_uav.bounds import certified_bits_upper, certified_infeasible, certified_lower_bound
 from casadi_uav.joint import JointNLP, casadi_expressions, solve_joint, solve_joint_hd
-from casadi_uav.scenario import BOSHKOVSKA_LOGISTIC, Harvester
+from casadi_uav.scenario import BOSHKOVSKA_LOGISTIC, SCALAR_RANGES, Harvester
 
 #: Samples of each Monte-Carlo check, and the number of standard errors allowed.
 MC_SAMPLES = 200_000
@@ -290,7 +290,8 @@ def test_logistic_harvest_caps_the_certified_bound(logistic):
     assert np.all(np.isinf(certified_bits_upper(lin, unlimited_power=True)))
     demand = logistic.replace(R=np.full(logistic.K, 1.5 * float(np.max(cap))))
     assert certified_infeasible(demand)
-    assert certified_min_value(demand, "p_max") == np.inf
+    # even the largest accepted P_max is proved infeasible: no accepted value suffices
+    assert certified_lower_bound(demand, "p_max") == (SCALAR_RANGES["p_max"][1], True)
     for method in ("joint", "joint-hd"):
         sol = METHODS[method].run(demand)
         assert sol.status == "infeasible" and sol.iterations == 0
@@ -301,3 +302,49 @@ def test_certified_bound_holds_for_half_duplex_solutions(paper_hd, logistic):
     for sol in (paper_hd, solve_joint_hd(logistic)):
         assert sol.ok
         assert np.all(sol.report.bits <= certified_bits_upper(sol.scenario))
+
+
+def test_half_duplex_failure_is_diagnosed_with_the_half_duplex_solver():
+    """The reachable fraction of a failed half-duplex result is verified with joint-hd, and
+    counts only the upload parts of the slots (seed 1, logistic: no HD point found)."""
+    from casadi_uav.diagnosis import explain_failure
+
+    sc = Scenario.generate(1, harvester=BOSHKOVSKA_LOGISTIC)
+    hd = METHODS["joint-hd"].run(sc)
+    assert hd.status == "failed" and not hd.info["infeasibility_certified"]
+    explained = explain_failure(hd, search=False, budget_solves=4)
+    d = explained.info["diagnosis"]
+    assert 0.5 <= d["achievable_fraction"] < 1.0
+    assert explained.status == "failed"
+    point = [a for a in d["attempts"] if a["feasible"]][-1]
+    reduced = sc.replace(R=point["value"] * sc.R)
+    assert METHODS["joint-hd"].run(reduced).ok
+
+
+def test_half_duplex_does_not_depend_on_beta():
+    """The receiver distortion beta enters only the self-interference of (9), which the
+    half-duplex design does not have: the duplex study solves it once per kappa."""
+    a = solve_joint_hd(Scenario.generate(2, beta=1e-5))
+    b = solve_joint_hd(Scenario.generate(2, beta=0.1))
+    assert a.energy == b.energy and a.iterations == b.iterations
+    np.testing.assert_array_equal(a.alpha, b.alpha)
+
+
+def test_duplex_study_quick_and_resume(tmp_path):
+    from casadi_uav.duplex import QUICK, duplex_study, pays_threshold
+
+    kwargs = dict(betas=QUICK["betas"], kappas=QUICK["kappas"], overrides=QUICK["overrides"],
+                  parallel=False, progress=False)
+    study = duplex_study(QUICK["seeds"], tmp_path, **kwargs)
+    assert len(study.summary) == 2 * len(QUICK["betas"])
+    for r in study.summary:
+        assert r["n_both"] <= min(r["n_fd"], r["n_hd"]) <= r["n_draws"] == len(QUICK["seeds"])
+    for r in study.rows:  # the ratio is that of two evaluator-verified energies
+        if np.isfinite(r["ratio"]):
+            assert r["ratio"] == r["energy_fd"] / r["energy_hd"]
+    again = duplex_study(QUICK["seeds"], tmp_path, **kwargs)  # read back, not solved again
+    assert again.summary == study.summary
+    assert pays_threshold([1e-5, 1e-3, 1e-1], [0.9, 0.99, 1.2]) == {
+        "beta_pays": 1e-3, "pays_everywhere": False,
+        "beta_cross": pytest.approx(10 ** (-3 + 2 * 0.01 / 0.21))}
+    assert pays_threshold([1e-5, 1e-1], [1.1, 1.2])["beta_pays"] is None

@@ -67,6 +67,9 @@ START_ALPHA = 0.5
 PART_EPS = 1e-12
 #: Floor of the part lengths inside the perspectives (no 0 / 0 at the bounds).
 PART_FLOOR = 1e-300
+#: Slot-average WPT power below which a slot has no WPT part, W: alpha is reported as 0 there
+#: (alpha is undetermined in a slot without a beam; this drops at most 1e-12 W of harvest).
+IDLE_WPT_POWER = 1e-12
 #: IPOPT iteration cap of the direct start before the fixed-stage fallback runs. A slot with
 #: neither a beam nor uploads leaves alpha undetermined (a flat direction); IPOPT can then
 #: creep for thousands of iterations (seed 3 of the paper scenario: 3000 without converging,
@@ -233,8 +236,14 @@ class HalfDuplex:
         round-off of X~ / alpha would exceed (1 + kappa) trace X <= P_max."""
         alpha = np.clip(blocks["alpha"][0], 0.0, 1.0)
         Xs = covariance(blocks["S"], self.M, self.factor)
+        trace = np.real(np.einsum("nii->n", Xs))
         if not self.products:
+            idle = alpha * trace <= IDLE_WPT_POWER  # no WPT part: all of the slot uploads
+            alpha = np.where(idle, 0.0, alpha)
+            Xs = np.where(idle[:, None, None], 0.0, Xs)
             return {"P": np.maximum(blocks["P"].T, 0.0), "X": Xs, "alpha": alpha}
+        idle = trace <= IDLE_WPT_POWER
+        alpha = np.where(idle, 0.0, alpha)
         upload = 1.0 - alpha
         e = np.maximum(blocks["e"].T, 0.0)
         P = np.where(upload[:, None] > PART_EPS, e / np.maximum(upload, PART_EPS)[:, None], 0.0)
