@@ -438,3 +438,55 @@ def test_warm_start_of_another_shape_is_a_clear_error(paper):
     other = joint.solve_joint(Scenario.generate(0, N=6))
     with pytest.raises(ValueError, match=r"warm start has P \(6, 4\)"):
         joint.solve_joint(paper, warm_start=other)
+
+
+# ------------------------------------------------------------------ quadratic forms
+#: Relative agreement of the structured and the embedded quadratic forms (round-off only).
+REL_TOL_FORMS = 1e-12
+
+
+@pytest.mark.parametrize("interference", [True, False])
+def test_structured_forms_equal_embedded_forms(interference):
+    """StructuredForms (H_u, h and coefficients) give the forms, the products E_k S and the
+    weighted sum sum_k mu_k E_k of EmbeddedForms (every E_k a parameter), at M = 8."""
+    import casadi as ca
+
+    from casadi_uav.joint.forms import EmbeddedForms, StructuredForms
+
+    K, M, N, r = 3, 8, 4, 5
+    scenario = Scenario.generate(11, K=K, M=M, N=N)
+    outputs = {}
+    for cls in (EmbeddedForms, StructuredForms):
+        forms = cls(K, M, N, interference)
+        entries = forms.parameters()
+        cache: dict = {}
+        values = [np.asarray(e.value(scenario, cache=cache), float) for e in entries]
+        symbols = {e.name: ca.MX.sym(e.name, e.rows) for e in entries}
+        S, mu = ca.MX.sym("S", 2 * M, r), ca.MX.sym("mu", forms.n_forms)
+        quad, products = forms.build(S, symbols, r)
+        fn = ca.Function("f", [S, mu, *symbols.values()],
+                         [quad, ca.vec(products), forms.weighted(mu, symbols)])
+        rng = np.random.default_rng(3)  # the same S, mu for both
+        result = []
+        for n in range(N):
+            S_n, mu_n = rng.normal(size=(2 * M, r)), rng.normal(size=forms.n_forms)
+            q, prod, w = fn(S_n, mu_n, *[v[:, n] for v in values])
+            k, i, j = np.meshgrid(np.arange(forms.n_forms), np.arange(2 * M), np.arange(r),
+                                  indexing="ij")
+            by_kij = np.asarray(prod).ravel()[forms.product_index(k, i, j, r)]
+            result.append((np.asarray(q).ravel(), by_kij, np.asarray(w).ravel()))
+        outputs[cls.name] = result
+    for (q_e, p_e, w_e), (q_s, p_s, w_s) in zip(outputs["embedded"], outputs["structured"],
+                                                strict=True):
+        scale = np.max(np.abs(p_e))
+        np.testing.assert_allclose(q_s, q_e, rtol=REL_TOL_FORMS, atol=REL_TOL_FORMS * scale)
+        np.testing.assert_allclose(p_s, p_e, rtol=REL_TOL_FORMS, atol=REL_TOL_FORMS * scale)
+        np.testing.assert_allclose(w_s, w_e, rtol=REL_TOL_FORMS,
+                                   atol=REL_TOL_FORMS * np.max(np.abs(w_e)))
+
+
+def test_large_arrays_use_structured_forms():
+    from casadi_uav.joint.forms import STRUCTURED_MIN_M
+
+    assert joint.JointNLP(2, STRUCTURED_MIN_M - 1, 3).formulation.forms.name == "embedded"
+    assert joint.JointNLP(2, STRUCTURED_MIN_M, 3).formulation.forms.name == "structured"

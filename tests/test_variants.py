@@ -180,15 +180,18 @@ def test_casadi_expressions_equal_evaluator(formulation, harvester, rng):
             assert np.max(np.abs(residual)) <= 1e-9, name
 
 
-@pytest.mark.parametrize("formulation, harvester, factor", [
-    ("full-duplex", "logistic", "full"), ("half-duplex", "linear", "full"),
-    ("half-duplex", "logistic", "triangular")])
-def test_custom_derivatives_match_casadi_ad(formulation, harvester, factor):
+@pytest.mark.parametrize("formulation, harvester, factor, K, M", [
+    ("full-duplex", "logistic", "full", 4, 4), ("half-duplex", "linear", "full", 4, 4),
+    ("half-duplex", "logistic", "triangular", 4, 4),
+    # M >= STRUCTURED_MIN_M: the forms from H_u, h and coefficients (joint/forms.py)
+    ("full-duplex", "linear", "triangular", 3, 8), ("full-duplex", "logistic", "rank1", 3, 8),
+    ("half-duplex", "linear", "full", 3, 8)])
+def test_custom_derivatives_match_casadi_ad(formulation, harvester, factor, K, M):
     hv = BOSHKOVSKA_LOGISTIC if harvester == "logistic" else None
-    scenario = Scenario.generate(3, N=4, harvester=hv)
+    scenario = Scenario.generate(3, K=K, M=M, N=4, harvester=hv)
     rng = np.random.default_rng(7)
     for fixed in (False, True):
-        nlp = JointNLP(4, 4, 4, fixed_trajectory=fixed, factor=factor,
+        nlp = JointNLP(K, M, 4, fixed_trajectory=fixed, factor=factor,
                        formulation=formulation, harvester=harvester)
         x = rng.uniform(0.1, 0.9, nlp.layout.nx)
         p = nlp.parameters(scenario, rng.uniform(-1, 1, (4, 2)) if fixed else None)

@@ -19,7 +19,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from .factor import factor_positions
+from .factor import factor_columns, factor_positions
 from .structure import Layout, SlotFunctions, SymbolicNLP
 
 __all__ = ["assembly", "constraint_jacobian", "lagrangian_hessian"]
@@ -120,18 +120,20 @@ def constraint_jacobian(formulation, layout: Layout, nlp: SymbolicNLP,
         cols += [s_index.ravel(), s_index[:, :-1].ravel()]
         src += [np.full(s.rows * N, one), np.full(s.rows * (N - 1), one)]
         vals += [np.ones(s.rows * N), -np.ones(s.rows * (N - 1))]
-    # d (lifted - quad_k) / d S = -2 E_k S, from the products S^T E_k: entry (j, 2M k + i)
-    # of a slot's block is (E_k S)[i, j].
+    # d (lifted - quad_k) / d S = -2 E_k S, from the products: (E_k S)[i, j], j < r, is
+    # entry product_index(k, i, j) of a slot's products.
     positions = idx.positions
-    n_prod = M * 2 * M * Q  # products per slot
+    r = factor_columns(M, formulation.factor)  # used columns of S
+    n_prod = r * 2 * M * Q  # products per slot
     forms = np.arange(Q)
-    local = ((2 * M * forms[:, None] + idx.pos_i[None, :]) * M + idx.pos_j[None, :])  # (Q, n_s)
+    local = formulation.forms.product_index(forms[:, None], idx.pos_i[None, :],
+                                            idx.pos_j[None, :], r)  # (Q, n_s)
     for n in range(N):
         rows.append(np.repeat(idx.c[idx.form_row, n], positions.size))
         cols.append(np.tile(idx.z[idx.s_offset + np.arange(positions.size), n], Q))
         src.append(n_src + n * n_prod + local.ravel())
         vals.append(np.full(local.size, -2.0))
-    sources.append(nlp.products.nz[:])
+    sources.append(ca.vec(nlp.products))  # dense: vec = its nonzeros, column-major
     n_src += n_prod * N
     if not layout.fixed:
         q_index = idx.z[:2, :]  # (2, N)

@@ -25,7 +25,8 @@ import numpy as np
 from ..options import FACTORS
 
 __all__ = ["FACTORS", "FULL_FACTOR_MAX_SLOTS", "RANK_REL_TOL", "default_factor",
-           "factor_positions", "factor_of", "covariance", "factor_matrix", "numerical_rank"]
+           "factor_positions", "factor_columns", "factor_of", "covariance", "factor_matrix",
+           "numerical_rank"]
 
 #: Largest N whose default factor of X[n] is "full" (docs/performance.md, "Factor of X").
 FULL_FACTOR_MAX_SLOTS = 16
@@ -81,23 +82,30 @@ def factor_positions(M: int, factor: str) -> np.ndarray:
     return positions
 
 
+def factor_columns(M: int, factor: str) -> int:
+    """Number r of columns of S that hold free entries (M, or 1 for "rank1")."""
+    return int(factor_positions(M, factor).max()) // (2 * M) + 1
+
+
 def factor_matrix(s: ca.MX, M: int, factor: str) -> ca.MX:
-    """The 2M x M factor S from its free entries s (a constant selection, MX).
+    """The used columns of the factor S, (2M x r), from its free entries s (a constant
+    selection, MX); r = :func:`factor_columns` (the other columns of S are zero).
 
     Parameters
     ----------
     s : casadi.MX, shape (number of free entries, 1)
     M : int
-    factor : {"full", "triangular"}
+    factor : {"full", "triangular", "rank1"}
 
     Returns
     -------
-    casadi.MX, shape (2M, M)
+    casadi.MX, shape (2M, r)
     """
     positions = factor_positions(M, factor)
+    r = factor_columns(M, factor)
     select = ca.DM.triplet(positions.tolist(), list(range(positions.size)),
-                           ca.DM.ones(positions.size), 2 * M * M, positions.size)
-    return ca.reshape(ca.mtimes(select, s), 2 * M, M)
+                           ca.DM.ones(positions.size), 2 * M * r, positions.size)
+    return ca.reshape(ca.mtimes(select, s), 2 * M, r)
 
 
 def factor_of(X: np.ndarray, factor: str) -> np.ndarray:

@@ -23,16 +23,16 @@ in docs/formulation.md, section 6.
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import casadi as ca
 import numpy as np
 
-from ..channel import channel_coefficients, real_embedding
+from ..channel import channel_coefficients
 from ..model import harvest_function, logistic
 from ..scenario import Scenario
 from .factor import covariance, default_factor, factor_of, factor_positions
-from .parameters import Parameter, ParameterTable
+from .forms import choose_forms
+from .parameters import Parameter, ParameterTable, cached_coefficients
 from .structure import Block, Output, State
 
 __all__ = ["FullDuplex", "START_TRACE_X", "START_POWER", "Y_LOWER", "scenario_parameters",
@@ -46,13 +46,6 @@ START_POWER = 0.01
 #: Lower bound of the lifted interference ratio y (> -1 keeps log(1 + SINR) defined; y >= 0 at
 #: any consistent point, so the bound is never active).
 Y_LOWER = -0.5
-
-
-def _coefficients(scenario: Scenario, context: dict) -> Any:
-    """Channel coefficients of a scenario, computed once per parameter vector."""
-    if "coefficients" not in context:
-        context["coefficients"] = channel_coefficients(scenario)
-    return context["coefficients"]
 
 
 def harvester_parameters(model: str) -> list[Parameter]:
@@ -95,7 +88,8 @@ def harvested_power(model: str, p_in: ca.SX, par: dict) -> ca.SX:
     return par["harvest_p_sat"] * (sigma - omega) / (1.0 - omega)
 
 
-def scenario_parameters(K: int, M: int, N: int, fixed: bool, forms) -> list[Parameter]:
+def scenario_parameters(K: int, M: int, N: int, fixed: bool,
+                        forms: list[Parameter]) -> list[Parameter]:
     """The parameter entries every formulation shares, with the slot's quadratic forms.
 
     Parameters
@@ -104,8 +98,9 @@ def scenario_parameters(K: int, M: int, N: int, fixed: bool, forms) -> list[Para
         Devices, antennas, slots.
     fixed : bool
         Fixed-trajectory mode: the trajectory is the slot parameter ``q_fixed`` (m).
-    forms : Parameter
-        The formulation's embedded quadratic-form matrices (first slot entry).
+    forms : list of Parameter
+        The entries of the formulation's quadratic forms (:mod:`casadi_uav.joint.forms`),
+        the first slot entries.
 
     Returns
     -------
@@ -116,10 +111,10 @@ def scenario_parameters(K: int, M: int, N: int, fixed: bool, forms) -> list[Para
         return Parameter(name, 1, "global", unit, lambda s, **c: [read(s)])
 
     entries = [
-        forms,
+        *forms,
         Parameter("gain_over_noise", K, "slot", "g_k / c_k of (9), 1/W",
-                  lambda s, **c: (_coefficients(s, c["cache"]).gain
-                                  / _coefficients(s, c["cache"]).noise).T),
+                  lambda s, **c: (cached_coefficients(s, c["cache"]).gain
+                                  / cached_coefficients(s, c["cache"]).noise).T),
     ]
     if fixed:
         entries.append(Parameter("q_fixed", 2, "slot", "fixed hover points q[n], m",
@@ -170,7 +165,9 @@ class FullDuplex:
         self.factor = default_factor(self.N) if factor is None else str(factor)
         self.n_s = int(factor_positions(self.M, self.factor).size)
         K = self.K
-        self.n_forms = 2 * K  # D_k / c_k (9), then G_k (11)
+        #: The quadratic forms [D_k / c_k (9), then G_k (11)] (:mod:`casadi_uav.joint.forms`).
+        self.forms = choose_forms(K, self.M, self.N, interference=True)
+        self.n_forms = self.forms.n_forms
         self.blocks = [Block("P", K, 0.0), Block("S", self.n_s), Block("y", K, Y_LOWER),
                        Block("w", K)]
         self.states = [State("E", K, output="energy", lower=0.0)]
@@ -189,18 +186,7 @@ class FullDuplex:
     def parameters(self) -> ParameterTable:
         """The named parameter table of this shape (:mod:`casadi_uav.joint.parameters`)."""
         K, M, N = self.K, self.M, self.N
-
-        def forms(s: Scenario, **c: Any) -> np.ndarray:
-            coef = _coefficients(s, c["cache"])
-            D = coef.interference / coef.noise[:, :, None, None]
-            D_emb = real_embedding(D).reshape(N, K, (2 * M) ** 2, order="C")
-            G_emb = real_embedding(coef.harvest).reshape(N, K, (2 * M) ** 2, order="C")
-            # real_embedding is symmetric, so row- vs column-major flattening agree.
-            return np.concatenate([D_emb.reshape(N, -1), G_emb.reshape(N, -1)], axis=1).T
-
-        entry = Parameter("forms", 2 * K * (2 * M) ** 2, "slot",
-                          "embedded D_k / c_k (9) and G_k (11) per device, 1/W and 1", forms)
-        return ParameterTable(scenario_parameters(K, M, N, self.fixed, entry)
+        return ParameterTable(scenario_parameters(K, M, N, self.fixed, self.forms.parameters())
                               + harvester_parameters(self.harvester), N)
 
     # ------------------------------------------------------------- physics

@@ -39,24 +39,23 @@ product form made IPOPT stall (restoration failures) where this form converges.
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import casadi as ca
 import numpy as np
 
-from ..channel import channel_coefficients, real_embedding
+from ..channel import channel_coefficients
 from ..model import harvest_function
 from ..scenario import Scenario
 from .factor import covariance, default_factor, factor_of, factor_positions
+from .forms import choose_forms
 from .formulation import (
     START_POWER,
     START_TRACE_X,
-    _coefficients,
     harvested_power,
     harvester_parameters,
     scenario_parameters,
 )
-from .parameters import Parameter, ParameterTable
+from .parameters import ParameterTable
 from .structure import Block, Output, State
 
 __all__ = ["HalfDuplex", "START_ALPHA", "PART_EPS"]
@@ -106,7 +105,9 @@ class HalfDuplex:
         K = self.K
         #: The product form (linear harvester) or the direct form (module docstring).
         self.products = self.harvester == "linear"
-        self.n_forms = K  # G_k (11)
+        #: The quadratic forms G_k (11) (:mod:`casadi_uav.joint.forms`).
+        self.forms = choose_forms(K, self.M, self.N, interference=False)
+        self.n_forms = self.forms.n_forms
         power = "e" if self.products else "P"
         self.blocks = [Block("alpha", 1, 0.0, 1.0), Block(power, K, 0.0), Block("S", self.n_s),
                        Block("w", K)]
@@ -125,15 +126,7 @@ class HalfDuplex:
     def parameters(self) -> ParameterTable:
         """The named parameter table of this shape (:mod:`casadi_uav.joint.parameters`)."""
         K, M, N = self.K, self.M, self.N
-
-        def forms(s: Scenario, **c: Any) -> np.ndarray:
-            coef = _coefficients(s, c["cache"])
-            G_emb = real_embedding(coef.harvest).reshape(N, K, (2 * M) ** 2, order="C")
-            return G_emb.reshape(N, -1).T
-
-        entry = Parameter("forms", K * (2 * M) ** 2, "slot", "embedded G_k (11) per device",
-                          forms)
-        return ParameterTable(scenario_parameters(K, M, N, self.fixed, entry)
+        return ParameterTable(scenario_parameters(K, M, N, self.fixed, self.forms.parameters())
                               + harvester_parameters(self.harvester), N)
 
     # ------------------------------------------------------------- physics

@@ -23,9 +23,18 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from ..channel import ChannelCoefficients, channel_coefficients
 from ..scenario import Scenario
 
-__all__ = ["Parameter", "ParameterTable"]
+__all__ = ["Parameter", "ParameterTable", "cached_coefficients"]
+
+
+def cached_coefficients(scenario: Scenario, context: dict) -> ChannelCoefficients:
+    """Channel coefficients of a scenario, computed once per parameter vector (``context``
+    is the ``cache`` dict that :meth:`ParameterTable.vector` passes to every value)."""
+    if "coefficients" not in context:
+        context["coefficients"] = channel_coefficients(scenario)
+    return context["coefficients"]
 
 ValueFn = Callable[..., Any]
 

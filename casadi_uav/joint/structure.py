@@ -29,7 +29,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from .factor import factor_matrix
+from .factor import factor_columns, factor_matrix
 
 __all__ = ["Block", "State", "Output", "Layout", "SlotFunctions", "slot_functions",
            "SymbolicNLP", "symbolic_nlp"]
@@ -197,9 +197,9 @@ class Layout:
 class SlotFunctions:
     """The per-slot Functions (mapped over the slots by :func:`symbolic_nlp`).
 
-    * ``quad`` (MX): s, slot_par -> quad (Q) = [trace(E_k X)]_k and ``products`` =
-      S^T [E_1 ... E_Q] (M x 2MQ); block k holds (E_k S)^T, so d quad_k / d S = 2 E_k S
-      (E_k are the rows ``forms`` of the slot's parameters);
+    * ``quad`` (MX): s, slot_par -> quad (Q) = [trace(E_k X)]_k and ``products``, the
+      entries of E_k S (2M x r, r the used columns of S) laid out as the formulation's
+      ``forms.product_index`` says, so d quad_k / d S = 2 E_k S;
     * ``quad_hess`` (MX): mu (Q), slot_par -> vec(sum_k mu_k E_k) (4M^2): the Hessian of
       sum_k mu_k quad_k in each column of S is 2 sum_k mu_k E_k;
     * ``slot`` (SX): z, quad, slot_par, glob -> c (the stacked outputs), the slot's objective
@@ -251,21 +251,16 @@ def slot_functions(formulation: Any, layout: Layout, table: Any) -> SlotFunction
     jac = ca.jacobian(c, z)
     names = ["z", "slot_par", "glob"]
 
-    # Quadratic forms in MX: S (2M x M) from its free entries by a constant selection; the
-    # embedded matrices are rows of the slot's parameter column.
-    n_emb = (2 * M) ** 2
+    # Quadratic forms in MX (:mod:`casadi_uav.joint.forms`): S (2M x r) from its free entries
+    # by a constant selection; the forms' data are rows of the slot's parameter column.
     s_mx = ca.MX.sym("S", formulation.n_s)
     slot_par_mx = ca.MX.sym("slot_par", table.rows("slot"))
-    start = table.offset("slot", "forms")
-    forms_mx = slot_par_mx[start: start + Q * n_emb]
-    S_mx = factor_matrix(s_mx, M, formulation.factor)
-    stacked = ca.reshape(forms_mx, 2 * M, 2 * M * Q)  # [E_1 ... E_Q], each 2M x 2M
-    # block k: S^T E_k = (E_k S)^T (E_k symmetric); dense, so that its nonzeros are laid out
-    # the same for every factor (a factor with all-zero columns of S has structural zeros)
-    products = ca.densify(ca.mtimes(S_mx.T, stacked))
-    quad_mx = ca.mtimes(ca.reshape(products, 2 * M * M, Q).T, ca.vec(S_mx.T))
+    par_mx = table.split("slot", slot_par_mx)
+    S_mx = factor_matrix(s_mx, M, formulation.factor)  # the r used columns of S
+    r = factor_columns(M, formulation.factor)
+    quad_mx, products = formulation.forms.build(S_mx, par_mx, r)
     mu = ca.MX.sym("mu", Q)
-    weighted = ca.mtimes(ca.reshape(forms_mx, n_emb, Q), mu)  # vec(sum_k mu_k E_k)
+    weighted = formulation.forms.weighted(mu, par_mx)  # vec(sum_k mu_k E_k)
     return SlotFunctions(
         quad=ca.Function("slot_quad", [s_mx, slot_par_mx], [quad_mx, products],
                          ["s", "slot_par"], ["quad", "products"]),
