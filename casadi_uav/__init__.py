@@ -20,7 +20,6 @@ from .joint import solve_benchmark, solve_joint
 from .methods import METHODS
 from .model import evaluate
 from .options import JointOptions, ScaOptions
-from .sca import solve_sca
 from .scenario import Scenario
 from .solution import Solution
 
@@ -41,3 +40,13 @@ __all__ = [
     "ScaOptions",
 ]
 __version__ = "0.2.0"
+
+
+def __getattr__(name: str):
+    # solve_sca is imported on first use: cvxpy takes about 1.4 s to import, and a process
+    # that only runs the joint NLP (the CLI's default) does not need it.
+    if name == "solve_sca":
+        from .sca import solve_sca
+
+        return solve_sca
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -43,7 +43,6 @@ import urllib.parse
 from collections.abc import Sequence
 from typing import Any
 
-import matplotlib
 import numpy as np
 
 from .diagnosis import explain_failure
@@ -62,15 +61,6 @@ from .io import (
     write_json,
 )
 from .methods import METHODS, get_method
-from .plotting import (
-    plot_convergence,
-    plot_duplex_ratio,
-    plot_duplex_slots,
-    plot_energy_breakdown,
-    plot_energy_vs_t,
-    plot_slots,
-    plot_trajectories,
-)
 from .scenario import Scenario
 from .sweep import (
     DEFAULT_METHODS,
@@ -89,6 +79,18 @@ EXIT_OK = 0
 EXIT_FAILED = 1
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
+
+
+def _plotting():
+    """casadi_uav.plotting, imported on first use with the file-only Agg backend (a command
+    that draws nothing does not pay matplotlib's import, and never opens a window)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from . import plotting
+
+    return plotting
+
 
 PROG = "casadi-uav"
 #: ``solve`` on an infeasible demand: the certified verdict and the reachable fraction come
@@ -493,8 +495,10 @@ def _cmd_solve(args: argparse.Namespace) -> int:
             written = [out]
             if args.plot:
                 base = os.path.splitext(out)[0]
-                written += (plot_trajectories(scenario, {args.method: sol}, base + "_trajectory")
-                            + plot_slots(sol, base + "_slots"))
+                plots = _plotting()
+                written += (plots.plot_trajectories(scenario, {args.method: sol},
+                                                    base + "_trajectory")
+                            + plots.plot_slots(sol, base + "_slots"))
         for p in written:
             _say(f"wrote {p}")
     if not sol.ok:
@@ -554,8 +558,9 @@ def _cmd_compare(args: argparse.Namespace) -> int:
             "scenario_seed": scenario.extras.get("seed"), "best": best, "gap_flag": GAP_FLAG,
             "rows": rows})
         if solutions:
-            plot_trajectories(scenario, solutions, os.path.join(out, "fig1_trajectories"))
-            plot_energy_breakdown(solutions, os.path.join(out, "energy_breakdown"))
+            plots = _plotting()
+            plots.plot_trajectories(scenario, solutions, os.path.join(out, "fig1_trajectories"))
+            plots.plot_energy_breakdown(solutions, os.path.join(out, "energy_breakdown"))
     _say(f"wrote {out}")
     if failed:
         raise SolverFailure("; ".join(failed))
@@ -590,12 +595,12 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def _draw_sweep_figures(result: SweepResult, out: str) -> list[str]:
-    written = plot_energy_vs_t(result, os.path.join(out, "fig2_energy_vs_t"))
+    written = _plotting().plot_energy_vs_t(result, os.path.join(out, "fig2_energy_vs_t"))
     joint = {r["t_move"]: r["energy"] for r in result.rows
              if r["method"] == "joint" and r["feasible"]}
     for method, hist in result.histories.items():
         stem = "fig3_convergence" if method == "sca-paper" else f"fig3_convergence_{method}"
-        written += plot_convergence(hist, joint, os.path.join(out, stem))
+        written += _plotting().plot_convergence(hist, joint, os.path.join(out, stem))
     return written
 
 
@@ -674,11 +679,13 @@ def _cmd_figures(args: argparse.Namespace) -> int:
             written += _draw_sweep_figures(sweep, out)
         if solutions:
             scenario = next(iter(solutions.values())).scenario
-            written += plot_trajectories(scenario, solutions,
-                                         os.path.join(out, "fig1_trajectories"))
-            written += plot_energy_breakdown(solutions, os.path.join(out, "energy_breakdown"))
+            plots = _plotting()
+            written += plots.plot_trajectories(scenario, solutions,
+                                               os.path.join(out, "fig1_trajectories"))
+            written += plots.plot_energy_breakdown(solutions,
+                                                   os.path.join(out, "energy_breakdown"))
             for method, sol in solutions.items():
-                written += plot_slots(sol, os.path.join(out, f"slots_{method}"))
+                written += _plotting().plot_slots(sol, os.path.join(out, f"slots_{method}"))
     for p in written:
         _say(f"wrote {p}")
     return EXIT_OK
@@ -721,8 +728,8 @@ def _cmd_duplex(args: argparse.Namespace) -> int:
     full, half = METHODS["joint"].run(example), METHODS["joint-hd"].run(example)
     with deferred_interrupt():  # the tables and the figures: all or nothing
         written = study.save(out)
-        written += plot_duplex_ratio(study, os.path.join(out, "duplex_ratio"))
-        written += plot_duplex_slots(full, half, os.path.join(out, "duplex_slots"))
+        written += _plotting().plot_duplex_ratio(study, os.path.join(out, "duplex_ratio"))
+        written += _plotting().plot_duplex_slots(full, half, os.path.join(out, "duplex_slots"))
     for p in written:
         _say(f"wrote {p}")
     _say(f"{'harvester':>9s} {'kappa':>7s} {'beta':>8s} {'FD':>4s} {'HD':>4s} {'both':>4s} "
@@ -760,7 +767,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     started = time.monotonic()
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
-    matplotlib.use("Agg")  # files only: never open a window
     parser = build_parser()
     try:
         args: Any = parser.parse_args(argv)

@@ -3,8 +3,10 @@
 Layers, lowest first (a module may import from its own layer and the layers below only):
 settings and data -> physics -> certified bounds -> results -> serialisation -> methods ->
 registry -> analysis -> figures -> command line. Function-level imports of the package's own
-modules are not allowed (they would hide the graph); a function-level import of a
-third-party module is allowed only for the heavy optional dependency ``distributed`` (Dask).
+modules are not allowed (they would hide the graph), except the listed first-use imports of
+the SCA and the plotting (``LAZY_INTERNAL``, each still one way down the layers); a
+function-level import of a third-party module is allowed only for ``distributed`` (Dask) and
+matplotlib.
 """
 
 from __future__ import annotations
@@ -33,7 +35,11 @@ LAYERS = {
     "cli": 9, "__main__": 9,
 }
 #: Third-party modules that may be imported inside a function (heavy and optional).
-LAZY_ALLOWED = {"distributed"}
+LAZY_ALLOWED = {"distributed", "matplotlib"}
+#: Package modules imported on first use, (importer, imported): the SCA (cvxpy, about 1.4 s
+#: to import) and the plotting (matplotlib, about 0.7 s), so that a process that only solves
+#: the joint NLP starts in about a second.
+LAZY_INTERNAL = {("", "sca"), ("methods", "sca"), ("cli", "plotting")}
 
 
 def _modules() -> dict[str, str]:
@@ -136,6 +142,8 @@ def test_no_function_level_imports_except_heavy_optional_ones():
             if not in_function:
                 continue
             name = target.removeprefix("<external>")
+            if (module, target) in LAZY_INTERNAL:
+                continue
             if not target.startswith("<external>") or name.split(".")[0] not in LAZY_ALLOWED:
                 bad.append(f"{module}:{line} imports {name} inside a function")
     assert not bad, "\n".join(bad)
@@ -165,3 +173,14 @@ def test_nothing_points_outside_the_repository():
         if "NOTES.md" in open(os.path.join(root, name), encoding="utf-8").read():
             offenders.append(name)
     assert not offenders, offenders
+
+
+def test_the_cli_imports_neither_cvxpy_nor_matplotlib_until_needed():
+    import subprocess
+    import sys
+
+    code = ("import sys, casadi_uav, casadi_uav.cli; "
+            "print(sorted(m for m in ('cvxpy', 'matplotlib') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.strip()
+    assert out == "[]"
