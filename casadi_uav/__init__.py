@@ -7,7 +7,7 @@ implemented, is in docs/formulation.md.
 
 The public API::
 
-    Scenario, load_scenario, save_scenario          # problem data (Section IV defaults)
+    Scenario, load_scenario, save_scenario          # problem data (Section V defaults)
     solve_joint, solve_sca, solve_benchmark         # the methods; METHODS names them all
     Solution, evaluate, save_solution, load_solution  # results, the independent evaluator
     diagnose                                        # why a demand is out of reach

@@ -196,11 +196,11 @@ METHODS: dict[str, Method] = {m.name: m for m in (
            solve_fixed=_sca_fixed("conservative"), multi_start=True, harvesters=("linear",)),
     Method("benchmark1", "benchmark 1 (hover at centre)", "bench. 1", "tab:green", "^",
            _benchmark("benchmark1"), JointOptions,
-           "Section IV benchmark 1: hover at [0, 0], optimal P and X",
+           "Section V benchmark 1: hover at [0, 0], optimal P and X",
            optimises_trajectory=False),
     Method("benchmark2", "benchmark 2 (line y = 0)", "bench. 2", "tab:orange", "v",
            _benchmark("benchmark2"), JointOptions,
-           "Section IV benchmark 2: N points on y = 0, optimal P and X",
+           "Section V benchmark 2: N points on y = 0, optimal P and X",
            optimises_trajectory=False),
 )}
 

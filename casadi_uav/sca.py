@@ -1,4 +1,4 @@
-"""The paper's two-loop SCA, Algorithm 1 (Section III), with cvxpy + Clarabel.
+"""The paper's two-loop SCA, Algorithm 1 (Section IV), with cvxpy + Clarabel.
 
 Loop 1 (steps 3-5) solves the SDP (19) in (P, X, t, e) at a fixed trajectory; loop 2
 (steps 6-8) solves the SOCP (24) in (q, r, f) at fixed (P, X); step 9 re-expands both at the

@@ -1,4 +1,4 @@
-"""cvxpy builders of the convex sub-problems of Algorithm 1 (Section III) and their surrogates.
+"""cvxpy builders of the convex sub-problems of Algorithm 1 (Section IV) and their surrogates.
 
 Every builder is constructed ONCE per run with cvxpy ``Parameter`` objects (DPP, checked with
 ``problem.is_dcp(dpp=True)``) and re-solved by updating parameter values; products of two

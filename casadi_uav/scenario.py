@@ -1,6 +1,6 @@
 """Scenario of problem (14): every parameter, device positions and channel draws.
 
-The defaults are the parameters of Section IV of the paper (docs/formulation.md, section 1):
+The defaults are the parameters of Section V of the paper (docs/formulation.md, section 1):
 K = M = 4, N = 8, T = 60 s, B = 10 Hz, R_k = 256 bit, L = 2 m, q_ui = [-1, -1],
 q_uf = [1, -1], V_max = 10 m/s, P_max = 10 W, kappa = 0.005, beta = 0.01, eta = tau = 0.6,
 sigma_0^2 = 0.01 and a moving time t = 1 s.
@@ -26,7 +26,7 @@ __all__ = ["Scenario", "Harvester", "rician", "PAPER_DEFAULTS", "HARVESTER_MODEL
            "CHANNEL_LIMIT", "MIN_CHANNEL_SINGULAR_VALUE", "R_MAX", "EXTRA_KEYS",
            "accepted_range"]
 
-#: Section IV parameters (scalars only); arrays are drawn by :meth:`Scenario.generate`.
+#: Section V parameters (scalars only); arrays are drawn by :meth:`Scenario.generate`.
 PAPER_DEFAULTS: dict[str, Any] = {
     "K": 4,
     "M": 4,
@@ -460,7 +460,7 @@ class Scenario:
         area_half_width: float = 1.0,
         **overrides: Any,
     ) -> Scenario:
-        """Draw a scenario: Section IV parameters, random devices and Rician channels.
+        """Draw a scenario: Section V parameters, random devices and Rician channels.
 
         Devices are placed uniformly in ``[-a, a]^2`` with ``a = area_half_width`` (a Poisson
         point process conditioned on K points); h_k[n] and H_u[n] are independent Rician draws

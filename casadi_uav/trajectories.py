@@ -1,4 +1,4 @@
-"""Trajectories: the benchmark schemes of Section IV and simple helpers (geometry only).
+"""Trajectories: the benchmark schemes of Section V and simple helpers (geometry only).
 
 Each function returns the N hover points q[1..N] as an array of shape (N, 2), in m; the fixed
 ends q[0] = q_ui and q[N+1] = q_uf (14c) are added by :func:`casadi_uav.model.full_trajectory`.
@@ -23,12 +23,12 @@ __all__ = [
     "TRAJECTORIES",
 ]
 
-#: x-coordinate magnitude of the first/last hover point of benchmark 2 (Section IV), m.
+#: x-coordinate magnitude of the first/last hover point of benchmark 2 (Section V), m.
 BENCHMARK2_HALF_SPAN = 0.7778
 
 
 def benchmark1(scenario: Scenario) -> np.ndarray:
-    """Benchmark 1 (Section IV): fly to the centre [0, 0] and hover there for all N slots.
+    """Benchmark 1 (Section V): fly to the centre [0, 0] and hover there for all N slots.
 
     Returns
     -------
@@ -38,7 +38,7 @@ def benchmark1(scenario: Scenario) -> np.ndarray:
 
 
 def benchmark2(scenario: Scenario) -> np.ndarray:
-    """Benchmark 2 (Section IV): N evenly spaced points from [-0.7778, 0] to [0.7778, 0].
+    """Benchmark 2 (Section V): N evenly spaced points from [-0.7778, 0] to [0.7778, 0].
 
     Both ends are included (docs/formulation.md, section 6, item 10); with N = 1 the
     single point is [0, 0].

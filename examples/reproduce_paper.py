@@ -16,7 +16,7 @@ Writes under ``--out`` (default ``results/``):
   ``solutions/<method>.json``.
 
 The paper's figures use its own (unpublished) channel draw; ours is ``Scenario.generate(seed)``
-with the Section IV parameters, so the numbers differ; the shapes are what is compared
+with the Section V parameters, so the numbers differ; the shapes are what is compared
 (README, "Paper's claims next to what we measure").
 """
 

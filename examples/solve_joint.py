@@ -48,7 +48,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     starts = args.starts if args.starts is not None else (1 if args.quick else DEFAULT_STARTS)
 
-    # 1. The scenario: a file, or the paper's Section IV parameters on our own channel draw.
+    # 1. The scenario: a file, or the paper's Section V parameters on our own channel draw.
     try:
         scenario = (load_scenario(args.scenario_file) if args.scenario_file
                     else Scenario.generate(args.seed))
@@ -74,7 +74,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"wrote {save_solution(joint, args.out)}")
         return 1
 
-    # 3. The benchmarks of Section IV: fixed trajectories, optimal P and X.
+    # 3. The benchmarks of Section V: fixed trajectories, optimal P and X.
     results = {"joint": joint,
                "benchmark1": solve_benchmark(scenario, "benchmark1"),
                "benchmark2": solve_benchmark(scenario, "benchmark2")}

@@ -4,7 +4,7 @@
 * an autouse fixture re-seeds Python's and NumPy's global generators before every test, so a
   test that (wrongly) uses global randomness is still deterministic;
 * ``rng`` is a fresh ``numpy.random.Generator`` from the fixed seed, per test;
-* ``paper_scenario`` is the Section IV scenario ``Scenario.generate(0)`` (read-only, shared);
+* ``paper_scenario`` is the Section V scenario ``Scenario.generate(0)`` (read-only, shared);
 * ``small_scenario`` is a quick K = 2, M = 3, N = 3 scenario for cheap checks;
 * ``paper_feasible_point`` is the hand-made feasible point of ``tests/problems.py``.
 
@@ -27,7 +27,7 @@ matplotlib.use("Agg")
 
 #: Default seed of the ``rng`` fixture and of the global generators.
 DEFAULT_TEST_SEED = 42
-#: Seed of the paper scenario fixture (Section IV parameters, our own channel draw).
+#: Seed of the paper scenario fixture (Section V parameters, our own channel draw).
 PAPER_SCENARIO_SEED = 0
 
 
@@ -59,7 +59,7 @@ def rng(seed: int) -> np.random.Generator:
 
 @pytest.fixture(scope="session")
 def paper_scenario() -> Scenario:
-    """Section IV scenario ``Scenario.generate(0)`` (K = M = 4, N = 8); arrays are read-only."""
+    """Section V scenario ``Scenario.generate(0)`` (K = M = 4, N = 8); arrays are read-only."""
     return Scenario.generate(PAPER_SCENARIO_SEED)
 
 

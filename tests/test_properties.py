@@ -52,7 +52,7 @@ COMMON_SETTINGS = dict(derandomize=True, database=None, deadline=None,
 @st.composite
 def scenarios(draw, max_m: int = 6, max_n: int = 12) -> Scenario:
     """Random valid scenarios: K <= M <= max_m, N <= max_n, physical parameters in sensible
-    ranges around Section IV (some have a speed limit too low to reach q_uf: honest
+    ranges around Section V (some have a speed limit too low to reach q_uf: honest
     infeasibility, not filtered out)."""
     M = draw(st.integers(1, max_m))
     K = draw(st.integers(1, M))

@@ -6,8 +6,9 @@ gives (``tests/test_joint.py::test_custom_derivatives_match_casadi_ad``), built 
 
 * the exact symbolic per-slot Jacobian and Hessian of the SX slot function (quadratic forms
   held fixed: they enter the outputs linearly, with constant coefficients);
-* the quadratic forms trace(E_k X) = trace(S^T E_k S): Jacobian 2 E_k S from the dense
-  products S^T E_k, Hessian blocks I_M (x) 2 sum_k mu_k E_k;
+* the quadratic forms trace(E_k X) = trace(S^T E_k S) (:mod:`casadi_uav.joint.forms`):
+  the lifting rows' Jacobian -2 E_k S from the products E_k S, and Hessian blocks
+  I_r (x) (-2 sum_k mu_k E_k), mu_k the multiplier of form k's lifting row;
 * the constant +-1 of the running states and the analytic propulsion/speed terms in q,
 
 mapped over the slots and scattered into the global sparse matrices by constant selection

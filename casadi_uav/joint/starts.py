@@ -6,7 +6,7 @@
 * :func:`solve_joint_hd` -- the same for the half-duplex baseline (docs/formulation.md,
   section 7.1), method ``"joint-hd"``;
 * :func:`solve_fixed_trajectory` -- optimal P and X at a given trajectory;
-* :func:`solve_benchmark` -- the benchmark trajectories of Section IV at optimal P and X.
+* :func:`solve_benchmark` -- the benchmark trajectories of Section V at optimal P and X.
 
 A scenario the certified bounds prove infeasible (:mod:`casadi_uav.bounds`) is not solved at
 all, by any of these functions: the result is status ``"infeasible"`` with the certified
@@ -38,7 +38,7 @@ __all__ = ["solve_joint", "solve_joint_hd", "solve_fixed_trajectory", "solve_ben
 START_JITTER = 1e-4
 #: Jitter of a warm start from a decision only (no NLP vectors), W.
 _WARM_JITTER = 1e-6
-#: Benchmark trajectories of Section IV.
+#: Benchmark trajectories of Section V.
 BENCHMARKS = ("benchmark1", "benchmark2")
 
 
@@ -331,7 +331,7 @@ def solve_fixed_trajectory(scenario: Scenario, q: np.ndarray,
 
 def solve_benchmark(scenario: Scenario, name: str, options: JointOptions | dict | None = None,
                     **option_fields: Any) -> Solution:
-    """Energy of a benchmark trajectory of Section IV with optimal P and X.
+    """Energy of a benchmark trajectory of Section V with optimal P and X.
 
     Parameters
     ----------
