@@ -16,9 +16,10 @@ import os
 QUICK = os.environ.get("CASADI_UAV_BENCH_QUICK", "") not in ("", "0")
 
 #: Slot counts of the N-scaling benchmarks (K = M = 4, T = 60 s).
-N_VALUES = [8] if QUICK else [8, 16, 32, 64, 128, 256]
-#: (K, M, N) shapes of the larger-array benchmark.
-LARGE_SHAPES = [(4, 4, 8)] if QUICK else [(8, 8, 32)]
+N_VALUES = [8] if QUICK else [8, 16, 32, 64, 128, 256, 512, 1024]
+#: (K, M, N) shapes of the larger-array benchmark (the whole-process timings of the same
+#: shapes are in benchmarks/scale.py).
+LARGE_SHAPES = [(4, 4, 8)] if QUICK else [(8, 8, 32), (16, 16, 32), (8, 8, 128)]
 #: Seeds of the scaling benchmarks.
 SCALING_SEEDS = [0] if QUICK else [0, 1, 2, 3, 4]
 #: Rounds of the repeated (fast, paper-size) timings.

@@ -2,12 +2,17 @@
 
 Usage::
 
-    python benchmarks/quality.py --out results/quality      # optional, ~3 min
+    python benchmarks/quality.py --out results/quality          # optional, ~3 min
+    python benchmarks/scale.py --out results/scale              # optional, ~10 min
+    python benchmarks/joint_vs_sca.py --out results/joint_vs_sca  # optional, ~30 min
     python -m pytest benchmarks --benchmark-json=results/benchmarks.json
     python benchmarks/make_performance_doc.py results/benchmarks.json [--out docs/performance.md]
 
-By default the quality study's summary (``results/quality.json``) and the hand-written
-``benchmarks/profile_notes.md`` are appended when they exist.
+By default the sections of the scale study (``results/scale.json``: the targets as the
+problem grows, whole-process timings), of the joint-vs-SCA study
+(``results/joint_vs_sca.json``, with its figure), of the quality study
+(``results/quality.json``) and the hand-written ``benchmarks/profile_notes.md`` are added when
+they exist.
 
 The machine (CPU, cores, Python, CasADi/IPOPT versions) and the date come from the JSON that
 pytest-benchmark wrote in the same run. Targets of issue 6 are printed next to the medians;
@@ -39,6 +44,8 @@ TARGETS = {
 HERE = os.path.dirname(os.path.abspath(__file__))
 DEFAULT_NOTES = os.path.join(HERE, "profile_notes.md")
 DEFAULT_QUALITY = os.path.join("results", "quality.json")
+DEFAULT_SCALE = os.path.join("results", "scale.json")
+DEFAULT_JOINT_VS_SCA = os.path.join("results", "joint_vs_sca.json")
 
 
 def _median(bench: dict) -> float:
@@ -173,10 +180,13 @@ def build_markdown(data: dict) -> tuple[str, list[dict]]:
         lines.append("|---|---|---|---|---|---|---|---|")
         for row in large:
             first = row.get("first_build_time")
+            # the issue-6 targets of this table are for K = M = 8, N = 32
+            target = _target(row["kind"], row.get("N"), row["median"]) if row.get("K") == 8 \
+                else ""
             lines.append(f"| {row['name']} | {row.get('K')} | {row.get('M')} | {row.get('N')} "
                          f"| {_fmt(row['median'])} | {_fmt(first) if first else ''} | "
                          f"{row.get('iterations', '')} | "
-                         f"{_target(row['kind'], row.get('N'), row['median'])} |")
+                         f"{target} |")
     lines.append("")
     lines.append("\"first build\" is the first build of that shape in the benchmark process "
                  "(no compiler is involved: the derivative callbacks are MX); the build median "
@@ -211,6 +221,138 @@ def quality_markdown(path: str) -> str:
     return "\n".join(lines)
 
 
+def _value(entry: dict) -> str:
+    value, unit = entry["value"], entry["unit"]
+    if value is None:
+        return "not measured"
+    if unit == "s":
+        return _fmt(value)
+    if unit == "MiB":
+        return f"{value:.0f} MiB"
+    return f"{value:.3g}" if isinstance(value, float) else str(value)
+
+
+def scale_markdown(path: str) -> str:
+    """Sections "Targets as the problem grows" and "Scaling in N, whole process" from the JSON
+    of ``benchmarks/scale.py``."""
+    with open(path, encoding="utf-8") as fh:
+        data = json.load(fh)
+    s, rows, m = data["summary"], data["rows"], data["machine"]
+    lines = ["## Targets as the problem grows (benchmarks/scale.py)", ""]
+    lines.append(f"One run of `python benchmarks/scale.py --out results/scale`"
+                 f"{' (quick mode: smallest sizes only)' if data.get('quick') else ''} on "
+                 f"{m['processor'] or m['platform']}, {m['cpus']} logical cores, Python "
+                 f"{m['python']}. Every case is one `casadi-uav solve --method joint` process "
+                 "(default single start), timed from start to exit; memory is that process's "
+                 "peak resident set.")
+    lines.append("")
+    lines.append("| what | target | measured | |")
+    lines.append("|---|---|---|---|")
+    for entry in s.values():
+        if not isinstance(entry, dict) or "target" not in entry:
+            continue
+        target = entry["target"]
+        unit = entry["unit"]
+        shown = (_fmt(target) if unit == "s" else f"{target:.0f} MiB" if unit == "MiB"
+                 else str(target))
+        verdict = ("-" if entry["met"] is None else "met" if entry["met"] else "**not met**")
+        lines.append(f"| {entry['label']} | <= {shown} | {_value(entry)} | {verdict} |")
+    worse = s.get("energies_worse_than_main", [])
+    compared = [r for r in rows if "main_energy" in r]
+    lines.append("")
+    lines.append(f"Energies compared with main (before this work) on {len(compared)} cases: "
+                 + ("none is worse." if not worse else
+                    f"**worse on {worse}** (K, M, N, seed)."))
+    lines.append("")
+    lines.append("## Scaling in N, whole process (K = M = 4, T = 60 s)")
+    lines.append("")
+    lines.append("| N | wall time per seed | IPOPT iterations per seed | peak memory (max) |")
+    lines.append("|---|---|---|---|")
+    small = [r for r in rows if r["K"] == 4 and r["M"] == 4]
+    for n in sorted({r["N"] for r in small}):
+        mine = sorted((r for r in small if r["N"] == n), key=lambda r: r["seed"])
+        lines.append(f"| {n} | {', '.join(_fmt(r['wall']) for r in mine)} | "
+                     f"{', '.join(str(r.get('iterations', '-')) for r in mine)} | "
+                     f"{max(r['peak_rss_mb'] for r in mine):.0f} MiB |")
+    others = [r for r in rows if not (r["K"] == 4 and r["M"] == 4)]
+    if others:
+        lines.append("")
+        lines.append("| K = M | N | seed | wall time | build | solve | IPOPT iterations | "
+                     "peak memory |")
+        lines.append("|---|---|---|---|---|---|---|---|")
+        for r in others:
+            lines.append(f"| {r['K']} | {r['N']} | {r['seed']} | {_fmt(r['wall'])} | "
+                         f"{_fmt(r.get('build_time') or 0.0)} | "
+                         f"{_fmt(r.get('solve_time') or 0.0)} | {r.get('iterations', '-')} | "
+                         f"{r['peak_rss_mb']:.0f} MiB |")
+    lines.append("")
+    return "\n".join(lines)
+
+
+def joint_vs_sca_markdown(path: str, folder: str, plot: bool) -> str:
+    """Section "Joint vs SCA as the problem grows" (and its figure) from the JSON of
+    ``benchmarks/joint_vs_sca.py``."""
+    with open(path, encoding="utf-8") as fh:
+        data = json.load(fh)
+    rows = data["rows"]
+    lines = ["## Joint vs SCA as the problem grows (benchmarks/joint_vs_sca.py)", ""]
+    lines.append(f"Seed 0 at every size, one process per method and size "
+                 f"(`python benchmarks/joint_vs_sca.py --out results/joint_vs_sca`"
+                 f"{', quick mode' if data.get('quick') else ''}). Wall time is the whole "
+                 "process; \"solve\" is the method's own time. The SCA is the paper variant; "
+                 f"it runs up to the first size where one solve takes longer than "
+                 f"{data['sca_limit']:.0f} s.")
+    lines.append("")
+    lines.append("| K = M | N | joint wall | joint solve | joint iterations | joint memory | "
+                 "SCA wall | SCA solve | SCA conic solves (outer) | SCA memory | SCA gap |")
+    lines.append("|---|---|---|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        j, c = r["joint"], r.get("sca")
+        if c is None:
+            sca = "not run (larger than the stop size) | | | |"
+        elif c.get("timed_out"):
+            sca = f"> {data['sca_limit']:.0f} s (stopped) | | | {c['peak_rss_mb']:.0f} MiB |"
+        else:
+            sca = (f"{_fmt(c['wall'])} | {_fmt(c.get('solve_time') or 0.0)} | "
+                   f"{c.get('iterations', '-')} ({c.get('outer_iterations', '-')}) | "
+                   f"{c['peak_rss_mb']:.0f} MiB |")
+        gap = f"{100.0 * r['gap']:+.2f} %" if r.get("gap") is not None else "-"
+        lines.append(f"| {r['K']} | {r['N']} | {_fmt(j['wall'])} | "
+                     f"{_fmt(j.get('solve_time') or 0.0)} | {j.get('iterations', '-')} | "
+                     f"{j['peak_rss_mb']:.0f} MiB | {sca} {gap} |")
+    stopped = data.get("stopped_at", {})
+    lines.append("")
+    lines.append("Where the SCA stops: " + (", ".join(
+        f"K = M = {k}: N = {v} did not finish within {data['sca_limit']:.0f} s"
+        for k, v in stopped.items()) if stopped else "it finished every size run.")
+                 + " The gap is (E_SCA - E_joint) / E_joint.")
+    costs = [(r, r["sca"]["cost_per_solve"]) for r in rows
+             if r.get("sca") and r["sca"].get("cost_per_solve")]
+    if costs:
+        lines.append("")
+        lines.append("The SCA's cost per conic solve (median over the later solves of a run; "
+                     "the first solve of each sub-problem includes cvxpy's canonicalisation, "
+                     "every later one only the DPP parameter update):")
+        lines.append("")
+        lines.append("| K = M | N | loop | solves | first solve (of which compile) | later "
+                     "solve | of which parameter update | of which Clarabel |")
+        lines.append("|---|---|---|---|---|---|---|---|")
+        for r, cost in costs:
+            for loop, c in sorted(cost.items()):
+                lines.append(f"| {r['K']} | {r['N']} | {loop[-1]} | {c['solves']} | "
+                             f"{_fmt(c['first_wall'])} ({_fmt(c['first_compile'])}) | "
+                             f"{_fmt(c['later_wall'])} | {_fmt(c['later_compile'])} | "
+                             f"{_fmt(c['later_solver'])} |")
+    if plot:
+        from casadi_uav.plotting import plot_joint_vs_sca
+
+        paths = plot_joint_vs_sca(rows, os.path.join(folder, "performance_joint_vs_sca"))
+        lines.append("")
+        lines.append(f"![joint vs SCA]({os.path.basename(paths[0])})")
+    lines.append("")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("json", help="pytest-benchmark JSON file")
@@ -219,6 +361,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quality", default=DEFAULT_QUALITY,
                         help="JSON written by benchmarks/quality.py --out (summary is added; "
                              f"default {DEFAULT_QUALITY} if it exists, '' for none)")
+    parser.add_argument("--scale", default=DEFAULT_SCALE,
+                        help="JSON written by benchmarks/scale.py --out (default "
+                             f"{DEFAULT_SCALE} if it exists, '' for none)")
+    parser.add_argument("--joint-vs-sca", default=DEFAULT_JOINT_VS_SCA,
+                        help="JSON written by benchmarks/joint_vs_sca.py --out (default "
+                             f"{DEFAULT_JOINT_VS_SCA} if it exists, '' for none)")
     parser.add_argument("--append", default=DEFAULT_NOTES,
                         help="markdown file whose text (profile, notes) is appended "
                              f"(default {DEFAULT_NOTES} if it exists, '' for none)")
@@ -232,6 +380,15 @@ def main(argv: list[str] | None = None) -> int:
         folder = os.path.dirname(os.path.abspath(args.out))
         paths = plot_scaling(scaling, os.path.join(folder, "performance_scaling"))
         text += f"\n![time vs N]({os.path.basename(paths[0])})\n"
+    folder = os.path.dirname(os.path.abspath(args.out))
+    for given, default, render in (
+            (args.scale, DEFAULT_SCALE, scale_markdown),
+            (args.joint_vs_sca, DEFAULT_JOINT_VS_SCA,
+             lambda path: joint_vs_sca_markdown(path, folder, not args.no_plot))):
+        if given and os.path.exists(given):
+            text += "\n" + render(given)
+        elif given and given != default:
+            parser.error(f"file {given} not found")
     if args.quality and os.path.exists(args.quality):
         text += "\n" + quality_markdown(args.quality)
     elif args.quality and args.quality != DEFAULT_QUALITY:

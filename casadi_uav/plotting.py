@@ -46,6 +46,7 @@ __all__ = [
     "plot_slots",
     "plot_monte_carlo",
     "plot_pairwise",
+    "plot_joint_vs_sca",
     "plot_duplex_ratio",
     "plot_duplex_slots",
 ]
@@ -550,6 +551,51 @@ def plot_scaling(rows: Sequence[Mapping[str, float]], path: str | os.PathLike) -
     ax.set_title("Joint NLP, K = M = 4")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
+    return save_figure(fig, path)
+
+
+def plot_joint_vs_sca(rows: Sequence[Mapping[str, Any]], path: str | os.PathLike
+                      ) -> list[str]:
+    """Joint NLP vs SCA as N grows: whole-process wall time (left) and the SCA's energy gap
+    (right), one curve per array size K = M.
+
+    Parameters
+    ----------
+    rows : sequence of mappings
+        Rows of ``benchmarks/joint_vs_sca.py``: ``K``, ``N``, ``joint`` and ``sca`` (dicts
+        with ``wall`` in s, or None when not run), ``gap`` (relative, when both finished).
+    path : str or PathLike
+        Output path (PNG and PDF are written).
+
+    Returns
+    -------
+    list of str
+        Paths written (PNG first).
+    """
+    fig, (ax_t, ax_g) = _subplots(1, 2, figsize=(10.0, 4.0))
+    sizes = sorted({int(r["K"]) for r in rows})
+    for i, size in enumerate(sizes):
+        mine = sorted((r for r in rows if int(r["K"]) == size), key=lambda r: r["N"])
+        color = f"C{i}"
+        for key, style, label in (("joint", "-o", "joint NLP"), ("sca", "--s", "SCA (paper)")):
+            pts = [(r["N"], r[key]["wall"]) for r in mine
+                   if r.get(key) and not r[key].get("timed_out") and r[key].get("energy")]
+            if pts:
+                n, t = zip(*pts, strict=True)
+                ax_t.loglog(n, t, style, color=color, label=f"{label}, K = M = {size}")
+        gaps = [(r["N"], 100.0 * r["gap"]) for r in mine if r.get("gap") is not None]
+        if gaps:
+            n, g = zip(*gaps, strict=True)
+            ax_g.semilogx(n, g, "-o", color=color, label=f"K = M = {size}")
+    ax_t.set_xlabel("number of slots N")
+    ax_t.set_ylabel("wall time, whole process (s)")
+    ax_t.grid(True, which="both", alpha=0.3)
+    ax_t.legend(fontsize=8)
+    ax_g.axhline(0.0, color="k", lw=0.8)
+    ax_g.set_xlabel("number of slots N")
+    ax_g.set_ylabel("SCA energy above the joint NLP (%)")
+    ax_g.grid(True, which="both", alpha=0.3)
+    ax_g.legend(fontsize=8)
     return save_figure(fig, path)
 
 

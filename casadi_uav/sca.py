@@ -104,7 +104,8 @@ class _ScaRun:
         entry = {"outer": outer, "inner": inner, "loop": loop, "stage": stage,
                  "objective": result.objective, "energy": float("nan"),
                  "max_violation": float("nan"), "feasible": False,
-                 "wall_time": result.wall_time, "solver_status": result.status}
+                 "wall_time": result.wall_time, "compile_time": result.compile_time,
+                 "solver_time": result.solver_time, "solver_status": result.status}
         if point is not None:
             q, P, X = point
             report = evaluate(self.scenario, q, P, X)

@@ -259,6 +259,11 @@ class SubproblemResult:
         Wall time of the ``solve`` call, s.
     values : dict of str to ndarray
         Variable values (empty if not solved).
+    compile_time : float
+        Of ``wall_time``, cvxpy's compilation of the last attempt, s: the canonicalisation on
+        a problem's first solve, only the parameter update (DPP) on later ones. NaN if unknown.
+    solver_time : float
+        Of ``wall_time``, the conic solver's own time of the last attempt, s (NaN if unknown).
     """
 
     status: str
@@ -266,6 +271,8 @@ class SubproblemResult:
     objective: float
     wall_time: float
     values: dict
+    compile_time: float = float("nan")
+    solver_time: float = float("nan")
 
 
 def fallback_options(options: dict) -> list[dict]:
@@ -310,8 +317,15 @@ def _solve(problem: cp.Problem, options: dict, variables: dict, first: int = 0
         if any(not np.all(np.isfinite(v)) for v in values.values()):
             solved, status, values = False, "nan_solution", {}
     objective = float(problem.value) if solved else float("nan")
+    compile_time = getattr(problem, "compilation_time", None)
+    stats = problem.solver_stats if problem.status is not None else None
+    solver_time = getattr(stats, "solve_time", None) if stats is not None else None
     return SubproblemResult(status=status, solved=solved, objective=objective, wall_time=wall,
-                            values=values)
+                            values=values,
+                            compile_time=float("nan") if compile_time is None
+                            else float(compile_time),
+                            solver_time=float("nan") if solver_time is None
+                            else float(solver_time))
 
 
 class _BeamBlock:

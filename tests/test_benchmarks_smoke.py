@@ -1,9 +1,10 @@
 """Run every benchmark once at its smallest size, so the benchmark suite cannot rot.
 
 Timings are not asserted (quick mode: smallest sizes, 2 rounds; the JSON written is the one
-``make_performance_doc.py`` reads). The doc generator and the
-quality study (``benchmarks/quality.py --quick``) and the factor study
-(``benchmarks/factors.py --quick``) run on their smallest inputs too.
+``make_performance_doc.py`` reads). The doc generator, the quality study
+(``benchmarks/quality.py --quick``), the factor study (``benchmarks/factors.py --quick``), the
+scale study (``benchmarks/scale.py --quick``) and the joint-vs-SCA study
+(``benchmarks/joint_vs_sca.py --quick``) run on their smallest inputs too.
 """
 
 from __future__ import annotations
@@ -90,3 +91,36 @@ def test_factor_study_quick(tmp_path):
     # seeds 0 and 1 of the paper size: both factors reach the same optimum
     assert data["summary"][0]["triangular_higher"] == []
     assert data["summary"][0]["triangular_lower"] == []
+
+
+@pytest.mark.slow
+def test_scale_and_joint_vs_sca_studies_quick(tmp_path):
+    """benchmarks/scale.py and joint_vs_sca.py at their smallest sizes (whole CLI processes),
+    and the doc sections made from their JSON."""
+    scale = _quick_study("scale", tmp_path)
+    cases = {(r["K"], r["M"], r["N"]) for r in scale["rows"]}
+    assert cases == {(4, 4, 8), (4, 4, 16), (16, 16, 2)}
+    assert all(r["status"] == "success" and r["feasible"] for r in scale["rows"])
+    assert all(r["peak_rss_mb"] > 0 and r["wall"] > 0 for r in scale["rows"])
+    assert scale["summary"]["max_iterations"]["value"] == max(
+        r["iterations"] for r in scale["rows"] if r["K"] == 4)
+    vs = _quick_study("joint_vs_sca", tmp_path)
+    (row,) = vs["rows"]
+    assert row["joint"]["status"] == "success" and row["sca"]["feasible"]
+    # the joint NLP is never above the SCA at paper size (tests/test_sca.py measures the gap)
+    assert row["gap"] >= 0.0
+    cost = row["sca"]["cost_per_solve"]["loop1"]
+    assert cost["later_compile"] < cost["first_compile"]  # DPP: no re-canonicalisation
+    doc = tmp_path / "performance.md"
+    results = tmp_path / "empty.json"
+    results.write_text(json.dumps({"benchmarks": []}))
+    proc = _run([os.path.join("benchmarks", "make_performance_doc.py"), str(results),
+                 "--out", str(doc), "--append", "", "--quality", "",
+                 "--scale", str(tmp_path / "scale.json"),
+                 "--joint-vs-sca", str(tmp_path / "joint_vs_sca.json")], tmp_path)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    text = doc.read_text()
+    for heading in ("## Targets as the problem grows", "## Scaling in N, whole process",
+                    "## Joint vs SCA as the problem grows"):
+        assert heading in text
+    assert (tmp_path / "performance_joint_vs_sca.png").exists()

@@ -20,6 +20,7 @@ from casadi_uav.plotting import (
     plot_convergence,
     plot_energy_breakdown,
     plot_energy_vs_t,
+    plot_joint_vs_sca,
     plot_monte_carlo,
     plot_pairwise,
     plot_slots,
@@ -152,6 +153,21 @@ def test_monte_carlo_figures(tmp_path):
     draws = _draws()
     _check_written(plot_monte_carlo(draws, tmp_path / "mc"), tmp_path)
     _check_written(plot_pairwise(draws, "a", "b", tmp_path / "pair"), tmp_path)
+
+
+def test_joint_vs_sca_figure_skips_sizes_the_sca_did_not_finish(tmp_path):
+    rows = []
+    for size in (4, 8):
+        for n in (8, 16, 32):
+            joint = {"wall": 0.1 * n, "energy": 2.0}
+            sca = ({"wall": 1.0 * n, "energy": 2.2, "timed_out": False} if n < 32 or size == 4
+                   else {"wall": 600.0, "timed_out": True})
+            row = {"K": size, "N": n, "joint": joint, "sca": sca}
+            if not sca["timed_out"]:
+                row["gap"] = 0.1
+            rows.append(row)
+    rows.append({"K": 8, "N": 64, "joint": {"wall": 6.4, "energy": 2.0}, "sca": None})
+    _check_written(plot_joint_vs_sca(rows, tmp_path / "jvs"), tmp_path)
 
 
 def test_importing_the_package_leaves_the_matplotlib_backend_alone():

@@ -1,0 +1,107 @@
+"""Joint NLP vs the paper's SCA as the problem grows (issue 13): time, iterations, gap, memory.
+
+For K = M = 4 and 8 and N = 8 ... 128, both methods solve the same scenario (seed 0), each in
+its own ``casadi-uav solve`` process (``processes.run_solve``: whole-process wall time, the
+method's own solve time, and that process's peak memory)::
+
+    python benchmarks/joint_vs_sca.py --out results/joint_vs_sca           # about 30 minutes
+    python benchmarks/joint_vs_sca.py --quick --out results/joint_vs_sca   # N = 8, K = M = 4
+
+The SCA (variant "paper") runs up to the first size at which one solve does not finish within
+``SCA_LIMIT`` seconds; larger N of that array size are not attempted (``stopped_at`` in the
+JSON). Its cost per conic solve is split into cvxpy's compilation (the canonicalisation of
+the first solve of each sub-problem; afterwards only the DPP parameter update) and Clarabel's
+own time. ``make_performance_doc.py`` turns ``results/joint_vs_sca.json`` into the section
+"Joint vs SCA as the problem grows" of ``docs/performance.md`` and its figure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import sys
+
+from processes import run_solve
+
+#: Array sizes (K = M) and slot counts of the full run.
+ARRAYS = [4, 8]
+N_VALUES = [8, 16, 32, 64, 128]
+QUICK_ARRAYS = [4]
+QUICK_N_VALUES = [8]
+SEED = 0
+#: Longest SCA solve attempted, s (issue 13: "up to where one solve fits in 10 minutes").
+SCA_LIMIT = 600.0
+#: Limit of a joint solve, s.
+JOINT_LIMIT = 600.0
+
+
+def _sca_cost(history: list[dict] | None) -> dict:
+    """Median cost of one conic solve of the SCA, s: first solves of each loop vs later."""
+    if not history:
+        return {}
+    out = {}
+    for loop in (1, 2):
+        entries = [e for e in history if e.get("loop") == loop]
+        if len(entries) < 2:
+            continue
+        later = entries[1:]
+        out[f"loop{loop}"] = {
+            "solves": len(entries),
+            "first_wall": entries[0]["wall_time"],
+            "first_compile": entries[0]["compile_time"],
+            "later_wall": statistics.median(e["wall_time"] for e in later),
+            "later_compile": statistics.median(e["compile_time"] for e in later),
+            "later_solver": statistics.median(e["solver_time"] for e in later),
+        }
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", required=True, help="stem of the JSON written (.json added)")
+    parser.add_argument("--quick", action="store_true", help="K = M = 4, N = 8 only")
+    args = parser.parse_args(argv)
+    arrays = QUICK_ARRAYS if args.quick else ARRAYS
+    n_values = QUICK_N_VALUES if args.quick else N_VALUES
+    path = args.out if args.out.endswith(".json") else args.out + ".json"
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    rows, stopped = [], {}
+    for size in arrays:
+        for N in n_values:
+            joint = run_solve("joint", size, size, N, SEED, JOINT_LIMIT)
+            row = {"K": size, "M": size, "N": N, "seed": SEED, "joint": joint}
+            if size in stopped:
+                row["sca"] = None
+            else:
+                sca = run_solve("sca-paper", size, size, N, SEED, SCA_LIMIT)
+                sca["cost_per_solve"] = _sca_cost(sca.pop("history", None))
+                row["sca"] = sca
+                if sca["timed_out"]:
+                    stopped[size] = N
+                elif sca.get("energy") is not None and joint.get("energy") is not None:
+                    row["gap"] = (sca["energy"] - joint["energy"]) / joint["energy"]
+            rows.append(row)
+            sca = row["sca"] or {}
+            print(f"K=M={size} N={N:4d}: joint {joint['wall']:7.2f} s "
+                  f"{joint.get('iterations', '-')} it {joint['peak_rss_mb']:.0f} MiB | SCA "
+                  + ("not run" if not sca else
+                     "timed out" if sca["timed_out"] else
+                     f"{sca['wall']:7.2f} s {sca.get('iterations', '-')} solves "
+                     f"{sca['peak_rss_mb']:.0f} MiB gap {row.get('gap', float('nan')):+.4f}"),
+                  flush=True)
+    data = {"machine": {"platform": platform.platform(), "processor": platform.processor(),
+                        "cpus": os.cpu_count(), "python": sys.version.split()[0]},
+            "quick": args.quick, "sca_limit": SCA_LIMIT, "rows": rows,
+            "stopped_at": {str(k): v for k, v in stopped.items()}}
+    with open(path, "w", encoding="utf-8") as fh:
+        json.dump(data, fh, indent=1)
+    print(f"wrote {path}")
+    ok = all(r["joint"].get("status") == "success" for r in rows)
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
