@@ -9,9 +9,10 @@ from start to exit, with the peak memory of that process (``processes.run_solve`
 writes ``results/scale.json`` (every case, and the targets below with measured values and
 "met"/"not met"), which ``make_performance_doc.py`` turns into the tables of
 ``docs/performance.md`` ("Targets as the problem grows", "Scaling in N, whole process").
-Energies are compared with those of the commit before this work (``MAIN_ENERGIES``, J,
-measured with the same command on commit f3cbd50): a case is "worse" when its energy is more
-than ``ENERGY_SLACK`` (relative) above it.
+Energies are compared with those of the commit before this work (``MAIN_ENERGIES``, J:
+``solve_joint(Scenario.generate(seed, K=K, M=M, N=N))`` on commit f3cbd50, every case
+``success``): a case is "worse" when its energy is more than ``ENERGY_SLACK`` (relative)
+above it.
 """
 
 from __future__ import annotations
@@ -38,11 +39,30 @@ QUICK_LARGE_CASES = [(16, 16, 2, 7)]
 TIMEOUT = 900.0
 #: Relative slack of "no worse than main" (IPOPT's tolerance is 1e-9 relative to scale).
 ENERGY_SLACK = 1e-7
-#: Energies (J) of main (commit f3cbd50) on the same scenarios, (K, M, N, seed) -> E.
+#: Energies (J) of main (commit f3cbd50) on the same scenarios, (K, M, N, seed) -> E. Its
+#: IPOPT iterations at K = M = 4 were at most 150 up to N = 256, then up to 186 (N = 512)
+#: and 235 (N = 1024).
 MAIN_ENERGIES = {
-    (4, 4, 256, 0): 1.3448868224853057, (4, 4, 256, 1): 1.2981720475884628,
-    (4, 4, 256, 2): 1.246397456309838, (4, 4, 256, 3): 1.2147160754833037,
-    (4, 4, 256, 4): 1.1749159554439066, (4, 4, 1024, 0): 1.1815197837858464,
+    (4, 4, 8, 0): 2.105352879435457, (4, 4, 8, 1): 3.552811194132216,
+    (4, 4, 8, 2): 2.7890232251644904, (4, 4, 8, 3): 3.2852579923845058,
+    (4, 4, 8, 4): 2.144168664917376, (4, 4, 16, 0): 2.5203787041540413,
+    (4, 4, 16, 1): 2.9946102753322963, (4, 4, 16, 2): 2.6011023188338673,
+    (4, 4, 16, 3): 1.7199361980947934, (4, 4, 16, 4): 2.622458508914655,
+    (4, 4, 32, 0): 2.287399698922787, (4, 4, 32, 1): 2.1637316367402297,
+    (4, 4, 32, 2): 1.7893200993348555, (4, 4, 32, 3): 1.9745862625822141,
+    (4, 4, 32, 4): 1.7317576384722235, (4, 4, 64, 0): 1.7101585271211772,
+    (4, 4, 64, 1): 1.8002220615244897, (4, 4, 64, 2): 2.0039818714059985,
+    (4, 4, 64, 3): 1.6164238941484754, (4, 4, 64, 4): 1.3832662716577615,
+    (4, 4, 128, 0): 1.572813665743362, (4, 4, 128, 1): 1.4221638964254188,
+    (4, 4, 128, 2): 1.5496197656452309, (4, 4, 128, 3): 1.4245726053804262,
+    (4, 4, 128, 4): 1.2529103263299108, (4, 4, 256, 0): 1.3448868224853057,
+    (4, 4, 256, 1): 1.2981720475884628, (4, 4, 256, 2): 1.246397456309838,
+    (4, 4, 256, 3): 1.2147160754833037, (4, 4, 256, 4): 1.1749159554439066,
+    (4, 4, 512, 0): 1.2562639843817012, (4, 4, 512, 1): 1.030419273018657,
+    (4, 4, 512, 2): 1.1034347537475169, (4, 4, 512, 3): 0.9984881741949376,
+    (4, 4, 512, 4): 0.9329275915752167, (4, 4, 1024, 0): 1.1815197837858464,
+    (4, 4, 1024, 1): 1.1253015129747381, (4, 4, 1024, 2): 1.0284129682339522,
+    (4, 4, 1024, 3): 1.073980322351438, (4, 4, 1024, 4): 0.9786875610044443,
     (16, 16, 32, 7): 1.8412110063468359, (8, 8, 128, 7): 1.54192643916516,
 }
 
