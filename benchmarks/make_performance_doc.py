@@ -187,6 +187,20 @@ def build_markdown(data: dict) -> tuple[str, list[dict]]:
                          f"| {_fmt(row['median'])} | {_fmt(first) if first else ''} | "
                          f"{row.get('iterations', '')} | "
                          f"{target} |")
+    variants = [r for r in rows if r["kind"] == "variant"]
+    if variants:
+        lines.append("")
+        lines.append("## Variants (half duplex, logistic harvester; seed 0, t = 1 s)")
+        lines.append("")
+        lines.append("| method | harvester | N | median | rounds | IPOPT iterations | status | "
+                     "energy (J) |")
+        lines.append("|---|---|---|---|---|---|---|---|")
+        for row in sorted(variants, key=lambda r: (r.get("N"), r.get("method"),
+                                                   r.get("harvester"))):
+            lines.append(f"| {row.get('method')} | {row.get('harvester')} | {row.get('N')} | "
+                         f"{_fmt(row['median'])} | {row['rounds']} | "
+                         f"{row.get('iterations', '')} | {row.get('status')} | "
+                         f"{row.get('energy', float('nan')):.6g} |")
     lines.append("")
     lines.append("\"first build\" is the first build of that shape in the benchmark process "
                  "(no compiler is involved: the derivative callbacks are MX); the build median "

@@ -20,7 +20,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 #: Wall-time cap of each subprocess, s (a hang fails the test instead of blocking the run).
 SUBPROCESS_TIMEOUT = 900
 #: Benchmarks of the quick run (every benchmark at its smallest size).
-EXPECTED_BENCHMARKS = 8
+EXPECTED_BENCHMARKS = 11
 #: Seeds of ``quality.py --quick``.
 QUICK_QUALITY_SEEDS = 3
 #: Seeds of ``factors.py --quick`` (N = 8).
@@ -52,7 +52,7 @@ def test_benchmarks_and_doc_at_smallest_size(tmp_path):
     data = json.loads(results.read_text())
     kinds = {b["extra_info"].get("kind") for b in data["benchmarks"]}
     assert {"build", "cold_solve", "warm_step", "solve_N", "solve_large", "sca",
-            "joint_e2e"} <= kinds
+            "joint_e2e", "variant"} <= kinds
     doc = tmp_path / "performance.md"
     notes = tmp_path / "notes.md"
     notes.write_text("## Hand-written notes\n")  # replaces the default profile notes
@@ -60,7 +60,7 @@ def test_benchmarks_and_doc_at_smallest_size(tmp_path):
                  "--out", str(doc), "--append", str(notes), "--quality", ""], tmp_path)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     text = doc.read_text()
-    for heading in ("## Paper size", "## Scaling in N", "## Larger arrays",
+    for heading in ("## Paper size", "## Scaling in N", "## Larger arrays", "## Variants",
                     "### Where the time goes", "## Hand-written notes"):
         assert heading in text
     assert (tmp_path / "performance_scaling.png").exists()
