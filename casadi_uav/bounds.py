@@ -31,19 +31,8 @@ from .channel import channel_coefficients
 from .model import FEASIBILITY_TOL, harvest_function
 from .scenario import SCALAR_RANGES, Scenario
 
-__all__ = [
-    "Diagnosis",
-    "certified_diagnosis",
-    "certified_infeasible",
-    "certified_bits_upper",
-    "certified_short_devices",
-    "certified_lower_bound",
-    "water_filling_bits",
-    "path_gain_upper",
-    "trajectory_possible",
-    "diagnosis_message",
-    "ROUNDOFF_MARGIN",
-]
+__all__ = ["Diagnosis", "certified_diagnosis", "certified_infeasible", "certified_bits_upper",
+           "certified_short_devices", "certified_lower_bound", "trajectory_possible"]
 
 #: Relative margin added to the certified bound for floating-point round-off (dimensionless).
 ROUNDOFF_MARGIN = 1e-9

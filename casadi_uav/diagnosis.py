@@ -53,19 +53,7 @@ from .options import JointOptions
 from .scenario import SCALAR_RANGES, Scenario, accepted_range
 from .solution import Solution
 
-__all__ = [
-    "Diagnosis",
-    "diagnose",
-    "achievable_fraction",
-    "min_feasible_value",
-    "explain_failure",
-    "MIN_SOLVE_SECONDS",
-    "DEFAULT_BUDGET_SOLVES",
-    "DEFAULT_SEARCH_SOLVES",
-    "MAX_DOUBLINGS",
-    "MAX_SEARCH_FACTOR",
-    "DIAGNOSIS_IPOPT_OPTIONS",
-]
+__all__ = ["Diagnosis", "diagnose", "achievable_fraction", "min_feasible_value", "explain_failure"]
 
 #: Default cap on solver calls of the max-min fraction bisection (:func:`achievable_fraction`).
 DEFAULT_BUDGET_SOLVES = 8

@@ -56,31 +56,11 @@ from .model import FEASIBILITY_TOL
 from .scenario import EXTRA_KEYS, Scenario
 from .solution import Solution
 
-__all__ = [
-    "atomic_write_bytes",
-    "atomic_write_text",
-    "check_output_folder",
-    "check_output_file",
-    "OutputPathError",
-    "deferred_interrupt",
-    "write_json",
-    "read_json",
-    "json_ready",
-    "scenario_to_dict",
-    "scenario_from_dict",
-    "save_scenario",
-    "load_scenario",
-    "solution_to_dict",
-    "solution_from_dict",
-    "save_solution",
-    "load_solution",
-    "load_or_generate",
-    "complex_to_json",
-    "complex_from_json",
-    "ScenarioFileError",
-    "write_csv",
-    "read_csv",
-]
+__all__ = ["save_scenario", "load_scenario", "save_solution", "load_solution", "scenario_to_dict",
+           "scenario_from_dict", "solution_to_dict", "solution_from_dict", "write_json",
+           "read_json", "write_csv", "read_csv", "check_output_folder", "check_output_file",
+           "OutputPathError", "ScenarioFileError", "deferred_interrupt", "atomic_write_text",
+           "json_ready", "load_or_generate"]
 
 SCALAR_FIELDS = ("K", "M", "N", "T", "B", "L", "v_max", "p_max", "kappa", "beta", "eta", "tau",
                  "sigma2", "t_move")

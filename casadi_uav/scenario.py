@@ -22,9 +22,7 @@ from typing import Any
 import numpy as np
 
 __all__ = ["Scenario", "Harvester", "rician", "PAPER_DEFAULTS", "HARVESTER_MODELS",
-           "BOSHKOVSKA_LOGISTIC", "SCALAR_RANGES", "SIZE_LIMITS", "COORDINATE_LIMIT",
-           "CHANNEL_LIMIT", "MIN_CHANNEL_SINGULAR_VALUE", "R_MAX", "EXTRA_KEYS",
-           "accepted_range"]
+           "BOSHKOVSKA_LOGISTIC", "SCALAR_RANGES", "accepted_range"]
 
 #: Section V parameters (scalars only); arrays are drawn by :meth:`Scenario.generate`.
 PAPER_DEFAULTS: dict[str, Any] = {

@@ -24,9 +24,7 @@ import numpy as np
 
 from ..options import FACTORS
 
-__all__ = ["FACTORS", "FULL_FACTOR_MAX_SLOTS", "RANK_REL_TOL", "default_factor",
-           "factor_positions", "factor_columns", "factor_of", "covariance", "factor_matrix",
-           "numerical_rank"]
+__all__ = ["FACTORS", "default_factor", "covariance", "factor_of", "numerical_rank"]
 
 #: Largest N whose default factor of X[n] is "full" (docs/performance.md, "Factor of X").
 FULL_FACTOR_MAX_SLOTS = 16

@@ -38,9 +38,7 @@ from .formulation import FullDuplex
 from .half_duplex import HalfDuplex
 from .structure import Layout, slot_functions, symbolic_nlp
 
-__all__ = ["JointNLP", "get_solver", "build_count", "casadi_expressions",
-           "DEFAULT_IPOPT_OPTIONS", "WARM_START_OPTIONS", "LARGE_NLP_IPOPT_OPTIONS",
-           "LARGE_NLP_VARIABLES", "SOLVE_LOCK", "FORMULATIONS", "INTERRUPT_CHECK_STEP"]
+__all__ = ["JointNLP", "get_solver", "casadi_expressions", "DEFAULT_IPOPT_OPTIONS", "FORMULATIONS"]
 
 #: IPOPT options of every solver (tight: results must pass the evaluator at 1e-6; the
 #: measurements behind each choice are in docs/performance.md, "IPOPT options").
