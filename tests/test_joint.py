@@ -128,6 +128,10 @@ def test_default_factor_follows_problem_size():
     assert small.factor == "full" and small.formulation.n_s == 2 * 4 * 4
     large = joint.JointNLP(4, 4, factors.FULL_FACTOR_MAX_SLOTS + 1)
     assert large.factor == "triangular" and large.formulation.n_s == 4 * 4
+    wide = joint.JointNLP(3, factors.RANK1_MIN_M, 8)
+    assert wide.factor == "rank1" and wide.formulation.n_s == 2 * factors.RANK1_MIN_M - 1
+    # the half-duplex formulation has no rank-1 certificate: it keeps the factor by N
+    assert joint.JointNLP(3, factors.RANK1_MIN_M, 8, formulation="half-duplex").factor == "full"
     with pytest.raises(ValueError, match="unknown factor"):
         joint.JointNLP(4, 4, 3, factor="cholesky")
     with pytest.raises(ValueError, match="unknown factor"):
@@ -490,3 +494,55 @@ def test_large_arrays_use_structured_forms():
 
     assert joint.JointNLP(2, STRUCTURED_MIN_M - 1, 3).formulation.forms.name == "embedded"
     assert joint.JointNLP(2, STRUCTURED_MIN_M, 3).formulation.forms.name == "structured"
+
+
+# ------------------------------------------------------------------ rank-1 certificate
+#: Stationarity residual |Z[n] v[n]| / c0 at a converged rank-1 point (round-off of the KKT
+#: solve; measured <= 1e-13).
+ABS_TOL_STATIONARITY = 1e-8
+
+
+@pytest.mark.parametrize("seed", [0, 2])
+def test_rank1_certificate_is_the_x_gradient_of_the_lagrangian(seed):
+    """At a converged rank-1 point, Z[n] v[n] = 0 (stationarity in v) holds only if Z is the
+    X-gradient of the Lagrangian, so it checks the formula; Z >= 0 then certifies the point."""
+    from casadi_uav.channel import channel_coefficients
+
+    scenario = Scenario.generate(seed, K=3, M=8, N=6)
+    sol = joint.solve_joint(scenario)
+    assert sol.status == "success" and sol.feasible
+    nlp = joint.get_solver(3, 8, 6)
+    assert nlp.factor == "rank1" and "factor_fallback" not in sol.info
+    assert sol.info["rank1_certificate"] >= -joint_starts.RANK1_CERTIFICATE_TOL
+    lam = np.asarray(sol.info["nlp_lam_g"])
+    gs = nlp.layout.g_slices
+    K, M, N = scenario.shape
+    mu_y = lam[gs["interference"]].reshape(K, N, order="F")
+    mu_w = lam[gs["harvest"]].reshape(K, N, order="F")
+    c0 = scenario.slot_time * (1 + scenario.kappa) * (
+        1.0 + lam[gs["p_max"]] / (scenario.slot_time * scenario.p_max))
+    coef = channel_coefficients(scenario)
+    Z = (c0[:, None, None] * np.eye(M)
+         - np.einsum("kn,nkij->nij", mu_y, coef.interference / coef.noise[:, :, None, None])
+         - np.einsum("kn,nkij->nij", mu_w, coef.harvest))
+    w, V = np.linalg.eigh(sol.X)
+    v = V[:, :, -1] * np.sqrt(np.maximum(w[:, -1], 0.0))[:, None]
+    assert np.max(np.linalg.norm(np.einsum("nij,nj->ni", Z, v), axis=1) / c0) \
+        <= ABS_TOL_STATIONARITY
+    np.testing.assert_allclose(np.linalg.eigvalsh(Z)[:, 0] / c0,
+                               nlp.formulation.rank1_certificate(scenario, lam, gs),
+                               rtol=1e-9, atol=1e-12)
+    # a perturbed multiplier vector breaks stationarity: the check above can fail
+    bad = lam.copy()
+    bad[gs["harvest"]] *= 1.5
+    assert np.min(nlp.formulation.rank1_certificate(scenario, bad, gs)) < -1e-3
+
+
+def test_failed_rank1_certificate_continues_with_the_triangular_factor(monkeypatch):
+    scenario = Scenario.generate(1, K=3, M=8, N=6)
+    rank1 = joint.solve_joint(scenario)
+    monkeypatch.setattr(joint_starts, "RANK1_CERTIFICATE_TOL", -1.0)  # nothing certifies
+    sol = joint.solve_joint(scenario)
+    assert sol.info["rank1_certificate"] == pytest.approx(rank1.info["rank1_certificate"])
+    assert sol.iterations > rank1.iterations  # the triangular solve ran too
+    assert sol.status == "success" and sol.energy <= rank1.energy * (1 + REL_TOL_OPTIMUM)

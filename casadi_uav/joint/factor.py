@@ -28,23 +28,35 @@ __all__ = ["FACTORS", "default_factor", "covariance", "factor_of", "numerical_ra
 
 #: Largest N whose default factor of X[n] is "full" (docs/performance.md, "Factor of X").
 FULL_FACTOR_MAX_SLOTS = 16
+#: Smallest M whose default factor is "rank1" in a formulation that certifies rank-1 results
+#: (docs/formulation.md, section 2.2; docs/performance.md, "Factor of X").
+RANK1_MIN_M = 8
 #: Eigenvalues of X[n] above RANK_REL_TOL * max(1, largest) count towards its rank.
 RANK_REL_TOL = 1e-6
 
 
-def default_factor(N: int) -> str:
-    """Default parametrisation of X[n] for N slots: "full" up to FULL_FACTOR_MAX_SLOTS.
+def default_factor(N: int, M: int = 1, certifies_rank1: bool = False) -> str:
+    """Default parametrisation of X[n]: "rank1" for M >= RANK1_MIN_M where the formulation
+    can certify a rank-1 result, else "full" up to FULL_FACTOR_MAX_SLOTS slots, "triangular"
+    beyond.
 
     Parameters
     ----------
     N : int
         Number of slots.
+    M : int
+        Number of antennas.
+    certifies_rank1 : bool
+        Whether the formulation checks the optimality of a rank-1 result in X
+        (``FullDuplex.rank1_certificate``).
 
     Returns
     -------
     str
-        ``"full"`` or ``"triangular"``.
+        ``"rank1"``, ``"full"`` or ``"triangular"``.
     """
+    if certifies_rank1 and M >= RANK1_MIN_M:
+        return "rank1"
     return "full" if N <= FULL_FACTOR_MAX_SLOTS else "triangular"
 
 

@@ -162,7 +162,8 @@ class FullDuplex:
                  harvester: str = "linear") -> None:
         self.K, self.M, self.N, self.fixed = int(K), int(M), int(N), bool(fixed)
         self.harvester = str(harvester)
-        self.factor = default_factor(self.N) if factor is None else str(factor)
+        self.factor = (default_factor(self.N, self.M, certifies_rank1=True) if factor is None
+                       else str(factor))
         self.n_s = int(factor_positions(self.M, self.factor).size)
         K = self.K
         #: The quadratic forms [D_k / c_k (9), then G_k (11)] (:mod:`casadi_uav.joint.forms`).
@@ -272,6 +273,44 @@ class FullDuplex:
         full duplex)."""
         return {"P": np.maximum(blocks["P"].T, 0.0),
                 "X": covariance(blocks["S"], self.M, self.factor)}
+
+    def rank1_certificate(self, scenario: Scenario, lam_g: np.ndarray,
+                          g_slices: dict[str, slice]) -> np.ndarray:
+        """Optimality in X of a rank-1 KKT point (docs/formulation.md, section 2.2).
+
+        With X[n] = v v^H, a KKT point of the NLP is also one of the problem in X >= 0 if
+        and only if, in every slot, the Lagrangian's gradient in X,
+        Z[n] = c0[n] I - sum_k (mu_y,k D_k / c_k + mu_w,k G_k) with
+        c0[n] = dt (1 + kappa) + lambda_pmax[n] (1 + kappa) / P_max, is positive semidefinite
+        (Z[n] v[n] = 0 holds at any KKT point: stationarity in v). mu are the multipliers of
+        the lifting rows, lambda_pmax that of (14d).
+
+        Parameters
+        ----------
+        scenario : Scenario
+        lam_g : ndarray, shape (ng,)
+            Constraint multipliers of the solve (CasADi's sign: L = f + lam_g^T g).
+        g_slices : dict of str to slice
+            The rows of each output (:class:`~casadi_uav.joint.structure.Layout`).
+
+        Returns
+        -------
+        ndarray, shape (N,)
+            Smallest eigenvalue of Z[n] relative to c0[n]: >= 0 (up to round-off) certifies
+            the slot.
+        """
+        K, M, N = self.K, self.M, self.N
+        lam_g = np.asarray(lam_g, float)
+        mu_y = lam_g[g_slices["interference"]].reshape(K, N, order="F")
+        mu_w = lam_g[g_slices["harvest"]].reshape(K, N, order="F")
+        lam_p = lam_g[g_slices["p_max"]]
+        coef = channel_coefficients(scenario)
+        c0 = scenario.slot_time * (1.0 + scenario.kappa) + lam_p * (1.0 + scenario.kappa) \
+            / scenario.p_max
+        D = coef.interference / coef.noise[:, :, None, None]
+        Z = (c0[:, None, None] * np.eye(M) - np.einsum("kn,nkij->nij", mu_y, D)
+             - np.einsum("kn,nkij->nij", mu_w, coef.harvest))
+        return np.linalg.eigvalsh(Z)[:, 0] / c0
 
     def default_decision(self) -> dict[str, np.ndarray]:
         """The default start's P and X: X[n] = (START_TRACE_X / M) I, P = START_POWER."""

@@ -339,6 +339,13 @@ class JointNLP:
         X = decision["X"]
         gs = self.layout.g_slices
         extra = dict(info or {})
+        converged = bool(stats.get("success", False)) and finite
+        form = self.formulation
+        if form.factor == "rank1" and hasattr(form, "rank1_certificate"):
+            # smallest relative eigenvalue of the X-gradient of the Lagrangian over the
+            # slots (None when not converged): >= -RANK1_CERTIFICATE_TOL certifies the point
+            extra["rank1_certificate"] = (float(np.min(form.rank1_certificate(
+                scenario, lam_g, gs))) if converged else None)
         extra.update(
             nlp_x=x.tolist(), nlp_lam_x=lam_x.tolist(), nlp_lam_g=lam_g.tolist(),
             fixed_trajectory=self.fixed_trajectory, warm_started=warm,
@@ -350,7 +357,7 @@ class JointNLP:
         )
         return Solution(scenario=scenario, method=method, q=decision["q"], P=decision["P"],
                         X=X, alpha=decision.get("alpha"),
-                        converged=bool(stats.get("success", False)) and finite,
+                        converged=converged,
                         solver_status=return_status,
                         iterations=int(stats.get("iter_count", 0)),
                         build_time=self.warm_build_time if warm else self.build_time,

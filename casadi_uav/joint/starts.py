@@ -31,7 +31,7 @@ from .solver import DEFAULT_IPOPT_OPTIONS, JointNLP, get_solver
 from .structure import Layout
 
 __all__ = ["solve_joint", "solve_joint_hd", "solve_fixed_trajectory", "solve_benchmark",
-           "marginal_bit_cost", "BENCHMARKS", "START_JITTER"]
+           "marginal_bit_cost", "BENCHMARKS"]
 
 #: Trace of X[n] given to slots with X[n] = 0 when a joint solve starts from a fixed-trajectory
 #: optimum, W.
@@ -40,6 +40,12 @@ START_JITTER = 1e-4
 _WARM_JITTER = 1e-6
 #: Benchmark trajectories of Section V.
 BENCHMARKS = ("benchmark1", "benchmark2")
+#: A rank-1 result is certified when the smallest eigenvalue of every slot's X-gradient of
+#: the Lagrangian is >= -RANK1_CERTIFICATE_TOL relative (FullDuplex.rank1_certificate);
+#: otherwise the triangular factor continues from it (docs/formulation.md, section 2.2).
+#: Converged rank-1 points measured between -1.1e-6 and 0 (round-off of the multipliers) on
+#: (K, M, N) = (3, 8, 6) seeds 0-5, (8, 8, 32) seeds 0-9 and (16, 16, 32) seed 7.
+RANK1_CERTIFICATE_TOL = 1e-5
 
 
 def _options(options: JointOptions | dict | None, overrides: dict) -> JointOptions:
@@ -133,6 +139,24 @@ def _combined(best: Solution, parts: list[Solution], **info: Any) -> Solution:
                         info={**best.info, **info})
 
 
+def _certified(sol: Solution, scenario: Scenario, options: JointOptions, formulation: str,
+               method: str, q_fixed: np.ndarray | None = None) -> Solution:
+    """``sol``, or, when it is a rank-1 result whose certificate fails, the better of it and a
+    solve with the triangular factor started from it (iterations and times add up)."""
+    certificate = sol.info.get("rank1_certificate")
+    if certificate is None or certificate >= -RANK1_CERTIFICATE_TOL:
+        return sol
+    fixed = q_fixed is not None
+    nlp = get_solver(scenario.K, scenario.M, scenario.N, fixed,
+                     ipopt_options=options.ipopt_options, factor="triangular",
+                     formulation=formulation, harvester=scenario.harvester.model)
+    x0 = nlp.encode(scenario, sol.q, sol.P, sol.X, jitter=START_JITTER, alpha=sol.alpha)
+    full = nlp.run(scenario, x0, q_fixed=q_fixed, method=method,
+                   info={**{k: v for k, v in sol.info.items() if not k.startswith("nlp_")},
+                         "factor_fallback": "triangular"})
+    return _combined(_better(sol, full), [sol, full], rank1_certificate=certificate)
+
+
 def _fixed_stage_pipeline(scenario: Scenario, q0: np.ndarray, options: JointOptions,
                           start_name: str, formulation: str = FullDuplex.name,
                           method: str = "joint") -> Solution:
@@ -152,7 +176,8 @@ def _fixed_stage_pipeline(scenario: Scenario, q0: np.ndarray, options: JointOpti
         x0 = nlp.encode(scenario, q0, fixed.P, fixed.X, jitter=START_JITTER, alpha=fixed.alpha)
     else:
         x0 = nlp.default_x0(scenario, q0)
-    sol = nlp.run(scenario, x0, info=info, method=method)
+    sol = _certified(nlp.run(scenario, x0, info=info, method=method), scenario, options,
+                     formulation, method)
     return _combined(sol, [sol, fixed])
 
 
@@ -175,6 +200,7 @@ def _pipeline(scenario: Scenario, q0: np.ndarray, options: JointOptions,
             options, ipopt_options={**options.ipopt_options, "max_iter": cap}), formulation)
     sol = nlp.run(scenario, nlp.default_x0(scenario, q0), method=method,
                   info={"start": start_name, "start_strategy": "direct"})
+    sol = _certified(sol, scenario, options, formulation, method)
     if sol.status == "success":
         return sol
     fallback = _fixed_stage_pipeline(scenario, q0, options, start_name, formulation, method)
@@ -201,8 +227,9 @@ def _solve(scenario: Scenario, options: JointOptions, warm_start: Solution | Non
     nlp = _nlp(scenario, False, options, formulation)
     if warm_start is not None:
         x0, lam_x0, lam_g0 = _warm_vectors(nlp, scenario, warm_start, None)
-        warm = nlp.run(scenario, x0, lam_x0=lam_x0, lam_g0=lam_g0, method=method,
-                       info={"start": "warm_start"})
+        warm = _certified(nlp.run(scenario, x0, lam_x0=lam_x0, lam_g0=lam_g0, method=method,
+                                  info={"start": "warm_start"}),
+                          scenario, options, formulation, method)
         if warm.status == "success":
             return warm
         # A failed warm start (e.g. a far neighbour in a sweep) must not lose the point: fall
@@ -323,10 +350,12 @@ def solve_fixed_trajectory(scenario: Scenario, q: np.ndarray,
     nlp = _nlp(scenario, True, options, formulation)
     if warm_start is not None:
         x0, lam_x0, lam_g0 = _warm_vectors(nlp, scenario, warm_start, q)
-        return nlp.run(scenario, x0, q_fixed=q, lam_x0=lam_x0, lam_g0=lam_g0, method=method,
-                       info={"start": "warm_start"})
-    return nlp.run(scenario, nlp.default_x0(scenario, q), q_fixed=q, method=method,
-                   info={"start": "default"})
+        sol = nlp.run(scenario, x0, q_fixed=q, lam_x0=lam_x0, lam_g0=lam_g0, method=method,
+                      info={"start": "warm_start"})
+    else:
+        sol = nlp.run(scenario, nlp.default_x0(scenario, q), q_fixed=q, method=method,
+                      info={"start": "default"})
+    return _certified(sol, scenario, options, formulation, method, q_fixed=q)
 
 
 def solve_benchmark(scenario: Scenario, name: str, options: JointOptions | dict | None = None,
