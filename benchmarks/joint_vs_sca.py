@@ -1,18 +1,21 @@
 """Joint NLP vs the paper's SCA as the problem grows (issue 13): time, iterations, gap, memory.
 
-For K = M = 4 and 8 and N = 8 ... 128, both methods solve the same scenario (seed 0), each in
-its own ``casadi-uav solve`` process (``processes.run_solve``: whole-process wall time, the
-method's own solve time, and that process's peak memory)::
+For K = M = 4 and 8 and N = 8 ... 128 (and on while the SCA finishes), both methods solve the
+same scenario (seed 0), each in its own ``casadi-uav solve`` process
+(``processes.run_solve``: whole-process wall time, the method's own solve time, and that
+process's peak memory)::
 
-    python benchmarks/joint_vs_sca.py --out results/joint_vs_sca           # about 30 minutes
+    python benchmarks/joint_vs_sca.py --out results/joint_vs_sca           # about an hour
     python benchmarks/joint_vs_sca.py --quick --out results/joint_vs_sca   # N = 8, K = M = 4
 
 The SCA (variant "paper") runs up to the first size at which one solve does not finish within
-``SCA_LIMIT`` seconds; larger N of that array size are not attempted (``stopped_at`` in the
-JSON). Its cost per conic solve is split into cvxpy's compilation (the canonicalisation of
-the first solve of each sub-problem; afterwards only the DPP parameter update) and Clarabel's
-own time. ``make_performance_doc.py`` turns ``results/joint_vs_sca.json`` into the section
-"Joint vs SCA as the problem grows" of ``docs/performance.md`` and its figure.
+``SCA_LIMIT`` seconds or needs more than ``SCA_MEMORY_MB`` of memory; larger N of that array
+size are not attempted (``stopped_at`` and ``stop_reason`` in the JSON), and beyond N = 128
+neither method is run once the SCA has stopped. Its cost per conic solve is split into
+cvxpy's compilation (the canonicalisation of the first solve of each sub-problem; afterwards
+only the DPP parameter update) and Clarabel's own time. ``make_performance_doc.py`` turns
+``results/joint_vs_sca.json`` into the section "Joint vs SCA as the problem grows" of
+``docs/performance.md`` and its figure.
 """
 
 from __future__ import annotations
@@ -26,14 +29,20 @@ import sys
 
 from processes import run_solve
 
-#: Array sizes (K = M) and slot counts of the full run.
+#: Array sizes (K = M) and slot counts of the full run; beyond 128 the SCA goes on while it
+#: finishes (up to 1024 slots, the joint NLP alongside).
 ARRAYS = [4, 8]
-N_VALUES = [8, 16, 32, 64, 128]
+N_VALUES = [8, 16, 32, 64, 128, 256, 512, 1024]
+#: Sizes of the table (every one is run for both methods).
+TABLE_MAX_N = 128
 QUICK_ARRAYS = [4]
 QUICK_N_VALUES = [8]
 SEED = 0
 #: Longest SCA solve attempted, s (issue 13: "up to where one solve fits in 10 minutes").
 SCA_LIMIT = 600.0
+#: Address space given to one SCA process, MiB (the machine has 24 GiB; the SCA's memory
+#: grows fastest: 4.6 GiB at K = M = 8, N = 128).
+SCA_MEMORY_MB = 16 * 1024.0
 #: Limit of a joint solve, s.
 JOINT_LIMIT = 600.0
 
@@ -68,19 +77,24 @@ def main(argv: list[str] | None = None) -> int:
     n_values = QUICK_N_VALUES if args.quick else N_VALUES
     path = args.out if args.out.endswith(".json") else args.out + ".json"
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    rows, stopped = [], {}
+    rows, stopped, reasons = [], {}, {}
     for size in arrays:
         for N in n_values:
+            if size in stopped and N > TABLE_MAX_N:
+                break
             joint = run_solve("joint", size, size, N, SEED, JOINT_LIMIT)
             row = {"K": size, "M": size, "N": N, "seed": SEED, "joint": joint}
             if size in stopped:
                 row["sca"] = None
             else:
-                sca = run_solve("sca-paper", size, size, N, SEED, SCA_LIMIT)
+                sca = run_solve("sca-paper", size, size, N, SEED, SCA_LIMIT,
+                                memory_limit_mb=SCA_MEMORY_MB)
                 sca["cost_per_solve"] = _sca_cost(sca.pop("history", None))
                 row["sca"] = sca
-                if sca["timed_out"]:
+                if sca["timed_out"] or sca["out_of_memory"] or sca.get("energy") is None:
                     stopped[size] = N
+                    reasons[size] = ("time" if sca["timed_out"] else
+                                     "memory" if sca["out_of_memory"] else "failed")
                 elif sca.get("energy") is not None and joint.get("energy") is not None:
                     row["gap"] = (sca["energy"] - joint["energy"]) / joint["energy"]
             rows.append(row)
@@ -89,13 +103,16 @@ def main(argv: list[str] | None = None) -> int:
                   f"{joint.get('iterations', '-')} it {joint['peak_rss_mb']:.0f} MiB | SCA "
                   + ("not run" if not sca else
                      "timed out" if sca["timed_out"] else
+                     "out of memory" if sca["out_of_memory"] else
                      f"{sca['wall']:7.2f} s {sca.get('iterations', '-')} solves "
                      f"{sca['peak_rss_mb']:.0f} MiB gap {row.get('gap', float('nan')):+.4f}"),
                   flush=True)
     data = {"machine": {"platform": platform.platform(), "processor": platform.processor(),
                         "cpus": os.cpu_count(), "python": sys.version.split()[0]},
             "quick": args.quick, "sca_limit": SCA_LIMIT, "rows": rows,
-            "stopped_at": {str(k): v for k, v in stopped.items()}}
+            "sca_memory_mb": SCA_MEMORY_MB,
+            "stopped_at": {str(k): v for k, v in stopped.items()},
+            "stop_reason": {str(k): v for k, v in reasons.items()}}
     with open(path, "w", encoding="utf-8") as fh:
         json.dump(data, fh, indent=1)
     print(f"wrote {path}")

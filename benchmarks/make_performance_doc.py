@@ -315,7 +315,8 @@ def joint_vs_sca_markdown(path: str, folder: str, plot: bool) -> str:
                  f"{', quick mode' if data.get('quick') else ''}). Wall time is the whole "
                  "process; \"solve\" is the method's own time. The SCA is the paper variant; "
                  f"it runs up to the first size where one solve takes longer than "
-                 f"{data['sca_limit']:.0f} s.")
+                 f"{data['sca_limit']:.0f} s or needs more than "
+                 f"{data.get('sca_memory_mb', 0) / 1024:.0f} GiB of memory.")
     lines.append("")
     lines.append("| K = M | N | joint wall | joint solve | joint iterations | joint memory | "
                  "SCA wall | SCA solve | SCA conic solves (outer) | SCA memory | SCA gap |")
@@ -326,6 +327,11 @@ def joint_vs_sca_markdown(path: str, folder: str, plot: bool) -> str:
             sca = "not run (larger than the stop size) | | | |"
         elif c.get("timed_out"):
             sca = f"> {data['sca_limit']:.0f} s (stopped) | | | {c['peak_rss_mb']:.0f} MiB |"
+        elif c.get("out_of_memory"):
+            sca = (f"out of memory (> {data.get('sca_memory_mb', 0) / 1024:.0f} GiB; stopped) "
+                   f"| | | {c['peak_rss_mb']:.0f} MiB |")
+        elif c.get("energy") is None:
+            sca = f"failed (exit {c.get('exit')}; stopped) | | | {c['peak_rss_mb']:.0f} MiB |"
         else:
             sca = (f"{_fmt(c['wall'])} | {_fmt(c.get('solve_time') or 0.0)} | "
                    f"{c.get('iterations', '-')} ({c.get('outer_iterations', '-')}) | "
@@ -336,10 +342,14 @@ def joint_vs_sca_markdown(path: str, folder: str, plot: bool) -> str:
                      f"{j['peak_rss_mb']:.0f} MiB | {sca} {gap} |")
     stopped = data.get("stopped_at", {})
     lines.append("")
-    lines.append("Where the SCA stops: " + (", ".join(
-        f"K = M = {k}: N = {v} did not finish within {data['sca_limit']:.0f} s"
-        for k, v in stopped.items()) if stopped else "it finished every size run.")
-                 + " The gap is (E_SCA - E_joint) / E_joint.")
+    why = {"time": f"did not finish within {data['sca_limit']:.0f} s",
+           "memory": f"needed more than {data.get('sca_memory_mb', 0) / 1024:.0f} GiB",
+           "failed": "failed"}
+    reasons = data.get("stop_reason", {})
+    lines.append("Where the SCA stops: " + ("; ".join(
+        f"K = M = {k}: N = {v} {why.get(reasons.get(k, 'time'), 'stopped')}"
+        for k, v in stopped.items()) if stopped else "it finished every size run")
+                 + ". The gap is (E_SCA - E_joint) / E_joint.")
     costs = [(r, r["sca"]["cost_per_solve"]) for r in rows
              if r.get("sca") and r["sca"].get("cost_per_solve")]
     if costs:

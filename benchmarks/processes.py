@@ -19,8 +19,22 @@ import time
 CHILD_ENV = {"OMP_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
 
 
+def _limit_memory(limit_mb: float | None):
+    """preexec_fn of the child: cap its address space (MemoryError beyond it)."""
+    if limit_mb is None:
+        return None
+
+    def apply() -> None:
+        import resource
+
+        limit = int(limit_mb * 1024 * 1024)
+        resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+
+    return apply
+
+
 def run_solve(method: str, K: int, M: int, N: int, seed: int, timeout: float,
-              extra: list[str] | None = None) -> dict:
+              extra: list[str] | None = None, memory_limit_mb: float | None = None) -> dict:
     """Solve one generated scenario with the CLI in a fresh process.
 
     Parameters
@@ -33,12 +47,15 @@ def run_solve(method: str, K: int, M: int, N: int, seed: int, timeout: float,
         Wall-time limit, s; the process is killed at the limit (``timed_out``).
     extra : list of str, optional
         Further CLI arguments.
+    memory_limit_mb : float, optional
+        Address-space limit of the process, MiB (``out_of_memory`` when it is hit).
 
     Returns
     -------
     dict
         ``wall`` (s, process start to exit), ``peak_rss_mb`` (MiB, that process), ``exit``
-        (exit status, None when killed), ``timed_out``, and from the solution file (when
+        (exit status, None when killed), ``timed_out``, ``out_of_memory`` (the process
+        reported a MemoryError or std::bad_alloc), and from the solution file (when
         written): ``energy`` (J), ``status``, ``feasible``, ``iterations``, ``build_time`` and
         ``solve_time`` (s), ``outer_iterations`` (SCA), ``history`` timings (SCA: per conic
         solve, ``wall_time``, ``compile_time``, ``solver_time``, s).
@@ -52,7 +69,8 @@ def run_solve(method: str, K: int, M: int, N: int, seed: int, timeout: float,
         start = time.perf_counter()
         err = open(os.path.join(tmp, "stderr.txt"), "w+b")  # a file: a pipe could fill up
         proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err, env=env,
-                                start_new_session=True)
+                                start_new_session=True,
+                                preexec_fn=_limit_memory(memory_limit_mb))
         timed_out = False
         deadline = start + timeout
         while True:
@@ -72,7 +90,8 @@ def run_solve(method: str, K: int, M: int, N: int, seed: int, timeout: float,
         err.close()
         row = {"method": method, "K": K, "M": M, "N": N, "seed": seed, "wall": wall,
                "peak_rss_mb": usage.ru_maxrss / 1024.0,
-               "exit": None if timed_out else proc.returncode, "timed_out": timed_out}
+               "exit": None if timed_out else proc.returncode, "timed_out": timed_out,
+               "out_of_memory": "MemoryError" in stderr or "std::bad_alloc" in stderr}
         if not timed_out and os.path.exists(out):
             with open(out, encoding="utf-8") as fh:
                 sol = json.load(fh)
