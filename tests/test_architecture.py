@@ -184,3 +184,26 @@ def test_the_cli_imports_neither_cvxpy_nor_matplotlib_until_needed():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout.strip()
     assert out == "[]"
+
+
+def test_cited_doc_sections_exist():
+    """Every 'docs/performance.md, "<heading>"' and 'docs/formulation.md, section <n>' cited
+    in the package names a heading that exists in the committed docs."""
+    import re
+
+    root = os.path.dirname(PACKAGE_DIR)
+    docs = {name: open(os.path.join(root, "docs", name), encoding="utf-8").read()
+            for name in ("performance.md", "formulation.md")}
+    headings = {name: [line.lstrip("#").strip() for line in text.splitlines()
+                       if line.startswith("#")] for name, text in docs.items()}
+    missing = []
+    for module, path in _modules().items():
+        text = " ".join(open(path, encoding="utf-8").read().replace("#:", " ").split())
+        for title in re.findall(r'docs/performance\.md`?, "([^"]+)"', text):
+            if title not in headings["performance.md"]:
+                missing.append(f"{module}: performance.md {title!r}")
+        for number in re.findall(r"docs/formulation\.md`?,? sections? (\d+(?:\.\d+)?)", text):
+            if not any(h.startswith(number + ".") or h.startswith(number + " ")
+                       for h in headings["formulation.md"]):
+                missing.append(f"{module}: formulation.md section {number}")
+    assert not missing, missing
