@@ -111,6 +111,12 @@ def test_scale_and_joint_vs_sca_studies_quick(tmp_path):
     assert row["gap"] >= 0.0
     cost = row["sca"]["cost_per_solve"]["loop1"]
     assert cost["later_compile"] < cost["first_compile"]  # DPP: no re-canonicalisation
+    # --resume keeps the size already in the file: nothing is solved again
+    proc = _run([os.path.join("benchmarks", "joint_vs_sca.py"), "--quick", "--resume",
+                 "--out", str(tmp_path / "joint_vs_sca")], tmp_path)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    assert "(resumed)" in proc.stdout
+    assert json.loads((tmp_path / "joint_vs_sca.json").read_text())["rows"] == vs["rows"]
     doc = tmp_path / "performance.md"
     results = tmp_path / "empty.json"
     results.write_text(json.dumps({"benchmarks": []}))
