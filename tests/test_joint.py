@@ -17,6 +17,7 @@ from casadi_uav import (
 from casadi_uav.joint import factor as factors
 from casadi_uav.joint import solver as joint_solver
 from casadi_uav.joint import starts as joint_starts
+from casadi_uav.joint.formulation import START_NOISE_POWER, start_power_scale
 from casadi_uav.trajectories import benchmark2, straight_line
 
 #: Relative agreement of the CasADi expressions with the NumPy evaluator.
@@ -546,3 +547,45 @@ def test_failed_rank1_certificate_continues_with_the_triangular_factor(monkeypat
     assert sol.info["rank1_certificate"] == pytest.approx(rank1.info["rank1_certificate"])
     assert sol.iterations > rank1.iterations  # the triangular solve ran too
     assert sol.status == "success" and sol.energy <= rank1.energy * (1 + REL_TOL_OPTIMUM)
+
+
+#: Noise powers below the default at which the default start is scaled (section 2.7).
+SMALL_NOISE_POWERS = (1e-6, 1e-8)
+
+
+def test_power_scaling_maps_solutions_between_noise_powers(paper, paper_joint):
+    """With the linear harvester, (sigma^2, P, X) -> c (sigma^2, P, X) keeps SINR (9) and the
+    bits, scales the energy balance (14b) by c, and only loosens (14c): the evaluator finds the
+    scaled optimum feasible with the same bits (the premise of ``start_power_scale``)."""
+    c = 1e-6
+    small = paper.replace(sigma2=c * paper.sigma2)
+    scaled = evaluate(small, paper_joint.q, c * paper_joint.P, c * paper_joint.X)
+    assert scaled.feasible
+    np.testing.assert_allclose(scaled.bits, paper_joint.report.bits, rtol=REL_TOL_EXPRESSIONS)
+    assert scaled.wpt_energy == pytest.approx(c * paper_joint.report.wpt_energy,
+                                              rel=REL_TOL_EXPRESSIONS)
+
+
+def test_default_start_scales_with_the_noise_power(paper):
+    assert start_power_scale(paper) == 1.0  # the paper's scenario: unchanged start
+    assert start_power_scale(paper.replace(sigma2=10 * START_NOISE_POWER)) == 1.0
+    assert start_power_scale(paper.replace(sigma2=1e-8)) == pytest.approx(1e-8 / 0.01)
+    logistic = paper.replace(sigma2=1e-8, harvester={"model": "logistic", "a": 150.0,
+                                                     "b": 0.014, "p_sat": 0.024})
+    assert start_power_scale(logistic) == 1.0
+
+
+def test_small_noise_power_reaches_the_scaled_optimum(paper, paper_joint):
+    """A smaller sigma^2 only enlarges the feasible set, and the scaled paper optimum is
+    feasible there (test above): the solve at sigma^2 = 1e-8 W must succeed and end no higher
+    than that image or than the optimum at 1e-6 W. An unscaled start ended at 0.328 J
+    ("feasible", iteration cap) on this seed."""
+    energies = {}
+    for sigma2 in SMALL_NOISE_POWERS:
+        sol = joint.solve_joint(paper.replace(sigma2=sigma2))
+        assert sol.status == "success", (sigma2, sol.solver_status)
+        energies[sigma2] = sol.energy
+    c = SMALL_NOISE_POWERS[-1] / paper.sigma2
+    image = paper_joint.report.propulsion_energy + c * paper_joint.report.wpt_energy
+    assert energies[1e-8] <= image * (1 + REL_TOL_OPTIMUM)
+    assert energies[1e-8] <= energies[1e-6] * (1 + REL_TOL_OPTIMUM)

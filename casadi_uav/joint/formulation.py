@@ -35,14 +35,19 @@ from .forms import choose_forms
 from .parameters import Parameter, ParameterTable, cached_coefficients
 from .structure import Block, Output, State
 
-__all__ = ["FullDuplex", "START_TRACE_X", "START_POWER", "Y_LOWER", "scenario_parameters",
-           "harvester_parameters", "harvested_power"]
+__all__ = ["FullDuplex", "START_TRACE_X", "START_POWER", "START_NOISE_POWER",
+           "start_power_scale", "Y_LOWER", "scenario_parameters", "harvester_parameters",
+           "harvested_power"]
 
 #: Trace of each X[n] in the default start, W (V = 0 is degenerate: start full rank;
 #: measured best of several values, docs/performance.md, "Default start").
 START_TRACE_X = 0.01
 #: Device power of the default start, W.
 START_POWER = 0.01
+#: Noise power for which START_TRACE_X and START_POWER were chosen, W (the scenario default).
+#: At a smaller sigma^2 the optimal powers are smaller in proportion, and the start scales with
+#: it (:func:`start_power_scale`; docs/formulation.md, section 2.7).
+START_NOISE_POWER = 0.01
 #: Lower bound of the lifted interference ratio y (> -1 keeps log(1 + SINR) defined; y >= 0 at
 #: any consistent point, so the bound is never active).
 Y_LOWER = -0.5
@@ -86,6 +91,32 @@ def harvested_power(model: str, p_in: ca.SX, par: dict) -> ca.SX:
     sigma = 0.5 * (1.0 + ca.tanh(0.5 * par["harvest_a"] * (p_in - par["harvest_b"])))
     omega = par["harvest_omega"]
     return par["harvest_p_sat"] * (sigma - omega) / (1.0 - omega)
+
+
+def start_power_scale(scenario: Scenario) -> float:
+    """Factor on the powers of a start (default start, jitter): min(1, sigma^2 / 0.01 W) for
+    the linear harvester, 1 for the logistic one.
+
+    With the linear harvester, (14a)-(14c) are invariant under scaling sigma^2, P and X by one
+    factor (SINR (9) is a ratio of powers, harvest and upload energy in (14b) are both linear
+    in power), so the scaled start is the image of the default start in the scenario at the
+    default noise power. A start at 0.01 W far above the optimal powers can use IPOPT's whole
+    iteration cap (docs/formulation.md, section 2.7, "Default start"). The logistic harvester
+    saturates at absolute powers, so its start is not scaled.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Its noise power sigma^2 (W) and harvester are used.
+
+    Returns
+    -------
+    float
+        Dimensionless factor in (0, 1].
+    """
+    if scenario.harvester.model != "linear":
+        return 1.0
+    return min(1.0, float(scenario.sigma2) / START_NOISE_POWER)
 
 
 def scenario_parameters(K: int, M: int, N: int, fixed: bool,

@@ -34,7 +34,7 @@ from ..scenario import Scenario
 from ..solution import Solution
 from .derivatives import constraint_jacobian, lagrangian_hessian
 from .factor import numerical_rank
-from .formulation import FullDuplex
+from .formulation import FullDuplex, start_power_scale
 from .half_duplex import HalfDuplex
 from .structure import Layout, slot_functions, symbolic_nlp
 
@@ -288,10 +288,13 @@ class JointNLP:
         return d["q"], d["P"], d["X"]
 
     def default_x0(self, scenario: Scenario, q0: np.ndarray) -> np.ndarray:
-        """Default start on trajectory q0: the formulation's default decision, lifted values
-        and states consistent (states clipped at their bounds)."""
+        """Default start on trajectory q0: the formulation's default decision with its powers
+        scaled by :func:`start_power_scale` (1 at the default noise power), lifted values and
+        states consistent (states clipped at their bounds)."""
         start = self.formulation.default_decision()
-        return self.encode(scenario, q0, start["P"], start["X"], alpha=start.get("alpha"))
+        scale = start_power_scale(scenario)
+        return self.encode(scenario, q0, scale * start["P"], scale * start["X"],
+                           alpha=start.get("alpha"))
 
     # ------------------------------------------------------------- solve
     def run(self, scenario: Scenario, x0: np.ndarray, *, q_fixed: np.ndarray | None = None,

@@ -25,7 +25,7 @@ from ..options import JointOptions
 from ..scenario import Scenario
 from ..solution import Solution
 from ..trajectories import TRAJECTORIES, random_trajectory, straight_line
-from .formulation import FullDuplex
+from .formulation import FullDuplex, start_power_scale
 from .half_duplex import HalfDuplex
 from .solver import DEFAULT_IPOPT_OPTIONS, JointNLP, get_solver
 from .structure import Layout
@@ -34,7 +34,7 @@ __all__ = ["solve_joint", "solve_joint_hd", "solve_fixed_trajectory", "solve_ben
            "marginal_bit_cost", "BENCHMARKS"]
 
 #: Trace of X[n] given to slots with X[n] = 0 when a joint solve starts from a fixed-trajectory
-#: optimum, W.
+#: optimum, W, at the default noise power (scaled by ``start_power_scale``).
 START_JITTER = 1e-4
 #: Jitter of a warm start from a decision only (no NLP vectors), W.
 _WARM_JITTER = 1e-6
@@ -150,7 +150,8 @@ def _certified(sol: Solution, scenario: Scenario, options: JointOptions, formula
     nlp = get_solver(scenario.K, scenario.M, scenario.N, fixed,
                      ipopt_options=options.ipopt_options, factor="triangular",
                      formulation=formulation, harvester=scenario.harvester.model)
-    x0 = nlp.encode(scenario, sol.q, sol.P, sol.X, jitter=START_JITTER, alpha=sol.alpha)
+    x0 = nlp.encode(scenario, sol.q, sol.P, sol.X,
+                    jitter=START_JITTER * start_power_scale(scenario), alpha=sol.alpha)
     full = nlp.run(scenario, x0, q_fixed=q_fixed, method=method,
                    info={**{k: v for k, v in sol.info.items() if not k.startswith("nlp_")},
                          "factor_fallback": "triangular"})
@@ -163,7 +164,8 @@ def _fixed_stage_pipeline(scenario: Scenario, q0: np.ndarray, options: JointOpti
     """Fallback start: fixed-trajectory solve on q0, then the joint NLP from its primal point.
 
     The joint solve is a cold IPOPT start (no multipliers) from the fixed-trajectory optimum,
-    with slots where X[n] = 0 given a small full-rank factor (trace X = START_JITTER W), since
+    with slots where X[n] = 0 given a small full-rank factor (trace X = START_JITTER W times
+    ``start_power_scale``), since
     V = 0 is a degenerate point of X = V V^H. If the fixed stage fails, the joint NLP starts
     from :meth:`JointNLP.default_x0` on q0.
     """
@@ -173,7 +175,9 @@ def _fixed_stage_pipeline(scenario: Scenario, q0: np.ndarray, options: JointOpti
             "fixed_stage_status": fixed.solver_status,
             "fixed_stage_iterations": fixed.iterations}
     if fixed.ok:
-        x0 = nlp.encode(scenario, q0, fixed.P, fixed.X, jitter=START_JITTER, alpha=fixed.alpha)
+        x0 = nlp.encode(scenario, q0, fixed.P, fixed.X,
+                        jitter=START_JITTER * start_power_scale(scenario),
+                        alpha=fixed.alpha)
     else:
         x0 = nlp.default_x0(scenario, q0)
     sol = _certified(nlp.run(scenario, x0, info=info, method=method), scenario, options,
