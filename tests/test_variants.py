@@ -16,6 +16,7 @@ import pytest
 from casadi_uav import METHODS, Scenario, evaluate, load_solution, model, save_solution, solve_sca
 from casadi_uav.bounds import certified_bits_upper, certified_infeasible, certified_lower_bound
 from casadi_uav.joint import JointNLP, casadi_expressions, solve_joint, solve_joint_hd
+from casadi_uav.joint.solver import get_solver
 from casadi_uav.scenario import BOSHKOVSKA_LOGISTIC, SCALAR_RANGES, Harvester
 
 #: Samples of each Monte-Carlo check, and the number of standard errors allowed.
@@ -160,6 +161,24 @@ def test_half_duplex_evaluation_by_hand(paper_scenario, rng):
     assert evaluate(sc, q, P, X, alpha=alpha + 0.5).violations["alpha_range"] > 0.4
     with pytest.raises(ValueError, match="alpha"):
         evaluate(sc, q, P, X, alpha=np.zeros(sc.N + 1))
+
+
+@pytest.mark.parametrize("harvester", ["linear", "logistic"])
+def test_half_duplex_decode_keeps_the_upload_energy_of_a_slot_without_beam(harvester, rng):
+    """A slot with uploads but no beam (alpha undetermined in the WPT sense) decodes to a
+    decision with the same upload energy (14b), never more: the logistic (direct) form once
+    reported alpha = 0 there with P unchanged, so the evaluator saw (1 - alpha) dt P grow and
+    rejected IPOPT's optimum (joint-hd, logistic, N = 64, seed 0: 0.35 J short)."""
+    sc = Scenario.generate(100, harvester=BOSHKOVSKA_LOGISTIC if harvester == "logistic"
+                           else None)
+    q, P, X, alpha = _random_decision(sc, rng, alpha=True)
+    X[2], alpha[2] = 0.0, 0.999  # no beam, a short upload part at high power
+    nlp = get_solver(sc.K, sc.M, sc.N, False, formulation="half-duplex", harvester=harvester)
+    d = nlp.decision(sc, nlp.encode(sc, q, P, X, alpha=alpha))
+    before, after = evaluate(sc, q, P, X, alpha=alpha), evaluate(sc, **d)
+    np.testing.assert_allclose(after.spent, before.spent, rtol=REL_TOL_EXPRESSIONS)
+    assert np.all(after.bits >= before.bits * (1 - REL_TOL_EXPRESSIONS))
+    assert after.max_violation <= before.max_violation + FEAS_TOL
 
 
 # --------------------------------------------------------------------------- builders

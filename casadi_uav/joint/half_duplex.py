@@ -231,10 +231,13 @@ class HalfDuplex:
         Xs = covariance(blocks["S"], self.M, self.factor)
         trace = np.real(np.einsum("nii->n", Xs))
         if not self.products:
-            idle = alpha * trace <= IDLE_WPT_POWER  # no WPT part: all of the slot uploads
-            alpha = np.where(idle, 0.0, alpha)
-            Xs = np.where(idle[:, None, None], 0.0, Xs)
-            return {"P": np.maximum(blocks["P"].T, 0.0), "X": Xs, "alpha": alpha}
+            P = np.maximum(blocks["P"].T, 0.0)
+            no_beam = alpha * trace <= IDLE_WPT_POWER
+            Xs = np.where(no_beam[:, None, None], 0.0, Xs)
+            # alpha is reported as 0 only where the slot has neither a beam nor uploads: moving
+            # alpha while P stays would change the upload energy (1 - alpha) dt P of (14b)
+            idle = no_beam & (P.sum(axis=1) <= IDLE_WPT_POWER)
+            return {"P": P, "X": Xs, "alpha": np.where(idle, 0.0, alpha)}
         idle = trace <= IDLE_WPT_POWER
         alpha = np.where(idle, 0.0, alpha)
         upload = 1.0 - alpha
