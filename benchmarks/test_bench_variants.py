@@ -34,6 +34,8 @@ def test_variant_solve(benchmark, method, harvester, N):
     benchmark.extra_info.update(K=4, M=4, N=N, kind="variant", method=method,
                                 harvester=harvester, energy=sol.energy, status=sol.status,
                                 iterations=sol.iterations)
-    assert sol.status in ("success", "failed")  # an honest status, never a false success
-    if sol.status == "success":
+    # an honest status, never a false success: "feasible" is a verified point at which the
+    # solver did not converge (e.g. its iteration cap)
+    assert sol.status in ("success", "feasible", "failed")
+    if sol.status in ("success", "feasible"):
         assert sol.feasible
