@@ -3,8 +3,9 @@
 Timings are not asserted (quick mode: smallest sizes, 2 rounds; the JSON written is the one
 ``make_performance_doc.py`` reads). The doc generator, the quality study
 (``benchmarks/quality.py --quick``), the factor study (``benchmarks/factors.py --quick``), the
-scale study (``benchmarks/scale.py --quick``) and the joint-vs-SCA study
-(``benchmarks/joint_vs_sca.py --quick``) run on their smallest inputs too.
+scale study (``benchmarks/scale.py --quick``), the joint-vs-SCA study
+(``benchmarks/joint_vs_sca.py --quick``) and the small-noise study
+(``benchmarks/small_noise.py --quick``) run on their smallest inputs too.
 """
 
 from __future__ import annotations
@@ -130,3 +131,11 @@ def test_scale_and_joint_vs_sca_studies_quick(tmp_path):
                     "## Joint vs SCA as the problem grows"):
         assert heading in text
     assert (tmp_path / "performance_joint_vs_sca.png").exists()
+
+
+@pytest.mark.slow
+def test_small_noise_study_quick(tmp_path):
+    (row,) = _quick_study("small_noise", tmp_path)["rows"]
+    assert row["sigma2"] == 1e-8 and row["seed"] == 0
+    assert row["status"] == "success" and row["feasible"]  # e9ef161: "feasible" at 0.328 J
+    assert row["energy"] <= row["propulsion"] * (1 + 1e-4)
