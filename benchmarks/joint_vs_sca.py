@@ -28,11 +28,10 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import statistics
 import sys
 
-from processes import run_solve
+from processes import machine_info, run_solve
 
 from casadi_uav.io import atomic_write_bytes
 
@@ -75,11 +74,6 @@ def _sca_cost(history: list[dict] | None) -> dict:
     return out
 
 
-def _machine() -> dict:
-    return {"platform": platform.platform(), "processor": platform.processor(),
-            "cpus": os.cpu_count(), "python": sys.version.split()[0]}
-
-
 def _stop_reason(sca: dict) -> str | None:
     """Why the SCA stops growing at this size, or None if it finished with an energy."""
     if sca["timed_out"]:
@@ -118,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
     rows, stopped, reasons = [], {}, {}
 
     def save() -> None:
-        data = {"machine": _machine(), "quick": args.quick, "sca_limit": SCA_LIMIT,
+        data = {"machine": machine_info(), "quick": args.quick, "sca_limit": SCA_LIMIT,
                 "rows": rows, "sca_memory_mb": SCA_MEMORY_MB,
                 "stopped_at": {str(k): v for k, v in stopped.items()},
                 "stop_reason": {str(k): v for k, v in reasons.items()}}

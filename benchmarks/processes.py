@@ -1,5 +1,7 @@
 """Run one ``casadi-uav solve`` as its own process: whole-process wall time and peak memory.
 
+Also :func:`machine_info`, the machine record every study's JSON carries.
+
 The scale and joint-vs-SCA studies (``scale.py``, ``joint_vs_sca.py``) time what a user
 waits for, the command from start to exit, and read the peak resident memory of that process
 alone (``os.wait4``), so one method's memory never hides in another's.
@@ -9,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+import platform
 import signal
 import subprocess
 import sys
@@ -17,6 +20,12 @@ import time
 
 #: Environment of every timed process: one thread per BLAS, no window.
 CHILD_ENV = {"OMP_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
+
+
+def machine_info() -> dict:
+    """The machine a study ran on: platform, processor, logical CPUs, Python version."""
+    return {"platform": platform.platform(), "processor": platform.processor(),
+            "cpus": os.cpu_count(), "python": sys.version.split()[0]}
 
 
 def _limit_memory(limit_mb: float | None):

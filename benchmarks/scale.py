@@ -19,12 +19,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
 import statistics
 import sys
 
-from processes import run_solve
+from processes import machine_info, run_solve
+
+from casadi_uav.io import atomic_write_bytes
 
 #: Cases (K, M, N, seed) of the full run: the N-scaling at K = M = 4 for seeds 0-4, and the
 #: two larger arrays of the targets (seed 7).
@@ -125,7 +125,6 @@ def main(argv: list[str] | None = None) -> int:
     large = QUICK_LARGE_CASES if args.quick else LARGE_CASES
     cases = [(4, 4, n, s) for n in n_values for s in seeds] + list(large)
     path = args.out if args.out.endswith(".json") else args.out + ".json"
-    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     rows = []
     for K, M, N, seed in cases:
         row = run_solve("joint", K, M, N, seed, TIMEOUT)
@@ -134,11 +133,8 @@ def main(argv: list[str] | None = None) -> int:
               f"{row.get('iterations', '-')} it  E={row.get('energy', float('nan')):.10g}  "
               f"{row['peak_rss_mb']:.0f} MiB  {row.get('status', row.get('stderr', ''))}",
               flush=True)
-    data = {"machine": {"platform": platform.platform(), "processor": platform.processor(),
-                        "cpus": os.cpu_count(), "python": sys.version.split()[0]},
-            "quick": args.quick, "rows": rows, "summary": _summary(rows)}
-    with open(path, "w", encoding="utf-8") as fh:
-        json.dump(data, fh, indent=1)
+    data = {"machine": machine_info(), "quick": args.quick, "rows": rows, "summary": _summary(rows)}
+    atomic_write_bytes(path, json.dumps(data, indent=1).encode("utf-8"))
     print(f"wrote {path}")
     return 0 if data["summary"]["all_succeeded"] else 1
 

@@ -22,10 +22,11 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import subprocess
 import sys
 import time
+
+from processes import machine_info
 
 import casadi_uav
 from casadi_uav import Scenario, solve_joint
@@ -76,9 +77,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"sigma2 = {sigma2:7.0e} W seed {seed}: {wall:6.2f} s {sol.status:9s} "
                   f"E = {sol.energy:.6f} J (propulsion {sol.report.propulsion_energy:.6f} J) "
                   f"{sol.iterations} it", flush=True)
-    data = {"machine": {"platform": platform.platform(), "cpus": os.cpu_count(),
-                        "python": sys.version.split()[0]},
-            "commit": _commit(), "quick": args.quick,
+    data = {"machine": machine_info(), "commit": _commit(), "quick": args.quick,
             "harvester": "logistic" if args.logistic else "linear", "rows": rows}
     atomic_write_bytes(path, json.dumps(data, indent=1).encode("utf-8"))
     print(f"wrote {path}")
