@@ -36,7 +36,8 @@ __all__ = ["solve_joint", "solve_joint_hd", "solve_fixed_trajectory", "solve_ben
 #: Trace of X[n] given to slots with X[n] = 0 when a joint solve starts from a fixed-trajectory
 #: optimum, W, at the default noise power (scaled by ``start_power_scale``).
 START_JITTER = 1e-4
-#: Jitter of a warm start from a decision only (no NLP vectors), W.
+#: Jitter of a warm start from a decision only (no NLP vectors), W, at the default noise power
+#: (scaled by ``start_power_scale``).
 _WARM_JITTER = 1e-6
 #: Benchmark trajectories of Section V.
 BENCHMARKS = ("benchmark1", "benchmark2")
@@ -99,15 +100,16 @@ def _warm_vectors(nlp: JointNLP, scenario: Scenario, warm: Solution,
     src_fixed = bool(info.get("fixed_trajectory", False))
     q_start = warm.q if q_fixed is None else q_fixed
     same_design = (warm.alpha is not None) == (nlp.formulation.name == HalfDuplex.name)
+    jitter = _WARM_JITTER * start_power_scale(scenario)
     if x is None or lam_x is None or lam_g is None or not same_design:
-        return nlp.encode(scenario, q_start, warm.P, warm.X, jitter=_WARM_JITTER,
+        return nlp.encode(scenario, q_start, warm.P, warm.X, jitter=jitter,
                           alpha=warm.alpha), None, None
     x, lam_x, lam_g = (np.asarray(v, float) for v in (x, lam_x, lam_g))
     form = nlp.formulation
     src = Layout(N, src_fixed, form.blocks, form.states, form.outputs)
     if x.size != src.nx or lam_g.size != src.ng:
         # e.g. a result saved by a solver with another factor of X: keep its decision only
-        return nlp.encode(scenario, q_start, warm.P, warm.X, jitter=_WARM_JITTER,
+        return nlp.encode(scenario, q_start, warm.P, warm.X, jitter=jitter,
                           alpha=warm.alpha), None, None
     if src_fixed == nlp.fixed_trajectory:
         return x, lam_x, lam_g
