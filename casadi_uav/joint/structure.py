@@ -132,13 +132,6 @@ class Layout:
         self.ng = start
         self.n_z = sum(b.rows for b in self.slot_blocks)  # slot variables per slot
 
-    def block_rows(self, name: str) -> int:
-        """Rows per slot of a variable block or state."""
-        for b in self.slot_blocks + self.states:
-            if b.name == name:
-                return b.rows
-        raise KeyError(name)
-
     def z_offset(self, name: str) -> int:
         """Offset of a slot block inside the stacked slot variables z."""
         offset = 0
