@@ -1,14 +1,24 @@
-"""Check that the energies of the methods have not changed since the recorded reference.
+"""Check that the energies of the methods have not changed since a recorded reference.
 
-The reference (``benchmarks/reference_energies.json``) holds the energies of every method of
-:data:`casadi_uav.METHODS` that existed before the architecture change of issue 11, on
-``Scenario.generate(seed, t_move=1.0)`` for seeds 0-9, recorded on main (commit f3cbd50).
-A refactor must reproduce each to REL_TOL relative.
+The committed reference (``benchmarks/reference_energies.json``) holds the energies of the
+methods on ``Scenario.generate(seed, t_move=1.0)`` for seeds 0-9: ``energies`` with the paper's
+linear harvester (the paper's methods recorded before the architecture change of issue 11,
+``joint-hd`` when it was added), ``logistic`` with Boshkovska's logistic harvester. A refactor
+must reproduce each to :data:`REL_TOL` relative.
+
+The SCA's energies depend on where its stopping rule (relative change below 1e-4) stops, and
+round-off moves that point between machines (measured up to 1.1e-4 between the Intel Xeon
+machine of the record and an AMD EPYC machine), so against a record of ANOTHER machine the SCA
+methods are compared at :data:`REL_TOL_SCA_OTHER_MACHINE`. For a refactor, record this machine
+first (``--record``) and compare against that record (``--against``): then every method,
+the SCA included, must agree to :data:`REL_TOL`.
 
 Usage::
 
-    python benchmarks/reference_energies.py            # all methods, seeds 0-9
-    python benchmarks/reference_energies.py --quick    # joint and benchmarks, seeds 0-1
+    python benchmarks/reference_energies.py                       # vs the committed record
+    python benchmarks/reference_energies.py --record before.json  # this machine's energies
+    python benchmarks/reference_energies.py --against before.json # vs a record of this machine
+    python benchmarks/reference_energies.py --quick               # IPOPT methods, seeds 0-1
 
 Exit status 0 when every energy agrees, 1 otherwise (the table says which).
 """
@@ -20,54 +30,97 @@ import json
 import os
 import sys
 
-from casadi_uav import METHODS, Scenario
+from processes import machine_info
 
-#: Largest relative difference allowed against the reference (issue 11: "equal to 1e-9").
+from casadi_uav import METHODS, Scenario
+from casadi_uav.io import write_json
+from casadi_uav.scenario import BOSHKOVSKA_LOGISTIC
+
+#: Largest relative difference allowed against a record (issue 11: "equal to 1e-9").
 REL_TOL = 1e-9
+#: SCA methods against a record made on another machine (module docstring).
+REL_TOL_SCA_OTHER_MACHINE = 1e-3
 REFERENCE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "reference_energies.json")
+#: The harvesters of the record: key of the record -> Scenario.generate override.
+HARVESTERS = {"energies": None, "logistic": BOSHKOVSKA_LOGISTIC}
+SEEDS = range(10)
 
 
 def load_reference(path: str = REFERENCE) -> dict:
-    """The reference file as a dict (``energies[method][seed]``, J)."""
+    """A record as a dict (``record[harvester_key][method][seed]``, J)."""
     with open(path, encoding="utf-8") as fh:
         return json.load(fh)
 
 
-def compare(methods, seeds, reference: dict) -> list[dict]:
-    """Solve each (method, seed) and compare with the reference; one row each."""
+def _scenario(seed: int, key: str, t_move: float) -> Scenario:
+    harvester = HARVESTERS[key]
+    extra = {} if harvester is None else {"harvester": dict(harvester)}
+    return Scenario.generate(seed, t_move=t_move, **extra)
+
+
+def solve_all(methods: dict[str, list[str]], seeds, t_move: float = 1.0) -> dict:
+    """Energies (J) of ``methods[harvester_key]`` on every seed, as a record."""
+    record: dict = {"t_move": t_move, "machine": machine_info()}
+    for key, names in methods.items():
+        record[key] = {name: {} for name in names}
+        for seed in seeds:
+            scenario = _scenario(seed, key, t_move)
+            for name in names:
+                record[key][name][str(seed)] = METHODS[name].run(scenario).energy
+    return record
+
+
+def compare(record: dict, reference: dict, same_machine: bool) -> list[dict]:
+    """One row per (harvester, method, seed) present in both."""
     rows = []
-    t_move = reference["t_move"]
-    for seed in seeds:
-        scenario = Scenario.generate(seed, t_move=t_move)
-        for name in methods:
-            ref = reference["energies"][name][str(seed)]
-            sol = METHODS[name].run(scenario)
-            rel = abs(sol.energy - ref) / abs(ref)
-            rows.append({"method": name, "seed": seed, "energy": sol.energy, "reference": ref,
-                         "relative_difference": rel, "status": sol.status,
-                         "agrees": rel <= REL_TOL})
+    for key in HARVESTERS:
+        for name, values in record.get(key, {}).items():
+            for seed, energy in values.items():
+                ref = reference.get(key, {}).get(name, {}).get(seed)
+                if ref is None:
+                    continue
+                tol = REL_TOL if same_machine or not name.startswith("sca") \
+                    else REL_TOL_SCA_OTHER_MACHINE
+                rel = abs(energy - ref) / abs(ref)
+                rows.append({"harvester": "linear" if key == "energies" else key,
+                             "method": name, "seed": int(seed), "energy": energy,
+                             "reference": ref, "relative_difference": rel, "tolerance": tol,
+                             "agrees": rel <= tol})
     return rows
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true",
-                        help="joint NLP and benchmarks on seeds 0-1 only")
+                        help="IPOPT-based methods on seeds 0-1 only")
+    parser.add_argument("--record", metavar="JSON", help="write this machine's energies")
+    parser.add_argument("--against", metavar="JSON",
+                        help="compare with a record made on this machine (all at 1e-9)")
     args = parser.parse_args(argv)
-    reference = load_reference()
-    methods = [m for m in reference["energies"] if m in METHODS]
-    seeds = range(10)
-    if args.quick:
-        methods = [m for m in methods if not m.startswith("sca")]
-        seeds = range(2)
-    rows = compare(methods, seeds, reference)
-    print(f"{'method':>17s} {'seed':>4s} {'energy / J':>20s} {'reference / J':>20s} "
-          f"{'rel. diff':>9s}")
+    reference = load_reference(args.against or REFERENCE)
+    seeds = range(2) if args.quick else SEEDS
+    methods = {key: [m for m in METHODS if (harvester is None
+                                            or "logistic" in METHODS[m].harvesters)
+                     and not (args.quick and m.startswith("sca"))]
+               for key, harvester in HARVESTERS.items()}
+    if not args.record:  # only what the reference has
+        methods = {key: [m for m in names if m in reference.get(key, {})]
+                   for key, names in methods.items()}
+    record = solve_all(methods, seeds, reference.get("t_move", 1.0))
+    if args.record:
+        write_json(args.record, record)
+        print(f"wrote {args.record}")
+        return 0
+    rows = compare(record, reference, same_machine=bool(args.against))
+    print(f"{'harvester':>9s} {'method':>17s} {'seed':>4s} {'energy / J':>20s} "
+          f"{'reference / J':>20s} {'rel. diff':>9s}")
     for r in rows:
-        print(f"{r['method']:>17s} {r['seed']:4d} {r['energy']:20.15g} {r['reference']:20.15g} "
-              f"{r['relative_difference']:9.1e}{'' if r['agrees'] else '  DIFFERS'}")
+        print(f"{r['harvester']:>9s} {r['method']:>17s} {r['seed']:4d} {r['energy']:20.15g} "
+              f"{r['reference']:20.15g} {r['relative_difference']:9.1e}"
+              f"{'' if r['agrees'] else '  DIFFERS'}")
     bad = [r for r in rows if not r["agrees"]]
-    print(f"{len(rows) - len(bad)}/{len(rows)} agree to {REL_TOL:g} relative")
+    print(f"{len(rows) - len(bad)}/{len(rows)} agree (IPOPT methods to {REL_TOL:g}; SCA to "
+          f"{REL_TOL if args.against else REL_TOL_SCA_OTHER_MACHINE:g})")
     return 0 if not bad else 1
 
 

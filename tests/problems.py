@@ -7,7 +7,7 @@ Every :class:`Problem` is a scenario plus what is known about it without trustin
   nothing is known;
 * ``energies``: recorded optima per method, J (benchmarks/reference_energies.json for the
   paper's methods, recorded on main before the architecture change; the variants' values were
-  recorded when they were added), reproduced to ``REL_TOL_KNOWN``;
+  recorded when they were added), reproduced to ``known_tolerance(method)``;
 * ``point``: a hand-made feasible decision, when there is one.
 
 The contract test (``tests/test_methods.py``) runs every method of ``casadi_uav.METHODS`` on
@@ -25,8 +25,21 @@ import numpy as np
 from casadi_uav import Scenario
 from casadi_uav.scenario import BOSHKOVSKA_LOGISTIC
 
-#: Recorded optima must be reproduced to this relative difference (the reference script's).
+#: Recorded optima of the IPOPT-based methods must be reproduced to this relative difference
+#: (the reference script's). Measured between the Intel Xeon machine the record was made on and
+#: an AMD EPYC machine: at most 1e-13 (joint NLP, benchmarks, seeds 0-9).
 REL_TOL_KNOWN = 1e-9
+#: The SCA's recorded optima, across machines. Its stopping rule (relative change of an outer
+#: loop below ``ScaOptions.tol`` = 1e-4) decides after how many loops it stops, and round-off
+#: (BLAS, CPU) moves that point: measured at most 1.1e-4 between the Intel Xeon record and an
+#: AMD EPYC machine (seeds 0-9, both variants), so a recorded SCA energy is reproducible only
+#: to a few stopping tolerances. On one machine it is reproduced exactly.
+REL_TOL_KNOWN_SCA = 1e-3
+
+
+def known_tolerance(method: str) -> float:
+    """Relative tolerance at which a recorded optimum of ``method`` is reproduced."""
+    return REL_TOL_KNOWN_SCA if method.startswith("sca") else REL_TOL_KNOWN
 #: Fraction of P_max used by the charging slot of the hand-made feasible point.
 FEASIBLE_CHARGE_FRACTION = 0.9
 #: Fraction of the harvested energy the devices spend in the hand-made feasible point.

@@ -6,7 +6,7 @@ never raises -- except a clear ``ValueError`` naming the harvester when the meth
 does not support the scenario's harvester. The result is either verified feasible by an
 independent evaluation, or an honest failure (``failed``/``infeasible``, never ``success``
 with a violation); a certified-infeasible problem is ``infeasible``; a recorded optimum is
-reproduced to ``REL_TOL_KNOWN``.
+reproduced to ``known_tolerance(method)``.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from problems import REL_TOL_KNOWN, catalogue
+from problems import catalogue, known_tolerance
 
 from casadi_uav import METHODS, JointOptions, ScaOptions, Solution, evaluate
 from casadi_uav.bounds import certified_infeasible
@@ -49,7 +49,8 @@ def test_method_contract(method_name, problem_name):
     if problem.feasible is True and not method_name.startswith("sca"):
         assert sol.status == "success", sol.solver_status
     if method_name in problem.energies:
-        assert sol.energy == pytest.approx(problem.energies[method_name], rel=REL_TOL_KNOWN)
+        assert sol.energy == pytest.approx(problem.energies[method_name],
+                                           rel=known_tolerance(method_name))
 
 
 def test_known_points_are_feasible():

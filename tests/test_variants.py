@@ -285,9 +285,14 @@ def test_sca_refuses_the_logistic_harvester(logistic):
         METHODS["sca-conservative"].run(logistic)
 
 
-def test_linear_harvester_results_unchanged_bit_for_bit():
+#: The record was made on another CPU (Intel Xeon); BLAS round-off differs between machines
+#: (measured at most 1e-15 relative on an AMD EPYC machine), so "unchanged" is to round-off.
+ROUNDOFF_REL = 1e-13
+
+
+def test_linear_harvester_results_unchanged():
     """The recorded energies of main before the variants (benchmarks/reference_energies.json)
-    are reproduced exactly by the joint NLP and the benchmarks."""
+    are reproduced by the joint NLP and the benchmarks to round-off."""
     import os
 
     path = os.path.join(os.path.dirname(__file__), "..", "benchmarks", "reference_energies.json")
@@ -295,10 +300,12 @@ def test_linear_harvester_results_unchanged_bit_for_bit():
         reference = json.load(fh)["energies"]
     for seed in range(10):
         sc = Scenario.generate(seed)
-        assert solve_joint(sc).energy == reference["joint"][str(seed)]
+        assert solve_joint(sc).energy == pytest.approx(reference["joint"][str(seed)],
+                                                       rel=ROUNDOFF_REL)
     sc = Scenario.generate(0)
     for name in ("benchmark1", "benchmark2"):
-        assert METHODS[name].run(sc).energy == reference[name]["0"]
+        assert METHODS[name].run(sc).energy == pytest.approx(reference[name]["0"],
+                                                             rel=ROUNDOFF_REL)
 
 
 # --------------------------------------------------------------------------- bounds
