@@ -248,23 +248,27 @@ def _value(entry: dict) -> str:
 
 def scale_markdown(path: str) -> str:
     """Sections "Targets as the problem grows" and "Scaling in N, whole process" from the JSON
-    of ``benchmarks/scale.py``."""
+    of ``benchmarks/scale.py`` (distributions over the seeds, targets of issue 20)."""
     with open(path, encoding="utf-8") as fh:
         data = json.load(fh)
     s, rows, m = data["summary"], data["rows"], data["machine"]
+    loads = [r["load_before"][0] for r in rows if r.get("load_before")]
     lines = ["## Targets as the problem grows (benchmarks/scale.py)", ""]
     lines.append(f"One run of `python benchmarks/scale.py --out results/scale`"
-                 f"{' (quick mode: smallest sizes only)' if data.get('quick') else ''} on "
+                 f"{' (quick mode: smallest sizes only)' if data.get('quick') else ''}"
+                 f"{' with ' + repr(' '.join(data['extra'])) if data.get('extra') else ''} on "
                  f"{m['processor'] or m['platform']}, {m['cpus']} logical cores, Python "
                  f"{m['python']}. Every case is one `casadi-uav solve --method joint` process "
                  "(default single start), timed from start to exit; memory is that process's "
-                 "peak resident set.")
+                 "peak resident set."
+                 + (f" The machine's 1-minute load average before the cases was "
+                    f"{min(loads):.1f}-{max(loads):.1f} (median "
+                    f"{statistics.median(loads):.1f}): wall times are those of a shared "
+                    "machine, IPOPT's iteration counts do not depend on it." if loads else ""))
     lines.append("")
     lines.append("| what | target | measured | |")
     lines.append("|---|---|---|---|")
-    for entry in s.values():
-        if not isinstance(entry, dict) or "target" not in entry:
-            continue
+    for entry in s["targets"].values():
         target = entry["target"]
         unit = entry["unit"]
         shown = (_fmt(target) if unit == "s" else f"{target:.0f} MiB" if unit == "MiB"
@@ -274,31 +278,47 @@ def scale_markdown(path: str) -> str:
     worse = s.get("energies_worse_than_main", [])
     compared = [r for r in rows if "main_energy" in r]
     lines.append("")
-    lines.append(f"Energies compared with main (before this work) on {len(compared)} cases: "
+    lines.append(f"Energies compared with commit f3cbd50 on {len(compared)} cases: "
                  + ("none is worse." if not worse else
                     f"**worse on {worse}** (K, M, N, seed)."))
+    ratios = s.get("ratio_1024_256_per_seed") or {}
+    if ratios:
+        lines.append("N = 1024 / N = 256 wall-time ratio per seed: "
+                     + ", ".join(f"{k}: {v:.1f}" for k, v in ratios.items()) + ".")
     lines.append("")
-    lines.append("## Scaling in N, whole process (K = M = 4, T = 60 s)")
+    lines.append("## Scaling in N, whole process (T = 60 s)")
     lines.append("")
-    lines.append("| N | wall time per seed | IPOPT iterations per seed | peak memory (max) |")
-    lines.append("|---|---|---|---|")
-    small = [r for r in rows if r["K"] == 4 and r["M"] == 4]
-    for n in sorted({r["N"] for r in small}):
-        mine = sorted((r for r in small if r["N"] == n), key=lambda r: r["seed"])
-        lines.append(f"| {n} | {', '.join(_fmt(r['wall']) for r in mine)} | "
-                     f"{', '.join(str(r.get('iterations', '-')) for r in mine)} | "
-                     f"{max(r['peak_rss_mb'] for r in mine):.0f} MiB |")
-    others = [r for r in rows if not (r["K"] == 4 and r["M"] == 4)]
-    if others:
-        lines.append("")
-        lines.append("| K = M | N | seed | wall time | build | solve | IPOPT iterations | "
-                     "peak memory |")
-        lines.append("|---|---|---|---|---|---|---|---|")
-        for r in others:
-            lines.append(f"| {r['K']} | {r['N']} | {r['seed']} | {_fmt(r['wall'])} | "
-                         f"{_fmt(r.get('build_time') or 0.0)} | "
-                         f"{_fmt(r.get('solve_time') or 0.0)} | {r.get('iterations', '-')} | "
-                         f"{r['peak_rss_mb']:.0f} MiB |")
+    lines.append("Median / 90th percentile / worst over the seeds. \"1e-3 at\", \"1e-4 at\": "
+                 "the IPOPT iteration at which the objective of a feasible iterate (primal "
+                 "infeasibility <= 1e-6) first came within that distance (relative) of the "
+                 "final energy (diagnostic log run, untimed).")
+    lines.append("")
+    lines.append("| K = M | N | seeds | wall time | IPOPT iterations | 1e-3 at | 1e-4 at | "
+                 "peak memory |")
+    lines.append("|---|---|---|---|---|---|---|---|")
+
+    def dist(d: dict, time: bool = False) -> str:
+        if not d or not d.get("n"):
+            return "-"
+        f = _fmt if time else (lambda v: f"{v:.0f}")
+        return " / ".join(f(d[k]) for k in ("median", "p90", "worst"))
+
+    for entry in s["distributions"].values():
+        lines.append(f"| {entry['K']} | {entry['N']} | {len(entry['seeds'])} | "
+                     f"{dist(entry['wall'], True)} | {dist(entry['iterations'])} | "
+                     f"{dist(entry['first_within_0.001'])} | "
+                     f"{dist(entry['first_within_0.0001'])} | {entry['peak_rss_mb']:.0f} MiB |")
+    lines.append("")
+    lines.append("Per seed (wall time, IPOPT iterations):")
+    lines.append("")
+    lines.append("| K = M | N | per seed |")
+    lines.append("|---|---|---|")
+    for entry in s["distributions"].values():
+        mine = sorted((r for r in rows if (r["K"], r["M"], r["N"])
+                       == (entry["K"], entry["M"], entry["N"])), key=lambda r: r["seed"])
+        lines.append(f"| {entry['K']} | {entry['N']} | "
+                     + ", ".join(f"{r['seed']}: {_fmt(r['wall'])} ({r.get('iterations', '-')})"
+                                 for r in mine) + " |")
     lines.append("")
     return "\n".join(lines)
 

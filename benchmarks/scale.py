@@ -1,47 +1,68 @@
-"""The joint NLP as the problem grows: whole-process timings through the CLI (issue 13).
+"""The joint NLP as the problem grows: whole-process timings through the CLI (issues 13, 20).
 
-Every case is one ``casadi-uav solve --method joint`` process (default single start), timed
-from start to exit, with the peak memory of that process (``processes.run_solve``)::
+Every case is one ``casadi-uav solve --method joint`` process (default options, single
+start), timed from start to exit, with the peak memory of that process
+(``processes.run_solve``); the machine and its load (``os.getloadavg``) before and after each
+case are recorded, since wall times on a shared machine are not reproducible (IPOPT's
+iteration counts are)::
 
-    python benchmarks/scale.py --out results/scale          # about 10 minutes
+    python benchmarks/scale.py --out results/scale          # about 40 minutes on 2 cores
     python benchmarks/scale.py --quick --out results/scale   # smallest sizes (the tests)
 
-writes ``results/scale.json`` (every case, and the targets below with measured values and
-"met"/"not met"), which ``make_performance_doc.py`` turns into the tables of
+Cases: K = M = 4 at N = 8 ... 128 on seeds 0-4; at N = 256, 512 and 1024 on the
+:data:`LARGE_SEEDS` (0-9 and three drawn at random); K = M = 16, N = 32 on seeds 0-4 and 7;
+K = M = 8, N = 128 on seed 7. For every case from N = :data:`DIAGNOSE_MIN_N` (and the
+K = M = 16 ones) a separate, untimed diagnostic process (``iteration_log.py``) repeats the
+solve with IPOPT's iteration log, which gives the iteration at which the objective first came
+within 1e-3 and 1e-4 (relative) of the final energy; its iteration count must equal the
+timed one (the log does not change the iterates).
+
+``--extra`` passes further arguments to every ``casadi-uav solve`` (e.g. an option of the
+solver), ``--only`` restricts the run to some (K, M, N). The JSON (``<out>.json``) is rewritten
+after every case, so an interrupted run keeps what it measured; ``--resume`` skips the cases
+already in it. ``make_performance_doc.py`` turns it into the tables of
 ``docs/performance.md`` ("Targets as the problem grows", "Scaling in N, whole process").
-Energies are compared with those of the commit before this work (``MAIN_ENERGIES``, J:
-``solve_joint(Scenario.generate(seed, K=K, M=M, N=N))`` on commit f3cbd50, every case
-``success``): a case is "worse" when its energy is more than ``ENERGY_SLACK`` (relative)
-above it.
+Energies are compared with those of commit f3cbd50 (``MAIN_ENERGIES``).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
+import os
 import statistics
+import subprocess
 import sys
+import tempfile
 
-from processes import machine_info, run_solve
+from processes import CHILD_ENV, machine_info, run_solve
 
 from casadi_uav.io import atomic_write_bytes
 
-#: Cases (K, M, N, seed) of the full run: the N-scaling at K = M = 4 for seeds 0-4, and the
-#: two larger arrays of the targets (seed 7).
-N_VALUES = [8, 16, 32, 64, 128, 256, 512, 1024]
-SEEDS = [0, 1, 2, 3, 4]
-LARGE_CASES = [(16, 16, 32, 7), (8, 8, 128, 7)]
+HERE = os.path.dirname(os.path.abspath(__file__))
+#: N of the K = M = 4 family measured on SMALL_SEEDS.
+SMALL_N = [8, 16, 32, 64, 128]
+SMALL_SEEDS = [0, 1, 2, 3, 4]
+#: N of the K = M = 4 family measured on LARGE_SEEDS (issue 20: the distribution).
+LARGE_N = [256, 512, 1024]
+#: Seeds 0-9 and three drawn once by ``numpy.random.default_rng(20).integers(10, 10000, 3)``
+#: (not chosen by their timings).
+RANDOM_SEEDS = [8923, 2807, 2623]
+LARGE_SEEDS = list(range(10)) + RANDOM_SEEDS
+#: Larger arrays: (K, M, N, seed).
+ARRAY_CASES = ([(16, 16, 32, s) for s in (0, 1, 2, 3, 4, 7)] + [(8, 8, 128, 7)])
 #: Quick mode: the smallest size of each family.
-QUICK_N_VALUES = [8, 16]
-QUICK_SEEDS = [0]
-QUICK_LARGE_CASES = [(16, 16, 2, 7)]
+QUICK_CASES = [(4, 4, 8, 0), (4, 4, 16, 0), (16, 16, 2, 7)]
+#: Cases with at least this N (and every K = M = 16 case) get a diagnostic log run; in quick
+#: mode, the N = 16 case.
+DIAGNOSE_MIN_N = 256
+QUICK_DIAGNOSE_MIN_N = 16
 #: Wall-time limit of one process, s.
 TIMEOUT = 900.0
 #: Relative slack of "no worse than main" (IPOPT's tolerance is 1e-9 relative to scale).
 ENERGY_SLACK = 1e-7
-#: Energies (J) of main (commit f3cbd50) on the same scenarios, (K, M, N, seed) -> E. Its
-#: IPOPT iterations at K = M = 4 were at most 150 up to N = 256, then up to 186 (N = 512)
-#: and 235 (N = 1024).
+#: Energies (J) of main (commit f3cbd50) on the same scenarios, (K, M, N, seed) -> E.
 MAIN_ENERGIES = {
     (4, 4, 8, 0): 2.105352879435457, (4, 4, 8, 1): 3.552811194132216,
     (4, 4, 8, 2): 2.7890232251644904, (4, 4, 8, 3): 3.2852579923845058,
@@ -66,42 +87,83 @@ MAIN_ENERGIES = {
     (16, 16, 32, 7): 1.8412110063468359, (8, 8, 128, 7): 1.54192643916516,
 }
 
-#: The targets of issue 13 (whole process through the CLI, default single start).
+#: Targets of issue 20 (whole process through the CLI, default options): key ->
+#: (label, target, unit). Wall times are seconds, memory MiB.
 TARGETS = {
-    "n1024_wall": ("N = 1024, K = M = 4, wall time (worst of the seeds)", 10.0, "s"),
-    "ratio_1024_256": ("N = 1024 / N = 256 wall-time ratio (medians over the seeds)", 5.0, ""),
-    "max_iterations": ("IPOPT iterations, every N <= 1024, seeds 0-4 (largest)", 150, ""),
-    "k16_wall": ("K = M = 16, N = 32, wall time", 5.0, "s"),
-    "k8_wall": ("K = M = 8, N = 128, wall time", 4.0, "s"),
-    "peak_rss_1024": ("peak memory at N = 1024 (largest over the seeds)", 1024.0, "MiB"),
+    "n1024_median_wall": ("N = 1024, K = M = 4: median wall time over the seeds", 10.0, "s"),
+    "n1024_worst_wall": ("N = 1024, K = M = 4: worst wall time over the seeds", 30.0, "s"),
+    "n1024_worst_iterations": ("N = 1024, K = M = 4: worst IPOPT iterations", 250, ""),
+    "ratio_1024_256": ("N = 1024 / N = 256 wall-time ratio, worst seed", 6.0, ""),
+    "k16_worst_wall": ("K = M = 16, N = 32: worst wall time over the seeds", 5.0, "s"),
+    "peak_rss": ("peak memory, every case", 1024.0, "MiB"),
 }
 
 
-def _summary(rows: list[dict]) -> dict:
-    """Measured value and met / not met of every target (absent cases: None)."""
-    small = [r for r in rows if r["K"] == 4 and r["M"] == 4]
+def percentile(values: list[float], q: float) -> float:
+    """The q-th percentile (0-100) by linear interpolation between order statistics (NumPy's
+    default rule), without NumPy."""
+    v = sorted(values)
+    if not v:
+        return math.nan
+    pos = (len(v) - 1) * q / 100.0
+    lo = math.floor(pos)
+    hi = min(lo + 1, len(v) - 1)
+    return v[lo] + (v[hi] - v[lo]) * (pos - lo)
 
-    def walls(n):
-        return [r["wall"] for r in small if r["N"] == n]
 
+def distribution(values: list[float]) -> dict:
+    """``n``, ``median``, ``p90`` (90th percentile) and ``worst`` (largest) of some values."""
+    if not values:
+        return {"n": 0, "median": None, "p90": None, "worst": None}
+    return {"n": len(values), "median": statistics.median(values),
+            "p90": percentile(values, 90.0), "worst": max(values)}
+
+
+def _group(rows: list[dict]) -> dict:
+    """Distributions per (K, M, N): wall time, IPOPT iterations, first iteration within 1e-3
+    and 1e-4 of the final energy, peak memory."""
     out = {}
+    for key in sorted({(r["K"], r["M"], r["N"]) for r in rows}):
+        mine = [r for r in rows if (r["K"], r["M"], r["N"]) == key]
+        entry = {"K": key[0], "M": key[1], "N": key[2], "seeds": [r["seed"] for r in mine]}
+        entry["wall"] = distribution([r["wall"] for r in mine])
+        entry["iterations"] = distribution([r["iterations"] for r in mine
+                                            if r.get("iterations") is not None])
+        for level in ("0.001", "0.0001"):
+            entry[f"first_within_{level}"] = distribution(
+                [r["diagnostic"][f"first_within_{level}"] for r in mine
+                 if (r.get("diagnostic") or {}).get(f"first_within_{level}") is not None])
+        entry["peak_rss_mb"] = max(r["peak_rss_mb"] for r in mine)
+        out["{}x{}x{}".format(*key)] = entry
+    return out
+
+
+def _summary(rows: list[dict]) -> dict:
+    """Distributions, the targets of issue 20 (measured value, met / not met; None when a case
+    is absent) and the comparison with main."""
+    def walls(K, N):
+        return {r["seed"]: r["wall"] for r in rows if (r["K"], r["M"], r["N"]) == (K, K, N)}
+
+    w1024, w256 = walls(4, 1024), walls(4, 256)
+    ratios = {s: w1024[s] / w256[s] for s in w1024 if s in w256}
+    it1024 = [r["iterations"] for r in rows if (r["K"], r["M"], r["N"]) == (4, 4, 1024)]
+    k16 = list(walls(16, 32).values())
     measured = {
-        "n1024_wall": max(walls(1024)) if walls(1024) else None,
-        "ratio_1024_256": (statistics.median(walls(1024)) / statistics.median(walls(256))
-                           if walls(1024) and walls(256) else None),
-        "max_iterations": max((r.get("iterations") or 10**9) for r in small) if small
-        else None,
-        "k16_wall": next((r["wall"] for r in rows if (r["K"], r["M"], r["N"]) == (16, 16, 32)),
-                         None),
-        "k8_wall": next((r["wall"] for r in rows if (r["K"], r["M"], r["N"]) == (8, 8, 128)),
-                        None),
-        "peak_rss_1024": max((r["peak_rss_mb"] for r in small if r["N"] == 1024),
-                             default=None),
+        "n1024_median_wall": statistics.median(w1024.values()) if w1024 else None,
+        "n1024_worst_wall": max(w1024.values()) if w1024 else None,
+        "n1024_worst_iterations": (max((i if i is not None else 10**9) for i in it1024)
+                                   if it1024 else None),
+        "ratio_1024_256": max(ratios.values()) if ratios else None,
+        "k16_worst_wall": max(k16) if k16 else None,
+        "peak_rss": max((r["peak_rss_mb"] for r in rows), default=None),
     }
+    out: dict = {"targets": {}}
     for key, (label, target, unit) in TARGETS.items():
         value = measured[key]
-        out[key] = {"label": label, "target": target, "unit": unit, "value": value,
-                    "met": None if value is None else bool(value <= target)}
+        out["targets"][key] = {"label": label, "target": target, "unit": unit, "value": value,
+                               "met": None if value is None else bool(value <= target)}
+    out["ratio_1024_256_per_seed"] = {str(s): v for s, v in sorted(ratios.items())}
+    out["distributions"] = _group(rows)
     worse = []
     for r in rows:
         ref = MAIN_ENERGIES.get((r["K"], r["M"], r["N"], r["seed"]))
@@ -112,28 +174,93 @@ def _summary(rows: list[dict]) -> dict:
                 worse.append([r["K"], r["M"], r["N"], r["seed"]])
     out["energies_worse_than_main"] = worse
     out["all_succeeded"] = all(r.get("status") == "success" for r in rows)
+    out["diagnostics_match"] = all((r["diagnostic"] or {}).get("iterations_match", False)
+                                   for r in rows if "diagnostic" in r)
     return out
+
+
+def diagnose(K: int, M: int, N: int, seed: int, iterations: int | None,
+             extra_ipopt: dict | None = None) -> dict | None:
+    """Untimed diagnostic run (``iteration_log.py`` in its own process): the progress summary
+    of the IPOPT log and whether its iteration count equals the timed one (None when the
+    diagnostic process failed)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = os.path.join(tmp, "log.json")
+        cmd = [sys.executable, os.path.join(HERE, "iteration_log.py"), "--K", str(K),
+               "--M", str(M), "--N", str(N), "--seed", str(seed), "--out", out,
+               "--ipopt", json.dumps(extra_ipopt or {})]
+        env = dict(os.environ, **CHILD_ENV)
+        try:
+            subprocess.run(cmd, env=env, capture_output=True, timeout=TIMEOUT, check=True)
+        except (subprocess.SubprocessError, OSError):
+            return None
+        with open(out, encoding="utf-8") as fh:
+            data = json.load(fh)
+    summary = dict(data["progress"])
+    summary["iterations_match"] = data["iterations"] == iterations
+    summary["energy"] = data["energy"]
+    return summary
+
+
+def cases(quick: bool) -> list[tuple[int, int, int, int]]:
+    """(K, M, N, seed) of a run, smallest first."""
+    if quick:
+        return list(QUICK_CASES)
+    small = [(4, 4, n, s) for n in SMALL_N for s in SMALL_SEEDS]
+    large = [(4, 4, n, s) for n in LARGE_N for s in LARGE_SEEDS]
+    return small + ARRAY_CASES + large
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", required=True, help="stem of the JSON written (.json added)")
     parser.add_argument("--quick", action="store_true", help="smallest sizes only")
+    parser.add_argument("--resume", action="store_true",
+                        help="keep the cases already in the JSON and run the others")
+    parser.add_argument("--only", default="", metavar="KxMxN,...",
+                        help="run only these shapes, e.g. 4x4x1024,16x16x32")
+    parser.add_argument("--no-diagnose", action="store_true", help="skip the log runs")
+    parser.add_argument("--extra", default="", metavar="ARGS",
+                        help="further arguments of every 'casadi-uav solve' (one string)")
     args = parser.parse_args(argv)
-    n_values = QUICK_N_VALUES if args.quick else N_VALUES
-    seeds = QUICK_SEEDS if args.quick else SEEDS
-    large = QUICK_LARGE_CASES if args.quick else LARGE_CASES
-    cases = [(4, 4, n, s) for n in n_values for s in seeds] + list(large)
     path = args.out if args.out.endswith(".json") else args.out + ".json"
-    rows = []
-    for K, M, N, seed in cases:
-        row = run_solve("joint", K, M, N, seed, TIMEOUT)
+    todo = cases(args.quick)
+    if args.only:
+        try:
+            shapes = {tuple(int(v) for v in part.split("x")) for part in args.only.split(",")}
+        except ValueError:
+            parser.error("--only: shapes must look like 4x4x1024")
+        todo = [c for c in todo if c[:3] in shapes]
+    rows: list[dict] = []
+    if args.resume and os.path.exists(path):
+        with open(path, encoding="utf-8") as fh:
+            old = json.load(fh)
+        rows = [r for r in old.get("rows", []) if isinstance(r, dict)
+                and tuple(r.get(k) for k in ("K", "M", "N", "seed")) in set(todo)]
+    done = {tuple(r[k] for k in ("K", "M", "N", "seed")) for r in rows}
+    min_diag = QUICK_DIAGNOSE_MIN_N if args.quick else DIAGNOSE_MIN_N
+    extra = args.extra.split() if args.extra else []
+    data = {"machine": machine_info(), "quick": args.quick, "extra": extra, "rows": rows}
+    for K, M, N, seed in todo:
+        if (K, M, N, seed) in done:
+            print(f"K={K} M={M} N={N:5d} seed={seed}: (resumed)", flush=True)
+            continue
+        load_before = os.getloadavg()
+        row = run_solve("joint", K, M, N, seed, TIMEOUT, extra=extra)
+        row["load_before"] = list(load_before)
+        row["load_after"] = list(os.getloadavg())
+        if (N >= min_diag or K == 16) and not args.no_diagnose and not extra:
+            row["diagnostic"] = diagnose(K, M, N, seed, row.get("iterations"))
         rows.append(row)
+        diag = row.get("diagnostic") or {}
         print(f"K={K} M={M} N={N:5d} seed={seed}: {row['wall']:7.2f} s  "
               f"{row.get('iterations', '-')} it  E={row.get('energy', float('nan')):.10g}  "
-              f"{row['peak_rss_mb']:.0f} MiB  {row.get('status', row.get('stderr', ''))}",
-              flush=True)
-    data = {"machine": machine_info(), "quick": args.quick, "rows": rows, "summary": _summary(rows)}
+              f"{row['peak_rss_mb']:.0f} MiB  {row.get('status', row.get('stderr', ''))}  "
+              f"load {load_before[0]:.1f}"
+              + (f"  1e-3 at {diag.get('first_within_0.001')}" if diag else ""), flush=True)
+        data["summary"] = _summary(rows)
+        atomic_write_bytes(path, json.dumps(data, indent=1).encode("utf-8"))
+    data["summary"] = _summary(rows)
     atomic_write_bytes(path, json.dumps(data, indent=1).encode("utf-8"))
     print(f"wrote {path}")
     return 0 if data["summary"]["all_succeeded"] else 1

@@ -103,8 +103,18 @@ def test_scale_and_joint_vs_sca_studies_quick(tmp_path):
     assert cases == {(4, 4, 8), (4, 4, 16), (16, 16, 2)}
     assert all(r["status"] == "success" and r["feasible"] for r in scale["rows"])
     assert all(r["peak_rss_mb"] > 0 and r["wall"] > 0 for r in scale["rows"])
-    assert scale["summary"]["max_iterations"]["value"] == max(
-        r["iterations"] for r in scale["rows"] if r["K"] == 4)
+    assert all(r["load_before"] and r["load_after"] for r in scale["rows"])
+    dist = scale["summary"]["distributions"]["4x4x16"]
+    assert dist["iterations"]["worst"] == max(r["iterations"] for r in scale["rows"]
+                                              if r["N"] == 16)
+    # the diagnostic log run repeats the timed solve exactly (the log changes no iterate)
+    diagnosed = [r for r in scale["rows"] if r.get("diagnostic")]
+    assert {(r["K"], r["N"]) for r in diagnosed} == {(4, 16), (16, 2)}
+    assert scale["summary"]["diagnostics_match"] is True
+    for r in diagnosed:
+        first = r["diagnostic"]["first_within_0.001"]
+        assert first is not None and first <= r["diagnostic"]["first_within_0.0001"]
+        assert first <= r["iterations"]
     vs = _quick_study("joint_vs_sca", tmp_path)
     (row,) = vs["rows"]
     assert row["joint"]["status"] == "success" and row["sca"]["feasible"]
