@@ -264,27 +264,37 @@ def scale_markdown(path: str) -> str:
                  + (f" The machine's 1-minute load average before the cases was "
                     f"{min(loads):.1f}-{max(loads):.1f} (median "
                     f"{statistics.median(loads):.1f}): wall times are those of a shared "
-                    "machine, IPOPT's iteration counts do not depend on it." if loads else ""))
+                    "machine, IPOPT's iteration counts do not depend on it; the CPU time "
+                    "(user + system) of each single-threaded process estimates its wall time "
+                    "on an idle machine." if loads else ""))
     lines.append("")
-    lines.append("| what | target | measured | |")
-    lines.append("|---|---|---|---|")
+    lines.append("| what | target | measured (wall) | | from CPU times | |")
+    lines.append("|---|---|---|---|---|---|")
+
+    def verdict(met):
+        return "-" if met is None else "met" if met else "**not met**"
+
     for entry in s["targets"].values():
         target = entry["target"]
         unit = entry["unit"]
         shown = (_fmt(target) if unit == "s" else f"{target:.0f} MiB" if unit == "MiB"
                  else str(target))
-        verdict = ("-" if entry["met"] is None else "met" if entry["met"] else "**not met**")
-        lines.append(f"| {entry['label']} | <= {shown} | {_value(entry)} | {verdict} |")
+        cpu = (_value({"value": entry["value_cpu"], "unit": unit}), verdict(entry["met_cpu"])) \
+            if "value_cpu" in entry else ("", "")
+        lines.append(f"| {entry['label']} | <= {shown} | {_value(entry)} | "
+                     f"{verdict(entry['met'])} | {cpu[0]} | {cpu[1]} |")
     worse = s.get("energies_worse_than_main", [])
     compared = [r for r in rows if "main_energy" in r]
     lines.append("")
     lines.append(f"Energies compared with commit f3cbd50 on {len(compared)} cases: "
                  + ("none is worse." if not worse else
                     f"**worse on {worse}** (K, M, N, seed)."))
-    ratios = s.get("ratio_1024_256_per_seed") or {}
-    if ratios:
-        lines.append("N = 1024 / N = 256 wall-time ratio per seed: "
-                     + ", ".join(f"{k}: {v:.1f}" for k, v in ratios.items()) + ".")
+    for key, what in (("ratio_1024_256_per_seed", "wall-time"),
+                      ("ratio_1024_256_per_seed_cpu", "CPU-time")):
+        ratios = s.get(key) or {}
+        if ratios:
+            lines.append(f"N = 1024 / N = 256 {what} ratio per seed: "
+                         + ", ".join(f"{k}: {v:.1f}" for k, v in ratios.items()) + ".")
     lines.append("")
     lines.append("## Scaling in N, whole process (T = 60 s)")
     lines.append("")
@@ -293,9 +303,9 @@ def scale_markdown(path: str) -> str:
                  "infeasibility <= 1e-6) first came within that distance (relative) of the "
                  "final energy (diagnostic log run, untimed).")
     lines.append("")
-    lines.append("| K = M | N | seeds | wall time | IPOPT iterations | 1e-3 at | 1e-4 at | "
-                 "peak memory |")
-    lines.append("|---|---|---|---|---|---|---|---|")
+    lines.append("| K = M | N | seeds | wall time | CPU time | IPOPT iterations | 1e-3 at | "
+                 "1e-4 at | peak memory |")
+    lines.append("|---|---|---|---|---|---|---|---|---|")
 
     def dist(d: dict, time: bool = False) -> str:
         if not d or not d.get("n"):
@@ -305,11 +315,12 @@ def scale_markdown(path: str) -> str:
 
     for entry in s["distributions"].values():
         lines.append(f"| {entry['K']} | {entry['N']} | {len(entry['seeds'])} | "
-                     f"{dist(entry['wall'], True)} | {dist(entry['iterations'])} | "
+                     f"{dist(entry['wall'], True)} | {dist(entry.get('cpu'), True)} | "
+                     f"{dist(entry['iterations'])} | "
                      f"{dist(entry['first_within_0.001'])} | "
                      f"{dist(entry['first_within_0.0001'])} | {entry['peak_rss_mb']:.0f} MiB |")
     lines.append("")
-    lines.append("Per seed (wall time, IPOPT iterations):")
+    lines.append("Per seed (wall time, CPU time, IPOPT iterations):")
     lines.append("")
     lines.append("| K = M | N | per seed |")
     lines.append("|---|---|---|")
@@ -317,8 +328,9 @@ def scale_markdown(path: str) -> str:
         mine = sorted((r for r in rows if (r["K"], r["M"], r["N"])
                        == (entry["K"], entry["M"], entry["N"])), key=lambda r: r["seed"])
         lines.append(f"| {entry['K']} | {entry['N']} | "
-                     + ", ".join(f"{r['seed']}: {_fmt(r['wall'])} ({r.get('iterations', '-')})"
-                                 for r in mine) + " |")
+                     + ", ".join(f"{r['seed']}: {_fmt(r['wall'])}, "
+                                 f"{_fmt(r['cpu']) if r.get('cpu') is not None else '-'} "
+                                 f"({r.get('iterations', '-')})" for r in mine) + " |")
     lines.append("")
     return "\n".join(lines)
 

@@ -62,7 +62,9 @@ def run_solve(method: str, K: int, M: int, N: int, seed: int, timeout: float,
     Returns
     -------
     dict
-        ``wall`` (s, process start to exit), ``peak_rss_mb`` (MiB, that process), ``exit``
+        ``wall`` (s, process start to exit), ``cpu`` (s, user + system time of that process:
+        what the wall time would be on an idle machine, the solve being single-threaded),
+        ``peak_rss_mb`` (MiB, that process), ``exit``
         (exit status, None when killed), ``timed_out``, ``out_of_memory`` (the process
         reported a MemoryError or std::bad_alloc), and from the solution file (when
         written): ``energy`` (J), ``status``, ``feasible``, ``iterations``, ``build_time`` and
@@ -98,6 +100,7 @@ def run_solve(method: str, K: int, M: int, N: int, seed: int, timeout: float,
         stderr = err.read().decode(errors="replace")
         err.close()
         row = {"method": method, "K": K, "M": M, "N": N, "seed": seed, "wall": wall,
+               "cpu": usage.ru_utime + usage.ru_stime,
                "peak_rss_mb": usage.ru_maxrss / 1024.0,
                "exit": None if timed_out else proc.returncode, "timed_out": timed_out,
                "out_of_memory": "MemoryError" in stderr or "std::bad_alloc" in stderr}

@@ -4,7 +4,8 @@ Every case is one ``casadi-uav solve --method joint`` process (default options, 
 start), timed from start to exit, with the peak memory of that process
 (``processes.run_solve``); the machine and its load (``os.getloadavg``) before and after each
 case are recorded, since wall times on a shared machine are not reproducible (IPOPT's
-iteration counts are)::
+iteration counts are), and so is each process's CPU time (user + system; the solve is
+single-threaded, so it is the wall time of an idle machine)::
 
     python benchmarks/scale.py --out results/scale          # about 40 minutes on 2 cores
     python benchmarks/scale.py --quick --out results/scale   # smallest sizes (the tests)
@@ -127,6 +128,7 @@ def _group(rows: list[dict]) -> dict:
         mine = [r for r in rows if (r["K"], r["M"], r["N"]) == key]
         entry = {"K": key[0], "M": key[1], "N": key[2], "seeds": [r["seed"] for r in mine]}
         entry["wall"] = distribution([r["wall"] for r in mine])
+        entry["cpu"] = distribution([r["cpu"] for r in mine if r.get("cpu") is not None])
         entry["iterations"] = distribution([r["iterations"] for r in mine
                                             if r.get("iterations") is not None])
         for level in ("0.001", "0.0001"):
@@ -141,28 +143,37 @@ def _group(rows: list[dict]) -> dict:
 def _summary(rows: list[dict]) -> dict:
     """Distributions, the targets of issue 20 (measured value, met / not met; None when a case
     is absent) and the comparison with main."""
-    def walls(K, N):
-        return {r["seed"]: r["wall"] for r in rows if (r["K"], r["M"], r["N"]) == (K, K, N)}
+    def times(K, N, what):
+        return {r["seed"]: r[what] for r in rows
+                if (r["K"], r["M"], r["N"]) == (K, K, N) and r.get(what) is not None}
 
-    w1024, w256 = walls(4, 1024), walls(4, 256)
-    ratios = {s: w1024[s] / w256[s] for s in w1024 if s in w256}
+    def measure(what):
+        t1024, t256 = times(4, 1024, what), times(4, 256, what)
+        ratios = {s: t1024[s] / t256[s] for s in t1024 if s in t256}
+        k16 = list(times(16, 32, what).values())
+        return ratios, {
+            "n1024_median_wall": statistics.median(t1024.values()) if t1024 else None,
+            "n1024_worst_wall": max(t1024.values()) if t1024 else None,
+            "ratio_1024_256": max(ratios.values()) if ratios else None,
+            "k16_worst_wall": max(k16) if k16 else None}
+
+    ratios, measured = measure("wall")
+    ratios_cpu, measured_cpu = measure("cpu")
     it1024 = [r["iterations"] for r in rows if (r["K"], r["M"], r["N"]) == (4, 4, 1024)]
-    k16 = list(walls(16, 32).values())
-    measured = {
-        "n1024_median_wall": statistics.median(w1024.values()) if w1024 else None,
-        "n1024_worst_wall": max(w1024.values()) if w1024 else None,
-        "n1024_worst_iterations": (max((i if i is not None else 10**9) for i in it1024)
-                                   if it1024 else None),
-        "ratio_1024_256": max(ratios.values()) if ratios else None,
-        "k16_worst_wall": max(k16) if k16 else None,
-        "peak_rss": max((r["peak_rss_mb"] for r in rows), default=None),
-    }
+    measured["n1024_worst_iterations"] = (max((i if i is not None else 10**9) for i in it1024)
+                                          if it1024 else None)
+    measured["peak_rss"] = max((r["peak_rss_mb"] for r in rows), default=None)
     out: dict = {"targets": {}}
     for key, (label, target, unit) in TARGETS.items():
         value = measured[key]
         out["targets"][key] = {"label": label, "target": target, "unit": unit, "value": value,
                                "met": None if value is None else bool(value <= target)}
+        if key in measured_cpu:  # the same from the processes' CPU times (idle machine)
+            cpu = measured_cpu[key]
+            out["targets"][key].update(value_cpu=cpu,
+                                       met_cpu=None if cpu is None else bool(cpu <= target))
     out["ratio_1024_256_per_seed"] = {str(s): v for s, v in sorted(ratios.items())}
+    out["ratio_1024_256_per_seed_cpu"] = {str(s): v for s, v in sorted(ratios_cpu.items())}
     out["distributions"] = _group(rows)
     worse = []
     for r in rows:
@@ -180,10 +191,11 @@ def _summary(rows: list[dict]) -> dict:
 
 
 def diagnose(K: int, M: int, N: int, seed: int, iterations: int | None,
-             extra_ipopt: dict | None = None) -> dict | None:
+             extra_ipopt: dict | None = None, keep: str | None = None) -> dict | None:
     """Untimed diagnostic run (``iteration_log.py`` in its own process): the progress summary
     of the IPOPT log and whether its iteration count equals the timed one (None when the
-    diagnostic process failed)."""
+    diagnostic process failed). ``keep``: a folder where the parsed log is kept as
+    ``log_<K>x<M>x<N>_<seed>.json``."""
     with tempfile.TemporaryDirectory() as tmp:
         out = os.path.join(tmp, "log.json")
         cmd = [sys.executable, os.path.join(HERE, "iteration_log.py"), "--K", str(K),
@@ -195,7 +207,12 @@ def diagnose(K: int, M: int, N: int, seed: int, iterations: int | None,
         except (subprocess.SubprocessError, OSError):
             return None
         with open(out, encoding="utf-8") as fh:
-            data = json.load(fh)
+            text = fh.read()
+        data = json.loads(text)
+        if keep:
+            os.makedirs(keep, exist_ok=True)
+            atomic_write_bytes(os.path.join(keep, f"log_{K}x{M}x{N}_{seed}.json"),
+                               text.encode("utf-8"))
     summary = dict(data["progress"])
     summary["iterations_match"] = data["iterations"] == iterations
     summary["energy"] = data["energy"]
@@ -220,6 +237,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--only", default="", metavar="KxMxN,...",
                         help="run only these shapes, e.g. 4x4x1024,16x16x32")
     parser.add_argument("--no-diagnose", action="store_true", help="skip the log runs")
+    parser.add_argument("--logs", default="", metavar="DIR",
+                        help="keep the parsed IPOPT log of every diagnostic run in DIR")
     parser.add_argument("--extra", default="", metavar="ARGS",
                         help="further arguments of every 'casadi-uav solve' (one string)")
     args = parser.parse_args(argv)
@@ -250,10 +269,12 @@ def main(argv: list[str] | None = None) -> int:
         row["load_before"] = list(load_before)
         row["load_after"] = list(os.getloadavg())
         if (N >= min_diag or K == 16) and not args.no_diagnose and not extra:
-            row["diagnostic"] = diagnose(K, M, N, seed, row.get("iterations"))
+            row["diagnostic"] = diagnose(K, M, N, seed, row.get("iterations"),
+                                         keep=args.logs or None)
         rows.append(row)
         diag = row.get("diagnostic") or {}
-        print(f"K={K} M={M} N={N:5d} seed={seed}: {row['wall']:7.2f} s  "
+        print(f"K={K} M={M} N={N:5d} seed={seed}: {row['wall']:7.2f} s "
+              f"(cpu {row['cpu']:6.2f} s)  "
               f"{row.get('iterations', '-')} it  E={row.get('energy', float('nan')):.10g}  "
               f"{row['peak_rss_mb']:.0f} MiB  {row.get('status', row.get('stderr', ''))}  "
               f"load {load_before[0]:.1f}"
