@@ -68,8 +68,10 @@ def run_solve(method: str, K: int, M: int, N: int, seed: int, timeout: float,
         (exit status, None when killed), ``timed_out``, ``out_of_memory`` (the process
         reported a MemoryError or std::bad_alloc), and from the solution file (when
         written): ``energy`` (J), ``status``, ``feasible``, ``iterations``, ``build_time`` and
-        ``solve_time`` (s), ``outer_iterations`` (SCA), ``history`` timings (SCA: per conic
-        solve, ``wall_time``, ``compile_time``, ``solver_time``, s).
+        ``solve_time`` (s), ``outer_iterations`` (SCA), ``stopped_by`` and ``reseeds`` (joint
+        NLP: how IPOPT's last call ended, how many times collapsed beams were re-seeded),
+        ``history`` timings (SCA: per conic solve, ``wall_time``, ``compile_time``,
+        ``solver_time``, s).
     """
     with tempfile.TemporaryDirectory() as tmp:
         out = os.path.join(tmp, "solution.json")
@@ -111,7 +113,10 @@ def run_solve(method: str, K: int, M: int, N: int, seed: int, timeout: float,
             row.update(energy=sol["energy"], status=sol["status"], feasible=sol["feasible"],
                        iterations=sol["iterations"], build_time=sol["build_time"],
                        solve_time=sol["solve_time"],
-                       outer_iterations=info.get("outer_iterations"))
+                       outer_iterations=info.get("outer_iterations"),
+                       stopped_by=info.get("stopped_by"))
+            if isinstance(info.get("reseeds"), list):
+                row["reseeds"] = len(info["reseeds"])
             if "history" in info:
                 row["history"] = [{k: e.get(k) for k in ("loop", "wall_time", "compile_time",
                                                          "solver_time")}
