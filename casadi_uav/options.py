@@ -80,12 +80,18 @@ class JointOptions(_Options):
     factor : {"full", "triangular"} or None
         Parametrisation of X[n] (:data:`FACTORS`). None picks by size
         (:func:`casadi_uav.joint.factor.default_factor`). Default None.
+    reseed : bool or None
+        Re-seed beams that collapsed in slots that should charge, and continue IPOPT warm
+        (:mod:`casadi_uav.joint.reseed`; the problem is unchanged, only the path). None: from
+        N = ``RESEED_MIN_SLOTS`` (256) on, for the full-duplex design; False: never (the
+        iterates of before). Default None.
     """
 
     starts: int = 1
     seed: int = 0
     ipopt_options: Mapping[str, Any] = field(default_factory=dict)
     factor: str | None = None
+    reseed: bool | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "starts", _positive_int("JointOptions", "starts", self.starts))
@@ -97,6 +103,9 @@ class JointOptions(_Options):
         if self.factor is not None and self.factor not in FACTORS:
             raise ValueError(f"JointOptions.factor = {self.factor!r}: unknown factor; use one "
                              f"of {FACTORS} or None")
+        if self.reseed is not None and not isinstance(self.reseed, bool):
+            raise ValueError(f"JointOptions.reseed = {self.reseed!r} must be True, False or "
+                             "None")
 
 
 @dataclass(frozen=True)

@@ -330,18 +330,95 @@ class FullDuplex:
             Smallest eigenvalue of Z[n] relative to c0[n]: >= 0 (up to round-off) certifies
             the slot.
         """
+        Z, c0 = self.x_gradient(scenario, lam_g, g_slices)
+        return np.linalg.eigvalsh(Z)[:, 0] / c0
+
+    def x_gradient(self, scenario: Scenario, lam_g: np.ndarray, g_slices: dict[str, slice],
+                   forms: tuple[np.ndarray, np.ndarray] | None = None,
+                   slots: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The Lagrangian's gradient in X of each slot, Z[n], and its scale c0[n].
+
+        Z[n] = c0[n] I - sum_k (mu_y,k D_k / c_k + mu_w,k G_k) with
+        c0[n] = dt (1 + kappa) + lambda_pmax[n] (1 + kappa) / P_max (see
+        :meth:`rank1_certificate`); Z[n] PSD in every slot is the optimality of a KKT point
+        in X >= 0, and a negative eigenvalue in a slot with X[n] = 0 says that charging in
+        that slot lowers the Lagrangian (:mod:`casadi_uav.joint.reseed`).
+
+        Parameters
+        ----------
+        scenario : Scenario
+        lam_g : ndarray, shape (ng,)
+            Constraint multipliers (CasADi's sign).
+        g_slices : dict of str to slice
+        forms : (ndarray, ndarray), optional
+            D_k / c_k and G_k, each (N, K, M, M) (default: from ``channel_coefficients``).
+        slots : ndarray of int, optional
+            Only these slots (default all).
+
+        Returns
+        -------
+        Z : ndarray of complex, shape (slots, M, M), W^0 (J/W of energy per unit of X)
+        c0 : ndarray, shape (slots,)
+        """
         K, M, N = self.K, self.M, self.N
         lam_g = np.asarray(lam_g, float)
         mu_y = lam_g[g_slices["interference"]].reshape(K, N, order="F")
         mu_w = lam_g[g_slices["harvest"]].reshape(K, N, order="F")
         lam_p = lam_g[g_slices["p_max"]]
-        coef = channel_coefficients(scenario)
+        if forms is None:
+            coef = channel_coefficients(scenario)
+            forms = (coef.interference / coef.noise[:, :, None, None], coef.harvest)
+        D, G = forms
+        if slots is not None:
+            mu_y, mu_w, lam_p, D, G = mu_y[:, slots], mu_w[:, slots], lam_p[slots], D[slots], \
+                G[slots]
         c0 = scenario.slot_time * (1.0 + scenario.kappa) + lam_p * (1.0 + scenario.kappa) \
             / scenario.p_max
-        D = coef.interference / coef.noise[:, :, None, None]
         Z = (c0[:, None, None] * np.eye(M) - np.einsum("kn,nkij->nij", mu_y, D)
-             - np.einsum("kn,nkij->nij", mu_w, coef.harvest))
-        return np.linalg.eigvalsh(Z)[:, 0] / c0
+             - np.einsum("kn,nkij->nij", mu_w, G))
+        return Z, c0
+
+    def reseed_blocks(self, scenario: Scenario, blocks: dict[str, np.ndarray], q: np.ndarray,
+                      slots: np.ndarray, X: np.ndarray, s: np.ndarray) -> dict[str, np.ndarray]:
+        """Primal blocks with new beams X in some slots (:mod:`casadi_uav.joint.reseed`).
+
+        The factor entries S of those slots become ``s``, their lifted y, w the quadratic
+        forms of X (lifting rows exact), and the stored energy E of every later slot grows by
+        the extra harvest (the state rows (14b) stay exact).
+
+        Parameters
+        ----------
+        scenario : Scenario
+        blocks : dict of str to ndarray
+            Named blocks (rows, N) of the iterate (changed in place and returned).
+        q : ndarray, shape (N, 2)
+            Hover points, m.
+        slots : ndarray of int
+        X : ndarray of complex, shape (slots, M, M)
+            The new covariances, W.
+        s : ndarray, shape (free factor entries, slots)
+            Their factors (``factor_of(X, self.factor)``).
+
+        Returns
+        -------
+        dict of str to ndarray
+        """
+        coef = channel_coefficients(scenario)
+        for i, n in enumerate(np.asarray(slots, int)):
+            y = np.real(np.einsum("kij,ji->k", coef.interference[n], X[i])) / coef.noise[n]
+            w = np.real(np.einsum("kij,ji->k", coef.harvest[n], X[i]))
+            r = 1.0 / (scenario.L**2 + np.sum((q[n][None, :] - scenario.devices) ** 2, -1))
+            if self.harvester == "linear":
+                gain = scenario.eta * r * (w - blocks["w"][:, n])
+            else:
+                gain = (harvest_function(scenario.harvester, scenario.eta, r * w)
+                        - harvest_function(scenario.harvester, scenario.eta,
+                                           r * blocks["w"][:, n]))
+            blocks["S"][:, n] = s[:, i]
+            blocks["y"][:, n] = y
+            blocks["w"][:, n] = w
+            blocks["E"][:, n:] += scenario.slot_time * gain[:, None]
+        return blocks
 
     def default_decision(self) -> dict[str, np.ndarray]:
         """The default start's P and X: X[n] = (START_TRACE_X / M) I, P = START_POWER."""

@@ -14,7 +14,7 @@ Ctrl-C: CasADi evaluates the NLP callbacks inside IPOPT, which catches exception
 carries on, so Python's KeyboardInterrupt would be swallowed and the solve would run to its
 end. In the main thread, :meth:`JointNLP.run` therefore installs its own SIGINT handler for the
 duration of the solve: it only sets a flag, which an IPOPT iteration callback
-(:class:`_StopRequest`, every :data:`INTERRUPT_CHECK_STEP` iterations) turns into IPOPT's
+(:class:`_IterationWatch`, every :data:`INTERRUPT_CHECK_STEP` iterations) turns into IPOPT's
 "User_Requested_Stop"; ``run`` then raises ``KeyboardInterrupt``. An interrupted solve is
 never reported as a result.
 """
@@ -36,6 +36,7 @@ from .derivatives import constraint_jacobian, lagrangian_hessian
 from .factor import numerical_rank
 from .formulation import FullDuplex, start_power_scale
 from .half_duplex import HalfDuplex
+from .reseed import MAX_RESEEDS, RESEED_MIN_SLOTS, CollapseMonitor, reseeded_x
 from .structure import Layout, slot_functions, symbolic_nlp
 
 __all__ = ["JointNLP", "get_solver", "casadi_expressions", "DEFAULT_IPOPT_OPTIONS", "FORMULATIONS"]
@@ -83,13 +84,16 @@ _INTERRUPT = threading.Event()
 _BUILD_COUNT = 0
 
 
-class _StopRequest(ca.Callback):
-    """IPOPT iteration callback: asks IPOPT to stop once Ctrl-C was pressed (returns 1)."""
+class _IterationWatch(ca.Callback):
+    """IPOPT iteration callback: asks IPOPT to stop (returns 1) once Ctrl-C was pressed, or
+    when the :class:`~casadi_uav.joint.reseed.CollapseMonitor` of the running solve (if any)
+    finds collapsed slots."""
 
     def __init__(self, nx: int, ng: int, n_p: int) -> None:
         ca.Callback.__init__(self)
         self._sizes = {"f": 1, "x": nx, "lam_x": nx, "g": ng, "lam_g": ng, "lam_p": n_p}
-        self.construct("stop_request", {})
+        self.monitor: CollapseMonitor | None = None
+        self.construct("iteration_watch", {})
 
     def get_n_in(self) -> int:
         return ca.nlpsol_n_out()
@@ -106,8 +110,23 @@ class _StopRequest(ca.Callback):
     def get_sparsity_in(self, i: int) -> ca.Sparsity:
         return ca.Sparsity.dense(self._sizes[ca.nlpsol_out(i)])
 
-    def eval(self, arg: Any) -> list:
-        return [1 if _INTERRUPT.is_set() else 0]
+    def has_eval_buffer(self) -> bool:
+        return True  # eval_buffer: NumPy views of IPOPT's vectors, no copies
+
+    def eval_buffer(self, arg: Any, res: Any) -> int:
+        stop = np.frombuffer(res[0], dtype=np.float64)
+        stop[0] = 0.0
+        if _INTERRUPT.is_set():
+            stop[0] = 1.0
+            return 0
+        monitor = self.monitor
+        if monitor is not None and monitor.active:
+            # nlpsol_out order: x, f, g, lam_x, lam_g, lam_p
+            x = np.frombuffer(arg[0], dtype=np.float64)
+            lam_g = np.frombuffer(arg[4], dtype=np.float64)
+            if monitor.check(x, lam_g):
+                stop[0] = 1.0
+        return 0
 
 
 def _on_sigint(signum: int, frame: Any) -> None:
@@ -130,6 +149,46 @@ class _InterruptGuard:
             if _INTERRUPT.is_set():
                 _INTERRUPT.clear()
                 raise KeyboardInterrupt("interrupted during an IPOPT solve")
+
+
+#: IPOPT return statuses of a run stopped by its iteration or time cap.
+_CAP_STATUSES = ("Maximum_Iterations_Exceeded", "Maximum_CpuTime_Exceeded",
+                 "Maximum_WallTime_Exceeded")
+#: Entries of the objective record an unconverged solution reports (``info["last_progress"]``).
+LAST_PROGRESS_ITERATIONS = 10
+
+
+def stop_reason(return_status: str) -> str:
+    """How IPOPT's last call ended, for users: ``"converged"`` (its tolerances met),
+    ``"iteration cap"`` (its iteration or time limit), else IPOPT's return status."""
+    if return_status == "Solve_Succeeded":
+        return "converged"
+    if return_status in _CAP_STATUSES:
+        return "iteration cap"
+    return return_status
+
+
+def last_progress(objectives: list[float], step: int = 1) -> dict:
+    """Progress of the objective at the end of a solve that did not converge.
+
+    Parameters
+    ----------
+    objectives : list of float
+        CasADi's record of IPOPT's objective (J), one entry every ``step`` iterations (the
+        iteration callback's step; iterates need not be feasible).
+    step : int
+        Iterations between two entries.
+
+    Returns
+    -------
+    dict
+        ``iterations_per_entry`` (= step) and ``relative_decrease``: (f_i - f_{i+1}) / |f_{i+1}|
+        over the last LAST_PROGRESS_ITERATIONS entries (positive: the energy fell).
+    """
+    tail = [float(v) for v in objectives[-(LAST_PROGRESS_ITERATIONS + 1):]]
+    return {"iterations_per_entry": int(step),
+            "relative_decrease": [(a - b) / abs(b) if b else math.nan
+                                  for a, b in zip(tail[:-1], tail[1:], strict=True)]}
 
 
 def build_count() -> int:
@@ -156,6 +215,10 @@ class JointNLP:
         A key of :data:`FORMULATIONS` (default the paper's full-duplex model).
     harvester : {"linear", "logistic"}
         Harvester model the NLP is built for (scenarios must use the same model).
+    reseed : bool, optional
+        Watch the iterates for collapsed beams and re-seed them
+        (:mod:`casadi_uav.joint.reseed`); default: for N >= ``RESEED_MIN_SLOTS`` where the
+        formulation supports it (the full-duplex one).
 
     Attributes
     ----------
@@ -173,7 +236,8 @@ class JointNLP:
 
     def __init__(self, K: int, M: int, N: int, fixed_trajectory: bool = False,
                  ipopt_options: dict | None = None, factor: str | None = None,
-                 formulation: str = FullDuplex.name, harvester: str = "linear") -> None:
+                 formulation: str = FullDuplex.name, harvester: str = "linear",
+                 reseed: bool | None = None) -> None:
         if formulation not in FORMULATIONS:
             raise ValueError(f"unknown formulation {formulation!r}; use one of "
                              f"{sorted(FORMULATIONS)}")
@@ -206,7 +270,10 @@ class JointNLP:
             "expressions", [nlp.x, nlp.p],
             [nlp.g, nlp.f, nlp.propulsion, *nlp.sums.values(), *nlp.states.values(),
              *nlp.diagnostics.values()], ["x", "p"], names)
-        self._stop_request = _StopRequest(self.layout.nx, self.layout.ng, nlp.p.numel())
+        supported = hasattr(form, "reseed_blocks")
+        self.reseed = (supported and self.N >= RESEED_MIN_SLOTS if reseed is None
+                       else bool(reseed) and supported)
+        self._watch = _IterationWatch(self.layout.nx, self.layout.ng, nlp.p.numel())
         self._cold = self._make_solver(self.ipopt_options)
         self.build_time = time.perf_counter() - t0
         self._warm: ca.Function | None = None
@@ -219,8 +286,10 @@ class JointNLP:
         opts = {"ipopt." + k: v for k, v in options.items()}
         opts.update({"print_time": False, "record_time": True, "error_on_fail": False,
                      "jac_g": self._jac_g, "hess_lag": self._hess_lag,
-                     "iteration_callback": self._stop_request,
-                     "iteration_callback_step": INTERRUPT_CHECK_STEP})
+                     "iteration_callback": self._watch,
+                     # a re-seeding solve checks every iteration (N >= RESEED_MIN_SLOTS: an
+                     # iteration costs >= 15 ms, the check < 1 ms per 10^4 variables)
+                     "iteration_callback_step": 1 if self.reseed else INTERRUPT_CHECK_STEP})
         solver = ca.nlpsol("joint_nlp", "ipopt", problem, opts)
         _BUILD_COUNT += 1
         return solver
@@ -324,12 +393,43 @@ class JointNLP:
                 "lbg": self.lbg, "ubg": self.ubg}
         if warm:
             args.update(lam_x0=lam_x0, lam_g0=lam_g0)
+        scale = start_power_scale(scenario)
+        monitor = (CollapseMonitor(self.formulation, self.layout, scenario, scale)
+                   if self.reseed else None)
+        reseeds: list[dict] = []
+        iterations, ipopt_time, callback_time = 0, 0.0, 0.0
+        objectives: list[float] = []
         # a CasADi solver is not thread-safe: one solve (+ stats) at a time
         with SOLVE_LOCK, _InterruptGuard():
-            t0 = time.perf_counter()
-            out = solver(**args)
-            solve_time = time.perf_counter() - t0
-            stats = solver.stats()
+            self._watch.monitor = monitor
+            try:
+                t0 = time.perf_counter()
+                while True:
+                    out = solver(**args)
+                    stats = solver.stats()
+                    iterations += int(stats.get("iter_count", 0))
+                    ipopt_time += float(stats.get("t_wall_total", math.nan))
+                    callback_time += float(sum(v for k, v in stats.items()
+                                               if k.startswith("t_wall_nlp")))
+                    objectives += [float(v) for v in
+                                   (stats.get("iterations") or {}).get("obj", [])]
+                    if (monitor is None or monitor.flagged is None or _INTERRUPT.is_set()
+                            or stats.get("return_status") != "User_Requested_Stop"):
+                        break
+                    # collapsed beams: re-seed them, continue warm from the stop
+                    x_stop = np.array(out["x"]).ravel()
+                    lam_g_stop = np.array(out["lam_g"]).ravel()
+                    reseeds.append({"iteration": iterations,
+                                    "slots": [int(n) for n in monitor.flagged],
+                                    "objective": float(out["f"])})
+                    args.update(x0=reseeded_x(self, scenario, x_stop, lam_g_stop,
+                                              monitor.flagged, scale, q_fixed),
+                                lam_x0=np.array(out["lam_x"]).ravel(), lam_g0=lam_g_stop)
+                    monitor.reset(active=len(reseeds) < MAX_RESEEDS)
+                    solver = self._warm_solver()
+                solve_time = time.perf_counter() - t0
+            finally:
+                self._watch.monitor = None
         return_status = str(stats.get("return_status", "unknown"))
         x = np.array(out["x"]).ravel()
         lam_g = np.array(out["lam_g"]).ravel()
@@ -354,15 +454,19 @@ class JointNLP:
             fixed_trajectory=self.fixed_trajectory, warm_started=warm,
             marginal_bit_cost=(-lam_g[gs["bits"]] / scenario.R).tolist(),
             x_rank=numerical_rank(X),
-            ipopt_wall_time=float(stats.get("t_wall_total", math.nan)),
-            callback_wall_time=float(sum(v for k, v in stats.items()
-                                         if k.startswith("t_wall_nlp"))),
+            ipopt_wall_time=ipopt_time, callback_wall_time=callback_time,
+            stopped_by=stop_reason(return_status),
         )
+        if monitor is not None:
+            extra["reseeds"] = reseeds
+        if not converged:
+            extra["last_progress"] = last_progress(
+                objectives, 1 if self.reseed else INTERRUPT_CHECK_STEP)
         return Solution(scenario=scenario, method=method, q=decision["q"], P=decision["P"],
                         X=X, alpha=decision.get("alpha"),
                         converged=converged,
                         solver_status=return_status,
-                        iterations=int(stats.get("iter_count", 0)),
+                        iterations=iterations,
                         build_time=self.warm_build_time if warm else self.build_time,
                         solve_time=solve_time, info=extra)
 
@@ -398,8 +502,9 @@ _CACHE: dict[tuple, JointNLP] = {}
 
 def get_solver(K: int, M: int, N: int, fixed_trajectory: bool = False, *,
                ipopt_options: dict | None = None, factor: str | None = None,
-               formulation: str = FullDuplex.name, harvester: str = "linear") -> JointNLP:
-    """Cached :class:`JointNLP` (built once per shape, mode, options and factor).
+               formulation: str = FullDuplex.name, harvester: str = "linear",
+               reseed: bool | None = None) -> JointNLP:
+    """Cached :class:`JointNLP` (built once per shape, mode, options, factor and re-seeding).
 
     Parameters
     ----------
@@ -411,6 +516,8 @@ def get_solver(K: int, M: int, N: int, fixed_trajectory: bool = False, *,
     formulation : str
         A key of :data:`FORMULATIONS`.
     harvester : {"linear", "logistic"}
+    reseed : bool, optional
+        Re-seed collapsed beams (:class:`JointNLP`; default by size).
 
     Returns
     -------
@@ -418,12 +525,12 @@ def get_solver(K: int, M: int, N: int, fixed_trajectory: bool = False, *,
     """
     options = tuple(sorted((str(k), repr(v)) for k, v in (ipopt_options or {}).items()))
     key = (formulation, harvester, int(K), int(M), int(N), bool(fixed_trajectory), options,
-           factor)
+           factor, reseed)
     with SOLVE_LOCK:
         if key not in _CACHE:
             _CACHE[key] = JointNLP(K, M, N, fixed_trajectory, dict(ipopt_options or {}),
                                    factor=factor, formulation=formulation,
-                                   harvester=harvester)
+                                   harvester=harvester, reseed=reseed)
         return _CACHE[key]
 
 

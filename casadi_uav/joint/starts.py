@@ -66,7 +66,8 @@ def _nlp(scenario: Scenario, fixed: bool, options: JointOptions,
          formulation: str = FullDuplex.name) -> JointNLP:
     return get_solver(scenario.K, scenario.M, scenario.N, fixed,
                       ipopt_options=options.ipopt_options, factor=options.factor,
-                      formulation=formulation, harvester=scenario.harvester.model)
+                      formulation=formulation, harvester=scenario.harvester.model,
+                      reseed=options.reseed)
 
 
 def marginal_bit_cost(solution: Solution) -> np.ndarray:
@@ -151,7 +152,8 @@ def _certified(sol: Solution, scenario: Scenario, options: JointOptions, formula
     fixed = q_fixed is not None
     nlp = get_solver(scenario.K, scenario.M, scenario.N, fixed,
                      ipopt_options=options.ipopt_options, factor="triangular",
-                     formulation=formulation, harvester=scenario.harvester.model)
+                     formulation=formulation, harvester=scenario.harvester.model,
+                     reseed=options.reseed)
     x0 = nlp.encode(scenario, sol.q, sol.P, sol.X,
                     jitter=START_JITTER * start_power_scale(scenario), alpha=sol.alpha)
     full = nlp.run(scenario, x0, q_fixed=q_fixed, method=method,
