@@ -101,7 +101,9 @@ def progress(rows: list[dict], final: float | None = None,
         ``iterations`` (of all calls), ``calls`` (IPOPT calls); for each level L of
         :data:`PROGRESS_LEVELS`: ``first_within_<L>`` (first iteration with a feasible
         objective within L relative of ``final``) and ``stays_within_<L>`` (first iteration
-        from which every later row is); ``regularised`` (rows with an inertia correction).
+        from which every later row is), ``objective_within_<L>`` (first iteration from which
+        the logged objective stays within L of ``final``, feasible or not);
+        ``regularised`` (rows with an inertia correction).
     """
     if not rows:
         return {"iterations": None}
@@ -119,6 +121,13 @@ def progress(rows: list[dict], final: float | None = None,
             stays = r["total"]
         out[f"first_within_{level:g}"] = first
         out[f"stays_within_{level:g}"] = stays
+        # the objective alone (feasible or not), as IPOPT's log shows it
+        close = None
+        for r in reversed(rows):
+            if abs(r["objective"] - final) > level * abs(final):
+                break
+            close = r["total"]
+        out[f"objective_within_{level:g}"] = close
     return out
 
 

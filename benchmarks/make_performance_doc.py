@@ -298,14 +298,15 @@ def scale_markdown(path: str) -> str:
     lines.append("")
     lines.append("## Scaling in N, whole process (T = 60 s)")
     lines.append("")
-    lines.append("Median / 90th percentile / worst over the seeds. \"1e-3 at\", \"1e-4 at\": "
-                 "the IPOPT iteration at which the objective of a feasible iterate (primal "
-                 "infeasibility <= 1e-6) first came within that distance (relative) of the "
-                 "final energy (diagnostic log run, untimed).")
+    lines.append("Median / 90th percentile / worst over the seeds. From the untimed diagnostic "
+                 "log run of each case: \"objective within 1e-3 / 1e-4\", the IPOPT iteration "
+                 "from which the logged objective (feasible or not) stays within that distance "
+                 "(relative) of the final energy; \"feasible within 1e-3\", the first "
+                 "iteration whose iterate is also feasible (primal infeasibility <= 1e-6).")
     lines.append("")
-    lines.append("| K = M | N | seeds | wall time | CPU time | IPOPT iterations | 1e-3 at | "
-                 "1e-4 at | peak memory |")
-    lines.append("|---|---|---|---|---|---|---|---|---|")
+    lines.append("| K = M | N | seeds | wall time | CPU time | IPOPT iterations | objective "
+                 "within 1e-3 | objective within 1e-4 | feasible within 1e-3 | peak memory |")
+    lines.append("|---|---|---|---|---|---|---|---|---|---|")
 
     def dist(d: dict, time: bool = False) -> str:
         if not d or not d.get("n"):
@@ -317,8 +318,9 @@ def scale_markdown(path: str) -> str:
         lines.append(f"| {entry['K']} | {entry['N']} | {len(entry['seeds'])} | "
                      f"{dist(entry['wall'], True)} | {dist(entry.get('cpu'), True)} | "
                      f"{dist(entry['iterations'])} | "
-                     f"{dist(entry['first_within_0.001'])} | "
-                     f"{dist(entry['first_within_0.0001'])} | {entry['peak_rss_mb']:.0f} MiB |")
+                     f"{dist(entry.get('objective_within_0.001'))} | "
+                     f"{dist(entry.get('objective_within_0.0001'))} | "
+                     f"{dist(entry['first_within_0.001'])} | {entry['peak_rss_mb']:.0f} MiB |")
     lines.append("")
     lines.append("Per seed (wall time, CPU time, IPOPT iterations):")
     lines.append("")

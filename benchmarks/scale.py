@@ -132,9 +132,11 @@ def _group(rows: list[dict]) -> dict:
         entry["iterations"] = distribution([r["iterations"] for r in mine
                                             if r.get("iterations") is not None])
         for level in ("0.001", "0.0001"):
-            entry[f"first_within_{level}"] = distribution(
-                [r["diagnostic"][f"first_within_{level}"] for r in mine
-                 if (r.get("diagnostic") or {}).get(f"first_within_{level}") is not None])
+            for what in ("first_within", "objective_within"):
+                name = f"{what}_{level}"
+                entry[name] = distribution(
+                    [r["diagnostic"][name] for r in mine
+                     if (r.get("diagnostic") or {}).get(name) is not None])
         entry["peak_rss_mb"] = max(r["peak_rss_mb"] for r in mine)
         out["{}x{}x{}".format(*key)] = entry
     return out

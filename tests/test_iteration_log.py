@@ -48,3 +48,6 @@ def test_progress_counts_only_feasible_iterates():
     assert out["first_within_0.0001"] == 4
     assert out["stays_within_0.0001"] == 4
     assert out["stays_within_0.001"] == 4  # the infeasible row at total 3 breaks the run
+    # the objective alone: within 1e-3 from total 2 on, within 1e-4 from total 3 on
+    assert out["objective_within_0.001"] == 2
+    assert out["objective_within_0.0001"] == 3
