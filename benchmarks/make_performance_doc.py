@@ -264,9 +264,10 @@ def scale_markdown(path: str) -> str:
                  + (f" The machine's 1-minute load average before the cases was "
                     f"{min(loads):.1f}-{max(loads):.1f} (median "
                     f"{statistics.median(loads):.1f}): wall times are those of a shared "
-                    "machine, IPOPT's iteration counts do not depend on it; the CPU time "
-                    "(user + system) of each single-threaded process estimates its wall time "
-                    "on an idle machine." if loads else ""))
+                    "machine, IPOPT's iteration counts do not depend on it. The CPU time "
+                    "(user + system) of each single-threaded process depends less on the "
+                    "load, but contention moves it too (on this 2-core machine by up to 40 % "
+                    "between two runs of the same solve)." if loads else ""))
     lines.append("")
     lines.append("| what | target | measured (wall) | | from CPU times | |")
     lines.append("|---|---|---|---|---|---|")
