@@ -47,7 +47,8 @@ from .bounds import (
 from .bounds import (
     _short_devices as short_devices,
 )
-from .joint import solve_joint, solve_joint_hd
+from .joint import solve_joint, solve_joint_hd, solve_joint_hybrid
+from .joint.run import DESIGN_METHODS
 from .model import FEASIBILITY_TOL, uploaded_bits
 from .options import JointOptions
 from .scenario import SCALAR_RANGES, Scenario, accepted_range
@@ -90,15 +91,20 @@ class _Attempt:
                 "feasible": bool(self.feasible)}
 
 
-def _default_solver(scenario: Scenario) -> Solution:
-    """solve_joint with :data:`DIAGNOSIS_IPOPT_OPTIONS` (the default solver of the searches)."""
-    return solve_joint(scenario, JointOptions(ipopt_options=DIAGNOSIS_IPOPT_OPTIONS))
+#: The joint-NLP solver of each duplex design (the default solver of its diagnosis).
+DESIGN_SOLVERS: dict[str, Callable[..., Solution]] = {
+    "full-duplex": solve_joint, "half-duplex": solve_joint_hd, "hybrid": solve_joint_hybrid}
 
 
-def _default_solver_hd(scenario: Scenario) -> Solution:
-    """solve_joint_hd with :data:`DIAGNOSIS_IPOPT_OPTIONS` (the searches of a half-duplex
-    diagnosis)."""
-    return solve_joint_hd(scenario, JointOptions(ipopt_options=DIAGNOSIS_IPOPT_OPTIONS))
+def _default_solver(design: str = "full-duplex") -> Solver:
+    """The design's joint-NLP solver with :data:`DIAGNOSIS_IPOPT_OPTIONS` (the default solver
+    of the searches)."""
+    solver = DESIGN_SOLVERS[design]
+
+    def solve(scenario: Scenario) -> Solution:
+        return solver(scenario, JointOptions(ipopt_options=DIAGNOSIS_IPOPT_OPTIONS))
+
+    return solve
 
 
 def _wall_cap(remaining: float) -> float:
@@ -111,9 +117,9 @@ def _wall_cap(remaining: float) -> float:
     return 2.0 ** math.floor(math.log2(max(remaining / 3.0, 1.0 / 64.0)))
 
 
-def _budget_solver(deadline: float, half_duplex: bool = False) -> Solver:
+def _budget_solver(deadline: float, design: str = "full-duplex") -> Solver:
     """The default solver with every IPOPT run capped to the time left before ``deadline``."""
-    solver = solve_joint_hd if half_duplex else solve_joint
+    solver = DESIGN_SOLVERS[design]
 
     def solve(scenario: Scenario) -> Solution:
         cap = _wall_cap(deadline - time.monotonic())
@@ -158,7 +164,8 @@ def _attempt(solve: Solver, scenario: Scenario, what: str, value: float,
 def _reached_fraction(scenario: Scenario, sol: Solution) -> np.ndarray:
     """bits_k / R_k of a solution, per device, capped at 1 (evaluated on ``scenario``; the
     half-duplex design counts only the upload parts of its slots)."""
-    bits = uploaded_bits(scenario, sol.q, np.maximum(sol.P, 0.0), sol.X, sol.alpha)
+    bits = uploaded_bits(scenario, sol.q, np.maximum(sol.P, 0.0), sol.X, sol.alpha,
+                         sol.fractions)
     return np.minimum(1.0, bits / scenario.R)
 
 
@@ -199,7 +206,7 @@ def achievable_fraction(scenario: Scenario, *, budget_solves: int = DEFAULT_BUDG
     attempts : list
         Every solver call (what="R_fraction").
     """
-    solve = solve or _default_solver
+    solve = solve or _default_solver()
     attempts: list[_Attempt] = []
     lo, hi = 0.0, float(min(1.0, upper))
     best: Solution | None = None
@@ -271,7 +278,7 @@ def min_feasible_value(scenario: Scenario, name: str, *, start: float | None = N
     """
     if name not in ("p_max", "T"):
         raise ValueError(f"name {name!r} must be 'p_max' or 'T'")
-    solve = solve or _default_solver
+    solve = solve or _default_solver()
     value = float(getattr(scenario, name) if start is None else start)
     attempts: list[_Attempt] = []
     failed_at = value if start_known_infeasible else 0.0
@@ -344,7 +351,7 @@ def diagnose(scenario: Scenario, *, budget_solves: int = DEFAULT_BUDGET_SOLVES,
              search_T: bool = True, solve: Solver | None = None,
              attempted: Solution | None = None, tol: float = FEASIBILITY_TOL,
              time_budget: float | None = None, progress: bool = False,
-             hint: str | None = None, half_duplex: bool = False) -> Diagnosis:
+             hint: str | None = None, design: str = "full-duplex") -> Diagnosis:
     """Diagnose a scenario of (14): certified bounds, verified max-min fraction, fixes.
 
     Steps: (1) :func:`certified_bits_upper` (free); (2) :func:`achievable_fraction` (at most
@@ -378,9 +385,10 @@ def diagnose(scenario: Scenario, *, budget_solves: int = DEFAULT_BUDGET_SOLVES,
         A tqdm progress bar (one step per solve) on stderr.
     hint : str, optional
         Appended to the second line of the message (e.g. how to search deeper).
-    half_duplex : bool
-        Diagnose the half-duplex design: the default solver is
-        :func:`casadi_uav.joint.solve_joint_hd` (the certified bounds hold for both designs).
+    design : str
+        The duplex design diagnosed (a key of :data:`casadi_uav.model.DESIGNS`): the default
+        solver is its joint NLP (:data:`DESIGN_SOLVERS`); the certified bounds hold for every
+        design.
 
     Returns
     -------
@@ -398,9 +406,9 @@ def diagnose(scenario: Scenario, *, budget_solves: int = DEFAULT_BUDGET_SOLVES,
                leave=False) if possible else None
     budget = _Budget(time_budget, bar)
     if solve is None and time_budget is not None:
-        solve = _budget_solver(budget.deadline, half_duplex)
+        solve = _budget_solver(budget.deadline, design)
     elif solve is None:
-        solve = _default_solver_hd if half_duplex else _default_solver
+        solve = _default_solver(design)
     attempts: list[_Attempt] = []
     fraction, best = 0.0, None
     beyond: dict[str, bool] = {}
@@ -491,10 +499,9 @@ def explain_failure(solution: Solution, *, time_budget: float | None = None,
         return solution
     # Reuse the failed result as the verdict at full demand only when it came from the
     # diagnosis' own solver (the joint NLP of its design); a failed SCA run says nothing.
-    half_duplex = solution.alpha is not None
-    own = "joint-hd" if half_duplex else "joint"
+    own = DESIGN_METHODS[solution.design]
     reuse = solution if solution.method == own and "solve" not in diagnose_options else None
-    diagnose_options.setdefault("half_duplex", half_duplex)
+    diagnose_options.setdefault("design", solution.design)
     if not search:
         diagnose_options = {"search_p_max": False, "search_T": False, **diagnose_options}
     diagnosis = diagnose(solution.scenario, attempted=reuse, time_budget=time_budget,

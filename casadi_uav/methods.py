@@ -14,7 +14,13 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from .joint import solve_benchmark, solve_fixed_trajectory, solve_joint, solve_joint_hd
+from .joint import (
+    solve_benchmark,
+    solve_fixed_trajectory,
+    solve_joint,
+    solve_joint_hd,
+    solve_joint_hybrid,
+)
 from .options import JointOptions, ScaOptions
 from .scenario import Scenario
 from .solution import Solution
@@ -145,7 +151,17 @@ def _joint_hd(scenario: Scenario, options: JointOptions, warm_start: Solution | 
 
 def _joint_hd_fixed(scenario: Scenario, q, options: JointOptions) -> Solution:
     return solve_fixed_trajectory(scenario, q, options, method="joint-hd",
-                                  formulation="half-duplex")
+                                  design="half-duplex")
+
+
+def _joint_hybrid(scenario: Scenario, options: JointOptions, warm_start: Solution | None
+                  ) -> Solution:
+    return solve_joint_hybrid(scenario, options, warm_start=warm_start)
+
+
+def _joint_hybrid_fixed(scenario: Scenario, q, options: JointOptions) -> Solution:
+    return solve_fixed_trajectory(scenario, q, options, method="joint-hybrid",
+                                  design="hybrid")
 
 
 # The SCA (and cvxpy) are imported when first run: a joint-only process starts 1.4 s sooner.
@@ -186,6 +202,11 @@ METHODS: dict[str, Method] = {m.name: m for m in (
     Method("joint-hd", "joint NLP, half duplex", "joint HD", "tab:purple", "P", _joint_hd,
            JointOptions, "half-duplex baseline: each slot split into a WPT part and an upload "
            "part, CasADi + IPOPT", solve_fixed=_joint_hd_fixed, warm_start=True,
+           multi_start=True),
+    Method("joint-hybrid", "joint NLP, hybrid duplex", "joint hybrid", "tab:brown", "X",
+           _joint_hybrid, JointOptions, "hybrid design: each slot split into WPT-only, "
+           "simultaneous and upload-only parts, started from the better of joint and joint-hd, "
+           "CasADi + IPOPT", solve_fixed=_joint_hybrid_fixed, warm_start=True,
            multi_start=True),
     Method("sca-paper", "SCA, paper (Alg. 1)", "SCA paper", "tab:blue", "s", _sca("paper"),
            ScaOptions, "the paper's two-loop SCA, surrogates (18), (23) as printed",

@@ -10,10 +10,11 @@ W[n] = X[n] + kappa diag(X[n]); the received RF power of (11) is r h^T W conj(h)
 paper prints h^T W h, which is not real for complex h), and the harvested power is
 Phi(p_in) of the scenario's harvester: eta p_in (linear, the paper) or the logistic model.
 
-Two designs are evaluated (:func:`evaluate`): the paper's full-duplex UAV (charging and
-receiving at once in every slot), and the half-duplex baseline (``alpha`` given: slot n is
-split into a WPT part alpha[n] (T/N) and an upload part (1 - alpha[n]) (T/N);
-docs/formulation.md, section 7.1).
+One slot model serves every duplex design (:data:`DESIGNS`; docs/formulation.md, section
+7.1): slot n is split into a WPT-only part, a simultaneous part (charging and uploads at once,
+with self-interference) and an upload-only part. The paper's full-duplex UAV uses only the
+simultaneous part; the half-duplex baseline (``alpha`` given) a WPT part alpha[n] and an upload
+part 1 - alpha[n]; the hybrid (``fractions`` given) chooses all three in every slot.
 """
 
 from __future__ import annotations
@@ -41,6 +42,11 @@ __all__ = [
     "uploaded_bits",
     "full_trajectory",
     "check_decision",
+    "Design",
+    "DESIGNS",
+    "SLOT_PARTS",
+    "design_of",
+    "slot_fractions",
     "FEASIBILITY_TOL",
     "VIOLATION_UNITS",
 ]
@@ -299,8 +305,8 @@ def propulsion_energy(scenario: Scenario, q: np.ndarray) -> np.ndarray:
 
 
 def half_duplex_sinr(scenario: Scenario, q: np.ndarray, P: np.ndarray) -> np.ndarray:
-    """SINR_k[n] of the upload part of a half-duplex slot: the UAV is silent, so (9) has no
-    self-interference and no transmit distortion: P_k r_k / (sigma^2 ||z_k||^2).
+    """SINR_k[n] while the UAV is silent (the upload-only part of a slot): no
+    self-interference and no transmit distortion, so (9) becomes P_k r_k / (sigma^2 ||z_k||^2).
 
     It equals :func:`sinr` with X[n] = 0 (docs/formulation.md, section 7.1).
 
@@ -310,7 +316,7 @@ def half_duplex_sinr(scenario: Scenario, q: np.ndarray, P: np.ndarray) -> np.nda
     q : array, shape (N, 2)
         Hover points, m.
     P : array, shape (N, K)
-        Upload powers during the upload part, W.
+        Upload powers, W.
 
     Returns
     -------
@@ -320,10 +326,120 @@ def half_duplex_sinr(scenario: Scenario, q: np.ndarray, P: np.ndarray) -> np.nda
     return sinr(scenario, q, P, silent)
 
 
+# --------------------------------------------------------------------------- duplex designs
+#: The three parts of a hover slot, in the order of ``fractions[:, i]``: WPT only (a_w: the UAV
+#: charges, nobody uploads), simultaneous (a_s: charging and uploads at once, with
+#: self-interference, the paper's full duplex) and upload only (a_u: the UAV is silent);
+#: a_w + a_s + a_u = 1 (docs/formulation.md, section 7.1).
+SLOT_PARTS = ("wpt", "simultaneous", "upload")
+
+
+@dataclass(frozen=True)
+class Design:
+    """A duplex design: the parts of a slot it uses (:data:`SLOT_PARTS`).
+
+    A design with one part spends every slot in it (its fraction is fixed at 1); a design
+    with several parts chooses their fractions in every slot (they sum to 1).
+
+    Attributes
+    ----------
+    name : str
+        Key of :data:`DESIGNS`.
+    parts : tuple of str
+        The parts used, in the order of :data:`SLOT_PARTS`.
+    """
+
+    name: str
+    parts: tuple[str, ...]
+
+    @property
+    def free_fractions(self) -> bool:
+        """True when the design chooses its slot fractions (more than one part)."""
+        return len(self.parts) > 1
+
+    def uses(self, part: str) -> bool:
+        """Whether the design has the slot part ``part`` (a name of :data:`SLOT_PARTS`)."""
+        return part in self.parts
+
+
+#: The duplex designs: the paper's full duplex (every slot simultaneous), half duplex (a WPT
+#: part alpha[n] and an upload part 1 - alpha[n]) and the hybrid (all three parts free).
+DESIGNS: dict[str, Design] = {d.name: d for d in (
+    Design("full-duplex", ("simultaneous",)),
+    Design("half-duplex", ("wpt", "upload")),
+    Design("hybrid", SLOT_PARTS),
+)}
+
+
+def design_of(alpha: np.ndarray | None = None, fractions: np.ndarray | None = None) -> Design:
+    """The design of a decision: ``fractions`` given: hybrid; ``alpha`` given: half duplex;
+    neither: full duplex."""
+    if alpha is not None and fractions is not None:
+        raise ValueError("a decision has either alpha (half duplex) or fractions (hybrid), "
+                         "not both")
+    if fractions is not None:
+        return DESIGNS["hybrid"]
+    return DESIGNS["half-duplex" if alpha is not None else "full-duplex"]
+
+
+def slot_fractions(N: int, alpha: np.ndarray | None = None,
+                   fractions: np.ndarray | None = None) -> np.ndarray:
+    """The fractions (a_w, a_s, a_u) of every slot of a decision, shape (N, 3).
+
+    Full duplex (neither given): (0, 1, 0); half duplex: (alpha, 0, 1 - alpha); hybrid: the
+    given ``fractions`` (N, 3), as they are.
+
+    Parameters
+    ----------
+    N : int
+        Slots.
+    alpha : array, shape (N,), optional
+        WPT fractions of a half-duplex decision.
+    fractions : array, shape (N, 3), optional
+        Fractions of a hybrid decision.
+
+    Returns
+    -------
+    numpy.ndarray, shape (N, 3), dimensionless
+    """
+    design_of(alpha, fractions)
+    if fractions is not None:
+        return np.array(fractions, float)
+    out = np.zeros((N, 3))
+    if alpha is None:
+        out[:, 1] = 1.0
+    else:
+        alpha = np.asarray(alpha, float)
+        out[:, 0] = alpha
+        out[:, 2] = 1.0 - alpha
+    return out
+
+
+def _upload_rates(scenario: Scenario, q: np.ndarray, P: np.ndarray, X: np.ndarray,
+                  F: np.ndarray, design: Design) -> tuple[np.ndarray, np.ndarray,
+                                                          np.ndarray | None]:
+    """log2 terms of (14a) per slot, weighted by the part lengths: a_s log2(1 + SINR (9)) +
+    a_u log2(1 + SINR of the silent UAV); and the two SINRs (each clipped at 0: only a
+    non-PSD X makes (9) negative). ``F`` are the fractions clipped to [0, 1]; parts the
+    design does not use are skipped (their SINR is None)."""
+    rate = np.zeros((scenario.N, scenario.K))
+    s_sim = s_silent = None
+    if design.uses("simultaneous"):
+        s_sim = np.maximum(sinr(scenario, q, P, X), 0.0)
+        rate = F[:, 1][:, None] * np.log2(1.0 + s_sim)
+    if design.uses("upload"):
+        s_silent = half_duplex_sinr(scenario, q, P)
+        silent = F[:, 2][:, None] * np.log2(1.0 + s_silent)
+        rate = silent if s_sim is None else rate + silent
+    return rate, (s_sim if s_sim is not None else s_silent), s_silent
+
+
 def uploaded_bits(scenario: Scenario, q: np.ndarray, P: np.ndarray, X: np.ndarray,
-                  alpha: np.ndarray | None = None) -> np.ndarray:
-    """Bits per device, left side of (14a): sum_n (T/N) B log2(1 + SINR_k[n]) (full duplex),
-    or sum_n (1 - alpha[n]) (T/N) B log2(1 + SINR_k[n]) of the upload parts (half duplex).
+                  alpha: np.ndarray | None = None,
+                  fractions: np.ndarray | None = None) -> np.ndarray:
+    """Bits per device, left side of (14a): sum_n (T/N) B [a_s log2(1 + SINR_k[n]) + a_u
+    log2(1 + SINR of the silent UAV)], with the slot fractions of the decision's design
+    (full duplex: a_s = 1, the paper's sum_n (T/N) B log2(1 + SINR_k[n])).
 
     Parameters
     ----------
@@ -336,27 +452,31 @@ def uploaded_bits(scenario: Scenario, q: np.ndarray, P: np.ndarray, X: np.ndarra
         Energy-beam covariances, W.
     alpha : array, shape (N,), optional
         Half duplex: the WPT fraction of each slot (dimensionless, in [0, 1]).
+    fractions : array, shape (N, 3), optional
+        Hybrid: (a_w, a_s, a_u) of each slot (dimensionless).
 
     Returns
     -------
     numpy.ndarray, shape (K,), bit
     """
-    if alpha is None:
-        return scenario.slot_time * scenario.B * np.sum(np.log2(1.0 + sinr(scenario, q, P, X)),
-                                                        0)
-    upload = (1.0 - np.asarray(alpha, float))[:, None]
-    rate = np.log2(1.0 + half_duplex_sinr(scenario, q, P))
-    return scenario.slot_time * scenario.B * np.sum(upload * rate, 0)
+    design = design_of(alpha, fractions)
+    F = np.clip(slot_fractions(scenario.N, alpha, fractions), 0.0, 1.0)
+    rate = _upload_rates(scenario, np.asarray(q, float), np.asarray(P, float),
+                         np.asarray(X, complex), F, design)[0]
+    return scenario.slot_time * scenario.B * np.sum(rate, 0)
 
 
-def check_decision(scenario: Scenario, q, P, X, alpha=None):
-    """Convert and validate a decision (q, P, X[, alpha]); raise ``ValueError`` on bad shape or
-    NaN. Returns the arrays (alpha only when given)."""
+def check_decision(scenario: Scenario, q, P, X, alpha=None, fractions=None):
+    """Convert and validate a decision (q, P, X[, alpha | fractions]); raise ``ValueError`` on
+    a bad shape or NaN. Returns the arrays (alpha and fractions only when given)."""
+    design_of(alpha, fractions)
     K, M, N = scenario.shape
     out = []
     fields = [("q", q, float, (N, 2)), ("P", P, float, (N, K)), ("X", X, complex, (N, M, M))]
     if alpha is not None:
         fields.append(("alpha", alpha, float, (N,)))
+    if fractions is not None:
+        fields.append(("fractions", fractions, float, (N, 3)))
     for name, value, dtype, shape in fields:
         try:
             arr = np.array(value, dtype=dtype)
@@ -383,7 +503,8 @@ VIOLATION_UNITS = {
     "X_hermitian": "W, max |X - X^H|",
     "X_psd": "W, -min eigenvalue",
     "P_nonnegative": "W, -min P",
-    "alpha_range": "distance of the WPT fractions alpha[n] from [0, 1] (half duplex only)",
+    "fractions": "distance of the slot fractions from {a >= 0, a_w + a_s + a_u = 1} (designs "
+                 "that choose them: half duplex, hybrid)",
 }
 
 
@@ -398,21 +519,27 @@ class Report:
     propulsion_per_flight : ndarray, shape (N + 1,)
         E_p[n], J.
     wpt_power : ndarray, shape (N,)
-        P_wpt[n], W.
+        Slot-average WPT power (a_w + a_s) P_wpt[n], W (the paper's P_wpt[n] for full duplex).
     bits : ndarray, shape (K,)
         Uploaded bits, bit.
     sinr : ndarray, shape (N, K)
-        SINR (9), clipped at 0 (only a non-PSD X can make it negative).
+        SINR (9) of the simultaneous part (clipped at 0: only a non-PSD X makes it negative);
+        for a design without a simultaneous part (half duplex), the SINR of the silent UAV.
     harvested, spent : ndarray, shape (N, K)
-        Energy harvested (T/N) P_hp,k[n] and spent (T/N) P_k[n] in each slot, J.
+        Energy harvested (a_w + a_s)(T/N) P_hp,k[n] and spent (a_s + a_u)(T/N) P_k[n] in each
+        slot, J.
     stored_energy : ndarray, shape (N, K)
         Cumulative harvested minus spent energy after each slot, J (>= 0 by (14b)).
     speed : ndarray, shape (N + 1,)
         Speed of each flight, m/s.
     violations : dict of str to float
         Worst violation (>= 0) of each constraint, units in ``VIOLATION_UNITS``.
-    alpha : ndarray, shape (N,), or None
-        Half duplex: the WPT fraction of each slot; None for the full-duplex design.
+    fractions : ndarray, shape (N, 3)
+        (a_w, a_s, a_u) of every slot, as given (full duplex: (0, 1, 0)).
+    design : str
+        Key of :data:`DESIGNS`.
+    sinr_silent : ndarray, shape (N, K), or None
+        SINR of the upload-only part (the UAV silent), for designs that have one.
     """
 
     energy: float
@@ -427,7 +554,9 @@ class Report:
     stored_energy: np.ndarray
     speed: np.ndarray
     violations: dict = field(default_factory=dict)
-    alpha: np.ndarray | None = None
+    fractions: np.ndarray | None = None
+    design: str = "full-duplex"
+    sinr_silent: np.ndarray | None = None
 
     @property
     def max_violation(self) -> float:
@@ -449,15 +578,26 @@ class Report:
         """Plain-Python (JSON-ready) copy."""
         out = {}
         for key, value in self.__dict__.items():
-            if key == "alpha" and value is None:
+            if value is None:
                 continue
             out[key] = value.tolist() if isinstance(value, np.ndarray) else value
         out["max_violation"] = self.max_violation
         return out
 
 
-def evaluate(scenario: Scenario, q, P, X, alpha=None) -> Report:
+def evaluate(scenario: Scenario, q, P, X, alpha=None, fractions=None, *,
+             initial_energy=None) -> Report:
     """Evaluate a decision of problem (14): energy, bits and every constraint.
+
+    One evaluator for every duplex design (docs/formulation.md, sections 1.6 and 7.1): slot n
+    (dt = T/N) has a WPT-only part a_w[n], a simultaneous part a_s[n] and an upload-only part
+    a_u[n] (:data:`SLOT_PARTS`); one beam X[n] and one power P_k[n] serve every part:
+
+    * bits (14a):  dt B sum_n [a_s log2(1 + SINR (9)) + a_u log2(1 + SINR of the silent UAV)];
+    * harvest:     (a_w + a_s) dt Phi(p_in (11)); spent: (a_s + a_u) dt P_k; (14b) on the
+      cumulative sums (the charging parts precede the upload-only part within a slot);
+    * energy:      propulsion (12) + dt sum_n (a_w + a_s)(1 + kappa) trace X[n] (13);
+    * P_max (14d): (1 + kappa) trace X[n] <= P_max in every slot with a charging part.
 
     Parameters
     ----------
@@ -465,13 +605,16 @@ def evaluate(scenario: Scenario, q, P, X, alpha=None) -> Report:
     q : array, shape (N, 2)
         Hover points q_u[1..N], m (q[0] = q_ui and q[N+1] = q_uf are fixed, (14c)).
     P : array, shape (N, K)
-        Device transmit powers, W (half duplex: during the upload part of each slot).
+        Device transmit powers, W.
     X : array of complex, shape (N, M, M)
-        Energy-beam covariances, W (half duplex: during the WPT part of each slot).
+        Energy-beam covariances, W.
     alpha : array, shape (N,), optional
-        Half-duplex design (docs/formulation.md, section 7.1): slot n spends alpha[n] T/N on
-        WPT (no upload) and (1 - alpha[n]) T/N on uploads (the UAV silent: no
-        self-interference). None: the paper's full-duplex design.
+        Half duplex: a_w = alpha[n], a_s = 0, a_u = 1 - alpha[n].
+    fractions : array, shape (N, 3), optional
+        Hybrid: (a_w, a_s, a_u) of every slot. Neither given: the paper's full duplex,
+        (0, 1, 0) in every slot.
+    initial_energy : array, shape (K,), optional
+        Energy each device holds before slot 1, J (default 0: the paper's (14b)).
 
     Returns
     -------
@@ -480,77 +623,36 @@ def evaluate(scenario: Scenario, q, P, X, alpha=None) -> Report:
     Raises
     ------
     ValueError
-        If an array has the wrong shape or contains NaN/inf.
+        If an array has the wrong shape or contains NaN/inf, or both alpha and fractions
+        are given.
     """
-    if alpha is not None:
-        return _evaluate_half_duplex(scenario, *check_decision(scenario, q, P, X, alpha))
-    q, P, X = check_decision(scenario, q, P, X)
+    design = design_of(alpha, fractions)
+    checked = check_decision(scenario, q, P, X, alpha, fractions)
+    q, P, X = checked[:3]
+    F_given = slot_fractions(scenario.N, *((checked[3], None) if alpha is not None else
+                                           (None, checked[3]) if fractions is not None
+                                           else (None, None)))
     dt = scenario.slot_time
-    # Evaluate the physics on the Hermitian part and report asymmetry as its own violation.
+    # Evaluate the physics on the Hermitian part and report asymmetry as its own violation;
+    # the fractions are clipped to [0, 1] for the physics, leaving them is a violation.
     Xh = 0.5 * (X + np.conj(np.swapaxes(X, 1, 2)))
+    F = np.clip(F_given, 0.0, 1.0)
+    charge = F[:, 0] + F[:, 1]  # a_w + a_s: the parts with the beam on
+    upload = F[:, 1] + F[:, 2]  # a_s + a_u: the parts with uploads
     Pplus = np.maximum(P, 0.0)
     Ep = propulsion_energy(scenario, q)
-    p_wpt = wpt_power(scenario, Xh)
-    # A non-PSD X (reported as X_psd) can make the denominator of (9) negative; clip the SINR
-    # at 0 (no credit) so bits stay finite (log2 of a negative number was NaN).
-    s = np.maximum(sinr(scenario, q, Pplus, Xh), 0.0)
-    bits = dt * scenario.B * np.sum(np.log2(1.0 + s), axis=0)
-    harvested = dt * harvested_power(scenario, q, Xh)
-    spent = dt * P
-    stored = np.cumsum(harvested - spent, axis=0)
-    speed = flight_lengths(scenario, q) / scenario.t_move
-    min_eig = float(np.min(np.linalg.eigvalsh(Xh))) if X.size else 0.0
-    violations = {
-        "bits": float(np.max(np.maximum(0.0, (scenario.R - bits) / scenario.R))),
-        "energy_causality": float(max(0.0, -np.min(stored))),
-        "speed": float(max(0.0, np.max(speed - scenario.v_max))),
-        "p_max": float(max(0.0, np.max(p_wpt - scenario.p_max))),
-        "X_hermitian": float(np.max(np.abs(X - np.conj(np.swapaxes(X, 1, 2))))),
-        "X_psd": float(max(0.0, -min_eig)),
-        "P_nonnegative": float(max(0.0, -np.min(P))),
-    }
-    return Report(
-        energy=float(np.sum(Ep) + dt * np.sum(p_wpt)),
-        propulsion_energy=float(np.sum(Ep)),
-        wpt_energy=float(dt * np.sum(p_wpt)),
-        propulsion_per_flight=Ep,
-        wpt_power=p_wpt,
-        bits=bits,
-        sinr=s,
-        harvested=harvested,
-        spent=spent,
-        stored_energy=stored,
-        speed=speed,
-        violations=violations,
-    )
-
-
-def _evaluate_half_duplex(scenario: Scenario, q: np.ndarray, P: np.ndarray, X: np.ndarray,
-                          alpha: np.ndarray) -> Report:
-    """:func:`evaluate` of the half-duplex design (docs/formulation.md, section 7.1).
-
-    Per slot n (dt = T/N): bits (1 - alpha) dt B log2(1 + P r / (sigma^2 ||z||^2)); harvest
-    alpha dt Phi(p_in(X)); spent (1 - alpha) dt P; WPT energy alpha dt (1 + kappa) trace X;
-    the cap (1 + kappa) trace X <= P_max applies in slots with a WPT part (alpha > 0).
-    Fractions are clipped to [0, 1] for the physics; leaving it is the violation
-    ``alpha_range``.
-    """
-    dt = scenario.slot_time
-    Xh = 0.5 * (X + np.conj(np.swapaxes(X, 1, 2)))
-    a = np.clip(alpha, 0.0, 1.0)
-    upload = 1.0 - a
-    Pplus = np.maximum(P, 0.0)
-    Ep = propulsion_energy(scenario, q)
-    p_peak = wpt_power(scenario, Xh)  # power during the WPT part, W
-    p_wpt = a * p_peak  # slot-average WPT power, W
-    s = half_duplex_sinr(scenario, q, Pplus)
-    bits = dt * scenario.B * np.sum(upload[:, None] * np.log2(1.0 + s), axis=0)
-    harvested = dt * a[:, None] * harvested_power(scenario, q, Xh)
+    p_peak = wpt_power(scenario, Xh)  # power while the beam is on, W
+    p_wpt = charge * p_peak  # slot average, W
+    rate, s, s_silent = _upload_rates(scenario, q, Pplus, Xh, F, design)
+    bits = dt * scenario.B * np.sum(rate, axis=0)
+    harvested = dt * charge[:, None] * harvested_power(scenario, q, Xh)
     spent = dt * upload[:, None] * P
-    stored = np.cumsum(harvested - spent, axis=0)
+    start = np.zeros(scenario.K) if initial_energy is None else np.asarray(initial_energy,
+                                                                            float)
+    stored = start + np.cumsum(harvested - spent, axis=0)
     speed = flight_lengths(scenario, q) / scenario.t_move
     min_eig = float(np.min(np.linalg.eigvalsh(Xh))) if X.size else 0.0
-    charging = a > 0
+    charging = charge > 0
     p_over = float(np.max(p_peak[charging] - scenario.p_max)) if np.any(charging) else 0.0
     violations = {
         "bits": float(np.max(np.maximum(0.0, (scenario.R - bits) / scenario.R))),
@@ -560,8 +662,10 @@ def _evaluate_half_duplex(scenario: Scenario, q: np.ndarray, P: np.ndarray, X: n
         "X_hermitian": float(np.max(np.abs(X - np.conj(np.swapaxes(X, 1, 2))))),
         "X_psd": float(max(0.0, -min_eig)),
         "P_nonnegative": float(max(0.0, -np.min(P))),
-        "alpha_range": float(max(0.0, -np.min(alpha), np.max(alpha) - 1.0)),
     }
+    if design.free_fractions:
+        violations["fractions"] = float(max(0.0, -np.min(F_given), np.max(F_given) - 1.0,
+                                            np.max(np.abs(np.sum(F_given, 1) - 1.0))))
     return Report(
         energy=float(np.sum(Ep) + dt * np.sum(p_wpt)),
         propulsion_energy=float(np.sum(Ep)),
@@ -575,5 +679,7 @@ def _evaluate_half_duplex(scenario: Scenario, q: np.ndarray, P: np.ndarray, X: n
         stored_energy=stored,
         speed=speed,
         violations=violations,
-        alpha=alpha,
+        fractions=F_given,
+        design=design.name,
+        sinr_silent=s_silent,
     )

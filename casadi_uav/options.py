@@ -31,6 +31,13 @@ def _positive_int(owner: str, name: str, value: Any) -> int:
     return int(value)
 
 
+def _positive_float(owner: str, name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
+            value > 0 and math.isfinite(value)):
+        raise ValueError(f"{owner}.{name} = {value!r} must be a finite number > 0")
+    return float(value)
+
+
 def _int(owner: str, name: str, value: Any) -> int:
     if isinstance(value, bool) or not isinstance(value, int):
         raise ValueError(f"{owner}.{name} = {value!r} must be an integer")
@@ -77,19 +84,59 @@ class JointOptions(_Options):
         Overrides of :data:`casadi_uav.joint.solver.DEFAULT_IPOPT_OPTIONS` (e.g.
         ``{"max_iter": 800}``). A solver is built once per distinct set of overrides.
         Default: none.
-    factor : {"full", "triangular"} or None
-        Parametrisation of X[n] (:data:`FACTORS`). None picks by size
+    factor : {"full", "triangular", "rank1"} or None
+        Parametrisation of X[n] (:data:`FACTORS`). None picks by size and design
         (:func:`casadi_uav.joint.factor.default_factor`). Default None.
+    start_trace_x : float
+        Trace of every X[n] in the default start, W, at the default noise power (scaled by
+        ``start_power_scale`` below it; docs/formulation.md, section 2.7). Default 0.01.
+    start_power : float
+        Device power P_k[n] of the default start, W (scaled the same way). Default 0.01.
+    start_jitter : float
+        Trace of the small full-rank beam given to slots without one when a joint solve
+        starts from a fixed-trajectory optimum (or another factor continues a result), W
+        (scaled the same way): X = V V^H is degenerate at V = 0. Default 1e-4.
+    warm_jitter : float
+        The same for a warm start from a decision without NLP vectors, W. Default 1e-6.
+    free_fraction_iteration_cap : int or None
+        IPOPT iteration cap of the first (direct) try of a design that chooses its slot
+        fractions (half duplex, hybrid) before the fixed-stage fallback runs: in a slot with
+        neither a beam nor uploads the fractions are a flat direction along which IPOPT can
+        creep (docs/formulation.md, section 7.1). None: IPOPT's ``max_iter``. Default 150.
+    rank1_certificate_tol : float
+        A rank-1 result (factor "rank1") is certified when every slot's relative smallest
+        eigenvalue of the X-gradient of the Lagrangian is >= -rank1_certificate_tol;
+        otherwise the triangular factor continues from it (docs/formulation.md, section 2.2).
+        Converged rank-1 points measured between -1.1e-6 and 0 (round-off of the
+        multipliers). Default 1e-5.
     """
 
     starts: int = 1
     seed: int = 0
     ipopt_options: Mapping[str, Any] = field(default_factory=dict)
     factor: str | None = None
+    start_trace_x: float = 0.01
+    start_power: float = 0.01
+    start_jitter: float = 1e-4
+    warm_jitter: float = 1e-6
+    free_fraction_iteration_cap: int | None = 150
+    rank1_certificate_tol: float = 1e-5
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "starts", _positive_int("JointOptions", "starts", self.starts))
         object.__setattr__(self, "seed", _int("JointOptions", "seed", self.seed))
+        for name in ("start_trace_x", "start_power", "start_jitter", "warm_jitter"):
+            object.__setattr__(self, name, _positive_float("JointOptions", name,
+                                                           getattr(self, name)))
+        if self.free_fraction_iteration_cap is not None:
+            object.__setattr__(self, "free_fraction_iteration_cap", _positive_int(
+                "JointOptions", "free_fraction_iteration_cap",
+                self.free_fraction_iteration_cap))
+        tol = self.rank1_certificate_tol
+        if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not math.isfinite(tol):
+            raise ValueError(f"JointOptions.rank1_certificate_tol = {tol!r} must be a finite "
+                             "number")
+        object.__setattr__(self, "rank1_certificate_tol", float(tol))
         if not isinstance(self.ipopt_options, Mapping):
             raise ValueError(f"JointOptions.ipopt_options = {self.ipopt_options!r} must be a "
                              "mapping of IPOPT option names to values")

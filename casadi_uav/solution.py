@@ -34,7 +34,7 @@ __all__ = ["Solution", "FEASIBILITY_TOL", "STATUSES", "verdict"]
 #: The project statuses (module docstring).
 STATUSES = ("success", "feasible", "infeasible", "failed")
 #: Fields whose change needs a new evaluation of the decision.
-_DECISION_FIELDS = ("scenario", "q", "P", "X", "alpha")
+_DECISION_FIELDS = ("scenario", "q", "P", "X", "alpha", "fractions")
 
 
 def verdict(converged: bool, report: Report, certified_infeasible: bool,
@@ -97,7 +97,11 @@ class Solution:
     alpha : ndarray, shape (N,), or None
         Half-duplex designs (method ``joint-hd``): the WPT fraction of each slot; then ``P``
         is the upload power during the upload part and ``X`` the beam during the WPT part
-        (docs/formulation.md, section 7.1). None for the full-duplex design.
+        (docs/formulation.md, section 7.1). None for the other designs.
+    fractions : ndarray, shape (N, 3), or None
+        Hybrid designs (method ``joint-hybrid``): the fractions (WPT only, simultaneous,
+        upload only) of every slot; ``X`` is the beam of the charging parts and ``P`` the
+        power of the upload parts. None for the other designs.
     status : str
         Derived by :func:`verdict` on construction (module docstring).
     report : Report
@@ -116,6 +120,7 @@ class Solution:
     solve_time: float = 0.0
     info: dict = field(default_factory=dict)
     alpha: np.ndarray | None = None
+    fractions: np.ndarray | None = None
     status: str = field(init=False)
     report: Report = field(init=False, repr=False)
 
@@ -133,21 +138,27 @@ class Solution:
         set_(self, "info", dict(self.info or {}))
         if self.alpha is not None:
             set_(self, "alpha", _frozen_array(self.alpha, float))
-        set_(self, "report", evaluate(self.scenario, self.q, self.P, self.X, self.alpha))
+        if self.fractions is not None:
+            set_(self, "fractions", _frozen_array(self.fractions, float))
+        set_(self, "report", evaluate(self.scenario, self.q, self.P, self.X, self.alpha,
+                                      self.fractions))
         self._judge()
 
     def _judge(self) -> None:
-        """Set ``status`` by :func:`verdict`; attach the certified diagnosis when not ok."""
+        """Set ``status`` by :func:`verdict`; attach the certified diagnosis when not ok.
+
+        Whether infeasibility is proved is always recomputed from the scenario (the certified
+        bounds are cheap): a claim in ``info`` (e.g. read from a file) is never believed. A
+        diagnosis already in ``info`` is kept only when it agrees with the recomputed
+        certificate (it may carry verified numbers of :func:`casadi_uav.diagnose`)."""
         if self.report.feasible(self.tol):
             object.__setattr__(self, "status", verdict(self.converged, self.report, False,
                                                        self.tol))
             return
-        if isinstance(self.info.get("diagnosis"), dict) and "certified" in self.info[
-                "diagnosis"]:
-            certified = bool(self.info["diagnosis"]["certified"])
-        else:
-            diagnosis = certified_diagnosis(self.scenario, self.tol)
-            certified = diagnosis.certified
+        diagnosis = certified_diagnosis(self.scenario, self.tol)
+        certified = diagnosis.certified
+        stored = self.info.get("diagnosis")
+        if not (isinstance(stored, dict) and stored.get("certified") is certified):
             self.info["diagnosis"] = diagnosis.to_dict()
         self.info["infeasibility_certified"] = certified
         object.__setattr__(self, "status", verdict(self.converged, self.report, certified,
@@ -176,8 +187,8 @@ class Solution:
         for name, value in changes.items():
             if name not in {f.name for f in dataclasses.fields(self) if f.init}:
                 raise TypeError(f"Solution has no field {name!r}")
-            if name == "alpha":
-                raise TypeError("alpha is part of the decision")  # pragma: no cover
+            if name in ("alpha", "fractions"):
+                raise TypeError(f"{name} is part of the decision")  # pragma: no cover
             object.__setattr__(new, name, type(getattr(self, name))(value))
         new._judge()
         return new
@@ -190,9 +201,14 @@ class Solution:
         return FEASIBILITY_TOL
 
     @property
-    def half_duplex(self) -> bool:
-        """True for a half-duplex design (``alpha`` given)."""
-        return self.alpha is not None
+    def design(self) -> str:
+        """The duplex design of the decision (a key of :data:`casadi_uav.model.DESIGNS`)."""
+        return self.report.design
+
+    @property
+    def slot_fractions(self) -> np.ndarray:
+        """(a_w, a_s, a_u) of every slot, shape (N, 3) (full duplex: (0, 1, 0))."""
+        return self.report.fractions
 
     @property
     def feasible(self) -> bool:

@@ -25,10 +25,11 @@ LAYERS = {
     "bounds": 2, "trajectories": 2,
     "solution": 3,
     "io": 4,
-    "joint.parameters": 5, "joint.forms": 5, "joint.factor": 5, "joint.structure": 5,
-    "joint.formulation": 5, "joint.half_duplex": 5, "joint.derivatives": 5, "joint.solver": 5,
-    "joint.starts": 5,
-    "joint": 5, "sca_subproblems": 5, "sca": 5,
+    # the joint NLP, lowest first: data and factors, the shared stage structure, the slot
+    # model, the derivatives, the solver, the run flow, the package
+    "joint.parameters": 5.0, "joint.factor": 5.0, "joint.forms": 5.1, "joint.structure": 5.1,
+    "joint.formulation": 5.2, "joint.derivatives": 5.2, "joint.solver": 5.3, "joint.run": 5.4,
+    "joint": 5.5, "sca_subproblems": 5.0, "sca": 5.6,
     "methods": 6,
     "diagnosis": 7, "sweep": 7, "duplex": 7,
     "plotting": 8,

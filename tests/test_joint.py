@@ -16,8 +16,8 @@ from casadi_uav import (
 )
 from casadi_uav.joint import factor as factors
 from casadi_uav.joint import solver as joint_solver
-from casadi_uav.joint import starts as joint_starts
 from casadi_uav.joint.formulation import START_NOISE_POWER, start_power_scale
+from casadi_uav.joint.run import JointRun
 from casadi_uav.trajectories import benchmark2, straight_line
 
 #: Relative agreement of the CasADi expressions with the NumPy evaluator.
@@ -132,7 +132,8 @@ def test_default_factor_follows_problem_size():
     wide = joint.JointNLP(3, factors.RANK1_MIN_M, 8)
     assert wide.factor == "rank1" and wide.formulation.n_s == 2 * factors.RANK1_MIN_M - 1
     # the half-duplex formulation has no rank-1 certificate: it keeps the factor by N
-    assert joint.JointNLP(3, factors.RANK1_MIN_M, 8, formulation="half-duplex").factor == "full"
+    assert joint.JointNLP(3, factors.RANK1_MIN_M, 8, design="half-duplex").factor == "full"
+    assert joint.JointNLP(3, factors.RANK1_MIN_M, 8, design="hybrid").factor == "full"
     with pytest.raises(ValueError, match="unknown factor"):
         joint.JointNLP(4, 4, 3, factor="cholesky")
     with pytest.raises(ValueError, match="unknown factor"):
@@ -183,8 +184,8 @@ def test_direct_start_matches_fixed_stage_pipeline(seed):
     """The fixed-stage pipeline (fallback) reaches the direct start's optimum (or worse)."""
     scenario = Scenario.generate(seed)
     direct = joint.solve_joint(scenario)
-    staged = joint_starts._fixed_stage_pipeline(scenario, straight_line(scenario),
-                                                JointOptions(), "default")
+    run = JointRun(scenario, JointOptions(), "full-duplex", "joint")
+    staged = run.finish(run.fixed_stage(straight_line(scenario), "default"))
     assert staged.status == direct.status == "success"
     assert staged.info["start_strategy"] == "fixed_stage"
     assert staged.iterations > staged.info["fixed_stage_iterations"] > 0
@@ -263,7 +264,7 @@ def test_benchmark_energy_equals_fixed_trajectory(paper):
 def test_one_built_solver_reused_across_seeds():
     first = joint.get_solver(4, 4, 8)
     joint.solve_joint(Scenario.generate(11))  # builds the fixed-mode solver if needed
-    count = joint_solver.build_count()
+    ipopt = first.solver()[0]
     for seed in (12, 13, 14):
         sol = joint.solve_joint(Scenario.generate(seed))
         assert sol.ok
@@ -273,7 +274,7 @@ def test_one_built_solver_reused_across_seeds():
         assert sol.ok
         assert sol.scenario.t_move == changes["t_move"]
     assert joint.get_solver(4, 4, 8) is first
-    assert joint_solver.build_count() == count
+    assert first.solver()[0] is ipopt
 
 
 def test_solver_rejects_other_shape():
@@ -323,8 +324,11 @@ def test_multistart_never_worse_than_single_start():
         assert multi.ok
         assert multi.energy <= single.energy
         assert multi.info["starts"] == 3
-        # the random starts were really solved (not just the default start returned)
-        assert multi.info["total_iterations"] > single.iterations
+        # the random starts were really solved (not just the default start returned): the
+        # iterations are the totals of every IPOPT run of the call
+        assert multi.iterations > single.iterations
+        assert len(multi.info["runs"]) >= 3
+        assert multi.iterations == sum(r["iterations"] for r in multi.info["runs"])
     with pytest.raises(ValueError, match="starts"):
         joint.solve_joint(scenario, starts=0)
 
@@ -407,15 +411,33 @@ def test_failed_warm_start_falls_back_to_a_cold_start(paper, paper_joint):
 
 def test_solver_with_custom_options_is_built_once():
     """Repeated solves with the same IPOPT options (e.g. the diagnosis' bisection) reuse one
-    built solver; other options get their own."""
+    built IPOPT solver; other options get their own, from the same symbolic NLP."""
     options = {"max_iter": 700}
     joint.solve_joint(Scenario.generate(30), ipopt_options=options)
-    count = joint_solver.build_count()
+    nlp = joint.get_solver(4, 4, 8)
+    built = nlp.solver(options)[0]
     for seed in (31, 32):
         assert joint.solve_joint(Scenario.generate(seed), ipopt_options=dict(options)).ok
-    assert joint_solver.build_count() == count
+    assert nlp.solver(dict(options))[0] is built
     joint.solve_joint(Scenario.generate(31), ipopt_options={"max_iter": 701})
-    assert joint_solver.build_count() > count
+    assert joint.get_solver(4, 4, 8) is nlp  # one structure for every option set
+    assert nlp.solver({"max_iter": 701})[0] is not built
+
+
+def test_solver_caches_are_bounded():
+    """At most SOLVERS_PER_NLP option sets per structure and MAX_CACHED_NLPS structures."""
+    nlp = joint.JointNLP(2, 2, 2)
+    first = nlp.solver({"max_iter": 10})[0]
+    for i in range(joint_solver.SOLVERS_PER_NLP):
+        nlp.solver({"max_iter": 11 + i})
+    assert len(nlp._solvers) == joint_solver.SOLVERS_PER_NLP
+    assert nlp.solver({"max_iter": 10})[0] is not first  # evicted, built again
+    shapes = [(1, 1, n) for n in range(1, joint_solver.MAX_CACHED_NLPS + 2)]
+    kept = joint.get_solver(*shapes[0])
+    for shape in shapes[1:]:
+        joint.get_solver(*shape)
+    assert len(joint_solver._CACHE) <= joint_solver.MAX_CACHED_NLPS
+    assert joint.get_solver(*shapes[0]) is not kept
 
 
 def test_warm_start_from_other_factor_keeps_the_decision(paper, paper_joint):
@@ -430,13 +452,12 @@ def test_warm_start_from_other_factor_keeps_the_decision(paper, paper_joint):
 
 
 def test_large_nlp_options_follow_size_and_yield_to_user_options():
-    assert "mumps_pivot_order" not in joint.JointNLP(4, 4, 8).ipopt_options
+    assert "mumps_pivot_order" not in joint.JointNLP(4, 4, 8).ipopt_options()
     big = joint.JointNLP(4, 4, 256)
     assert big.layout.nx >= joint_solver.LARGE_NLP_VARIABLES
-    assert big.ipopt_options["mumps_pivot_order"] == joint_solver.LARGE_NLP_IPOPT_OPTIONS[
+    assert big.ipopt_options()["mumps_pivot_order"] == joint_solver.LARGE_NLP_IPOPT_OPTIONS[
         "mumps_pivot_order"]
-    assert joint.JointNLP(4, 4, 256, ipopt_options={"mumps_pivot_order": 7}
-                          ).ipopt_options["mumps_pivot_order"] == 7
+    assert big.ipopt_options({"mumps_pivot_order": 7})["mumps_pivot_order"] == 7
 
 
 def test_warm_start_of_another_shape_is_a_clear_error(paper):
@@ -514,7 +535,7 @@ def test_rank1_certificate_is_the_x_gradient_of_the_lagrangian(seed):
     assert sol.status == "success" and sol.feasible
     nlp = joint.get_solver(3, 8, 6)
     assert nlp.factor == "rank1" and "factor_fallback" not in sol.info
-    assert sol.info["rank1_certificate"] >= -joint_starts.RANK1_CERTIFICATE_TOL
+    assert sol.info["rank1_certificate"] >= -JointOptions().rank1_certificate_tol
     lam = np.asarray(sol.info["nlp_lam_g"])
     gs = nlp.layout.g_slices
     K, M, N = scenario.shape
@@ -539,11 +560,10 @@ def test_rank1_certificate_is_the_x_gradient_of_the_lagrangian(seed):
     assert np.min(nlp.formulation.rank1_certificate(scenario, bad, gs)) < -1e-3
 
 
-def test_failed_rank1_certificate_continues_with_the_triangular_factor(monkeypatch):
+def test_failed_rank1_certificate_continues_with_the_triangular_factor():
     scenario = Scenario.generate(1, K=3, M=8, N=6)
     rank1 = joint.solve_joint(scenario)
-    monkeypatch.setattr(joint_starts, "RANK1_CERTIFICATE_TOL", -1.0)  # nothing certifies
-    sol = joint.solve_joint(scenario)
+    sol = joint.solve_joint(scenario, rank1_certificate_tol=-1.0)  # nothing certifies
     assert sol.info["rank1_certificate"] == pytest.approx(rank1.info["rank1_certificate"])
     assert sol.iterations > rank1.iterations  # the triangular solve ran too
     assert sol.status == "success" and sol.energy <= rank1.energy * (1 + REL_TOL_OPTIMUM)

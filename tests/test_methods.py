@@ -36,7 +36,8 @@ def test_method_contract(method_name, problem_name):
         return
     sol = method.run(scenario)
     assert isinstance(sol, Solution) and sol.method == method_name
-    again = evaluate(scenario, sol.q, sol.P, sol.X, sol.alpha)  # independent re-evaluation
+    again = evaluate(scenario, sol.q, sol.P, sol.X, sol.alpha,  # independent re-evaluation
+                     sol.fractions)
     assert again.max_violation == sol.max_violation and again.energy == sol.energy
     if sol.status in ("success", "feasible"):
         assert again.feasible(FEASIBILITY_TOL)

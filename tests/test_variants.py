@@ -17,6 +17,7 @@ from casadi_uav import METHODS, Scenario, evaluate, load_solution, model, save_s
 from casadi_uav.bounds import certified_bits_upper, certified_infeasible, certified_lower_bound
 from casadi_uav.joint import JointNLP, casadi_expressions, solve_joint, solve_joint_hd
 from casadi_uav.joint.solver import get_solver
+from casadi_uav.model import slot_fractions
 from casadi_uav.scenario import BOSHKOVSKA_LOGISTIC, SCALAR_RANGES, Harvester
 
 #: Samples of each Monte-Carlo check, and the number of standard errors allowed.
@@ -48,6 +49,11 @@ def _random_decision(scenario: Scenario, rng, alpha: bool = False):
     if alpha:
         return q, P, X, rng.uniform(0.05, 0.95, N)
     return q, P, X
+
+
+def _random_fractions(scenario: Scenario, rng) -> np.ndarray:
+    """Slot fractions (a_w, a_s, a_u), each >= 0.05, summing to 1."""
+    return 0.05 + 0.85 * rng.dirichlet(np.ones(3), scenario.N)
 
 
 @pytest.fixture(scope="module")
@@ -150,7 +156,7 @@ def test_half_duplex_evaluation_by_hand(paper_scenario, rng):
     np.testing.assert_allclose(rep.bits, dt * sc.B * np.sum((1 - alpha)[:, None] * rate, 0),
                                rtol=1e-13)
     assert rep.propulsion_energy == full.propulsion_energy
-    assert rep.violations["alpha_range"] == 0.0
+    assert rep.violations["fractions"] == 0.0
     # the P_max cap binds only where the slot has a WPT part
     big = X.copy()
     big[0] *= 10 * sc.p_max / np.real(np.trace(big[0]))
@@ -158,7 +164,7 @@ def test_half_duplex_evaluation_by_hand(paper_scenario, rng):
     alpha0[0] = 0.0
     assert evaluate(sc, q, P, big, alpha=alpha0).violations["p_max"] == 0.0
     assert evaluate(sc, q, P, big, alpha=alpha).violations["p_max"] > 1.0
-    assert evaluate(sc, q, P, X, alpha=alpha + 0.5).violations["alpha_range"] > 0.4
+    assert evaluate(sc, q, P, X, alpha=alpha + 0.5).violations["fractions"] > 0.4
     with pytest.raises(ValueError, match="alpha"):
         evaluate(sc, q, P, X, alpha=np.zeros(sc.N + 1))
 
@@ -173,25 +179,87 @@ def test_half_duplex_decode_keeps_the_upload_energy_of_a_slot_without_beam(harve
                            else None)
     q, P, X, alpha = _random_decision(sc, rng, alpha=True)
     X[2], alpha[2] = 0.0, 0.999  # no beam, a short upload part at high power
-    nlp = get_solver(sc.K, sc.M, sc.N, False, formulation="half-duplex", harvester=harvester)
-    d = nlp.decision(sc, nlp.encode(sc, q, P, X, alpha=alpha))
+    nlp = get_solver(sc.K, sc.M, sc.N, False, design="half-duplex", harvester=harvester)
+    d = nlp.decision(sc, nlp.encode(sc, q, P, X, fractions=slot_fractions(sc.N, alpha),
+                                    source="half-duplex"))
     before, after = evaluate(sc, q, P, X, alpha=alpha), evaluate(sc, **d)
     np.testing.assert_allclose(after.spent, before.spent, rtol=REL_TOL_EXPRESSIONS)
     assert np.all(after.bits >= before.bits * (1 - REL_TOL_EXPRESSIONS))
     assert after.max_violation <= before.max_violation + FEAS_TOL
 
 
+def test_hybrid_slot_model_contains_full_and_half_duplex(paper_scenario, rng):
+    """Fractions (0, 1, 0) are the paper's full duplex and (alpha, 0, 1 - alpha) half
+    duplex: the one evaluator gives the same numbers, bit for bit."""
+    sc = paper_scenario
+    q, P, X, alpha = _random_decision(sc, rng, alpha=True)
+    fd, fd_as = evaluate(sc, q, P, X), evaluate(sc, q, P, X, fractions=np.tile([0, 1, 0],
+                                                                             (sc.N, 1)))
+    hd = evaluate(sc, q, P, X, alpha=alpha)
+    hd_as = evaluate(sc, q, P, X, fractions=np.column_stack([alpha, np.zeros(sc.N),
+                                                            1 - alpha]))
+    for a, b in ((fd, fd_as), (hd, hd_as)):
+        assert a.energy == b.energy and a.wpt_energy == b.wpt_energy
+        np.testing.assert_array_equal(a.bits, b.bits)
+        np.testing.assert_array_equal(a.stored_energy, b.stored_energy)
+        assert {k: v for k, v in a.violations.items() if k != "fractions"} == {
+            k: v for k, v in b.violations.items() if k != "fractions"}
+    assert fd.design == "full-duplex" and hd.design == "half-duplex"
+    assert fd_as.design == hd_as.design == "hybrid"
+
+
+def test_hybrid_evaluation_by_hand(paper_scenario, rng):
+    """Bits a_s log2(1 + SINR (9)) + a_u log2(1 + SINR of the silent UAV); harvest while the
+    beam is on (a_w + a_s); uploads in a_s + a_u; the fractions must lie on the simplex."""
+    sc = paper_scenario
+    q, P, X = _random_decision(sc, rng)
+    F = _random_fractions(sc, rng)
+    rep = evaluate(sc, q, P, X, fractions=F)
+    full = evaluate(sc, q, P, X)
+    dt = sc.slot_time
+    rate = (F[:, 1:2] * np.log2(1 + model.sinr(sc, q, P, X))
+            + F[:, 2:3] * np.log2(1 + model.half_duplex_sinr(sc, q, P)))
+    np.testing.assert_allclose(rep.bits, dt * sc.B * rate.sum(0), rtol=1e-13)
+    np.testing.assert_allclose(rep.harvested, (F[:, 0] + F[:, 1])[:, None] * full.harvested,
+                               rtol=1e-13)
+    np.testing.assert_allclose(rep.spent, (F[:, 1] + F[:, 2])[:, None] * dt * P, rtol=1e-13)
+    np.testing.assert_allclose(rep.wpt_energy, dt * np.sum((F[:, 0] + F[:, 1])
+                                                           * full.wpt_power), rtol=1e-13)
+    assert rep.violations["fractions"] <= 1e-15
+    off = F.copy()
+    off[3] = [0.5, 0.5, 0.5]
+    assert evaluate(sc, q, P, X, fractions=off).violations["fractions"] == pytest.approx(0.5)
+    with pytest.raises(ValueError, match="not both"):
+        evaluate(sc, q, P, X, alpha=F[:, 0], fractions=F)
+
+
+def test_initial_energy_of_the_evaluator(paper_scenario, rng):
+    """Energy held before slot 1 shifts the stored energy of (14b) and nothing else."""
+    sc = paper_scenario
+    q, P, X = _random_decision(sc, rng)
+    E0 = rng.uniform(0, 1, sc.K)
+    a, b = evaluate(sc, q, P, X), evaluate(sc, q, P, X, initial_energy=E0)
+    np.testing.assert_allclose(b.stored_energy, a.stored_energy + E0, rtol=0, atol=1e-15)
+    assert a.energy == b.energy
+
+
 # --------------------------------------------------------------------------- builders
-@pytest.mark.parametrize("formulation, harvester", [("full-duplex", "logistic"),
-                                                    ("half-duplex", "linear"),
-                                                    ("half-duplex", "logistic")])
-def test_casadi_expressions_equal_evaluator(formulation, harvester, rng):
+@pytest.mark.parametrize("design, harvester", [("full-duplex", "logistic"),
+                                               ("half-duplex", "linear"),
+                                               ("half-duplex", "logistic"),
+                                               ("hybrid", "linear"), ("hybrid", "logistic")])
+def test_casadi_expressions_equal_evaluator(design, harvester, rng):
     hv = BOSHKOVSKA_LOGISTIC if harvester == "logistic" else None
     for seed in (100, 101):
         sc = Scenario.generate(seed, harvester=hv)
-        decision = _random_decision(sc, rng, alpha=formulation == "half-duplex")
-        expr = casadi_expressions(sc, *decision)
-        rep = evaluate(sc, *decision)
+        q, P, X, *alpha = _random_decision(sc, rng, alpha=design != "full-duplex")
+        extra = {}
+        if design == "half-duplex":
+            extra = {"alpha": alpha[0]}
+        elif design == "hybrid":
+            extra = {"fractions": _random_fractions(sc, rng)}
+        expr = casadi_expressions(sc, q, P, X, **extra)
+        rep = evaluate(sc, q, P, X, **extra)
         np.testing.assert_allclose(expr["bits"], rep.bits, rtol=REL_TOL_EXPRESSIONS)
         np.testing.assert_allclose(expr["harvested"], rep.harvested, rtol=REL_TOL_EXPRESSIONS)
         assert expr["energy"] == pytest.approx(rep.energy, rel=REL_TOL_EXPRESSIONS)
@@ -199,19 +267,20 @@ def test_casadi_expressions_equal_evaluator(formulation, harvester, rng):
             assert np.max(np.abs(residual)) <= 1e-9, name
 
 
-@pytest.mark.parametrize("formulation, harvester, factor, K, M", [
+@pytest.mark.parametrize("design, harvester, factor, K, M", [
     ("full-duplex", "logistic", "full", 4, 4), ("half-duplex", "linear", "full", 4, 4),
-    ("half-duplex", "logistic", "triangular", 4, 4),
+    ("half-duplex", "logistic", "triangular", 4, 4), ("hybrid", "linear", "full", 4, 4),
+    ("hybrid", "logistic", "triangular", 3, 4),
     # M >= STRUCTURED_MIN_M: the forms from H_u, h and coefficients (joint/forms.py)
     ("full-duplex", "linear", "triangular", 3, 8), ("full-duplex", "logistic", "rank1", 3, 8),
-    ("half-duplex", "linear", "full", 3, 8)])
-def test_custom_derivatives_match_casadi_ad(formulation, harvester, factor, K, M):
+    ("half-duplex", "linear", "full", 3, 8), ("hybrid", "linear", "triangular", 3, 8)])
+def test_custom_derivatives_match_casadi_ad(design, harvester, factor, K, M):
     hv = BOSHKOVSKA_LOGISTIC if harvester == "logistic" else None
     scenario = Scenario.generate(3, K=K, M=M, N=4, harvester=hv)
     rng = np.random.default_rng(7)
     for fixed in (False, True):
         nlp = JointNLP(K, M, 4, fixed_trajectory=fixed, factor=factor,
-                       formulation=formulation, harvester=harvester)
+                       design=design, harvester=harvester)
         x = rng.uniform(0.1, 0.9, nlp.layout.nx)
         p = nlp.parameters(scenario, rng.uniform(-1, 1, (4, 2)) if fixed else None)
         lam_f, lam_g = 0.7, rng.normal(size=nlp.layout.ng)

@@ -1,21 +1,33 @@
-"""Problem (14) of the paper, one hover slot at a time: the full-duplex formulation.
+"""Problem (14) of the paper, one hover slot at a time: one formulation for every duplex design.
 
-The physics of one slot n (docs/formulation.md, section 2.3), with the lifted scalars
-y_k = trace(D_k X) / c_k (interference-to-noise ratio of (9)) and w_k = trace(G_k X)
-(received RF power before path loss, (11)):
+A slot n is split into a WPT-only part a_w, a simultaneous part a_s (charging and uploads at
+once, with self-interference: the paper's full duplex) and an upload-only part a_u (the UAV
+silent), a_w + a_s + a_u = 1; a design (:data:`casadi_uav.model.DESIGNS`) declares which parts
+it uses. One beam X[n] and one power P_k[n] serve every part (docs/formulation.md, sections
+2.3 and 7.1), with the lifted scalars y_k = trace(D_k X) / c_k (interference-to-noise ratio of
+(9), only for designs with a simultaneous part) and w_k = trace(G_k X) (received RF power
+before path loss, (11)):
 
 * path gain (1):          r_k = 1 / (L^2 + ||q - q_k||^2);
-* SINR (9):               P_k r_k g_k / (c_k (1 + y_k));
-* (14a), summed:          sum_n (T/N) B log2(1 + SINR_k[n]) / R_k >= 1;
+* (14a), summed:          sum_n (T/N) B [a_s log2(1 + P_k r_k g_k / (c_k (1 + y_k)))
+                          + a_u log2(1 + P_k r_k g_k / c_k)] / R_k >= 1;
 * lifting:                y_k - trace(D_k X) / c_k = 0,  w_k - trace(G_k X) = 0;
-* (14b), a state:         E_k[n] = E_k[n-1] + (T/N)(P_hp,k[n] - P_k[n]) >= 0, E_k[0] = 0,
-  with P_hp,k = eta r_k w_k (11);
+* (14b), a state:         E_k[n] = E_k[n-1] + (T/N)((a_w + a_s) Phi(r_k w_k) - (a_s + a_u) P_k)
+                          >= 0, E_k[0] = E0_k (0 in the paper);
 * (14d), P_max:           (1 + kappa) trace X / P_max <= 1 (13);
-* objective (14):         (T/N)(1 + kappa) trace X per slot (13), plus the propulsion (12)
-  and the speed rows (14c)-(14d) shared by every formulation
-  (:mod:`casadi_uav.joint.structure`).
+* objective (14):         (T/N)(a_w + a_s)(1 + kappa) trace X per slot (13), plus the
+  propulsion (12) and the speed rows (14c)-(14d) shared by every formulation
+  (:mod:`casadi_uav.joint.structure`);
+* a design with several parts: the fractions are variables in [0, 1] summing to 1 (half
+  duplex: one variable alpha = a_w, a_u = 1 - alpha; the hybrid: three and the row
+  a_w + a_s + a_u = 1); a design with one part has it fixed at 1, and the expressions of the
+  others vanish (the full-duplex NLP is the paper's, term for term).
 
-Every scenario number is an NLP parameter (:meth:`FullDuplex.parameters`). Deviations from the
+Two forms of the half-duplex slot (docs/formulation.md, section 7.1): with the linear harvester
+the products e_k = (1 - alpha) P_k and X~ = alpha X (the fixed-trajectory problem is then
+convex); otherwise, and for the other designs, the direct variables above.
+
+Every scenario number is an NLP parameter (:meth:`SlotModel.parameters`). Deviations from the
 paper's print (harvested power read as eta r h^T W conj(h); (14b) as a state) are stated once
 in docs/formulation.md, section 6.
 """
@@ -28,16 +40,16 @@ import casadi as ca
 import numpy as np
 
 from ..channel import channel_coefficients
-from ..model import harvest_function, logistic
+from ..model import DESIGNS, Design, harvest_function, logistic
 from ..scenario import Scenario
 from .factor import covariance, default_factor, factor_of, factor_positions
 from .forms import choose_forms
 from .parameters import Parameter, ParameterTable, cached_coefficients
 from .structure import Block, Output, State
 
-__all__ = ["FullDuplex", "START_TRACE_X", "START_POWER", "START_NOISE_POWER",
+__all__ = ["SlotModel", "START_TRACE_X", "START_POWER", "START_NOISE_POWER", "START_FRACTIONS",
            "start_power_scale", "Y_LOWER", "scenario_parameters", "harvester_parameters",
-           "harvested_power"]
+           "harvested_power", "PART_EPS", "IDLE_WPT_POWER"]
 
 #: Trace of each X[n] in the default start, W (V = 0 is degenerate: start full rank;
 #: measured best of several values, docs/performance.md, "Default start").
@@ -48,9 +60,19 @@ START_POWER = 0.01
 #: At a smaller sigma^2 the optimal powers are smaller in proportion, and the start scales with
 #: it (:func:`start_power_scale`; docs/formulation.md, section 2.7).
 START_NOISE_POWER = 0.01
+#: Slot fractions (a_w, a_s, a_u) of the default start of each design with free fractions.
+START_FRACTIONS = {"half-duplex": (0.5, 0.0, 0.5), "hybrid": (1.0 / 3, 1.0 / 3, 1.0 / 3)}
 #: Lower bound of the lifted interference ratio y (> -1 keeps log(1 + SINR) defined; y >= 0 at
 #: any consistent point, so the bound is never active).
 Y_LOWER = -0.5
+#: A part of a slot shorter than PART_EPS (fraction) carries no decision: P or X is 0 there.
+PART_EPS = 1e-12
+#: Floor of the part lengths inside the perspectives of the product form (no 0 / 0 at the
+#: bounds).
+PART_FLOOR = 1e-300
+#: Slot-average WPT power below which a slot has no beam, W: X is reported as 0 there (this
+#: drops at most 1e-12 W of harvest).
+IDLE_WPT_POWER = 1e-12
 
 
 def harvester_parameters(model: str) -> list[Parameter]:
@@ -121,7 +143,7 @@ def start_power_scale(scenario: Scenario) -> float:
 
 def scenario_parameters(K: int, M: int, N: int, fixed: bool,
                         forms: list[Parameter]) -> list[Parameter]:
-    """The parameter entries every formulation shares, with the slot's quadratic forms.
+    """The parameter entries every design shares, with the slot's quadratic forms.
 
     Parameters
     ----------
@@ -130,12 +152,14 @@ def scenario_parameters(K: int, M: int, N: int, fixed: bool,
     fixed : bool
         Fixed-trajectory mode: the trajectory is the slot parameter ``q_fixed`` (m).
     forms : list of Parameter
-        The entries of the formulation's quadratic forms (:mod:`casadi_uav.joint.forms`),
-        the first slot entries.
+        The entries of the quadratic forms (:mod:`casadi_uav.joint.forms`), the first slot
+        entries.
 
     Returns
     -------
     list of Parameter
+        The last entry is ``E0``, the energy each device holds before the first slot (J;
+        context ``initial_energy``, default 0).
     """
 
     def scalar(name: str, unit: str, read) -> Parameter:
@@ -169,8 +193,30 @@ def scenario_parameters(K: int, M: int, N: int, fixed: bool,
     return entries
 
 
-class FullDuplex:
-    """The paper's model: the UAV charges and receives at the same time in every slot.
+def initial_energy_parameter(K: int) -> Parameter:
+    """The parameter ``E0`` (K): energy stored in each device before the first slot, J."""
+    return Parameter("E0", K, "global", "stored energy before the first slot (14b), J",
+                     lambda s, **c: np.zeros(K) if c.get("initial_energy") is None
+                     else np.asarray(c["initial_energy"], float))
+
+
+def _plus(a, b):
+    """a + b, skipping a constant 0 (so a single-part design keeps the constant 1)."""
+    if isinstance(a, float) and a == 0.0:
+        return b
+    if isinstance(b, float) and b == 0.0:
+        return a
+    return a + b
+
+
+def _scaled(fraction, expr):
+    """fraction * expr, or expr itself when the fraction is the constant 1 (a design with a
+    single part builds exactly the paper's expressions)."""
+    return expr if isinstance(fraction, float) and fraction == 1.0 else fraction * expr
+
+
+class SlotModel:
+    """One hover slot of problem (14) for a duplex design (module docstring).
 
     Parameters
     ----------
@@ -178,85 +224,194 @@ class FullDuplex:
         Devices, antennas, slots.
     fixed : bool
         Fixed-trajectory mode (q is a parameter).
-    factor : {"full", "triangular"}, optional
-        Parametrisation of X[n] (:mod:`casadi_uav.joint.factor`); default by N.
+    factor : {"full", "triangular", "rank1"}, optional
+        Parametrisation of X[n] (:mod:`casadi_uav.joint.factor`); default by size (rank-1
+        only where a rank-1 result can be certified: the full-duplex design).
     harvester : {"linear", "logistic"}
         Harvester model of (11) (docs/formulation.md, section 7.2); a solver is built per
         model (the formula differs), its parameters are NLP parameters.
+    design : str
+        Key of :data:`casadi_uav.model.DESIGNS`.
     """
 
-    name = "full-duplex"
-    #: Iteration cap of the direct start before the fallback (None: IPOPT's max_iter).
-    direct_max_iter = None
-
     def __init__(self, K: int, M: int, N: int, fixed: bool, factor: str | None = None,
-                 harvester: str = "linear") -> None:
+                 harvester: str = "linear", design: str = "full-duplex") -> None:
+        if design not in DESIGNS:
+            raise ValueError(f"unknown design {design!r}; use one of {sorted(DESIGNS)}")
+        self.design: Design = DESIGNS[design]
+        self.name = self.design.name
         self.K, self.M, self.N, self.fixed = int(K), int(M), int(N), bool(fixed)
         self.harvester = str(harvester)
-        self.factor = (default_factor(self.N, self.M, certifies_rank1=True) if factor is None
-                       else str(factor))
+        self.certifies_rank1 = self.name == "full-duplex"
+        self.factor = (default_factor(self.N, self.M, certifies_rank1=self.certifies_rank1)
+                       if factor is None else str(factor))
         self.n_s = int(factor_positions(self.M, self.factor).size)
         K = self.K
-        #: The quadratic forms [D_k / c_k (9), then G_k (11)] (:mod:`casadi_uav.joint.forms`).
-        self.forms = choose_forms(K, self.M, self.N, interference=True)
+        d = self.design
+        #: The half-duplex product form (linear harvester; module docstring).
+        self.products = self.name == "half-duplex" and self.harvester == "linear"
+        self.interference = d.uses("simultaneous")
+        #: The quadratic forms: [D_k / c_k (9) if a simultaneous part, then G_k (11)].
+        self.forms = choose_forms(K, self.M, self.N, interference=self.interference)
         self.n_forms = self.forms.n_forms
-        self.blocks = [Block("P", K, 0.0), Block("S", self.n_s), Block("y", K, Y_LOWER),
-                       Block("w", K)]
-        self.states = [State("E", K, output="energy", lower=0.0)]
         inf = math.inf
-        self.outputs = [
-            Output("bits", K, "sum", 1.0, inf),  # (14a) / R_k
-            Output("interference", K, "lifting", forms=(0, K)),  # y - tr(D X)/c
-            Output("harvest", K, "lifting", forms=(K, 2 * K)),  # w - tr(G X)
+        blocks: list[Block] = []
+        if self.name == "half-duplex":
+            blocks.append(Block("alpha", 1, 0.0, 1.0))
+        elif d.free_fractions:
+            blocks.append(Block("fractions", 3, 0.0, 1.0))
+        blocks.append(Block("e" if self.products else "P", K, 0.0))
+        blocks.append(Block("S", self.n_s))
+        if self.interference:
+            blocks.append(Block("y", K, Y_LOWER))
+        blocks.append(Block("w", K))
+        self.blocks = blocks
+        self.states = [State("E", K, output="energy", lower=0.0, initial="E0")]
+        harvest_forms = (K, 2 * K) if self.interference else (0, K)
+        outputs = [Output("bits", K, "sum", 1.0, inf)]  # (14a) / R_k
+        if self.interference:
+            outputs.append(Output("interference", K, "lifting", forms=(0, K)))  # y - tr(D X)/c
+        outputs += [
+            Output("harvest", K, "lifting", forms=harvest_forms),  # w - tr(G X) (or of X~)
             Output("energy", K, "state"),  # (14b): loss of E per slot
-            Output("p_max", 1, "slot", -inf, 1.0),  # (14d)
+            # products: (1 + kappa) tr X~ / P_max - alpha <= 0; else (1 + kappa) tr X / P_max
+            Output("p_max", 1, "slot", -inf, 0.0 if self.products else 1.0),
         ]
-        #: Lifted variable of each lifting output.
-        self.lifted = {"interference": "y", "harvest": "w"}
+        if self.name == "hybrid":
+            outputs.append(Output("fractions", 1, "slot", 1.0, 1.0))  # a_w + a_s + a_u = 1
+        self.outputs = outputs
 
     # ------------------------------------------------------------- parameters
     def parameters(self) -> ParameterTable:
         """The named parameter table of this shape (:mod:`casadi_uav.joint.parameters`)."""
         K, M, N = self.K, self.M, self.N
         return ParameterTable(scenario_parameters(K, M, N, self.fixed, self.forms.parameters())
-                              + harvester_parameters(self.harvester), N)
+                              + harvester_parameters(self.harvester)
+                              + [initial_energy_parameter(K)], N)
 
     # ------------------------------------------------------------- physics
+    def _fractions(self, v: dict):
+        """(a_w, a_s, a_u) as expressions of the slot variables, or float constants."""
+        if self.name == "half-duplex":
+            return v["alpha"], 0.0, 1.0 - v["alpha"]
+        if self.design.free_fractions:
+            f = v["fractions"]
+            return f[0], f[1], f[2]
+        return tuple(1.0 if part in self.design.parts else 0.0
+                     for part in ("wpt", "simultaneous", "upload"))
+
     def slot_physics(self, v: dict, quad: ca.SX, par: dict) -> dict:
         """One slot's outputs (module docstring) from its variables ``v``, its quadratic
-        forms ``quad`` = [trace(D_k X) / c_k, trace(G_k X)] and its parameters ``par``."""
+        forms ``quad`` and its parameters ``par``."""
+        if self.products:
+            return self._product_physics(v, quad, par)
         K = self.K
-        q, P, s, y, w = v["q"], v["P"], v["S"], v["y"], v["w"]
+        q, P, s, w = v["q"], v["P"], v["S"], v["w"]
+        a_w, a_s, a_u = self._fractions(v)
         devices = ca.reshape(par["devices"], 2, K)
         diff = ca.repmat(q, 1, K) - devices
         r = 1.0 / (par["L2"] + ca.sum1(diff**2).T)  # path gain (1)
-        sinr = P * r * par["gain_over_noise"] / (1.0 + y)  # SINR (9): denominator c (1 + y)
-        rate = ca.log(1.0 + sinr) / math.log(2.0)  # log2(1 + SINR)
+        logs = []
+        if self.interference:
+            y = v["y"]
+            sinr = P * r * par["gain_over_noise"] / (1.0 + y)  # SINR (9): denominator c (1 + y)
+            logs.append(_scaled(a_s, ca.log(1.0 + sinr)))
+        if self.design.uses("upload"):
+            gain = r * par["gain_over_noise"]  # SINR per W of the silent UAV
+            logs.append(_scaled(a_u, ca.log(1.0 + gain * P)))
+        rate = (logs[0] if len(logs) == 1 else logs[0] + logs[1]) / math.log(2.0)
+        charge = _plus(a_w, a_s)  # the parts with the beam on
+        upload = _plus(a_s, a_u)  # the parts with uploads
         if self.harvester == "linear":
-            harvested = par["eta"] * r * w  # P_hp (11), W
+            phi = par["eta"] * r * w  # P_hp (11), W
         else:
-            harvested = harvested_power(self.harvester, r * w, par)  # Phi(p_in), W
+            phi = harvested_power(self.harvester, r * w, par)  # Phi(p_in), W
+        harvested = _scaled(charge, phi)
+        spent = _scaled(upload, P)
         trace_x = ca.sumsqr(s)  # trace(V V^H) = ||S||_F^2
-        wpt = (1.0 + par["kappa"]) * trace_x  # P_wpt (13), W
         dt = par["dt"]
+        if isinstance(charge, float):
+            wpt = (1.0 + par["kappa"]) * trace_x  # P_wpt (13), W
+            objective = dt * wpt
+            peak = wpt / par["p_max"]
+        else:
+            objective = dt * (1.0 + par["kappa"]) * charge * trace_x
+            peak = (1.0 + par["kappa"]) * trace_x / par["p_max"]
+        out = {
+            "bits": dt * par["B"] * rate / par["R"],
+            "harvest": w - quad[K:] if self.interference else w - quad,
+            "energy": -dt * (harvested - spent),
+            "p_max": peak,
+            "objective": objective,
+            "diagnostics": {"rate": rate, "harvested": harvested, "trace_x": trace_x},
+        }
+        if self.interference:
+            out["interference"] = v["y"] - quad[:K]
+        if self.name == "hybrid":
+            out["fractions"] = a_w + a_s + a_u
+        return out
+
+    def _product_physics(self, v: dict, quad: ca.SX, par: dict) -> dict:
+        """The half-duplex slot in the product form (e = (1 - alpha) P, X~ = alpha X)."""
+        K = self.K
+        q, alpha, s, w, e = v["q"], v["alpha"], v["S"], v["w"], v["e"]
+        devices = ca.reshape(par["devices"], 2, K)
+        diff = ca.repmat(q, 1, K) - devices
+        r = 1.0 / (par["L2"] + ca.sum1(diff**2).T)  # path gain (1)
+        upload = 1.0 - alpha
+        gain = r * par["gain_over_noise"]  # a_k: SINR per W of upload power
+        trace_x = ca.sumsqr(s)  # trace X~
+        dt = par["dt"]
+        floor = ca.fmax(upload, PART_FLOOR)
+        rate = floor * ca.log(1.0 + gain * e / floor) / math.log(2.0)  # perspective
+        harvested = par["eta"] * r * w  # = alpha eta r trace(G X), W
         return {
             "bits": dt * par["B"] * rate / par["R"],
-            "interference": y - quad[:K],
-            "harvest": w - quad[K:],
-            "energy": -dt * (harvested - P),
-            "p_max": wpt / par["p_max"],
-            "objective": dt * wpt,
+            "harvest": w - quad,
+            "energy": -dt * (harvested - e),
+            "p_max": (1.0 + par["kappa"]) * trace_x / par["p_max"] - alpha,
+            "objective": dt * (1.0 + par["kappa"]) * trace_x,
             "diagnostics": {"rate": rate, "harvested": harvested, "trace_x": trace_x},
         }
 
     def objective(self, sym: dict, var: dict) -> ca.MX:
-        """WPT energy (T/N)(1 + kappa) sum_n trace X[n] of (13)-(14), written in S, J."""
-        return sym["dt"] * (1.0 + sym["kappa"]) * ca.sumsqr(var["S"])
+        """WPT energy (T/N)(1 + kappa) sum_n (a_w + a_s) trace X[n] of (13)-(14), J, written
+        in the variables (the factor entries S and the fractions)."""
+        scale = sym["dt"] * (1.0 + sym["kappa"])
+        if self.products or not self.design.free_fractions:
+            return scale * ca.sumsqr(var["S"])
+        if self.name == "half-duplex":
+            charge = var["alpha"]
+        else:
+            charge = var["fractions"][0, :] + var["fractions"][1, :]
+        return scale * ca.sum2(charge * ca.sum1(var["S"] ** 2))
 
     # ------------------------------------------------------------- decisions
+    def start_fractions(self, fractions: np.ndarray | None, source: str | None) -> np.ndarray:
+        """Slot fractions (N, 3) of a start of this design from a decision of design
+        ``source`` (None: the default start).
+
+        The same design, or a hybrid start (which contains every design), keeps the
+        fractions as they are; a half-duplex start from a hybrid decision charges for
+        a_w + a_s; otherwise the default :data:`START_FRACTIONS`.
+        """
+        N = self.N
+        if fractions is not None and source is not None:
+            F = np.clip(np.asarray(fractions, float), 0.0, 1.0)
+            if source == self.name or self.name == "hybrid":
+                return F
+            if self.name == "half-duplex" and source == "hybrid":
+                charge = np.clip(F[:, 0] + F[:, 1], 0.0, 1.0)
+                return np.column_stack([charge, np.zeros(N), 1.0 - charge])
+        default = START_FRACTIONS.get(self.name, (0.0, 1.0, 0.0))
+        return np.tile(np.asarray(default, float), (N, 1))
+
     def encode(self, scenario: Scenario, q: np.ndarray, P: np.ndarray, X: np.ndarray,
-               jitter: float = 0.0, alpha: np.ndarray | None = None) -> dict[str, np.ndarray]:
-        """Blocks (rows, N) of a decision (q, P, X), with consistent lifted y, w and E.
+               jitter: float = 0.0, fractions: np.ndarray | None = None,
+               source: str | None = None,
+               initial_energy: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """Blocks (rows, N) of a decision (q, P, X[, fractions]), with consistent lifted
+        values and states.
 
         Parameters
         ----------
@@ -268,46 +423,108 @@ class FullDuplex:
         X : ndarray of complex, shape (N, M, M)
             Covariances, W.
         jitter : float
-            If > 0, slots with trace X < jitter get a small full-rank factor with
-            trace X = jitter W (V = 0 is a degenerate point of X = V V^H).
-        alpha : ndarray, optional
-            Ignored (a half-duplex decision used as a start: its P and X are taken as they
-            are).
+            If > 0, slots whose (charging-part) covariance has trace < jitter get a small
+            full-rank addition with that trace, W (V = 0 is a degenerate point of X = V V^H).
+        fractions : ndarray, shape (N, 3), optional
+            Slot fractions of the decision (:func:`casadi_uav.model.slot_fractions`).
+        source : str, optional
+            Design of the decision (None: a default start); see :meth:`start_fractions`.
+        initial_energy : ndarray, shape (K,), optional
+            Energy stored before the first slot, J (default 0).
 
         Returns
         -------
         dict of str to ndarray
         """
-        M = self.M
+        M, N = self.M, self.N
+        F = self.start_fractions(fractions, source)
+        a_w, a_s, a_u = F[:, 0], F[:, 1], F[:, 2]
         q = np.asarray(q, float)
         P = np.maximum(np.asarray(P, float), 0.0)
-        X = np.array(X, complex)
+        Xs = np.array(X, complex)
+        if self.products:
+            Xs = a_w[:, None, None] * Xs
         if jitter > 0:
-            tr = np.real(np.einsum("nii->n", X))
+            tr = np.real(np.einsum("nii->n", Xs))
             for n in np.flatnonzero(tr < jitter):
-                X[n] = X[n] + (jitter / M) * np.eye(M)
-        s = factor_of(X, self.factor)
+                Xs[n] = Xs[n] + (jitter / M) * np.eye(M)
+        s = factor_of(Xs, self.factor)
         coef = channel_coefficients(scenario)
-        y = (np.real(np.einsum("nkij,nji->nk", coef.interference, X)) / coef.noise).T
-        w = np.real(np.einsum("nkij,nji->nk", coef.harvest, X)).T
+        w = np.real(np.einsum("nkij,nji->nk", coef.harvest, Xs)).T
         r = 1.0 / (scenario.L**2 + np.sum((q[:, None, :] - scenario.devices[None]) ** 2, -1))
-        if self.harvester == "linear":
+        E0 = np.zeros(self.K) if initial_energy is None else np.asarray(initial_energy, float)
+        blocks: dict[str, np.ndarray] = {"q": q.T}
+        if self.products:
+            e = a_u[:, None] * P  # upload energy per slot time, W
             harvested = scenario.eta * r * w.T
+            E = np.maximum(E0 + np.cumsum(scenario.slot_time * (harvested - e), axis=0), 0.0)
+            blocks.update(alpha=a_w[None, :], e=e.T, S=s, w=w, E=E.T)
+            return blocks
+        charge = a_w + a_s if self.design.free_fractions else np.ones(N)
+        upload = a_s + a_u if self.design.free_fractions else np.ones(N)
+        if self.harvester == "linear":
+            phi = scenario.eta * r * w.T
         else:
-            harvested = harvest_function(scenario.harvester, scenario.eta, r * w.T)
-        E = np.cumsum(scenario.slot_time * (harvested - P), axis=0).T
-        E = np.maximum(E, 0.0)
-        return {"q": q.T, "P": P.T, "S": s, "y": y, "w": w, "E": E}
+            phi = harvest_function(scenario.harvester, scenario.eta, r * w.T)
+        harvested = phi if not self.design.free_fractions else charge[:, None] * phi
+        spent = P if not self.design.free_fractions else upload[:, None] * P
+        E = np.maximum(E0 + np.cumsum(scenario.slot_time * (harvested - spent), axis=0), 0.0)
+        if self.name == "half-duplex":
+            blocks["alpha"] = a_w[None, :]
+        elif self.design.free_fractions:
+            blocks["fractions"] = F.T
+        blocks.update(P=P.T, S=s)
+        if self.interference:
+            blocks["y"] = (np.real(np.einsum("nkij,nji->nk", coef.interference, Xs))
+                           / coef.noise).T
+        blocks.update(w=w, E=E.T)
+        return blocks
 
     def decode(self, blocks: dict[str, np.ndarray], scenario: Scenario) -> dict[str, np.ndarray]:
-        """The decision (P (N, K), W; X (N, M, M), W) of named primal blocks (no ``alpha``:
-        full duplex)."""
-        return {"P": np.maximum(blocks["P"].T, 0.0),
-                "X": covariance(blocks["S"], self.M, self.factor)}
+        """The physical decision of named primal blocks: P (N, K), W; X (N, M, M), W; and
+        ``alpha`` (N,) for the half-duplex design or ``fractions`` (N, 3) for the hybrid
+        (module docstring; a slot without a beam reports X = 0)."""
+        X = covariance(blocks["S"], self.M, self.factor)
+        if self.products:
+            return self._decode_products(blocks, scenario, X)
+        P = np.maximum(blocks["P"].T, 0.0)
+        if not self.design.free_fractions:
+            return {"P": P, "X": X}
+        trace = np.real(np.einsum("nii->n", X))
+        if self.name == "half-duplex":
+            alpha = np.clip(blocks["alpha"][0], 0.0, 1.0)
+            no_beam = alpha * trace <= IDLE_WPT_POWER
+            X = np.where(no_beam[:, None, None], 0.0, X)
+            # alpha is reported as 0 only where the slot has neither a beam nor uploads: moving
+            # alpha while P stays would change the upload energy (1 - alpha) dt P of (14b)
+            idle = no_beam & (P.sum(axis=1) <= IDLE_WPT_POWER)
+            return {"P": P, "X": X, "alpha": np.where(idle, 0.0, alpha)}
+        F = np.clip(blocks["fractions"].T, 0.0, 1.0)
+        no_beam = (F[:, 0] + F[:, 1]) * trace <= IDLE_WPT_POWER
+        X = np.where(no_beam[:, None, None], 0.0, X)
+        return {"P": P, "X": X, "fractions": F}
+
+    def _decode_products(self, blocks: dict, scenario: Scenario, Xs: np.ndarray) -> dict:
+        """P = e / (1 - alpha), X = X~ / alpha (0 where the part has no time); X is scaled
+        down where round-off of X~ / alpha would exceed (1 + kappa) trace X <= P_max."""
+        alpha = np.clip(blocks["alpha"][0], 0.0, 1.0)
+        trace = np.real(np.einsum("nii->n", Xs))
+        idle = trace <= IDLE_WPT_POWER
+        alpha = np.where(idle, 0.0, alpha)
+        upload = 1.0 - alpha
+        e = np.maximum(blocks["e"].T, 0.0)
+        P = np.where(upload[:, None] > PART_EPS, e / np.maximum(upload, PART_EPS)[:, None], 0.0)
+        X = np.where(alpha[:, None, None] > PART_EPS,
+                     Xs / np.maximum(alpha, PART_EPS)[:, None, None], 0.0)
+        peak = (1.0 + scenario.kappa) * np.real(np.einsum("nii->n", X))
+        over = peak > scenario.p_max
+        X[over] *= (scenario.p_max / peak[over])[:, None, None]
+        return {"P": P, "X": X, "alpha": alpha}
 
     def rank1_certificate(self, scenario: Scenario, lam_g: np.ndarray,
                           g_slices: dict[str, slice]) -> np.ndarray:
-        """Optimality in X of a rank-1 KKT point (docs/formulation.md, section 2.2).
+        """Optimality in X of a rank-1 KKT point of the full-duplex design
+        (docs/formulation.md, section 2.2).
 
         With X[n] = v v^H, a KKT point of the NLP is also one of the problem in X >= 0 if
         and only if, in every slot, the Lagrangian's gradient in X,
@@ -330,6 +547,8 @@ class FullDuplex:
             Smallest eigenvalue of Z[n] relative to c0[n]: >= 0 (up to round-off) certifies
             the slot.
         """
+        if not self.certifies_rank1:
+            raise ValueError(f"the {self.name} design has no rank-1 certificate")
         K, M, N = self.K, self.M, self.N
         lam_g = np.asarray(lam_g, float)
         mu_y = lam_g[g_slices["interference"]].reshape(K, N, order="F")
@@ -343,7 +562,12 @@ class FullDuplex:
              - np.einsum("kn,nkij->nij", mu_w, coef.harvest))
         return np.linalg.eigvalsh(Z)[:, 0] / c0
 
-    def default_decision(self) -> dict[str, np.ndarray]:
-        """The default start's P and X: X[n] = (START_TRACE_X / M) I, P = START_POWER."""
-        X = np.repeat((START_TRACE_X / self.M) * np.eye(self.M)[None], self.N, axis=0)
-        return {"P": np.full((self.N, self.K), START_POWER), "X": X.astype(complex)}
+    def default_decision(self, trace_x: float = START_TRACE_X,
+                         power: float = START_POWER) -> dict[str, np.ndarray]:
+        """The default start's P and X: X[n] = (trace_x / M) I (W), P = power (W), with the
+        design's :data:`START_FRACTIONS` (its charging part radiates X)."""
+        X = np.repeat((trace_x / self.M) * np.eye(self.M)[None], self.N, axis=0)
+        out = {"P": np.full((self.N, self.K), power), "X": X.astype(complex)}
+        if self.design.free_fractions:
+            out["fractions"] = self.start_fractions(None, None)
+        return out

@@ -1,14 +1,21 @@
-"""Build, cache and run the joint NLP: one ``nlpsol`` per shape, reused for every scenario.
+"""Build, cache and run the joint NLP: one symbolic NLP per structure, reused for every scenario.
 
-:class:`JointNLP` builds the NLP of a formulation (:mod:`casadi_uav.joint.formulation`) over
-its slots once per shape (K, M, N, mode, factor, IPOPT options); every scenario number enters
-through the parameter vector p (:mod:`casadi_uav.joint.parameters`). The warm-start variant
-(IPOPT's ``warm_start_init_point``) is a second solver, built on first use. :func:`get_solver`
-caches the instances; CasADi solver objects are not thread-safe, so builds and solves take
-one process-wide lock (:data:`SOLVE_LOCK`).
+:class:`JointNLP` builds the NLP of a duplex design (:mod:`casadi_uav.joint.formulation`) over
+its slots once per structure (K, M, N, mode, design, harvester, factor): the symbolic NLP and
+its exact derivatives. Every scenario number enters through the parameter vector p
+(:mod:`casadi_uav.joint.parameters`), so one structure serves every scenario of its shape;
+IPOPT solvers (``nlpsol``, whose options are fixed when they are built) are made from it per
+option set, sharing the symbolic NLP, and kept in a small cache (:data:`SOLVERS_PER_NLP`).
+:func:`get_solver` caches the structures (at most :data:`MAX_CACHED_NLPS`, least recently used
+first out). CasADi solver objects are not thread-safe, so builds and solves take one
+process-wide lock (:data:`SOLVE_LOCK`).
 
-:meth:`JointNLP.run` is one IPOPT call. It returns a :class:`casadi_uav.Solution`, whose
-status the verdict derives (converged = IPOPT's ``success`` with a finite point).
+:meth:`JointNLP.run` is one IPOPT call, a parametric step: the parameter vector is filled from
+the scenario and the context (the trajectory in fixed mode, the energy each device holds before
+the first slot), and the bounds can be overridden (e.g. the first hover point fixed, a part of
+the demand already delivered; :meth:`JointNLP.step_bounds`). It returns a
+:class:`casadi_uav.Solution`, whose status the verdict derives (converged = IPOPT's ``success``
+with a finite point).
 
 Ctrl-C: CasADi evaluates the NLP callbacks inside IPOPT, which catches exceptions there and
 carries on, so Python's KeyboardInterrupt would be swallowed and the solve would run to its
@@ -21,6 +28,7 @@ never reported as a result.
 
 from __future__ import annotations
 
+import collections
 import math
 import signal
 import threading
@@ -30,15 +38,16 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from ..model import DESIGNS, design_of, slot_fractions
 from ..scenario import Scenario
 from ..solution import Solution
 from .derivatives import constraint_jacobian, lagrangian_hessian
 from .factor import numerical_rank
-from .formulation import FullDuplex, start_power_scale
-from .half_duplex import HalfDuplex
+from .formulation import START_POWER, START_TRACE_X, SlotModel, start_power_scale
 from .structure import Layout, slot_functions, symbolic_nlp
 
-__all__ = ["JointNLP", "get_solver", "casadi_expressions", "DEFAULT_IPOPT_OPTIONS", "FORMULATIONS"]
+__all__ = ["JointNLP", "get_solver", "casadi_expressions", "DEFAULT_IPOPT_OPTIONS",
+           "MAX_CACHED_NLPS", "SOLVERS_PER_NLP"]
 
 #: IPOPT options of every solver (tight: results must pass the evaluator at 1e-6; the
 #: measurements behind each choice are in docs/performance.md, "IPOPT options").
@@ -69,8 +78,10 @@ WARM_START_OPTIONS: dict[str, Any] = {
     "warm_start_slack_bound_frac": 1e-9,
     "mu_init": 1e-8,
 }
-#: Formulations by name: the paper's full-duplex model and the half-duplex baseline.
-FORMULATIONS = {FullDuplex.name: FullDuplex, HalfDuplex.name: HalfDuplex}
+#: Structures (symbolic NLPs) kept by :func:`get_solver`; the least recently used goes first.
+MAX_CACHED_NLPS = 24
+#: IPOPT solvers (option sets) kept per structure; the least recently used goes first.
+SOLVERS_PER_NLP = 6
 #: Serialises solver construction and solves across threads (e.g. a multi-threaded Dask
 #: worker): CasADi solver objects and their stats are not thread-safe.
 SOLVE_LOCK = threading.RLock()
@@ -79,8 +90,6 @@ SOLVE_LOCK = threading.RLock()
 INTERRUPT_CHECK_STEP = 5
 #: Set by the SIGINT handler of a running solve (module docstring).
 _INTERRUPT = threading.Event()
-
-_BUILD_COUNT = 0
 
 
 class _StopRequest(ca.Callback):
@@ -132,13 +141,8 @@ class _InterruptGuard:
                 raise KeyboardInterrupt("interrupted during an IPOPT solve")
 
 
-def build_count() -> int:
-    """Number of ``nlpsol`` instances built so far in this process (cold and warm)."""
-    return _BUILD_COUNT
-
-
 class JointNLP:
-    """The NLP of one formulation and shape, built once and reused for any scenario.
+    """The NLP of one duplex design and structure, built once and reused for any scenario.
 
     Parameters
     ----------
@@ -147,50 +151,41 @@ class JointNLP:
     fixed_trajectory : bool
         If True, q is a parameter and only the slot variables are optimised (the
         fixed-trajectory mode of the benchmarks).
-    ipopt_options : dict, optional
-        Overrides of :data:`DEFAULT_IPOPT_OPTIONS` (and, for NLPs with at least
-        :data:`LARGE_NLP_VARIABLES` variables, of :data:`LARGE_NLP_IPOPT_OPTIONS`).
-    factor : {"full", "triangular"}, optional
-        Parametrisation of X[n] (:mod:`casadi_uav.joint.factor`); default by N.
-    formulation : str
-        A key of :data:`FORMULATIONS` (default the paper's full-duplex model).
+    factor : {"full", "triangular", "rank1"}, optional
+        Parametrisation of X[n] (:mod:`casadi_uav.joint.factor`); default by size.
+    design : str
+        A key of :data:`casadi_uav.model.DESIGNS` (default the paper's full duplex).
     harvester : {"linear", "logistic"}
         Harvester model the NLP is built for (scenarios must use the same model).
 
     Attributes
     ----------
-    formulation : object
-        The slot description (e.g. :class:`~casadi_uav.joint.formulation.FullDuplex`).
+    formulation : SlotModel
+        The slot description.
     layout : Layout
         Offsets of the blocks in x and g.
     table : ParameterTable
         The named parameter vector.
     build_time : float
-        Wall time of building the cold-start solver, s.
-    warm_build_time : float
-        Wall time of building the warm-start solver (built on first use), s.
+        Wall time of building the symbolic NLP and its derivatives, s.
     """
 
-    def __init__(self, K: int, M: int, N: int, fixed_trajectory: bool = False,
-                 ipopt_options: dict | None = None, factor: str | None = None,
-                 formulation: str = FullDuplex.name, harvester: str = "linear") -> None:
-        if formulation not in FORMULATIONS:
-            raise ValueError(f"unknown formulation {formulation!r}; use one of "
-                             f"{sorted(FORMULATIONS)}")
+    def __init__(self, K: int, M: int, N: int, fixed_trajectory: bool = False, *,
+                 factor: str | None = None, design: str = "full-duplex",
+                 harvester: str = "linear") -> None:
+        if design not in DESIGNS:
+            raise ValueError(f"unknown design {design!r}; use one of {sorted(DESIGNS)}")
         t0 = time.perf_counter()
-        form = FORMULATIONS[formulation](int(K), int(M), int(N), bool(fixed_trajectory), factor,
-                                         harvester)
+        form = SlotModel(int(K), int(M), int(N), bool(fixed_trajectory), factor, harvester,
+                         design)
         self.formulation = form
+        self.design = form.name
         self.K, self.M, self.N = form.K, form.M, form.N
         self.fixed_trajectory = form.fixed
         self.factor = form.factor
         self.harvester = form.harvester
         self.layout = Layout(self.N, self.fixed_trajectory, form.blocks, form.states,
                              form.outputs)
-        self.ipopt_options = dict(DEFAULT_IPOPT_OPTIONS)
-        if self.layout.nx >= LARGE_NLP_VARIABLES:
-            self.ipopt_options.update(LARGE_NLP_IPOPT_OPTIONS)
-        self.ipopt_options.update(ipopt_options or {})
         self.table = form.parameters()
         self.slot_functions = slot_functions(form, self.layout, self.table)
         self.nlp = symbolic_nlp(form, self.layout, self.table, self.slot_functions)
@@ -207,33 +202,46 @@ class JointNLP:
             [nlp.g, nlp.f, nlp.propulsion, *nlp.sums.values(), *nlp.states.values(),
              *nlp.diagnostics.values()], ["x", "p"], names)
         self._stop_request = _StopRequest(self.layout.nx, self.layout.ng, nlp.p.numel())
-        self._cold = self._make_solver(self.ipopt_options)
+        self._solvers: collections.OrderedDict[tuple, tuple[ca.Function, float]] = \
+            collections.OrderedDict()
         self.build_time = time.perf_counter() - t0
-        self._warm: ca.Function | None = None
-        self.warm_build_time = 0.0
 
-    # ------------------------------------------------------------- construction
-    def _make_solver(self, options: dict) -> ca.Function:
-        global _BUILD_COUNT
-        problem = {"x": self.nlp.x, "p": self.nlp.p, "f": self.nlp.f, "g": self.nlp.g}
-        opts = {"ipopt." + k: v for k, v in options.items()}
-        opts.update({"print_time": False, "record_time": True, "error_on_fail": False,
-                     "jac_g": self._jac_g, "hess_lag": self._hess_lag,
-                     "iteration_callback": self._stop_request,
-                     "iteration_callback_step": INTERRUPT_CHECK_STEP})
-        solver = ca.nlpsol("joint_nlp", "ipopt", problem, opts)
-        _BUILD_COUNT += 1
-        return solver
+    # ------------------------------------------------------------- IPOPT solvers
+    def ipopt_options(self, overrides: dict | None = None, warm: bool = False) -> dict:
+        """The IPOPT options of a solve: :data:`DEFAULT_IPOPT_OPTIONS`, then
+        :data:`LARGE_NLP_IPOPT_OPTIONS` for NLPs with at least :data:`LARGE_NLP_VARIABLES`
+        variables, then the warm-start options (``warm``), then ``overrides``."""
+        options = dict(DEFAULT_IPOPT_OPTIONS)
+        if self.layout.nx >= LARGE_NLP_VARIABLES:
+            options.update(LARGE_NLP_IPOPT_OPTIONS)
+        if warm:
+            options.update(WARM_START_OPTIONS)
+        options.update(overrides or {})
+        return options
 
-    def _warm_solver(self) -> ca.Function:
+    def solver(self, ipopt_options: dict | None = None, warm: bool = False
+               ) -> tuple[ca.Function, float]:
+        """The IPOPT solver of an option set (:meth:`ipopt_options`) and its build time (s),
+        built on first use from the shared symbolic NLP (at most :data:`SOLVERS_PER_NLP` are
+        kept)."""
+        options = self.ipopt_options(ipopt_options, warm)
+        key = tuple(sorted((str(k), repr(v)) for k, v in options.items()))
         with SOLVE_LOCK:
-            if self._warm is None:
-                t0 = time.perf_counter()
-                opts = dict(self.ipopt_options)
-                opts.update(WARM_START_OPTIONS)
-                self._warm = self._make_solver(opts)
-                self.warm_build_time = time.perf_counter() - t0
-            return self._warm
+            if key in self._solvers:
+                self._solvers.move_to_end(key)
+                return self._solvers[key]
+            t0 = time.perf_counter()
+            problem = {"x": self.nlp.x, "p": self.nlp.p, "f": self.nlp.f, "g": self.nlp.g}
+            opts = {"ipopt." + k: v for k, v in options.items()}
+            opts.update({"print_time": False, "record_time": True, "error_on_fail": False,
+                         "jac_g": self._jac_g, "hess_lag": self._hess_lag,
+                         "iteration_callback": self._stop_request,
+                         "iteration_callback_step": INTERRUPT_CHECK_STEP})
+            entry = (ca.nlpsol("joint_nlp", "ipopt", problem, opts), time.perf_counter() - t0)
+            self._solvers[key] = entry
+            while len(self._solvers) > SOLVERS_PER_NLP:
+                self._solvers.popitem(last=False)
+            return entry
 
     # ------------------------------------------------------------- data
     def _check(self, scenario: Scenario) -> None:
@@ -244,8 +252,22 @@ class JointNLP:
             raise ValueError(f"the scenario's harvester is {scenario.harvester.model!r} but "
                              f"this solver was built for {self.harvester!r}")
 
-    def parameters(self, scenario: Scenario, q: np.ndarray | None = None) -> np.ndarray:
-        """NLP parameter vector p of a scenario (and, in fixed mode, the trajectory q (N, 2))."""
+    def parameters(self, scenario: Scenario, q: np.ndarray | None = None, *,
+                   initial_energy: np.ndarray | None = None) -> np.ndarray:
+        """NLP parameter vector p of a scenario.
+
+        Parameters
+        ----------
+        scenario : Scenario
+        q : ndarray, shape (N, 2), optional
+            The trajectory, m (fixed-trajectory mode only, where it is required).
+        initial_energy : ndarray, shape (K,), optional
+            Energy each device holds before the first slot, J (default 0, the paper's (14b)).
+
+        Returns
+        -------
+        ndarray
+        """
         self._check(scenario)
         context: dict[str, Any] = {"cache": {}}
         if self.fixed_trajectory:
@@ -255,52 +277,126 @@ class JointNLP:
             if q.shape != (self.N, 2):
                 raise ValueError(f"q has shape {q.shape}, expected {(self.N, 2)}")
             context["q_fixed"] = q
+        if initial_energy is not None:
+            initial_energy = np.asarray(initial_energy, float)
+            if initial_energy.shape != (self.K,) or not np.all(np.isfinite(initial_energy)) \
+                    or np.any(initial_energy < 0):
+                raise ValueError(f"initial_energy must be {self.K} finite numbers >= 0 (J), "
+                                 f"got {initial_energy.tolist()}")
+            context["initial_energy"] = initial_energy
         return self.table.vector(scenario, **context)
 
+    def step_bounds(self, *, first_q: np.ndarray | None = None,
+                    bits_lower: np.ndarray | None = None
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(lbx, ubx, lbg, ubg) of a parametric step.
+
+        Parameters
+        ----------
+        first_q : ndarray, shape (2,), optional
+            Fix the first hover point q[1] there, m (joint mode: a mission re-planned at the
+            point where the UAV hovers).
+        bits_lower : ndarray, shape (K,), optional
+            Lower bound of each device's bit row (14a), as a fraction of R_k (default 1): a
+            device that has delivered D_k bit already needs 1 - D_k / R_k more.
+
+        Returns
+        -------
+        tuple of ndarray
+        """
+        lbx, ubx, lbg, ubg = (v.copy() for v in (self.lbx, self.ubx, self.lbg, self.ubg))
+        if first_q is not None:
+            if self.fixed_trajectory:
+                raise ValueError("first_q applies to the joint mode (the trajectory is free)")
+            q_rows = self.layout.x_slices["q"]
+            first = np.asarray(first_q, float).reshape(2)
+            lbx[q_rows.start: q_rows.start + 2] = first
+            ubx[q_rows.start: q_rows.start + 2] = first
+        if bits_lower is not None:
+            rows = self.layout.g_slices["bits"]
+            lbg[rows] = np.asarray(bits_lower, float).reshape(self.K)
+        return lbx, ubx, lbg, ubg
+
     def encode(self, scenario: Scenario, q, P, X, jitter: float = 0.0,
-               alpha: np.ndarray | None = None) -> np.ndarray:
-        """Primal vector x of a decision (q, P, X[, alpha]), with consistent lifted values and
-        states.
+               fractions: np.ndarray | None = None, source: str | None = None,
+               initial_energy: np.ndarray | None = None) -> np.ndarray:
+        """Primal vector x of a decision (q, P, X[, fractions]), with consistent lifted values
+        and states (:meth:`SlotModel.encode`).
 
         Parameters
         ----------
         jitter : float
             If > 0, slots whose covariance has trace < jitter get a small full-rank factor
             (V = 0 is a degenerate point of X = V V^H), W.
-        alpha : ndarray, shape (N,), optional
-            WPT fractions of a half-duplex decision (used by the half-duplex formulation).
+        fractions : ndarray, shape (N, 3), optional
+            Slot fractions of the decision (:func:`casadi_uav.model.slot_fractions`).
+        source : str, optional
+            Design of the decision (a key of :data:`casadi_uav.model.DESIGNS`).
+        initial_energy : ndarray, shape (K,), optional
+            Energy stored before the first slot, J.
         """
-        blocks = self.formulation.encode(scenario, q, P, X, jitter, alpha)
+        blocks = self.formulation.encode(scenario, q, P, X, jitter, fractions, source,
+                                         initial_energy)
         return self.layout.x_vector(blocks)
+
+    def encode_solution(self, scenario: Scenario, solution: Solution, q=None,
+                        jitter: float = 0.0,
+                        initial_energy: np.ndarray | None = None) -> np.ndarray:
+        """Primal vector x of a :class:`Solution`'s decision (of any design) as a start,
+        optionally on another trajectory ``q`` (N, 2), m."""
+        return self.encode(scenario, solution.q if q is None else q, solution.P, solution.X,
+                           jitter=jitter, fractions=solution.slot_fractions,
+                           source=solution.design, initial_energy=initial_energy)
 
     def decision(self, scenario: Scenario, x: np.ndarray,
                  q_fixed: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """The physical decision of a primal vector x: ``q`` (N, 2), ``P`` (N, K), ``X``
-        (N, M, M) and, for the half-duplex formulation, ``alpha`` (N,)."""
+        (N, M, M) and ``alpha`` (N,) (half duplex) or ``fractions`` (N, 3) (hybrid)."""
         blocks = self.layout.x_blocks(x)
         q = np.array(q_fixed, float) if self.fixed_trajectory else blocks["q"].T
         return {"q": q, **self.formulation.decode(blocks, scenario)}
 
-    def decode(self, x: np.ndarray, q_fixed: np.ndarray | None = None,
-               scenario: Scenario | None = None):
-        """(q (N, 2), P (N, K), X (N, M, M)) from a primal vector x (see :meth:`decision`)."""
-        d = self.decision(scenario, x, q_fixed)
-        return d["q"], d["P"], d["X"]
-
-    def default_x0(self, scenario: Scenario, q0: np.ndarray) -> np.ndarray:
-        """Default start on trajectory q0: the formulation's default decision with its powers
-        scaled by :func:`start_power_scale` (1 at the default noise power), lifted values and
-        states consistent (states clipped at their bounds)."""
-        start = self.formulation.default_decision()
+    def default_x0(self, scenario: Scenario, q0: np.ndarray, *,
+                   trace_x: float = START_TRACE_X, power: float = START_POWER,
+                   initial_energy: np.ndarray | None = None) -> np.ndarray:
+        """Default start on trajectory q0 (m): the design's default decision (trace X[n] =
+        ``trace_x`` W, P = ``power`` W) with its powers scaled by :func:`start_power_scale`
+        (1 at the default noise power), lifted values and states consistent (states clipped
+        at their bounds)."""
+        start = self.formulation.default_decision(trace_x, power)
         scale = start_power_scale(scenario)
         return self.encode(scenario, q0, scale * start["P"], scale * start["X"],
-                           alpha=start.get("alpha"))
+                           fractions=start.get("fractions"),
+                           source=self.design if "fractions" in start else None,
+                           initial_energy=initial_energy)
 
     # ------------------------------------------------------------- solve
-    def run(self, scenario: Scenario, x0: np.ndarray, *, q_fixed: np.ndarray | None = None,
-            lam_x0: np.ndarray | None = None, lam_g0: np.ndarray | None = None,
-            method: str = "joint", info: dict | None = None) -> Solution:
+    def run(self, scenario: Scenario, x0: np.ndarray, *, ipopt_options: dict | None = None,
+            q_fixed: np.ndarray | None = None, lam_x0: np.ndarray | None = None,
+            lam_g0: np.ndarray | None = None, initial_energy: np.ndarray | None = None,
+            bounds: tuple | None = None, method: str = "joint",
+            info: dict | None = None) -> Solution:
         """One IPOPT solve from x0 (warm-start variant when multipliers are given).
+
+        Parameters
+        ----------
+        scenario : Scenario
+        x0 : ndarray, shape (nx,)
+            Primal start (e.g. :meth:`default_x0`, :meth:`encode`).
+        ipopt_options : dict, optional
+            Overrides of the IPOPT options (:meth:`ipopt_options`).
+        q_fixed : ndarray, shape (N, 2), optional
+            The trajectory, m (fixed-trajectory mode).
+        lam_x0, lam_g0 : ndarray, optional
+            Multipliers of a previous solve of the same layout: IPOPT's warm start.
+        initial_energy : ndarray, shape (K,), optional
+            Energy each device holds before the first slot, J (default 0).
+        bounds : tuple of ndarray, optional
+            (lbx, ubx, lbg, ubg) of the step (:meth:`step_bounds`; default the problem's).
+        method : str
+            Name stored in the Solution.
+        info : dict, optional
+            Extra entries of ``Solution.info``.
 
         Returns
         -------
@@ -309,7 +405,9 @@ class JointNLP:
             ``return_status`` in ``solver_status``; primal/dual vectors in
             ``info["nlp_x"]``, ``"nlp_lam_x"``, ``"nlp_lam_g"``; ``info["marginal_bit_cost"]``
             (J/bit) and ``info["x_rank"]``; ``info["ipopt_wall_time"]`` (s, IPOPT call) and
-            ``info["callback_wall_time"]`` (s, of which in the NLP callbacks).
+            ``info["callback_wall_time"]`` (s, of which in the NLP callbacks). Its report
+            is of the scenario alone (stored energy from 0); a step with
+            ``initial_energy`` or ``bounds`` is judged by its caller.
 
         Raises
         ------
@@ -317,11 +415,12 @@ class JointNLP:
             When Ctrl-C was pressed during the solve (module docstring).
         """
         self._check(scenario)
-        p = self.parameters(scenario, q_fixed)
+        p = self.parameters(scenario, q_fixed, initial_energy=initial_energy)
         warm = lam_x0 is not None and lam_g0 is not None
-        solver = self._warm_solver() if warm else self._cold
-        args = {"x0": x0, "p": p, "lbx": self.lbx, "ubx": self.ubx,
-                "lbg": self.lbg, "ubg": self.ubg}
+        solver, solver_build_time = self.solver(ipopt_options, warm)
+        lbx, ubx, lbg, ubg = bounds if bounds is not None else (self.lbx, self.ubx, self.lbg,
+                                                                self.ubg)
+        args = {"x0": x0, "p": p, "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
         if warm:
             args.update(lam_x0=lam_x0, lam_g0=lam_g0)
         # a CasADi solver is not thread-safe: one solve (+ stats) at a time
@@ -344,7 +443,7 @@ class JointNLP:
         extra = dict(info or {})
         converged = bool(stats.get("success", False)) and finite
         form = self.formulation
-        if form.factor == "rank1" and hasattr(form, "rank1_certificate"):
+        if form.factor == "rank1" and form.certifies_rank1:
             # smallest relative eigenvalue of the X-gradient of the Lagrangian over the
             # slots (None when not converged): >= -RANK1_CERTIFICATE_TOL certifies the point
             extra["rank1_certificate"] = (float(np.min(form.rank1_certificate(
@@ -359,15 +458,16 @@ class JointNLP:
                                          if k.startswith("t_wall_nlp"))),
         )
         return Solution(scenario=scenario, method=method, q=decision["q"], P=decision["P"],
-                        X=X, alpha=decision.get("alpha"),
+                        X=X, alpha=decision.get("alpha"), fractions=decision.get("fractions"),
                         converged=converged,
                         solver_status=return_status,
                         iterations=int(stats.get("iter_count", 0)),
-                        build_time=self.warm_build_time if warm else self.build_time,
+                        build_time=self.build_time + solver_build_time,
                         solve_time=solve_time, info=extra)
 
-    def expressions(self, scenario: Scenario, q, P, X, alpha=None) -> dict[str, Any]:
-        """The CasADi expressions evaluated numerically at (q, P, X[, alpha]) (cross-checks).
+    def expressions(self, scenario: Scenario, q, P, X, alpha=None, fractions=None,
+                    initial_energy=None) -> dict[str, Any]:
+        """The CasADi expressions evaluated numerically at a decision (cross-checks).
 
         Returns
         -------
@@ -376,8 +476,12 @@ class JointNLP:
             ``propulsion_energy``, J; ``stored`` (N, K), J; ``lifting_residual``: the residual
             of each lifting row (0 when the real-arithmetic expansion is right).
         """
-        x = self.encode(scenario, q, P, X, alpha=alpha)
-        p = self.parameters(scenario, q if self.fixed_trajectory else None)
+        design = design_of(alpha, fractions)
+        x = self.encode(scenario, q, P, X, fractions=slot_fractions(scenario.N, alpha,
+                                                                    fractions),
+                        source=design.name, initial_energy=initial_energy)
+        p = self.parameters(scenario, q if self.fixed_trajectory else None,
+                            initial_energy=initial_energy)
         out = self._expr(x=x, p=p)
         g = np.array(out["g"]).ravel()
         gs = self.layout.g_slices
@@ -393,46 +497,49 @@ class JointNLP:
 
 
 # --------------------------------------------------------------------------- cache
-_CACHE: dict[tuple, JointNLP] = {}
+_CACHE: collections.OrderedDict[tuple, JointNLP] = collections.OrderedDict()
 
 
 def get_solver(K: int, M: int, N: int, fixed_trajectory: bool = False, *,
-               ipopt_options: dict | None = None, factor: str | None = None,
-               formulation: str = FullDuplex.name, harvester: str = "linear") -> JointNLP:
-    """Cached :class:`JointNLP` (built once per shape, mode, options and factor).
+               factor: str | None = None, design: str = "full-duplex",
+               harvester: str = "linear") -> JointNLP:
+    """Cached :class:`JointNLP`, one per structure (shape, mode, design, harvester, factor);
+    IPOPT option sets share it (:meth:`JointNLP.solver`). At most :data:`MAX_CACHED_NLPS`
+    are kept, the least recently used goes first.
 
     Parameters
     ----------
     K, M, N : int
     fixed_trajectory : bool
-    ipopt_options : dict, optional
-        Overrides of :data:`DEFAULT_IPOPT_OPTIONS` (part of the cache key).
-    factor : {"full", "triangular"}, optional
-    formulation : str
-        A key of :data:`FORMULATIONS`.
+    factor : {"full", "triangular", "rank1"}, optional
+        None: the design's default for the size (part of the key as given).
+    design : str
+        A key of :data:`casadi_uav.model.DESIGNS`.
     harvester : {"linear", "logistic"}
 
     Returns
     -------
     JointNLP
     """
-    options = tuple(sorted((str(k), repr(v)) for k, v in (ipopt_options or {}).items()))
-    key = (formulation, harvester, int(K), int(M), int(N), bool(fixed_trajectory), options,
-           factor)
+    key = (design, harvester, int(K), int(M), int(N), bool(fixed_trajectory), factor)
     with SOLVE_LOCK:
-        if key not in _CACHE:
-            _CACHE[key] = JointNLP(K, M, N, fixed_trajectory, dict(ipopt_options or {}),
-                                   factor=factor, formulation=formulation,
-                                   harvester=harvester)
-        return _CACHE[key]
+        if key in _CACHE:
+            _CACHE.move_to_end(key)
+            return _CACHE[key]
+        nlp = JointNLP(K, M, N, fixed_trajectory, factor=factor, design=design,
+                       harvester=harvester)
+        _CACHE[key] = nlp
+        while len(_CACHE) > MAX_CACHED_NLPS:
+            _CACHE.popitem(last=False)
+        return nlp
 
 
-def casadi_expressions(scenario: Scenario, q, P, X, alpha=None) -> dict[str, Any]:
+def casadi_expressions(scenario: Scenario, q, P, X, alpha=None, fractions=None
+                       ) -> dict[str, Any]:
     """Bits (K,), harvested energy per slot (N, K) (J) and total energy (J) from the CasADi
-    expressions of the joint NLP at (q, P, X) -- of the half-duplex NLP when ``alpha`` is
-    given -- for cross-checks with :func:`casadi_uav.evaluate` (see
-    :meth:`JointNLP.expressions`)."""
-    formulation = FullDuplex.name if alpha is None else HalfDuplex.name
-    nlp = get_solver(scenario.K, scenario.M, scenario.N, False, formulation=formulation,
+    expressions of the joint NLP of the decision's design at (q, P, X[, alpha | fractions]),
+    for cross-checks with :func:`casadi_uav.evaluate` (see :meth:`JointNLP.expressions`)."""
+    design = design_of(alpha, fractions).name
+    nlp = get_solver(scenario.K, scenario.M, scenario.N, False, design=design,
                      harvester=scenario.harvester.model)
-    return nlp.expressions(scenario, q, P, X, alpha)
+    return nlp.expressions(scenario, q, P, X, alpha, fractions)

@@ -8,8 +8,9 @@ into the NLP over N slots, the same way for every formulation:
 * x = [q (joint mode), the slot blocks, the states], each block (rows x N) column-major;
 * g = the outputs in order (an output of kind ``"sum"`` is summed over the slots into one
   row per entry, the others give rows x N), then the N + 1 speed rows (14d) in joint mode;
-* a state s (e.g. the stored energy E of (14b)) obeys s[n] = s[n-1] - loss[n], s[0] = 0,
-  written as the equality rows s[n] - s[n-1] + loss[n] = 0 (kind ``"state"``);
+* a state s (e.g. the stored energy E of (14b)) obeys s[n] = s[n-1] - loss[n], starting from
+  a parameter (the energy stored before the first slot, 0 in the paper), written as the
+  equality rows s[n] - s[n-1] + loss[n] = 0 (kind ``"state"``);
 * an output of kind ``"lifting"`` is lifted - trace(E_k X) for the quadratic forms k it
   names, computed from the factor S (:mod:`casadi_uav.joint.factor`) by one dense product;
 * the trajectory terms are shared: propulsion (12) in the objective and the speed rows
@@ -49,7 +50,8 @@ class Block:
 
 @dataclass(frozen=True)
 class State:
-    """A running state (rows per slot): state[n] = state[n-1] - output[n], state[0] = 0.
+    """A running state (rows per slot): state[n] = state[n-1] - output[n], with state[-1] the
+    parameter ``initial`` (e.g. the energy stored before the first slot) or 0.
 
     ``output`` names the slot :class:`Output` (kind ``"state"``) that is the loss per slot;
     ``final_lower`` bounds the state after the last slot (e.g. the cumulative bits >= 1).
@@ -61,6 +63,7 @@ class State:
     lower: float = 0.0
     upper: float = INF
     final_lower: float | None = None
+    initial: str | None = None
 
 
 @dataclass(frozen=True)
@@ -343,7 +346,8 @@ def symbolic_nlp(formulation: Any, layout: Layout, table: Any,
         elif o.kind == "state":
             s = state_of[o.name]
             value = var[s.name]
-            previous = ca.horzcat(ca.MX.zeros(s.rows, 1), value[:, : N - 1])
+            first = ca.MX.zeros(s.rows, 1) if s.initial is None else sym[s.initial]
+            previous = ca.horzcat(first, value[:, : N - 1])
             states[s.name] = value
             g.append(ca.vec(value - previous + rows))
         else:

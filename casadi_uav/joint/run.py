@@ -1,0 +1,492 @@
+"""One run flow for every solve of the joint NLP: checks, starts, the IPOPT runner, the costs.
+
+:class:`JointRun` holds what one call needs (docs/formulation.md, section 2.7): the scenario,
+the options, the duplex design, the mode (joint, or fixed trajectory), the built NLPs and the
+ledger of every IPOPT run. In order:
+
+1. the certified-infeasibility check, once (:mod:`casadi_uav.bounds`): a scenario proved
+   infeasible is not solved at all (status ``"infeasible"``);
+2. a warm start from a previous result (:meth:`JointRun.warm`), or the starts
+   (:meth:`JointRun.start`: the default one, then ``starts - 1`` random trajectories);
+3. each start is one capped direct IPOPT run, with the fixed-trajectory stage as its
+   fallback inside (:meth:`JointRun.fixed_stage`);
+4. every IPOPT run goes through :meth:`JointRun.ipopt`, which also checks the rank-1
+   certificate and continues with the triangular factor when it fails;
+5. one cost convention (:meth:`JointRun.finish`): ``Solution.iterations`` and
+   ``solve_time`` are the totals over every IPOPT run of the call, ``info["runs"]`` lists
+   each run (start, strategy, factor, status, iterations, time, energy).
+
+The public solvers: :func:`solve_joint` (the paper's full duplex), :func:`solve_joint_hd`
+(half duplex), :func:`solve_joint_hybrid` (all three slot parts free, started from the better
+of the two), :func:`solve_fixed_trajectory` and :func:`solve_benchmark`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..bounds import certified_infeasible
+from ..model import DESIGNS
+from ..options import JointOptions
+from ..scenario import Scenario
+from ..solution import Solution
+from ..trajectories import TRAJECTORIES, random_trajectory, straight_line
+from .formulation import start_power_scale
+from .solver import JointNLP, get_solver
+from .structure import Layout
+
+__all__ = ["JointRun", "solve_joint", "solve_joint_hd", "solve_joint_hybrid",
+           "solve_fixed_trajectory", "solve_benchmark", "marginal_bit_cost", "better",
+           "BENCHMARKS", "DESIGN_METHODS"]
+
+#: Benchmark trajectories of Section V.
+BENCHMARKS = ("benchmark1", "benchmark2")
+#: The hybrid's own converged result is kept over its start (the better of joint and joint-hd,
+#: not a KKT point of the hybrid NLP) when it is at most this much above it, relative: IPOPT's
+#: tol of 1e-9 leaves optima equal to about that (measured 5e-11 on the catalogue's small
+#: problem, where the hybrid optimum is the half-duplex one).
+HYBRID_SAME_OPTIMUM = 1e-9
+#: The method name of each design's joint solve.
+DESIGN_METHODS = {"full-duplex": "joint", "half-duplex": "joint-hd", "hybrid": "joint-hybrid"}
+
+
+def _options(options: JointOptions | dict | None, overrides: dict) -> JointOptions:
+    if options is None:
+        options = JointOptions()
+    elif isinstance(options, dict):
+        options = JointOptions.from_dict(options)
+    elif not isinstance(options, JointOptions):
+        raise TypeError(f"options must be JointOptions, a dict or None, got "
+                        f"{type(options).__name__}")
+    if overrides:
+        options = JointOptions.from_dict({**options.to_dict(), **overrides})
+    return options
+
+
+def marginal_bit_cost(solution: Solution) -> np.ndarray:
+    """dE*/dR_k, J/bit: minus the multiplier of (14a) (scaled by 1/R_k) divided by R_k.
+
+    Parameters
+    ----------
+    solution : Solution
+        A joint-NLP result (``info["marginal_bit_cost"]``).
+
+    Returns
+    -------
+    ndarray, shape (K,), J/bit
+    """
+    return np.asarray(solution.info["marginal_bit_cost"], float)
+
+
+def better(a: Solution, b: Solution) -> Solution:
+    """The better of two results: ok beats not ok, then the lower energy; among results
+    that are not ok, the smaller max violation (``a`` on ties)."""
+    if b.ok != a.ok:
+        return b if b.ok else a
+    if not b.ok:
+        return b if b.max_violation < a.max_violation else a
+    return b if b.energy < a.energy else a
+
+
+def _not_started(scenario: Scenario, method: str, design: str,
+                 q: np.ndarray | None = None) -> Solution:
+    """A certified-infeasible scenario: IPOPT is not run (status "infeasible"); the decision
+    is q (default the straight line) with P = 0, X = 0 and the design's zero fractions."""
+    N, K, M = scenario.N, scenario.K, scenario.M
+    q = straight_line(scenario) if q is None else q
+    return Solution(scenario=scenario, method=method, q=q,
+                    P=np.zeros((N, K)), X=np.zeros((N, M, M), complex),
+                    alpha=np.zeros(N) if design == "half-duplex" else None,
+                    fractions=np.tile([0.0, 1.0, 0.0], (N, 1)) if design == "hybrid" else None,
+                    solver_status="not started: certified infeasible")
+
+
+class JointRun:
+    """One call of a joint-NLP solver (module docstring).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    options : JointOptions
+    design : str
+        A key of :data:`casadi_uav.model.DESIGNS`.
+    method : str
+        Name of the results (``Solution.method``).
+    q_fixed : ndarray, shape (N, 2), optional
+        Fixed-trajectory mode at this trajectory, m.
+    """
+
+    def __init__(self, scenario: Scenario, options: JointOptions, design: str, method: str,
+                 q_fixed: np.ndarray | None = None) -> None:
+        if design not in DESIGNS:
+            raise ValueError(f"unknown design {design!r}; use one of {sorted(DESIGNS)}")
+        self.scenario, self.options, self.design, self.method = (scenario, options, design,
+                                                                 method)
+        self.q_fixed = None if q_fixed is None else np.asarray(q_fixed, float)
+        self.runs: list[dict[str, Any]] = []
+        self.infeasible = certified_infeasible(scenario)
+        #: Factor on the start powers and jitters (:func:`start_power_scale`).
+        self.power_scale = start_power_scale(scenario)
+        self.nlp = self._nlp(self.q_fixed is not None)
+
+    def _nlp(self, fixed: bool, factor: str | None = None) -> JointNLP:
+        s = self.scenario
+        return get_solver(s.K, s.M, s.N, fixed, factor=factor or self.options.factor,
+                          design=self.design, harvester=s.harvester.model)
+
+    # ------------------------------------------------------------- the IPOPT runner
+    def ipopt(self, x0: np.ndarray, *, nlp: JointNLP | None = None,
+              q_fixed: np.ndarray | None = None, lam_x0: np.ndarray | None = None,
+              lam_g0: np.ndarray | None = None, max_iter: int | None = None,
+              info: dict | None = None) -> Solution:
+        """One IPOPT run, recorded in the ledger; a rank-1 result whose certificate fails
+        (below ``-options.rank1_certificate_tol``) continues with the triangular factor from
+        it, and the better of the two is returned.
+
+        Parameters
+        ----------
+        x0 : ndarray
+            Primal start of ``nlp``.
+        nlp : JointNLP, optional
+            Default the run's NLP (its mode).
+        q_fixed : ndarray, shape (N, 2), optional
+            The trajectory of a fixed-trajectory ``nlp`` (default the run's), m.
+        lam_x0, lam_g0 : ndarray, optional
+            Multipliers: IPOPT's warm start.
+        max_iter : int, optional
+            Iteration cap of this run (only when below the options' own ``max_iter``).
+        info : dict, optional
+            Labels of the run (``start``, ``start_strategy``, ...), kept in the result.
+        """
+        nlp = nlp or self.nlp
+        if not nlp.fixed_trajectory:
+            q_fixed = None
+        elif q_fixed is None:
+            q_fixed = self.q_fixed
+        ipopt_options = dict(self.options.ipopt_options)
+        limit = nlp.ipopt_options(ipopt_options)["max_iter"]
+        if max_iter is not None and max_iter < limit:
+            ipopt_options["max_iter"] = max_iter
+        sol = nlp.run(self.scenario, x0, ipopt_options=ipopt_options, q_fixed=q_fixed,
+                      lam_x0=lam_x0, lam_g0=lam_g0, method=self.method, info=info)
+        self._record(sol, nlp)
+        certificate = sol.info.get("rank1_certificate")
+        if certificate is None or certificate >= -self.options.rank1_certificate_tol:
+            return sol
+        triangular = self._nlp(nlp.fixed_trajectory, "triangular")
+        x0 = triangular.encode_solution(self.scenario, sol, q=q_fixed,
+                                        jitter=self.options.start_jitter * self.power_scale)
+        labels = {k: v for k, v in sol.info.items() if not k.startswith("nlp_")}
+        full = triangular.run(self.scenario, x0, ipopt_options=dict(self.options.ipopt_options),
+                              q_fixed=q_fixed, method=self.method,
+                              info={**labels, "factor_fallback": "triangular"})
+        self._record(full, triangular)
+        best = better(sol, full)
+        return best.replace(info={**best.info, "rank1_certificate": certificate})
+
+    def _record(self, sol: Solution, nlp: JointNLP) -> None:
+        self.runs.append({
+            "start": sol.info.get("start"), "strategy": sol.info.get("start_strategy"),
+            "fixed_trajectory": nlp.fixed_trajectory, "factor": nlp.factor,
+            "solver_status": sol.solver_status, "status": sol.status,
+            "iterations": sol.iterations, "solve_time": sol.solve_time,
+            "energy": sol.energy})
+
+    # ------------------------------------------------------------- starts
+    def default_x0(self, nlp: JointNLP, q0: np.ndarray) -> np.ndarray:
+        """The default start of ``nlp`` on q0 (m), with the options' start powers."""
+        return nlp.default_x0(self.scenario, q0, trace_x=self.options.start_trace_x,
+                              power=self.options.start_power)
+
+    def start(self, q0: np.ndarray, name: str) -> Solution:
+        """One start: the joint NLP directly from the default start on q0 (capped at
+        ``options.free_fraction_iteration_cap`` for designs with free fractions); only if it
+        does not succeed, the fixed-stage fallback too, and the better of the two.
+
+        Measured on seeds 0-49 of the paper scenario (docs/performance.md, "Default start"):
+        the direct start needs a median 33 IPOPT iterations, succeeds on 50/50, and its
+        energy is never above the fallback's by more than 3e-9 (relative).
+        """
+        cap = (self.options.free_fraction_iteration_cap
+               if DESIGNS[self.design].free_fractions else None)
+        sol = self.ipopt(self.default_x0(self.nlp, q0), max_iter=cap,
+                         info={"start": name, "start_strategy": "direct"})
+        if sol.status == "success":
+            return sol
+        fallback = self.fixed_stage(q0, name)
+        best = better(sol, fallback)
+        return best.replace(info={**best.info, "direct_status": sol.solver_status})
+
+    def fixed_stage(self, q0: np.ndarray, name: str) -> Solution:
+        """Fallback start: the fixed-trajectory NLP on q0, then the joint NLP from its primal
+        point (slots without a beam get ``options.start_jitter``, as V = 0 is a degenerate
+        point of X = V V^H); from the default start on q0 if the fixed stage fails."""
+        fixed_nlp = self._nlp(True)
+        fixed = self.ipopt(self.default_x0(fixed_nlp, q0), nlp=fixed_nlp,
+                           q_fixed=np.asarray(q0, float), info={"start": "default"})
+        info = {"start": name, "start_strategy": "fixed_stage",
+                "fixed_stage_status": fixed.solver_status,
+                "fixed_stage_iterations": fixed.iterations}
+        if fixed.ok:
+            x0 = self.nlp.encode_solution(self.scenario, fixed, q=q0,
+                                          jitter=self.options.start_jitter * self.power_scale)
+        else:
+            x0 = self.default_x0(self.nlp, q0)
+        return self.ipopt(x0, info=info)
+
+    def warm(self, previous: Solution) -> Solution:
+        """A warm start from a previous result (any mode or design; possibly loaded from
+        JSON). In joint mode, a warm start that does not succeed is followed by the default
+        cold start, and the better result is returned."""
+        x0, lam_x0, lam_g0 = self.warm_vectors(previous)
+        warm = self.ipopt(x0, lam_x0=lam_x0, lam_g0=lam_g0, info={"start": "warm_start"})
+        if warm.status == "success" or self.q_fixed is not None:
+            return warm
+        # A failed warm start (e.g. a far neighbour in a sweep) must not lose the point.
+        cold = self.start(straight_line(self.scenario), "default")
+        cold = cold.replace(info={**cold.info, "warm_start_status": warm.solver_status})
+        return better(warm, cold)
+
+    def warm_vectors(self, warm: Solution):
+        """(x0, lam_x0, lam_g0) of the run's NLP from a previous solution (same or other
+        mode); multipliers only for the same design and layout (else None, None)."""
+        nlp, scenario = self.nlp, self.scenario
+        K, M, N = nlp.K, nlp.M, nlp.N
+        if np.shape(warm.P) != (N, K) or np.shape(warm.X) != (N, M, M):
+            raise ValueError(f"warm start has P {np.shape(warm.P)} and X {np.shape(warm.X)}, "
+                             f"but the problem has (K, M, N) = {(K, M, N)}: P must be "
+                             f"{(N, K)}, X {(N, M, M)}")
+        info = warm.info or {}
+        x, lam_x, lam_g = info.get("nlp_x"), info.get("nlp_lam_x"), info.get("nlp_lam_g")
+        src_fixed = bool(info.get("fixed_trajectory", False))
+        jitter = self.options.warm_jitter * self.power_scale
+
+        def decision_only():
+            return nlp.encode_solution(scenario, warm, q=self.q_fixed, jitter=jitter), None, None
+
+        if x is None or lam_x is None or lam_g is None or warm.design != nlp.design:
+            return decision_only()
+        x, lam_x, lam_g = (np.asarray(v, float) for v in (x, lam_x, lam_g))
+        form = nlp.formulation
+        src = Layout(N, src_fixed, form.blocks, form.states, form.outputs)
+        if x.size != src.nx or lam_g.size != src.ng:
+            return decision_only()  # e.g. a result of another factor of X: its decision only
+        if src_fixed == nlp.fixed_trajectory:
+            return x, lam_x, lam_g
+        nq = 2 * N
+        if src_fixed:  # fixed -> joint: insert q, zero multipliers of q and of the speed rows
+            q = np.asarray(warm.q, float).T.reshape(-1, order="F")
+            return (np.concatenate([q, x]), np.concatenate([np.zeros(nq), lam_x]),
+                    np.concatenate([lam_g, np.zeros(N + 1)]))
+        return x[nq:], lam_x[nq:], lam_g[: lam_g.size - (N + 1)]  # joint -> fixed
+
+    # ------------------------------------------------------------- the call
+    def finish(self, best: Solution, **info: Any) -> Solution:
+        """``best`` with the costs of every IPOPT run of the call (module docstring)."""
+        return best.replace(iterations=sum(r["iterations"] for r in self.runs),
+                            solve_time=sum(r["solve_time"] for r in self.runs),
+                            info={**best.info, **info, "runs": list(self.runs)})
+
+    def solve(self, warm_start: Solution | None = None, q0: np.ndarray | None = None
+              ) -> Solution:
+        """The whole call (module docstring): the check, then the warm start or the starts."""
+        if self.infeasible:
+            return _not_started(self.scenario, self.method, self.design, self.q_fixed)
+        if warm_start is not None:
+            return self.finish(self.warm(warm_start))
+        if self.q_fixed is not None:
+            return self.finish(self.ipopt(self.default_x0(self.nlp, self.q_fixed),
+                                          info={"start": "default"}))
+        default = straight_line(self.scenario) if q0 is None else np.asarray(q0, float)
+        best = self.start(default, "default" if q0 is None else "q0")
+        if self.options.starts > 1:
+            rng = np.random.default_rng(self.options.seed)
+            for i in range(1, self.options.starts):
+                best = better(best, self.start(random_trajectory(self.scenario, rng),
+                                               f"random_{i}"))
+        return self.finish(best, starts=self.options.starts)
+
+
+# --------------------------------------------------------------------------- public API
+def solve_joint(scenario: Scenario, options: JointOptions | dict | None = None, *,
+                warm_start: Solution | None = None, q0: np.ndarray | None = None,
+                **option_fields: Any) -> Solution:
+    """Solve problem (14) jointly in (q, P, X) with IPOPT: the paper's full-duplex design.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    options : JointOptions or dict, optional
+        Solver settings (:class:`casadi_uav.options.JointOptions`; default: its defaults).
+    warm_start : Solution, optional
+        Previous result (any mode or design, possibly loaded from JSON): its primal and dual
+        vectors start IPOPT in warm-start mode (its decision only for another design). Ignores
+        ``starts`` and ``q0``. If the warm start does not succeed, the default cold start runs
+        too and the better result is returned.
+    q0 : ndarray, shape (N, 2), optional
+        Initial trajectory of the default start, m (default: the straight line q_ui -> q_uf).
+    **option_fields
+        Fields of :class:`~casadi_uav.options.JointOptions` overriding ``options``
+        (e.g. ``starts=4``, ``ipopt_options={"max_iter": 100}``).
+
+    Returns
+    -------
+    Solution
+        Method ``"joint"``; ``info["start"]`` names the start that won, ``info["runs"]`` every
+        IPOPT run (``iterations`` and ``solve_time`` are their totals).
+    """
+    options = _options(options, option_fields)
+    return JointRun(scenario, options, "full-duplex", "joint").solve(warm_start, q0)
+
+
+def solve_joint_hd(scenario: Scenario, options: JointOptions | dict | None = None, *,
+                   warm_start: Solution | None = None, q0: np.ndarray | None = None,
+                   **option_fields: Any) -> Solution:
+    """Solve the half-duplex design jointly in (q, alpha, P, X) with IPOPT.
+
+    Each slot is split into a WPT part alpha[n] T/N (beam X[n], no uploads) and an upload
+    part (1 - alpha[n]) T/N (powers P[n], the UAV silent); docs/formulation.md, section 7.1.
+    Same starts, multi-start and warm starts as :func:`solve_joint`.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    options : JointOptions or dict, optional
+    warm_start : Solution, optional
+        A previous result; one of another design gives its P, X (and a hybrid one its
+        charging fraction a_w + a_s as alpha; a full-duplex one alpha = 0.5).
+    q0 : ndarray, shape (N, 2), optional
+        Initial trajectory of the default start, m.
+    **option_fields
+        Fields of :class:`~casadi_uav.options.JointOptions` overriding ``options``.
+
+    Returns
+    -------
+    Solution
+        Method ``"joint-hd"``, with ``alpha`` (N,).
+    """
+    options = _options(options, option_fields)
+    return JointRun(scenario, options, "half-duplex", "joint-hd").solve(warm_start, q0)
+
+
+def solve_joint_hybrid(scenario: Scenario, options: JointOptions | dict | None = None, *,
+                       warm_start: Solution | None = None, q0: np.ndarray | None = None,
+                       designs: dict[str, Solution] | None = None,
+                       **option_fields: Any) -> Solution:
+    """Solve the hybrid design: every slot chooses its WPT-only, simultaneous and upload-only
+    fractions (docs/formulation.md, section 7.1).
+
+    Full duplex and half duplex are special cases of the hybrid, so it starts from the better
+    of the two (:func:`solve_joint`, :func:`solve_joint_hd` with the same options, or the
+    results given in ``designs``) and returns the better of its own IPOPT result and that
+    start as a hybrid decision: it never ends above min(joint, joint-hd).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    options : JointOptions or dict, optional
+    warm_start : Solution, optional
+        A previous result: the hybrid NLP starts from it (warm with its multipliers when it is
+        a hybrid result) instead of from the two designs.
+    q0 : ndarray, shape (N, 2), optional
+        Initial trajectory of the two designs' default starts, m.
+    designs : dict, optional
+        Results already computed on this scenario, ``{"joint": ..., "joint-hd": ...}``
+        (their costs are then not counted again).
+    **option_fields
+        Fields of :class:`~casadi_uav.options.JointOptions` overriding ``options``.
+
+    Returns
+    -------
+    Solution
+        Method ``"joint-hybrid"``, with ``fractions`` (N, 3); ``info["hybrid_start"]`` names
+        the design it started from, ``info["designs"]`` the energies of both.
+    """
+    options = _options(options, option_fields)
+    run = JointRun(scenario, options, "hybrid", "joint-hybrid")
+    if run.infeasible:
+        return _not_started(scenario, run.method, run.design)
+    if warm_start is not None:
+        return run.finish(run.warm(warm_start))
+    given = dict(designs or {})
+    for method, solve in (("joint", solve_joint), ("joint-hd", solve_joint_hd)):
+        if method not in given:
+            given[method] = solve(scenario, options, q0=q0)
+            run.runs.extend(given[method].info.get("runs", []))
+        elif given[method].scenario is not scenario and not given[method].scenario.equals(
+                scenario):
+            raise ValueError(f"designs[{method!r}] is a result of another scenario")
+    start = better(given["joint"], given["joint-hd"])
+    as_hybrid = Solution(scenario=scenario, method=run.method, q=start.q, P=start.P,
+                         X=start.X, fractions=start.slot_fractions, converged=False,
+                         solver_status=f"start from {start.method}",
+                         info={"start": start.method})
+    x0 = run.nlp.encode_solution(scenario, start,
+                                 jitter=options.start_jitter * run.power_scale)
+    sol = run.ipopt(x0, info={"start": start.method, "start_strategy": "design"})
+    if sol.status == "success" and sol.energy <= as_hybrid.energy * (1 + HYBRID_SAME_OPTIMUM):
+        best = sol
+    else:
+        best = better(as_hybrid, sol)
+    return run.finish(best, hybrid_start=start.method,
+                      designs={m: {"energy": s.energy, "status": s.status}
+                               for m, s in given.items()})
+
+
+def solve_fixed_trajectory(scenario: Scenario, q: np.ndarray,
+                           options: JointOptions | dict | None = None, *,
+                           warm_start: Solution | None = None, method: str = "fixed_trajectory",
+                           design: str = "full-duplex", **option_fields: Any) -> Solution:
+    """Optimal P and X of problem (14) for a given trajectory q (fixed-trajectory mode).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    q : ndarray, shape (N, 2)
+        Hover points, m (must satisfy the speed limit (14d) for a feasible result).
+    options : JointOptions or dict, optional
+        Only ``ipopt_options``, ``factor`` and the start settings apply.
+    warm_start : Solution, optional
+        Previous result (same trajectory preferred) for a warm start.
+    method : str
+        Name stored in the returned :class:`Solution`.
+    design : str
+        A key of :data:`casadi_uav.model.DESIGNS`.
+    **option_fields
+        Fields of :class:`~casadi_uav.options.JointOptions` overriding ``options``.
+
+    Returns
+    -------
+    Solution
+    """
+    options = _options(options, option_fields)
+    return JointRun(scenario, options, design, method, q_fixed=q).solve(warm_start)
+
+
+def solve_benchmark(scenario: Scenario, name: str, options: JointOptions | dict | None = None,
+                    **option_fields: Any) -> Solution:
+    """Energy of a benchmark trajectory of Section V with optimal P and X.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    name : {"benchmark1", "benchmark2"}
+        Benchmark 1 hovers at the centre [0, 0]; benchmark 2 visits N evenly spaced points
+        from [-0.7778, 0] to [0.7778, 0] (:mod:`casadi_uav.trajectories`).
+    options : JointOptions or dict, optional
+        Only ``ipopt_options``, ``factor`` and the start settings apply.
+    **option_fields
+        Fields of :class:`~casadi_uav.options.JointOptions` overriding ``options``.
+
+    Returns
+    -------
+    Solution
+        Method ``name``; the fixed-trajectory optimum on that trajectory.
+    """
+    if name not in BENCHMARKS:
+        raise ValueError(f"unknown benchmark {name!r}; use one of {BENCHMARKS}")
+    return solve_fixed_trajectory(scenario, TRAJECTORIES[name](scenario), options,
+                                  method=name, **option_fields)
+
