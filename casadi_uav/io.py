@@ -19,6 +19,7 @@ Solution JSON::
 
     {"scenario": <scenario object>, "method": str, "q": [N][2], "P": [N][K],
      "X": {"real": [N][M][M], "imag": ...}, "alpha": [N] (half-duplex designs only),
+     "fractions": [N][3] (hybrid designs only: WPT only, simultaneous, upload only),
      "energy", "propulsion_energy", "wpt_energy": J,
      "status": str, "converged": bool, ...extra keys (solver_status, iterations, timings,
      violations, info: {history, diagnosis, ...})}
@@ -401,6 +402,7 @@ def solution_to_dict(solution: Solution) -> dict[str, Any]:
         "bits": r.bits.tolist(),
         "tol": FEASIBILITY_TOL,
         **({} if solution.alpha is None else {"alpha": solution.alpha.tolist()}),
+        **({} if solution.fractions is None else {"fractions": solution.fractions.tolist()}),
         "info": solution.info,
     }
 
@@ -430,6 +432,8 @@ def solution_from_dict(obj: Any) -> Solution:
     if not isinstance(info, dict):
         raise ValueError("solution field 'info' must be an object")
     alpha = _numeric_array(obj["alpha"], "alpha") if obj.get("alpha") is not None else None
+    fractions = (_numeric_array(obj["fractions"], "fractions")
+                 if obj.get("fractions") is not None else None)
     return Solution(
         scenario=scenario, method=str(obj["method"]),
         q=_numeric_array(obj["q"], "q"), P=_numeric_array(obj["P"], "P"),
@@ -437,7 +441,8 @@ def solution_from_dict(obj: Any) -> Solution:
         solver_status=str(obj.get("solver_status", "")),
         iterations=int(obj.get("iterations", 0)),
         build_time=float(obj.get("build_time", 0.0)),
-        solve_time=float(obj.get("solve_time", 0.0)), info=dict(info), alpha=alpha)
+        solve_time=float(obj.get("solve_time", 0.0)), info=dict(info), alpha=alpha,
+        fractions=fractions)
 
 
 def save_solution(solution: Solution, path: str | os.PathLike, *,

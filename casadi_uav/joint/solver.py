@@ -79,7 +79,7 @@ WARM_START_OPTIONS: dict[str, Any] = {
     "mu_init": 1e-8,
 }
 #: Structures (symbolic NLPs) kept by :func:`get_solver`; the least recently used goes first.
-MAX_CACHED_NLPS = 24
+MAX_CACHED_NLPS = 64
 #: IPOPT solvers (option sets) kept per structure; the least recently used goes first.
 SOLVERS_PER_NLP = 6
 #: Serialises solver construction and solves across threads (e.g. a multi-threaded Dask

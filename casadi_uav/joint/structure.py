@@ -182,6 +182,59 @@ class Layout:
         return np.concatenate([np.asarray(blocks[b.name], float).reshape(-1, order="F")
                                for b in self.slot_blocks + self.states])
 
+    def shifted(self, slots: int = 1) -> Layout:
+        """The layout of the same NLP with the first ``slots`` slots removed (a mission
+        re-planned ``slots`` slots later)."""
+        if not 0 <= slots < self.N:
+            raise ValueError(f"can shift by 0..{self.N - 1} slots, not {slots}")
+        return Layout(self.N - slots, self.fixed, [b for b in self.slot_blocks
+                                                   if b.name != "q"], self.states,
+                      self.outputs)
+
+    def shift(self, x: np.ndarray, lam_x: np.ndarray | None = None,
+              lam_g: np.ndarray | None = None, slots: int = 1):
+        """Primal and dual vectors of a solution moved onto the horizon ``slots`` slots
+        shorter (:meth:`shifted`): the first ``slots`` columns of every block and of every
+        per-slot row are dropped, the summed rows keep their multipliers, and the speed rows
+        drop the first ``slots`` flights. A warm start of the re-planned mission.
+
+        Parameters
+        ----------
+        x : ndarray, shape (nx,)
+        lam_x : ndarray, shape (nx,), optional
+        lam_g : ndarray, shape (ng,), optional
+        slots : int
+            Slots flown since the solution was planned.
+
+        Returns
+        -------
+        tuple
+            (x, lam_x, lam_g) of the shorter layout (None where not given).
+        """
+        short = self.shifted(slots)
+
+        def cut(vector: np.ndarray) -> np.ndarray:
+            blocks = self.x_blocks(vector)
+            return short.x_vector({k: v[:, slots:] for k, v in blocks.items()})
+
+        x_out = cut(x)
+        lam_x_out = None if lam_x is None else cut(lam_x)
+        lam_g_out = None
+        if lam_g is not None:
+            lam_g = np.asarray(lam_g, float).ravel()
+            parts = []
+            for o in self.outputs:
+                rows = lam_g[self.g_slices[o.name]]
+                if o.kind == "sum":
+                    parts.append(rows)
+                else:
+                    parts.append(rows.reshape(o.rows, self.N, order="F")[:, slots:]
+                                 .reshape(-1, order="F"))
+            if not self.fixed:
+                parts.append(lam_g[self.g_slices["speed"]][slots:])
+            lam_g_out = np.concatenate(parts)
+        return x_out, lam_x_out, lam_g_out
+
     def x_blocks(self, x: np.ndarray) -> dict[str, np.ndarray]:
         """Named blocks (rows, N) of a primal vector x."""
         x = np.asarray(x, float).ravel()
