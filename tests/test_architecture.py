@@ -29,6 +29,7 @@ LAYERS = {
     # model, the derivatives, the solver, the run flow, the package
     "joint.parameters": 5.0, "joint.factor": 5.0, "joint.forms": 5.1, "joint.structure": 5.1,
     "joint.formulation": 5.2, "joint.derivatives": 5.2, "joint.solver": 5.3, "joint.run": 5.4,
+    "joint.planning": 5.4,
     "joint": 5.5, "sca_subproblems": 5.0, "sca": 5.6,
     "methods": 6,
     "diagnosis": 7, "sweep": 7, "duplex": 7,

@@ -65,22 +65,21 @@ def assembly(n_rows: int, n_cols: int, rows: np.ndarray, cols: np.ndarray, src: 
 
 
 class _Indices:
-    """Global indices of the slot variables and slot outputs, per slot."""
+    """Global indices of the slot variables and slot outputs, per (virtual) slot."""
 
     def __init__(self, formulation, layout: Layout) -> None:
-        N = layout.N
-        cols_n = np.arange(N)
-        xs, gs = layout.x_slices, layout.g_slices
-        self.z = np.vstack([np.arange(xs[b.name].start, xs[b.name].stop).reshape(
-            b.rows, N, order="F") for b in layout.slot_blocks])  # (n_z, N)
+        NV, N = layout.n_virtual, layout.N
+        gs = layout.g_slices
+        self.z = layout.z_index()  # (n_z, NV)
+        v = np.arange(NV)
         c_rows = []
         for o in layout.outputs:
             k = np.arange(o.rows)[:, None]
-            if o.kind == "sum":
-                c_rows.append(np.repeat(gs[o.name].start + k, N, axis=1))
+            if o.kind == "sum":  # one row per entry and sample
+                c_rows.append(gs[o.name].start + o.rows * (v // N)[None, :] + k)
             else:
-                c_rows.append(gs[o.name].start + o.rows * cols_n[None, :] + k)
-        self.c = np.vstack(c_rows)  # (n_c, N) global row of slot output i at slot n
+                c_rows.append(gs[o.name].start + o.rows * v[None, :] + k)
+        self.c = np.vstack(c_rows)  # (n_c, NV) global row of slot output i at virtual slot v
         # slot output row of each quadratic form (its lifting row)
         self.form_row = np.empty(formulation.n_forms, np.int64)
         for o in layout.outputs:
@@ -98,29 +97,31 @@ def constraint_jacobian(formulation, layout: Layout, nlp: SymbolicNLP,
                         fns: SlotFunctions) -> ca.Function:
     """The Function (x, p) -> (g, jac_g) given to IPOPT as ``jac_g``."""
     N, M, Q = layout.N, formulation.M, formulation.n_forms
+    NV = layout.n_virtual
     idx = _Indices(formulation, layout)
-    xs = layout.x_slices
-    jac_map = fns.jac.map(N)(nlp.z, nlp.slot_par, nlp.glob)
+    jac_map = fns.jac.map(NV)(nlp.z, nlp.slot_par, nlp.glob)
     jsp = fns.jac.sparsity_out(0)
     jr, jc = (np.array(v) for v in jsp.get_triplet())
     nnz_j = jr.size
     rows = [idx.c[jr, :].T.ravel()]
     cols = [idx.z[jc, :].T.ravel()]
-    src = [np.arange(nnz_j * N)]
-    vals = [np.ones(nnz_j * N)]
-    n_src = nnz_j * N
+    src = [np.arange(nnz_j * NV)]
+    vals = [np.ones(nnz_j * NV)]
+    n_src = nnz_j * NV
     sources = [jac_map.nz[:], ca.MX.ones(1)]
     one = n_src
     n_src += 1
-    # running states: +1 at state[n], -1 at state[n-1]
+    # running states: +1 at state[n], -1 at state[n-1] (within each sample)
+    later = np.arange(NV) % N > 0  # virtual slots with a previous slot in their sample
     for s in layout.states:
         c_off = layout.c_offset(s.output)
         s_rows = idx.c[c_off: c_off + s.rows, :]
-        s_index = np.arange(xs[s.name].start, xs[s.name].stop).reshape(s.rows, N, order="F")
-        rows += [s_rows.ravel(), s_rows[:, 1:].ravel()]
-        cols += [s_index.ravel(), s_index[:, :-1].ravel()]
-        src += [np.full(s.rows * N, one), np.full(s.rows * (N - 1), one)]
-        vals += [np.ones(s.rows * N), -np.ones(s.rows * (N - 1))]
+        s_index = layout.block_index(s.name)  # (rows, NV)
+        previous = np.flatnonzero(later)
+        rows += [s_rows.ravel(), s_rows[:, previous].ravel()]
+        cols += [s_index.ravel(), s_index[:, previous - 1].ravel()]
+        src += [np.full(s.rows * NV, one), np.full(s.rows * previous.size, one)]
+        vals += [np.ones(s.rows * NV), -np.ones(s.rows * previous.size)]
     # d (lifted - quad_k) / d S = -2 E_k S, from the products: (E_k S)[i, j], j < r, is
     # entry product_index(k, i, j) of a slot's products.
     positions = idx.positions
@@ -129,15 +130,15 @@ def constraint_jacobian(formulation, layout: Layout, nlp: SymbolicNLP,
     forms = np.arange(Q)
     local = formulation.forms.product_index(forms[:, None], idx.pos_i[None, :],
                                             idx.pos_j[None, :], r)  # (Q, n_s)
-    for n in range(N):
+    for n in range(NV):
         rows.append(np.repeat(idx.c[idx.form_row, n], positions.size))
         cols.append(np.tile(idx.z[idx.s_offset + np.arange(positions.size), n], Q))
         src.append(n_src + n * n_prod + local.ravel())
         vals.append(np.full(local.size, -2.0))
     sources.append(ca.vec(nlp.products))  # dense: vec = its nonzeros, column-major
-    n_src += n_prod * N
+    n_src += n_prod * NV
     if not layout.fixed:
-        q_index = idx.z[:2, :]  # (2, N)
+        q_index = layout.block_index("q")  # (2, N)
         flights = np.arange(N + 1)
         speed_rows = layout.g_slices["speed"].start + flights
         for coord in range(2):
@@ -160,6 +161,7 @@ def lagrangian_hessian(formulation, layout: Layout, nlp: SymbolicNLP, fns: SlotF
                        table) -> ca.Function:
     """The Function (x, p, lam_f, lam_g) -> triu(Hessian of the Lagrangian) (``hess_lag``)."""
     N, M = layout.N, formulation.M
+    S, NV = layout.samples, layout.n_virtual
     idx = _Indices(formulation, layout)
     gs = layout.g_slices
     lam_f = ca.MX.sym("lam_f")
@@ -169,12 +171,14 @@ def lagrangian_hessian(formulation, layout: Layout, nlp: SymbolicNLP, fns: SlotF
     for o in layout.outputs:
         lam = lam_g[gs[o.name]]
         if o.kind == "sum":
-            per_slot[o.name] = ca.repmat(lam, 1, N)
+            per_slot[o.name] = (ca.repmat(lam, 1, N) if S == 1 else ca.horzcat(*[
+                ca.repmat(lam[k * o.rows: (k + 1) * o.rows], 1, N) for k in range(S)]))
         else:
-            per_slot[o.name] = ca.reshape(lam, o.rows, N)
+            per_slot[o.name] = ca.reshape(lam, o.rows, NV)
         weights.append(per_slot[o.name])
-    weights.append(ca.repmat(lam_f, 1, N))
-    hess_map = fns.hess.map(N)(nlp.z, nlp.slot_par, nlp.glob, ca.vertcat(*weights))
+    # the objective is the mean over the samples of their WPT energies
+    weights.append(ca.repmat(lam_f if S == 1 else lam_f / S, 1, NV))
+    hess_map = fns.hess.map(NV)(nlp.z, nlp.slot_par, nlp.glob, ca.vertcat(*weights))
     hsp = fns.hess.sparsity_out(0)
     hr, hc = (np.array(v) for v in hsp.get_triplet())
     nnz_h = hr.size
@@ -183,9 +187,9 @@ def lagrangian_hessian(formulation, layout: Layout, nlp: SymbolicNLP, fns: SlotF
     keep = h_rows <= h_cols
     rows = [h_rows[keep]]
     cols = [h_cols[keep]]
-    src = [np.arange(nnz_h * N)[keep]]
+    src = [np.arange(nnz_h * NV)[keep]]
     vals = [np.ones(int(keep.sum()))]
-    n_src = nnz_h * N
+    n_src = nnz_h * NV
     sources = [hess_map.nz[:]]
     # S block of the quadratic forms: the Lagrangian holds -sum_k mu_k quad_k (mu_k the
     # multiplier of quad_k's lifting row), whose Hessian in column j of S is -2 A,
@@ -195,7 +199,7 @@ def lagrangian_hessian(formulation, layout: Layout, nlp: SymbolicNLP, fns: SlotF
         if o.kind == "lifting":
             mu.append((o.forms[0], per_slot[o.name]))
     mu = ca.vertcat(*[m for _, m in sorted(mu, key=lambda item: item[0])])
-    weighted = fns.quad_hess.map(N)(mu, nlp.slot_par)
+    weighted = fns.quad_hess.map(NV)(mu, nlp.slot_par)
     n_emb = (2 * M) ** 2
     positions = idx.positions
     pos_i, pos_j = idx.pos_i, idx.pos_j
@@ -204,7 +208,7 @@ def lagrangian_hessian(formulation, layout: Layout, nlp: SymbolicNLP, fns: SlotF
     pa = np.array([a for a, _ in pairs])
     pb = np.array([b for _, b in pairs])
     local = pos_i[pa] + 2 * M * pos_i[pb]  # entry (i_a, i_b) of A, column-major
-    for n in range(N):
+    for n in range(NV):
         ga = idx.z[idx.s_offset + pa, n]
         gb = idx.z[idx.s_offset + pb, n]
         rows.append(np.minimum(ga, gb))
@@ -212,11 +216,11 @@ def lagrangian_hessian(formulation, layout: Layout, nlp: SymbolicNLP, fns: SlotF
         src.append(n_src + n * n_emb + local)
         vals.append(np.full(local.size, -2.0))
     sources.append(weighted.nz[:])
-    n_src += n_emb * N
+    n_src += n_emb * NV
     if not layout.fixed:
         # flight i joins q[i-1] and q[i]; Hessian of c_i/2 ||q[i] - q[i-1]||^2 with
         # c_i = 2 (lam_f tau / t^2 + lam_speed_i / (V_max t)^2)
-        q_index = idx.z[:2, :]
+        q_index = layout.block_index("q")
         flights = np.arange(N + 1)
         for coord in range(2):
             ahead = flights < N

@@ -63,10 +63,11 @@ class EmbeddedForms:
 
     def parameters(self) -> list[Parameter]:
         """The slot parameter ``forms``: vec E_k of every form, per slot."""
-        K, M, N = self.K, self.M, self.N
+        K, M = self.K, self.M
         interference = self.interference
 
         def forms(s: Scenario, **c: Any) -> np.ndarray:
+            N = s.N  # the scenario's slots (several sampled futures are stacked)
             coef = cached_coefficients(s, c["cache"])
             G_emb = real_embedding(coef.harvest).reshape(N, K, (2 * M) ** 2, order="C")
             if not interference:

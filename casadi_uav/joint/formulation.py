@@ -263,8 +263,8 @@ class SlotModel:
         blocks.append(Block("e" if self.products else "P", K, 0.0))
         blocks.append(Block("S", self.n_s))
         if self.interference:
-            blocks.append(Block("y", K, Y_LOWER))
-        blocks.append(Block("w", K))
+            blocks.append(Block("y", K, Y_LOWER, decision=False))
+        blocks.append(Block("w", K, decision=False))
         self.blocks = blocks
         self.states = [State("E", K, output="energy", lower=0.0, initial="E0")]
         harvest_forms = (K, 2 * K) if self.interference else (0, K)
@@ -275,19 +275,21 @@ class SlotModel:
             Output("harvest", K, "lifting", forms=harvest_forms),  # w - tr(G X) (or of X~)
             Output("energy", K, "state"),  # (14b): loss of E per slot
             # products: (1 + kappa) tr X~ / P_max - alpha <= 0; else (1 + kappa) tr X / P_max
-            Output("p_max", 1, "slot", -inf, 0.0 if self.products else 1.0),
+            Output("p_max", 1, "slot", -inf, 0.0 if self.products else 1.0,
+                   decision_only=True),
         ]
-        if self.name == "hybrid":
-            outputs.append(Output("fractions", 1, "slot", 1.0, 1.0))  # a_w + a_s + a_u = 1
+        if self.name == "hybrid":  # a_w + a_s + a_u = 1
+            outputs.append(Output("fractions", 1, "slot", 1.0, 1.0, decision_only=True))
         self.outputs = outputs
 
     # ------------------------------------------------------------- parameters
-    def parameters(self) -> ParameterTable:
-        """The named parameter table of this shape (:mod:`casadi_uav.joint.parameters`)."""
+    def parameters(self, columns: int | None = None) -> ParameterTable:
+        """The named parameter table of this shape (:mod:`casadi_uav.joint.parameters`), with
+        ``columns`` slot columns (default N; the virtual slots of several sampled futures)."""
         K, M, N = self.K, self.M, self.N
         return ParameterTable(scenario_parameters(K, M, N, self.fixed, self.forms.parameters())
                               + harvester_parameters(self.harvester)
-                              + [initial_energy_parameter(K)], N)
+                              + [initial_energy_parameter(K)], columns or N)
 
     # ------------------------------------------------------------- physics
     def _fractions(self, v: dict):

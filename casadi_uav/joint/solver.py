@@ -157,6 +157,11 @@ class JointNLP:
         A key of :data:`casadi_uav.model.DESIGNS` (default the paper's full duplex).
     harvester : {"linear", "logistic"}
         Harvester model the NLP is built for (scenarios must use the same model).
+    samples : int
+        Sampled futures of the N slots that share one trajectory (default 1; the planner of
+        :mod:`casadi_uav.joint.planning` stacks them into one scenario of samples x N slots).
+    shared : int
+        Leading slots whose decisions every sample shares (samples > 1).
 
     Attributes
     ----------
@@ -172,7 +177,7 @@ class JointNLP:
 
     def __init__(self, K: int, M: int, N: int, fixed_trajectory: bool = False, *,
                  factor: str | None = None, design: str = "full-duplex",
-                 harvester: str = "linear") -> None:
+                 harvester: str = "linear", samples: int = 1, shared: int = 0) -> None:
         if design not in DESIGNS:
             raise ValueError(f"unknown design {design!r}; use one of {sorted(DESIGNS)}")
         t0 = time.perf_counter()
@@ -185,8 +190,11 @@ class JointNLP:
         self.factor = form.factor
         self.harvester = form.harvester
         self.layout = Layout(self.N, self.fixed_trajectory, form.blocks, form.states,
-                             form.outputs)
-        self.table = form.parameters()
+                             form.outputs, samples, shared)
+        self.samples, self.shared = self.layout.samples, self.layout.shared
+        #: Slots of the scenarios it takes: N, or samples x N (the stacked sampled futures).
+        self.n_virtual = self.layout.n_virtual
+        self.table = form.parameters(self.n_virtual)
         self.slot_functions = slot_functions(form, self.layout, self.table)
         self.nlp = symbolic_nlp(form, self.layout, self.table, self.slot_functions)
         self._jac_g = constraint_jacobian(form, self.layout, self.nlp, self.slot_functions)
@@ -245,9 +253,9 @@ class JointNLP:
 
     # ------------------------------------------------------------- data
     def _check(self, scenario: Scenario) -> None:
-        if scenario.shape != (self.K, self.M, self.N):
+        if scenario.shape != (self.K, self.M, self.n_virtual):
             raise ValueError(f"scenario shape {scenario.shape} does not match the solver's "
-                             f"(K, M, N) = {(self.K, self.M, self.N)}")
+                             f"(K, M, N) = {(self.K, self.M, self.n_virtual)}")
         if scenario.harvester.model != self.harvester:
             raise ValueError(f"the scenario's harvester is {scenario.harvester.model!r} but "
                              f"this solver was built for {self.harvester!r}")
@@ -314,7 +322,7 @@ class JointNLP:
             ubx[q_rows.start: q_rows.start + 2] = first
         if bits_lower is not None:
             rows = self.layout.g_slices["bits"]
-            lbg[rows] = np.asarray(bits_lower, float).reshape(self.K)
+            lbg[rows] = np.tile(np.asarray(bits_lower, float).reshape(self.K), self.samples)
         return lbx, ubx, lbg, ubg
 
     def encode(self, scenario: Scenario, q, P, X, jitter: float = 0.0,
@@ -443,7 +451,7 @@ class JointNLP:
         extra = dict(info or {})
         converged = bool(stats.get("success", False)) and finite
         form = self.formulation
-        if form.factor == "rank1" and form.certifies_rank1:
+        if form.factor == "rank1" and form.certifies_rank1 and self.samples == 1:
             # smallest relative eigenvalue of the X-gradient of the Lagrangian over the
             # slots (None when not converged): >= -RANK1_CERTIFICATE_TOL certifies the point
             extra["rank1_certificate"] = (float(np.min(form.rank1_certificate(
@@ -502,7 +510,7 @@ _CACHE: collections.OrderedDict[tuple, JointNLP] = collections.OrderedDict()
 
 def get_solver(K: int, M: int, N: int, fixed_trajectory: bool = False, *,
                factor: str | None = None, design: str = "full-duplex",
-               harvester: str = "linear") -> JointNLP:
+               harvester: str = "linear", samples: int = 1, shared: int = 0) -> JointNLP:
     """Cached :class:`JointNLP`, one per structure (shape, mode, design, harvester, factor);
     IPOPT option sets share it (:meth:`JointNLP.solver`). At most :data:`MAX_CACHED_NLPS`
     are kept, the least recently used goes first.
@@ -516,18 +524,22 @@ def get_solver(K: int, M: int, N: int, fixed_trajectory: bool = False, *,
     design : str
         A key of :data:`casadi_uav.model.DESIGNS`.
     harvester : {"linear", "logistic"}
+    samples, shared : int
+        Sampled futures and shared leading slots (:class:`JointNLP`).
 
     Returns
     -------
     JointNLP
     """
-    key = (design, harvester, int(K), int(M), int(N), bool(fixed_trajectory), factor)
+    shared = int(shared) if int(samples) > 1 else 0
+    key = (design, harvester, int(K), int(M), int(N), bool(fixed_trajectory), factor,
+           int(samples), shared)
     with SOLVE_LOCK:
         if key in _CACHE:
             _CACHE.move_to_end(key)
             return _CACHE[key]
         nlp = JointNLP(K, M, N, fixed_trajectory, factor=factor, design=design,
-                       harvester=harvester)
+                       harvester=harvester, samples=samples, shared=shared)
         _CACHE[key] = nlp
         while len(_CACHE) > MAX_CACHED_NLPS:
             _CACHE.popitem(last=False)

@@ -40,12 +40,19 @@ INF = math.inf
 
 @dataclass(frozen=True)
 class Block:
-    """A per-slot variable block: ``rows`` entries in every slot, with simple bounds."""
+    """A per-slot variable block: ``rows`` entries in every slot, with simple bounds.
+
+    ``decision`` marks a decision of the slot (powers, beam, fractions): in an NLP over
+    several sampled futures (:class:`Layout`, ``samples``), the first ``shared`` slots have one
+    copy of it for every sample; lifted values (``decision=False``) always have one copy per
+    sample.
+    """
 
     name: str
     rows: int
     lower: float = -INF
     upper: float = INF
+    decision: bool = True
 
 
 @dataclass(frozen=True)
@@ -82,6 +89,10 @@ class Output:
         Bounds of the rows (``"sum"``, ``"slot"``).
     forms : tuple of int
         ``"lifting"``: the range [start, stop) of the slot's quadratic forms it lifts.
+    decision_only : bool
+        The rows depend on decision blocks and scenario constants only (not on the channel):
+        in slots shared by several samples they are bounded once (the copies of the other
+        samples are free rows, so no constraint appears twice).
     """
 
     name: str
@@ -90,6 +101,7 @@ class Output:
     lower: float = 0.0
     upper: float = 0.0
     forms: tuple[int, int] = (0, 0)
+    decision_only: bool = False
 
     def __post_init__(self) -> None:
         if self.kind not in ("sum", "slot", "lifting", "state"):
@@ -98,6 +110,13 @@ class Output:
 
 class Layout:
     """Offsets of the variable blocks in x and of the constraint blocks in g.
+
+    An NLP may plan over ``samples`` sampled futures of the same N slots that share one
+    trajectory (docs/formulation.md, section 2.8): the slots of sample s are the virtual slots
+    v = s N + m, m = 0..N-1 (every slot function is mapped over the N_v = samples N virtual
+    slots); the decision blocks of the first ``shared`` slots have one copy for all samples,
+    every other block one per sample; the states run per sample; a "sum" output has one row
+    per entry and sample. With one sample this is the plain N-slot NLP.
 
     Parameters
     ----------
@@ -109,24 +128,36 @@ class Layout:
         The formulation's per-slot variables (without q).
     states : list of State
     outputs : list of Output
+    samples : int
+        Sampled futures (default 1).
+    shared : int
+        Leading slots whose decisions every sample shares (0..N; only with samples > 1).
     """
 
     def __init__(self, N: int, fixed: bool, blocks: list[Block], states: list[State],
-                 outputs: list[Output]) -> None:
+                 outputs: list[Output], samples: int = 1, shared: int = 0) -> None:
         self.N, self.fixed = int(N), bool(fixed)
+        self.samples = int(samples)
+        self.shared = int(shared) if self.samples > 1 else 0
+        if self.samples < 1 or not 0 <= self.shared <= self.N:
+            raise ValueError(f"samples = {samples} must be >= 1 and shared = {shared} in "
+                             f"0..{self.N}")
+        if fixed and self.samples > 1:
+            raise ValueError("sampled futures need the joint mode (a free trajectory)")
+        self.n_virtual = self.N * self.samples
         self.slot_blocks = ([] if fixed else [Block("q", 2)]) + list(blocks)
         self.states = list(states)
         self.outputs = list(outputs)
         self.x_slices: dict[str, slice] = {}
         start = 0
         for b in self.slot_blocks + self.states:
-            self.x_slices[b.name] = slice(start, start + b.rows * self.N)
-            start += b.rows * self.N
+            self.x_slices[b.name] = slice(start, start + b.rows * self.columns(b))
+            start += b.rows * self.columns(b)
         self.nx = start
         self.g_slices: dict[str, slice] = {}
         start = 0
         for o in self.outputs:
-            length = o.rows if o.kind == "sum" else o.rows * self.N
+            length = o.rows * (self.samples if o.kind == "sum" else self.n_virtual)
             self.g_slices[o.name] = slice(start, start + length)
             start += length
         if not self.fixed:
@@ -134,6 +165,45 @@ class Layout:
             start += self.N + 1
         self.ng = start
         self.n_z = sum(b.rows for b in self.slot_blocks)  # slot variables per slot
+
+    # ------------------------------------------------------------- columns
+    def columns(self, block: Block | State) -> int:
+        """Columns of a block in x: N for q, ``shared + samples (N - shared)`` for a decision
+        block, samples N otherwise (states, lifted values)."""
+        if isinstance(block, Block) and block.name == "q":
+            return self.N
+        if isinstance(block, Block) and block.decision:
+            return self.shared + self.samples * (self.N - self.shared)
+        return self.n_virtual
+
+    def column_map(self, block: Block | State) -> np.ndarray:
+        """The block column of each virtual slot v = s N + m, shape (N_v,)."""
+        v = np.arange(self.n_virtual)
+        s, m = v // self.N, v % self.N
+        if isinstance(block, Block) and block.name == "q":
+            return m
+        if isinstance(block, Block) and block.decision:
+            return np.where(m < self.shared, m,
+                            self.shared + s * (self.N - self.shared) + (m - self.shared))
+        return v
+
+    def identity(self, block: Block | State) -> bool:
+        """True when the block has one column per virtual slot, in order."""
+        return self.columns(block) == self.n_virtual and (
+            self.samples == 1 or not (isinstance(block, Block) and (
+                block.name == "q" or (block.decision and self.shared > 0))))
+
+    def block_index(self, name: str) -> np.ndarray:
+        """Global x index of every entry of a block, shape (rows, its columns)."""
+        block = next(b for b in self.slot_blocks + self.states if b.name == name)
+        sl = self.x_slices[name]
+        return np.arange(sl.start, sl.stop).reshape(block.rows, self.columns(block),
+                                                    order="F")
+
+    def z_index(self) -> np.ndarray:
+        """Global x index of each slot variable in each virtual slot, shape (n_z, N_v)."""
+        return np.vstack([self.block_index(b.name)[:, self.column_map(b)]
+                          for b in self.slot_blocks])
 
     def z_offset(self, name: str) -> int:
         """Offset of a slot block inside the stacked slot variables z."""
@@ -165,38 +235,73 @@ class Layout:
             lbx[self.x_slices[b.name]] = b.lower
             ubx[self.x_slices[b.name]] = b.upper
         for s in self.states:
-            if s.final_lower is not None:  # the last column of the state block
-                last = self.x_slices[s.name].stop
-                lbx[last - s.rows: last] = s.final_lower
+            if s.final_lower is not None:  # the last column of each sample's state
+                index = self.block_index(s.name)
+                lbx[index[:, self.N - 1:: self.N].ravel()] = s.final_lower
         lbg, ubg = np.zeros(self.ng), np.zeros(self.ng)
         for o in self.outputs:
             if o.kind in ("sum", "slot"):
                 lbg[self.g_slices[o.name]] = o.lower
                 ubg[self.g_slices[o.name]] = o.upper
+            if o.decision_only and self.shared and self.samples > 1:
+                rows = np.arange(self.g_slices[o.name].start,
+                                 self.g_slices[o.name].stop).reshape(o.rows, self.n_virtual,
+                                                                     order="F")
+                v = np.arange(self.n_virtual)
+                copies = rows[:, (v >= self.N) & (v % self.N < self.shared)].ravel()
+                lbg[copies], ubg[copies] = -INF, INF
         if not self.fixed:
             lbg[self.g_slices["speed"]], ubg[self.g_slices["speed"]] = -INF, 1.0
         return lbx, ubx, lbg, ubg
 
+    # ------------------------------------------------------------- vectors
     def x_vector(self, blocks: dict[str, np.ndarray]) -> np.ndarray:
-        """x from named blocks, each of shape (rows, N)."""
+        """x from named blocks, each of shape (rows, its columns)."""
         return np.concatenate([np.asarray(blocks[b.name], float).reshape(-1, order="F")
                                for b in self.slot_blocks + self.states])
 
+    def x_blocks(self, x: np.ndarray) -> dict[str, np.ndarray]:
+        """Named blocks (rows, columns) of a primal vector x."""
+        x = np.asarray(x, float).ravel()
+        return {b.name: x[self.x_slices[b.name]].reshape(b.rows, self.columns(b), order="F")
+                for b in self.slot_blocks + self.states}
+
+    def to_virtual(self, blocks: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Named blocks with one column per virtual slot (rows, N_v); q keeps (2, N)."""
+        return {b.name: (blocks[b.name] if isinstance(b, Block) and b.name == "q"
+                         else blocks[b.name][:, self.column_map(b)])
+                for b in self.slot_blocks + self.states}
+
+    def from_virtual(self, virtual: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Inverse of :meth:`to_virtual`: a shared column takes sample 0's value."""
+        out = {}
+        for b in self.slot_blocks + self.states:
+            value = np.asarray(virtual[b.name], float)
+            if isinstance(b, Block) and b.name == "q":
+                out[b.name] = value
+                continue
+            column = np.zeros((b.rows, self.columns(b)))
+            cmap = self.column_map(b)
+            column[:, cmap[::-1]] = value[:, ::-1]  # the first (sample 0) copy wins
+            out[b.name] = column
+        return out
+
     def shifted(self, slots: int = 1) -> Layout:
         """The layout of the same NLP with the first ``slots`` slots removed (a mission
-        re-planned ``slots`` slots later)."""
+        re-planned ``slots`` slots later; as many shared slots, at most the rest)."""
         if not 0 <= slots < self.N:
             raise ValueError(f"can shift by 0..{self.N - 1} slots, not {slots}")
         return Layout(self.N - slots, self.fixed, [b for b in self.slot_blocks
                                                    if b.name != "q"], self.states,
-                      self.outputs)
+                      self.outputs, self.samples, min(self.shared, self.N - slots))
 
     def shift(self, x: np.ndarray, lam_x: np.ndarray | None = None,
               lam_g: np.ndarray | None = None, slots: int = 1):
         """Primal and dual vectors of a solution moved onto the horizon ``slots`` slots
         shorter (:meth:`shifted`): the first ``slots`` columns of every block and of every
-        per-slot row are dropped, the summed rows keep their multipliers, and the speed rows
-        drop the first ``slots`` flights. A warm start of the re-planned mission.
+        per-slot row are dropped (per sample; a newly shared slot takes sample 0's values),
+        the summed rows keep their multipliers, and the speed rows drop the first ``slots``
+        flights. A warm start of the re-planned mission.
 
         Parameters
         ----------
@@ -212,10 +317,13 @@ class Layout:
             (x, lam_x, lam_g) of the shorter layout (None where not given).
         """
         short = self.shifted(slots)
+        N, S = self.N, self.samples
+        keep = np.arange(self.n_virtual) % N >= slots  # virtual slots of the new horizon
 
         def cut(vector: np.ndarray) -> np.ndarray:
-            blocks = self.x_blocks(vector)
-            return short.x_vector({k: v[:, slots:] for k, v in blocks.items()})
+            virtual = self.to_virtual(self.x_blocks(vector))
+            moved = {k: (v[:, slots:] if k == "q" else v[:, keep]) for k, v in virtual.items()}
+            return short.x_vector(short.from_virtual(moved))
 
         x_out = cut(x)
         lam_x_out = None if lam_x is None else cut(lam_x)
@@ -228,18 +336,12 @@ class Layout:
                 if o.kind == "sum":
                     parts.append(rows)
                 else:
-                    parts.append(rows.reshape(o.rows, self.N, order="F")[:, slots:]
+                    parts.append(rows.reshape(o.rows, N * S, order="F")[:, keep]
                                  .reshape(-1, order="F"))
             if not self.fixed:
                 parts.append(lam_g[self.g_slices["speed"]][slots:])
             lam_g_out = np.concatenate(parts)
         return x_out, lam_x_out, lam_g_out
-
-    def x_blocks(self, x: np.ndarray) -> dict[str, np.ndarray]:
-        """Named blocks (rows, N) of a primal vector x."""
-        x = np.asarray(x, float).ravel()
-        return {b.name: x[self.x_slices[b.name]].reshape(b.rows, self.N, order="F")
-                for b in self.slot_blocks + self.states}
 
 
 @dataclass
@@ -366,42 +468,51 @@ class SymbolicNLP:
 
 def symbolic_nlp(formulation: Any, layout: Layout, table: Any,
                  fns: SlotFunctions) -> SymbolicNLP:
-    """Assemble x, g and f of a formulation over its N slots (module docstring).
+    """Assemble x, g and f of a formulation over its N slots (module docstring), or over its
+    N_v virtual slots of several sampled futures (:class:`Layout`).
 
     The objective is the propulsion energy (12) plus ``formulation.objective(sym, var)`` (the
     WPT energy written directly in the variables, e.g. the factor entries S, so evaluating f
-    and its gradient does not evaluate the slot map).
+    and its gradient does not evaluate the slot map); over several samples, the mean of the
+    samples' WPT energies.
     """
-    N = layout.N
+    N, S, NV = layout.N, layout.samples, layout.n_virtual
     sym = table.symbols
-    var = {b.name: ca.MX.sym(b.name, b.rows, N) for b in layout.slot_blocks + layout.states}
+    blocks = layout.slot_blocks + layout.states
+    var = {b.name: ca.MX.sym(b.name, b.rows, layout.columns(b)) for b in blocks}
     if layout.fixed:
         q = sym["q_fixed"]
     else:
         q = var["q"]
-    z = ca.vertcat(*[var[b.name] for b in layout.slot_blocks])
+    # each block with one column per virtual slot (the shared columns repeated)
+    virtual = {b.name: var[b.name] if layout.identity(b) else
+               var[b.name][:, layout.column_map(b).tolist()] for b in blocks}
+    z = ca.vertcat(*[virtual[b.name] for b in layout.slot_blocks])
     slot_par = table.stacked("slot")
     glob = table.stacked("global")
-    quad, products = fns.quad.map(N)(var["S"], slot_par)
-    slot_out = fns.slot.map(N)(z, quad, slot_par, glob)
+    quad, products = fns.quad.map(NV)(virtual["S"], slot_par)
+    slot_out = fns.slot.map(NV)(z, quad, slot_par, glob)
     c = slot_out[0]
     diagnostics = dict(zip(fns.diagnostics, slot_out[2:], strict=True))
 
     g, sums, states = [], {}, {}
-    state_of = {s.output: s for s in layout.states}
+    state_of = {st.output: st for st in layout.states}
     offset = 0
     for o in layout.outputs:
         rows = c[offset: offset + o.rows, :]
         offset += o.rows
         if o.kind == "sum":
-            sums[o.name] = ca.sum2(rows)
+            sums[o.name] = (ca.sum2(rows) if S == 1 else
+                            ca.vertcat(*[ca.sum2(rows[:, k * N: (k + 1) * N])
+                                         for k in range(S)]))
             g.append(sums[o.name])
         elif o.kind == "state":
-            s = state_of[o.name]
-            value = var[s.name]
-            first = ca.MX.zeros(s.rows, 1) if s.initial is None else sym[s.initial]
-            previous = ca.horzcat(first, value[:, : N - 1])
-            states[s.name] = value
+            st = state_of[o.name]
+            value = var[st.name]
+            first = ca.MX.zeros(st.rows, 1) if st.initial is None else sym[st.initial]
+            previous = ca.horzcat(*[part for k in range(S)
+                                    for part in (first, value[:, k * N: k * N + N - 1])])
+            states[st.name] = value
             g.append(ca.vec(value - previous + rows))
         else:
             g.append(ca.vec(rows))
@@ -412,8 +523,9 @@ def symbolic_nlp(formulation: Any, layout: Layout, table: Any,
     speed_scale = 1.0 / (sym["v_max"] * sym["t_move"]) ** 2
     if not layout.fixed:
         g.append(ca.vec(step2) * speed_scale)  # (14d), speed
-    objective = propulsion + formulation.objective(sym, var)
-    x = ca.veccat(*[var[b.name] for b in layout.slot_blocks + layout.states])
+    wpt = formulation.objective(sym, virtual)
+    objective = propulsion + (wpt if S == 1 else wpt / S)
+    x = ca.veccat(*[var[b.name] for b in blocks])
     return SymbolicNLP(x=x, p=table.p, g=ca.veccat(*g), f=objective, z=z,
                        slot_par=slot_par, glob=glob, products=products,
                        step=step, propulsion=propulsion, sums=sums, states=states,
