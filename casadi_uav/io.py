@@ -9,11 +9,18 @@ Scenario JSON (exact field names, read by other tools)::
      "H_si": {"real": [N][M][M], "imag": [N][M][M]},
      "harvester": {"model": "logistic", "a": 1/W, "b": W, "p_sat": W}   (optional; absent
                   means the paper's linear model, {"model": "linear"}),
-     "seed", "k_factor_device", "k_factor_si", "area_half_width", "name": optional metadata,
-     "meta": {...}   optional free-form notes}
+     "propulsion": {"model": "rotary-wing", "P0": W, ...}   (optional; absent means the
+                  paper's quadratic model (12), {"model": "quadratic"}),
+     "seed", "k_factor_device", "k_factor_si", "area_half_width", "los", "name": optional
+     metadata, "meta": {...}   optional free-form notes}
 
+The keys, their kinds and their ranges are the rows of :data:`casadi_uav.scenario.FIELDS`.
 Any other top-level key is an error naming it (a misspelt field such as "sigma_2" must not
 be solved with other physics than the file meant).
+
+Reading is bounded: :func:`read_json` refuses a file larger than :data:`MAX_FILE_BYTES`
+(read in chunks, so ``/dev/zero`` stops at the cap) or nested deeper than
+:data:`MAX_JSON_DEPTH`, with a :class:`ScenarioFileError` naming the file.
 
 Solution JSON::
 
@@ -23,9 +30,12 @@ Solution JSON::
      "status": str, "converged": bool, ...extra keys (solver_status, iterations, timings,
      violations, info: {history, diagnosis, ...})}
 
-Loading a solution re-evaluates its decision and applies the package's verdict
+Loading a solution validates every field like a scenario file (:func:`solution_from_dict`),
+re-evaluates its decision and applies the package's verdict
 (:func:`casadi_uav.solution.verdict`) at the package's own tolerance: the stored ``status``
-only tells whether the solver converged ("success"), a stored ``tol`` is informative only.
+only tells whether the solver converged ("success"), a stored ``tol`` is informative only,
+and a stored certificate of infeasibility is kept only if the certified bounds agree.
+Rows read back (e.g. sweep tables) are checked by :func:`read_rows`.
 
 Every write is atomic and durable (:func:`atomic_write_bytes`): a temporary file in the same
 folder, flushed and fsynced, renamed over the destination with ``os.replace``, then the folder
@@ -45,32 +55,51 @@ import json
 import math
 import os
 import signal
+import stat
 import tempfile
 import threading
 from collections.abc import Iterator
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from .bounds import certified_infeasible
 from .model import FEASIBILITY_TOL
-from .scenario import EXTRA_KEYS, Scenario
+from .scenario import EXTRA_KEYS, FIELDS, Scenario, json_depth
 from .solution import Solution
 
 __all__ = ["save_scenario", "load_scenario", "save_solution", "load_solution", "scenario_to_dict",
            "scenario_from_dict", "solution_to_dict", "solution_from_dict", "write_json",
            "read_json", "write_csv", "read_csv", "check_output_folder", "check_output_file",
            "OutputPathError", "ScenarioFileError", "deferred_interrupt", "atomic_write_text",
-           "json_ready", "load_or_generate"]
+           "json_ready", "load_or_generate", "read_rows", "Column", "MAX_FILE_BYTES",
+           "MAX_JSON_DEPTH"]
 
-SCALAR_FIELDS = ("K", "M", "N", "T", "B", "L", "v_max", "p_max", "kappa", "beta", "eta", "tau",
-                 "sigma2", "t_move")
-ARRAY_FIELDS = ("R", "q_start", "q_end", "devices")
-COMPLEX_FIELDS = ("h", "H_si")
-REQUIRED_FIELDS = SCALAR_FIELDS + ARRAY_FIELDS + COMPLEX_FIELDS
-#: Fields that may be absent (then their default applies).
-OPTIONAL_FIELDS = ("harvester",)
+_SCENARIO_FIELDS = tuple(s for s in FIELDS if s.group == "scenario")
+#: Numbers of a scenario file (integers and real scalars), in file order.
+SCALAR_FIELDS = tuple(s.name for s in _SCENARIO_FIELDS if s.kind in ("int", "scalar"))
+#: Real arrays (nested lists).
+ARRAY_FIELDS = tuple(s.name for s in _SCENARIO_FIELDS if s.kind == "array")
+#: Complex arrays ({"real": ..., "imag": ...}).
+COMPLEX_FIELDS = tuple(s.name for s in _SCENARIO_FIELDS if s.kind == "complex")
+#: Keys every scenario file must have.
+REQUIRED_FIELDS = tuple(s.name for s in _SCENARIO_FIELDS if s.required)
+#: Fields that may be absent (then their default applies): the model objects.
+OPTIONAL_FIELDS = tuple(s.name for s in _SCENARIO_FIELDS if not s.required)
 #: Every top-level key a scenario file may have.
 KNOWN_FIELDS = REQUIRED_FIELDS + OPTIONAL_FIELDS + EXTRA_KEYS
+#: Largest file :func:`read_json` reads, bytes (256 MiB): admits the scenario files up to
+#: K = M = 16, N = 9,900 (26 MiB at N = 1,024) and their solution files up to N = 6,400
+#: (41 MiB at N = 1,024, the largest size the benchmarks solve); parsing 256 MiB takes about
+#: 5 s and 1 GiB of memory.
+MAX_FILE_BYTES = 256 * 2**20
+#: Deepest nesting :func:`read_json` accepts ({"a": [1]} is 2 levels): a solution file
+#: needs 7 (solution, scenario, h, real, then slots, devices, antennas); the ``meta`` of its
+#: scenario adds at most :data:`casadi_uav.scenario.META_MAX_DEPTH` = 32 to its 3.
+MAX_JSON_DEPTH = 64
+#: Size of each chunk :func:`read_json` reads, bytes.
+_READ_CHUNK = 2**20
 
 _UMASK_LOCK = threading.Lock()
 
@@ -265,18 +294,68 @@ def write_json(path: str | os.PathLike, obj: Any) -> None:
     atomic_write_text(path, json.dumps(json_ready(obj), indent=1, allow_nan=False) + "\n")
 
 
-def read_json(path: str | os.PathLike) -> Any:
-    """Read a JSON file; raise :class:`ScenarioFileError` with the file name on failure."""
+def _read_bounded(path: str, max_bytes: int) -> bytes:
+    """The bytes of ``path``, or :class:`ScenarioFileError` once more than ``max_bytes``."""
+    too_large = ScenarioFileError(f"{path}: larger than the limit of {max_bytes:,} bytes of "
+                                  "a file read (io.MAX_FILE_BYTES)")
+    with open(path, "rb") as fh:
+        info = os.fstat(fh.fileno())
+        if stat.S_ISREG(info.st_mode) and info.st_size > max_bytes:
+            raise too_large
+        chunks: list[bytes] = []
+        total = 0
+        while True:  # in chunks: a device or a pipe (e.g. /dev/zero) stops at the cap
+            chunk = fh.read(min(_READ_CHUNK, max_bytes + 1 - total))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            total += len(chunk)
+            if total > max_bytes:
+                raise too_large
+    return b"".join(chunks)
+
+
+def read_json(path: str | os.PathLike, *, max_bytes: int = MAX_FILE_BYTES,
+              max_depth: int = MAX_JSON_DEPTH) -> Any:
+    """Read a JSON file (UTF-8), bounded in size and nesting depth.
+
+    Parameters
+    ----------
+    path : str or PathLike
+    max_bytes : int
+        Largest size read, bytes (default :data:`MAX_FILE_BYTES`).
+    max_depth : int
+        Deepest nesting accepted (default :data:`MAX_JSON_DEPTH`; :func:`json_depth`).
+
+    Returns
+    -------
+    object
+        The parsed value.
+
+    Raises
+    ------
+    ScenarioFileError
+        Naming the file and the reason: not found, unreadable, not UTF-8, malformed, larger
+        than ``max_bytes`` or nested deeper than ``max_depth`` (never a ``RecursionError``
+        or a ``MemoryError`` from an endless device).
+    """
     path = os.fspath(path)
     try:
-        with open(path, encoding="utf-8") as fh:
-            return json.load(fh)
+        data = _read_bounded(path, max_bytes)
+        obj = json.loads(data.decode("utf-8"))
     except FileNotFoundError:
         raise ScenarioFileError(f"{path}: file not found") from None
     except json.JSONDecodeError as exc:
         raise ScenarioFileError(f"{path}: malformed JSON ({exc})") from None
+    except RecursionError:
+        raise ScenarioFileError(f"{path}: nested deeper than {max_depth} levels "
+                                "(io.MAX_JSON_DEPTH)") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise ScenarioFileError(f"{path}: cannot read ({exc})") from None
+    if json_depth(obj, max_depth) > max_depth:
+        raise ScenarioFileError(f"{path}: nested deeper than {max_depth} levels "
+                                "(io.MAX_JSON_DEPTH)")
+    return obj
 
 
 def complex_to_json(arr: np.ndarray) -> dict:
@@ -317,16 +396,23 @@ def _numeric_array(value: Any, name: str) -> np.ndarray:
 
 
 def scenario_to_dict(scenario: Scenario) -> dict:
-    """Scenario JSON object (see module docstring) as a dict."""
+    """Scenario JSON object (see module docstring) as a dict.
+
+    The keys follow :data:`casadi_uav.scenario.FIELDS`; a model object at its default (the
+    linear harvester, the quadratic propulsion) is not written, so such files are the same
+    as before the object existed.
+    """
     out: dict[str, Any] = {}
-    for name in SCALAR_FIELDS:
-        out[name] = getattr(scenario, name)
-    for name in ARRAY_FIELDS:
-        out[name] = getattr(scenario, name).tolist()
-    for name in COMPLEX_FIELDS:
-        out[name] = complex_to_json(getattr(scenario, name))
-    if not scenario.harvester.linear:  # absent = linear: files of linear scenarios unchanged
-        out["harvester"] = scenario.harvester.to_dict()
+    for spec in _SCENARIO_FIELDS:
+        value = getattr(scenario, spec.name)
+        if spec.kind in ("int", "scalar"):
+            out[spec.name] = value
+        elif spec.kind == "array":
+            out[spec.name] = value.tolist()
+        elif spec.kind == "complex":
+            out[spec.name] = complex_to_json(value)
+        elif value.to_dict() != spec.default:  # an object: absent = its default
+            out[spec.name] = value.to_dict()
     for key, value in scenario.extras.items():
         if key not in out:
             out[key] = json_ready(value)
@@ -353,16 +439,19 @@ def scenario_from_dict(obj: Any) -> Scenario:
     if missing:
         raise ValueError(f"scenario is missing field(s): {', '.join(missing)}")
     kwargs: dict[str, Any] = {}
-    for name in SCALAR_FIELDS:
-        value = obj[name]
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ValueError(f"scenario field '{name}' must be a number, got {value!r}")
-        kwargs[name] = value
-    for name in ARRAY_FIELDS:
-        kwargs[name] = _numeric_array(obj[name], name)
-    for name in COMPLEX_FIELDS:
-        kwargs[name] = complex_from_json(obj[name], name)
-    kwargs["harvester"] = obj.get("harvester")
+    for spec in _SCENARIO_FIELDS:
+        value = obj.get(spec.name)
+        if spec.kind in ("int", "scalar"):
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ValueError(f"scenario field '{spec.name}' must be a number, got "
+                                 f"{value!r}")
+            kwargs[spec.name] = value
+        elif spec.kind == "array":
+            kwargs[spec.name] = _numeric_array(value, spec.name)
+        elif spec.kind == "complex":
+            kwargs[spec.name] = complex_from_json(value, spec.name)
+        else:  # an object (absent or null: its default), validated by its class
+            kwargs[spec.name] = value
     kwargs["extras"] = {k: v for k, v in obj.items() if k in EXTRA_KEYS}
     return Scenario(**kwargs)
 
@@ -405,39 +494,129 @@ def solution_to_dict(solution: Solution) -> dict[str, Any]:
     }
 
 
-def solution_from_dict(obj: Any) -> Solution:
-    """Rebuild a solution from its JSON object: the report and the status are recomputed.
+#: Every key of a solution file: (required, kind). Kinds: "object" (the scenario), "text" (a
+#: non-empty string), "string", "bool", "count" (an integer >= 0), "time" (a finite number
+#: >= 0, s), "stored" (a number recomputed on load: a number, null for NaN, "inf"/"-inf"),
+#: "stored_list", "stored_map", "real" / "complex" (decision arrays), "info" (an object).
+SOLUTION_KEYS: dict[str, tuple[bool, str]] = {
+    "scenario": (True, "object"), "method": (True, "text"), "q": (True, "real"),
+    "P": (True, "real"), "X": (True, "complex"), "status": (True, "text"),
+    "energy": (False, "stored"), "propulsion_energy": (False, "stored"),
+    "wpt_energy": (False, "stored"), "converged": (False, "bool"),
+    "solver_status": (False, "string"), "iterations": (False, "count"),
+    "build_time": (False, "time"), "solve_time": (False, "time"),
+    "max_violation": (False, "stored"), "violations": (False, "stored_map"),
+    "feasible": (False, "bool"), "bits": (False, "stored_list"), "tol": (False, "stored"),
+    "alpha": (False, "real"), "info": (False, "info"),
+}
+#: Deepest nesting of a solution's ``info`` object (levels, :func:`json_depth`).
+INFO_MAX_DEPTH = 32
 
-    The solver's convergence claim is the stored ``converged`` (files without it: stored
-    status ``"success"``); feasibility is judged again by the evaluator at the package's
-    tolerance, whatever the file says.
+
+def _is_number(value: Any) -> bool:
+    return not isinstance(value, bool) and isinstance(value, (int, float))
+
+
+def _stored_number(value: Any) -> bool:
+    """A number as :func:`json_ready` writes one: a number, null (NaN) or "inf"/"-inf"."""
+    return value is None or value in ("inf", "-inf") or _is_number(value)
+
+
+def _check_solution_field(name: str, kind: str, value: Any) -> None:
+    def fail(rule: str) -> None:
+        raise ValueError(f"solution field '{name}' {rule}, got {value!r:.80}")
+
+    if kind in ("text", "string"):
+        if not isinstance(value, str) or (kind == "text" and not value.strip()):
+            fail("must be a non-empty string" if kind == "text" else "must be a string")
+    elif kind == "bool":
+        if not isinstance(value, bool):
+            fail("must be true or false")
+    elif kind == "count":
+        if not _is_number(value) or not math.isfinite(value) or value < 0 or (
+                value != int(value)):
+            fail("must be a finite integer >= 0")
+    elif kind == "time":
+        if not _is_number(value) or not math.isfinite(value) or value < 0:
+            fail("must be a finite number >= 0 (s)")
+    elif kind == "stored":
+        if not _stored_number(value):
+            fail("must be a number")
+    elif kind == "stored_list":
+        if not isinstance(value, list) or not all(_stored_number(v) for v in value):
+            fail("must be a list of numbers")
+    elif kind == "stored_map":
+        if not isinstance(value, dict) or not all(_stored_number(v) for v in value.values()):
+            fail("must be an object of numbers")
+    elif kind == "info":
+        if not isinstance(value, dict):
+            fail("must be an object")
+        if json_depth(value, INFO_MAX_DEPTH) > INFO_MAX_DEPTH:
+            raise ValueError(f"solution field 'info' is nested deeper than {INFO_MAX_DEPTH} "
+                             "levels (io.INFO_MAX_DEPTH)")
+
+
+def _decision_array(obj: dict, name: str, shape: tuple[int, ...]) -> np.ndarray:
+    arr = (complex_from_json(obj[name], name) if name == "X"
+           else _numeric_array(obj[name], name))
+    if arr.shape != shape:
+        raise ValueError(f"solution field '{name}' has shape {arr.shape}, but its scenario "
+                         f"needs {shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"solution field '{name}': every entry must be finite")
+    return arr
+
+
+def solution_from_dict(obj: Any) -> Solution:
+    """Rebuild a solution from its JSON object: validated, then the report and the status are
+    recomputed.
+
+    Every key of :data:`SOLUTION_KEYS` is checked like a field of a scenario file: the
+    scenario (:func:`scenario_from_dict`), ``method`` a non-empty string (whether it names a
+    registered method is the caller's check), ``q`` (N, 2), ``P`` (N, K), ``X`` (N, M, M) and
+    ``alpha`` (N,) finite and of the scenario's shapes, ``converged`` a bool, ``iterations``
+    an integer >= 0, times finite and >= 0, ``info`` an object within
+    :data:`INFO_MAX_DEPTH`. The solver's convergence claim is the stored ``converged`` (files
+    without it: stored status ``"success"``); feasibility is judged again by the evaluator at
+    the package's tolerance, whatever the file says, and a stored
+    ``info["diagnosis"]["certified"]`` that the certified bounds do not confirm is dropped
+    (the diagnosis is then computed again).
 
     Raises
     ------
     ValueError
-        Naming the missing or invalid field.
+        Naming the missing, unknown or invalid field.
     """
     if not isinstance(obj, dict):
         raise ValueError("a solution must be a JSON object")
-    for key in ("scenario", "method", "q", "P", "X", "status"):
-        if key not in obj:
+    for key, (required, _) in SOLUTION_KEYS.items():
+        if required and key not in obj:
             raise ValueError(f"solution is missing field '{key}'")
+    unknown = [str(key) for key in obj if key not in SOLUTION_KEYS]
+    if unknown:
+        raise ValueError(f"solution has unknown field(s) {', '.join(unknown)}; known fields "
+                         f"are {', '.join(SOLUTION_KEYS)}")
     scenario = scenario_from_dict(obj["scenario"])
+    for key, (_, kind) in SOLUTION_KEYS.items():
+        if key in obj and kind not in ("object", "real", "complex") and not (
+                key in ("alpha",) and obj[key] is None):
+            _check_solution_field(key, kind, obj[key])
+    K, M, N = scenario.shape
+    q = _decision_array(obj, "q", (N, 2))
+    P = _decision_array(obj, "P", (N, K))
+    X = _decision_array(obj, "X", (N, M, M))
+    alpha = _decision_array(obj, "alpha", (N,)) if obj.get("alpha") is not None else None
     converged = obj.get("converged", obj["status"] == "success")
-    if not isinstance(converged, bool):
-        raise ValueError(f"solution field 'converged' must be true or false, got {converged!r}")
-    info = obj.get("info", {})
-    if not isinstance(info, dict):
-        raise ValueError("solution field 'info' must be an object")
-    alpha = _numeric_array(obj["alpha"], "alpha") if obj.get("alpha") is not None else None
+    info = dict(obj.get("info", {}))
+    diagnosis = info.get("diagnosis")
+    if isinstance(diagnosis, dict) and "certified" in diagnosis and (
+            diagnosis["certified"] is not certified_infeasible(scenario, FEASIBILITY_TOL)):
+        del info["diagnosis"]  # a certificate read from a file is never believed
     return Solution(
-        scenario=scenario, method=str(obj["method"]),
-        q=_numeric_array(obj["q"], "q"), P=_numeric_array(obj["P"], "P"),
-        X=complex_from_json(obj["X"], "X"), converged=converged,
-        solver_status=str(obj.get("solver_status", "")),
-        iterations=int(obj.get("iterations", 0)),
+        scenario=scenario, method=obj["method"], q=q, P=P, X=X, converged=converged,
+        solver_status=obj.get("solver_status", ""), iterations=int(obj.get("iterations", 0)),
         build_time=float(obj.get("build_time", 0.0)),
-        solve_time=float(obj.get("solve_time", 0.0)), info=dict(info), alpha=alpha)
+        solve_time=float(obj.get("solve_time", 0.0)), info=info, alpha=alpha)
 
 
 def save_solution(solution: Solution, path: str | os.PathLike, *,
@@ -505,6 +684,111 @@ def load_scenario(path: str | os.PathLike) -> Scenario:
         raise
     except ValueError as exc:
         raise ScenarioFileError(f"{os.fspath(path)}: {exc}") from None
+
+
+# --------------------------------------------------------------------------- rows read back
+@dataclass(frozen=True)
+class Column:
+    """One column of the rows of a result file read back (:func:`read_rows`).
+
+    Attributes
+    ----------
+    kind : {"int", "number", "stored", "text", "bool", "choice", "any"}
+        ``"int"`` an integer (not a bool); ``"number"`` a finite number; ``"stored"`` a
+        number as :func:`json_ready` writes one (a number, null for NaN, ``"inf"``/``"-inf"``);
+        ``"text"`` a non-empty string; ``"bool"`` true/false; ``"choice"`` one of
+        ``choices``; ``"any"`` unchecked.
+    required : bool
+        Every row must have the column.
+    low, high : float or None
+        Range of a finite number (``"int"``, ``"number"``, ``"stored"``), both ends included.
+    choices : tuple
+        Accepted values of a ``"choice"`` column.
+    """
+
+    kind: str
+    required: bool = True
+    low: float | None = None
+    high: float | None = None
+    choices: tuple = ()
+
+
+def _column_error(column: Column, value: Any) -> str | None:
+    """Why ``value`` does not fit ``column`` (None when it fits)."""
+    kind = column.kind
+    if kind == "any":
+        return None
+    if kind == "text":
+        return None if isinstance(value, str) and value.strip() else "must be a non-empty string"
+    if kind == "bool":
+        return None if isinstance(value, bool) else "must be true or false"
+    if kind == "choice":
+        return None if value in column.choices else f"must be one of {list(column.choices)}"
+    if kind == "stored" and (value is None or value in ("inf", "-inf")):
+        return None
+    if not _is_number(value) or (kind == "int" and not isinstance(value, int)):
+        return "must be an integer" if kind == "int" else "must be a number"
+    if not math.isfinite(value):
+        return "must be finite"
+    if (column.low is not None and value < column.low) or (
+            column.high is not None and value > column.high):
+        low = "" if column.low is None else f"{column.low:g} <= "
+        high = "" if column.high is None else f" <= {column.high:g}"
+        return f"must satisfy {low}value{high}"
+    return None
+
+
+def read_rows(rows: Any, columns: dict[str, Column], path: str | os.PathLike, *,
+              what: str = "rows", allow_unknown: bool = False) -> list[dict]:
+    """Validate rows read back from a result file (e.g. the rows of ``sweep.json``).
+
+    Parameters
+    ----------
+    rows : object
+        The value read (must be a list of objects).
+    columns : dict of str to Column
+        The columns a row may have, with their kinds and ranges.
+    path : str or PathLike
+        The file the rows come from (named in every error).
+    what : str
+        Name of the rows in the file, for the messages (e.g. ``"rows"``, ``"draws"``).
+    allow_unknown : bool
+        Accept (and keep) columns not in ``columns``; by default they are an error.
+
+    Returns
+    -------
+    list of dict
+        Shallow copies of the rows.
+
+    Raises
+    ------
+    ScenarioFileError
+        ``<path>: <what>[i] field '<name>' <rule>, got <value>`` (one line), for the first
+        missing, unknown, mistyped or out-of-range value.
+    """
+    path = os.fspath(path)
+    if not isinstance(rows, list):
+        raise ScenarioFileError(f"{path}: {what} must be a list, got {type(rows).__name__}")
+    out = []
+    for i, row in enumerate(rows):
+        if not isinstance(row, dict):
+            raise ScenarioFileError(f"{path}: {what}[{i}] must be an object, got "
+                                    f"{type(row).__name__}")
+        for name, column in columns.items():
+            if name not in row:
+                if column.required:
+                    raise ScenarioFileError(f"{path}: {what}[{i}] is missing field '{name}'")
+                continue
+            problem = _column_error(column, row[name])
+            if problem:
+                raise ScenarioFileError(f"{path}: {what}[{i}] field '{name}' {problem}, got "
+                                        f"{row[name]!r:.80}")
+        unknown = [str(k) for k in row if k not in columns]
+        if unknown and not allow_unknown:
+            raise ScenarioFileError(f"{path}: {what}[{i}] has unknown field(s) "
+                                    f"{', '.join(unknown)}")
+        out.append(dict(row))
+    return out
 
 
 # --------------------------------------------------------------------------- tables (CSV)
