@@ -5,12 +5,14 @@ from __future__ import annotations
 
 import copy
 import json
+import os
 import re
 
 import numpy as np
 import pytest
 
-from casadi_uav import Scenario, evaluate
+from casadi_uav import Scenario, Solution, evaluate, save_solution
+from casadi_uav.cli import EXIT_BAD_INPUT, main
 from casadi_uav.io import REQUIRED_FIELDS, ScenarioFileError, load_scenario, scenario_to_dict
 from casadi_uav.joint import solve_joint
 from casadi_uav.sca import solve_sca
@@ -218,3 +220,57 @@ def test_solver_arguments():
         solve_sca(VALID, variant="printed")
     with pytest.raises(ValueError, match="trajectory"):
         solve_sca(VALID, q0=np.zeros((N + 2, 2)))
+
+
+# --------------------------------------------------------------------------- bounded reads (CLI)
+def cli_error(argv, capsys) -> str:
+    """Run the command in process; it must exit 2 with one line on stderr (returned)."""
+    code = main(argv)
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert code == EXIT_BAD_INPUT and len(lines) == 1 and "Traceback" not in err, err
+    return lines[0]
+
+
+@pytest.mark.parametrize("content", ["dev-zero", "deep", "deep-meta"])
+def test_solve_scenario_file_unbounded_input_exits_2_naming_the_file(tmp_path, capsys,
+                                                                      content):
+    """Issue 21, item 9: /dev/zero read until MemoryError; 200,000 nested '[' raised
+    RecursionError (exit 1, file not named); a meta nested 600 levels was lost on save."""
+    if content == "dev-zero":
+        if not os.path.exists("/dev/zero"):
+            pytest.skip("no /dev/zero")
+        path = "/dev/zero"
+    else:
+        path = str(tmp_path / f"{content}.json")
+        if content == "deep":
+            text = "[" * 200_000
+        else:
+            obj = valid_obj()
+            node = obj["meta"] = {}
+            for _ in range(600):
+                node["x"] = {}
+                node = node["x"]
+            text = json.dumps(obj)
+        with open(path, "w", encoding="utf-8") as fh:
+            fh.write(text)
+    line = cli_error(["solve", "--method", "joint", "--scenario-file", path, "--no-progress"],
+                     capsys)
+    assert path in line and ("larger than the limit" in line or "nested deeper" in line)
+
+
+def test_figures_with_a_solution_of_iterations_infinity_exits_2(tmp_path, capsys):
+    """Issue 21, item 10: 'iterations': Infinity exited 1 with OverflowError."""
+    q = np.linspace(VALID.q_start, VALID.q_end, N + 2)[1:-1]
+    sol = Solution(VALID, "benchmark1", q, np.zeros((N, K)), np.zeros((N, M, M)))
+    folder = tmp_path / "results" / "solutions"
+    folder.mkdir(parents=True)
+    path = folder / "benchmark1.json"
+    save_solution(sol, path)
+    text = path.read_text().replace('"iterations": 0', '"iterations": Infinity')
+    assert "Infinity" in text
+    path.write_text(text)
+    line = cli_error(["figures", "--results", str(tmp_path / "results"), "--out",
+                      str(tmp_path / "figs")], capsys)
+    assert str(path) in line and "'iterations'" in line
+    assert not (tmp_path / "figs").exists() or not os.listdir(tmp_path / "figs")

@@ -4,8 +4,9 @@ Timings are not asserted (quick mode: smallest sizes, 2 rounds; the JSON written
 ``make_performance_doc.py`` reads). The doc generator, the quality study
 (``benchmarks/quality.py --quick``), the factor study (``benchmarks/factors.py --quick``), the
 scale study (``benchmarks/scale.py --quick``), the joint-vs-SCA study
-(``benchmarks/joint_vs_sca.py --quick``) and the small-noise study
-(``benchmarks/small_noise.py --quick``) run on their smallest inputs too.
+(``benchmarks/joint_vs_sca.py --quick``), the small-noise study
+(``benchmarks/small_noise.py --quick``) and the range corners (``benchmarks/ranges.py
+--quick``) run on their smallest inputs too.
 """
 
 from __future__ import annotations
@@ -16,6 +17,8 @@ import subprocess
 import sys
 
 import pytest
+
+from casadi_uav.solution import STATUSES
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 #: Wall-time cap of each subprocess, s (a hang fails the test instead of blocking the run).
@@ -139,3 +142,19 @@ def test_small_noise_study_quick(tmp_path):
     assert row["sigma2"] == 1e-8 and row["seed"] == 0
     assert row["status"] == "success" and row["feasible"]  # e9ef161: "feasible" at 0.328 J
     assert row["energy"] <= row["propulsion"] * (1 + 1e-4)
+
+
+@pytest.mark.slow
+def test_range_corners_quick(tmp_path):
+    """benchmarks/ranges.py --quick: four corners, each a whole `casadi-uav solve` process."""
+    data = _quick_study("ranges", tmp_path)
+    rows = {r["corner"]: r for r in data["rows"]}
+    assert list(rows) == ["T_low", "kappa_high", "harvester.a_high", "H_si_low"]
+    for row in rows.values():
+        assert row["wall"] > 0 and not row["timed_out"] and row["exit"] in (0, 1)
+        assert row["status"] in STATUSES and isinstance(row["warnings"], int)
+        assert (row["exit"] == 0) == (row["status"] in ("success", "feasible"))
+    # known answers: T = 1 ms cannot deliver 256 bit (certified), the others can
+    assert rows["T_low"]["status"] == "infeasible" and rows["T_low"]["iterations"] == 0
+    assert rows["kappa_high"]["feasible"] and rows["H_si_low"]["feasible"]
+    assert data["machine"]["cpus"] >= 1

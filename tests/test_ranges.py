@@ -20,8 +20,10 @@ from casadi_uav.io import scenario_to_dict
 from casadi_uav.joint import solve_joint
 from casadi_uav.sca import solve_sca
 from casadi_uav.scenario import (
+    BOSHKOVSKA_LOGISTIC,
     CHANNEL_LIMIT,
     COORDINATE_LIMIT,
+    FIELDS,
     MIN_CHANNEL_SINGULAR_VALUE,
     R_MAX,
     SCALAR_RANGES,
@@ -130,7 +132,19 @@ def corner_scenarios() -> dict[str, Scenario]:
     weak = np.array(base.h)
     weak[:, 1] = weak[:, 0] + 2 * MIN_CHANNEL_SINGULAR_VALUE * base.h[:, 1]
     out["nearly_dependent"] = base.replace(h=weak, sigma2=SCALAR_RANGES["sigma2"][1])
+    # the logistic harvester: each parameter at an end, the others Boshkovska's
+    for spec in HARVESTER_SPECS:
+        for end, value in (("low", spec.low), ("high", spec.high)):
+            out[f"{spec.name}_{end}"] = Scenario.generate(
+                1, **SMALL, harvester={**BOSHKOVSKA_LOGISTIC, spec.key: value})
+    for end in ("low", "high"):
+        out[f"harvester_all_{end}"] = Scenario.generate(1, **SMALL, harvester={
+            "model": "logistic", **{s.key: getattr(s, end) for s in HARVESTER_SPECS}})
     return out
+
+
+#: Scalar parameters of the logistic harvester (rows of FIELDS).
+HARVESTER_SPECS = [s for s in FIELDS if s.group == "harvester" and s.kind == "scalar"]
 
 
 CORNERS = corner_scenarios()
@@ -160,9 +174,10 @@ def test_solvers_return_a_status_at_the_corners(name):
     sc = CORNERS[name]
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        joint = solve_joint(sc, ipopt_options={"max_iter": 60})
-        sca = solve_sca(sc, max_outer=1, max_inner=2)
-    for sol in (joint, sca):
+        solutions = [solve_joint(sc, ipopt_options={"max_iter": 60})]
+        if sc.harvester.linear:  # the SCA refuses the logistic harvester (section 7.2)
+            solutions.append(solve_sca(sc, max_outer=1, max_inner=2))
+    for sol in solutions:
         assert sol.status in STATUSES
         assert np.isfinite(sol.energy)
 
