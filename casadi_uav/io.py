@@ -830,18 +830,24 @@ def _csv_cell(value: Any) -> Any:
     return value
 
 
-def read_csv(path: str | os.PathLike) -> list[dict]:
+def read_csv(path: str | os.PathLike, *, max_bytes: int = MAX_FILE_BYTES) -> list[dict]:
     """Read a CSV file written by :func:`write_csv`; numeric cells become int/float.
+
+    Parameters
+    ----------
+    path : str or PathLike
+    max_bytes : int
+        Largest size read, bytes (default :data:`MAX_FILE_BYTES`).
 
     Raises
     ------
     ScenarioFileError
-        If the file is missing or unreadable.
+        If the file is missing, unreadable or larger than ``max_bytes``.
     """
     path = os.fspath(path)
     try:
-        with open(path, encoding="utf-8", newline="") as fh:
-            rows = list(csv.DictReader(fh))
+        text = _read_bounded(path, max_bytes).decode("utf-8")
+        rows = list(csv.DictReader(_io.StringIO(text, newline="")))
     except FileNotFoundError:
         raise ScenarioFileError(f"{path}: file not found") from None
     except (OSError, UnicodeDecodeError, csv.Error) as exc:

@@ -26,10 +26,12 @@ from casadi_uav.io import (
     ScenarioFileError,
     complex_from_json,
     complex_to_json,
+    read_csv,
     read_json,
     read_rows,
     scenario_from_dict,
     scenario_to_dict,
+    write_csv,
     write_json,
 )
 from casadi_uav.scenario import BOSHKOVSKA_LOGISTIC, META_MAX_DEPTH, ZENG_ROTARY_WING
@@ -478,3 +480,11 @@ def test_read_rows_structure_errors():
         read_rows([3], ROW_COLUMNS, "f.json")
     assert read_rows([{"t_move": 1.0, "method": "m", "energy": 1.0, "status": "success",
                        "x": 2}], ROW_COLUMNS, "f.json", allow_unknown=True)[0]["x"] == 2
+
+
+def test_read_csv_round_trip_and_size_cap(tmp_path):
+    path = tmp_path / "t.csv"
+    write_csv(path, [{"a": 1, "b": 0.1, "c": "x"}, {"a": 2, "b": None, "c": True}])
+    assert read_csv(path) == [{"a": 1, "b": 0.1, "c": "x"}, {"a": 2, "b": None, "c": True}]
+    with pytest.raises(ScenarioFileError, match=r"t.csv: larger than the limit of 10 bytes"):
+        read_csv(path, max_bytes=10)
