@@ -573,16 +573,16 @@ def solution_from_dict(obj: Any) -> Solution:
     """Rebuild a solution from its JSON object: validated, then the report and the status are
     recomputed.
 
-    Every key of :data:`SOLUTION_KEYS` is checked like a field of a scenario file: the
-    scenario (:func:`scenario_from_dict`), ``method`` a non-empty string (whether it names a
-    registered method is the caller's check), ``q`` (N, 2), ``P`` (N, K), ``X`` (N, M, M) and
-    ``alpha`` (N,) and ``fractions`` (N, 3) finite and of the scenario's shapes,
-    ``converged`` a bool, ``iterations`` an integer >= 0, times finite and >= 0, ``info`` an object within
+    Every key of :data:`SOLUTION_KEYS` is checked like a field of a scenario file: the scenario
+    (:func:`scenario_from_dict`), ``method`` a non-empty string (whether it names a registered
+    method is the caller's check), ``q`` (N, 2), ``P`` (N, K), ``X`` (N, M, M) and ``alpha``
+    (N,) and ``fractions`` (N, 3) finite and of the scenario's shapes, ``converged`` a bool,
+    ``iterations`` an integer >= 0, times finite and >= 0, ``info`` an object within
     :data:`INFO_MAX_DEPTH`. The solver's convergence claim is the stored ``converged`` (files
     without it: stored status ``"success"``); feasibility is judged again by the evaluator at
     the package's tolerance, whatever the file says, and a stored
-    ``info["diagnosis"]["certified"]`` that the certified bounds do not confirm is dropped
-    (the diagnosis is then computed again).
+    ``info["diagnosis"]["certified"]`` that the certified bounds do not confirm is dropped (the
+    diagnosis is then computed again).
 
     Raises
     ------
