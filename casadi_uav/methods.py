@@ -66,6 +66,9 @@ class Method:
     harvesters : tuple of str
         Harvester models (:data:`casadi_uav.scenario.HARVESTER_MODELS`) it supports;
         :meth:`run` refuses others with a ``ValueError`` naming the harvester.
+    propulsions : tuple of str
+        Propulsion models (:data:`casadi_uav.scenario.PROPULSION_MODELS`) it supports;
+        :meth:`run` refuses others with a ``ValueError`` naming the model.
     """
 
     name: str
@@ -81,6 +84,7 @@ class Method:
     warm_start: bool = False
     multi_start: bool = False
     harvesters: tuple[str, ...] = ("linear", "logistic")
+    propulsions: tuple[str, ...] = ("quadratic", "rotary-wing")
 
     def options(self, value: Any = None, **fields: Any) -> Any:
         """This method's options from None, an options object or a dict, plus ``fields``.
@@ -125,11 +129,16 @@ class Method:
         return self.solve(scenario, opts, warm_start if self.warm_start else None)
 
     def check_scenario(self, scenario: Scenario) -> None:
-        """Raise ``ValueError`` when this method cannot solve ``scenario`` (its harvester)."""
+        """Raise ``ValueError`` when this method cannot solve ``scenario`` (its harvester or
+        its propulsion model)."""
         if scenario.harvester.model not in self.harvesters:
             raise ValueError(f"method {self.name} supports the harvester(s) "
                              f"{', '.join(self.harvesters)}, not "
                              f"'{scenario.harvester.model}'")
+        if scenario.propulsion.model not in self.propulsions:
+            raise ValueError(f"method {self.name} supports the propulsion model(s) "
+                             f"{', '.join(self.propulsions)}, not "
+                             f"'{scenario.propulsion.model}'")
 
     def option_fields(self) -> tuple[str, ...]:
         """Names of the fields of this method's options."""
@@ -210,11 +219,13 @@ METHODS: dict[str, Method] = {m.name: m for m in (
            multi_start=True),
     Method("sca-paper", "SCA, paper (Alg. 1)", "SCA paper", "tab:blue", "s", _sca("paper"),
            ScaOptions, "the paper's two-loop SCA, surrogates (18), (23) as printed",
-           solve_fixed=_sca_fixed("paper"), multi_start=True, harvesters=("linear",)),
+           solve_fixed=_sca_fixed("paper"), multi_start=True, harvesters=("linear",),
+           propulsions=("quadratic",)),
     Method("sca-conservative", "SCA, conservative", "SCA cons.", "tab:cyan", "D",
            _sca("conservative"), ScaOptions,
            "the two-loop SCA with surrogates that are true bounds",
-           solve_fixed=_sca_fixed("conservative"), multi_start=True, harvesters=("linear",)),
+           solve_fixed=_sca_fixed("conservative"), multi_start=True, harvesters=("linear",),
+           propulsions=("quadratic",)),
     Method("benchmark1", "benchmark 1 (hover at centre)", "bench. 1", "tab:green", "^",
            _benchmark("benchmark1"), JointOptions,
            "Section V benchmark 1: hover at [0, 0], optimal P and X",

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .scenario import Harvester, Scenario
+from .scenario import Harvester, Propulsion, Scenario
 
 __all__ = [
     "Report",
@@ -39,6 +39,8 @@ __all__ = [
     "wpt_power",
     "flight_lengths",
     "propulsion_energy",
+    "rotary_wing_power",
+    "hover_energy",
     "uploaded_bits",
     "full_trajectory",
     "check_decision",
@@ -288,8 +290,39 @@ def flight_lengths(scenario: Scenario, q: np.ndarray) -> np.ndarray:
     return np.linalg.norm(np.diff(full, axis=0), axis=1)
 
 
+def rotary_wing_power(propulsion: Propulsion, speed: np.ndarray) -> np.ndarray:
+    """Propulsion power of a rotary-wing UAV at speed V, W (Zeng, Xu, Zhang, IEEE TWC 2019,
+    their eq. (12); docs/formulation.md, section 7.4):
+
+    P(V) = P0 (1 + 3 V^2 / U_tip^2) + Pi (sqrt(1 + x^2) - x)^(1/2) + (1/2) d0 rho s A V^3,
+    x = V^2 / (2 v0^2),
+
+    the induced term computed as Pi / sqrt(sqrt(1 + x^2) + x) (the same number, without the
+    cancellation of sqrt(1 + x^2) - x at high speed).
+
+    Parameters
+    ----------
+    propulsion : Propulsion
+        A rotary-wing model (its parameters P0, Pi in W, U_tip, v0 in m/s, d0, s, rho in
+        kg/m^3, A in m^2).
+    speed : array_like
+        V >= 0, m/s.
+
+    Returns
+    -------
+    numpy.ndarray, W (P(0) = P0 + Pi, the hover power)
+    """
+    p = propulsion
+    V = np.asarray(speed, float)
+    x = V**2 / (2.0 * p.v0**2)
+    induced = p.Pi / np.sqrt(np.sqrt(1.0 + x**2) + x)
+    return p.P0 * (1.0 + 3.0 * V**2 / p.U_tip**2) + induced + 0.5 * p.d0 * p.rho * p.s * p.A * V**3
+
+
 def propulsion_energy(scenario: Scenario, q: np.ndarray) -> np.ndarray:
-    """E_p[n] = tau ||q[n+1] - q[n]||^2 / t^2 for the N + 1 flights, eq. (12).
+    """Energy of each of the N + 1 flights, J: the paper's (12), E_p[n] = tau ||q[n+1] -
+    q[n]||^2 / t^2 (``propulsion`` "quadratic"), or P(||q[n+1] - q[n]|| / t) t with the
+    rotary-wing power :func:`rotary_wing_power` (docs/formulation.md, section 7.4).
 
     Parameters
     ----------
@@ -301,7 +334,27 @@ def propulsion_energy(scenario: Scenario, q: np.ndarray) -> np.ndarray:
     -------
     numpy.ndarray, shape (N + 1,), J
     """
-    return scenario.tau * flight_lengths(scenario, q) ** 2 / scenario.t_move**2
+    if scenario.propulsion.quadratic:
+        return scenario.tau * flight_lengths(scenario, q) ** 2 / scenario.t_move**2
+    speed = flight_lengths(scenario, q) / scenario.t_move
+    return rotary_wing_power(scenario.propulsion, speed) * scenario.t_move
+
+
+def hover_energy(scenario: Scenario) -> float:
+    """Energy of hovering for the total hover time T, J: P(0) T for a rotary-wing UAV, 0 in
+    the paper's quadratic model (12), which charges only the flights.
+
+    Parameters
+    ----------
+    scenario : Scenario
+
+    Returns
+    -------
+    float, J
+    """
+    if scenario.propulsion.quadratic:
+        return 0.0
+    return float(rotary_wing_power(scenario.propulsion, 0.0)) * scenario.T
 
 
 def half_duplex_sinr(scenario: Scenario, q: np.ndarray, P: np.ndarray) -> np.ndarray:
@@ -515,9 +568,12 @@ class Report:
     Attributes
     ----------
     energy, propulsion_energy, wpt_energy : float
-        Objective of (14) and its two parts, J.
+        Objective of (14) and its two parts, J (propulsion: the flights plus the hover
+        energy).
     propulsion_per_flight : ndarray, shape (N + 1,)
         E_p[n], J.
+    hover_energy : float
+        Energy of hovering for T, J (0 in the paper's quadratic model).
     wpt_power : ndarray, shape (N,)
         Slot-average WPT power (a_w + a_s) P_wpt[n], W (the paper's P_wpt[n] for full duplex).
     bits : ndarray, shape (K,)
@@ -557,6 +613,7 @@ class Report:
     fractions: np.ndarray | None = None
     design: str = "full-duplex"
     sinr_silent: np.ndarray | None = None
+    hover_energy: float = 0.0
 
     @property
     def max_violation(self) -> float:
@@ -596,7 +653,8 @@ def evaluate(scenario: Scenario, q, P, X, alpha=None, fractions=None, *,
     * bits (14a):  dt B sum_n [a_s log2(1 + SINR (9)) + a_u log2(1 + SINR of the silent UAV)];
     * harvest:     (a_w + a_s) dt Phi(p_in (11)); spent: (a_s + a_u) dt P_k; (14b) on the
       cumulative sums (the charging parts precede the upload-only part within a slot);
-    * energy:      propulsion (12) + dt sum_n (a_w + a_s)(1 + kappa) trace X[n] (13);
+    * energy:      propulsion (12) (or the rotary-wing flights and hover, section 7.4) +
+      dt sum_n (a_w + a_s)(1 + kappa) trace X[n] (13);
     * P_max (14d): (1 + kappa) trace X[n] <= P_max in every slot with a charging part.
 
     Parameters
@@ -666,9 +724,12 @@ def evaluate(scenario: Scenario, q, P, X, alpha=None, fractions=None, *,
     if design.free_fractions:
         violations["fractions"] = float(max(0.0, -np.min(F_given), np.max(F_given) - 1.0,
                                             np.max(np.abs(np.sum(F_given, 1) - 1.0))))
+    hover = hover_energy(scenario)
+    propulsion = float(np.sum(Ep)) + hover if hover else float(np.sum(Ep))
     return Report(
-        energy=float(np.sum(Ep) + dt * np.sum(p_wpt)),
-        propulsion_energy=float(np.sum(Ep)),
+        energy=float(propulsion + dt * np.sum(p_wpt)) if hover else float(
+            np.sum(Ep) + dt * np.sum(p_wpt)),
+        propulsion_energy=propulsion,
         wpt_energy=float(dt * np.sum(p_wpt)),
         propulsion_per_flight=Ep,
         wpt_power=p_wpt,
@@ -682,4 +743,5 @@ def evaluate(scenario: Scenario, q, P, X, alpha=None, fractions=None, *,
         fractions=F_given,
         design=design.name,
         sinr_silent=s_silent,
+        hover_energy=hover,
     )

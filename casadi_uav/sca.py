@@ -331,11 +331,16 @@ def _options(options: ScaOptions | dict | None, overrides: dict) -> ScaOptions:
 
 
 def _check_harvester(scenario: Scenario) -> None:
-    """The SCA's surrogates are linear in the harvested power: only the linear harvester."""
+    """The SCA's surrogates are linear in the harvested power and its trajectory SOCP (24) is
+    built on the quadratic propulsion (12): only the linear harvester and that model."""
     if not scenario.harvester.linear:
         raise ValueError(f"the SCA supports only the linear harvester (its surrogates are "
                          f"linear in the harvest); this scenario's harvester is "
                          f"'{scenario.harvester.model}': use a joint NLP method")
+    if not scenario.propulsion.quadratic:
+        raise ValueError(f"the SCA supports only the paper's quadratic propulsion (12) (its "
+                         f"trajectory SOCP (24) is built on it); this scenario's propulsion "
+                         f"is '{scenario.propulsion.model}': use a joint NLP method")
 
 
 def _not_started(scenario: Scenario, variant: str, q: np.ndarray) -> Solution:

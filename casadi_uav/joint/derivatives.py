@@ -21,6 +21,7 @@ import casadi as ca
 import numpy as np
 
 from .factor import factor_columns, factor_positions
+from .propulsion import flight_hessian
 from .structure import Layout, SlotFunctions, SymbolicNLP
 
 __all__ = ["assembly", "constraint_jacobian", "lagrangian_hessian"]
@@ -218,25 +219,45 @@ def lagrangian_hessian(formulation, layout: Layout, nlp: SymbolicNLP, fns: SlotF
     sources.append(weighted.nz[:])
     n_src += n_emb * NV
     if not layout.fixed:
-        # flight i joins q[i-1] and q[i]; Hessian of c_i/2 ||q[i] - q[i-1]||^2 with
-        # c_i = 2 (lam_f tau / t^2 + lam_speed_i / (V_max t)^2)
+        # flight i joins q[i-1] and q[i] by d_i = q[i] - q[i-1]; its energy and speed row
+        # have the Hessian [[H_i, -H_i], [-H_i, H_i]] in (q[i-1], q[i]), with
+        # H_i = lam_f Hess E(d_i) + 2 lam_speed_i / (V_max t)^2 I
+        # (joint/propulsion.py; quadratic (12): Hess E = 2 tau / t^2 I)
         q_index = layout.block_index("q")
         flights = np.arange(N + 1)
-        for coord in range(2):
-            ahead = flights < N
-            behind = flights >= 1
-            both = ahead & behind
-            a_idx = q_index[coord, flights[behind] - 1]
-            b_idx = q_index[coord, flights[ahead]]
-            rows += [b_idx, a_idx, q_index[coord, flights[both] - 1]]
-            cols += [b_idx, a_idx, q_index[coord, flights[both]]]
-            src += [n_src + flights[ahead], n_src + flights[behind], n_src + flights[both]]
-            vals += [np.ones(ahead.sum()), np.ones(behind.sum()), -np.ones(both.sum())]
+        ahead = flights < N  # q[i] is a variable
+        behind = flights >= 1  # q[i-1] is a variable
+        both = ahead & behind
         sym = table.symbols
         lam_speed = lam_g[gs["speed"]]
-        sources.append(2.0 * (lam_f * sym["tau"] / sym["t_move"] ** 2
-                              + lam_speed * nlp.speed_scale))
-        n_src += N + 1
+        if formulation.propulsion == "quadratic":
+            pairs = [(0, 0, None), (1, 1, None)]
+            entry = {None: 2.0 * (lam_f * sym["tau"] / sym["t_move"] ** 2
+                                  + lam_speed * nlp.speed_scale)}
+        else:
+            h = flight_hessian(formulation.propulsion, table).map(N + 1)(nlp.step, nlp.glob)
+            speed = 2.0 * lam_speed * nlp.speed_scale
+            hxx, hxy, hyy = (ca.vec(v) for v in h)  # (N + 1) columns of the map
+            entry = {"xx": lam_f * hxx + speed, "xy": lam_f * hxy, "yy": lam_f * hyy + speed}
+            pairs = [(0, 0, "xx"), (1, 1, "yy"), (0, 1, "xy")]
+        bases = {}
+        for name, value in entry.items():  # one source of N + 1 values per entry
+            bases[name] = n_src
+            sources.append(ca.vec(value))
+            n_src += N + 1
+        for c1, c2, name in pairs:
+            base = bases[name]
+            rows += [q_index[c1, flights[ahead]], q_index[c1, flights[behind] - 1],
+                     q_index[c1, flights[both] - 1]]
+            cols += [q_index[c2, flights[ahead]], q_index[c2, flights[behind] - 1],
+                     q_index[c2, flights[both]]]
+            src += [base + flights[ahead], base + flights[behind], base + flights[both]]
+            vals += [np.ones(ahead.sum()), np.ones(behind.sum()), -np.ones(both.sum())]
+            if c1 != c2:  # the other cross entry: (q[i-1]_y, q[i]_x)
+                rows.append(q_index[c2, flights[both] - 1])
+                cols.append(q_index[c1, flights[both]])
+                src.append(base + flights[both])
+                vals.append(-np.ones(both.sum()))
     hess_sp, hess_sel = assembly(layout.nx, layout.nx, np.concatenate(rows),
                                  np.concatenate(cols), np.concatenate(src), n_src,
                                  np.concatenate(vals))

@@ -48,7 +48,7 @@ def default_factor(N: int, M: int = 1, certifies_rank1: bool = False) -> str:
         Number of antennas.
     certifies_rank1 : bool
         Whether the formulation checks the optimality of a rank-1 result in X
-        (``FullDuplex.rank1_certificate``).
+        (``SlotModel.rank1_certificate``).
 
     Returns
     -------

@@ -45,6 +45,8 @@ from ..scenario import Scenario
 from .factor import covariance, default_factor, factor_of, factor_positions
 from .forms import choose_forms
 from .parameters import Parameter, ParameterTable, cached_coefficients
+from .propulsion import MODELS as PROPULSION_MODELS
+from .propulsion import propulsion_parameters
 from .structure import Block, Output, State
 
 __all__ = ["SlotModel", "START_TRACE_X", "START_POWER", "START_NOISE_POWER", "START_FRACTIONS",
@@ -232,12 +234,19 @@ class SlotModel:
         model (the formula differs), its parameters are NLP parameters.
     design : str
         Key of :data:`casadi_uav.model.DESIGNS`.
+    propulsion : {"quadratic", "rotary-wing"}
+        Propulsion model of the flights (:mod:`casadi_uav.joint.propulsion`).
     """
 
     def __init__(self, K: int, M: int, N: int, fixed: bool, factor: str | None = None,
-                 harvester: str = "linear", design: str = "full-duplex") -> None:
+                 harvester: str = "linear", design: str = "full-duplex",
+                 propulsion: str = "quadratic") -> None:
         if design not in DESIGNS:
             raise ValueError(f"unknown design {design!r}; use one of {sorted(DESIGNS)}")
+        if propulsion not in PROPULSION_MODELS:
+            raise ValueError(f"unknown propulsion model {propulsion!r}; use one of "
+                             f"{PROPULSION_MODELS}")
+        self.propulsion = str(propulsion)
         self.design: Design = DESIGNS[design]
         self.name = self.design.name
         self.K, self.M, self.N, self.fixed = int(K), int(M), int(N), bool(fixed)
@@ -289,7 +298,8 @@ class SlotModel:
         K, M, N = self.K, self.M, self.N
         return ParameterTable(scenario_parameters(K, M, N, self.fixed, self.forms.parameters())
                               + harvester_parameters(self.harvester)
-                              + [initial_energy_parameter(K)], columns or N)
+                              + [initial_energy_parameter(K)]
+                              + propulsion_parameters(self.propulsion), columns or N)
 
     # ------------------------------------------------------------- physics
     def _fractions(self, v: dict):

@@ -146,6 +146,7 @@ class HorizonPlanner:
     design : str
         A key of :data:`casadi_uav.model.DESIGNS`.
     harvester : {"linear", "logistic"}
+    propulsion : {"quadratic", "rotary-wing"}
     factor : str, optional
         Factor of X (default by size; never the rank-1 factor, whose certificate needs one
         sample).
@@ -153,11 +154,12 @@ class HorizonPlanner:
 
     def __init__(self, K: int, M: int, H: int, *, samples: int = 1, shared: int = 1,
                  design: str = "full-duplex", harvester: str = "linear",
-                 factor: str | None = None) -> None:
+                 propulsion: str = "quadratic", factor: str | None = None) -> None:
         factor = factor or (default_factor(H) if samples > 1 else None)
         t0 = time.perf_counter()
         self.nlp: JointNLP = get_solver(K, M, H, False, factor=factor, design=design,
-                                        harvester=harvester, samples=samples,
+                                        harvester=harvester, propulsion=propulsion,
+                                        samples=samples,
                                         shared=min(int(shared), int(H)))
         self.build_time = time.perf_counter() - t0
         self.K, self.M, self.H, self.samples = int(K), int(M), int(H), int(samples)

@@ -134,7 +134,8 @@ class JointRun:
     def _nlp(self, fixed: bool, factor: str | None = None) -> JointNLP:
         s = self.scenario
         return get_solver(s.K, s.M, s.N, fixed, factor=factor or self.options.factor,
-                          design=self.design, harvester=s.harvester.model)
+                          design=self.design, harvester=s.harvester.model,
+                          propulsion=s.propulsion.model)
 
     # ------------------------------------------------------------- the IPOPT runner
     def ipopt(self, x0: np.ndarray, *, nlp: JointNLP | None = None,

@@ -38,7 +38,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ..model import DESIGNS, design_of, slot_fractions
+from ..model import DESIGNS, design_of, hover_energy, slot_fractions
 from ..scenario import Scenario
 from ..solution import Solution
 from .derivatives import constraint_jacobian, lagrangian_hessian
@@ -157,6 +157,8 @@ class JointNLP:
         A key of :data:`casadi_uav.model.DESIGNS` (default the paper's full duplex).
     harvester : {"linear", "logistic"}
         Harvester model the NLP is built for (scenarios must use the same model).
+    propulsion : {"quadratic", "rotary-wing"}
+        Propulsion model of the flights (scenarios must use the same model).
     samples : int
         Sampled futures of the N slots that share one trajectory (default 1; the planner of
         :mod:`casadi_uav.joint.planning` stacks them into one scenario of samples x N slots).
@@ -177,18 +179,20 @@ class JointNLP:
 
     def __init__(self, K: int, M: int, N: int, fixed_trajectory: bool = False, *,
                  factor: str | None = None, design: str = "full-duplex",
-                 harvester: str = "linear", samples: int = 1, shared: int = 0) -> None:
+                 harvester: str = "linear", propulsion: str = "quadratic", samples: int = 1,
+                 shared: int = 0) -> None:
         if design not in DESIGNS:
             raise ValueError(f"unknown design {design!r}; use one of {sorted(DESIGNS)}")
         t0 = time.perf_counter()
         form = SlotModel(int(K), int(M), int(N), bool(fixed_trajectory), factor, harvester,
-                         design)
+                         design, propulsion)
         self.formulation = form
         self.design = form.name
         self.K, self.M, self.N = form.K, form.M, form.N
         self.fixed_trajectory = form.fixed
         self.factor = form.factor
         self.harvester = form.harvester
+        self.propulsion = form.propulsion
         self.layout = Layout(self.N, self.fixed_trajectory, form.blocks, form.states,
                              form.outputs, samples, shared)
         self.samples, self.shared = self.layout.samples, self.layout.shared
@@ -259,6 +263,9 @@ class JointNLP:
         if scenario.harvester.model != self.harvester:
             raise ValueError(f"the scenario's harvester is {scenario.harvester.model!r} but "
                              f"this solver was built for {self.harvester!r}")
+        if scenario.propulsion.model != self.propulsion:
+            raise ValueError(f"the scenario's propulsion is {scenario.propulsion.model!r} but "
+                             f"this solver was built for {self.propulsion!r}")
 
     def parameters(self, scenario: Scenario, q: np.ndarray | None = None, *,
                    initial_energy: np.ndarray | None = None) -> np.ndarray:
@@ -453,7 +460,7 @@ class JointNLP:
         form = self.formulation
         if form.factor == "rank1" and form.certifies_rank1 and self.samples == 1:
             # smallest relative eigenvalue of the X-gradient of the Lagrangian over the
-            # slots (None when not converged): >= -RANK1_CERTIFICATE_TOL certifies the point
+            # slots (None when not converged): >= -rank1_certificate_tol certifies the point
             extra["rank1_certificate"] = (float(np.min(form.rank1_certificate(
                 scenario, lam_g, gs))) if converged else None)
         extra.update(
@@ -481,8 +488,10 @@ class JointNLP:
         -------
         dict
             ``bits`` (K,), bit; ``harvested`` (N, K), J per slot; ``energy`` and
-            ``propulsion_energy``, J; ``stored`` (N, K), J; ``lifting_residual``: the residual
-            of each lifting row (0 when the real-arithmetic expansion is right).
+            ``propulsion_energy``, J (the NLP's objective and flights, plus the constant hover
+            energy, which the objective leaves out); ``stored`` (N, K), J;
+            ``lifting_residual``: the residual of each lifting row (0 when the
+            real-arithmetic expansion is right).
         """
         design = design_of(alpha, fractions)
         x = self.encode(scenario, q, P, X, fractions=slot_fractions(scenario.N, alpha,
@@ -497,8 +506,8 @@ class JointNLP:
         return {
             "bits": np.array(out["sum_bits"]).ravel() * scenario.R,
             "harvested": scenario.slot_time * np.array(out["harvested"]).T,
-            "energy": float(out["f"]),
-            "propulsion_energy": float(out["propulsion"]),
+            "energy": float(out["f"]) + hover_energy(scenario),
+            "propulsion_energy": float(out["propulsion"]) + hover_energy(scenario),
             "stored": np.array(out["state_E"]).T,
             "lifting_residual": {name: g[gs[name]] for name in lifting},
         }
@@ -510,7 +519,8 @@ _CACHE: collections.OrderedDict[tuple, JointNLP] = collections.OrderedDict()
 
 def get_solver(K: int, M: int, N: int, fixed_trajectory: bool = False, *,
                factor: str | None = None, design: str = "full-duplex",
-               harvester: str = "linear", samples: int = 1, shared: int = 0) -> JointNLP:
+               harvester: str = "linear", propulsion: str = "quadratic", samples: int = 1,
+               shared: int = 0) -> JointNLP:
     """Cached :class:`JointNLP`, one per structure (shape, mode, design, harvester, factor);
     IPOPT option sets share it (:meth:`JointNLP.solver`). At most :data:`MAX_CACHED_NLPS`
     are kept, the least recently used goes first.
@@ -524,6 +534,7 @@ def get_solver(K: int, M: int, N: int, fixed_trajectory: bool = False, *,
     design : str
         A key of :data:`casadi_uav.model.DESIGNS`.
     harvester : {"linear", "logistic"}
+    propulsion : {"quadratic", "rotary-wing"}
     samples, shared : int
         Sampled futures and shared leading slots (:class:`JointNLP`).
 
@@ -532,14 +543,15 @@ def get_solver(K: int, M: int, N: int, fixed_trajectory: bool = False, *,
     JointNLP
     """
     shared = int(shared) if int(samples) > 1 else 0
-    key = (design, harvester, int(K), int(M), int(N), bool(fixed_trajectory), factor,
-           int(samples), shared)
+    key = (design, harvester, propulsion, int(K), int(M), int(N), bool(fixed_trajectory),
+           factor, int(samples), shared)
     with SOLVE_LOCK:
         if key in _CACHE:
             _CACHE.move_to_end(key)
             return _CACHE[key]
         nlp = JointNLP(K, M, N, fixed_trajectory, factor=factor, design=design,
-                       harvester=harvester, samples=samples, shared=shared)
+                       harvester=harvester, propulsion=propulsion, samples=samples,
+                       shared=shared)
         _CACHE[key] = nlp
         while len(_CACHE) > MAX_CACHED_NLPS:
             _CACHE.popitem(last=False)
@@ -553,5 +565,6 @@ def casadi_expressions(scenario: Scenario, q, P, X, alpha=None, fractions=None
     for cross-checks with :func:`casadi_uav.evaluate` (see :meth:`JointNLP.expressions`)."""
     design = design_of(alpha, fractions).name
     nlp = get_solver(scenario.K, scenario.M, scenario.N, False, design=design,
-                     harvester=scenario.harvester.model)
+                     harvester=scenario.harvester.model,
+                     propulsion=scenario.propulsion.model)
     return nlp.expressions(scenario, q, P, X, alpha, fractions)

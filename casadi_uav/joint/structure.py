@@ -1,6 +1,6 @@
 """The stage structure every joint-NLP formulation shares (docs/formulation.md, section 2).
 
-A formulation (e.g. :class:`casadi_uav.joint.formulation.FullDuplex`) only describes one hover
+A formulation (:class:`casadi_uav.joint.formulation.SlotModel`) only describes one hover
 slot: its variables (:class:`Block`), its running states (:class:`State`), the rows it adds
 to the constraints (:class:`Output`) and their physics. This module turns that description
 into the NLP over N slots, the same way for every formulation:
@@ -31,6 +31,7 @@ import casadi as ca
 import numpy as np
 
 from .factor import factor_columns, factor_matrix
+from .propulsion import flight_energy
 
 __all__ = ["Block", "State", "Output", "Layout", "SlotFunctions", "slot_functions",
            "SymbolicNLP", "symbolic_nlp"]
@@ -519,7 +520,7 @@ def symbolic_nlp(formulation: Any, layout: Layout, table: Any,
     q_full = ca.horzcat(sym["q_start"], q, sym["q_end"])
     step = q_full[:, 1:] - q_full[:, :-1]
     step2 = ca.sum1(step**2)  # ||q[n+1] - q[n]||^2 of the N + 1 flights
-    propulsion = sym["tau"] * ca.sum2(step2) / sym["t_move"] ** 2  # (12)
+    propulsion = flight_energy(formulation.propulsion, step, sym)  # (12), or section 7.4
     speed_scale = 1.0 / (sym["v_max"] * sym["t_move"]) ** 2
     if not layout.fixed:
         g.append(ca.vec(step2) * speed_scale)  # (14d), speed
