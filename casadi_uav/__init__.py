@@ -14,14 +14,18 @@ The public API::
     JointOptions, ScaOptions                        # solver settings
 """
 
-from .diagnosis import diagnose
-from .io import load_scenario, load_solution, save_scenario, save_solution
-from .joint import solve_benchmark, solve_joint
-from .methods import METHODS
-from .model import evaluate
-from .options import JointOptions, ScaOptions
-from .scenario import Scenario
-from .solution import Solution
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # for type checkers and readers; at run time, __getattr__ below
+    from .diagnosis import diagnose
+    from .io import load_scenario, load_solution, save_scenario, save_solution
+    from .joint import solve_benchmark, solve_joint
+    from .methods import METHODS
+    from .model import evaluate
+    from .options import JointOptions, ScaOptions
+    from .sca import solve_sca
+    from .scenario import Scenario
+    from .solution import Solution
 
 __all__ = [
     "Scenario",
@@ -43,10 +47,42 @@ __version__ = "0.2.0"
 
 
 def __getattr__(name: str):
-    # solve_sca is imported on first use: cvxpy takes about 1.4 s to import, and a process
-    # that only runs the joint NLP (the CLI's default) does not need it.
-    if name == "solve_sca":
-        from .sca import solve_sca
+    """The public API, imported on first use (PEP 562).
 
-        return solve_sca
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    ``import casadi_uav`` imports nothing heavy, so that the command line's entry point
+    (:mod:`casadi_uav.launch`) has its interrupt handlers in place before NumPy, CasADi and
+    cvxpy are imported; ``from casadi_uav import Scenario`` and ``casadi_uav.Scenario`` work
+    as usual.
+    """
+    if name == "Scenario":
+        from .scenario import Scenario as value
+    elif name == "Solution":
+        from .solution import Solution as value
+    elif name == "evaluate":
+        from .model import evaluate as value
+    elif name in ("load_scenario", "save_scenario", "load_solution", "save_solution"):
+        from . import io
+
+        value = getattr(io, name)
+    elif name in ("solve_joint", "solve_benchmark"):
+        from . import joint
+
+        value = getattr(joint, name)
+    elif name == "solve_sca":  # cvxpy takes about 1.4 s to import
+        from .sca import solve_sca as value
+    elif name == "diagnose":
+        from .diagnosis import diagnose as value
+    elif name == "METHODS":
+        from .methods import METHODS as value
+    elif name in ("JointOptions", "ScaOptions"):
+        from . import options
+
+        value = getattr(options, name)
+    else:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -1,7 +1,8 @@
-"""``python -m casadi_uav``: the ``casadi-uav`` command line (:mod:`casadi_uav.cli`)."""
+"""``python -m casadi_uav``: the ``casadi-uav`` command line (:mod:`casadi_uav.launch`)."""
 
 import sys
 
-from .cli import main
+from .launch import main
 
-sys.exit(main())
+if __name__ == "__main__":
+    sys.exit(main())

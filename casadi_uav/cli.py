@@ -18,12 +18,14 @@ from ``--seed`` with the overrides ``--t-move --N --K --M``.
 Exit status: 0 success; 1 a solver failed or the result is infeasible; 2 bad input (bad
 JSON, invalid scenario, unknown option or method, conflicting options, an output path that
 cannot be written, a Monte-Carlo folder of another configuration) with one line on stderr
-naming the field or option (no traceback unless ``--debug``); 130 interrupted (Ctrl-C).
+naming the field or option (no traceback unless ``--debug``); 130 interrupted (Ctrl-C), 143
+terminated (SIGTERM), 129 hung up (SIGHUP), with one line saying what was kept.
 
 Reliability (README, "Reliability"): every input and the output path are checked before any
-solving; result files are written only when a command has its results, all together (a Ctrl-C
-during the writing is held until the set is complete), so an interrupt or a failure never
-replaces an existing result; a Monte-Carlo study keeps every finished draw.
+solving; result files are written only when a command has its results, as one result set
+(:class:`casadi_uav.io.ResultSet`: tables, solutions and figures all or nothing; SIGINT, SIGTERM
+and SIGHUP during the writing wait until the set is complete), so an interrupt or a failure
+never replaces an existing result; a Monte-Carlo study keeps every finished draw.
 
 Infeasible demands: ``solve`` answers with the certified verdict and the verified reachable
 fraction within :data:`DEFAULT_ANSWER_SECONDS` of its start (paper size); the deeper searches
@@ -48,14 +50,16 @@ import numpy as np
 from .diagnosis import explain_failure
 from .duplex import DEFAULT_BETAS, DEFAULT_KAPPAS, HARVESTERS, duplex_study
 from .duplex import QUICK as DUPLEX_QUICK
+from .interrupts import report as report_interrupt
 from .io import (
     OutputPathError,
+    ResultSet,
     ScenarioFileError,
     check_output_file,
     check_output_folder,
-    deferred_interrupt,
     load_scenario,
     load_solution,
+    safe_file_name,
     save_solution,
     write_csv,
     write_json,
@@ -65,8 +69,8 @@ from .scenario import Scenario
 from .sweep import (
     DEFAULT_METHODS,
     StudyConfigError,
-    StudyInterrupted,
     SweepResult,
+    draw_path,
     monte_carlo,
     solution_record,
     sweep_t,
@@ -403,7 +407,7 @@ _DEFAULT_SCA_CAPS = {"max_outer": 20, "max_inner": 30}
 
 def _out_dir(args: argparse.Namespace, default: str) -> str:
     """The output folder, checked (created, written in) before any solving."""
-    out = args.out or default
+    out = default if args.out is None else args.out  # --out "" is an error, not the default
     try:
         return check_output_folder(out)
     except OutputPathError as exc:
@@ -413,7 +417,7 @@ def _out_dir(args: argparse.Namespace, default: str) -> str:
 def _solution_path(args: argparse.Namespace) -> str | None:
     """The solution file of ``solve`` (``--out`` a file, or a folder -> <method>.json),
     checked before solving; None without --out."""
-    if not args.out:
+    if args.out is None:
         return None
     out = args.out
     try:
@@ -490,16 +494,15 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     if "diagnosis" in sol.info and isinstance(sol.info["diagnosis"], dict):
         _say(sol.info["diagnosis"]["message"])
     if out:
-        with deferred_interrupt():  # the solution and its figures: all or nothing
-            out = save_solution(sol, out)
-            written = [out]
+        with ResultSet(os.path.dirname(out) or ".") as files:  # the solution and its figures
+            out = save_solution(sol, out, into=files)
             if args.plot:
                 base = os.path.splitext(out)[0]
                 plots = _plotting()
-                written += (plots.plot_trajectories(scenario, {args.method: sol},
-                                                    base + "_trajectory")
-                            + plots.plot_slots(sol, base + "_slots"))
-        for p in written:
+                plots.plot_trajectories(scenario, {args.method: sol}, base + "_trajectory",
+                                        into=files)
+                plots.plot_slots(sol, base + "_slots", into=files)
+        for p in files.written:
             _say(f"wrote {p}")
     if not sol.ok:
         raise SolverFailure(f"{args.method}: status {sol.status} (solver: {sol.solver_status}; "
@@ -547,20 +550,23 @@ def _cmd_compare(args: argparse.Namespace) -> int:
                    "stopped at its iteration cap (status feasible)")
             _say(f"note: {row['method']} is {100 * row['gap_to_best']:.3g} % above the best "
                  f"method ({best}); it {how}")
-    # A comparison with failures never replaces an existing one: it is written next to it.
-    stem = "comparison.failed" if failed and os.path.exists(
-        os.path.join(out, "comparison.json")) else "comparison"
-    with deferred_interrupt():  # results are written together, after every method ran
+    # A comparison with failures never replaces an existing one: all its files (tables,
+    # solutions, figures) are written next to it, with ".failed" in their names.
+    tag = ".failed" if failed and os.path.exists(os.path.join(out, "comparison.json")) else ""
+    with ResultSet(out) as files:  # one set, written after every method ran
         for method, sol in solutions.items():
-            save_solution(sol, os.path.join(out, "solutions", f"{method}.json"))
-        write_csv(os.path.join(out, f"{stem}.csv"), rows)
-        write_json(os.path.join(out, f"{stem}.json"), {
+            save_solution(sol, os.path.join(out, "solutions", f"{method}{tag}.json"),
+                          replace_with_failure=bool(tag), into=files)
+        write_csv(os.path.join(out, f"comparison{tag}.csv"), rows, into=files)
+        write_json(os.path.join(out, f"comparison{tag}.json"), {
             "scenario_seed": scenario.extras.get("seed"), "best": best, "gap_flag": GAP_FLAG,
-            "rows": rows})
+            "rows": rows}, into=files)
         if solutions:
             plots = _plotting()
-            plots.plot_trajectories(scenario, solutions, os.path.join(out, "fig1_trajectories"))
-            plots.plot_energy_breakdown(solutions, os.path.join(out, "energy_breakdown"))
+            plots.plot_trajectories(scenario, solutions,
+                                    os.path.join(out, f"fig1_trajectories{tag}"), into=files)
+            plots.plot_energy_breakdown(solutions, os.path.join(out, f"energy_breakdown{tag}"),
+                                        into=files)
     _say(f"wrote {out}")
     if failed:
         raise SolverFailure("; ".join(failed))
@@ -578,11 +584,11 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     # A sweep with failures never replaces an existing complete one: it goes next to it.
     stem = "sweep.failed" if bad and os.path.exists(os.path.join(out, "sweep.json")) \
         else "sweep"
-    with deferred_interrupt():  # the table, the JSON and the figures: all or nothing
-        written = result.save(out, stem=stem)
+    with ResultSet(out) as files:  # the table, the JSON and the figures: all or nothing
+        result.save(out, stem=stem, into=files)
         if stem == "sweep":
-            written += _draw_sweep_figures(result, out)
-    for p in written:
+            _draw_sweep_figures(result, out, into=files)
+    for p in files.written:
         _say(f"wrote {p}")
     for r in result.rows:
         _say(f"t = {r['t_move']:<6.3g} {r['method']:>16s}  {r['status']:>10s}  "
@@ -594,13 +600,16 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _draw_sweep_figures(result: SweepResult, out: str) -> list[str]:
-    written = _plotting().plot_energy_vs_t(result, os.path.join(out, "fig2_energy_vs_t"))
+def _draw_sweep_figures(result: SweepResult, out: str, into: ResultSet) -> list[str]:
+    written = _plotting().plot_energy_vs_t(result, os.path.join(out, "fig2_energy_vs_t"),
+                                           into=into)
     joint = {r["t_move"]: r["energy"] for r in result.rows
              if r["method"] == "joint" and r["feasible"]}
     for method, hist in result.histories.items():
-        stem = "fig3_convergence" if method == "sca-paper" else f"fig3_convergence_{method}"
-        written += _plotting().plot_convergence(hist, joint, os.path.join(out, stem))
+        stem = ("fig3_convergence" if method == "sca-paper" else
+                f"fig3_convergence_{safe_file_name(method)}")  # a name from a file: no path
+        written += _plotting().plot_convergence(hist, joint, os.path.join(out, stem),
+                                                into=into)
     return written
 
 
@@ -627,6 +636,11 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         raise InputError(f"invalid scenario: {exc}") from None
     options = _options(args, args.methods)
     out = _out_dir(args, os.path.join("results", "montecarlo"))
+    try:  # a draw file whose place is taken by a folder: found before solving
+        check_output_folder(out, files=[os.path.basename(draw_path(out, s))
+                                        for s in range(seed, seed + args.n_seeds)])
+    except OutputPathError as exc:
+        raise InputError(f"--out: {exc}") from None
     try:
         result = monte_carlo(range(seed, seed + args.n_seeds), out, methods=args.methods,
                              overrides=overrides, options=options, workers=args.workers,
@@ -673,20 +687,20 @@ def _cmd_figures(args: argparse.Namespace) -> int:
     if sweep is None and not solutions:
         raise InputError(f"--results: '{results}' has neither sweep.json nor solutions/*.json")
     out = _out_dir(args, results)
-    written: list[str] = []
-    with deferred_interrupt():
+    with ResultSet(out) as files:  # every figure inside --out, all or nothing
         if sweep is not None:
-            written += _draw_sweep_figures(sweep, out)
+            _draw_sweep_figures(sweep, out, into=files)
         if solutions:
             scenario = next(iter(solutions.values())).scenario
             plots = _plotting()
-            written += plots.plot_trajectories(scenario, solutions,
-                                               os.path.join(out, "fig1_trajectories"))
-            written += plots.plot_energy_breakdown(solutions,
-                                                   os.path.join(out, "energy_breakdown"))
-            for method, sol in solutions.items():
-                written += _plotting().plot_slots(sol, os.path.join(out, f"slots_{method}"))
-    for p in written:
+            plots.plot_trajectories(scenario, solutions, os.path.join(out, "fig1_trajectories"),
+                                    into=files)
+            plots.plot_energy_breakdown(solutions, os.path.join(out, "energy_breakdown"),
+                                        into=files)
+            for method, sol in solutions.items():  # method: a name read from a file
+                plots.plot_slots(sol, os.path.join(out, f"slots_{safe_file_name(method)}"),
+                                 into=files)
+    for p in files.written:
         _say(f"wrote {p}")
     return EXIT_OK
 
@@ -726,11 +740,12 @@ def _cmd_duplex(args: argparse.Namespace) -> int:
     # the per-slot charts: one draw (the first seed) at the paper's beta and kappa
     example = Scenario.generate(seeds[0], **overrides)
     full, half = METHODS["joint"].run(example), METHODS["joint-hd"].run(example)
-    with deferred_interrupt():  # the tables and the figures: all or nothing
-        written = study.save(out)
-        written += _plotting().plot_duplex_ratio(study, os.path.join(out, "duplex_ratio"))
-        written += _plotting().plot_duplex_slots(full, half, os.path.join(out, "duplex_slots"))
-    for p in written:
+    with ResultSet(out) as files:  # the tables and the figures: all or nothing
+        study.save(out, into=files)
+        _plotting().plot_duplex_ratio(study, os.path.join(out, "duplex_ratio"), into=files)
+        _plotting().plot_duplex_slots(full, half, os.path.join(out, "duplex_slots"),
+                                      into=files)
+    for p in files.written:
         _say(f"wrote {p}")
     _say(f"{'harvester':>9s} {'kappa':>7s} {'beta':>8s} {'FD':>4s} {'HD':>4s} {'both':>4s} "
          f"{'median':>7s} {'q1':>7s} {'q3':>7s} {'FD pays':>7s}")
@@ -757,7 +772,8 @@ COMMANDS = {"solve": _cmd_solve, "compare": _cmd_compare, "sweep": _cmd_sweep,
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; return the exit status (0 ok, 1 solver failure, 2 bad input,
-    130 interrupted).
+    130 interrupted, 143 SIGTERM, 129 SIGHUP; the last two once the process entry point
+    :func:`casadi_uav.launch.main` made them interrupts).
 
     Parameters
     ----------
@@ -783,11 +799,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"failed: {exc}", file=sys.stderr)
         return EXIT_FAILED
     except KeyboardInterrupt as exc:
-        # Raised by the solvers' SIGINT handling (or Python's own) before any result file
-        # was written; a Monte-Carlo study says how many finished draws it kept.
-        detail = f": {exc}" if isinstance(exc, StudyInterrupted) else ""
-        print(f"interrupted{detail}", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        # SIGINT, SIGTERM or SIGHUP (casadi_uav.interrupts): one line saying what was kept
+        # (a result set completed first, a Monte-Carlo study's finished draws, or nothing
+        # written), exit status 128 + the signal number.
+        return report_interrupt(exc)
     except Exception as exc:  # a solver crash: exit 1, one line unless --debug
         if debug:
             traceback.print_exc()

@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from .io import read_json, write_csv, write_json
+from .io import ResultSet, read_json, write_csv, write_json
 from .scenario import BOSHKOVSKA_LOGISTIC
 from .sweep import monte_carlo
 
@@ -94,14 +94,18 @@ class DuplexStudy:
                    thresholds=list(obj.get("thresholds", [])),
                    config=dict(obj.get("config", {})))
 
-    def save(self, folder: str | os.PathLike) -> list[str]:
-        """Write ``duplex.json``, ``duplex_summary.csv`` and ``duplex_draws.csv``."""
+    def save(self, folder: str | os.PathLike, *, into: ResultSet | None = None) -> list[str]:
+        """Write ``duplex.json``, ``duplex_summary.csv`` and ``duplex_draws.csv``, all or
+        none (with ``into``, staged in that result set)."""
         folder = os.fspath(folder)
+        if into is None:
+            with ResultSet(folder) as files:
+                return self.save(folder, into=files)
         paths = [os.path.join(folder, name) for name in
                  ("duplex.json", "duplex_summary.csv", "duplex_draws.csv")]
-        write_json(paths[0], self.to_dict())
-        write_csv(paths[1], self.summary)
-        write_csv(paths[2], self.rows)
+        write_json(paths[0], self.to_dict(), into=into)
+        write_csv(paths[1], self.summary, into=into)
+        write_csv(paths[2], self.rows, into=into)
         return paths
 
     @classmethod

@@ -27,32 +27,39 @@ Loading a solution re-evaluates its decision and applies the package's verdict
 (:func:`casadi_uav.solution.verdict`) at the package's own tolerance: the stored ``status``
 only tells whether the solver converged ("success"), a stored ``tol`` is informative only.
 
-Every write is atomic and durable (:func:`atomic_write_bytes`): a temporary file in the same
-folder, flushed and fsynced, renamed over the destination with ``os.replace``, then the folder
-is fsynced; the file gets the mode the user's umask gives new files. Figures are written by
-:mod:`casadi_uav.plotting` through the same function. Output folders and files are checked
-before any solving (:func:`check_output_folder`, :func:`check_output_file`).
-:func:`deferred_interrupt` holds a Ctrl-C until a set of result files is completely written.
-Python's ``json`` writes floats with ``repr``, so a round trip is exact.
+Writing (:mod:`casadi_uav.output`, re-exported here): every write is atomic and durable; the
+files of one result form a :class:`ResultSet`, written together or not at all, and every
+writer takes ``into=`` a set: JSON (:func:`write_json`, :func:`save_solution`,
+:func:`save_scenario`), CSV (:func:`write_csv`) and figures (:mod:`casadi_uav.plotting`).
+Output folders and files are checked before any solving (:func:`check_output_folder`,
+:func:`check_output_file`). Python's ``json`` writes floats with ``repr``, so a round trip
+is exact.
 """
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import io as _io
 import json
 import math
 import os
-import signal
-import tempfile
-import threading
-from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
 
 from .model import FEASIBILITY_TOL
+from .output import (
+    OutputPathError,
+    ResultSet,
+    ResultSetError,
+    atomic_write_bytes,
+    atomic_write_text,
+    check_output_file,
+    check_output_folder,
+    deferred_interrupt,
+    path_inside,
+    safe_file_name,
+)
 from .scenario import EXTRA_KEYS, Scenario
 from .solution import Solution
 
@@ -60,7 +67,8 @@ __all__ = ["save_scenario", "load_scenario", "save_solution", "load_solution", "
            "scenario_from_dict", "solution_to_dict", "solution_from_dict", "write_json",
            "read_json", "write_csv", "read_csv", "check_output_folder", "check_output_file",
            "OutputPathError", "ScenarioFileError", "deferred_interrupt", "atomic_write_text",
-           "json_ready", "load_or_generate"]
+           "atomic_write_bytes", "json_ready", "load_or_generate", "ResultSet",
+           "ResultSetError", "path_inside", "safe_file_name"]
 
 SCALAR_FIELDS = ("K", "M", "N", "T", "B", "L", "v_max", "p_max", "kappa", "beta", "eta", "tau",
                  "sigma2", "t_move")
@@ -72,170 +80,9 @@ OPTIONAL_FIELDS = ("harvester",)
 #: Every top-level key a scenario file may have.
 KNOWN_FIELDS = REQUIRED_FIELDS + OPTIONAL_FIELDS + EXTRA_KEYS
 
-_UMASK_LOCK = threading.Lock()
-
 
 class ScenarioFileError(ValueError):
     """A scenario or solution file that cannot be read: names the file and the field."""
-
-
-class OutputPathError(ValueError):
-    """An output path that cannot be written: names the path and the reason."""
-
-
-def _new_file_mode() -> int:
-    """The mode ``open()`` gives a new file: 0o666 without the bits of the user's umask."""
-    try:  # Linux: read the umask without changing it
-        with open("/proc/self/status", encoding="ascii") as fh:
-            for line in fh:
-                if line.startswith("Umask:"):
-                    return 0o666 & ~int(line.split()[1], 8)
-    except (OSError, ValueError):
-        pass
-    with _UMASK_LOCK:
-        mask = os.umask(0o022)
-        os.umask(mask)
-    return 0o666 & ~mask
-
-
-def _fsync_folder(folder: str) -> None:
-    """fsync a folder, so that a rename in it survives a power cut (best effort)."""
-    try:
-        fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:  # some file systems cannot fsync a folder
-        pass
-    finally:
-        os.close(fd)
-
-
-def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
-    """Write ``data`` to ``path`` atomically and durably.
-
-    A temporary file in the same folder is written, flushed and fsynced, given the mode of
-    the user's umask (like any new file), renamed over ``path`` (``os.replace``), and the
-    folder is fsynced. On any error (or Ctrl-C) the temporary file is removed and an existing
-    ``path`` keeps its old content.
-
-    Parameters
-    ----------
-    path : str or PathLike
-        Destination; its folder is created if missing.
-    data : bytes
-    """
-    path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=os.path.basename(path), dir=folder)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, _new_file_mode())  # mkstemp creates 0600
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    _fsync_folder(folder)
-
-
-def atomic_write_text(path: str | os.PathLike, text: str) -> None:
-    """Write ``text`` (UTF-8) to ``path`` atomically (:func:`atomic_write_bytes`).
-
-    Parameters
-    ----------
-    path : str or PathLike
-        Destination; its folder is created if missing.
-    text : str
-        Content (UTF-8).
-    """
-    atomic_write_bytes(path, text.encode("utf-8"))
-
-
-def check_output_folder(path: str | os.PathLike) -> str:
-    """Make sure result files can be written in folder ``path``, before any work is done.
-
-    Creates the folder (and its parents) if missing and writes and removes a probe file in
-    it, so a read-only folder or file system, a missing permission or a path under a regular
-    file is found at once (``os.access`` is not enough: it says yes to root and to some
-    read-only places).
-
-    Parameters
-    ----------
-    path : str or PathLike
-
-    Returns
-    -------
-    str
-        ``path``.
-
-    Raises
-    ------
-    OutputPathError
-        Naming the path and the reason.
-    """
-    path = os.fspath(path)
-    if os.path.exists(path) and not os.path.isdir(path):
-        raise OutputPathError(f"'{path}' exists and is not a folder")
-    ancestor = os.path.abspath(path)
-    while not os.path.exists(ancestor) and os.path.dirname(ancestor) != ancestor:
-        ancestor = os.path.dirname(ancestor)
-    if not os.path.isdir(ancestor):
-        raise OutputPathError(f"'{path}' would be inside '{ancestor}', which is a file, not a "
-                              "folder")
-    try:
-        os.makedirs(path, exist_ok=True)
-        fd, probe = tempfile.mkstemp(prefix=".write-probe-", dir=path)
-        os.close(fd)
-        os.unlink(probe)
-    except OSError as exc:
-        raise OutputPathError(f"cannot write in '{path}' ({exc.strerror or exc})") from None
-    return path
-
-
-def check_output_file(path: str | os.PathLike) -> str:
-    """Make sure a result file can be written at ``path`` (see :func:`check_output_folder`).
-
-    Raises
-    ------
-    OutputPathError
-        ``path`` is a folder, or its folder cannot be created or written in.
-    """
-    path = os.fspath(path)
-    if os.path.isdir(path):
-        raise OutputPathError(f"'{path}' is a folder, but a file is expected")
-    folder = os.path.dirname(os.path.abspath(path))
-    if os.path.exists(folder) and not os.path.isdir(folder):
-        raise OutputPathError(f"'{path}' would be inside '{folder}', which is a file, not a "
-                              "folder")
-    check_output_folder(folder)
-    return path
-
-
-@contextlib.contextmanager
-def deferred_interrupt() -> Iterator[None]:
-    """Hold a Ctrl-C (SIGINT) until the block ends, then raise ``KeyboardInterrupt``.
-
-    Used around the writing of a set of result files, so that an interrupt never leaves a
-    half-replaced set (e.g. a new ``sweep.csv`` next to an old ``sweep.json``). Outside the
-    main thread (where Python delivers signals) it does nothing.
-    """
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    pending: list[int] = []
-    previous = signal.signal(signal.SIGINT, lambda signum, frame: pending.append(signum))
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-    if pending:
-        raise KeyboardInterrupt("interrupted while writing results (the files were completed)")
 
 
 def json_ready(value: Any) -> Any:
@@ -260,9 +107,25 @@ def json_ready(value: Any) -> Any:
     return value
 
 
-def write_json(path: str | os.PathLike, obj: Any) -> None:
-    """Write ``obj`` (NumPy values allowed) as indented JSON, atomically."""
-    atomic_write_text(path, json.dumps(json_ready(obj), indent=1, allow_nan=False) + "\n")
+def write_json(path: str | os.PathLike, obj: Any, *, into: ResultSet | None = None) -> str:
+    """Write ``obj`` (NumPy values allowed) as indented JSON, atomically.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        Destination file.
+    obj : object
+        JSON-ready after :func:`json_ready`.
+    into : ResultSet, optional
+        Stage the file in this result set instead (``path`` inside its folder).
+
+    Returns
+    -------
+    str
+        ``path``.
+    """
+    return atomic_write_text(path, json.dumps(json_ready(obj), indent=1, allow_nan=False)
+                             + "\n", into=into)
 
 
 def read_json(path: str | os.PathLike) -> Any:
@@ -441,7 +304,7 @@ def solution_from_dict(obj: Any) -> Solution:
 
 
 def save_solution(solution: Solution, path: str | os.PathLike, *,
-                  replace_with_failure: bool = False) -> str:
+                  replace_with_failure: bool = False, into: ResultSet | None = None) -> str:
     """Write the solution JSON to ``path`` atomically; return the path written.
 
     An existing result is never silently replaced by a failed run: when ``solution`` is not
@@ -455,6 +318,8 @@ def save_solution(solution: Solution, path: str | os.PathLike, *,
         Destination file.
     replace_with_failure : bool
         Overwrite an existing file even with a failed result.
+    into : ResultSet, optional
+        Stage the file in this result set (written with the rest of the set).
 
     Returns
     -------
@@ -465,7 +330,7 @@ def save_solution(solution: Solution, path: str | os.PathLike, *,
     if not solution.ok and os.path.exists(path) and not replace_with_failure:
         stem = path[:-5] if path.endswith(".json") else path
         path = stem + ".failed.json"
-    write_json(path, solution_to_dict(solution))
+    write_json(path, solution_to_dict(solution), into=into)
     return path
 
 
@@ -485,9 +350,11 @@ def load_solution(path: str | os.PathLike) -> Solution:
         raise ScenarioFileError(f"{os.fspath(path)}: {exc}") from None
 
 
-def save_scenario(scenario: Scenario, path: str | os.PathLike) -> None:
-    """Write the scenario JSON to ``path`` atomically."""
-    write_json(path, scenario_to_dict(scenario))
+def save_scenario(scenario: Scenario, path: str | os.PathLike, *,
+                  into: ResultSet | None = None) -> str:
+    """Write the scenario JSON to ``path`` atomically (or stage it in the set ``into``);
+    return ``path``."""
+    return write_json(path, scenario_to_dict(scenario), into=into)
 
 
 def load_scenario(path: str | os.PathLike) -> Scenario:
@@ -508,8 +375,8 @@ def load_scenario(path: str | os.PathLike) -> Scenario:
 
 
 # --------------------------------------------------------------------------- tables (CSV)
-def write_csv(path: str | os.PathLike, rows: list[dict], fieldnames: list[str] | None = None
-              ) -> None:
+def write_csv(path: str | os.PathLike, rows: list[dict], fieldnames: list[str] | None = None,
+              *, into: ResultSet | None = None) -> str:
     """Write a list of flat dicts as CSV (header row first), atomically.
 
     Parameters
@@ -521,6 +388,13 @@ def write_csv(path: str | os.PathLike, rows: list[dict], fieldnames: list[str] |
         missing keys as empty cells.
     fieldnames : list of str, optional
         Column order; default: keys in order of first appearance over all rows.
+    into : ResultSet, optional
+        Stage the file in this result set instead (``path`` inside its folder).
+
+    Returns
+    -------
+    str
+        ``path``.
     """
     if fieldnames is None:
         fieldnames = []
@@ -534,7 +408,7 @@ def write_csv(path: str | os.PathLike, rows: list[dict], fieldnames: list[str] |
     writer.writeheader()
     for row in rows:
         writer.writerow({k: _csv_cell(row.get(k)) for k in fieldnames})
-    atomic_write_text(path, buf.getvalue())
+    return atomic_write_text(path, buf.getvalue(), into=into)
 
 
 def _csv_cell(value: Any) -> Any:

@@ -10,9 +10,12 @@
 * :func:`plot_duplex_ratio`     E_FD / E_HD against beta, per harvester and kappa;
 * :func:`plot_duplex_slots`     per-slot charts of a full- and a half-duplex solution.
 
-Every function writes a PNG and a PDF (``path`` with or without a ``.png``/``.pdf`` suffix),
-each with :func:`casadi_uav.io.atomic_write_bytes` (atomic, fsynced, mode from the user's
-umask like the JSON and CSV results), and returns the paths written. Figures
+Every function writes a PNG and a PDF (``path`` with or without a ``.png``/``.pdf`` suffix)
+and returns their paths. With ``into=`` a :class:`casadi_uav.io.ResultSet` both files are
+staged in that set and written together with its other files (a command's tables and
+solutions), all or nothing; without it the two files form a set of their own (atomic,
+fsynced, mode from the user's umask like the JSON and CSV results). :func:`render_figure`
+gives the bytes of each format. Figures
 are :class:`matplotlib.figure.Figure` objects drawn without pyplot, so importing this module
 never touches the matplotlib backend. Labels, colours and markers come from
 :data:`casadi_uav.METHODS`. Energies are J, powers W, positions m, times s.
@@ -30,7 +33,7 @@ import matplotlib.ticker
 import numpy as np
 from matplotlib.figure import Figure
 
-from .io import atomic_write_bytes, read_csv, read_json
+from .io import ResultSet, read_csv, read_json
 from .methods import METHODS
 from .model import full_trajectory
 from .scenario import Scenario
@@ -38,6 +41,7 @@ from .solution import Solution
 from .sweep import crossing_points, outer_loop_energies
 
 __all__ = [
+    "render_figure",
     "save_figure",
     "plot_trajectories",
     "plot_energy_vs_t",
@@ -53,7 +57,10 @@ __all__ = [
 
 #: Points closer than this are drawn as one numbered hover point, m.
 _SAME_POINT_TOL = 1e-3
+#: Resolution of the PNG files, dots per inch.
 FIGURE_DPI = 150
+#: The formats every figure is written in.
+FIGURE_FORMATS = ("png", "pdf")
 
 
 def _label(name: str) -> str:
@@ -79,34 +86,57 @@ def _subplots(nrows: int = 1, ncols: int = 1, **kwargs: Any):
     return fig, fig.subplots(nrows, ncols, **kwargs)
 
 
-def save_figure(fig: Figure, path: str | os.PathLike) -> list[str]:
-    """Write ``fig`` as PNG and PDF next to each other, atomically.
+def render_figure(fig: Figure, formats: Sequence[str] = FIGURE_FORMATS) -> dict[str, bytes]:
+    """The bytes of ``fig`` in each format, as :func:`save_figure` writes them.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+    formats : sequence of str
+        matplotlib format names (default PNG and PDF).
+
+    Returns
+    -------
+    dict of str to bytes
+        Format -> file content. The PDF has no creation date, so the same figure gives the
+        same bytes.
+    """
+    out = {}
+    for fmt in formats:
+        buffer = io.BytesIO()
+        fig.savefig(buffer, format=fmt, dpi=FIGURE_DPI, bbox_inches="tight",
+                    metadata={"CreationDate": None} if fmt == "pdf" else None)
+        out[fmt] = buffer.getvalue()
+    return out
+
+
+def save_figure(fig: Figure, path: str | os.PathLike, *, into: ResultSet | None = None
+                ) -> list[str]:
+    """Write ``fig`` as PNG and PDF next to each other, both or neither.
 
     Parameters
     ----------
     fig : matplotlib.figure.Figure
     path : str or PathLike
         ``base``, ``base.png`` or ``base.pdf``: writes ``base.png`` and ``base.pdf``.
+    into : ResultSet, optional
+        Stage both files in this result set (``path`` inside its folder); they are written
+        with the rest of the set. Without it, the two files form a set of their own in the
+        folder of ``path``.
 
     Returns
     -------
     list of str
-        The two paths written (PNG first).
+        The two paths (PNG first).
     """
     path = os.fspath(path)
     base, ext = os.path.splitext(path)
     if ext.lower() not in (".png", ".pdf"):
         base = path
-    written = []
-    for fmt in ("png", "pdf"):
-        target = f"{base}.{fmt}"
-        buffer = io.BytesIO()
-        # no creation date in the PDF: the same figure gives the same bytes
-        fig.savefig(buffer, format=fmt, dpi=FIGURE_DPI, bbox_inches="tight",
-                    metadata={"CreationDate": None} if fmt == "pdf" else None)
-        atomic_write_bytes(target, buffer.getvalue())  # atomic, durable, the user's umask
-        written.append(target)
-    return written
+    if into is None:
+        with ResultSet(os.path.dirname(os.path.abspath(base))) as files:
+            return save_figure(fig, base, into=files)
+    return [into.add(f"{base}.{fmt}", data) for fmt, data in render_figure(fig).items()]
 
 
 # --------------------------------------------------------------------------- Fig. 1
@@ -130,7 +160,8 @@ def _slot_text(members: list[int]) -> str:
 
 
 def plot_trajectories(scenario: Scenario, solutions: Mapping[str, Solution],
-                      path: str | os.PathLike, *, title: str | None = None) -> list[str]:
+                      path: str | os.PathLike, *, title: str | None = None,
+                      into: ResultSet | None = None) -> list[str]:
     """Fig. 1: trajectories of the methods projected on the horizontal plane.
 
     Draws q_ui -> q[1] -> ... -> q[N] -> q_uf of each solution (14c), the numbered hover
@@ -146,6 +177,8 @@ def plot_trajectories(scenario: Scenario, solutions: Mapping[str, Solution],
     path : str or PathLike
         Output path (PNG + PDF).
     title : str, optional
+    into : ResultSet, optional
+        Stage the PNG and the PDF in this result set (written with the rest of the set).
 
     Returns
     -------
@@ -179,7 +212,7 @@ def plot_trajectories(scenario: Scenario, solutions: Mapping[str, Solution],
     ax.legend(fontsize=7, loc="best", framealpha=0.85)
     ax.set_title(title or f"UAV trajectories (N = {scenario.N}, t = {scenario.t_move:g} s; "
                           "numbers: hover slot)", fontsize=10)
-    return save_figure(fig, path)
+    return save_figure(fig, path, into=into)
 
 
 # --------------------------------------------------------------------------- Fig. 2
@@ -205,14 +238,15 @@ def _curves(rows: Sequence[dict]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     for r in rows:
         energy = r.get("energy")
         ok = _truthy(r.get("feasible")) and energy is not None
-        curves.setdefault(r.get("method", r.get("method")), []).append(
+        curves.setdefault(r.get("method"), []).append(
             (float(r["t_move"]), float(energy) if ok else math.nan))
     return {s: (np.array([p[0] for p in sorted(v)]), np.array([p[1] for p in sorted(v)]))
             for s, v in curves.items()}
 
 
 def plot_energy_vs_t(sweep_table: Any, path: str | os.PathLike, *,
-                     title: str | None = None) -> list[str]:
+                     title: str | None = None,
+                     into: ResultSet | None = None) -> list[str]:
     """Fig. 2: total UAV energy (14) versus moving time t for each method.
 
     Infeasible / failed points are left out of the curves (marked with a grey x at the
@@ -226,6 +260,8 @@ def plot_energy_vs_t(sweep_table: Any, path: str | os.PathLike, *,
     path : str or PathLike
         Output path (PNG + PDF).
     title : str, optional
+    into : ResultSet, optional
+        Stage the PNG and the PDF in this result set (written with the rest of the set).
 
     Returns
     -------
@@ -267,12 +303,13 @@ def plot_energy_vs_t(sweep_table: Any, path: str | os.PathLike, *,
     any_bad = any((~np.isfinite(e)).any() for _, e in curves.values())
     ax.set_title(title or ("Energy vs moving time" + (" (x: no feasible point)" if any_bad
                                                       else "")), fontsize=10)
-    return save_figure(fig, path)
+    return save_figure(fig, path, into=into)
 
 
 # --------------------------------------------------------------------------- Fig. 3
 def plot_convergence(histories: Mapping[float, Any], joint_energies: Mapping[float, float] | None,
-                     path: str | os.PathLike, *, title: str | None = None) -> list[str]:
+                     path: str | os.PathLike, *, title: str | None = None,
+                     into: ResultSet | None = None) -> list[str]:
     """Fig. 3: SCA energy after each complete outer loop, for several moving times t.
 
     Parameters
@@ -287,6 +324,8 @@ def plot_convergence(histories: Mapping[float, Any], joint_energies: Mapping[flo
     path : str or PathLike
         Output path (PNG + PDF).
     title : str, optional
+    into : ResultSet, optional
+        Stage the PNG and the PDF in this result set (written with the rest of the set).
 
     Returns
     -------
@@ -325,12 +364,13 @@ def plot_convergence(histories: Mapping[float, Any], joint_energies: Mapping[flo
         gap_ax.grid(True, alpha=0.3)
         gap_ax.legend(fontsize=7)
         gap_ax.set_title("excess over the joint NLP optimum", fontsize=10)
-    return save_figure(fig, path)
+    return save_figure(fig, path, into=into)
 
 
 # --------------------------------------------------------------------------- breakdown
 def plot_energy_breakdown(solutions: Mapping[str, Solution], path: str | os.PathLike, *,
-                          title: str | None = None) -> list[str]:
+                          title: str | None = None,
+                          into: ResultSet | None = None) -> list[str]:
     """Stacked bars of propulsion energy (12) and WPT energy (13) per method.
 
     Parameters
@@ -339,6 +379,8 @@ def plot_energy_breakdown(solutions: Mapping[str, Solution], path: str | os.Path
     path : str or PathLike
         Output path (PNG + PDF).
     title : str, optional
+    into : ResultSet, optional
+        Stage the PNG and the PDF in this result set (written with the rest of the set).
 
     Returns
     -------
@@ -363,12 +405,13 @@ def plot_energy_breakdown(solutions: Mapping[str, Solution], path: str | os.Path
     ax.legend(fontsize=8)
     ax.grid(True, axis="y", alpha=0.3)
     ax.set_title(title or "Energy breakdown per method", fontsize=10)
-    return save_figure(fig, path)
+    return save_figure(fig, path, into=into)
 
 
 # --------------------------------------------------------------------------- per slot
 def plot_slots(solution: Solution, path: str | os.PathLike, *,
-               title: str | None = None) -> list[str]:
+               title: str | None = None,
+               into: ResultSet | None = None) -> list[str]:
     """Per-slot chart: charging (trace X[n]), uploads (P_k[n]) and stored energy (14b).
 
     Parameters
@@ -377,6 +420,8 @@ def plot_slots(solution: Solution, path: str | os.PathLike, *,
     path : str or PathLike
         Output path (PNG + PDF).
     title : str, optional
+    into : ResultSet, optional
+        Stage the PNG and the PDF in this result set (written with the rest of the set).
 
     Returns
     -------
@@ -417,7 +462,7 @@ def plot_slots(solution: Solution, path: str | os.PathLike, *,
         ax.grid(True, alpha=0.3)
     fig.suptitle(title or f"{_label(solution.method)}: E = {solution.energy:.4g} J, "
                           f"{solution.status}", fontsize=10)
-    return save_figure(fig, path)
+    return save_figure(fig, path, into=into)
 
 
 # --------------------------------------------------------------------------- Monte Carlo
@@ -429,7 +474,8 @@ def _draw_values(draws: Sequence[dict], method: str, key: str) -> np.ndarray:
 
 def plot_monte_carlo(draws: Sequence[dict], path: str | os.PathLike, *,
                      methods: Sequence[str] | None = None,
-                     title: str | None = None) -> list[str]:
+                     title: str | None = None,
+                     into: ResultSet | None = None) -> list[str]:
     """Box plots over Monte-Carlo draws: energy (J) and solve time (s) of each method.
 
     Only feasible results enter the boxes; the tick labels give the number of feasible
@@ -441,6 +487,8 @@ def plot_monte_carlo(draws: Sequence[dict], path: str | os.PathLike, *,
         Results of :func:`casadi_uav.sweep.run_draw` (``MonteCarloResult.draws``).
     path : str or PathLike
         Output path (PNG + PDF).
+    into : ResultSet, optional
+        Stage the PNG and the PDF in this result set (written with the rest of the set).
     methods : sequence of str, optional
         Order of the boxes (default: order of the first draw).
     title : str, optional
@@ -475,11 +523,12 @@ def plot_monte_carlo(draws: Sequence[dict], path: str | os.PathLike, *,
         ax.grid(True, axis="y", alpha=0.3)
     axes[1].set_yscale("log")
     fig.suptitle(title or f"{n} random draws (box: quartiles, triangle: mean)", fontsize=10)
-    return save_figure(fig, path)
+    return save_figure(fig, path, into=into)
 
 
 def plot_pairwise(draws: Sequence[dict], method_x: str, method_y: str,
-                  path: str | os.PathLike, *, title: str | None = None) -> list[str]:
+                  path: str | os.PathLike, *, title: str | None = None,
+                  into: ResultSet | None = None) -> list[str]:
     """Scatter of the energy of ``method_y`` against ``method_x`` on each draw (J).
 
     Points above the diagonal are draws where ``method_x`` found the lower energy. Draws
@@ -494,6 +543,8 @@ def plot_pairwise(draws: Sequence[dict], method_x: str, method_y: str,
     path : str or PathLike
         Output path (PNG + PDF).
     title : str, optional
+    into : ResultSet, optional
+        Stage the PNG and the PDF in this result set (written with the rest of the set).
 
     Returns
     -------
@@ -520,10 +571,11 @@ def plot_pairwise(draws: Sequence[dict], method_x: str, method_y: str,
     ax.grid(True, alpha=0.3)
     ax.set_title(title or f"{x.size}/{len(draws)} draws with both feasible; "
                           f"{above} above the diagonal", fontsize=9)
-    return save_figure(fig, path)
+    return save_figure(fig, path, into=into)
 
 
-def plot_scaling(rows: Sequence[Mapping[str, float]], path: str | os.PathLike) -> list[str]:
+def plot_scaling(rows: Sequence[Mapping[str, float]], path: str | os.PathLike, *,
+                 into: ResultSet | None = None) -> list[str]:
     """Log-log plot of build and solve time against the number of slots N.
 
     Parameters
@@ -533,6 +585,8 @@ def plot_scaling(rows: Sequence[Mapping[str, float]], path: str | os.PathLike) -
         skipped. Produced by ``benchmarks/make_performance_doc.py``.
     path : str or PathLike
         Output path (PNG and PDF are written).
+    into : ResultSet, optional
+        Stage the PNG and the PDF in this result set (written with the rest of the set).
 
     Returns
     -------
@@ -551,11 +605,11 @@ def plot_scaling(rows: Sequence[Mapping[str, float]], path: str | os.PathLike) -
     ax.set_title("Joint NLP, K = M = 4")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
-    return save_figure(fig, path)
+    return save_figure(fig, path, into=into)
 
 
-def plot_joint_vs_sca(rows: Sequence[Mapping[str, Any]], path: str | os.PathLike
-                      ) -> list[str]:
+def plot_joint_vs_sca(rows: Sequence[Mapping[str, Any]], path: str | os.PathLike, *,
+                      into: ResultSet | None = None) -> list[str]:
     """Joint NLP vs SCA as N grows: whole-process wall time (left) and the SCA's energy gap
     (right), one curve per array size K = M.
 
@@ -566,6 +620,8 @@ def plot_joint_vs_sca(rows: Sequence[Mapping[str, Any]], path: str | os.PathLike
         with ``wall`` in s, or None when not run), ``gap`` (relative, when both finished).
     path : str or PathLike
         Output path (PNG and PDF are written).
+    into : ResultSet, optional
+        Stage the PNG and the PDF in this result set (written with the rest of the set).
 
     Returns
     -------
@@ -596,12 +652,13 @@ def plot_joint_vs_sca(rows: Sequence[Mapping[str, Any]], path: str | os.PathLike
     ax_g.set_ylabel("SCA energy above the joint NLP (%)")
     ax_g.grid(True, which="both", alpha=0.3)
     ax_g.legend(fontsize=8)
-    return save_figure(fig, path)
+    return save_figure(fig, path, into=into)
 
 
 # --------------------------------------------------------------------------- duplex study
 def plot_duplex_ratio(study: Any, path: str | os.PathLike, *,
-                      title: str | None = None) -> list[str]:
+                      title: str | None = None,
+                      into: ResultSet | None = None) -> list[str]:
     """E_FD / E_HD against the receiver distortion beta, one panel per harvester.
 
     One curve per transmit distortion kappa: the median ratio over the draws that both
@@ -617,6 +674,8 @@ def plot_duplex_ratio(study: Any, path: str | os.PathLike, *,
     path : str or PathLike
         Output path (PNG + PDF).
     title : str, optional
+    into : ResultSet, optional
+        Stage the PNG and the PDF in this result set (written with the rest of the set).
 
     Returns
     -------
@@ -661,11 +720,12 @@ def plot_duplex_ratio(study: Any, path: str | os.PathLike, *,
         ax.set_title(f"{harvester} harvester (labels: draws served, FD/HD)", fontsize=9)
     fig.suptitle(title or "Where full duplex pays: below 1, full duplex needs less energy",
                  fontsize=10)
-    return save_figure(fig, path)
+    return save_figure(fig, path, into=into)
 
 
 def plot_duplex_slots(full: Solution, half: Solution, path: str | os.PathLike, *,
-                      title: str | None = None) -> list[str]:
+                      title: str | None = None,
+                      into: ResultSet | None = None) -> list[str]:
     """Per-slot charts of a full-duplex and a half-duplex solution side by side.
 
     Top: the beam, trace X[n] (half duplex: its slot average alpha[n] trace X[n], with the WPT
@@ -679,6 +739,8 @@ def plot_duplex_slots(full: Solution, half: Solution, path: str | os.PathLike, *
     path : str or PathLike
         Output path (PNG + PDF).
     title : str, optional
+    into : ResultSet, optional
+        Stage the PNG and the PDF in this result set (written with the rest of the set).
 
     Returns
     -------
@@ -718,4 +780,4 @@ def plot_duplex_slots(full: Solution, half: Solution, path: str | os.PathLike, *
         axes[0][col].set_title(f"{design} ({_label(sol.method)}): E = {sol.energy:.4g} J, "
                                f"{sol.status}", fontsize=9)
     fig.suptitle(title or "Per slot: full duplex (left) and half duplex (right)", fontsize=10)
-    return save_figure(fig, path)
+    return save_figure(fig, path, into=into)

@@ -40,15 +40,16 @@ import time
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
+from multiprocessing import resource_tracker
 from typing import Any
 
 import numpy as np
 from tqdm import tqdm
 
 from .io import (
+    ResultSet,
     complex_from_json,
     complex_to_json,
-    deferred_interrupt,
     json_ready,
     read_json,
     write_csv,
@@ -306,13 +307,17 @@ class SweepResult:
                 for s, h in obj.get("histories", {}).items()}
         return cls(rows=rows, histories=hist, config=dict(obj.get("config", {})))
 
-    def save(self, folder: str | os.PathLike, stem: str = "sweep") -> list[str]:
-        """Write ``<stem>.csv`` and ``<stem>.json`` in ``folder``; return the paths."""
-        os.makedirs(folder, exist_ok=True)
+    def save(self, folder: str | os.PathLike, stem: str = "sweep", *,
+             into: ResultSet | None = None) -> list[str]:
+        """Write ``<stem>.csv`` and ``<stem>.json`` in ``folder`` (both or neither; with
+        ``into``, staged in that result set); return the paths."""
+        if into is None:
+            with ResultSet(folder) as files:
+                return self.save(folder, stem, into=files)
         csv_path = os.path.join(folder, f"{stem}.csv")
         json_path = os.path.join(folder, f"{stem}.json")
-        write_csv(csv_path, self.rows)
-        write_json(json_path, self.to_dict())
+        write_csv(csv_path, self.rows, into=into)
+        write_json(json_path, self.to_dict(), into=into)
         return [csv_path, json_path]
 
     @classmethod
@@ -838,11 +843,11 @@ def monte_carlo(seeds: Iterable[int], out_dir: str | os.PathLike | None = None, 
     result = MonteCarloResult(draws=draws, summary=summary, computed=sorted(todo),
                               reused=sorted(reused), out_dir=out)
     if out is not None:
-        with deferred_interrupt():  # the three files are written together or not at all
-            write_csv(os.path.join(out, "summary.csv"), summary)
-            write_csv(os.path.join(out, "records.csv"), result.records())
+        with ResultSet(out) as files:  # the three files are written together or not at all
+            write_csv(os.path.join(out, "summary.csv"), summary, into=files)
+            write_csv(os.path.join(out, "records.csv"), result.records(), into=files)
             write_json(os.path.join(out, "summary.json"), {"config": config, "seeds": seeds,
-                                                           "summary": summary})
+                                                           "summary": summary}, into=files)
     return result
 
 
@@ -887,8 +892,23 @@ def _stop_workers(processes: list) -> None:
             proc.join(1.0)
 
 
+def _start_resource_tracker() -> None:
+    """Start multiprocessing's resource tracker with SIGHUP blocked in it (it blocks SIGINT
+    and SIGTERM itself): a terminal that hangs up (SIGHUP to the process group, which the
+    command treats as Ctrl-C) must not kill it, or it is relaunched with a warning and
+    tracebacks about leaked semaphores."""
+    if not hasattr(signal, "SIGHUP") or threading.current_thread() is not threading.main_thread():
+        return
+    blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGHUP})
+    try:
+        resource_tracker.ensure_running()  # the child inherits the signal mask
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
+
+
 def _run_processes(tasks: list[dict], workers: int | None, finish, bar) -> None:
     n = min(len(tasks), workers or os.cpu_count() or 1)
+    _start_resource_tracker()
     pool = ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn"),
                                initializer=_worker_init, initargs=(os.getpid(),))
     futures = [pool.submit(run_draw, task) for task in tasks]

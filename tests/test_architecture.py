@@ -20,7 +20,7 @@ PACKAGE_DIR = os.path.dirname(casadi_uav.__file__)
 
 #: Layer of every module of the package (dotted names relative to casadi_uav).
 LAYERS = {
-    "options": 0, "scenario": 0,
+    "options": 0, "scenario": 0, "interrupts": 0, "output": 0,
     "model": 1, "channel": 1,
     "bounds": 2, "trajectories": 2,
     "solution": 3,
@@ -32,14 +32,18 @@ LAYERS = {
     "methods": 6,
     "diagnosis": 7, "sweep": 7, "duplex": 7,
     "plotting": 8,
-    "cli": 9, "__main__": 9,
+    "cli": 9, "__main__": 9, "launch": 9,
 }
 #: Third-party modules that may be imported inside a function (heavy and optional).
 LAZY_ALLOWED = {"distributed", "matplotlib"}
 #: Package modules imported on first use, (importer, imported): the SCA (cvxpy, about 1.4 s
 #: to import) and the plotting (matplotlib, about 0.7 s), so that a process that only solves
-#: the joint NLP starts in about a second.
-LAZY_INTERNAL = {("", "sca"), ("methods", "sca"), ("cli", "plotting")}
+#: the joint NLP starts in about a second; the command line by the process entry point, after
+#: it installed the interrupt handlers (a Ctrl-C while NumPy and CasADi are imported is
+#: handled), and for the same reason the public API by the package's ``__init__`` (PEP 562).
+LAZY_INTERNAL = {("", "sca"), ("methods", "sca"), ("cli", "plotting"), ("launch", "cli"),
+                 *(("", module) for module in ("scenario", "solution", "model", "io", "joint",
+                                               "diagnosis", "methods", "options"))}
 
 
 def _modules() -> dict[str, str]:

@@ -1,4 +1,5 @@
-"""Tests of casadi_uav.plotting: every figure writes non-empty PNG and PDF files, atomically.
+"""Tests of casadi_uav.plotting: every figure writes non-empty PNG and PDF files, both or
+neither, on its own or as part of a result set (casadi_uav.io.ResultSet).
 
 Solutions are built by hand (constructive points from tests/test_sweep.py's helper, copied
 here in reduced form) so the plotting tests do not depend on the solvers.
@@ -16,6 +17,8 @@ from matplotlib.figure import Figure
 
 from casadi_uav import Scenario, Solution
 from casadi_uav import trajectories as traj
+from casadi_uav.io import ResultSet, write_json
+from casadi_uav.output import STAGED_SUFFIX
 from casadi_uav.plotting import (
     plot_convergence,
     plot_energy_breakdown,
@@ -25,6 +28,7 @@ from casadi_uav.plotting import (
     plot_pairwise,
     plot_slots,
     plot_trajectories,
+    render_figure,
     save_figure,
 )
 from casadi_uav.sweep import SweepResult
@@ -65,7 +69,7 @@ def _check_written(paths, folder) -> None:
         assert fh.read(4) == PDF_MAGIC
     for p in paths:
         assert os.path.getsize(p) > MIN_FIGURE_BYTES
-    leftovers = [n for n in os.listdir(folder) if n.startswith(".tmp-")]
+    leftovers = [n for n in os.listdir(folder) if n.startswith(".")]  # staged, temporary
     assert leftovers == []
 
 
@@ -177,3 +181,40 @@ def test_importing_the_package_leaves_the_matplotlib_backend_alone():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
     assert out.stdout.strip() == "False"
+
+
+def _line_figure(slope: float) -> Figure:
+    fig = Figure()
+    fig.subplots().plot([0, 1], [0, slope])
+    return fig
+
+
+def test_render_figure_gives_the_bytes_save_figure_writes(tmp_path):
+    rendered = render_figure(_line_figure(2.0))
+    assert list(rendered) == ["png", "pdf"]
+    assert rendered["png"].startswith(PNG_MAGIC) and rendered["pdf"].startswith(PDF_MAGIC)
+    paths = save_figure(_line_figure(2.0), tmp_path / "line")
+    assert [open(p, "rb").read() for p in paths] == [rendered["png"], rendered["pdf"]]
+
+
+def test_figures_in_a_result_set_appear_with_the_rest_of_it(scenario, solutions, tmp_path):
+    with ResultSet(tmp_path) as files:
+        write_json(tmp_path / "table.json", {"rows": []}, into=files)
+        paths = plot_trajectories(scenario, solutions, tmp_path / "fig1", into=files)
+        paths += plot_slots(solutions["joint"], tmp_path / "slots", into=files)
+        assert not any(os.path.exists(p) for p in paths)  # staged, not yet in place
+        assert len([n for n in os.listdir(tmp_path) if n.endswith(STAGED_SUFFIX)]) == 5
+    assert files.written == [str(tmp_path / "table.json"), *paths]
+    _check_written(paths[:2], tmp_path)
+    _check_written(paths[2:], tmp_path)
+
+
+def test_figures_of_a_failed_set_are_not_written(tmp_path):
+    old = save_figure(_line_figure(1.0), tmp_path / "fig")
+    before = [open(p, "rb").read() for p in old]
+    with pytest.raises(RuntimeError):
+        with ResultSet(tmp_path) as files:
+            save_figure(_line_figure(3.0), tmp_path / "fig", into=files)
+            raise RuntimeError("a later figure failed")
+    assert [open(p, "rb").read() for p in old] == before
+    assert sorted(os.listdir(tmp_path)) == ["fig.pdf", "fig.png"]

@@ -1,15 +1,19 @@
-"""Reliability (issue 14): Ctrl-C, failed re-runs and unwritable outputs never cost a result;
-infeasible demands are answered quickly; resumed Monte-Carlo draws are re-verified.
+"""Reliability (issues 14, 21): Ctrl-C, SIGTERM, SIGHUP, a full disk, failed re-runs and
+unwritable outputs never cost a result and never leave a half-replaced result set; infeasible
+demands are answered quickly; resumed Monte-Carlo draws are re-verified; no name read from a
+file becomes a path outside the output folder.
 
 Signals are real: the commands run as subprocesses (``python -m casadi_uav``) and get a real
-SIGINT (to the process, or to its process group as a terminal's Ctrl-C does) or SIGKILL.
-Read-only folders are real: a read-only tmpfs mount where this machine allows it (tests run
-as root, for whom permission bits do not count), else a folder under /sys, where nobody can
-create files.
+SIGINT, SIGTERM or SIGHUP (to the process, or to its process group as a terminal does) or
+SIGKILL. Read-only folders are real: a read-only tmpfs mount where this machine allows it
+(tests run as root, for whom permission bits do not count), else a folder under /sys, where
+nobody can create files. A full disk is real: a small tmpfs (or a loop-mounted ext4 image)
+where this machine allows mounting, else those tests are skipped with the reason.
 """
 
 from __future__ import annotations
 
+import errno
 import glob
 import json
 import os
@@ -23,18 +27,25 @@ import time
 import pytest
 from test_sweep import hand_solve  # the cheap constructive stand-in of the solvers
 
-from casadi_uav import Scenario
+from casadi_uav import METHODS, Scenario
 from casadi_uav.cli import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, main
 from casadi_uav.diagnosis import diagnose
+from casadi_uav.interrupts import NOTHING_WRITTEN, Interrupted
 from casadi_uav.io import (
     OutputPathError,
+    ResultSet,
+    ResultSetError,
     check_output_file,
     check_output_folder,
     deferred_interrupt,
+    path_inside,
     read_json,
+    safe_file_name,
     save_scenario,
+    write_csv,
     write_json,
 )
+from casadi_uav.output import PREVIOUS_SUFFIX, STAGED_SUFFIX
 from casadi_uav.plotting import plot_energy_vs_t
 from casadi_uav.sca import solve_sca
 from casadi_uav.sweep import StudyInterrupted, draw_path, monte_carlo
@@ -73,13 +84,14 @@ def wait_for(predicate, timeout: float = STARTUP_TIMEOUT, step: float = 0.05) ->
         time.sleep(step)
 
 
-def interrupt(proc: subprocess.Popen, *, group: bool = False) -> tuple[int, float]:
-    """Send SIGINT (to the process or its group); return (exit status, seconds to exit)."""
+def interrupt(proc: subprocess.Popen, *, group: bool = False, sig: int = signal.SIGINT
+              ) -> tuple[int, float]:
+    """Send ``sig`` (to the process or its group); return (exit status, seconds to exit)."""
     sent = time.monotonic()
     if group:
-        os.killpg(proc.pid, signal.SIGINT)
+        os.killpg(proc.pid, sig)
     else:
-        proc.send_signal(signal.SIGINT)
+        proc.send_signal(sig)
     code = proc.wait(timeout=30)
     return code, time.monotonic() - sent
 
@@ -99,7 +111,14 @@ class StderrReader:
 
 
 # --------------------------------------------------------------------------- item 1: Ctrl-C
-def test_ctrl_c_during_a_sweep_exits_130_and_keeps_the_complete_sweep(tmp_path):
+#: Each interrupt signal, its exit status and the first word(s) of its one-line message.
+SIGNALS = [(signal.SIGINT, 130, "interrupted"), (signal.SIGTERM, 143, "terminated (SIGTERM)"),
+           (signal.SIGHUP, 129, "hung up (SIGHUP)")]
+
+
+@pytest.mark.parametrize("sig, status, word", SIGNALS, ids=["SIGINT", "SIGTERM", "SIGHUP"])
+def test_a_signal_during_a_sweep_keeps_the_complete_sweep(sig, status, word, tmp_path):
+    """SIGTERM and SIGHUP stop IPOPT as Ctrl-C does (issue 21 item 3)."""
     out = tmp_path / "sweep"
     base = MODULE + ["sweep", "--t-values", "0.8,1.6", "--methods", "joint,benchmark2",
                      "--out", str(out)]
@@ -114,11 +133,13 @@ def test_ctrl_c_during_a_sweep_exits_130_and_keeps_the_complete_sweep(tmp_path):
     reader = StderrReader(proc)
     wait_for(lambda: reader.has("sweep t"))
     time.sleep(0.5)
-    code, latency = interrupt(proc)
+    code, latency = interrupt(proc, sig=sig)
     reader.has("")
-    assert code == EXIT_INTERRUPTED, reader.text
+    assert code == status, reader.text
     assert latency < INTERRUPT_LATENCY
-    assert reader.text.strip().endswith("interrupted")
+    last = reader.text.strip().splitlines()[-1]
+    assert last == f"{word}: {NOTHING_WRITTEN}", reader.text
+    assert "Traceback" not in reader.text
     assert folder_bytes(out) == before  # byte for byte
 
 
@@ -514,3 +535,476 @@ def test_results_and_figures_get_the_users_umask_and_folders_are_fsynced(tmp_pat
     for path in [tmp_path / "a.json", *paths]:
         assert stat.S_IMODE(os.stat(path).st_mode) == 0o640, path
     assert True in synced and False in synced  # the file and its folder
+
+
+# =========================================================================== issue 21
+def tree_bytes(folder) -> dict[str, bytes]:
+    """Every file under ``folder`` (hidden ones included), by relative path."""
+    out = {}
+    for base, _, names in os.walk(folder):
+        for name in names:
+            path = os.path.join(base, name)
+            with open(path, "rb") as fh:
+                out[os.path.relpath(path, folder)] = fh.read()
+    return out
+
+
+def leftovers(folder) -> list[str]:
+    """Staged, kept-for-roll-back or temporary files left under ``folder``."""
+    return [name for name in tree_bytes(folder)
+            if name.endswith((STAGED_SUFFIX, PREVIOUS_SUFFIX))
+            or os.path.basename(name).startswith(".tmp-")]
+
+
+class StreamReader:
+    """Non-blocking reader of one stream of a subprocess."""
+
+    def __init__(self, stream) -> None:
+        self.stream, self.text = stream, ""
+        os.set_blocking(stream.fileno(), False)
+
+    def has(self, needle: str) -> bool:
+        chunk = self.stream.read()
+        if chunk:
+            self.text += chunk.decode(errors="replace")
+        return needle in self.text
+
+
+# --------------------------------------------------------------------------- the writer
+def test_a_result_set_appears_only_when_complete(tmp_path):
+    (tmp_path / "a.json").write_text("old")
+    old_umask = os.umask(0o022)
+    try:
+        with ResultSet(tmp_path) as files:
+            write_json(tmp_path / "a.json", {"a": 2}, into=files)
+            write_csv(tmp_path / "sub" / "t.csv", [{"x": 1}], into=files)
+            assert (tmp_path / "a.json").read_text() == "old"  # nothing replaced yet
+            assert not (tmp_path / "sub" / "t.csv").exists()
+            staged = [n for n in tree_bytes(tmp_path) if n.endswith(STAGED_SUFFIX)]
+            assert len(staged) == 2 and all(os.path.basename(n).startswith(".")
+                                            for n in staged)  # hidden, in their folders
+    finally:
+        os.umask(old_umask)
+    assert files.written == [str(tmp_path / "a.json"), str(tmp_path / "sub" / "t.csv")]
+    assert read_json(tmp_path / "a.json") == {"a": 2}
+    assert (tmp_path / "sub" / "t.csv").read_text() == "x\n1\n"
+    assert stat.S_IMODE(os.stat(tmp_path / "sub" / "t.csv").st_mode) == 0o644
+    assert leftovers(tmp_path) == []
+
+
+def test_a_failing_set_keeps_the_earlier_files(tmp_path):
+    write_json(tmp_path / "a.json", {"a": 1})
+    before = tree_bytes(tmp_path)
+    with pytest.raises(RuntimeError, match="plotting failed"):
+        with ResultSet(tmp_path) as files:
+            write_json(tmp_path / "a.json", {"a": 2}, into=files)
+            write_json(tmp_path / "new" / "deeper" / "b.json", {"b": 2}, into=files)
+            raise RuntimeError("plotting failed")
+    assert tree_bytes(tmp_path) == before
+    assert sorted(os.listdir(tmp_path)) == ["a.json"]  # the folders the set made are gone
+
+
+def test_a_failed_rename_puts_the_earlier_files_back(tmp_path, monkeypatch):
+    """The renames of a commit are undone when one fails (here the third one, EIO)."""
+    for name in ("a.json", "b.json"):
+        write_json(tmp_path / name, {"old": name})
+    before = tree_bytes(tmp_path)
+    real_replace, calls = os.replace, []
+
+    def flaky_replace(src, dst):
+        calls.append(dst)
+        if len(calls) == 3:
+            raise OSError(errno.EIO, "Input/output error")
+        return real_replace(src, dst)
+
+    monkeypatch.setattr(os, "replace", flaky_replace)
+    with pytest.raises(ResultSetError, match=r"could not write '.*c\.json' \(\[Errno 5\] Input"):
+        with ResultSet(tmp_path) as files:
+            for name in ("a.json", "b.json", "c.json"):
+                write_json(tmp_path / name, {"new": name}, into=files)
+    assert tree_bytes(tmp_path) == before  # a and b back, c not there, nothing left over
+
+
+def test_result_sets_write_only_inside_their_folder(tmp_path):
+    """Issue 21 item 1: no path that resolves outside the folder, whatever its spelling."""
+    out, outside = tmp_path / "out", tmp_path / "outside"
+    (out / "slots_").mkdir(parents=True)
+    outside.mkdir()
+    (out / "link").symlink_to(outside)
+    bad = [out / "slots_" / ".." / ".." / "outside" / "PWNED", "/../../PWNED",
+           out / "link" / "x.json", tmp_path / "y.json", out / "..", str(out) + os.sep,
+           out / "slots_" / ".."]
+    with ResultSet(out) as files:
+        for path in bad:
+            with pytest.raises(OutputPathError):
+                path_inside(out, path)
+            with pytest.raises(OutputPathError):
+                files.add(path, b"x")
+    assert os.listdir(outside) == [] and files.written == []
+    # a symbolic link in the set's place is replaced by the file, never written through
+    (out / "fig.png").symlink_to(outside / "target.png")
+    with ResultSet(out) as files:
+        files.add(out / "fig.png", b"png")
+    assert not os.path.islink(out / "fig.png") and (out / "fig.png").read_bytes() == b"png"
+    assert os.listdir(outside) == []
+
+
+def test_names_read_from_files_become_plain_file_names():
+    for name in METHODS:
+        assert safe_file_name(name) == name
+    assert safe_file_name("/../../../x/PWNED") == "_.._.._.._x_PWNED"
+    for text in ("..", ".", "", ".hidden/../x", "a" * 1000, "a\0b", "é/x"):
+        name = safe_file_name(text)
+        assert name and os.sep not in name and not name.startswith(".") and "\0" not in name
+        assert len(name) <= 120
+
+
+def test_a_ctrl_c_while_a_set_is_written_waits_for_the_set(tmp_path):
+    with pytest.raises(Interrupted) as info:
+        with ResultSet(tmp_path) as files:
+            write_json(tmp_path / "a.json", {"a": 1}, into=files)
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.1)  # the signal is only recorded
+            write_json(tmp_path / "b.json", {"b": 2}, into=files)
+    assert info.value.signum == signal.SIGINT
+    assert f"the result set was completed first: 2 files written in '{tmp_path}'" \
+        in str(info.value)
+    assert read_json(tmp_path / "b.json") == {"b": 2} and leftovers(tmp_path) == []
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_a_second_ctrl_c_abandons_the_set(tmp_path):
+    write_json(tmp_path / "a.json", {"a": 1})
+    before = tree_bytes(tmp_path)
+    reached = []
+    with pytest.raises(Interrupted, match="nothing of this result set was written"):
+        with ResultSet(tmp_path) as files:
+            write_json(tmp_path / "a.json", {"a": 2}, into=files)
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.1)
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.1)  # raises here
+            reached.append(True)
+    assert reached == [] and tree_bytes(tmp_path) == before
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+# --------------------------------------------------------------------------- item 1
+def test_figures_never_write_outside_the_results_folder(tmp_path, capsys):
+    """A solution file whose method is "/../../<folder>/PWNED", with an empty slots_ folder
+    beside it: nothing is written outside --results."""
+    results, victim = tmp_path / "res", tmp_path / "victim"
+    victim.mkdir()
+    assert main(["compare", "--methods", "benchmark1", "--N", "3", "--out",
+                 str(results)]) == EXIT_OK
+    capsys.readouterr()
+    path = results / "solutions" / "benchmark1.json"
+    sol = read_json(path)
+    sol["method"] = "/.." * (len(results.parts) + 3) + str(victim) + "/PWNED"
+    write_json(path, sol)
+    (results / "slots_").mkdir()
+    proc = subprocess.run(MODULE + ["figures", "--results", str(results)],
+                          capture_output=True, text=True, timeout=120)
+    assert os.listdir(victim) == []
+    assert proc.returncode in (EXIT_OK, EXIT_BAD_INPUT), proc.stderr  # sanitised, or refused
+    if proc.returncode == EXIT_BAD_INPUT:
+        one_line(proc.stderr)
+    for line in proc.stdout.splitlines():
+        if line.startswith("wrote "):
+            written = os.path.realpath(line.removeprefix("wrote "))
+            assert os.path.dirname(written) == os.path.realpath(results), line
+
+
+# --------------------------------------------------------------------------- items 4, 5
+@pytest.fixture
+def small_fs(tmp_path):
+    """A real, small file system (1 MiB): a tmpfs, else a loop-mounted ext4 image; skipped
+    with the reason when this machine allows neither."""
+    mount_point = tmp_path / "fs"
+    mount_point.mkdir()
+    tried = []
+    done = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(mount_point)],
+                          capture_output=True, text=True)
+    if done.returncode != 0:
+        tried.append(f"tmpfs: {done.stderr.strip() or done.returncode}")
+        image = tmp_path / "fs.img"
+        with open(image, "wb") as fh:
+            fh.truncate(2 << 20)
+        try:
+            for cmd in (["mkfs.ext4", "-q", "-F", str(image)],
+                        ["mount", "-o", "loop", str(image), str(mount_point)]):
+                done = subprocess.run(cmd, capture_output=True, text=True)
+                if done.returncode != 0:
+                    raise OSError(done.stderr.strip() or done.returncode)
+        except OSError as exc:
+            tried.append(f"loop-mounted ext4: {exc}")
+            pytest.skip("cannot mount a small file system here (" + "; ".join(tried) + ")")
+    try:
+        yield mount_point
+    finally:
+        subprocess.run(["umount", str(mount_point)], check=False)
+
+
+def fill(folder, leave: int) -> str:
+    """Fill the file system of ``folder`` until about ``leave`` bytes are free."""
+    st = os.statvfs(folder)
+    size = max(0, st.f_bavail * st.f_frsize - leave)
+    path = os.path.join(folder, "filler")
+    with open(path, "wb") as fh:
+        fh.write(b"\0" * size)
+    return path
+
+
+def test_a_full_disk_keeps_the_earlier_result_set(small_fs):
+    """Item 4: compare at t = 1.5 s over a set at t = 1 s with 60 KiB free: exit 1 naming the
+    file, the t = 1 set unchanged byte for byte (figures included), nothing left over; with
+    space again, the same command replaces the whole set."""
+    out = small_fs / "cmp"
+    argv = MODULE + ["compare", "--methods", "joint,benchmark1", "--N", "3", "--no-progress",
+                     "--out", str(out)]
+    first = subprocess.run(argv, capture_output=True, text=True, timeout=120)
+    assert first.returncode == EXIT_OK, first.stderr
+    before = tree_bytes(out)
+    filler = fill(small_fs, 60 << 10)
+    second = subprocess.run(argv + ["--t-move", "1.5"], capture_output=True, text=True,
+                            timeout=120)
+    assert second.returncode == EXIT_FAILED, second.stderr
+    line = one_line(second.stderr)
+    assert f"could not write '{out}" in line and "No space left on device" in line, line
+    assert "nothing of this result set was written" in line
+    assert tree_bytes(out) == before
+    os.unlink(filler)
+    third = subprocess.run(argv + ["--t-move", "1.5"], capture_output=True, text=True,
+                           timeout=120)
+    assert third.returncode == EXIT_OK, third.stderr
+    after = tree_bytes(out)
+    assert set(after) == set(before) and leftovers(out) == []
+    assert all(after[name] != before[name] for name in before)  # every file is new
+    assert {read_json(out / "solutions" / f"{m}.json")["scenario"]["t_move"]
+            for m in ("joint", "benchmark1")} == {1.5}
+
+
+def test_a_failed_compare_keeps_the_earlier_set_and_its_figures(tmp_path, capsys):
+    """Item 5: a failed run writes its whole set (figures included) next to the old one."""
+    out = tmp_path / "cmp"
+    assert main(["compare", "--methods", "benchmark1", "--N", "3", "--out", str(out)]) \
+        == EXIT_OK
+    before = tree_bytes(out)
+    weak = tmp_path / "weak.json"
+    save_scenario(Scenario.generate(0, N=3, p_max=1e-9), weak)
+    assert main(["compare", "--scenario-file", str(weak), "--methods", "benchmark1", "--out",
+                 str(out)]) == EXIT_FAILED
+    capsys.readouterr()
+    after = tree_bytes(out)
+    assert {name: after[name] for name in before} == before
+    assert set(after) - set(before) == {
+        "comparison.failed.csv", "comparison.failed.json",
+        os.path.join("solutions", "benchmark1.failed.json"),
+        "fig1_trajectories.failed.png", "fig1_trajectories.failed.pdf",
+        "energy_breakdown.failed.png", "energy_breakdown.failed.pdf"}
+
+
+# --------------------------------------------------------------------------- item 3
+def solve_b1(seed: int, folder) -> list[str]:
+    return MODULE + ["solve", "--method", "benchmark1", "--seed", str(seed), "--out",
+                     str(folder / "b1.json"), "--plot"]
+
+
+@pytest.fixture(scope="module")
+def b1_sets(tmp_path_factory) -> dict[int, dict[str, bytes]]:
+    """The complete sets of ``solve --method benchmark1 --plot`` for seeds 2 and 3."""
+    base = tmp_path_factory.mktemp("b1")
+    sets = {}
+    for seed in (2, 3):
+        subprocess.run(solve_b1(seed, base / str(seed)), capture_output=True, timeout=120,
+                       check=True)
+        sets[seed] = tree_bytes(base / str(seed))
+    assert len(sets[2]) == 5
+    return sets
+
+
+def holds_set(folder, sets) -> int | None:
+    """The seed whose complete set ``folder`` holds; None when mixed or incomplete."""
+    files = tree_bytes(folder)
+
+    def same(name: str, a: bytes, b: bytes) -> bool:
+        if not name.endswith(".json"):  # the figures are byte-identical run to run
+            return a == b
+        x, y = json.loads(a), json.loads(b)  # the JSON carries timings
+        return (x["scenario"]["seed"], x["energy"]) == (y["scenario"]["seed"], y["energy"])
+
+    for seed, ref in sets.items():
+        if set(files) == set(ref) and all(same(n, files[n], ref[n]) for n in ref):
+            return seed
+    return None
+
+
+def put_set(folder, files: dict[str, bytes]) -> None:
+    for name, data in files.items():
+        os.makedirs(os.path.dirname(os.path.join(folder, name)), exist_ok=True)
+        with open(os.path.join(folder, name), "wb") as fh:
+            fh.write(data)
+
+
+#: Seconds from the completed set (the last rename) to the exit of the process.
+ACT_AFTER_SET = 1.0
+
+
+@pytest.mark.parametrize("sig, status, word", SIGNALS, ids=["SIGINT", "SIGTERM", "SIGHUP"])
+def test_a_signal_while_a_set_is_plotted_completes_the_set_then_exits(sig, status, word,
+                                                                       b1_sets, tmp_path):
+    """Item 3: the signal comes after the solve, while the figures are drawn: the whole new
+    set is written, then the command exits at once with a line saying what was kept."""
+    out = tmp_path / "res"
+    put_set(out, b1_sets[2])
+    proc = subprocess.Popen(solve_b1(3, out), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    reader = StreamReader(proc.stdout)
+    wait_for(lambda: reader.has(" E = "), step=0.01)  # the summary: the set is being made
+    code, _ = interrupt(proc, sig=sig)
+    exited = time.time()
+    err = proc.stderr.read().decode()
+    assert code == status, err
+    assert one_line(err) == (f"{word}: the result set was completed first: 5 files written "
+                             f"in '{out}'")
+    assert holds_set(out, b1_sets) == 3 and leftovers(out) == []
+    completed = max(os.stat(os.path.join(out, name)).st_ctime for name in b1_sets[3])
+    assert exited - completed < ACT_AFTER_SET
+
+
+def test_a_second_signal_while_a_set_is_plotted_abandons_it(b1_sets, tmp_path):
+    out = tmp_path / "res"
+    put_set(out, b1_sets[2])
+    proc = subprocess.Popen(solve_b1(3, out), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    reader = StreamReader(proc.stdout)
+    wait_for(lambda: reader.has(" E = "), step=0.01)
+    proc.send_signal(signal.SIGINT)
+    time.sleep(0.05)
+    code, latency = interrupt(proc, sig=signal.SIGTERM)
+    err = proc.stderr.read().decode()
+    assert code == EXIT_INTERRUPTED, err  # the first signal decides
+    assert one_line(err) == ("interrupted: a second signal came while the results were being "
+                             f"written: nothing of this result set was written, the files in "
+                             f"'{out}' are as before")
+    assert latency < INTERRUPT_LATENCY
+    assert holds_set(out, b1_sets) == 2 and leftovers(out) == []
+
+
+def test_sigterm_at_any_moment_leaves_one_whole_set(b1_sets, tmp_path):
+    """Issue 21 item 3's case (SIGTERM 2.5 s into the seed-3 solve over the seed-2 set), at
+    moments spread over the run: the folder holds the whole seed-2 or the whole seed-3 set."""
+    started = time.monotonic()
+    subprocess.run(solve_b1(3, tmp_path / "timing"), capture_output=True, timeout=120,
+                   check=True)
+    duration = time.monotonic() - started
+    for i, fraction in enumerate((0.5, 0.7, 0.85, 1.0)):
+        out = tmp_path / f"res{i}"
+        put_set(out, b1_sets[2])
+        proc = subprocess.Popen(solve_b1(3, out), stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE)
+        time.sleep(fraction * duration)
+        code, _ = interrupt(proc, sig=signal.SIGTERM)
+        err = proc.stderr.read().decode()
+        held = holds_set(out, b1_sets)
+        assert leftovers(out) == [], fraction
+        if code == EXIT_OK:  # finished before the signal
+            assert held == 3 and err == ""
+            continue
+        assert code == 143, err
+        line = one_line(err)
+        assert held == (3 if "completed first" in line else 2), (fraction, line)
+
+
+# --------------------------------------------------------------------------- item 7
+def _catches(pid: int, sig: int) -> bool:
+    """True when process ``pid`` has a handler for ``sig`` (Linux /proc SigCgt)."""
+    try:
+        with open(f"/proc/{pid}/status") as fh:
+            for line in fh:
+                if line.startswith("SigCgt:"):
+                    return bool(int(line.split()[1], 16) >> (sig - 1) & 1)
+    except OSError:
+        pass
+    return False
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="needs Linux /proc")
+@pytest.mark.parametrize("sig, status, word, delay", [
+    (signal.SIGINT, 130, "interrupted", 0.0), (signal.SIGINT, 130, "interrupted", 0.1),
+    (signal.SIGINT, 130, "interrupted", 0.25), (signal.SIGTERM, 143, "terminated (SIGTERM)", 0.1),
+    (signal.SIGHUP, 129, "hung up (SIGHUP)", 0.2)])
+def test_a_signal_during_start_up_exits_with_one_line(sig, status, word, delay, tmp_path):
+    """Item 7: from the moment the entry point has its handlers (a few ms after the
+    interpreter started), while NumPy, CasADi and the package are imported."""
+    proc = subprocess.Popen(MODULE + ["solve", "--method", "joint", "--N", "64", "--out",
+                                      str(tmp_path / "j.json")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    wait_for(lambda: _catches(proc.pid, signal.SIGTERM), step=0.002)
+    time.sleep(delay)
+    code, latency = interrupt(proc, sig=sig)
+    err = proc.stderr.read().decode()
+    assert code == status, err
+    assert one_line(err) == f"{word}: {NOTHING_WRITTEN}"
+    assert latency < INTERRUPT_LATENCY
+    assert os.listdir(tmp_path) == []
+
+
+def test_the_entry_point_needs_only_the_standard_library():
+    """``python -m casadi_uav`` installs its handlers before anything heavy is imported."""
+    code = ("import sys, casadi_uav, casadi_uav.launch, casadi_uav.__main__; "
+            "print(sorted(m for m in ('numpy', 'casadi', 'casadi_uav.cli', 'matplotlib') "
+            "if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.strip()
+    assert out == "[]"
+    with open(os.path.join(ROOT, "pyproject.toml"), encoding="utf-8") as fh:
+        assert 'casadi-uav = "casadi_uav.launch:main"' in fh.read()
+
+
+def test_sighup_to_a_parallel_montecarlo_exits_129_without_a_traceback(tmp_path):
+    """A terminal that hangs up signals the whole group: the workers, and multiprocessing's
+    resource tracker, which must survive it (no relaunch warning, no KeyError traceback)."""
+    out = tmp_path / "mc"
+    proc = subprocess.Popen(MODULE + ["montecarlo", "--N", "128", "--methods", "joint",
+                                      "--n-seeds", "8", "--workers", "2", "--no-progress",
+                                      "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            start_new_session=True)
+    wait_for(lambda: glob.glob(str(out / "draw_*.json")))
+    code, latency = interrupt(proc, group=True, sig=signal.SIGHUP)
+    err = proc.stderr.read().decode()
+    assert code == 129, err
+    assert latency < INTERRUPT_LATENCY
+    assert one_line(err).startswith("hung up (SIGHUP): ") and "finished draw(s) kept" in err
+
+
+# --------------------------------------------------------------------------- item 12
+@pytest.mark.parametrize("argv", OUT_COMMANDS, ids=lambda a: a[0])
+def test_an_empty_out_is_refused_before_solving(argv, capsys):
+    code = main(argv + ["--out", "", "--no-progress"])
+    captured = capsys.readouterr()
+    line = one_line(captured.err)
+    assert code == EXIT_BAD_INPUT and "--out" in line and "empty path" in line, line
+    assert "E =" not in captured.out
+
+
+def test_a_symlink_as_out_is_refused_before_solving(tmp_path, capsys):
+    target, link = tmp_path / "real.json", tmp_path / "link.json"
+    target.write_text("keep")
+    link.symlink_to(target)
+    code = main(["solve", "--method", "joint", "--N", "3", "--out", str(link)])
+    captured = capsys.readouterr()
+    line = one_line(captured.err)
+    assert code == EXIT_BAD_INPUT and "--out" in line and "symbolic link" in line, line
+    assert "E =" not in captured.out
+    assert target.read_text() == "keep" and os.path.islink(link)
+
+
+def test_a_folder_in_place_of_a_draw_file_is_refused_before_solving(tmp_path, capsys):
+    out = tmp_path / "mc"
+    os.makedirs(draw_path(out, 1))
+    code = main(["montecarlo", "--n-seeds", "2", "--N", "3", "--methods", "benchmark1",
+                 "--serial", "--no-progress", "--out", str(out)])
+    line = one_line(capsys.readouterr().err)
+    assert code == EXIT_BAD_INPUT and "--out" in line and "draw_000001.json" in line, line
+    assert "is a folder" in line
+    assert sorted(os.listdir(out)) == ["draw_000001.json"]  # nothing solved, nothing written

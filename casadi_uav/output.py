@@ -1,0 +1,551 @@
+"""Writing result files: atomic writes, all-or-nothing result sets, checks of output paths.
+
+* :func:`atomic_write_bytes` writes one file atomically and durably (a temporary file in the
+  same folder, flushed and fsynced, renamed over the destination, the folder fsynced), with
+  the mode the user's umask gives new files.
+* :class:`ResultSet` writes the files of one result (a command's tables, solutions and
+  figures) together or not at all: every file is staged as a hidden temporary file in its
+  final folder and fsynced; only when all are staged are they renamed into place. A failure
+  (a full disk, a folder where a file should go) or an interrupt before the renames removes
+  the staged files and leaves the earlier files as they were, and :class:`ResultSetError`
+  names the file that could not be written. SIGINT, SIGTERM and SIGHUP are held while a set
+  is produced and written (:class:`casadi_uav.interrupts.HeldSignals`) and delivered once it
+  is complete; a second one before the renames abandons the set.
+* :func:`path_inside` is the check of every path a set writes: it must resolve inside the
+  set's folder (symbolic links of its folders resolved). :func:`safe_file_name` makes a
+  name read from data (e.g. a method name in a solution file) a plain file name.
+* :func:`check_output_folder` and :func:`check_output_file` check an output path before any
+  work is done.
+
+A set is all-or-nothing against errors and the three interrupt signals. SIGKILL or a power
+cut during the renames (a few milliseconds) can leave a set mixed file by file (each file is
+complete, old or new) and hidden ``.*.staged`` / ``.*.previous`` files, which can be deleted.
+Only the standard library is used (no NumPy), so that any layer may write files.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import re
+import secrets
+import tempfile
+import threading
+from collections.abc import Iterator
+from typing import Any
+
+from .interrupts import HeldSignals, Interrupted
+
+__all__ = ["atomic_write_bytes", "atomic_write_text", "ResultSet", "ResultSetError",
+           "OutputPathError", "path_inside", "safe_file_name", "check_output_folder",
+           "check_output_file", "deferred_interrupt", "STAGED_SUFFIX", "PREVIOUS_SUFFIX"]
+
+#: Suffix of the hidden file a result set stages before renaming it into place.
+STAGED_SUFFIX = ".staged"
+#: Suffix of the hidden hard link that keeps a replaced file until its set is complete.
+PREVIOUS_SUFFIX = ".previous"
+#: Longest file name :func:`safe_file_name` returns (most file systems allow 255 bytes; the
+#: staged files add a prefix and a suffix).
+SAFE_NAME_LENGTH = 120
+
+_UMASK_LOCK = threading.Lock()
+_UNSAFE = re.compile(r"[^A-Za-z0-9._+=-]")
+
+
+class OutputPathError(ValueError):
+    """An output path that cannot be written: names the path and the reason."""
+
+
+class ResultSetError(OSError):
+    """A result set that could not be written; nothing of it was written.
+
+    Attributes
+    ----------
+    path : str
+        The file that could not be written.
+    folder : str
+        The set's folder, whose earlier files are unchanged.
+    """
+
+    def __init__(self, path: str, folder: str, reason: BaseException | str) -> None:
+        errno = getattr(reason, "errno", None)
+        text = reason if isinstance(reason, str) else (
+            f"[Errno {errno}] {reason.strerror}" if errno and getattr(reason, "strerror", None)
+            else f"{type(reason).__name__}: {reason}")
+        super().__init__(errno, str(text))
+        self.path, self.folder, self.reason = path, folder, text
+
+    def __str__(self) -> str:
+        return (f"could not write '{self.path}' ({self.reason}); nothing of this result set "
+                f"was written, the files in '{self.folder}' are as before")
+
+
+def _new_file_mode() -> int:
+    """The mode ``open()`` gives a new file: 0o666 without the bits of the user's umask."""
+    try:  # Linux: read the umask without changing it
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return 0o666 & ~int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    with _UMASK_LOCK:
+        mask = os.umask(0o022)
+        os.umask(mask)
+    return 0o666 & ~mask
+
+
+def _fsync_folder(folder: str) -> None:
+    """fsync a folder, so that a rename in it survives a power cut (best effort)."""
+    try:
+        fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:  # some file systems cannot fsync a folder
+        pass
+    finally:
+        os.close(fd)
+
+
+def _write_durably(fd: int, data: bytes) -> None:
+    """Write ``data`` to the open file ``fd``, flush and fsync it, and close it."""
+    with os.fdopen(fd, "wb") as fh:
+        fh.write(data)
+        fh.flush()
+        os.fsync(fh.fileno())
+
+
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
+    """Write ``data`` to ``path`` atomically and durably.
+
+    A temporary file in the same folder is written, flushed and fsynced, given the mode of
+    the user's umask (like any new file), renamed over ``path`` (``os.replace``), and the
+    folder is fsynced. On any error (or Ctrl-C) the temporary file is removed and an existing
+    ``path`` keeps its old content. Several files that belong together go through a
+    :class:`ResultSet` instead.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        Destination; its folder is created if missing.
+    data : bytes
+    """
+    path = os.fspath(path)
+    folder = os.path.dirname(os.path.abspath(path))
+    os.makedirs(folder, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=os.path.basename(path)[:SAFE_NAME_LENGTH],
+                               dir=folder)
+    try:
+        _write_durably(fd, data)
+        os.chmod(tmp, _new_file_mode())  # mkstemp creates 0600
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    _fsync_folder(folder)
+
+
+def atomic_write_text(path: str | os.PathLike, text: str, *, into: ResultSet | None = None
+                      ) -> str:
+    """Write ``text`` (UTF-8) to ``path`` atomically (:func:`atomic_write_bytes`), or stage it
+    in the result set ``into``.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        Destination; its folder is created if missing.
+    text : str
+        Content (UTF-8).
+    into : ResultSet, optional
+        Stage the file in this set (``path`` must lie inside its folder).
+
+    Returns
+    -------
+    str
+        ``path``.
+    """
+    if into is not None:
+        return into.add(path, text.encode("utf-8"))
+    atomic_write_bytes(path, text.encode("utf-8"))
+    return os.fspath(path)
+
+
+def safe_file_name(text: Any) -> str:
+    """A plain file name made from ``text`` (e.g. a method name read from a file).
+
+    Characters other than ASCII letters, digits and ``._+=-`` become ``_``; leading dots are
+    removed (no hidden file, no ``..``); the result has at most :data:`SAFE_NAME_LENGTH`
+    characters and is never empty. A registered method name (``joint-hd``) is unchanged.
+
+    Parameters
+    ----------
+    text : object
+        Converted with ``str``.
+
+    Returns
+    -------
+    str
+    """
+    name = _UNSAFE.sub("_", str(text)).lstrip(".")[:SAFE_NAME_LENGTH]
+    return name or "_"
+
+
+def path_inside(folder: str | os.PathLike, path: str | os.PathLike) -> str:
+    """``path`` resolved, after checking that it lies inside ``folder``.
+
+    The folders of ``path`` are resolved as the system resolves them (symbolic links, then
+    ``..``); its last component is kept as it is (a rename replaces a symbolic link there, it
+    never writes through it). Relative paths are relative to the current folder, like any
+    path.
+
+    Parameters
+    ----------
+    folder : str or PathLike
+        The folder the path must stay in.
+    path : str or PathLike
+        The file to be written.
+
+    Returns
+    -------
+    str
+        The absolute path the file is written to.
+
+    Raises
+    ------
+    OutputPathError
+        ``path`` resolves outside ``folder``, or names no file (empty, ``.`` or ``..``).
+    """
+    path = os.fspath(path)
+    name = os.path.basename(path)
+    if name in ("", ".", ".."):
+        raise OutputPathError(f"'{path}' is not a file name")
+    base = os.path.realpath(folder)
+    parent = os.path.dirname(path)
+    parent = os.path.realpath(parent if os.path.isabs(parent) else os.path.join(os.getcwd(),
+                                                                                  parent))
+    target = os.path.join(parent, name)
+    if os.path.commonpath([base, target]) != base or target == base:
+        raise OutputPathError(f"'{path}' would be written outside the output folder "
+                              f"'{os.fspath(folder)}' (it resolves to '{target}')")
+    return target
+
+
+class _SetAbandoned(Interrupted):
+    """A second interrupt signal while a result set was produced: give it up."""
+
+
+class ResultSet:
+    """The files of one result, written together or not at all.
+
+    Usage::
+
+        with ResultSet(out) as files:
+            write_json(os.path.join(out, "comparison.json"), table, into=files)
+            plot_trajectories(scenario, solutions, os.path.join(out, "fig1"), into=files)
+        print(files.written)          # every path, now in place
+
+    :meth:`add` stages a file at once (a hidden temporary file next to its destination,
+    written and fsynced, with the mode of the user's umask). When the block ends without an
+    exception, :meth:`commit` renames every staged file into place (an existing file is kept
+    as a hidden hard link until all renames succeeded; a failing rename puts the earlier
+    files back) and fsyncs the folders. When the block raises, or a file cannot be staged,
+    the staged files (and the folders the set created) are removed and the folder keeps its
+    earlier files; a staging error becomes :class:`ResultSetError`, naming the file.
+
+    While the block runs (rendering figures included) SIGINT, SIGTERM and SIGHUP are held:
+    the first one is delivered when the set is complete, as an
+    :class:`casadi_uav.interrupts.Interrupted` saying what was written; a second one before
+    the renames abandons the set (staged files removed, the earlier files kept, the
+    interrupt raised at once); during the renames every signal waits.
+
+    Parameters
+    ----------
+    folder : str or PathLike
+        Every file of the set must resolve inside this folder (:func:`path_inside`); it is
+        created if missing.
+
+    Attributes
+    ----------
+    folder : str
+    written : list of str
+        After a successful commit: the paths written, in the order they were added (as
+        given to :meth:`add`).
+    """
+
+    def __init__(self, folder: str | os.PathLike) -> None:
+        self.folder = os.fspath(folder)
+        self.written: list[str] = []
+        self._staged: list[tuple[str, str, str]] = []  # (temporary, target, path as given)
+        self._targets: set[str] = set()
+        self._created: list[str] = []  # folders made by this set, outermost first
+        self._state = "open"
+        self._closing = False
+        self._held: HeldSignals | None = None
+
+    # ------------------------------------------------------------------ staging
+    def _make_folder(self, folder: str) -> None:
+        missing = []
+        while not os.path.isdir(folder):
+            missing.append(folder)
+            parent = os.path.dirname(folder)
+            if parent == folder:
+                break
+            folder = parent
+        for path in reversed(missing):
+            os.mkdir(path)
+            self._created.append(path)
+
+    def add(self, path: str | os.PathLike, data: bytes) -> str:
+        """Stage ``data`` as the file ``path`` of the set.
+
+        Parameters
+        ----------
+        path : str or PathLike
+            Destination (absolute, or relative to the current folder); must resolve inside
+            the set's folder.
+        data : bytes
+
+        Returns
+        -------
+        str
+            ``path`` as given (where the file will be once the set is committed).
+
+        Raises
+        ------
+        OutputPathError
+            ``path`` lies outside the folder, or was added before.
+        ResultSetError
+            The file cannot be staged (full disk, a folder in its place, ...): the set is
+            discarded.
+        """
+        if self._state != "open":
+            raise RuntimeError(f"result set of '{self.folder}' is {self._state}")
+        shown = os.fspath(path)
+        target = path_inside(self.folder, shown)
+        if target in self._targets:
+            raise OutputPathError(f"'{shown}' is written twice in one result set")
+        try:
+            if os.path.isdir(target) and not os.path.islink(target):
+                raise IsADirectoryError(21, "a folder is in its place")
+            parent = os.path.dirname(target)
+            self._make_folder(parent)
+            fd, tmp = tempfile.mkstemp(
+                prefix=f".{os.path.basename(target)[:SAFE_NAME_LENGTH]}.",
+                suffix=STAGED_SUFFIX, dir=parent)
+            self._staged.append((tmp, target, shown))
+            self._targets.add(target)
+            _write_durably(fd, data)
+            os.chmod(tmp, _new_file_mode())  # mkstemp creates 0600
+        except OSError as exc:
+            self.discard()
+            raise ResultSetError(shown, self.folder, exc) from None
+        return shown
+
+    # ------------------------------------------------------------------ commit / discard
+    def commit(self) -> list[str]:
+        """Rename every staged file into place; return the paths (as given to :meth:`add`).
+
+        Raises
+        ------
+        ResultSetError
+            A rename failed: the files renamed so far are put back as they were, the staged
+            ones removed.
+        """
+        if self._state != "open":
+            raise RuntimeError(f"result set of '{self.folder}' is {self._state}")
+        self._state = "committing"  # from here on, signals wait (no abandoning mid-way)
+        done: list[tuple[str, str | None, bool]] = []  # (target, link to earlier file, existed)
+        current = None
+        try:
+            for tmp, target, shown in self._staged:
+                current, previous = shown, None
+                existed = os.path.lexists(target)
+                if existed:
+                    previous = os.path.join(os.path.dirname(target), f".{secrets.token_hex(6)}."
+                                            f"{os.path.basename(target)[:SAFE_NAME_LENGTH]}"
+                                            f"{PREVIOUS_SUFFIX}")
+                    try:
+                        os.link(target, previous, follow_symlinks=False)
+                    except OSError:  # no hard links here: this file cannot be put back
+                        previous = None
+                try:
+                    os.replace(tmp, target)
+                except OSError:
+                    if previous is not None:
+                        with contextlib.suppress(OSError):
+                            os.unlink(previous)
+                    raise
+                done.append((target, previous, existed))
+        except OSError as exc:
+            self._roll_back(done)
+            self._state = "open"
+            self.discard()
+            raise ResultSetError(current or self.folder, self.folder, exc) from None
+        for _, previous, _ in done:
+            if previous is not None:
+                with contextlib.suppress(OSError):
+                    os.unlink(previous)
+        for folder in sorted({os.path.dirname(t) for _, t, _ in self._staged}):
+            _fsync_folder(folder)
+        for folder in self._created:
+            _fsync_folder(os.path.dirname(folder))
+        self.written = [shown for _, _, shown in self._staged]
+        self._staged = []
+        self._state = "committed"
+        return list(self.written)
+
+    @staticmethod
+    def _roll_back(done: list[tuple[str, str | None, bool]]) -> None:
+        """Undo the renames of a failed commit: earlier files back, new files removed (a
+        replaced file without a hard link to it keeps its new content)."""
+        for target, previous, existed in reversed(done):
+            with contextlib.suppress(OSError):
+                if previous is not None:
+                    os.replace(previous, target)
+                elif not existed:
+                    os.unlink(target)
+
+    def discard(self) -> None:
+        """Remove the staged files and the folders the set created (if empty)."""
+        if self._state == "committed":
+            return
+        for tmp, _, _ in self._staged:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+        for folder in reversed(self._created):
+            with contextlib.suppress(OSError):
+                os.rmdir(folder)
+        self._staged, self._created = [], []
+        self._targets = set()
+        self._state = "discarded"
+
+    # ------------------------------------------------------------------ context manager
+    def _on_signal(self, signum: int) -> None:
+        if self._state == "open" and not self._closing and self._held is not None \
+                and len(self._held.pending) >= 2:
+            raise _SetAbandoned(signum)
+
+    def __enter__(self) -> ResultSet:
+        self._held = HeldSignals(on_signal=self._on_signal)
+        self._held.__enter__()
+        return self
+
+    def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> bool:
+        self._closing = True  # a signal from here on waits for the commit or the discard
+        held = self._held
+        try:
+            if exc_type is None:
+                self.commit()
+                n = len(self.written)
+                held.detail = (f"the result set was completed first: {n} file"
+                               f"{'' if n == 1 else 's'} written in '{self.folder}'")
+            else:
+                self.discard()
+        except BaseException:
+            self.discard()
+            held.release(deliver=False)
+            raise
+        if isinstance(exc, _SetAbandoned):
+            held.release(deliver=False)
+            signum = held.pending[0] if held.pending else exc.signum
+            raise Interrupted(signum, "a second signal came while the results were being "
+                              "written: nothing of this result set was written, the files in "
+                              f"'{self.folder}' are as before") from None
+        held.release(deliver=exc_type is None)
+        return False
+
+
+def check_output_folder(path: str | os.PathLike, files: Any = ()) -> str:
+    """Make sure result files can be written in folder ``path``, before any work is done.
+
+    Creates the folder (and its parents) if missing and writes and removes a probe file in
+    it, so a read-only folder or file system, a missing permission or a path under a regular
+    file is found at once (``os.access`` is not enough: it says yes to root and to some
+    read-only places).
+
+    Parameters
+    ----------
+    path : str or PathLike
+        Must not be empty.
+    files : iterable of str, optional
+        Names (relative to ``path``) of files the command will write; each must lie inside
+        the folder and must not be a folder.
+
+    Returns
+    -------
+    str
+        ``path``.
+
+    Raises
+    ------
+    OutputPathError
+        Naming the path and the reason.
+    """
+    path = os.fspath(path)
+    if not path:
+        raise OutputPathError("an empty path names no folder")
+    if os.path.exists(path) and not os.path.isdir(path):
+        raise OutputPathError(f"'{path}' exists and is not a folder")
+    ancestor = os.path.abspath(path)
+    while not os.path.exists(ancestor) and os.path.dirname(ancestor) != ancestor:
+        ancestor = os.path.dirname(ancestor)
+    if not os.path.isdir(ancestor):
+        raise OutputPathError(f"'{path}' would be inside '{ancestor}', which is a file, not a "
+                              "folder")
+    try:
+        os.makedirs(path, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".write-probe-", dir=path)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise OutputPathError(f"cannot write in '{path}' ({exc.strerror or exc})") from None
+    for name in files:
+        target = path_inside(path, os.path.join(path, name))
+        if os.path.isdir(target) and not os.path.islink(target):
+            raise OutputPathError(f"'{os.path.join(path, name)}' is a folder, but a file is "
+                                  "expected there")
+    return path
+
+
+def check_output_file(path: str | os.PathLike) -> str:
+    """Make sure a result file can be written at ``path`` (see :func:`check_output_folder`).
+
+    A symbolic link is refused: writing through it would put the file elsewhere (possibly
+    outside the folder asked for), and replacing it would break the link; give the file
+    itself.
+
+    Raises
+    ------
+    OutputPathError
+        ``path`` is empty, a folder or a symbolic link, or its folder cannot be created or
+        written in.
+    """
+    path = os.fspath(path)
+    if not path:
+        raise OutputPathError("an empty path names no file")
+    if os.path.islink(path):
+        raise OutputPathError(f"'{path}' is a symbolic link (to '{os.readlink(path)}'); give "
+                              "the file itself, or another name")
+    if os.path.isdir(path):
+        raise OutputPathError(f"'{path}' is a folder, but a file is expected")
+    folder = os.path.dirname(os.path.abspath(path))
+    if os.path.exists(folder) and not os.path.isdir(folder):
+        raise OutputPathError(f"'{path}' would be inside '{folder}', which is a file, not a "
+                              "folder")
+    check_output_folder(folder)
+    return path
+
+
+@contextlib.contextmanager
+def deferred_interrupt() -> Iterator[None]:
+    """Hold SIGINT, SIGTERM and SIGHUP until the block ends, then deliver the first one
+    (:class:`casadi_uav.interrupts.HeldSignals`; a Ctrl-C becomes a ``KeyboardInterrupt``).
+
+    Kept for writers of one file at a time; files that belong together go through a
+    :class:`ResultSet`, which also holds the signals.
+    """
+    with HeldSignals(detail="the files being written were completed first"):
+        yield
