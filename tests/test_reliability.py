@@ -846,8 +846,10 @@ def put_set(folder, files: dict[str, bytes]) -> None:
             fh.write(data)
 
 
-#: Seconds from the completed set (the last rename) to the exit of the process.
-ACT_AFTER_SET = 1.0
+#: Seconds from the completed set (the last rename) to the exit of the process (measured on
+#: 2 loaded cores: the command acts within 10 ms, the interpreter's teardown then takes 0.3-0.65 s,
+#: as after any run).
+ACT_AFTER_SET = 1.5
 
 
 @pytest.mark.parametrize("sig, status, word", SIGNALS, ids=["SIGINT", "SIGTERM", "SIGHUP"])
