@@ -241,6 +241,8 @@ def main(argv: list[str] | None = None) -> int:
             write_json(path, data)  # after every corner: an interrupted run keeps its rows
             if row.get("status") == "invalid":
                 print(f"{name:32s} invalid: {row['message']}", flush=True)
+            elif row["timed_out"]:
+                print(f"{name:32s} {row['wall']:7.1f} s timed out", flush=True)
             else:
                 print(f"{name:32s} {row['wall']:7.1f} s exit {row['exit']} "
                       f"{row.get('status')!s:10s} E = {row.get('energy')} J, "

@@ -54,6 +54,7 @@ import io as _io
 import json
 import math
 import os
+import re
 import signal
 import stat
 import tempfile
@@ -91,8 +92,8 @@ OPTIONAL_FIELDS = tuple(s.name for s in _SCENARIO_FIELDS if not s.required)
 KNOWN_FIELDS = REQUIRED_FIELDS + OPTIONAL_FIELDS + EXTRA_KEYS
 #: Largest file :func:`read_json` reads, bytes (256 MiB): admits the scenario files up to
 #: K = M = 16, N = 9,900 (26 MiB at N = 1,024) and their solution files up to N = 6,400
-#: (41 MiB at N = 1,024, the largest size the benchmarks solve); parsing 256 MiB takes about
-#: 5 s and 1 GiB of memory.
+#: (41 MiB at N = 1,024, the largest size the benchmarks solve); loading a 255 MiB scenario
+#: file took 13-23 s and 1 GiB of memory on a loaded 2-core machine.
 MAX_FILE_BYTES = 256 * 2**20
 #: Deepest nesting :func:`read_json` accepts ({"a": [1]} is 2 levels): a solution file
 #: needs 7 (solution, scenario, h, real, then slots, devices, antennas); the ``meta`` of its
@@ -325,7 +326,8 @@ def read_json(path: str | os.PathLike, *, max_bytes: int = MAX_FILE_BYTES,
     max_bytes : int
         Largest size read, bytes (default :data:`MAX_FILE_BYTES`).
     max_depth : int
-        Deepest nesting accepted (default :data:`MAX_JSON_DEPTH`; :func:`json_depth`).
+        Deepest nesting accepted (default :data:`MAX_JSON_DEPTH`; ``{"a": [1]}`` is 2),
+        checked on the text before it is parsed.
 
     Returns
     -------
@@ -340,22 +342,39 @@ def read_json(path: str | os.PathLike, *, max_bytes: int = MAX_FILE_BYTES,
         or a ``MemoryError`` from an endless device).
     """
     path = os.fspath(path)
+    too_deep = ScenarioFileError(f"{path}: nested deeper than {max_depth} levels "
+                                 "(io.MAX_JSON_DEPTH)")
     try:
         data = _read_bounded(path, max_bytes)
-        obj = json.loads(data.decode("utf-8"))
+        text = data.decode("utf-8")
+        if _text_depth(data) > max_depth:  # before parsing: no deep recursion at all
+            raise too_deep
+        return json.loads(text)
     except FileNotFoundError:
         raise ScenarioFileError(f"{path}: file not found") from None
     except json.JSONDecodeError as exc:
         raise ScenarioFileError(f"{path}: malformed JSON ({exc})") from None
     except RecursionError:
-        raise ScenarioFileError(f"{path}: nested deeper than {max_depth} levels "
-                                "(io.MAX_JSON_DEPTH)") from None
+        raise too_deep from None
     except (OSError, UnicodeDecodeError) as exc:
         raise ScenarioFileError(f"{path}: cannot read ({exc})") from None
-    if json_depth(obj, max_depth) > max_depth:
-        raise ScenarioFileError(f"{path}: nested deeper than {max_depth} levels "
-                                "(io.MAX_JSON_DEPTH)")
-    return obj
+
+
+#: A JSON string literal (with its escapes).
+_JSON_STRING = re.compile(rb'"(?:[^"\\]|\\.)*"', re.DOTALL)
+#: Every byte except the brackets of JSON arrays and objects.
+_NOT_BRACKETS = bytes(b for b in range(256) if b not in b"[]{}")
+
+
+def _text_depth(data: bytes) -> int:
+    """Deepest bracket nesting of JSON text (outside strings; {"a": [1]} is 2), in C speed:
+    the strings are removed, then only the brackets kept and their running depth taken."""
+    brackets = _JSON_STRING.sub(b"", data).translate(None, _NOT_BRACKETS)
+    if not brackets:
+        return 0
+    codes = np.frombuffer(brackets, np.uint8)
+    steps = np.where((codes == ord("[")) | (codes == ord("{")), 1, -1)
+    return int(np.cumsum(steps).max())
 
 
 def complex_to_json(arr: np.ndarray) -> dict:

@@ -186,7 +186,7 @@ _SIZE = "(zero forcing (7) needs K <= M)"
 #: <= 1 / MIN_CHANNEL_SINGULAR_VALUE^2 = 1e16). The logistic harvester: Boshkovska et al.
 #: measured a = 150 /W, b = 0.014 W, p_sat = 0.024 W; the ranges admit 1e-3..1e6 /W,
 #: 1 nW..1 kW and keep the logistic's second derivative a^2 p_sat finite (a = 1e300 made
-#: IPOPT stop at Invalid_Number_Detected). The rotary-wing model: from a palm-sized drone to
+#: the NLP's Hessian infinite). The rotary-wing model: from a palm-sized drone to
 #: a heavy helicopter, with P(V) and its first two derivatives finite for every
 #: V <= 1e3 m/s (docs/formulation.md, section 1.2).
 FIELDS: tuple[FieldSpec, ...] = (

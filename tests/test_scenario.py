@@ -411,8 +411,8 @@ def test_scenario_propulsion_field():
     ({"a": "steep"}, r"'harvester.a'.*real number"),
 ])
 def test_logistic_harvester_ranges(change, match):
-    """Issue: a = 1e300, b = 1e-300 used to pass the a b <= 700 check and stop IPOPT at
-    Invalid_Number_Detected; Boshkovska's a = 150 /W, b = 0.014 W, p_sat = 0.024 W lie well
+    """Issue 21, item 14: a = 1e300, b = 1e-300 passed the a b <= 700 check, then the NLP's
+    Hessian was infinite; Boshkovska's a = 150 /W, b = 0.014 W, p_sat = 0.024 W lie well
     inside."""
     with pytest.raises(ValueError, match=match):
         Harvester.from_value({**BOSHKOVSKA_LOGISTIC, **change})
