@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -609,3 +611,49 @@ def test_small_noise_power_reaches_the_scaled_optimum(paper, paper_joint):
     image = paper_joint.report.propulsion_energy + c * paper_joint.report.wpt_energy
     assert energies[1e-8] <= image * (1 + REL_TOL_OPTIMUM)
     assert energies[1e-8] <= energies[1e-6] * (1 + REL_TOL_OPTIMUM)
+
+
+# ------------------------------------------------------------------------ units of the NLP
+def test_paper_scenarios_keep_the_unscaled_nlp():
+    """Scenarios near the paper's keep unit scales (their NLP is the one of before, number
+    for number); far ones get powers of 2 that follow sigma^2, the channel and eta."""
+    from casadi_uav.joint.parameters import SCALE_DEAD_BAND, nlp_scales
+
+    for seed in range(50):
+        assert nlp_scales(Scenario.generate(seed)).unit
+    paper = Scenario.generate(0)
+    tiny = nlp_scales(paper.replace(sigma2=1e-21))
+    assert tiny.power == tiny.beam and math.log2(tiny.power) < -SCALE_DEAD_BAND
+    assert math.log2(tiny.power).is_integer()
+    weak = nlp_scales(paper.replace(eta=1e-3))  # 600 times less harvest: larger beams
+    assert weak.power == 1.0 and weak.beam > 2.0**SCALE_DEAD_BAND
+
+
+def test_scaled_nlp_is_the_same_problem():
+    """The CasADi expressions of a scaled NLP agree with the evaluator (the units are carried
+    by the parameters, encode and decode)."""
+    from casadi_uav.joint.parameters import nlp_scales
+
+    rng = np.random.default_rng(4)
+    for changes in ({"sigma2": 1e-18}, {"eta": 1e-3}):
+        sc = Scenario.generate(2).replace(**changes)
+        assert not nlp_scales(sc).unit
+        q = rng.uniform(-1, 1, (sc.N, 2))
+        P = rng.uniform(0, 1e-3, (sc.N, sc.K)) * min(1.0, sc.sigma2 / 0.01)
+        X = np.repeat(0.01 * np.eye(sc.M)[None], sc.N, axis=0).astype(complex)
+        expr, rep = joint.casadi_expressions(sc, q, P, X), evaluate(sc, q, P, X)
+        np.testing.assert_allclose(expr["bits"], rep.bits, rtol=1e-10)
+        np.testing.assert_allclose(expr["harvested"], rep.harvested, rtol=1e-10)
+        assert expr["energy"] == pytest.approx(rep.energy, rel=1e-12)
+        nlp = joint.get_solver(*sc.shape)
+        d = nlp.decision(sc, nlp.encode(sc, q, P, X))
+        np.testing.assert_allclose(d["P"], P, rtol=1e-15)
+        np.testing.assert_allclose(d["X"], X, rtol=1e-12, atol=1e-20)
+
+
+def test_tiny_noise_power_solves_quietly(capfd):
+    """sigma^2 = 1e-21 W (the bottom of its range): success with no CasADi warning (the
+    unscaled NLP printed thousands of 'NaN detected' lines and stopped at 'feasible')."""
+    sol = joint.solve_joint(Scenario.generate(0, sigma2=1e-21))
+    assert sol.status == "success"
+    assert "WARNING" not in capfd.readouterr().err

@@ -28,7 +28,7 @@ import numpy as np
 from ..channel import real_embedding
 from ..model import zero_forcing
 from ..scenario import Scenario
-from .parameters import Parameter, cached_coefficients
+from .parameters import Parameter, cached_coefficients, cached_scales
 
 __all__ = ["EmbeddedForms", "StructuredForms", "STRUCTURED_MIN_M", "choose_forms"]
 
@@ -72,7 +72,8 @@ class EmbeddedForms:
             G_emb = real_embedding(coef.harvest).reshape(N, K, (2 * M) ** 2, order="C")
             if not interference:
                 return G_emb.reshape(N, -1).T
-            D = coef.interference / coef.noise[:, :, None, None]
+            D = coef.interference / coef.noise[:, :, None, None] * cached_scales(
+                s, c["cache"]).beam  # y = trace(D X) / c with X in beam units
             D_emb = real_embedding(D).reshape(N, K, (2 * M) ** 2, order="C")
             # real_embedding is symmetric, so row- vs column-major flattening agree.
             return np.concatenate([D_emb.reshape(N, -1), G_emb.reshape(N, -1)], axis=1).T
@@ -131,13 +132,15 @@ class StructuredForms:
             noise = cached_coefficients(s, c["cache"]).noise  # (N, K)
             zHu = np.abs(np.einsum("nkm,nml->nkl", Z, s.H_si)) ** 2
             spread = np.einsum("nki,nim->nkm", np.abs(Z) ** 2, np.abs(s.H_si) ** 2)
-            a = (s.kappa * zHu + s.beta * s.kappa * spread) / noise[:, :, None]
+            a = (s.kappa * zHu + s.beta * s.kappa * spread) / noise[:, :, None] \
+                * cached_scales(s, c["cache"]).beam  # X in beam units
             return np.swapaxes(a, 1, 2).reshape(s.N, K * M).T
 
         def coef_b(s: Scenario, **c: Any) -> np.ndarray:
             Z = zero_forcing(s.h)
             noise = cached_coefficients(s, c["cache"]).noise
-            b = s.beta * np.abs(Z) ** 2 / noise[:, :, None]
+            b = s.beta * np.abs(Z) ** 2 / noise[:, :, None] * cached_scales(
+                s, c["cache"]).beam
             return np.swapaxes(b, 1, 2).reshape(s.N, K * M).T
 
         def coef_c(s: Scenario, **c: Any) -> np.ndarray:

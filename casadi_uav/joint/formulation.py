@@ -44,14 +44,21 @@ from ..model import DESIGNS, Design, harvest_function, logistic
 from ..scenario import Scenario
 from .factor import covariance, default_factor, factor_of, factor_positions
 from .forms import choose_forms
-from .parameters import Parameter, ParameterTable, cached_coefficients
+from .parameters import (
+    NlpScales,
+    Parameter,
+    ParameterTable,
+    cached_coefficients,
+    cached_scales,
+    nlp_scales,
+)
 from .propulsion import MODELS as PROPULSION_MODELS
 from .propulsion import propulsion_parameters
 from .structure import Block, Output, State
 
 __all__ = ["SlotModel", "START_TRACE_X", "START_POWER", "START_NOISE_POWER", "START_FRACTIONS",
-           "start_power_scale", "Y_LOWER", "scenario_parameters", "harvester_parameters",
-           "harvested_power", "PART_EPS", "IDLE_WPT_POWER"]
+           "start_power_scale", "start_scales", "Y_LOWER", "scenario_parameters",
+           "harvester_parameters", "harvested_power", "PART_EPS", "IDLE_WPT_POWER"]
 
 #: Trace of each X[n] in the default start, W (V = 0 is degenerate: start full rank;
 #: measured best of several values, docs/performance.md, "Default start").
@@ -88,13 +95,18 @@ def harvester_parameters(model: str) -> list[Parameter]:
     if model != "logistic":
         raise ValueError(f"unknown harvester model {model!r}")
 
-    def read(name: str):
-        return lambda s, **c: [getattr(_check_harvester(s, model), name)]
+    def read(name: str, unit):
+        # in the NLP's units (2.6): p_in in beam units, the harvest in power units
+        return lambda s, **c: [unit(getattr(_check_harvester(s, model), name),
+                                    cached_scales(s, c["cache"]))]
 
     return [
-        Parameter("harvest_a", 1, "global", "logistic steepness a, 1/W", read("a")),
-        Parameter("harvest_b", 1, "global", "logistic turning point b, W", read("b")),
-        Parameter("harvest_p_sat", 1, "global", "saturation power p_sat, W", read("p_sat")),
+        Parameter("harvest_a", 1, "global", "logistic steepness a, 1/beam unit",
+                  read("a", lambda v, u: v * u.beam)),
+        Parameter("harvest_b", 1, "global", "logistic turning point b, beam units",
+                  read("b", lambda v, u: v / u.beam)),
+        Parameter("harvest_p_sat", 1, "global", "saturation power p_sat, power units",
+                  read("p_sat", lambda v, u: v / u.power)),
         Parameter("harvest_omega", 1, "global", "Omega = logistic(-a b)",
                   lambda s, **c: [float(logistic(-s.harvester.a * s.harvester.b))]),
     ]
@@ -143,6 +155,15 @@ def start_power_scale(scenario: Scenario) -> float:
     return min(1.0, float(scenario.sigma2) / START_NOISE_POWER)
 
 
+def start_scales(scenario: Scenario, scales: NlpScales | None = None) -> tuple[float, float]:
+    """Factors on the device power and on the beam of a start (the default start's
+    START_POWER and START_TRACE_X, the jitters), dimensionless: the NLP's units where it is
+    scaled (:class:`NlpScales`), else :func:`start_power_scale`."""
+    u = nlp_scales(scenario) if scales is None else scales
+    legacy = start_power_scale(scenario)
+    return (u.power if u.power != 1.0 else legacy, u.beam if u.beam != 1.0 else legacy)
+
+
 def scenario_parameters(K: int, M: int, N: int, fixed: bool,
                         forms: list[Parameter]) -> list[Parameter]:
     """The parameter entries every design shares, with the slot's quadratic forms.
@@ -169,9 +190,10 @@ def scenario_parameters(K: int, M: int, N: int, fixed: bool,
 
     entries = [
         *forms,
-        Parameter("gain_over_noise", K, "slot", "g_k / c_k of (9), 1/W",
+        Parameter("gain_over_noise", K, "slot", "g_k / c_k of (9), per power unit",
                   lambda s, **c: (cached_coefficients(s, c["cache"]).gain
-                                  / cached_coefficients(s, c["cache"]).noise).T),
+                                  / cached_coefficients(s, c["cache"]).noise).T
+                  * cached_scales(s, c["cache"]).power),
     ]
     if fixed:
         entries.append(Parameter("q_fixed", 2, "slot", "fixed hover points q[n], m",
@@ -183,12 +205,17 @@ def scenario_parameters(K: int, M: int, N: int, fixed: bool,
         scalar("dt", "slot time T / N, s", lambda s: s.slot_time),
         scalar("B", "bandwidth, Hz", lambda s: s.B),
         scalar("L2", "altitude squared L^2, m^2", lambda s: s.L**2),
-        scalar("eta", "harvesting efficiency (11)", lambda s: s.eta),
+        Parameter("eta", 1, "global", "harvesting efficiency (11), power per beam unit",
+                  lambda s, **c: [s.eta * cached_scales(s, c["cache"]).beam
+                                  / cached_scales(s, c["cache"]).power]),
         scalar("kappa", "transmit distortion (4)", lambda s: s.kappa),
         scalar("tau", "propulsion coefficient (12), J s^2/m^2", lambda s: s.tau),
         scalar("t_move", "moving time t, s", lambda s: s.t_move),
         scalar("v_max", "speed limit V_max (14d), m/s", lambda s: s.v_max),
-        scalar("p_max", "WPT power limit P_max (14d), W", lambda s: s.p_max),
+        Parameter("p_max", 1, "global", "WPT power limit P_max (14d), beam units",
+                  lambda s, **c: [s.p_max / cached_scales(s, c["cache"]).beam]),
+        Parameter("wpt_scale", 1, "global", "J per unit of dt (1 + kappa) trace X (the beam "
+                  "unit, W)", lambda s, **c: [cached_scales(s, c["cache"]).beam]),
         Parameter("q_start", 2, "global", "start q_ui (14c), m", lambda s, **c: s.q_start),
         Parameter("q_end", 2, "global", "end q_uf (14c), m", lambda s, **c: s.q_end),
     ]
@@ -197,9 +224,10 @@ def scenario_parameters(K: int, M: int, N: int, fixed: bool,
 
 def initial_energy_parameter(K: int) -> Parameter:
     """The parameter ``E0`` (K): energy stored in each device before the first slot, J."""
-    return Parameter("E0", K, "global", "stored energy before the first slot (14b), J",
-                     lambda s, **c: np.zeros(K) if c.get("initial_energy") is None
-                     else np.asarray(c["initial_energy"], float))
+    return Parameter("E0", K, "global", "stored energy before the first slot (14b), power "
+                     "units x s", lambda s, **c: np.zeros(K) if c.get("initial_energy") is None
+                     else np.asarray(c["initial_energy"], float)
+                     / cached_scales(s, c["cache"]).power)
 
 
 def _plus(a, b):
@@ -343,11 +371,11 @@ class SlotModel:
         trace_x = ca.sumsqr(s)  # trace(V V^H) = ||S||_F^2
         dt = par["dt"]
         if isinstance(charge, float):
-            wpt = (1.0 + par["kappa"]) * trace_x  # P_wpt (13), W
-            objective = dt * wpt
+            wpt = (1.0 + par["kappa"]) * trace_x  # P_wpt (13), beam units
+            objective = par["wpt_scale"] * dt * wpt
             peak = wpt / par["p_max"]
         else:
-            objective = dt * (1.0 + par["kappa"]) * charge * trace_x
+            objective = par["wpt_scale"] * dt * (1.0 + par["kappa"]) * charge * trace_x
             peak = (1.0 + par["kappa"]) * trace_x / par["p_max"]
         out = {
             "bits": dt * par["B"] * rate / par["R"],
@@ -382,14 +410,14 @@ class SlotModel:
             "harvest": w - quad,
             "energy": -dt * (harvested - e),
             "p_max": (1.0 + par["kappa"]) * trace_x / par["p_max"] - alpha,
-            "objective": dt * (1.0 + par["kappa"]) * trace_x,
+            "objective": par["wpt_scale"] * dt * (1.0 + par["kappa"]) * trace_x,
             "diagnostics": {"rate": rate, "harvested": harvested, "trace_x": trace_x},
         }
 
     def objective(self, sym: dict, var: dict) -> ca.MX:
         """WPT energy (T/N)(1 + kappa) sum_n (a_w + a_s) trace X[n] of (13)-(14), J, written
         in the variables (the factor entries S and the fractions)."""
-        scale = sym["dt"] * (1.0 + sym["kappa"])
+        scale = sym["wpt_scale"] * sym["dt"] * (1.0 + sym["kappa"])
         if self.products or not self.design.free_fractions:
             return scale * ca.sumsqr(var["S"])
         if self.name == "half-duplex":
@@ -420,10 +448,10 @@ class SlotModel:
 
     def encode(self, scenario: Scenario, q: np.ndarray, P: np.ndarray, X: np.ndarray,
                jitter: float = 0.0, fractions: np.ndarray | None = None,
-               source: str | None = None,
-               initial_energy: np.ndarray | None = None) -> dict[str, np.ndarray]:
+               source: str | None = None, initial_energy: np.ndarray | None = None,
+               scales: NlpScales | None = None) -> dict[str, np.ndarray]:
         """Blocks (rows, N) of a decision (q, P, X[, fractions]), with consistent lifted
-        values and states.
+        values and states, in the NLP's units (:class:`NlpScales`; 2.6).
 
         Parameters
         ----------
@@ -443,12 +471,15 @@ class SlotModel:
             Design of the decision (None: a default start); see :meth:`start_fractions`.
         initial_energy : ndarray, shape (K,), optional
             Energy stored before the first slot, J (default 0).
+        scales : NlpScales, optional
+            The NLP's units (default :func:`nlp_scales` of the scenario).
 
         Returns
         -------
         dict of str to ndarray
         """
         M, N = self.M, self.N
+        u = nlp_scales(scenario) if scales is None else scales
         F = self.start_fractions(fractions, source)
         a_w, a_s, a_u = F[:, 0], F[:, 1], F[:, 2]
         q = np.asarray(q, float)
@@ -460,7 +491,7 @@ class SlotModel:
             tr = np.real(np.einsum("nii->n", Xs))
             for n in np.flatnonzero(tr < jitter):
                 Xs[n] = Xs[n] + (jitter / M) * np.eye(M)
-        s = factor_of(Xs, self.factor)
+        s = factor_of(Xs / u.beam, self.factor)
         coef = channel_coefficients(scenario)
         w = np.real(np.einsum("nkij,nji->nk", coef.harvest, Xs)).T
         r = 1.0 / (scenario.L**2 + np.sum((q[:, None, :] - scenario.devices[None]) ** 2, -1))
@@ -470,7 +501,8 @@ class SlotModel:
             e = a_u[:, None] * P  # upload energy per slot time, W
             harvested = scenario.eta * r * w.T
             E = np.maximum(E0 + np.cumsum(scenario.slot_time * (harvested - e), axis=0), 0.0)
-            blocks.update(alpha=a_w[None, :], e=e.T, S=s, w=w, E=E.T)
+            blocks.update(alpha=a_w[None, :], e=e.T / u.power, S=s, w=w / u.beam,
+                          E=E.T / u.power)
             return blocks
         charge = a_w + a_s if self.design.free_fractions else np.ones(N)
         upload = a_s + a_u if self.design.free_fractions else np.ones(N)
@@ -485,21 +517,24 @@ class SlotModel:
             blocks["alpha"] = a_w[None, :]
         elif self.design.free_fractions:
             blocks["fractions"] = F.T
-        blocks.update(P=P.T, S=s)
+        blocks.update(P=P.T / u.power, S=s)
         if self.interference:
             blocks["y"] = (np.real(np.einsum("nkij,nji->nk", coef.interference, Xs))
                            / coef.noise).T
-        blocks.update(w=w, E=E.T)
+        blocks.update(w=w / u.beam, E=E.T / u.power)
         return blocks
 
-    def decode(self, blocks: dict[str, np.ndarray], scenario: Scenario) -> dict[str, np.ndarray]:
-        """The physical decision of named primal blocks: P (N, K), W; X (N, M, M), W; and
+    def decode(self, blocks: dict[str, np.ndarray], scenario: Scenario,
+               scales: NlpScales | None = None) -> dict[str, np.ndarray]:
+        """The physical decision of named primal blocks (in the NLP's units ``scales``,
+        default :func:`nlp_scales` of the scenario): P (N, K), W; X (N, M, M), W; and
         ``alpha`` (N,) for the half-duplex design or ``fractions`` (N, 3) for the hybrid
         (module docstring; a slot without a beam reports X = 0)."""
-        X = covariance(blocks["S"], self.M, self.factor)
+        u = nlp_scales(scenario) if scales is None else scales
+        X = covariance(blocks["S"], self.M, self.factor) * u.beam
         if self.products:
-            return self._decode_products(blocks, scenario, X)
-        P = np.maximum(blocks["P"].T, 0.0)
+            return self._decode_products(blocks, scenario, X, u)
+        P = np.maximum(blocks["P"].T, 0.0) * u.power
         if not self.design.free_fractions:
             return {"P": P, "X": X}
         trace = np.real(np.einsum("nii->n", X))
@@ -516,7 +551,8 @@ class SlotModel:
         X = np.where(no_beam[:, None, None], 0.0, X)
         return {"P": P, "X": X, "fractions": F}
 
-    def _decode_products(self, blocks: dict, scenario: Scenario, Xs: np.ndarray) -> dict:
+    def _decode_products(self, blocks: dict, scenario: Scenario, Xs: np.ndarray,
+                         u: NlpScales) -> dict:
         """P = e / (1 - alpha), X = X~ / alpha (0 where the part has no time); X is scaled
         down where round-off of X~ / alpha would exceed (1 + kappa) trace X <= P_max."""
         alpha = np.clip(blocks["alpha"][0], 0.0, 1.0)
@@ -524,7 +560,7 @@ class SlotModel:
         idle = trace <= IDLE_WPT_POWER
         alpha = np.where(idle, 0.0, alpha)
         upload = 1.0 - alpha
-        e = np.maximum(blocks["e"].T, 0.0)
+        e = np.maximum(blocks["e"].T, 0.0) * u.power
         P = np.where(upload[:, None] > PART_EPS, e / np.maximum(upload, PART_EPS)[:, None], 0.0)
         X = np.where(alpha[:, None, None] > PART_EPS,
                      Xs / np.maximum(alpha, PART_EPS)[:, None, None], 0.0)
@@ -534,7 +570,8 @@ class SlotModel:
         return {"P": P, "X": X, "alpha": alpha}
 
     def rank1_certificate(self, scenario: Scenario, lam_g: np.ndarray,
-                          g_slices: dict[str, slice]) -> np.ndarray:
+                          g_slices: dict[str, slice],
+                          scales: NlpScales | None = None) -> np.ndarray:
         """Optimality in X of a rank-1 KKT point of the full-duplex design
         (docs/formulation.md, section 2.2).
 
@@ -567,6 +604,10 @@ class SlotModel:
         mu_w = lam_g[g_slices["harvest"]].reshape(K, N, order="F")
         lam_p = lam_g[g_slices["p_max"]]
         coef = channel_coefficients(scenario)
+        # in the NLP's units (2.6) the gradient in X~ = X / beam is beam times this Z, with
+        # mu_w divided by beam (the harvest rows are in beam units)
+        beam = (nlp_scales(scenario) if scales is None else scales).beam
+        mu_w = mu_w / beam
         c0 = scenario.slot_time * (1.0 + scenario.kappa) + lam_p * (1.0 + scenario.kappa) \
             / scenario.p_max
         D = coef.interference / coef.noise[:, :, None, None]

@@ -16,6 +16,7 @@ kind ``"global"`` are shared by every slot and follow in table order.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -24,9 +25,20 @@ import casadi as ca
 import numpy as np
 
 from ..channel import ChannelCoefficients, channel_coefficients
+from ..model import harvest_function, logistic
 from ..scenario import Scenario
 
-__all__ = ["Parameter", "ParameterTable", "cached_coefficients"]
+__all__ = ["Parameter", "ParameterTable", "cached_coefficients", "NlpScales", "nlp_scales",
+           "cached_scales", "TYPICAL_POWER", "TYPICAL_BEAM", "SCALE_DEAD_BAND"]
+
+#: The typical device power and beam trace of the paper's scenario (medians over seeds 0-199
+#: of :func:`nlp_scales`' estimates), W.
+TYPICAL_POWER = 0.067
+TYPICAL_BEAM = 0.58
+#: A scenario whose typical power (or beam) is within 2^SCALE_DEAD_BAND of the paper's keeps
+#: the unit scale (the NLP of every such scenario is the one of before, number for number;
+#: over the paper's seeds 0-199 the estimates stay within 2^1.8).
+SCALE_DEAD_BAND = 6.0
 
 
 def cached_coefficients(scenario: Scenario, context: dict) -> ChannelCoefficients:
@@ -35,6 +47,80 @@ def cached_coefficients(scenario: Scenario, context: dict) -> ChannelCoefficient
     if "coefficients" not in context:
         context["coefficients"] = channel_coefficients(scenario)
     return context["coefficients"]
+
+
+@dataclass(frozen=True)
+class NlpScales:
+    """Units of the NLP's power variables (docs/formulation.md, section 2.6): a device power
+    P_k is ``power`` x its variable (W; the stored energy E is in ``power`` J per W), a beam X
+    is ``beam`` x its variable (W; so are w = tr(G X) and the lifted harvest).
+
+    Both are powers of 2 (scaling by them is exact in floating point) and 1 for every
+    scenario whose typical powers are within 2^:data:`SCALE_DEAD_BAND` of the paper's.
+    """
+
+    power: float = 1.0
+    beam: float = 1.0
+
+    @property
+    def unit(self) -> bool:
+        """True when the NLP is unscaled."""
+        return self.power == 1.0 and self.beam == 1.0
+
+
+def _power_of_two(ratio: float) -> float:
+    exponent = math.log2(ratio) if ratio > 0 and math.isfinite(ratio) else 0.0
+    return 1.0 if abs(exponent) <= SCALE_DEAD_BAND else float(2.0 ** round(exponent))
+
+
+def nlp_scales(scenario: Scenario, coefficients: ChannelCoefficients | None = None
+               ) -> NlpScales:
+    """The units of the NLP's powers for a scenario (:class:`NlpScales`).
+
+    Estimates, from the scenario alone: the typical device power, the P that gives an SINR
+    of 1 at the typical path gain, P_typ = median_(n,k)(c_k / g_k) (L^2 + d^2) (W; d^2 the
+    median squared distance of the devices from their centroid, (1), (9)); and the typical
+    beam that harvests it, X_typ = P_typ M / (eta_eff r median ||h_k||^2) (W; (11); eta_eff
+    = eta, or for the logistic harvester the larger of its slope Phi'(0) and its secant
+    Phi(b) / b). Each, divided by the paper's (:data:`TYPICAL_POWER`, :data:`TYPICAL_BEAM`),
+    is rounded to a power of 2 outside the dead band.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    coefficients : ChannelCoefficients, optional
+        The scenario's (computed if not given).
+
+    Returns
+    -------
+    NlpScales
+    """
+    coef = channel_coefficients(scenario) if coefficients is None else coefficients
+    with np.errstate(divide="ignore", invalid="ignore"):
+        noise_over_gain = float(np.median(coef.noise / coef.gain))
+    centre = scenario.devices.mean(axis=0)
+    spread = float(np.median(np.sum((scenario.devices - centre) ** 2, axis=1)))
+    gain = 1.0 / (scenario.L**2 + spread)
+    power = noise_over_gain / gain
+    harvester = scenario.harvester
+    if harvester.linear:
+        efficiency = scenario.eta
+    else:
+        slope = harvester.p_sat * harvester.a * float(logistic(-harvester.a * harvester.b))
+        secant = float(harvest_function(harvester, scenario.eta, harvester.b)) / harvester.b
+        efficiency = max(slope, secant)
+    channel = float(np.median(np.sum(np.abs(scenario.h) ** 2, axis=2)))
+    beam = power * scenario.M / (efficiency * gain * channel)
+    return NlpScales(_power_of_two(power / TYPICAL_POWER), _power_of_two(beam / TYPICAL_BEAM))
+
+
+def cached_scales(scenario: Scenario, context: dict) -> NlpScales:
+    """:func:`nlp_scales` of a scenario, once per parameter vector (see
+    :func:`cached_coefficients`)."""
+    if "scales" not in context:
+        context["scales"] = context.get("fixed_scales") or nlp_scales(
+            scenario, cached_coefficients(scenario, context))
+    return context["scales"]
 
 ValueFn = Callable[..., Any]
 

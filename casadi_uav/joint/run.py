@@ -33,7 +33,8 @@ from ..options import JointOptions
 from ..scenario import Scenario
 from ..solution import Solution
 from ..trajectories import TRAJECTORIES, random_trajectory, straight_line
-from .formulation import start_power_scale
+from .formulation import start_scales
+from .parameters import nlp_scales
 from .solver import JointNLP, get_solver
 from .structure import Layout
 
@@ -127,8 +128,8 @@ class JointRun:
         self.q_fixed = None if q_fixed is None else np.asarray(q_fixed, float)
         self.runs: list[dict[str, Any]] = []
         self.infeasible = certified_infeasible(scenario)
-        #: Factor on the start powers and jitters (:func:`start_power_scale`).
-        self.power_scale = start_power_scale(scenario)
+        #: Factor on the jitters of the beam (:func:`~casadi_uav.joint.formulation.start_scales`).
+        self.power_scale = start_scales(scenario)[1]
         self.nlp = self._nlp(self.q_fixed is not None)
 
     def _nlp(self, fixed: bool, factor: str | None = None) -> JointNLP:
@@ -267,7 +268,9 @@ class JointRun:
         def decision_only():
             return nlp.encode_solution(scenario, warm, q=self.q_fixed, jitter=jitter), None, None
 
-        if x is None or lam_x is None or lam_g is None or warm.design != nlp.design:
+        scales = nlp_scales(scenario)
+        if x is None or lam_x is None or lam_g is None or warm.design != nlp.design or (
+                info.get("nlp_scales", [1.0, 1.0]) != [scales.power, scales.beam]):
             return decision_only()
         x, lam_x, lam_g = (np.asarray(v, float) for v in (x, lam_x, lam_g))
         form = nlp.formulation

@@ -43,7 +43,8 @@ from ..scenario import Scenario
 from ..solution import Solution
 from .derivatives import constraint_jacobian, lagrangian_hessian
 from .factor import numerical_rank
-from .formulation import START_POWER, START_TRACE_X, SlotModel, start_power_scale
+from .formulation import START_POWER, START_TRACE_X, SlotModel, start_scales
+from .parameters import NlpScales, nlp_scales
 from .structure import Layout, slot_functions, symbolic_nlp
 
 __all__ = ["JointNLP", "get_solver", "casadi_expressions", "DEFAULT_IPOPT_OPTIONS",
@@ -268,7 +269,8 @@ class JointNLP:
                              f"this solver was built for {self.propulsion!r}")
 
     def parameters(self, scenario: Scenario, q: np.ndarray | None = None, *,
-                   initial_energy: np.ndarray | None = None) -> np.ndarray:
+                   initial_energy: np.ndarray | None = None,
+                   scales: NlpScales | None = None) -> np.ndarray:
         """NLP parameter vector p of a scenario.
 
         Parameters
@@ -278,13 +280,16 @@ class JointNLP:
             The trajectory, m (fixed-trajectory mode only, where it is required).
         initial_energy : ndarray, shape (K,), optional
             Energy each device holds before the first slot, J (default 0, the paper's (14b)).
+        scales : NlpScales, optional
+            The NLP's units (default :func:`~casadi_uav.joint.parameters.nlp_scales` of the
+            scenario; docs/formulation.md, section 2.6).
 
         Returns
         -------
         ndarray
         """
         self._check(scenario)
-        context: dict[str, Any] = {"cache": {}}
+        context: dict[str, Any] = {"cache": {"fixed_scales": scales}}
         if self.fixed_trajectory:
             if q is None:
                 raise ValueError("fixed-trajectory mode needs the trajectory q (N, 2)")
@@ -334,7 +339,8 @@ class JointNLP:
 
     def encode(self, scenario: Scenario, q, P, X, jitter: float = 0.0,
                fractions: np.ndarray | None = None, source: str | None = None,
-               initial_energy: np.ndarray | None = None) -> np.ndarray:
+               initial_energy: np.ndarray | None = None,
+               scales: NlpScales | None = None) -> np.ndarray:
         """Primal vector x of a decision (q, P, X[, fractions]), with consistent lifted values
         and states (:meth:`SlotModel.encode`).
 
@@ -351,7 +357,7 @@ class JointNLP:
             Energy stored before the first slot, J.
         """
         blocks = self.formulation.encode(scenario, q, P, X, jitter, fractions, source,
-                                         initial_energy)
+                                         initial_energy, scales)
         return self.layout.x_vector(blocks)
 
     def encode_solution(self, scenario: Scenario, solution: Solution, q=None,
@@ -364,23 +370,24 @@ class JointNLP:
                            source=solution.design, initial_energy=initial_energy)
 
     def decision(self, scenario: Scenario, x: np.ndarray,
-                 q_fixed: np.ndarray | None = None) -> dict[str, np.ndarray]:
+                 q_fixed: np.ndarray | None = None,
+                 scales: NlpScales | None = None) -> dict[str, np.ndarray]:
         """The physical decision of a primal vector x: ``q`` (N, 2), ``P`` (N, K), ``X``
         (N, M, M) and ``alpha`` (N,) (half duplex) or ``fractions`` (N, 3) (hybrid)."""
         blocks = self.layout.x_blocks(x)
         q = np.array(q_fixed, float) if self.fixed_trajectory else blocks["q"].T
-        return {"q": q, **self.formulation.decode(blocks, scenario)}
+        return {"q": q, **self.formulation.decode(blocks, scenario, scales)}
 
     def default_x0(self, scenario: Scenario, q0: np.ndarray, *,
                    trace_x: float = START_TRACE_X, power: float = START_POWER,
                    initial_energy: np.ndarray | None = None) -> np.ndarray:
         """Default start on trajectory q0 (m): the design's default decision (trace X[n] =
-        ``trace_x`` W, P = ``power`` W) with its powers scaled by :func:`start_power_scale`
-        (1 at the default noise power), lifted values and states consistent (states clipped
-        at their bounds)."""
+        ``trace_x`` W, P = ``power`` W) with its powers scaled by
+        :func:`~casadi_uav.joint.formulation.start_scales` (1 at the paper's scenario), lifted
+        values and states consistent (states clipped at their bounds)."""
         start = self.formulation.default_decision(trace_x, power)
-        scale = start_power_scale(scenario)
-        return self.encode(scenario, q0, scale * start["P"], scale * start["X"],
+        p_scale, x_scale = start_scales(scenario)
+        return self.encode(scenario, q0, p_scale * start["P"], x_scale * start["X"],
                            fractions=start.get("fractions"),
                            source=self.design if "fractions" in start else None,
                            initial_energy=initial_energy)
@@ -430,7 +437,8 @@ class JointNLP:
             When Ctrl-C was pressed during the solve (module docstring).
         """
         self._check(scenario)
-        p = self.parameters(scenario, q_fixed, initial_energy=initial_energy)
+        scales = nlp_scales(scenario)
+        p = self.parameters(scenario, q_fixed, initial_energy=initial_energy, scales=scales)
         warm = lam_x0 is not None and lam_g0 is not None
         solver, solver_build_time = self.solver(ipopt_options, warm)
         lbx, ubx, lbg, ubg = bounds if bounds is not None else (self.lbx, self.ubx, self.lbg,
@@ -450,9 +458,10 @@ class JointNLP:
         lam_x = np.array(out["lam_x"]).ravel()
         finite = bool(np.all(np.isfinite(x)))
         if finite:
-            decision = self.decision(scenario, x, q_fixed)
+            decision = self.decision(scenario, x, q_fixed, scales)
         else:  # a NaN start or evaluation error: report the start, never a solution
-            decision = self.decision(scenario, np.nan_to_num(np.asarray(x0, float)), q_fixed)
+            decision = self.decision(scenario, np.nan_to_num(np.asarray(x0, float)), q_fixed,
+                                     scales)
         X = decision["X"]
         gs = self.layout.g_slices
         extra = dict(info or {})
@@ -462,9 +471,10 @@ class JointNLP:
             # smallest relative eigenvalue of the X-gradient of the Lagrangian over the
             # slots (None when not converged): >= -rank1_certificate_tol certifies the point
             extra["rank1_certificate"] = (float(np.min(form.rank1_certificate(
-                scenario, lam_g, gs))) if converged else None)
+                scenario, lam_g, gs, scales))) if converged else None)
         extra.update(
             nlp_x=x.tolist(), nlp_lam_x=lam_x.tolist(), nlp_lam_g=lam_g.tolist(),
+            nlp_scales=[scales.power, scales.beam],
             fixed_trajectory=self.fixed_trajectory, warm_started=warm,
             marginal_bit_cost=(-lam_g[gs["bits"]] / scenario.R).tolist(),
             x_rank=numerical_rank(X),
@@ -503,12 +513,13 @@ class JointNLP:
         g = np.array(out["g"]).ravel()
         gs = self.layout.g_slices
         lifting = [o.name for o in self.layout.outputs if o.kind == "lifting"]
+        power = nlp_scales(scenario).power  # the harvest and the state are in power units
         return {
             "bits": np.array(out["sum_bits"]).ravel() * scenario.R,
-            "harvested": scenario.slot_time * np.array(out["harvested"]).T,
+            "harvested": scenario.slot_time * np.array(out["harvested"]).T * power,
             "energy": float(out["f"]) + hover_energy(scenario),
             "propulsion_energy": float(out["propulsion"]) + hover_energy(scenario),
-            "stored": np.array(out["state_E"]).T,
+            "stored": np.array(out["state_E"]).T * power,
             "lifting_residual": {name: g[gs[name]] for name in lifting},
         }
 
