@@ -25,7 +25,7 @@ from .options import JointOptions, ScaOptions
 from .scenario import Scenario
 from .solution import Solution
 
-__all__ = ["Method", "METHODS", "get_method", "method_names"]
+__all__ = ["Method", "METHODS", "get_method"]
 
 #: solve(scenario, options, warm_start) -> Solution
 SolveFn = Callable[[Scenario, Any, "Solution | None"], Solution]
@@ -235,11 +235,6 @@ METHODS: dict[str, Method] = {m.name: m for m in (
            "Section V benchmark 2: N points on y = 0, optimal P and X",
            optimises_trajectory=False),
 )}
-
-
-def method_names() -> tuple[str, ...]:
-    """Names of :data:`METHODS`, in order."""
-    return tuple(METHODS)
 
 
 def get_method(name: str) -> Method:

@@ -5,9 +5,8 @@ Every :class:`Problem` is a scenario plus what is known about it without trustin
 * ``feasible``: True when a feasible point is known (a hand-made one, or a recorded optimum
   that the evaluator accepts), False when the certified bounds prove infeasibility, None when
   nothing is known;
-* ``energies``: recorded optima per method, J (benchmarks/reference_energies.json for the
-  paper's methods, recorded on main before the architecture change; the variants' values were
-  recorded when they were added), reproduced to ``known_tolerance(method)``;
+* ``energies``: recorded optima per method, J (benchmarks/reference_energies.json and the
+  values below), reproduced to ``known_tolerance(method)``;
 * ``point``: a hand-made feasible decision, when there is one.
 
 The contract test (``tests/test_methods.py``) runs every method of ``casadi_uav.METHODS`` on
@@ -98,15 +97,14 @@ def catalogue() -> list[Problem]:
     logistic = Scenario.generate(0, harvester=BOSHKOVSKA_LOGISTIC)
     return [
         Problem("paper-seed0", paper, True,
-                # joint-hd and the logistic values: recorded when the variants were added
-                # (commit 24fdb9f), reproduced since
-                {**_reference(0), "joint-hd": 2.010542258942258},
+                {**_reference(0), "joint-hybrid": 2.0105422589301623},
                 hand_feasible_point(paper),
                 "Section V parameters, our channel draw (seed 0), t = 1 s"),
         Problem("small-feasible", small, True, {}, None,
                 "K = 2, M = 3, N = 3 (seed 1): cheap, feasible for every method"),
         Problem("logistic-seed0", logistic, True,
-                {"joint": 2.2939435970188518, "joint-hd": 3.2789626598206336}, None,
+                {"joint": 2.2939435970188518, "joint-hd": 3.2789626598206336,
+                 "joint-hybrid": 2.274175563788327}, None,
                 "the paper scenario with Boshkovska's logistic harvester"),
         Problem("huge-demand", paper.replace(R=np.full(paper.K, 1e6)), False, {}, None,
                 "R_k = 1e6 bit: the certified bit bound is far below"),

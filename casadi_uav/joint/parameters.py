@@ -202,16 +202,6 @@ class ParameterTable:
             return self.slot_symbol
         return ca.vertcat(*[self.symbols[name] for name in self.names(kind)])
 
-    def offset(self, kind: str, name: str) -> int:
-        """Row offset of an entry inside the stacked entries of its kind."""
-        offset = 0
-        for e in self.entries:
-            if e.kind == kind:
-                if e.name == name:
-                    return offset
-                offset += e.rows
-        raise KeyError(name)
-
     def split(self, kind: str, column: Any) -> dict[str, Any]:
         """Split a stacked column (SX or MX) of one kind into named pieces."""
         out, start = {}, 0
