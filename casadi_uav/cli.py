@@ -1,4 +1,4 @@
-"""Command line ``casadi-uav`` (also ``python -m casadi_uav``).
+"""Command line ``casadi-uav`` (also ``python -m casadi_uav``): it parses and prints.
 
 Subcommands::
 
@@ -9,21 +9,28 @@ Subcommands::
     casadi-uav duplex     [--n-seeds 20 --betas ... --kappas ... --harvesters ...]  (E_FD/E_HD)
     casadi-uav figures    --results DIR                        (redraw from saved results)
 
-Method names, their choices in every option and their labels come from
-:data:`casadi_uav.METHODS`; ``--schemes`` is a deprecated alias of ``--methods``.
+The work is done by the library (:mod:`casadi_uav.comparison`, :mod:`casadi_uav.sweep`,
+:mod:`casadi_uav.montecarlo`, :mod:`casadi_uav.duplex`); method names, their choices in every
+option and their labels come from :data:`casadi_uav.METHODS`, the solver flags' defaults from
+the option dataclasses (:mod:`casadi_uav.options`). A list option (``--methods``,
+``--t-values``, ``--betas``, ...) that names a value twice is refused.
 
 The scenario comes from ``--scenario-file`` (JSON of :mod:`casadi_uav.io`) or is generated
 from ``--seed`` with the overrides ``--t-move --N --K --M``.
 
 Exit status: 0 success; 1 a solver failed or the result is infeasible; 2 bad input (bad
-JSON, invalid scenario, unknown option or method, conflicting options, an output path that
-cannot be written, a Monte-Carlo folder of another configuration) with one line on stderr
-naming the field or option (no traceback unless ``--debug``); 130 interrupted (Ctrl-C).
+JSON, invalid scenario, unknown option or method, a method that cannot take the scenario,
+conflicting options, an output path that cannot be written, a Monte-Carlo folder of another
+configuration, a Dask scheduler that cannot be reached, a results folder that does not
+validate) with one line on stderr naming the field or option (no traceback unless
+``--debug``), always before any solving; 130 interrupted (Ctrl-C; a second one while the
+command stops is ignored).
 
 Reliability (README, "Reliability"): every input and the output path are checked before any
-solving; result files are written only when a command has its results, all together (a Ctrl-C
-during the writing is held until the set is complete), so an interrupt or a failure never
-replaces an existing result; a Monte-Carlo study keeps every finished draw.
+solving; result files are written only when a command has them, each set together
+(:func:`_write_set`; a Ctrl-C during the writing is held until the set is complete), so an
+interrupt or a failure never replaces an existing result; a Monte-Carlo study keeps every
+finished draw.
 
 Infeasible demands: ``solve`` answers with the certified verdict and the verified reachable
 fraction within :data:`DEFAULT_ANSWER_SECONDS` of its start (paper size); the deeper searches
@@ -34,20 +41,32 @@ bar.
 from __future__ import annotations
 
 import argparse
-import importlib.util
+import dataclasses
 import os
+import signal
 import sys
+import threading
 import time
 import traceback
 import urllib.parse
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 
+from .comparison import compare_methods
 from .diagnosis import explain_failure
-from .duplex import DEFAULT_BETAS, DEFAULT_KAPPAS, HARVESTERS, duplex_study
+from .draws import StudyConfigError
+from .duplex import (
+    BASELINE,
+    DEFAULT_BETAS,
+    DEFAULT_DESIGNS,
+    DEFAULT_KAPPAS,
+    HARVESTERS,
+    duplex_study,
+)
 from .duplex import QUICK as DUPLEX_QUICK
+from .executors import SchedulerUnreachable, open_executor
 from .io import (
     OutputPathError,
     ScenarioFileError,
@@ -57,20 +76,15 @@ from .io import (
     load_scenario,
     load_solution,
     save_solution,
+    scenario_to_dict,
     write_csv,
     write_json,
 )
 from .methods import METHODS, get_method
-from .scenario import Scenario
-from .sweep import (
-    DEFAULT_METHODS,
-    StudyConfigError,
-    StudyInterrupted,
-    SweepResult,
-    monte_carlo,
-    solution_record,
-    sweep_t,
-)
+from .montecarlo import StudyInterrupted, monte_carlo
+from .records import DEFAULT_METHODS, check_methods_accept
+from .scenario import PAPER_DEFAULTS, Scenario
+from .sweep import SweepResult, check_t_values, sweep_t
 
 __all__ = ["main", "build_parser", "InputError", "EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT",
            "EXIT_INTERRUPTED"]
@@ -99,10 +113,9 @@ PROG = "casadi-uav"
 DEFAULT_ANSWER_SECONDS = 6.5
 #: Least time the default reachable-fraction search gets, s.
 MIN_FRACTION_SECONDS = 1.0
-#: ``compare`` flags a method whose energy is more than this fraction above the best one.
-GAP_FLAG = 0.01
-#: Schemes of a Dask scheduler address.
-SCHEDULER_SCHEMES = ("tcp", "tls", "ucx", "inproc", "ws", "wss")
+#: Schemes of a Dask scheduler address another process can reach (an ``inproc://`` address
+#: exists only inside the process that made it).
+SCHEDULER_SCHEMES = ("tcp", "tls", "ucx", "ws", "wss")
 
 
 class InputError(Exception):
@@ -161,18 +174,23 @@ def _nonnegative_float(text: str) -> float:
     return value
 
 
-def _float_list(text: str) -> list[float]:
-    values = [_positive_float(part.strip()) for part in text.split(",") if part.strip()]
+def _distinct(values: list, example: str) -> list:
     if not values:
-        raise argparse.ArgumentTypeError("needs at least one value, e.g. 0.5,1,2")
+        raise argparse.ArgumentTypeError(f"needs at least one value, e.g. {example}")
+    repeated = [v for i, v in enumerate(values) if v in values[:i]]
+    if repeated:
+        raise argparse.ArgumentTypeError(f"names {repeated[0]} more than once")
     return values
+
+
+def _float_list(text: str) -> list[float]:
+    return _distinct([_positive_float(part.strip()) for part in text.split(",")
+                      if part.strip()], "0.5,1,2")
 
 
 def _nonneg_float_list(text: str) -> list[float]:
-    values = [_nonnegative_float(part.strip()) for part in text.split(",") if part.strip()]
-    if not values:
-        raise argparse.ArgumentTypeError("needs at least one value, e.g. 0,0.005")
-    return values
+    return _distinct([_nonnegative_float(part.strip()) for part in text.split(",")
+                      if part.strip()], "0,0.005")
 
 
 def _harvester_list(text: str) -> list[str]:
@@ -181,9 +199,7 @@ def _harvester_list(text: str) -> list[str]:
         if name not in HARVESTERS:
             raise argparse.ArgumentTypeError(
                 f"unknown harvester '{name}' (choose from {', '.join(HARVESTERS)})")
-    if not names:
-        raise argparse.ArgumentTypeError("needs at least one harvester")
-    return names
+    return _distinct(names, ",".join(HARVESTERS))
 
 
 def _method_list(text: str) -> list[str]:
@@ -192,25 +208,34 @@ def _method_list(text: str) -> list[str]:
         if name not in METHODS:
             raise argparse.ArgumentTypeError(
                 f"unknown method '{name}' (choose from {', '.join(METHODS)})")
-    if not names:
-        raise argparse.ArgumentTypeError("needs at least one method")
-    return names
-
-
-class _DeprecatedAlias(argparse.Action):
-    """``--schemes``: the old name of ``--methods`` (kept for one release, with a warning)."""
-
-    def __call__(self, parser, namespace, values, option_string=None):
-        print(f"warning: {option_string} is deprecated; use --methods", file=sys.stderr)
-        setattr(namespace, self.dest, values)
+    return _distinct(names, ",".join(list(METHODS)[:2]))
 
 
 def _add_methods_option(p: argparse.ArgumentParser, default: Sequence[str]) -> None:
     p.add_argument("--methods", type=_method_list, default=list(default),
                    help=f"comma-separated methods of {', '.join(METHODS)} "
                    f"(default {','.join(default)})")
-    p.add_argument("--schemes", type=_method_list, dest="methods", action=_DeprecatedAlias,
-                   help="deprecated alias of --methods")
+
+
+#: The solver flags of every command: flag -> (field of the methods' options, what it sets).
+SOLVER_FLAGS = {
+    "--starts": ("starts", "number of starts"),
+    "--max-outer": ("max_outer", "maximum outer iterations"),
+    "--max-inner": ("max_inner", "maximum inner iterations"),
+}
+
+
+def _owners(field_name: str) -> list[str]:
+    """The methods whose options have ``field_name`` (``starts``: those with multi-start)."""
+    return [m.name for m in METHODS.values() if field_name in m.option_fields()
+            and (field_name != "starts" or m.multi_start)]
+
+
+def _field_default(field_name: str) -> str:
+    """The default of an option field over the methods that have it (from the dataclasses)."""
+    defaults = {f.default for m in METHODS.values() for f in dataclasses.fields(m.options_type)
+                if f.name == field_name and f.default is not dataclasses.MISSING}
+    return f"{defaults.pop()}" if len(defaults) == 1 else "that of each method"
 
 
 # --------------------------------------------------------------------------- parser
@@ -222,18 +247,16 @@ def _common_options() -> argparse.ArgumentParser:
     g.add_argument("--seed", type=_nonnegative_int, default=None,
                    help="seed of the generated scenario (default 0)")
     g.add_argument("--t-move", type=_positive_float, metavar="S",
-                   help="moving time t between hover points, s (default 1)")
-    g.add_argument("--N", type=_positive_int, help="number of hover slots (default 8)")
-    g.add_argument("--K", type=_positive_int, help="number of devices (default 4)")
-    g.add_argument("--M", type=_positive_int, help="number of UAV antennas (default 4)")
+                   help="moving time t between hover points, s (default "
+                   f"{PAPER_DEFAULTS['t_move']:g})")
+    for name, what in (("N", "hover slots"), ("K", "devices"), ("M", "UAV antennas")):
+        g.add_argument(f"--{name}", type=_positive_int,
+                       help=f"number of {what} (default {PAPER_DEFAULTS[name]})")
     s = common.add_argument_group("solvers")
-    s.add_argument("--starts", type=_positive_int, default=1,
-                   help="methods with multi-start (joint NLP, SCA): number of starts "
-                   "(default 1)")
-    s.add_argument("--max-outer", type=_positive_int, default=20,
-                   help="SCA: maximum outer iterations (default 20)")
-    s.add_argument("--max-inner", type=_positive_int, default=30,
-                   help="SCA: maximum inner iterations (default 30)")
+    for flag, (name, what) in SOLVER_FLAGS.items():
+        s.add_argument(flag, type=_positive_int, dest=name, default=None,
+                       help=f"{what} of {', '.join(_owners(name))} "
+                       f"(default {_field_default(name)})")
     o = common.add_argument_group("output")
     o.add_argument("--out", metavar="PATH", help="where result files are written")
     o.add_argument("--no-progress", action="store_true", help="hide progress bars")
@@ -298,21 +321,27 @@ def build_parser() -> argparse.ArgumentParser:
                    help="Dask scheduler address, e.g. tcp://127.0.0.1:8786")
 
     p = sub.add_parser("duplex", parents=[common], help="where full duplex pays (E_FD / E_HD)",
-                       description="Full duplex (joint) vs half duplex (joint-hd): the energy "
-                       "ratio E_FD / E_HD over Monte-Carlo draws (seeds --seed .. "
-                       "--seed+n-1) as beta and kappa vary, for both harvesters. Resumable "
-                       "(one Monte-Carlo folder per point); writes duplex.json/csv, "
-                       "duplex_ratio.png/pdf and duplex_slots.png/pdf to --out (default "
-                       "results/duplex).")
+                       description="Duplex designs against the half-duplex baseline "
+                       f"({BASELINE}): the energy ratio E_design / E_baseline over Monte-Carlo "
+                       "draws (seeds --seed .. --seed+n-1) as beta and kappa vary, for both "
+                       "harvesters. Resumable (one Monte-Carlo folder per design and point); "
+                       "writes duplex.json/csv, duplex_ratio.png/pdf and duplex_slots.png/pdf "
+                       "(from the stored solutions) to --out (default results/duplex).")
     p.add_argument("--n-seeds", type=_positive_int, default=20, help="number of draws (20)")
-    p.add_argument("--betas", type=_float_list, metavar="LIST",
-                   help="comma-separated beta values (default 9 values from 1e-5 to 1e-1)")
+    p.add_argument("--designs", type=_method_list, default=list(DEFAULT_DESIGNS),
+                   help=f"comma-separated designs (methods) compared, the baseline {BASELINE} "
+                   f"among them (default {','.join(DEFAULT_DESIGNS)})")
+    p.add_argument("--betas", type=_nonneg_float_list, metavar="LIST",
+                   help="comma-separated beta values >= 0 (default 9 values from 1e-5 to 1e-1)")
     p.add_argument("--kappas", type=_nonneg_float_list, metavar="LIST",
-                   help="comma-separated kappa values (default 0,1e-4,1e-3,0.005)")
+                   help="comma-separated kappa values >= 0 (default "
+                   f"{','.join(f'{k:g}' for k in DEFAULT_KAPPAS)})")
     p.add_argument("--harvesters", type=_harvester_list, default=list(HARVESTERS),
                    help=f"comma-separated harvesters (default {','.join(HARVESTERS)})")
     p.add_argument("--quick", action="store_true",
-                   help="2 draws, 3 beta values, the paper's kappa, N = 4 (smoke run)")
+                   help=f"{len(DUPLEX_QUICK['seeds'])} draws, "
+                   f"{len(DUPLEX_QUICK['betas'])} beta values, the paper's kappa, "
+                   f"N = {DUPLEX_QUICK['overrides']['N']} (smoke run)")
     p.add_argument("--workers", type=_positive_int, help="worker processes (default: cores)")
     p.add_argument("--serial", action="store_true", help="solve in this process")
 
@@ -362,34 +391,38 @@ def _scenario(args: argparse.Namespace) -> Scenario:
 
 
 def _options(args: argparse.Namespace, methods: Sequence[str]) -> dict[str, Any]:
-    """The options object of each method from the solver flags (--starts, --max-*).
+    """The options object of each method from the solver flags (:data:`SOLVER_FLAGS`).
 
-    ``--starts`` > 1 with no selected method that has multi-start is an input error; with
-    some, the others are named in a warning. ``--max-outer`` / ``--max-inner`` changed
-    without an SCA method: a warning.
+    Only the flags given on the command line are set; every other field keeps the default of
+    its options dataclass. ``--starts`` > 1 with no selected method that has multi-start is
+    an input error; with some, the others are named in a warning. A flag that no selected
+    method has: a warning.
     """
-    flags = {"starts": args.starts, "max_outer": args.max_outer, "max_inner": args.max_inner}
-    if args.starts > 1:
+    given = {name: getattr(args, name) for name, _ in SOLVER_FLAGS.values()
+             if getattr(args, name, None) is not None}
+    starts = given.get("starts", 1)
+    if starts > 1:
         without = [m for m in methods if not get_method(m).multi_start]
         if len(without) == len(methods):
-            raise InputError(f"--starts {args.starts}: {', '.join(methods)} ha"
+            raise InputError(f"--starts {starts}: {', '.join(methods)} ha"
                              f"{'s' if len(methods) == 1 else 've'} no multi-start (methods "
-                             "with starts: "
-                             f"{', '.join(m.name for m in METHODS.values() if m.multi_start)})")
+                             f"with starts: {', '.join(_owners('starts'))})")
         if without:
             _warn(f"--starts applies to {', '.join(m for m in methods if m not in without)} "
                   f"only; {', '.join(without)} solve once")
-    sca_flags = [f"--{k.replace('_', '-')}" for k in ("max_outer", "max_inner")
-                 if flags[k] != _DEFAULT_SCA_CAPS[k]]
-    if sca_flags and not any("max_outer" in get_method(m).option_fields() for m in methods):
-        _warn(f"{' and '.join(sca_flags)} only apply to the SCA methods, none of which is "
-              "selected")
+    unused = [flag for flag, (name, _) in SOLVER_FLAGS.items() if name != "starts"
+              and name in given and not any(name in get_method(m).option_fields()
+                                            for m in methods)]
+    if unused:
+        owners = sorted({m for flag in unused for m in _owners(SOLVER_FLAGS[flag][0])},
+                        key=list(METHODS).index)
+        _warn(f"{' and '.join(unused)} only appl{'ies' if len(unused) == 1 else 'y'} to "
+              f"{', '.join(owners)}, none of which is selected")
     options = {}
     for name in methods:
         method = get_method(name)
-        fields = {k: v for k, v in flags.items() if k in method.option_fields()}
-        if "starts" in fields and not method.multi_start:
-            del fields["starts"]
+        fields = {k: v for k, v in given.items() if k in method.option_fields()
+                  and (k != "starts" or method.multi_start)}
         try:
             options[name] = method.options(**fields)
         except ValueError as exc:
@@ -397,8 +430,13 @@ def _options(args: argparse.Namespace, methods: Sequence[str]) -> dict[str, Any]
     return options
 
 
-#: Defaults of --max-outer / --max-inner (to tell whether they were changed).
-_DEFAULT_SCA_CAPS = {"max_outer": 20, "max_inner": 30}
+def _check_accept(methods: Sequence[str], scenarios: Sequence[Scenario], option: str) -> None:
+    """Every method can take every scenario (harvester, ...), before any solving."""
+    for scenario in scenarios:
+        try:
+            check_methods_accept(methods, scenario)
+        except ValueError as exc:
+            raise InputError(f"{option}: {exc}") from None
 
 
 def _out_dir(args: argparse.Namespace, default: str) -> str:
@@ -432,34 +470,69 @@ def _t_values(args: argparse.Namespace, scenario: Scenario) -> list[float]:
     else:
         if args.t_max < args.t_min:
             raise InputError("--t-max must be >= --t-min")
+        if args.t_max == args.t_min and args.t_points > 1:
+            raise InputError(f"--t-points {args.t_points} with --t-min = --t-max repeats one "
+                             "moving time (use --t-points 1)")
         t_values = [float(t) for t in np.linspace(args.t_min, args.t_max, args.t_points)]
         option = "--t-min/--t-max"
-    for t in t_values:
-        try:
+    try:
+        t_values = check_t_values(t_values)
+        for t in t_values:
             scenario.replace(t_move=t)
-        except ValueError as exc:
-            raise InputError(f"{option}: {exc}") from None
+    except ValueError as exc:
+        raise InputError(f"{option}: {exc}") from None
     return t_values
 
 
 def _check_scheduler(address: str) -> None:
-    """A Dask scheduler address such as tcp://127.0.0.1:8786, and Dask installed."""
+    """A Dask scheduler address another process can reach, such as tcp://127.0.0.1:8786."""
     parsed = urllib.parse.urlsplit(address)
     try:
         port = parsed.port
     except ValueError:
         port = None
-    if parsed.scheme not in SCHEDULER_SCHEMES or (parsed.scheme != "inproc" and (
-            not parsed.hostname or port is None or not 0 < port < 65536)):
+    if parsed.scheme not in SCHEDULER_SCHEMES or not parsed.hostname or port is None \
+            or not 0 < port < 65536:
         raise InputError(f"--scheduler: '{address}' is not a scheduler address like "
                          f"tcp://127.0.0.1:8786 (schemes: {', '.join(SCHEDULER_SCHEMES)})")
-    if importlib.util.find_spec("distributed") is None:
-        raise InputError("--scheduler needs the optional dependency distributed "
-                         "(pip install 'casadi_uav[dask]')")
+
+
+def _executor(args: argparse.Namespace):
+    """The executor of a study command; a Dask scheduler is reached now (exit 2 if not)."""
+    try:
+        return open_executor(parallel=not args.serial, workers=args.workers,
+                             scheduler=getattr(args, "scheduler", None))
+    except SchedulerUnreachable as exc:
+        raise InputError(f"--scheduler: {exc}") from None
 
 
 def _say(text: str) -> None:
     print(text, flush=True)
+
+
+def _write_set(writes: Sequence[Callable[[], str | list[str]]],
+               superseded: Sequence[str] = ()) -> list[str]:
+    """Write the files of one result set together; return the paths written.
+
+    Each entry of ``writes`` writes one file (or one figure, as PNG + PDF) and returns its
+    path(s); a Ctrl-C that arrives meanwhile is held until the whole set is written. Then
+    the ``superseded`` files (the ``.failed`` copies of an earlier failed run) are removed.
+    """
+    written: list[str] = []
+    with deferred_interrupt():
+        for write in writes:
+            paths = write()
+            written += [paths] if isinstance(paths, str) else list(paths)
+        for path in superseded:
+            if os.path.isfile(path):
+                os.remove(path)
+    return written
+
+
+def _failed_copy(path: str) -> str:
+    """``x.json`` -> ``x.failed.json``: where a failed result goes next to a result."""
+    stem, ext = os.path.splitext(path)
+    return f"{stem}.failed{ext}"
 
 
 # --------------------------------------------------------------------------- commands
@@ -470,6 +543,7 @@ def _cmd_solve(args: argparse.Namespace) -> int:
         raise InputError("--no-diagnose and --diagnose-budget contradict each other")
     scenario = _scenario(args)
     method = get_method(args.method)
+    _check_accept([args.method], [scenario], "--method")
     options = _options(args, [args.method])[args.method]
     out = _solution_path(args)
     sol = method.run(scenario, options)
@@ -490,16 +564,17 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     if "diagnosis" in sol.info and isinstance(sol.info["diagnosis"], dict):
         _say(sol.info["diagnosis"]["message"])
     if out:
-        with deferred_interrupt():  # the solution and its figures: all or nothing
-            out = save_solution(sol, out)
-            written = [out]
-            if args.plot:
-                base = os.path.splitext(out)[0]
-                plots = _plotting()
-                written += (plots.plot_trajectories(scenario, {args.method: sol},
-                                                    base + "_trajectory")
-                            + plots.plot_slots(sol, base + "_slots"))
-        for p in written:
+        target = out
+        if not sol.ok and os.path.exists(out):  # a failure never replaces a result
+            target = _failed_copy(out)
+        writes: list[Callable[[], str | list[str]]] = [
+            lambda: save_solution(sol, target, replace_with_failure=True)]
+        if args.plot:
+            base = os.path.splitext(target)[0]
+            writes += [lambda: _plotting().plot_trajectories(scenario, {args.method: sol},
+                                                             base + "_trajectory"),
+                       lambda: _plotting().plot_slots(sol, base + "_slots")]
+        for p in _write_set(writes, superseded=[_failed_copy(out)] if sol.ok else []):
             _say(f"wrote {p}")
     if not sol.ok:
         raise SolverFailure(f"{args.method}: status {sol.status} (solver: {sol.solver_status}; "
@@ -508,81 +583,70 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _gaps(rows: list[dict]) -> tuple[str | None, dict[str, float]]:
-    """The best feasible method and each feasible method's relative gap to it."""
-    feasible = {r["method"]: r["energy"] for r in rows if r.get("feasible")}
-    if not feasible:
-        return None, {}
-    best = min(feasible, key=feasible.get)
-    ref = feasible[best]
-    return best, {m: ((e - ref) / abs(ref) if ref else 0.0) for m, e in feasible.items()}
-
-
 def _cmd_compare(args: argparse.Namespace) -> int:
     scenario = _scenario(args)
+    _check_accept(args.methods, [scenario], "--methods")
     options = _options(args, args.methods)
     out = _out_dir(args, os.path.join("results", "compare"))
-    solutions, rows, failed = {}, [], []
-    for method in args.methods:
-        try:
-            sol = get_method(method).run(scenario, options[method])
-        except Exception as exc:
-            if getattr(args, "debug", False):
-                traceback.print_exc()
-            failed.append(f"{method} raised {type(exc).__name__}: {exc}")
-            continue
-        _say(sol.summary())
-        solutions[method] = sol
-        rows.append(solution_record(sol, method=method))
-        if not sol.ok:
-            failed.append(f"{method}: {sol.status}")
-    best, gaps = _gaps(rows)
-    for row in rows:
-        gap = gaps.get(row["method"])
-        row["gap_to_best"] = gap
-        row["gap_flag"] = bool(gap is not None and gap > GAP_FLAG)
-    for row in rows:
+    debug = getattr(args, "debug", False)
+
+    def progress(method: str, result: Any) -> None:
+        if isinstance(result, BaseException):
+            if debug:
+                traceback.print_exception(result)
+        else:
+            _say(result.summary())
+
+    comparison = compare_methods(scenario, args.methods, options, on_result=progress)
+    for row in comparison.rows:
         if row["gap_flag"]:
             how = ("converged (its stopping rule held)" if row["status"] == "success" else
                    "stopped at its iteration cap (status feasible)")
             _say(f"note: {row['method']} is {100 * row['gap_to_best']:.3g} % above the best "
-                 f"method ({best}); it {how}")
-    # A comparison with failures never replaces an existing one: it is written next to it.
-    stem = "comparison.failed" if failed and os.path.exists(
-        os.path.join(out, "comparison.json")) else "comparison"
-    with deferred_interrupt():  # results are written together, after every method ran
-        for method, sol in solutions.items():
-            save_solution(sol, os.path.join(out, "solutions", f"{method}.json"))
-        write_csv(os.path.join(out, f"{stem}.csv"), rows)
-        write_json(os.path.join(out, f"{stem}.json"), {
-            "scenario_seed": scenario.extras.get("seed"), "best": best, "gap_flag": GAP_FLAG,
-            "rows": rows})
-        if solutions:
-            plots = _plotting()
-            plots.plot_trajectories(scenario, solutions, os.path.join(out, "fig1_trajectories"))
-            plots.plot_energy_breakdown(solutions, os.path.join(out, "energy_breakdown"))
+                 f"method ({comparison.best}); it {how}")
+    # A comparison with failures never replaces an existing one: it is written next to it,
+    # without figures (the figures belong to the complete set).
+    complete = comparison.ok or not os.path.exists(os.path.join(out, "comparison.json"))
+    stem = "comparison" if complete else "comparison.failed"
+    writes: list[Callable[[], str | list[str]]] = [
+        (lambda sol=sol, m=m: save_solution(sol, os.path.join(out, "solutions", f"{m}.json")))
+        for m, sol in comparison.solutions.items()]
+    writes += [lambda: (write_csv(os.path.join(out, f"{stem}.csv"), comparison.rows)
+                        or os.path.join(out, f"{stem}.csv")),
+               lambda: (write_json(os.path.join(out, f"{stem}.json"), comparison.to_dict())
+                        or os.path.join(out, f"{stem}.json"))]
+    if complete and comparison.solutions:
+        writes += [lambda: _plotting().plot_trajectories(
+                       scenario, comparison.solutions, os.path.join(out, "fig1_trajectories")),
+                   lambda: _plotting().plot_energy_breakdown(
+                       comparison.solutions, os.path.join(out, "energy_breakdown"))]
+    superseded = [os.path.join(out, f"comparison.failed.{ext}") for ext in ("csv", "json")] \
+        if comparison.ok else []
+    _write_set(writes, superseded)
     _say(f"wrote {out}")
-    if failed:
-        raise SolverFailure("; ".join(failed))
+    if not comparison.ok:
+        raise SolverFailure("; ".join(comparison.failures))
     return EXIT_OK
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
     scenario = _scenario(args)
     t_values = _t_values(args, scenario)
+    _check_accept(args.methods, [scenario.replace(t_move=t) for t in t_values], "--methods")
     options = _options(args, args.methods)
     out = _out_dir(args, os.path.join("results", "sweep"))
     result = sweep_t(scenario, t_values, args.methods, options=options,
                      progress=not args.no_progress)
-    bad = [r for r in result.rows if not r["feasible"]]
+    bad = result.failed_rows
     # A sweep with failures never replaces an existing complete one: it goes next to it.
-    stem = "sweep.failed" if bad and os.path.exists(os.path.join(out, "sweep.json")) \
-        else "sweep"
-    with deferred_interrupt():  # the table, the JSON and the figures: all or nothing
-        written = result.save(out, stem=stem)
-        if stem == "sweep":
-            written += _draw_sweep_figures(result, out)
-    for p in written:
+    complete = not bad or not os.path.exists(os.path.join(out, "sweep.json"))
+    stem = "sweep" if complete else "sweep.failed"
+    writes: list[Callable[[], str | list[str]]] = [lambda: result.save(out, stem=stem)]
+    if complete:
+        writes.append(lambda: _draw_sweep_figures(result, out))
+    superseded = [os.path.join(out, f"sweep.failed.{ext}") for ext in ("csv", "json")] \
+        if not bad else []
+    for p in _write_set(writes, superseded):
         _say(f"wrote {p}")
     for r in result.rows:
         _say(f"t = {r['t_move']:<6.3g} {r['method']:>16s}  {r['status']:>10s}  "
@@ -596,44 +660,48 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
 def _draw_sweep_figures(result: SweepResult, out: str) -> list[str]:
     written = _plotting().plot_energy_vs_t(result, os.path.join(out, "fig2_energy_vs_t"))
-    joint = {r["t_move"]: r["energy"] for r in result.rows
-             if r["method"] == "joint" and r["feasible"]}
-    for method, hist in result.histories.items():
-        stem = "fig3_convergence" if method == "sca-paper" else f"fig3_convergence_{method}"
-        written += _plotting().plot_convergence(hist, joint, os.path.join(out, stem))
+    for stem, histories, reference in result.convergence_panels():
+        written += _plotting().plot_convergence(histories, reference, os.path.join(out, stem))
     return written
 
 
-def _cmd_montecarlo(args: argparse.Namespace) -> int:
+def _study_flags(args: argparse.Namespace, command: str) -> None:
+    """The flags of montecarlo / duplex that contradict each other."""
     if args.scenario_file:
-        raise InputError("--scenario-file cannot be used with montecarlo (draws are generated "
+        raise InputError(f"--scenario-file cannot be used with {command} (draws are generated "
                          "from seeds)")
-    if args.serial and args.scheduler:
+    scheduler = getattr(args, "scheduler", None)
+    if args.serial and scheduler:
         raise InputError("--serial and --scheduler contradict each other (solve here, or on "
                          "the Dask cluster)")
     if args.serial and args.workers is not None:
         raise InputError("--serial and --workers contradict each other (--serial solves in "
                          "this process)")
-    if args.scheduler and args.workers is not None:
+    if scheduler and args.workers is not None:
         raise InputError("--workers cannot be combined with --scheduler (the cluster has its "
                          "own workers)")
-    if args.scheduler:
-        _check_scheduler(args.scheduler)
+    if scheduler:
+        _check_scheduler(scheduler)
+
+
+def _cmd_montecarlo(args: argparse.Namespace) -> int:
+    _study_flags(args, "montecarlo")
     overrides = _overrides(args)
     seed = args.seed or 0
     try:
-        Scenario.generate(seed, **overrides)
+        scenario = Scenario.generate(seed, **overrides)
     except ValueError as exc:
         raise InputError(f"invalid scenario: {exc}") from None
+    _check_accept(args.methods, [scenario], "--methods")
     options = _options(args, args.methods)
-    out = _out_dir(args, os.path.join("results", "montecarlo"))
-    try:
-        result = monte_carlo(range(seed, seed + args.n_seeds), out, methods=args.methods,
-                             overrides=overrides, options=options, workers=args.workers,
-                             parallel=not args.serial, scheduler=args.scheduler,
-                             progress=not args.no_progress)
-    except StudyConfigError as exc:
-        raise InputError(f"--out: {exc}") from None
+    with _executor(args) as executor:  # a Dask scheduler answers before any file is written
+        out = _out_dir(args, os.path.join("results", "montecarlo"))
+        try:
+            result = monte_carlo(range(seed, seed + args.n_seeds), out, methods=args.methods,
+                                 overrides=overrides, options=options, executor=executor,
+                                 progress=not args.no_progress)
+        except StudyConfigError as exc:
+            raise InputError(f"--out: {exc}") from None
     _say(f"{len(result.computed)} draws solved, {len(result.reused)} read back from {out}")
     _say(f"{'method':>16s} {'feasible':>8s} {'mean J':>10s} {'std J':>10s} {'median J':>10s} "
          f"{'win rate':>8s}")
@@ -650,54 +718,79 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _results_input(path: str, exc: BaseException) -> InputError:
+    text = str(exc)
+    return InputError(f"--results: {text if text.startswith(path) else f'{path}: {text}'}")
+
+
+def _read_results(results: str) -> tuple[SweepResult | None, dict[str, Any]]:
+    """The sweep and the solutions of a results folder, validated (they are untrusted data):
+    every method a name of the registry, at most one solution per method, all of one
+    scenario."""
+    sweep_file = os.path.join(results, "sweep.json")
+    sol_dir = os.path.join(results, "solutions")
+    sweep, solutions, sources = None, {}, {}
+    if os.path.isfile(sweep_file):
+        try:
+            sweep = SweepResult.load(sweep_file)
+        except (ValueError, TypeError, KeyError, OverflowError) as exc:
+            raise _results_input(sweep_file, exc) from None
+    if os.path.isdir(sol_dir):
+        first_scenario = None
+        for name in sorted(os.listdir(sol_dir)):
+            path = os.path.join(sol_dir, name)
+            if not name.endswith(".json") or name.endswith(".failed.json") \
+                    or not os.path.isfile(path):
+                continue
+            try:
+                sol = load_solution(path)
+            except (ValueError, TypeError, KeyError, OverflowError) as exc:
+                raise _results_input(path, exc) from None
+            if sol.method not in METHODS:
+                raise InputError(f"--results: {path}: field 'method': unknown method "
+                                 f"{sol.method[:80]!r} (known: {', '.join(METHODS)})")
+            if sol.method in solutions:
+                raise InputError(f"--results: {path}: field 'method': {sol.method} is also "
+                                 f"the method of {sources[sol.method]}")
+            scenario = scenario_to_dict(sol.scenario)
+            if first_scenario is None:
+                first_scenario, first_path = scenario, path
+            elif scenario != first_scenario:
+                raise InputError(f"--results: {path}: field 'scenario' differs from that of "
+                                 f"{first_path} (one folder holds the solutions of one "
+                                 "scenario)")
+            solutions[sol.method], sources[sol.method] = sol, path
+    return sweep, solutions
+
+
 def _cmd_figures(args: argparse.Namespace) -> int:
     results = args.results
     if not os.path.isdir(results):
         raise InputError(f"--results: '{results}' is not a folder")
-    sweep_file = os.path.join(results, "sweep.json")
-    sol_dir = os.path.join(results, "solutions")
-    sweep, solutions = None, {}
-    if os.path.exists(sweep_file):
-        try:
-            sweep = SweepResult.load(sweep_file)
-        except (ScenarioFileError, ValueError, KeyError) as exc:
-            raise InputError(f"--results: {sweep_file}: {exc}") from None
-    if os.path.isdir(sol_dir):
-        for name in sorted(os.listdir(sol_dir)):
-            if name.endswith(".json") and not name.endswith(".failed.json"):
-                try:
-                    sol = load_solution(os.path.join(sol_dir, name))
-                except ScenarioFileError as exc:
-                    raise InputError(f"--results: {exc}") from None
-                solutions[sol.method] = sol
+    sweep, solutions = _read_results(results)
     if sweep is None and not solutions:
         raise InputError(f"--results: '{results}' has neither sweep.json nor solutions/*.json")
     out = _out_dir(args, results)
-    written: list[str] = []
-    with deferred_interrupt():
-        if sweep is not None:
-            written += _draw_sweep_figures(sweep, out)
-        if solutions:
-            scenario = next(iter(solutions.values())).scenario
-            plots = _plotting()
-            written += plots.plot_trajectories(scenario, solutions,
-                                               os.path.join(out, "fig1_trajectories"))
-            written += plots.plot_energy_breakdown(solutions,
-                                                   os.path.join(out, "energy_breakdown"))
-            for method, sol in solutions.items():
-                written += _plotting().plot_slots(sol, os.path.join(out, f"slots_{method}"))
-    for p in written:
+    writes: list[Callable[[], str | list[str]]] = []
+    if sweep is not None:
+        writes.append(lambda: _draw_sweep_figures(sweep, out))
+    if solutions:
+        scenario = next(iter(solutions.values())).scenario
+        writes += [lambda: _plotting().plot_trajectories(
+                       scenario, solutions, os.path.join(out, "fig1_trajectories")),
+                   lambda: _plotting().plot_energy_breakdown(
+                       solutions, os.path.join(out, "energy_breakdown"))]
+        # file names from the registry's names only (validated above)
+        writes += [(lambda sol=sol, m=m: _plotting().plot_slots(
+                        sol, os.path.join(out, f"slots_{METHODS[m].name}")))
+                   for m, sol in solutions.items()]
+    for p in _write_set(writes):
         _say(f"wrote {p}")
     return EXIT_OK
 
 
 def _cmd_duplex(args: argparse.Namespace) -> int:
-    if args.scenario_file:
-        raise InputError("--scenario-file cannot be used with duplex (draws are generated "
-                         "from seeds)")
-    if args.serial and args.workers is not None:
-        raise InputError("--serial and --workers contradict each other (--serial solves in "
-                         "this process)")
+    _study_flags(args, "duplex")
     seed = args.seed or 0
     overrides = _overrides(args)
     if args.quick:
@@ -709,45 +802,62 @@ def _cmd_duplex(args: argparse.Namespace) -> int:
         seeds = list(range(seed, seed + args.n_seeds))
         betas = args.betas or list(DEFAULT_BETAS)
         kappas = args.kappas or list(DEFAULT_KAPPAS)
+    designs = args.designs
+    if BASELINE not in designs or len(designs) < 2:
+        raise InputError(f"--designs: {','.join(designs)} must name at least two designs, the "
+                         f"baseline {BASELINE} among them")
     try:
-        for kappa in kappas:
-            for beta in betas:
-                Scenario.generate(seed, **overrides, beta=beta, kappa=kappa)
+        scenarios = [Scenario.generate(seed, **overrides, beta=beta, kappa=kappa,
+                                       harvester=HARVESTERS[h])
+                     for h in args.harvesters for kappa in kappas for beta in betas]
     except ValueError as exc:
         raise InputError(f"invalid scenario: {exc}") from None
-    out = _out_dir(args, os.path.join("results", "duplex"))
-    try:
-        study = duplex_study(seeds, out, betas=betas, kappas=kappas,
-                             harvesters=args.harvesters, overrides=overrides,
-                             workers=args.workers, parallel=not args.serial,
-                             progress=not args.no_progress, write=False)
-    except StudyConfigError as exc:
-        raise InputError(f"--out: {exc}") from None
-    # the per-slot charts: one draw (the first seed) at the paper's beta and kappa
-    example = Scenario.generate(seeds[0], **overrides)
-    full, half = METHODS["joint"].run(example), METHODS["joint-hd"].run(example)
-    with deferred_interrupt():  # the tables and the figures: all or nothing
-        written = study.save(out)
-        written += _plotting().plot_duplex_ratio(study, os.path.join(out, "duplex_ratio"))
-        written += _plotting().plot_duplex_slots(full, half, os.path.join(out, "duplex_slots"))
-    for p in written:
+    _check_accept(designs, scenarios[:: len(kappas) * len(betas)], "--designs")
+    for option, name in (("--max-outer", "max_outer"), ("--max-inner", "max_inner"),
+                         ("--starts", "starts")):
+        if getattr(args, name) is not None:
+            raise InputError(f"{option} cannot be used with duplex (its starts are set per "
+                             "harvester: casadi_uav.duplex.STUDY_STARTS)")
+    with _executor(args) as executor:
+        out = _out_dir(args, os.path.join("results", "duplex"))
+        try:
+            study = duplex_study(seeds, out, designs=designs, betas=betas, kappas=kappas,
+                                 harvesters=args.harvesters, overrides=overrides,
+                                 executor=executor, progress=not args.no_progress,
+                                 write=False)
+        except StudyConfigError as exc:
+            raise InputError(f"--out: {exc}") from None
+    example = study.example
+    shown = [d for d in designs if d != BASELINE][:1] + [BASELINE]
+    writes: list[Callable[[], str | list[str]]] = [
+        lambda: study.save(out),
+        lambda: _plotting().plot_duplex_ratio(study, os.path.join(out, "duplex_ratio"))]
+    if all(d in example["solutions"] for d in shown):
+        title = (f"Per slot, seed {example['seed']}, {example['harvester']} harvester, "
+                 f"beta = {example['beta']:g}, kappa = {example['kappa']:g}: "
+                 f"{shown[0]} (left) and {shown[1]} (right)")
+        writes.append(lambda: _plotting().plot_duplex_slots(
+            *(example["solutions"][d] for d in shown), os.path.join(out, "duplex_slots"),
+            title=title))
+    for p in _write_set(writes):
         _say(f"wrote {p}")
-    _say(f"{'harvester':>9s} {'kappa':>7s} {'beta':>8s} {'FD':>4s} {'HD':>4s} {'both':>4s} "
-         f"{'median':>7s} {'q1':>7s} {'q3':>7s} {'FD pays':>7s}")
+    _say(f"{'harvester':>9s} {'kappa':>7s} {'beta':>8s} {'design':>12s} {'n':>4s} "
+         f"{'base':>4s} {'both':>4s} {'median':>7s} {'q1':>7s} {'q3':>7s} {'pays':>5s}")
     for r in study.summary:
-        _say(f"{r['harvester']:>9s} {r['kappa']:>7.3g} {r['beta']:>8.2g} {r['n_fd']:>4d} "
-             f"{r['n_hd']:>4d} {r['n_both']:>4d} {r['ratio_median']:>7.4f} "
-             f"{r['ratio_q1']:>7.4f} {r['ratio_q3']:>7.4f} {r['fd_pays']:>7d}")
+        _say(f"{r['harvester']:>9s} {r['kappa']:>7.3g} {r['beta']:>8.2g} {r['design']:>12s} "
+             f"{r['n_design']:>4d} {r['n_baseline']:>4d} {r['n_both']:>4d} "
+             f"{r['ratio_median']:>7.4f} {r['ratio_q1']:>7.4f} {r['ratio_q3']:>7.4f} "
+             f"{r['pays']:>5d}")
     for t in study.thresholds:
         where = ("at every beta" if t["pays_everywhere"] else
                  f"for beta <= {t['beta_pays']:.3g}" if t["beta_pays"] is not None else
                  "at no beta of the grid")
         cross = "" if t["beta_cross"] is None else f" (median crosses 1 at beta = " \
             f"{t['beta_cross']:.3g})"
-        _say(f"{t['harvester']} harvester, kappa = {t['kappa']:g}: full duplex pays "
-             f"{where}{cross}")
+        _say(f"{t['harvester']} harvester, kappa = {t['kappa']:g}: {t['design']} pays "
+             f"against {t['baseline']} {where}{cross}")
     if not any(r["n_both"] for r in study.summary):
-        raise SolverFailure("no draw is served by both designs")
+        raise SolverFailure("no draw is served by a design and the baseline")
     return EXIT_OK
 
 
@@ -762,9 +872,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     Parameters
     ----------
     argv : sequence of str, optional
-        Arguments without the program name (default ``sys.argv[1:]``).
+        Arguments without the program name. Default ``sys.argv[1:]``: then ``main`` is the
+        process, and after a Ctrl-C it ignores further ones while it stops.
     """
     started = time.monotonic()
+    entry_point = argv is None  # the process itself (console script, python -m casadi_uav)
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
     parser = build_parser()
@@ -784,7 +896,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_FAILED
     except KeyboardInterrupt as exc:
         # Raised by the solvers' SIGINT handling (or Python's own) before any result file
-        # was written; a Monte-Carlo study says how many finished draws it kept.
+        # was written; a Monte-Carlo study says how many finished draws it kept. When this is
+        # the process, it only stops from here on: a further Ctrl-C is ignored.
+        if entry_point and threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
         detail = f": {exc}" if isinstance(exc, StudyInterrupted) else ""
         print(f"interrupted{detail}", file=sys.stderr)
         return EXIT_INTERRUPTED

@@ -1,20 +1,23 @@
-"""Where full duplex pays: the energy ratio E_FD / E_HD over Monte-Carlo draws.
+"""Where full duplex pays: the energy of duplex designs relative to a baseline, over draws.
 
-The paper's full-duplex UAV (method ``joint``) against the half-duplex baseline
-(``joint-hd``, docs/formulation.md, section 7.1), as the receiver distortion beta (the quality
-of the self-interference suppression, (3)) and the transmit distortion kappa (4) vary, for
-both harvesters (section 7.2). Every point is a Monte-Carlo study of
-:func:`casadi_uav.sweep.monte_carlo` (parallel, resumable: one folder per point under
-``out_dir``), on draws ``Scenario.generate(seed, beta=..., kappa=..., harvester=...)`` at
-paper size unless overridden.
+The designs are methods of :data:`casadi_uav.METHODS`, by name: by default the paper's
+full-duplex UAV (``joint``) against the half-duplex baseline (``joint-hd``,
+docs/formulation.md, section 7.1); any further design (e.g. a hybrid) is added to
+``designs``. The study measures E_design / E_baseline over Monte-Carlo draws as the receiver
+distortion beta (the quality of the self-interference suppression, (3)) and the transmit
+distortion kappa (4) vary, for both harvesters (section 7.2). Every point is a resumable
+Monte-Carlo study of :func:`casadi_uav.montecarlo.monte_carlo` (one folder per design and
+point under ``out_dir``), on draws ``Scenario.generate(seed, beta=..., kappa=...,
+harvester=...)`` at paper size unless overridden; all points share one executor (the worker
+processes start once).
 
-The half-duplex design has no self-interference: beta does not enter its model at all, so it
-is solved once per (harvester, kappa) and compared with the full-duplex result at every beta
-(tested: its energy is the same for any beta, bit for bit).
+A design without self-interference (:data:`BETA_FREE`: beta does not enter its model at all)
+is solved once per (harvester, kappa) and compared at every beta (tested: its energy is the
+same for any beta, bit for bit).
 
 Energies are compared only on draws that both designs serve (a feasible result); the study
-also reports, per point, how many draws each design serves at all. A ratio below 1 means
-full duplex needs less energy ("pays").
+also reports, per point, how many draws each design serves at all. A ratio below 1 means the
+design needs less energy than the baseline ("pays").
 """
 
 from __future__ import annotations
@@ -27,12 +30,17 @@ from typing import Any
 
 import numpy as np
 
+from .draws import DrawStore, decode_solution
+from .executors import Executor, interrupts_ignored, open_executor
 from .io import read_json, write_csv, write_json
-from .scenario import BOSHKOVSKA_LOGISTIC
-from .sweep import monte_carlo
+from .methods import get_method
+from .montecarlo import MonteCarloResult, StudyInterrupted, StudyPlan, monte_carlo
+from .records import check_methods, check_methods_accept, has_errors
+from .scenario import BOSHKOVSKA_LOGISTIC, PAPER_DEFAULTS, Scenario
+from .solution import Solution
 
-__all__ = ["DEFAULT_BETAS", "DEFAULT_KAPPAS", "HARVESTERS", "STUDY_STARTS", "DuplexStudy",
-           "duplex_study", "pays_threshold", "QUICK"]
+__all__ = ["DEFAULT_BETAS", "DEFAULT_KAPPAS", "HARVESTERS", "STUDY_STARTS", "DEFAULT_DESIGNS",
+           "BASELINE", "BETA_FREE", "DuplexStudy", "duplex_study", "pays_threshold", "QUICK"]
 
 #: Receiver distortions beta of the study: 1e-5 to 1e-1, log spaced (9 points).
 DEFAULT_BETAS = tuple(float(b) for b in np.logspace(-5, -1, 9))
@@ -45,9 +53,18 @@ HARVESTERS: dict[str, dict | None] = {"linear": None, "logistic": dict(BOSHKOVSK
 #: 0-9, by up to 5.2 %; docs/performance.md, "Half duplex"); with the linear one 4 starts
 #: changed no energy by more than 1e-10 (seeds 0-9, both designs).
 STUDY_STARTS = {"linear": 1, "logistic": 4}
+#: The designs compared by default: the paper's full duplex and the half-duplex baseline.
+DEFAULT_DESIGNS = ("joint", "joint-hd")
+#: The design the others are compared with (E_design / E_baseline).
+BASELINE = "joint-hd"
+#: Designs without self-interference: beta does not enter their model (docs/formulation.md,
+#: section 7.1), so each is solved once per (harvester, kappa).
+BETA_FREE = ("joint-hd",)
 #: Quick mode (tests, ``--quick``): few draws, three beta values, one kappa, N = 4.
 QUICK = {"seeds": (0, 1), "betas": (1e-5, 1e-3, 1e-1), "kappas": (0.005,),
          "overrides": {"N": 4}}
+#: Fields of the scenario that are the study's own axes (not overrides).
+_AXES = ("beta", "kappa", "harvester")
 
 
 @dataclass
@@ -57,28 +74,35 @@ class DuplexStudy:
     Attributes
     ----------
     rows : list of dict
-        One per (harvester, kappa, beta, seed): ``energy_fd``, ``energy_hd`` (J, NaN when not
-        feasible), ``status_fd``, ``status_hd``, ``ratio`` (E_FD / E_HD, NaN unless both are
-        feasible).
+        One per (harvester, kappa, beta, seed): ``energy_<design>`` (J, NaN when not
+        feasible) and ``status_<design>`` of every design, and ``ratio_<design>``
+        (E_design / E_baseline, NaN unless both are feasible) of every design but the
+        baseline.
     summary : list of dict
-        One per (harvester, kappa, beta): ``n_draws``, ``n_fd`` and ``n_hd`` (draws each
-        design serves), ``n_both``, and over the draws both serve: ``ratio_median``,
-        ``ratio_q1``, ``ratio_q3``, ``ratio_min``, ``ratio_max``, ``fd_pays`` (draws with
-        ratio < 1).
+        One per (harvester, kappa, beta, design other than the baseline): ``design``,
+        ``baseline``, ``n_draws``, ``n_design`` and ``n_baseline`` (draws each serves),
+        ``n_both``, and over the draws both serve: ``ratio_median``, ``ratio_q1``,
+        ``ratio_q3``, ``ratio_min``, ``ratio_max``, ``pays`` (draws with ratio < 1).
     thresholds : list of dict
-        One per (harvester, kappa): ``beta_pays``, the largest beta of the grid below which
-        the median ratio stays < 1 at every grid point (None if full duplex never pays, or
-        pays everywhere: then ``pays_everywhere``), and ``beta_cross``, the beta where the
-        median ratio crosses 1 (log-linear interpolation between grid points; None if no
-        crossing).
+        One per (harvester, kappa, design other than the baseline): ``beta_pays``, the
+        largest beta of the grid below which the median ratio stays < 1 at every grid point
+        (None if the design never pays, or pays everywhere: then ``pays_everywhere``), and
+        ``beta_cross``, the beta where the median ratio crosses 1 (log-linear interpolation
+        between grid points; None if no crossing).
     config : dict
-        Seeds, betas, kappas, harvesters, overrides, starts.
+        Seeds, designs, baseline, betas, kappas, harvesters, overrides, starts.
+    example : dict
+        The draw of the per-slot chart, from the study's stored solutions (no new solve):
+        ``seed``, ``harvester``, ``kappa``, ``beta`` (the grid point nearest the paper's
+        beta and kappa, first harvester) and ``solutions`` ``{design: Solution}`` (the
+        designs that returned one). Not written to ``duplex.json``.
     """
 
     rows: list[dict]
     summary: list[dict]
     thresholds: list[dict]
     config: dict = field(default_factory=dict)
+    example: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON object written to ``duplex.json``."""
@@ -88,8 +112,8 @@ class DuplexStudy:
     @classmethod
     def from_dict(cls, obj: dict) -> DuplexStudy:
         """Inverse of :meth:`to_dict`."""
-        if not isinstance(obj, dict) or "summary" not in obj:
-            raise ValueError("a duplex study must be a JSON object with field 'summary'")
+        if not isinstance(obj, dict) or not isinstance(obj.get("summary"), list):
+            raise ValueError("a duplex study must be a JSON object with a list 'summary'")
         return cls(rows=list(obj.get("rows", [])), summary=list(obj["summary"]),
                    thresholds=list(obj.get("thresholds", [])),
                    config=dict(obj.get("config", {})))
@@ -110,35 +134,23 @@ class DuplexStudy:
         return cls.from_dict(read_json(path))
 
 
-def _record(draw: dict, method: str) -> tuple[float, str]:
-    rec = draw["records"][method]
-    feasible = bool(rec.get("feasible"))
-    energy = float(rec["energy"]) if feasible and rec.get("energy") is not None else math.nan
-    return energy, str(rec.get("status"))
-
-
-def _point_name(harvester: str, kappa: float, beta: float | None) -> str:
-    tail = "hd" if beta is None else f"beta{beta:.3g}"
-    return f"{harvester}_kappa{kappa:.3g}_{tail}"
-
-
 def pays_threshold(betas: Sequence[float], medians: Sequence[float]) -> dict[str, Any]:
-    """Where full duplex starts to pay on a grid of beta values.
+    """Where a design starts to pay on a grid of beta values.
 
     Parameters
     ----------
     betas : sequence of float
-        Increasing receiver distortions beta.
+        Increasing receiver distortions beta (>= 0).
     medians : sequence of float
-        Median E_FD / E_HD at each beta (NaN: no draw served by both).
+        Median E_design / E_baseline at each beta (NaN: no draw served by both).
 
     Returns
     -------
     dict
         ``beta_pays`` (largest grid beta with median < 1 at it and every smaller grid beta;
         None if the smallest already has median >= 1), ``pays_everywhere`` (median < 1 at
-        every grid point) and ``beta_cross`` (log-linear interpolation of the first crossing
-        of 1, None if none).
+        every grid point) and ``beta_cross`` (the first crossing of 1, interpolated
+        log-linearly, or linearly from beta = 0; None if none).
     """
     b = np.asarray(betas, float)
     m = np.asarray(medians, float)
@@ -152,41 +164,83 @@ def pays_threshold(betas: Sequence[float], medians: Sequence[float]) -> dict[str
         out["beta_pays"] = float(b[last])
     for i in range(m.size - 1):
         if (m[i] - 1.0) * (m[i + 1] - 1.0) < 0:
-            x0, x1 = math.log10(b[i]), math.log10(b[i + 1])
             t = (1.0 - m[i]) / (m[i + 1] - m[i])
-            out["beta_cross"] = float(10 ** (x0 + t * (x1 - x0)))
+            if b[i] > 0:
+                x0, x1 = math.log10(b[i]), math.log10(b[i + 1])
+                out["beta_cross"] = float(10 ** (x0 + t * (x1 - x0)))
+            else:
+                out["beta_cross"] = float(b[i] + t * (b[i + 1] - b[i]))
             break
     return out
 
 
+def _distinct(name: str, values: Sequence[float]) -> list[float]:
+    values = [float(v) for v in values]
+    if not values:
+        raise ValueError(f"{name} must name at least one value")
+    repeated = sorted({v for v in values if values.count(v) > 1})
+    if repeated:
+        raise ValueError(f"{name} repeat {', '.join(f'{v:g}' for v in repeated)}")
+    return values
+
+
+def _point_name(harvester: str, kappa: float, beta: float | None, design: str) -> str:
+    """Folder of one point's Monte-Carlo study (names from the registry and numbers only)."""
+    where = "" if beta is None else f"_beta{float(beta)!r}"
+    return f"{harvester}_kappa{float(kappa)!r}{where}_{design}"
+
+
+def _energy(draw: dict, design: str) -> tuple[float, str]:
+    rec = draw["records"][design]
+    feasible = bool(rec.get("feasible"))
+    energy = float(rec["energy"]) if feasible and rec.get("energy") is not None else math.nan
+    return energy, str(rec.get("status"))
+
+
+def _nearest(grid: Sequence[float], value: float) -> float:
+    return min(grid, key=lambda x: (abs(x - value), x))
+
+
 def duplex_study(seeds: Sequence[int], out_dir: str | os.PathLike, *,
+                 designs: Sequence[str] = DEFAULT_DESIGNS, baseline: str = BASELINE,
                  betas: Sequence[float] = DEFAULT_BETAS,
                  kappas: Sequence[float] = DEFAULT_KAPPAS,
                  harvesters: Sequence[str] = tuple(HARVESTERS),
                  overrides: dict | None = None, starts: dict[str, int] | None = None,
                  workers: int | None = None, parallel: bool = True,
-                 progress: bool = True, write: bool = True) -> DuplexStudy:
-    """Run the full-duplex vs half-duplex study (module docstring).
+                 executor: Executor | None = None, progress: bool = True,
+                 write: bool = True) -> DuplexStudy:
+    """Run the duplex study (module docstring).
 
     Parameters
     ----------
     seeds : sequence of int
-        Monte-Carlo draws.
+        Monte-Carlo draws (distinct).
     out_dir : str or PathLike
-        Folder of the study: one resumable Monte-Carlo folder per point, and the tables
-        (:meth:`DuplexStudy.save`).
+        Folder of the study: one resumable Monte-Carlo folder per design and point, and the
+        tables (:meth:`DuplexStudy.save`).
+    designs : sequence of str
+        Names of :data:`casadi_uav.METHODS` compared (at least two, none repeated, the
+        baseline among them).
+    baseline : str
+        The design the others are compared with.
     betas : sequence of float
-        Receiver distortions beta (dimensionless).
+        Receiver distortions beta (dimensionless, distinct; sorted before use).
     kappas : sequence of float
-        Transmit distortions kappa (dimensionless).
+        Transmit distortions kappa (dimensionless, distinct).
     harvesters : sequence of str
-        Keys of :data:`HARVESTERS`.
+        Keys of :data:`HARVESTERS` (distinct).
     overrides : dict, optional
-        Further fields of :meth:`Scenario.generate` (e.g. ``{"N": 4}``).
+        Further fields of :meth:`Scenario.generate` (e.g. ``{"N": 4}``), not beta, kappa or
+        the harvester (the study's axes).
     starts : dict, optional
-        Starts per harvester (default :data:`STUDY_STARTS`).
-    workers, parallel, progress
-        As in :func:`casadi_uav.sweep.monte_carlo`.
+        Starts per harvester (default :data:`STUDY_STARTS`) for the designs with multi-start.
+    workers, parallel
+        As in :func:`casadi_uav.montecarlo.monte_carlo`.
+    executor : casadi_uav.executors.Executor, optional
+        Run every point on it (not closed here); replaces ``workers`` and ``parallel``.
+    progress : bool
+        Progress bars on stderr.
     write : bool
         Write the tables into ``out_dir`` (:meth:`DuplexStudy.save`); the Monte-Carlo folders
         of the points are written in any case (they make the study resumable).
@@ -194,66 +248,161 @@ def duplex_study(seeds: Sequence[int], out_dir: str | os.PathLike, *,
     Returns
     -------
     DuplexStudy
+
+    Raises
+    ------
+    ValueError
+        Bad input, found before any solving: an unknown or repeated design, harvester, beta
+        or kappa, an invalid scenario at some point, a design that cannot take a harvester.
+    casadi_uav.montecarlo.StudyInterrupted
+        Ctrl-C; ``kept`` lists the finished draws of every point as ``(point, seed)``.
     """
     seeds = [int(s) for s in seeds]
-    betas = sorted(float(b) for b in betas)
-    kappas = [float(k) for k in kappas]
+    if not seeds or len(set(seeds)) != len(seeds):
+        raise ValueError("seeds must name at least one draw, each once")
+    designs = check_methods(designs)
+    if len(designs) < 2 or baseline not in designs:
+        raise ValueError(f"designs must name at least two methods, the baseline {baseline!r} "
+                         f"among them; got {list(designs)}")
+    betas = sorted(_distinct("betas", betas))
+    kappas = _distinct("kappas", kappas)
+    harvesters = list(harvesters)
     unknown = [h for h in harvesters if h not in HARVESTERS]
-    if unknown:
-        raise ValueError(f"unknown harvester(s) {unknown}; use {list(HARVESTERS)}")
-    if not seeds or not betas or not kappas or not harvesters:
-        raise ValueError("seeds, betas, kappas and harvesters must each name at least one")
-    starts = {**STUDY_STARTS, **(starts or {})}
+    if unknown or not harvesters or len(set(harvesters)) != len(harvesters):
+        raise ValueError(f"harvesters must name each of {list(HARVESTERS)} at most once, "
+                         f"got {harvesters}")
     overrides = dict(overrides or {})
-    out = os.fspath(out_dir)
-    common = {"workers": workers, "parallel": parallel, "progress": progress}
-    rows, summary, thresholds = [], [], []
+    axes = [k for k in _AXES if k in overrides]
+    if axes:
+        raise ValueError(f"overrides must not set {', '.join(axes)}: the study's axes")
+    starts = {**STUDY_STARTS, **(starts or {})}
     for harvester in harvesters:
-        model = HARVESTERS[harvester]
-        options = {"starts": starts[harvester]}
         for kappa in kappas:
-            base = {**overrides, "kappa": kappa, "harvester": model}
-            hd = monte_carlo(seeds, os.path.join(out, _point_name(harvester, kappa, None)),
-                             methods=["joint-hd"], overrides=base,
-                             options={"joint-hd": options}, **common)
-            hd_by_seed = {d["seed"]: _record(d, "joint-hd") for d in hd.draws}
-            medians = []
             for beta in betas:
-                fd = monte_carlo(seeds, os.path.join(out, _point_name(harvester, kappa, beta)),
-                                 methods=["joint"], overrides={**base, "beta": beta},
-                                 options={"joint": options}, **common)
-                ratios = []
-                n_fd = n_hd = 0
-                for draw in fd.draws:
-                    e_fd, s_fd = _record(draw, "joint")
-                    e_hd, s_hd = hd_by_seed[draw["seed"]]
-                    n_fd += math.isfinite(e_fd)
-                    n_hd += math.isfinite(e_hd)
-                    ratio = e_fd / e_hd if math.isfinite(e_fd) and math.isfinite(e_hd) \
-                        else math.nan
-                    if math.isfinite(ratio):
-                        ratios.append(ratio)
-                    rows.append({"harvester": harvester, "kappa": kappa, "beta": beta,
-                                 "seed": draw["seed"], "energy_fd": e_fd, "status_fd": s_fd,
-                                 "energy_hd": e_hd, "status_hd": s_hd, "ratio": ratio})
-                r = np.array(ratios, float)
-                stats = dict.fromkeys(("ratio_median", "ratio_q1", "ratio_q3", "ratio_min",
-                                       "ratio_max"), math.nan)
-                if r.size:
-                    q = np.percentile(r, [0, 25, 50, 75, 100])
-                    stats.update(ratio_min=float(q[0]), ratio_q1=float(q[1]),
-                                 ratio_median=float(q[2]), ratio_q3=float(q[3]),
-                                 ratio_max=float(q[4]))
-                medians.append(stats["ratio_median"])
-                summary.append({"harvester": harvester, "kappa": kappa, "beta": beta,
-                                "n_draws": len(fd.draws), "n_fd": int(n_fd),
-                                "n_hd": int(n_hd), "n_both": int(r.size), **stats,
-                                "fd_pays": int(np.sum(r < 1.0))})
-            thresholds.append({"harvester": harvester, "kappa": kappa,
-                               **pays_threshold(betas, medians)})
-    config = {"seeds": seeds, "betas": betas, "kappas": kappas, "harvesters": list(harvesters),
-              "overrides": overrides, "starts": {h: starts[h] for h in harvesters}}
-    study = DuplexStudy(rows=rows, summary=summary, thresholds=thresholds, config=config)
+                sc = Scenario.generate(seeds[0], **overrides, beta=beta, kappa=kappa,
+                                       harvester=HARVESTERS[harvester])
+                check_methods_accept(designs, sc)
+
+    points: list[tuple[str, float, float | None, str]] = []
+    for harvester in harvesters:
+        for kappa in kappas:
+            for design in designs:
+                grid = [None] if design in BETA_FREE else betas
+                points += [(harvester, kappa, beta, design) for beta in grid]
+
+    def point_study(point) -> dict[str, Any]:
+        harvester, kappa, beta, design = point
+        base = {**overrides, "kappa": kappa, "harvester": HARVESTERS[harvester]}
+        if beta is not None:
+            base["beta"] = beta
+        fields = {"starts": starts[harvester]} if get_method(design).multi_start else {}
+        return {"seeds": seeds, "out_dir": os.path.join(os.fspath(out_dir),
+                                                        _point_name(*point)),
+                "methods": [design], "overrides": base, "options": {design: fields}}
+
+    example_at = (harvesters[0], _nearest(kappas, PAPER_DEFAULTS["kappa"]),
+                  _nearest(betas, PAPER_DEFAULTS["beta"]))
+    results: dict[tuple, MonteCarloResult] = {}
+    own = executor is None
+    runner = open_executor(parallel=parallel, workers=workers) if own else executor
+    try:
+        for point in points:
+            try:
+                results[point] = monte_carlo(**point_study(point), executor=runner,
+                                             progress=progress)
+            except StudyInterrupted as exc:
+                with interrupts_ignored():  # counting the kept draws: a second Ctrl-C waits
+                    kept = _kept(points, results, point, exc, point_study)
+                raise StudyInterrupted(kept, os.fspath(out_dir), exc.original) from None
+    finally:
+        if own:
+            runner.close()
+
+    def draw_of(harvester, kappa, beta, design) -> dict[int, dict]:
+        point = (harvester, kappa, None if design in BETA_FREE else beta, design)
+        return {d["seed"]: d for d in results[point].draws}
+
+    rows, summary, thresholds = [], [], []
+    others = [d for d in designs if d != baseline]
+    medians: dict[tuple, list[float]] = {}
+    for harvester in harvesters:
+        for kappa in kappas:
+            for beta in betas:
+                by_design = {d: draw_of(harvester, kappa, beta, d) for d in designs}
+                ratios: dict[str, list[float]] = {d: [] for d in others}
+                served = dict.fromkeys(designs, 0)
+                for seed in seeds:
+                    row: dict[str, Any] = {"harvester": harvester, "kappa": kappa,
+                                           "beta": beta, "seed": seed}
+                    energy = {}
+                    for d in designs:
+                        energy[d], row[f"status_{d}"] = _energy(by_design[d][seed], d)
+                        row[f"energy_{d}"] = energy[d]
+                        served[d] += math.isfinite(energy[d])
+                    for d in others:
+                        both = math.isfinite(energy[d]) and math.isfinite(energy[baseline])
+                        ratio = energy[d] / energy[baseline] if both else math.nan
+                        row[f"ratio_{d}"] = ratio
+                        if both:
+                            ratios[d].append(ratio)
+                    rows.append(row)
+                for d in others:
+                    r = np.array(ratios[d], float)
+                    stats = dict.fromkeys(("ratio_median", "ratio_q1", "ratio_q3",
+                                           "ratio_min", "ratio_max"), math.nan)
+                    if r.size:
+                        q = np.percentile(r, [0, 25, 50, 75, 100])
+                        stats.update(ratio_min=float(q[0]), ratio_q1=float(q[1]),
+                                     ratio_median=float(q[2]), ratio_q3=float(q[3]),
+                                     ratio_max=float(q[4]))
+                    medians.setdefault((harvester, kappa, d), []).append(
+                        stats["ratio_median"])
+                    summary.append({"harvester": harvester, "kappa": kappa, "beta": beta,
+                                    "design": d, "baseline": baseline, "n_draws": len(seeds),
+                                    "n_design": int(served[d]),
+                                    "n_baseline": int(served[baseline]),
+                                    "n_both": int(r.size), **stats,
+                                    "pays": int(np.sum(r < 1.0))})
+            for d in others:
+                thresholds.append({"harvester": harvester, "kappa": kappa, "design": d,
+                                   "baseline": baseline,
+                                   **pays_threshold(betas, medians[(harvester, kappa, d)])})
+    config = {"seeds": seeds, "designs": list(designs), "baseline": baseline, "betas": betas,
+              "kappas": kappas, "harvesters": harvesters, "overrides": overrides,
+              "starts": {h: starts[h] for h in harvesters}}
+    harvester, kappa, beta = example_at
+    model = HARVESTERS[harvester]
+    solutions: dict[str, Solution] = {}
+    for d in designs:
+        rec = draw_of(harvester, kappa, beta, d)[seeds[0]]["records"][d]
+        if "solution" in rec:
+            sc = Scenario.generate(seeds[0], **overrides, kappa=kappa, harvester=model,
+                                   **({} if d in BETA_FREE else {"beta": beta}))
+            solutions[d] = decode_solution(rec["solution"], sc)
+    example = {"seed": seeds[0], "harvester": harvester, "kappa": kappa, "beta": beta,
+               "solutions": solutions}
+    study = DuplexStudy(rows=rows, summary=summary, thresholds=thresholds, config=config,
+                        example=example)
     if write:
-        study.save(out)
+        study.save(out_dir)
     return study
+
+
+def _kept(points: list, results: dict, stopped: tuple, exc: StudyInterrupted, point_study
+          ) -> list[tuple[str, int]]:
+    """The finished draws of every point of an interrupted study, as (point, seed)."""
+    kept = []
+    for point in points:
+        name = _point_name(*point)
+        if point in results:
+            kept += [(name, d["seed"]) for d in results[point].draws if not has_errors(d)]
+        elif point == stopped:
+            kept += [(name, seed) for seed in exc.kept]
+        else:  # not reached in this run: what earlier runs left (by file name)
+            spec = point_study(point)
+            if os.path.isdir(spec["out_dir"]):
+                plan = StudyPlan.create(spec["seeds"], spec["methods"], spec["overrides"],
+                                        spec["options"])
+                store = DrawStore(spec["out_dir"], plan.config)
+                kept += [(name, seed) for seed in store.finished_seeds(spec["seeds"])]
+    return kept

@@ -33,9 +33,10 @@ from matplotlib.figure import Figure
 from .io import atomic_write_bytes, read_csv, read_json
 from .methods import METHODS
 from .model import full_trajectory
+from .records import outer_loop_energies
 from .scenario import Scenario
 from .solution import Solution
-from .sweep import crossing_points, outer_loop_energies
+from .sweep import crossing_points
 
 __all__ = [
     "save_figure",
@@ -280,7 +281,7 @@ def plot_convergence(histories: Mapping[float, Any], joint_energies: Mapping[flo
     histories : mapping of float to list
         t (s) -> either the energies after each complete outer loop (J) or the raw
         ``Solution.info["history"]`` (list of dicts; reduced by
-        :func:`casadi_uav.sweep.outer_loop_energies`).
+        :func:`casadi_uav.records.outer_loop_energies`).
     joint_energies : mapping of float to float, optional
         t (s) -> joint NLP energy (J), drawn as dashed reference lines of the same colour;
         when given, a second panel shows the SCA excess over it, %.
@@ -438,7 +439,7 @@ def plot_monte_carlo(draws: Sequence[dict], path: str | os.PathLike, *,
     Parameters
     ----------
     draws : list of dict
-        Results of :func:`casadi_uav.sweep.run_draw` (``MonteCarloResult.draws``).
+        Results of :func:`casadi_uav.montecarlo.run_draw` (``MonteCarloResult.draws``).
     path : str or PathLike
         Output path (PNG + PDF).
     methods : sequence of str, optional
@@ -488,7 +489,7 @@ def plot_pairwise(draws: Sequence[dict], method_x: str, method_y: str,
     Parameters
     ----------
     draws : list of dict
-        Results of :func:`casadi_uav.sweep.run_draw`.
+        Results of :func:`casadi_uav.montecarlo.run_draw`.
     method_x, method_y : str
         Methods on the horizontal and vertical axes.
     path : str or PathLike
@@ -602,18 +603,19 @@ def plot_joint_vs_sca(rows: Sequence[Mapping[str, Any]], path: str | os.PathLike
 # --------------------------------------------------------------------------- duplex study
 def plot_duplex_ratio(study: Any, path: str | os.PathLike, *,
                       title: str | None = None) -> list[str]:
-    """E_FD / E_HD against the receiver distortion beta, one panel per harvester.
+    """E_design / E_baseline (default E_FD / E_HD) against beta, one panel per harvester.
 
-    One curve per transmit distortion kappa: the median ratio over the draws that both
-    designs serve, with the interquartile band (shaded) and the range (thin). Below the dashed
-    line at 1 full duplex needs less energy. Each point is annotated with how many draws each
-    design served (FD / HD of the draws).
+    One curve per transmit distortion kappa (colour) and design (the design's marker): the
+    median ratio over the draws that the design and the baseline both serve, with the
+    interquartile band (shaded) and the range (thin). Below the dashed line at 1 the design
+    needs less energy. Each point is annotated with how many draws the design and the
+    baseline served (of the draws).
 
     Parameters
     ----------
     study : casadi_uav.duplex.DuplexStudy or its ``summary`` (list of dict)
-        Rows with ``harvester, kappa, beta, n_draws, n_fd, n_hd, n_both, ratio_median,
-        ratio_q1, ratio_q3, ratio_min, ratio_max``.
+        Rows with ``harvester, kappa, beta, design, baseline, n_draws, n_design,
+        n_baseline, n_both, ratio_median, ratio_q1, ratio_q3, ratio_min, ratio_max``.
     path : str or PathLike
         Output path (PNG + PDF).
     title : str, optional
@@ -625,40 +627,48 @@ def plot_duplex_ratio(study: Any, path: str | os.PathLike, *,
     """
     rows = list(study.summary if hasattr(study, "summary") else study)
     harvesters = list(dict.fromkeys(r["harvester"] for r in rows))
+    designs = list(dict.fromkeys(r["design"] for r in rows))
+    baseline = rows[0]["baseline"] if rows else ""
     fig, axes = _subplots(1, max(1, len(harvesters)), figsize=(5.6 * max(1, len(harvesters)),
                                                                4.6), squeeze=False)
     for ax, harvester in zip(axes[0], harvesters, strict=False):
         mine = [r for r in rows if r["harvester"] == harvester]
         kappas = sorted({float(r["kappa"]) for r in mine})
-        for i, kappa in enumerate(kappas):
-            pts = sorted((r for r in mine if float(r["kappa"]) == kappa),
-                         key=lambda r: float(r["beta"]))
-            b = np.array([float(r["beta"]) for r in pts])
+        for design in designs:
+            for i, kappa in enumerate(kappas):
+                pts = sorted((r for r in mine if float(r["kappa"]) == kappa
+                              and r["design"] == design), key=lambda r: float(r["beta"]))
+                b = np.array([float(r["beta"]) for r in pts])
 
-            def col(key, pts=pts):
-                return np.array([math.nan if r.get(key) is None else float(r[key])
-                                 for r in pts])
+                def col(key, pts=pts):
+                    return np.array([math.nan if r.get(key) is None else float(r[key])
+                                     for r in pts])
 
-            med, q1, q3 = col("ratio_median"), col("ratio_q1"), col("ratio_q3")
-            lo, hi = col("ratio_min"), col("ratio_max")
-            color = f"C{i % 10}"
-            ax.plot(b, med, "-o", color=color, ms=4, label=f"kappa = {kappa:g}")
-            ax.fill_between(b, q1, q3, color=color, alpha=0.25, lw=0)
-            ax.plot(b, lo, ":", color=color, lw=0.8)
-            ax.plot(b, hi, ":", color=color, lw=0.8)
-            if i == len(kappas) - 1:
-                for r, y in zip(pts, med, strict=True):
-                    if math.isfinite(y):
-                        ax.annotate(f"{r['n_fd']}/{r['n_hd']} of {r['n_draws']}",
-                                    (float(r["beta"]), y), textcoords="offset points",
-                                    xytext=(0, 7), ha="center", fontsize=6, color=color)
+                med, q1, q3 = col("ratio_median"), col("ratio_q1"), col("ratio_q3")
+                lo, hi = col("ratio_min"), col("ratio_max")
+                color = f"C{i % 10}"
+                label = f"kappa = {kappa:g}" if len(designs) == 1 else \
+                    f"{_short(design)}, kappa = {kappa:g}"
+                ax.plot(b, med, "-", marker=_marker(design), color=color, ms=4, label=label)
+                ax.fill_between(b, q1, q3, color=color, alpha=0.25, lw=0)
+                ax.plot(b, lo, ":", color=color, lw=0.8)
+                ax.plot(b, hi, ":", color=color, lw=0.8)
+                if i == len(kappas) - 1:
+                    for r, y in zip(pts, med, strict=True):
+                        if math.isfinite(y):
+                            ax.annotate(f"{r['n_design']}/{r['n_baseline']} of {r['n_draws']}",
+                                        (float(r["beta"]), y), textcoords="offset points",
+                                        xytext=(0, 7), ha="center", fontsize=6, color=color)
         ax.axhline(1.0, color="black", ls="--", lw=1)
         ax.set_xscale("log")
         ax.set_xlabel("receiver distortion beta (self-interference suppression)")
-        ax.set_ylabel("E_FD / E_HD (median, IQR band, range dotted)")
+        ax.set_ylabel("E_FD / E_HD (median, IQR band, range dotted)"
+                      if designs == ["joint"] and baseline == "joint-hd" else
+                      f"E / E of {_short(baseline)} (median, IQR band, range dotted)")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7, loc="best")
-        ax.set_title(f"{harvester} harvester (labels: draws served, FD/HD)", fontsize=9)
+        ax.set_title(f"{harvester} harvester (labels: draws served, design/baseline)",
+                     fontsize=9)
     fig.suptitle(title or "Where full duplex pays: below 1, full duplex needs less energy",
                  fontsize=10)
     return save_figure(fig, path)

@@ -30,7 +30,8 @@ LAYERS = {
     "joint.starts": 5,
     "joint": 5, "sca_subproblems": 5, "sca": 5,
     "methods": 6,
-    "diagnosis": 7, "sweep": 7, "duplex": 7,
+    "diagnosis": 7, "records": 7, "comparison": 7, "sweep": 7, "executors": 7, "draws": 7,
+    "montecarlo": 7, "duplex": 7,
     "plotting": 8,
     "cli": 9, "__main__": 9,
 }

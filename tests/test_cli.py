@@ -170,11 +170,10 @@ def test_montecarlo_command_resumes(tmp_path, capsys):
             "benchmark1,benchmark2", "--serial", "--no-progress", "--out", str(out)]
     code, stdout, _ = run(argv, capsys)
     assert code == EXIT_OK and "2 draws solved, 0 read back" in stdout
-    # the deprecated spelling --schemes still works (one release), with a warning
-    old = [("--schemes" if a == "--methods" else a) for a in argv]
-    code, stdout, err = run(old, capsys)
+    # the same study with the methods in another order: the same configuration, resumed
+    again = [("benchmark2,benchmark1" if a == "benchmark1,benchmark2" else a) for a in argv]
+    code, stdout, _ = run(again, capsys)
     assert code == EXIT_OK and "0 draws solved, 2 read back" in stdout
-    assert "--schemes is deprecated" in err
     rows = {r["method"]: r for r in read_csv(out / "summary.csv")}
     assert rows["benchmark1"]["wins"] + rows["benchmark2"]["wins"] == 2
     code, _, err = run(argv[:-2] + ["--scenario-file", "x.json"], capsys)
@@ -202,7 +201,7 @@ def test_duplex_command_quick(tmp_path, capsys):
     code, stdout, _ = run(["duplex", "--quick", "--serial", "--no-progress", "--out", str(out)],
                           capsys)
     assert code == EXIT_OK
-    assert "full duplex pays" in stdout
+    assert "joint pays against joint-hd" in stdout
     for name in ("duplex.json", "duplex_summary.csv", "duplex_ratio.png", "duplex_slots.pdf"):
         assert (out / name).is_file()
     rows = read_csv(out / "duplex_summary.csv")

@@ -26,6 +26,7 @@ from test_sweep import hand_solve  # the cheap constructive stand-in of the solv
 from casadi_uav import Scenario
 from casadi_uav.cli import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, main
 from casadi_uav.diagnosis import diagnose
+from casadi_uav.draws import DRAW_FORMAT, draw_path
 from casadi_uav.io import (
     OutputPathError,
     check_output_file,
@@ -35,9 +36,9 @@ from casadi_uav.io import (
     save_scenario,
     write_json,
 )
+from casadi_uav.montecarlo import StudyInterrupted, monte_carlo
 from casadi_uav.plotting import plot_energy_vs_t
 from casadi_uav.sca import solve_sca
-from casadi_uav.sweep import StudyInterrupted, draw_path, monte_carlo
 
 #: Seconds within which an interrupted command must have exited.
 INTERRUPT_LATENCY = 5.0
@@ -253,7 +254,7 @@ def test_draw_files_carry_the_decision_and_a_resume_reverifies_it(tmp_path):
     first = monte_carlo([3, 4, 5], out, solve_fn=hand_solve, **MC)
     stored = read_json(draw_path(out, 3))
     record = stored["records"]["benchmark1"]
-    assert set(record["decision"]) == {"q", "P", "X"} and stored["config"]["format"] == 3
+    assert {"q", "P", "X"} <= set(record["solution"]) and stored["config"]["format"] == DRAW_FORMAT
     # tamper with an energy, truncate another file: both are recomputed, the third is reused
     record["energy"] *= 0.5
     write_json(draw_path(out, 3), stored)
@@ -265,7 +266,7 @@ def test_draw_files_carry_the_decision_and_a_resume_reverifies_it(tmp_path):
     assert [d["records"] for d in second.draws] == [d["records"] for d in first.draws]
     # a decision that no longer gives its stored numbers (edited point) is recomputed too
     stored = read_json(draw_path(out, 5))
-    stored["records"]["benchmark2"]["decision"]["P"][0][0] += 1.0
+    stored["records"]["benchmark2"]["solution"]["P"][0][0] += 1.0
     write_json(draw_path(out, 5), stored)
     assert monte_carlo([5], out, solve_fn=hand_solve, **MC).computed == [5]
 

@@ -17,20 +17,12 @@ import pytest
 from casadi_uav import Scenario, Solution
 from casadi_uav import trajectories as traj
 from casadi_uav.channel import channel_coefficients
+from casadi_uav.draws import StudyConfigError, draw_path
 from casadi_uav.io import read_csv, read_json, write_json
 from casadi_uav.model import path_gain
-from casadi_uav.sweep import (
-    DEFAULT_T_VALUES,
-    StudyConfigError,
-    SweepResult,
-    crossing_points,
-    draw_path,
-    monte_carlo,
-    outer_loop_energies,
-    run_draw,
-    summarize,
-    sweep_t,
-)
+from casadi_uav.montecarlo import monte_carlo, run_draw
+from casadi_uav.records import outer_loop_energies, summarize
+from casadi_uav.sweep import DEFAULT_T_VALUES, SweepResult, crossing_points, sweep_t
 
 #: Exact arithmetic of the interpolated crossing.
 REL_TOL_CROSSING = 1e-12

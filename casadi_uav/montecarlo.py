@@ -1,0 +1,338 @@
+"""Monte-Carlo studies: the methods of :data:`casadi_uav.METHODS` over many random draws.
+
+Three parts, kept apart:
+
+* the **plan** (:class:`StudyPlan`): seeds, methods, scenario overrides and options, checked
+  before anything runs (unknown, repeated or unsuitable methods, repeated seeds, invalid
+  overrides are ``ValueError``), its normalised configuration and one task per draw;
+* the **runner** (:func:`run_draw`): one draw, every method, in any process; a task is a
+  plain dict and its result a plain dict of numbers and strings (CasADi objects do not
+  pickle);
+* the **storage** (:class:`casadi_uav.draws.DrawStore`): the study folder, its configuration,
+  one file per finished draw (the io codec's solutions, re-verified on resume) and the tables.
+
+:func:`monte_carlo` ties them together on an executor of :mod:`casadi_uav.executors` (this
+process, worker processes, or a Dask cluster): the mean, spread (std, quartiles) and win rate
+(win = lowest feasible energy on a draw) of each method. Reliability (README, "Reliability"):
+a Dask scheduler is reached before the folder is touched; a draw is written whole when it
+finishes, so an interrupted study resumes where it stopped; Ctrl-C cancels the pending draws,
+keeps the finished ones and raises :class:`StudyInterrupted` (a ``KeyboardInterrupt``) that
+counts the finished draws of the study in its folder. Energies are J, times s.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import sys
+import threading
+import time
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from tqdm import tqdm
+
+from .draws import DrawStore, draw_record, study_config
+from .executors import Executor, open_executor
+from .io import deferred_interrupt
+from .records import (
+    DEFAULT_METHODS,
+    SolveFn,
+    check_methods,
+    check_methods_accept,
+    error_record,
+    has_errors,
+    solution_record,
+    solve_method,
+    summarize,
+    winner,
+)
+from .scenario import Scenario
+
+__all__ = ["StudyPlan", "run_draw", "MonteCarloResult", "monte_carlo", "StudyInterrupted"]
+
+
+def _plain_options(options: dict | None) -> dict[str, dict]:
+    """``{method: options}`` with every options object as a plain dict (JSON, pickling)."""
+    out = {}
+    for method, value in (options or {}).items():
+        out[method] = value.to_dict() if hasattr(value, "to_dict") else dict(value or {})
+    return out
+
+
+@dataclass(frozen=True)
+class StudyPlan:
+    """What a Monte-Carlo study runs: made by :meth:`create`, which checks everything.
+
+    Attributes
+    ----------
+    seeds : tuple of int
+        One draw ``Scenario.generate(seed, **overrides)`` per seed, distinct.
+    methods : tuple of str
+        The methods, in the order of the tables.
+    overrides : dict
+        :meth:`Scenario.generate` keywords.
+    config : dict
+        The normalised configuration (:func:`casadi_uav.draws.study_config`): every option
+        of every method, every generate argument.
+    """
+
+    seeds: tuple[int, ...]
+    methods: tuple[str, ...]
+    overrides: dict
+    config: dict
+
+    @classmethod
+    def create(cls, seeds: Iterable[int], methods: Sequence[str] = DEFAULT_METHODS,
+               overrides: dict | None = None, options: dict | None = None) -> StudyPlan:
+        """Check and normalise a study.
+
+        Parameters
+        ----------
+        seeds : iterable of int
+        methods : sequence of str
+        overrides : dict, optional
+        options : dict, optional
+            ``{method: options}`` (options dataclass or dict of its fields).
+
+        Raises
+        ------
+        ValueError
+            Repeated seeds; an unknown, repeated or unsuitable method (one that cannot take
+            the study's scenarios, e.g. the SCA with a logistic harvester); invalid
+            overrides or options (each names the field).
+        """
+        seeds = tuple(int(s) for s in seeds)
+        if len(set(seeds)) != len(seeds):
+            raise ValueError("seeds must be distinct")
+        methods = check_methods(methods)
+        overrides = dict(overrides or {})
+        first = Scenario.generate(seeds[0] if seeds else 0, **overrides)  # validates them
+        check_methods_accept(methods, first)
+        config = study_config(overrides, methods, _plain_options(options))
+        return cls(seeds=seeds, methods=methods, overrides=overrides, config=config)
+
+    def scenario(self, seed: int) -> Scenario:
+        """The draw of ``seed``."""
+        return Scenario.generate(seed, **self.overrides)
+
+    def task(self, seed: int, solve_fn: SolveFn | None = None) -> dict:
+        """The task of :func:`run_draw` for ``seed`` (a plain, picklable dict)."""
+        return {"seed": int(seed), "overrides": self.overrides, "methods": list(self.methods),
+                "options": self.config["options"], "config": self.config,
+                "solve_fn": solve_fn}
+
+
+def run_draw(task: dict) -> dict:
+    """Solve every method on one random draw (runs in a worker process or Dask worker).
+
+    Parameters
+    ----------
+    task : dict
+        ``{"seed": int, "overrides": dict (Scenario.generate keywords), "methods": list,
+        "options": {method: dict}, "config": dict, "solve_fn": callable or None}``
+        (:meth:`StudyPlan.task`).
+
+    Returns
+    -------
+    dict
+        ``{"seed", "config", "records": {method: record}, "winner", "wall_time" (s),
+        "worker_pid"}`` (plain Python values only). Each record is
+        :func:`casadi_uav.records.solution_record` plus ``converged`` and ``solution`` (the
+        io codec's JSON, :func:`casadi_uav.draws.draw_record`), or
+        :func:`casadi_uav.records.error_record` when the solver raised. ``winner`` is the
+        method with the lowest feasible energy (None if no method is feasible).
+    """
+    started = time.perf_counter()
+    seed = int(task["seed"])
+    solve_fn = task.get("solve_fn") or solve_method
+    scenario = Scenario.generate(seed, **task.get("overrides", {}))
+    options = task.get("options", {})
+    records: dict[str, dict] = {}
+    for method in task["methods"]:
+        try:
+            sol = solve_fn(scenario, method, warm_start=None, options=options.get(method))
+            records[method] = draw_record(sol, {**solution_record(sol, seed=seed,
+                                                                  method=method),
+                                                "converged": bool(sol.converged)})
+        except Exception as exc:  # keep the other methods of this draw
+            records[method] = error_record(method, exc, seed=seed)
+    return {"seed": seed, "config": task["config"], "records": records,
+            "winner": winner(records), "wall_time": time.perf_counter() - started,
+            "worker_pid": os.getpid()}
+
+
+class StudyInterrupted(KeyboardInterrupt):
+    """Ctrl-C during a study: pending draws cancelled, finished draws kept.
+
+    Attributes
+    ----------
+    kept : list
+        The finished draws of the study in its folder (earlier runs' and this run's): seeds
+        (:func:`monte_carlo`) or ``(point, seed)`` pairs (the points of a duplex study).
+    out_dir : str or None
+    original : BaseException or None
+        The interrupt that stopped the study (e.g. a ``KeyboardInterrupt``).
+    """
+
+    def __init__(self, kept: Sequence, out_dir: str | None,
+                 original: BaseException | None = None) -> None:
+        self.kept = sorted(kept)
+        self.out_dir = out_dir
+        self.original = original
+        where = f" in {out_dir}" if out_dir else ""
+        super().__init__(f"{len(self.kept)} finished draw(s) kept{where}; the same command "
+                         "resumes")
+
+
+@dataclass
+class MonteCarloResult:
+    """Result of :func:`monte_carlo`.
+
+    Attributes
+    ----------
+    draws : list of dict
+        One :func:`run_draw` result per seed, sorted by seed.
+    summary : list of dict
+        :func:`casadi_uav.records.summarize` of the draws.
+    computed, reused : list of int
+        Seeds solved in this call and seeds read back from existing draw files.
+    out_dir : str or None
+        Output folder.
+    """
+
+    draws: list[dict]
+    summary: list[dict]
+    computed: list[int]
+    reused: list[int]
+    out_dir: str | None = None
+
+    def records(self) -> list[dict]:
+        """Flat table: one row per (seed, method), with a ``winner`` flag (no solutions)."""
+        rows = []
+        for d in self.draws:
+            for method, rec in d["records"].items():
+                row = {k: v for k, v in rec.items() if k != "solution"}
+                rows.append({**row, "seed": d["seed"], "winner": d.get("winner") == method})
+        return rows
+
+
+def _progress(total: int, enabled: bool, desc: str):
+    return tqdm(total=total, file=sys.stderr, disable=not enabled, desc=desc, leave=False)
+
+
+def _whole() -> Any:
+    """Hold a Ctrl-C until the block ends (a draw file is written whole, then counted),
+    unless Ctrl-C is ignored already (an executor cleaning up after one)."""
+    if threading.current_thread() is threading.main_thread() \
+            and signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
+        return deferred_interrupt()
+    return contextlib.nullcontext()
+
+
+def monte_carlo(seeds: Iterable[int], out_dir: str | os.PathLike | None = None, *,
+                methods: Sequence[str] = DEFAULT_METHODS, overrides: dict | None = None,
+                options: dict[str, Any] | None = None, workers: int | None = None,
+                parallel: bool = True, scheduler: Any = None,
+                executor: Executor | None = None, progress: bool = True,
+                solve_fn: SolveFn | None = None) -> MonteCarloResult:
+    """Run the methods on random draws ``Scenario.generate(seed, **overrides)``.
+
+    Parameters
+    ----------
+    seeds : iterable of int
+        One draw per seed (distinct).
+    out_dir : str or PathLike, optional
+        The study folder (:mod:`casadi_uav.draws`): ``study.json``, one file per finished
+        draw, ``summary.csv/json`` and ``records.csv``. A folder holding a study with another
+        configuration is refused (:class:`casadi_uav.draws.StudyConfigError`, nothing is
+        changed). A stored draw that verifies is read back instead of solved (resume).
+        ``None``: keep in memory only.
+    methods : sequence of str
+        Names of :data:`casadi_uav.METHODS`, none repeated; their order is the order of the
+        tables and not part of the configuration.
+    overrides : dict, optional
+        Keywords of :meth:`Scenario.generate` (e.g. ``{"N": 4, "t_move": 1.5}``).
+    options : dict, optional
+        ``{method: options}`` (options dataclass or dict of its fields).
+    workers : int, optional
+        Number of worker processes (default: ``os.cpu_count()``, at most the number of draws
+        to solve).
+    parallel : bool
+        Use worker processes ('spawn' context); ``False`` solves in this process.
+    scheduler : str or distributed.Client, optional
+        Dask scheduler address (``"tcp://host:port"``) or a ``distributed.Client``: draws are
+        submitted to that cluster instead of local processes.
+    executor : casadi_uav.executors.Executor, optional
+        Run the draws on this executor (not closed here; e.g. one pool for the many studies
+        of :func:`casadi_uav.duplex.duplex_study`); replaces ``workers``, ``parallel`` and
+        ``scheduler``.
+    progress : bool
+        tqdm progress bar on stderr.
+    solve_fn : callable, optional
+        Replacement of :func:`casadi_uav.records.solve_method`; must be picklable (a
+        module-level function) for worker processes.
+
+    Returns
+    -------
+    MonteCarloResult
+
+    Raises
+    ------
+    ValueError
+        A bad plan (:meth:`StudyPlan.create`), before anything runs.
+    casadi_uav.executors.SchedulerUnreachable
+        ``scheduler`` cannot be reached (before the folder is touched).
+    casadi_uav.draws.StudyConfigError
+        ``out_dir`` holds a study with another configuration (names the differences).
+    StudyInterrupted
+        Ctrl-C: pending draws cancelled, finished draw files kept, summary files untouched.
+    """
+    plan = StudyPlan.create(seeds, methods, overrides, options)
+    out = os.fspath(out_dir) if out_dir is not None else None
+    store = DrawStore(out, plan.config) if out is not None else None
+    own = executor is None
+    runner = open_executor(parallel=parallel, workers=workers, scheduler=scheduler) \
+        if own else executor
+    try:
+        if store is not None:
+            store.open()
+        done: dict[int, dict] = {}
+        reused: list[int] = []
+        if store is not None:
+            for seed in plan.seeds:
+                draw = store.load(seed, plan.scenario(seed))
+                if draw is not None:
+                    done[seed] = draw
+                    reused.append(seed)
+        todo = [s for s in plan.seeds if s not in done]
+        kept = set(reused)
+
+        def finish(draw: dict) -> None:
+            with _whole():
+                done[draw["seed"]] = draw
+                if store is not None:
+                    store.save(draw)
+                if not has_errors(draw):
+                    kept.add(draw["seed"])
+            bar.update(1)
+
+        try:
+            with _progress(len(plan.seeds), progress, "monte carlo") as bar:
+                bar.update(len(reused))
+                runner.run(run_draw, [plan.task(s, solve_fn) for s in todo], finish)
+        except KeyboardInterrupt as exc:
+            raise StudyInterrupted(kept, out, exc) from None
+    finally:
+        if own:
+            runner.close()
+
+    draws = [done[s] for s in sorted(done)]
+    summary = summarize(draws, plan.methods)
+    result = MonteCarloResult(draws=draws, summary=summary, computed=sorted(todo),
+                              reused=sorted(reused), out_dir=out)
+    if store is not None:
+        store.write_tables(plan.seeds, summary, result.records())
+    return result
