@@ -660,7 +660,11 @@ def plot_duplex_ratio(study: Any, path: str | os.PathLike, *,
                                         (float(r["beta"]), y), textcoords="offset points",
                                         xytext=(0, 7), ha="center", fontsize=6, color=color)
         ax.axhline(1.0, color="black", ls="--", lw=1)
-        ax.set_xscale("log")
+        positive = [float(r["beta"]) for r in mine if float(r["beta"]) > 0]
+        if len(positive) < len(mine):  # beta = 0 on the axis: linear up to the least beta
+            ax.set_xscale("symlog", linthresh=min(positive, default=1e-6))
+        else:
+            ax.set_xscale("log")
         ax.set_xlabel("receiver distortion beta (self-interference suppression)")
         ax.set_ylabel("E_FD / E_HD (median, IQR band, range dotted)"
                       if designs == ["joint"] and baseline == "joint-hd" else

@@ -5,8 +5,9 @@ Usage::
     python examples/compare.py --seed 0 --out compare.csv
     python examples/compare.py --scenario-file scenario.json --quick --out compare.json
 
-Every method of ``casadi_uav.METHODS`` is run the same way (``method.run(scenario, options)``)
-and judged by the same evaluator. Prints energy, status, iterations and wall time per method;
+Every method of ``casadi_uav.METHODS`` is run the same way
+(:func:`casadi_uav.comparison.compare_methods`) and judged by the same evaluator. Prints
+energy, status, iterations and solve time per method;
 ``--out`` writes the table as CSV (``.csv``) or JSON (anything else). Exit 0 if every method
 returned a feasible point, 1 if not, 2 on bad input. (``casadi-uav compare`` is the full
 command, with figures.)
@@ -16,11 +17,10 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 
 from casadi_uav import METHODS, Scenario, load_scenario
+from casadi_uav.comparison import compare_methods
 from casadi_uav.io import OutputPathError, check_output_file, write_csv, write_json
-from casadi_uav.sweep import solution_record
 
 COMPARED = ("joint", "sca-paper", "sca-conservative")
 #: SCA loop caps of --quick (smoke runs).
@@ -49,25 +49,24 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
 
-    rows = []
-    for name in COMPARED:
-        method = METHODS[name]
-        options = QUICK_SCA if (args.quick and not name == "joint") else None
-        start = time.perf_counter()
-        sol = method.run(scenario, options)
-        rows.append(solution_record(sol, wall_time=time.perf_counter() - start))
-        print(f"{method.label:>22s}: {sol.status:>8s}  E = {sol.energy:.6f} J  "
-              f"viol = {sol.max_violation:.1e}  iterations {sol.iterations:4d}  "
-              f"{rows[-1]['wall_time']:.3f} s")
-    best = min((r for r in rows if r["feasible"]), key=lambda r: r["energy"], default=None)
-    if best is not None:
-        print(f"lowest energy: {best['method']} ({best['energy']:.6f} J)")
+    options = {name: QUICK_SCA for name in COMPARED if args.quick and name != "joint"}
+    comparison = compare_methods(scenario, COMPARED, options)
+    for r in comparison.rows:
+        print(f"{METHODS[r['method']].label:>22s}: {r['status']:>8s}  E = {r['energy']:.6f} J  "
+              f"viol = {r['max_violation']:.1e}  iterations {r['iterations']:4d}  "
+              f"{r['solve_time']:.3f} s")
+    for method, exc in comparison.errors.items():
+        print(f"{method}: raised {type(exc).__name__}: {exc}", file=sys.stderr)
+    if comparison.best is not None:
+        print(f"lowest energy: {comparison.best} "
+              f"({comparison.solutions[comparison.best].energy:.6f} J)")
+    rows = comparison.rows
     if args.out:
         if args.out.endswith(".csv"):
             write_csv(args.out, rows)
         else:
             write_json(args.out, {"scenario_seed": scenario.extras.get("seed"), "rows": rows})
-    return 0 if all(r["feasible"] for r in rows) else 1
+    return 0 if comparison.ok and all(r["feasible"] for r in rows) else 1
 
 
 if __name__ == "__main__":

@@ -35,11 +35,12 @@ from casadi_uav.plotting import (
     plot_slots,
     plot_trajectories,
 )
+from casadi_uav.records import DEFAULT_METHODS, solution_record
 from casadi_uav.sweep import (
-    DEFAULT_METHODS,
     DEFAULT_T_VALUES,
+    FIG3_METHOD,
+    FIG3_REFERENCE,
     crossing_points,
-    solution_record,
     sweep_t,
 )
 
@@ -122,10 +123,10 @@ def main(argv: list[str] | None = None) -> int:
     crossings = crossing_points(t1, e1, e2)
     print("benchmark 1 / benchmark 2 cross at t =",
           ", ".join(f"{t:.3f} s" for t in crossings) if crossings else "none in range")
-    hist = result.histories.get("sca-paper", {})
+    hist = result.histories.get(FIG3_METHOD, {})
     shown = {t: hist[t] for t in _fig3_subset(sorted(hist))}
     joint = {r["t_move"]: r["energy"] for r in result.rows
-             if r["method"] == "joint" and r["feasible"]}
+             if r["method"] == FIG3_REFERENCE and r["feasible"]}
     if shown:
         plot_convergence(shown, joint, os.path.join(out, "fig3_convergence"))
         for t, energies in sorted(hist.items()):

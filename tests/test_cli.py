@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -12,6 +13,8 @@ import pytest
 from casadi_uav import Scenario
 from casadi_uav.cli import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, main
 from casadi_uav.io import load_solution, read_csv, save_scenario, scenario_to_dict
+from casadi_uav.methods import Method
+from casadi_uav.scenario import BOSHKOVSKA_LOGISTIC
 
 #: The energy a `solve` writes must be the evaluator's, exactly (JSON floats round-trip).
 REL_TOL_ENERGY = 1e-12
@@ -208,3 +211,138 @@ def test_duplex_command_quick(tmp_path, capsys):
     assert {r["harvester"] for r in rows} == {"linear", "logistic"}
     code, _, err = run(["duplex", "--quick", "--harvesters", "cubic"], capsys)
     assert code == EXIT_BAD_INPUT and "cubic" in _one_line_error(err)
+
+
+# --------------------------------------------------------------------------- issue 21
+@pytest.fixture
+def logistic_file(tmp_path):
+    path = tmp_path / "logistic.json"
+    save_scenario(Scenario.generate(0, N=3, harvester=BOSHKOVSKA_LOGISTIC), path)
+    return str(path)
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["solve", "--method", "sca-paper"], "--method"),
+    (["compare", "--methods", "benchmark1,joint,sca-conservative"], "--methods"),
+    (["sweep", "--t-values", "1,2", "--methods", "joint,sca-paper"], "--methods"),
+])
+def test_a_method_that_cannot_take_the_scenario_exits_2_before_solving(
+        argv, needle, logistic_file, tmp_path, capsys, monkeypatch):
+    solved = []
+    monkeypatch.setattr(Method, "run", lambda self, *a, **k: solved.append(self.name))
+    out = tmp_path / "out"
+    code, _, err = run(argv + ["--scenario-file", logistic_file, "--out", str(out)], capsys)
+    line = _one_line_error(err)
+    assert code == EXIT_BAD_INPUT and needle in line and "logistic" in line, line
+    assert solved == [] and not out.exists()
+
+
+def test_duplex_refuses_a_design_that_cannot_take_a_harvester(tmp_path, capsys):
+    out = tmp_path / "out"
+    code, _, err = run(["duplex", "--quick", "--designs", "joint,joint-hd,sca-paper",
+                        "--out", str(out)], capsys)
+    line = _one_line_error(err)
+    assert code == EXIT_BAD_INPUT and "--designs" in line and "sca-paper" in line
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["compare", "--methods", "joint,benchmark1,joint"], "--methods"),
+    (["sweep", "--t-values", "1,2,1"], "--t-values"),
+    (["sweep", "--t-min", "1", "--t-max", "1", "--t-points", "3"], "--t-points"),
+    (["duplex", "--betas", "0.1,0.1"], "--betas"),
+    (["duplex", "--designs", "joint"], "--designs"),
+    (["duplex", "--starts", "3"], "--starts"),
+    (["montecarlo", "--scheduler", "inproc://"], "--scheduler"),
+])
+def test_repeated_values_and_bad_study_options_exit_2(argv, needle, tmp_path, capsys):
+    code, _, err = run(argv + ["--out", str(tmp_path / "out")], capsys)
+    assert code == EXIT_BAD_INPUT and needle in _one_line_error(err)
+    assert not (tmp_path / "out").exists()
+
+
+def test_an_unreachable_scheduler_exits_2_before_any_file(tmp_path, capsys):
+    pytest.importorskip("distributed")
+    out = tmp_path / "mc"
+    code, _, err = run(["montecarlo", "--scheduler", "tcp://127.0.0.1:1", "--n-seeds", "1",
+                        "--methods", "benchmark1", "--out", str(out)], capsys)
+    line = _one_line_error(err)
+    assert code == EXIT_BAD_INPUT and "--scheduler" in line and "127.0.0.1:1" in line
+    assert not out.exists()
+
+
+def test_duplex_accepts_beta_zero_and_draws_its_figures_from_the_stored_solutions(
+        tmp_path, capsys, monkeypatch):
+    out = tmp_path / "duplex"
+    argv = ["duplex", "--quick", "--betas", "0,0.001", "--harvesters", "linear", "--serial",
+            "--no-progress", "--out", str(out)]
+    code, stdout, _ = run(argv, capsys)
+    assert code == EXIT_OK
+    rows = read_csv(out / "duplex_summary.csv")
+    assert [r["beta"] for r in rows] == [0.0, 0.001]
+    first = {name: (out / name).read_bytes() for name in ("duplex.json", "duplex_draws.csv")}
+    solved = []
+    monkeypatch.setattr(Method, "run", lambda self, *a, **k: solved.append(self.name))
+    code, stdout, _ = run(argv, capsys)
+    assert code == EXIT_OK and solved == []  # no draw and no figure solved again
+    assert {name: (out / name).read_bytes() for name in first} == first
+    assert (out / "duplex_slots.png").stat().st_size > 0
+
+
+def test_a_later_successful_compare_removes_the_failed_copies(tmp_path, capsys):
+    pytest.importorskip("casadi_uav.joint")
+    out = tmp_path / "cmp"
+    weak = tmp_path / "weak.json"
+    save_scenario(Scenario.generate(0, N=3, p_max=1e-3), weak)
+    good = ["compare", "--methods", "benchmark1", "--N", "3", "--out", str(out)]
+    assert run(good, capsys)[0] == EXIT_OK
+    figure = (out / "fig1_trajectories.png").read_bytes()
+    code, _, _ = run(["compare", "--methods", "benchmark1", "--scenario-file", str(weak),
+                      "--out", str(out)], capsys)
+    assert code == EXIT_FAILED and (out / "comparison.failed.json").is_file()
+    assert (out / "fig1_trajectories.png").read_bytes() == figure  # figures belong to a set
+    assert run(good, capsys)[0] == EXIT_OK
+    assert not (out / "comparison.failed.json").exists()
+    assert not (out / "comparison.failed.csv").exists()
+
+
+def _results_folder(tmp_path, capsys):
+    out = tmp_path / "res"
+    assert run(["compare", "--methods", "benchmark1,benchmark2", "--N", "3", "--out",
+                str(out)], capsys)[0] == EXIT_OK
+    return out
+
+
+@pytest.mark.parametrize("edit, field", [
+    (lambda obj: obj.update(method="/../../../x/PWNED"), "'method'"),
+    (lambda obj: obj.update(iterations=math.inf), "benchmark1.json"),
+    (lambda obj: obj["scenario"].update(p_max=9.0), "'scenario'"),
+])
+def test_figures_refuses_solution_files_that_do_not_validate(edit, field, tmp_path, capsys):
+    pytest.importorskip("casadi_uav.joint")
+    out = _results_folder(tmp_path, capsys)
+    path = out / "solutions" / "benchmark1.json"
+    obj = json.loads(path.read_text())
+    edit(obj)
+    path.write_text(json.dumps(obj))
+    figs = tmp_path / "figs"
+    code, _, err = run(["figures", "--results", str(out), "--out", str(figs)], capsys)
+    line = _one_line_error(err)
+    assert code == EXIT_BAD_INPUT and field in line and "benchmark1.json" in line, line
+    assert not figs.exists() or os.listdir(figs) == []
+
+
+@pytest.mark.parametrize("change, field", [({"t_move": "abc"}, "rows[1].t_move"),
+                                           ({"energy": -5.0}, "rows[1].energy")])
+def test_figures_refuses_a_sweep_file_that_does_not_validate(change, field, tmp_path, capsys):
+    pytest.importorskip("casadi_uav.joint")
+    out = tmp_path / "sw"
+    assert run(["sweep", "--t-values", "0.8,1.6", "--methods", "benchmark2", "--N", "3",
+                "--out", str(out), "--no-progress"], capsys)[0] == EXIT_OK
+    obj = json.loads((out / "sweep.json").read_text())
+    obj["rows"][1].update(change)
+    (out / "sweep.json").write_text(json.dumps(obj))
+    code, _, err = run(["figures", "--results", str(out), "--out", str(tmp_path / "f")],
+                       capsys)
+    line = _one_line_error(err)
+    assert code == EXIT_BAD_INPUT and field in line and "sweep.json" in line, line

@@ -367,10 +367,11 @@ def test_duplex_study_quick_and_resume(tmp_path):
     study = duplex_study(QUICK["seeds"], tmp_path, **kwargs)
     assert len(study.summary) == 2 * len(QUICK["betas"])
     for r in study.summary:
-        assert r["n_both"] <= min(r["n_fd"], r["n_hd"]) <= r["n_draws"] == len(QUICK["seeds"])
+        assert r["n_both"] <= min(r["n_design"], r["n_baseline"]) <= r["n_draws"] == len(
+            QUICK["seeds"])
     for r in study.rows:  # the ratio is that of two evaluator-verified energies
-        if np.isfinite(r["ratio"]):
-            assert r["ratio"] == r["energy_fd"] / r["energy_hd"]
+        if np.isfinite(r["ratio_joint"]):
+            assert r["ratio_joint"] == r["energy_joint"] / r["energy_joint-hd"]
     again = duplex_study(QUICK["seeds"], tmp_path, **kwargs)  # read back, not solved again
     assert again.summary == study.summary
     assert pays_threshold([1e-5, 1e-3, 1e-1], [0.9, 0.99, 1.2]) == {
