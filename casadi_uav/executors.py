@@ -367,8 +367,16 @@ class DaskExecutor(Executor):
             self.client = scheduler
             return
         _probe(scheduler, timeout)
+
+        class _Client(Client):
+            # A client whose connection failed would otherwise close itself when collected,
+            # waiting seconds and printing "Exception ignored"; this one is closed explicitly
+            # (close()), or was never connected.
+            def __del__(self) -> None:
+                pass
+
         try:
-            self.client = Client(scheduler, timeout=timeout, set_as_default=False)
+            self.client = _Client(scheduler, timeout=timeout, set_as_default=False)
         except Exception as exc:  # every way a connection fails (distributed has many)
             raise SchedulerUnreachable(f"cannot use the Dask scheduler '{scheduler}' "
                                        f"({type(exc).__name__}: {exc})") from None
