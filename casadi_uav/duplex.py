@@ -96,6 +96,8 @@ class DuplexStudy:
         ``seed``, ``harvester``, ``kappa``, ``beta`` (the grid point nearest the paper's
         beta and kappa, first harvester) and ``solutions`` ``{design: Solution}`` (the
         designs that returned one). Not written to ``duplex.json``.
+    folder : str or None
+        The study folder (its point folders hold the solutions, :meth:`solutions_at`).
     """
 
     rows: list[dict]
@@ -103,6 +105,49 @@ class DuplexStudy:
     thresholds: list[dict]
     config: dict = field(default_factory=dict)
     example: dict = field(default_factory=dict)
+    folder: str | None = None
+
+    def solutions_at(self, seed: int, harvester: str, kappa: float, beta: float
+                     ) -> dict[str, Solution]:
+        """The stored solutions of every design on one draw of one grid point.
+
+        Read from the point folders under :attr:`folder` and verified like a resumed draw
+        (:meth:`casadi_uav.draws.DrawStore.load`); nothing is solved.
+
+        Parameters
+        ----------
+        seed : int
+            A seed of the study.
+        harvester : str
+        kappa, beta : float
+            Values of the study's grid.
+
+        Returns
+        -------
+        dict
+            ``{design: Solution}`` of the designs whose draw is stored, finished and
+            verifies.
+
+        Raises
+        ------
+        ValueError
+            A seed or point that is not part of the study.
+        """
+        c = self.config
+        if self.folder is None or seed not in c["seeds"] or harvester not in c["harvesters"] \
+                or kappa not in c["kappas"] or beta not in c["betas"]:
+            raise ValueError(f"seed {seed}, {harvester}, kappa = {kappa!r}, beta = {beta!r} is "
+                             "not a draw of this study (or the study has no folder)")
+        out = {}
+        for design in c["designs"]:
+            spec = _point_spec(c, self.folder, (harvester, kappa, beta, design))
+            plan = StudyPlan.create(spec["seeds"], spec["methods"], spec["overrides"],
+                                    spec["options"])
+            draw = DrawStore(spec["out_dir"], plan.config).load(seed, plan.scenario(seed))
+            if draw is not None:
+                out[design] = decode_solution(draw["records"][design]["solution"],
+                                              plan.scenario(seed))
+        return out
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON object written to ``duplex.json``."""
@@ -130,8 +175,10 @@ class DuplexStudy:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> DuplexStudy:
-        """Read a ``duplex.json`` written by :meth:`save`."""
-        return cls.from_dict(read_json(path))
+        """Read a ``duplex.json`` written by :meth:`save` (its folder is the study's)."""
+        study = cls.from_dict(read_json(path))
+        study.folder = os.path.dirname(os.path.abspath(os.fspath(path)))
+        return study
 
 
 def pays_threshold(betas: Sequence[float], medians: Sequence[float]) -> dict[str, Any]:
@@ -188,6 +235,21 @@ def _point_name(harvester: str, kappa: float, beta: float | None, design: str) -
     """Folder of one point's Monte-Carlo study (names from the registry and numbers only)."""
     where = "" if beta is None else f"_beta{float(beta)!r}"
     return f"{harvester}_kappa{float(kappa)!r}{where}_{design}"
+
+
+def _point_spec(config: dict, folder: str, point: tuple) -> dict[str, Any]:
+    """The :func:`casadi_uav.montecarlo.monte_carlo` arguments of one design at one point
+    ``(harvester, kappa, beta, design)`` of a study (``beta`` ignored for a beta-free
+    design)."""
+    harvester, kappa, beta, design = point
+    beta = None if design in BETA_FREE else beta
+    base = {**config["overrides"], "kappa": kappa, "harvester": HARVESTERS[harvester]}
+    if beta is not None:
+        base["beta"] = beta
+    fields = {"starts": config["starts"][harvester]} if get_method(design).multi_start else {}
+    return {"seeds": config["seeds"],
+            "out_dir": os.path.join(folder, _point_name(harvester, kappa, beta, design)),
+            "methods": [design], "overrides": base, "options": {design: fields}}
 
 
 def _energy(draw: dict, design: str) -> tuple[float, str]:
@@ -290,15 +352,13 @@ def duplex_study(seeds: Sequence[int], out_dir: str | os.PathLike, *,
                 grid = [None] if design in BETA_FREE else betas
                 points += [(harvester, kappa, beta, design) for beta in grid]
 
+    config = {"seeds": seeds, "designs": list(designs), "baseline": baseline, "betas": betas,
+              "kappas": kappas, "harvesters": harvesters, "overrides": overrides,
+              "starts": {h: starts[h] for h in harvesters}}
+    folder = os.fspath(out_dir)
+
     def point_study(point) -> dict[str, Any]:
-        harvester, kappa, beta, design = point
-        base = {**overrides, "kappa": kappa, "harvester": HARVESTERS[harvester]}
-        if beta is not None:
-            base["beta"] = beta
-        fields = {"starts": starts[harvester]} if get_method(design).multi_start else {}
-        return {"seeds": seeds, "out_dir": os.path.join(os.fspath(out_dir),
-                                                        _point_name(*point)),
-                "methods": [design], "overrides": base, "options": {design: fields}}
+        return _point_spec(config, folder, point)
 
     example_at = (harvesters[0], _nearest(kappas, PAPER_DEFAULTS["kappa"]),
                   _nearest(betas, PAPER_DEFAULTS["beta"]))
@@ -367,22 +427,12 @@ def duplex_study(seeds: Sequence[int], out_dir: str | os.PathLike, *,
                 thresholds.append({"harvester": harvester, "kappa": kappa, "design": d,
                                    "baseline": baseline,
                                    **pays_threshold(betas, medians[(harvester, kappa, d)])})
-    config = {"seeds": seeds, "designs": list(designs), "baseline": baseline, "betas": betas,
-              "kappas": kappas, "harvesters": harvesters, "overrides": overrides,
-              "starts": {h: starts[h] for h in harvesters}}
     harvester, kappa, beta = example_at
-    model = HARVESTERS[harvester]
-    solutions: dict[str, Solution] = {}
-    for d in designs:
-        rec = draw_of(harvester, kappa, beta, d)[seeds[0]]["records"][d]
-        if "solution" in rec:
-            sc = Scenario.generate(seeds[0], **overrides, kappa=kappa, harvester=model,
-                                   **({} if d in BETA_FREE else {"beta": beta}))
-            solutions[d] = decode_solution(rec["solution"], sc)
-    example = {"seed": seeds[0], "harvester": harvester, "kappa": kappa, "beta": beta,
-               "solutions": solutions}
     study = DuplexStudy(rows=rows, summary=summary, thresholds=thresholds, config=config,
-                        example=example)
+                        folder=folder)
+    example = {"seed": seeds[0], "harvester": harvester, "kappa": kappa, "beta": beta,
+               "solutions": study.solutions_at(seeds[0], harvester, kappa, beta)}
+    study.example = example
     if write:
         study.save(out_dir)
     return study

@@ -25,7 +25,7 @@ from casadi_uav.draws import (
     decode_solution,
     draw_path,
 )
-from casadi_uav.duplex import QUICK, duplex_study, pays_threshold
+from casadi_uav.duplex import QUICK, DuplexStudy, duplex_study, pays_threshold
 from casadi_uav.executors import (
     ProcessExecutor,
     SchedulerUnreachable,
@@ -131,6 +131,16 @@ def test_the_duplex_study_reuses_every_point_and_draws_its_example_from_them(tmp
                and r["seed"] == example["seed"])
     assert full.energy == row["energy_joint"] and half.energy == row["energy_joint-hd"]
     assert half.alpha is not None and full.alpha is None
+    loaded = DuplexStudy.load(tmp_path / "duplex.json")  # the solutions of any point
+    stored = loaded.solutions_at(1, "logistic", 0.005, 1e-1)
+    row = next(r for r in second.rows if r["harvester"] == "logistic" and r["beta"] == 1e-1
+               and r["seed"] == 1)
+    for design, sol in stored.items():
+        assert sol.method == design and sol.scenario.harvester.model == "logistic"
+        if sol.feasible:
+            assert sol.energy == row[f"energy_{design}"]
+    with pytest.raises(ValueError, match="not a draw of this study"):
+        loaded.solutions_at(1, "logistic", 0.005, 0.01)
     summary = {(r["harvester"], r["beta"]): r for r in second.summary}
     assert summary[("linear", 1e-5)]["design"] == "joint"
     assert summary[("linear", 1e-5)]["baseline"] == "joint-hd"
