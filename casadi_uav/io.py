@@ -60,7 +60,7 @@ __all__ = ["save_scenario", "load_scenario", "save_solution", "load_solution", "
            "scenario_from_dict", "solution_to_dict", "solution_from_dict", "write_json",
            "read_json", "write_csv", "read_csv", "check_output_folder", "check_output_file",
            "OutputPathError", "ScenarioFileError", "deferred_interrupt", "atomic_write_text",
-           "json_ready", "load_or_generate"]
+           "json_ready"]
 
 SCALAR_FIELDS = ("K", "M", "N", "T", "B", "L", "v_max", "p_max", "kappa", "beta", "eta", "tau",
                  "sigma2", "t_move")
@@ -577,34 +577,3 @@ def _parse_cell(text: str | None) -> Any:
             pass
     return text
 
-
-def load_or_generate(scenario_file: str | os.PathLike | None = None, seed: int = 0,
-                     **overrides: Any) -> Scenario:
-    """The scenario of a command line: read ``scenario_file``, or generate one from ``seed``.
-
-    Parameters
-    ----------
-    scenario_file : str or PathLike, optional
-        Scenario JSON; when given, ``seed`` is ignored.
-    seed : int
-        Seed of :meth:`Scenario.generate` when no file is given.
-    **overrides
-        Fields to change (``None`` values are ignored), e.g. ``t_move=2.0`` (s). With a file,
-        only fields that keep the array shapes may change.
-
-    Returns
-    -------
-    Scenario
-
-    Raises
-    ------
-    ScenarioFileError
-        Unreadable or invalid file (names the file and the field).
-    ValueError
-        Invalid override (names the field).
-    """
-    overrides = {k: v for k, v in overrides.items() if v is not None}
-    if scenario_file:
-        scenario = load_scenario(scenario_file)
-        return scenario.replace(**overrides) if overrides else scenario
-    return Scenario.generate(seed, **overrides)

@@ -160,13 +160,14 @@ def test_public_api():
 
 
 def test_nothing_points_outside_the_repository():
-    """Docstrings and docs cite docs/formulation.md, never reading notes outside the repo."""
+    """Docstrings, docs and notebooks (their cells and outputs) cite docs/formulation.md,
+    never reading notes outside the repo."""
     root = os.path.dirname(PACKAGE_DIR)
     offenders = []
-    for folder in ("casadi_uav", "tests", "examples", "benchmarks", "docs"):
+    for folder in ("casadi_uav", "tests", "examples", "benchmarks", "docs", "notebooks"):
         for base, _, files in os.walk(os.path.join(root, folder)):
             for name in files:
-                if name.endswith((".py", ".md")) and name != "test_architecture.py":
+                if name.endswith((".py", ".md", ".ipynb")) and name != "test_architecture.py":
                     text = open(os.path.join(base, name), encoding="utf-8").read()
                     if "NOTES.md" in text or "shared/paper" in text:
                         offenders.append(os.path.relpath(os.path.join(base, name), root))
