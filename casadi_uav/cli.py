@@ -530,9 +530,9 @@ def _write_set(writes: Sequence[Callable[[], str | list[str]]],
 
 
 def _failed_copy(path: str) -> str:
-    """``x.json`` -> ``x.failed.json``: where a failed result goes next to a result."""
-    stem, ext = os.path.splitext(path)
-    return f"{stem}.failed{ext}"
+    """``x.json`` -> ``x.failed.json`` (``x`` -> ``x.failed.json``): where a failed result
+    goes next to a result (the rule of :func:`casadi_uav.io.save_solution`)."""
+    return (path[:-5] if path.endswith(".json") else path) + ".failed.json"
 
 
 # --------------------------------------------------------------------------- commands

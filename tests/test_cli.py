@@ -304,6 +304,14 @@ def test_a_later_successful_compare_removes_the_failed_copies(tmp_path, capsys):
     assert run(good, capsys)[0] == EXIT_OK
     assert not (out / "comparison.failed.json").exists()
     assert not (out / "comparison.failed.csv").exists()
+    # solve: the failed copy next to a solution goes when a later solve succeeds
+    sol = out / "b1.json"
+    good = ["solve", "--method", "benchmark1", "--N", "3", "--out", str(sol)]
+    assert run(good, capsys)[0] == EXIT_OK
+    assert run(["solve", "--method", "benchmark1", "--scenario-file", str(weak), "--no-diagnose",
+                "--out", str(sol)], capsys)[0] == EXIT_FAILED
+    assert (out / "b1.failed.json").is_file() and load_solution(sol).ok
+    assert run(good, capsys)[0] == EXIT_OK and not (out / "b1.failed.json").exists()
 
 
 def _results_folder(tmp_path, capsys):
