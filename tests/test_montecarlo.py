@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from test_sweep import hand_solve
 
-from casadi_uav import Scenario
+from casadi_uav import METHODS, Scenario
 from casadi_uav.comparison import GAP_FLAG, compare_methods
 from casadi_uav.draws import (
     DRAW_FORMAT,
@@ -25,7 +25,15 @@ from casadi_uav.draws import (
     decode_solution,
     draw_path,
 )
-from casadi_uav.duplex import QUICK, DuplexStudy, duplex_study, pays_threshold
+from casadi_uav.duplex import (
+    BASELINE,
+    BETA_FREE,
+    DEFAULT_DESIGNS,
+    QUICK,
+    DuplexStudy,
+    duplex_study,
+    pays_threshold,
+)
 from casadi_uav.executors import (
     ProcessExecutor,
     SchedulerUnreachable,
@@ -35,9 +43,9 @@ from casadi_uav.executors import (
 )
 from casadi_uav.io import read_json, write_json
 from casadi_uav.montecarlo import StudyPlan, monte_carlo
-from casadi_uav.records import solve_method
+from casadi_uav.records import DEFAULT_METHODS, solve_method
 from casadi_uav.scenario import BOSHKOVSKA_LOGISTIC
-from casadi_uav.sweep import SweepResult
+from casadi_uav.sweep import FIG3_METHOD, FIG3_REFERENCE, SweepResult
 
 #: Real solvers on N = 4 (a second each), the three kinds of decision: FD, HD (alpha), fixed q.
 REAL = {"methods": ("joint", "joint-hd", "benchmark1"), "overrides": {"N": 4},
@@ -322,3 +330,10 @@ def test_a_sweep_file_is_validated_like_input(change, needle, tmp_path):
     with pytest.raises(ValueError) as info:
         SweepResult.load(path)
     assert needle in str(info.value)
+
+
+def test_the_studies_name_methods_of_the_registry_only():
+    named = {*DEFAULT_METHODS, FIG3_METHOD, FIG3_REFERENCE, *DEFAULT_DESIGNS, BASELINE,
+             *BETA_FREE}
+    assert named <= set(METHODS)
+    assert BASELINE in DEFAULT_DESIGNS and set(BETA_FREE) <= set(DEFAULT_DESIGNS)
