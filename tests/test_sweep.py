@@ -1,5 +1,5 @@
-"""Tests of casadi_uav.sweep: crossings, summaries, t sweep, Monte Carlo (resume, processes,
-Dask) and determinism.
+"""Tests of the t sweep (casadi_uav.sweep), the records and summaries (casadi_uav.records) and
+the Monte-Carlo mechanics (casadi_uav.montecarlo: resume, processes, Dask) and determinism.
 
 The Monte-Carlo mechanics are tested with :func:`hand_solve`, a cheap constructive stand-in
 for the solvers (charge in slot 1, upload in the other slots); the t sweep runs the real joint
