@@ -8,10 +8,10 @@ Usage::
 Part 1, the paper's scenario (Section V parameters, ``Scenario.generate(seed)``), seeds 0-9:
 every joint design (``joint``, ``joint-hd``, ``joint-hybrid``, 8 starts each) and both
 benchmarks, with the paper's quadratic propulsion (12) and with the rotary-wing model of
-Zeng, Xu and Zhang (IEEE TWC 2019, Table I; docs/formulation.md, section 7.4). Reported: the split of the energy into
-hover, flights and WPT, the flight speeds, the path length, how far from the devices the UAV
-hovers and charges, and what the trajectory planned with (12) costs when flown by the
-rotary-wing UAV.
+Zeng, Xu and Zhang (IEEE TWC 2019, Table I; docs/formulation.md, section 7.4). Reported:
+the split of the energy into hover, flights and WPT, the flight speeds, the path length, how
+far from the devices the UAV hovers and charges, and what the trajectory planned with (12)
+costs when flown by the rotary-wing UAV.
 
 Part 2, a mission of realistic size (:func:`realistic_scenario`; every number is explained
 in the README, section "A rotary-wing UAV"): devices over 200 m x 200 m, altitude 30 m, a
@@ -24,7 +24,7 @@ self-interference does at these signal levels.
 Writes into ``--out`` (one result set, all files or none): ``rotary_wing.md`` (the tables),
 ``paper_rows.csv``, ``realistic_rows.csv`` (one row per solve, every number from the
 evaluator), ``solutions/*.json`` (every solution of seed 0 in part 1 and every part-2
-solution, each holding its scenario), ``scenarios/realistic_seed<s>_R<bits>.json`` (for
+solution, each holding its scenario), ``scenarios/realistic_seed<s>_R<R_k in Gbit>Gbit.json`` (for
 ``casadi-uav solve --scenario-file``), and the figures ``rotary_power``,
 ``rotary_trajectories``, ``realistic_trajectories``, ``realistic_sweep`` (PNG + PDF).
 
@@ -308,9 +308,10 @@ def paper_tables(rows: Sequence[dict]) -> str:
 
 def realistic_tables(rows: Sequence[dict]) -> str:
     """Markdown table of part 2: per demand and trajectory, medians over successful seeds."""
-    out = ["| R_k (Gbit) | trajectory | success | total (kJ) | flights (kJ) | WPT (kJ) | "
-           "WPT / flights | flight speeds (m/s): min / max | WPT-weighted distance (m) |",
-           "|---|---|---|---|---|---|---|---|---|"]
+    out = ["| R_k (Gbit) | trajectory | success | total (kJ) | flights above the floor (J) | "
+           "WPT (J) | WPT / flights | flight speeds (m/s): min / max | hover point to nearest "
+           "device (m) | WPT-weighted distance (m) |",
+           "|---|---|---|---|---|---|---|---|---|---|"]
     keys = [(r["R"], r["trajectory"]) for r in rows]
     for demand, trajectory in dict.fromkeys(keys):
         every = [r for r in rows if r["R"] == demand and r["trajectory"] == trajectory]
@@ -318,10 +319,11 @@ def realistic_tables(rows: Sequence[dict]) -> str:
         out.append(
             f"| {demand / 1e9:g} | {trajectory} | {len(ok)}/{len(every)} | "
             f"{_stat([r['energy'] / 1e3 for r in ok], 5)} | "
-            f"{_stat([r['flights'] / 1e3 for r in ok])} | "
-            f"{_stat([r['wpt'] / 1e3 for r in ok], 3)} | "
+            f"{_stat([r['flights_extra'] for r in ok], 3)} | "
+            f"{_stat([r['wpt'] for r in ok], 3)} | "
             f"{_stat([100 * r['wpt_over_flights'] for r in ok], 2)} % | "
             f"{_stat([r['speed_min'] for r in ok], 3)} / {_stat([r['speed_max'] for r in ok], 3)}"
+            f" | {_stat([r['hover_distance'] for r in ok], 3)}"
             f" | {_stat([r['wpt_distance'] for r in ok], 3)} |")
     return "\n".join(out) + "\n"
 
@@ -534,17 +536,24 @@ def main(argv: list[str] | None = None) -> int:
     note = self_interference_note(real["seeds"][0])
     wall = time.perf_counter() - began
 
-    first = real["seeds"][0]
     demands = sorted(real["demands"])
-    shown = {f"R_k = {d / 1e9:g} Gbit": real_solutions[f"{realistic_stem(first, d)}_optimised"]
-             for d in (demands[0], demands[-1])}
+    ends = (demands[0], demands[-1])
+
+    def optimised(seed: int, demand: float) -> Solution:
+        return real_solutions[f"{realistic_stem(seed, demand)}_optimised"]
+
+    # The figure shows the first seed solved with "success" at the smallest and largest R_k.
+    first = next((s for s in real["seeds"] if all(optimised(s, d).status == "success"
+                                                  for d in ends)), real["seeds"][0])
+    shown = {f"R_k = {d / 1e9:g} Gbit": optimised(first, d) for d in ends}
     text = ("# Rotary-wing UAV (examples/rotary_wing.py)\n\n"
             f"Part 1: the paper's scenario, seeds {list(seeds)}, {starts} start(s) for the "
             "joint designs.\n\n" + paper_tables(paper_rows)
             + f"\nPart 2: realistic mission, seeds {list(real['seeds'])}, joint-hd with "
             f"{real['starts']} start(s); flight floor (N + 1) t min P(V) = "
-            f"{flight_floor(realistic_scenario(first, demands[0])) / 1e3:.4g} kJ, hover "
-            f"P(0) T = {real_rows[0]['hover'] / 1e3:.4g} kJ.\n\n" + realistic_tables(real_rows)
+            f"{flight_floor(realistic_scenario(first, demands[0])) / 1e3:.5g} kJ, hover "
+            f"P(0) T = {real_rows[0]['hover'] / 1e3:.5g} kJ; figures: seed {first}.\n\n"
+            + realistic_tables(real_rows)
             + f"\nSelf-interference: {note}.\n\nWall time {wall:.0f} s.\n")
     with ResultSet(args.out) as files:
         out = args.out
