@@ -23,14 +23,16 @@ JSON, invalid scenario, unknown option or method, a method that cannot take the 
 conflicting options, an output path that cannot be written, a Monte-Carlo folder of another
 configuration, a Dask scheduler that cannot be reached, a results folder that does not
 validate) with one line on stderr naming the field or option (no traceback unless
-``--debug``), always before any solving; 130 interrupted (Ctrl-C; a second one while the
-command stops is ignored).
+``--debug``), always before any solving; 130 interrupted (Ctrl-C), 143 terminated (SIGTERM),
+129 hung up (SIGHUP), with one line saying what was kept (a further signal while the command
+stops is ignored).
 
 Reliability (README, "Reliability"): every input and the output path are checked before any
-solving; result files are written only when a command has them, each set together
-(:func:`_write_set`; a Ctrl-C during the writing is held until the set is complete), so an
-interrupt or a failure never replaces an existing result; a Monte-Carlo study keeps every
-finished draw.
+solving; result files are written only when a command has them, as one result set per command
+(:class:`casadi_uav.io.ResultSet`: tables, solutions and figures all or nothing, every writer
+given ``into=`` the set; SIGINT, SIGTERM and SIGHUP while the set is drawn and written wait
+until it is complete, a second one abandons it), so an interrupt, a full disk or a failure
+never replaces an existing result; a Monte-Carlo study keeps every finished draw.
 
 Infeasible demands: ``solve`` answers with the certified verdict and the verified reachable
 fraction within :data:`DEFAULT_ANSWER_SECONDS` of its start (paper size); the deeper searches
@@ -49,14 +51,15 @@ import threading
 import time
 import traceback
 import urllib.parse
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
 from .comparison import compare_methods
 from .diagnosis import explain_failure
-from .draws import StudyConfigError
+from .draws import DRAW_FILE, FAILED_DRAW_FILE, STUDY_FILE, StudyConfigError
+from .draws import TABLE_FILES as MONTECARLO_TABLES
 from .duplex import (
     BASELINE,
     DEFAULT_BETAS,
@@ -66,13 +69,17 @@ from .duplex import (
     duplex_study,
 )
 from .duplex import QUICK as DUPLEX_QUICK
+from .duplex import TABLE_FILES as DUPLEX_TABLES
 from .executors import SchedulerUnreachable, open_executor
+from .interrupts import report as report_interrupt
 from .io import (
+    FIGURE_FORMATS,
     OutputPathError,
+    ResultSet,
+    ResultSetError,
     ScenarioFileError,
     check_output_file,
     check_output_folder,
-    deferred_interrupt,
     load_scenario,
     load_solution,
     save_solution,
@@ -81,10 +88,10 @@ from .io import (
     write_json,
 )
 from .methods import METHODS, get_method
-from .montecarlo import StudyInterrupted, monte_carlo
+from .montecarlo import monte_carlo
 from .records import DEFAULT_METHODS, check_methods_accept
 from .scenario import PAPER_DEFAULTS, Scenario
-from .sweep import SweepResult, check_t_values, sweep_t
+from .sweep import SweepResult, check_t_values, convergence_stem, sweep_t
 
 __all__ = ["main", "build_parser", "InputError", "EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT",
            "EXIT_INTERRUPTED"]
@@ -116,6 +123,11 @@ MIN_FRACTION_SECONDS = 1.0
 #: Schemes of a Dask scheduler address another process can reach (an ``inproc://`` address
 #: exists only inside the process that made it).
 SCHEDULER_SCHEMES = ("tcp", "tls", "ucx", "ws", "wss")
+#: The figures of ``compare`` and ``figures`` (file stems in --out; a failed comparison
+#: beside a complete one adds ".failed").
+FIGURE_NAMES = ("fig1_trajectories", "energy_breakdown")
+#: The figures of ``duplex`` (file stems in --out).
+DUPLEX_FIGURES = ("duplex_ratio", "duplex_slots")
 
 
 class InputError(Exception):
@@ -439,26 +451,36 @@ def _check_accept(methods: Sequence[str], scenarios: Sequence[Scenario], option:
             raise InputError(f"{option}: {exc}") from None
 
 
-def _out_dir(args: argparse.Namespace, default: str) -> str:
-    """The output folder, checked (created, written in) before any solving."""
-    out = args.out or default
+def _out_dir(args: argparse.Namespace, default: str, files: Sequence[str] = ()) -> str:
+    """The output folder, checked (created, written in) before any solving; ``files`` (names
+    relative to it) must not be folders. ``--out ""`` is an error, not the default."""
+    out = default if args.out is None else args.out
     try:
-        return check_output_folder(out)
+        return check_output_folder(out, files=files)
     except OutputPathError as exc:
         raise InputError(f"--out: {exc}") from None
 
 
 def _solution_path(args: argparse.Namespace) -> str | None:
     """The solution file of ``solve`` (``--out`` a file, or a folder -> <method>.json),
-    checked before solving; None without --out."""
-    if not args.out:
+    checked before solving; None without --out (``--out ""`` is an error)."""
+    if args.out is None:
         return None
     out = args.out
     try:
         if os.path.isdir(out) or out.endswith(os.sep) or (os.altsep and out.endswith(
                 os.altsep)):
-            return os.path.join(check_output_folder(out), f"{args.method}.json")
-        return check_output_file(out)
+            path = os.path.join(check_output_folder(out), f"{args.method}.json")
+        else:
+            path = check_output_file(out)
+        # the other files of the set, whichever the outcome: the failed copy, the figures
+        failed = _failed_copy(path)
+        names = [failed] + [f for base in (path, failed) for kind in ("_trajectory", "_slots")
+                            for f in _figure_files(os.path.splitext(base)[0] + kind)
+                            if args.plot]
+        check_output_folder(os.path.dirname(path) or ".",
+                            files=[os.path.basename(name) for name in names])
+        return path
     except OutputPathError as exc:
         raise InputError(f"--out: {exc}") from None
 
@@ -510,23 +532,32 @@ def _say(text: str) -> None:
     print(text, flush=True)
 
 
-def _write_set(writes: Sequence[Callable[[], str | list[str]]],
-               superseded: Sequence[str] = ()) -> list[str]:
-    """Write the files of one result set together; return the paths written.
+def _figure_files(base: str) -> list[str]:
+    """The files of the figure ``base`` (``base.png``, ``base.pdf``)."""
+    return [f"{base}.{fmt}" for fmt in FIGURE_FORMATS]
 
-    Each entry of ``writes`` writes one file (or one figure, as PNG + PDF) and returns its
-    path(s); a Ctrl-C that arrives meanwhile is held until the whole set is written. Then
-    the ``superseded`` files (the ``.failed`` copies of an earlier failed run) are removed.
-    """
-    written: list[str] = []
-    with deferred_interrupt():
-        for write in writes:
-            paths = write()
-            written += [paths] if isinstance(paths, str) else list(paths)
-        for path in superseded:
-            if os.path.isfile(path):
-                os.remove(path)
-    return written
+
+def _say_written(files: ResultSet) -> None:
+    for path in files.written:
+        _say(f"wrote {path}")
+    for path in files.removed:
+        _say(f"removed {path} (superseded)")
+
+
+def _comparison_files(methods: Sequence[str]) -> list[str]:
+    """The files ``compare`` may write (names relative to --out), complete or failed."""
+    return [name for tag in ("", ".failed") for name in (
+        f"comparison{tag}.csv", f"comparison{tag}.json",
+        *(f for stem in FIGURE_NAMES for f in _figure_files(stem + tag)),
+        *(os.path.join("solutions", f"{m}{tag}.json") for m in methods))]
+
+
+def _failed_comparison_files(out: str) -> list[str]:
+    """Every file a failed ``compare`` writes next to a complete one in ``out`` (names from
+    the registry only): what a later complete comparison supersedes."""
+    return [os.path.join(out, f"comparison.failed.{ext}") for ext in ("csv", "json")] + [
+        f for name in FIGURE_NAMES for f in _figure_files(os.path.join(out, f"{name}.failed"))
+    ] + [os.path.join(out, "solutions", f"{m}.failed.json") for m in METHODS]
 
 
 def _failed_copy(path: str) -> str:
@@ -567,15 +598,21 @@ def _cmd_solve(args: argparse.Namespace) -> int:
         target = out
         if not sol.ok and os.path.exists(out):  # a failure never replaces a result
             target = _failed_copy(out)
-        writes: list[Callable[[], str | list[str]]] = [
-            lambda: save_solution(sol, target, replace_with_failure=True)]
-        if args.plot:
-            base = os.path.splitext(target)[0]
-            writes += [lambda: _plotting().plot_trajectories(scenario, {args.method: sol},
-                                                             base + "_trajectory"),
-                       lambda: _plotting().plot_slots(sol, base + "_slots")]
-        for p in _write_set(writes, superseded=[_failed_copy(out)] if sol.ok else []):
-            _say(f"wrote {p}")
+        base = os.path.splitext(target)[0]
+        # one set: the solution and its figures, all or nothing
+        with ResultSet(os.path.dirname(out) or ".") as files:
+            if sol.ok:  # a success supersedes the failed copies of an earlier run
+                failed = _failed_copy(out)
+                for path in [failed, *(f for kind in ("_trajectory", "_slots")
+                                       for f in _figure_files(failed[:-5] + kind))]:
+                    files.supersede(path)
+            save_solution(sol, target, replace_with_failure=True, into=files)
+            if args.plot:
+                plots = _plotting()
+                plots.plot_trajectories(scenario, {args.method: sol}, base + "_trajectory",
+                                        into=files)
+                plots.plot_slots(sol, base + "_slots", into=files)
+        _say_written(files)
     if not sol.ok:
         raise SolverFailure(f"{args.method}: status {sol.status} (solver: {sol.solver_status}; "
                             f"worst constraint {sol.report.worst_constraint()} = "
@@ -587,7 +624,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     scenario = _scenario(args)
     _check_accept(args.methods, [scenario], "--methods")
     options = _options(args, args.methods)
-    out = _out_dir(args, os.path.join("results", "compare"))
+    out = _out_dir(args, os.path.join("results", "compare"),
+                   files=_comparison_files(args.methods))
     debug = getattr(args, "debug", False)
 
     def progress(method: str, result: Any) -> None:
@@ -604,25 +642,26 @@ def _cmd_compare(args: argparse.Namespace) -> int:
                    "stopped at its iteration cap (status feasible)")
             _say(f"note: {row['method']} is {100 * row['gap_to_best']:.3g} % above the best "
                  f"method ({comparison.best}); it {how}")
-    # A comparison with failures never replaces an existing one: it is written next to it,
-    # without figures (the figures belong to the complete set).
-    complete = comparison.ok or not os.path.exists(os.path.join(out, "comparison.json"))
-    stem = "comparison" if complete else "comparison.failed"
-    writes: list[Callable[[], str | list[str]]] = [
-        (lambda sol=sol, m=m: save_solution(sol, os.path.join(out, "solutions", f"{m}.json")))
-        for m, sol in comparison.solutions.items()]
-    writes += [lambda: (write_csv(os.path.join(out, f"{stem}.csv"), comparison.rows)
-                        or os.path.join(out, f"{stem}.csv")),
-               lambda: (write_json(os.path.join(out, f"{stem}.json"), comparison.to_dict())
-                        or os.path.join(out, f"{stem}.json"))]
-    if complete and comparison.solutions:
-        writes += [lambda: _plotting().plot_trajectories(
-                       scenario, comparison.solutions, os.path.join(out, "fig1_trajectories")),
-                   lambda: _plotting().plot_energy_breakdown(
-                       comparison.solutions, os.path.join(out, "energy_breakdown"))]
-    superseded = [os.path.join(out, f"comparison.failed.{ext}") for ext in ("csv", "json")] \
-        if comparison.ok else []
-    _write_set(writes, superseded)
+    # A comparison with failures never replaces an existing one: its whole set (tables,
+    # solutions, figures) is written next to it, with ".failed" in every name; a complete
+    # one supersedes the ".failed" set of an earlier run.
+    tag = "" if comparison.ok or not os.path.exists(os.path.join(out, "comparison.json")) \
+        else ".failed"
+    figures = [os.path.join(out, f"{name}{tag}") for name in FIGURE_NAMES]
+    with ResultSet(out) as files:
+        if comparison.ok:
+            for path in _failed_comparison_files(out):
+                files.supersede(path)
+        for m, sol in comparison.solutions.items():
+            save_solution(sol, os.path.join(out, "solutions", f"{m}{tag}.json"),
+                          replace_with_failure=bool(tag), into=files)
+        write_csv(os.path.join(out, f"comparison{tag}.csv"), comparison.rows, into=files)
+        write_json(os.path.join(out, f"comparison{tag}.json"), comparison.to_dict(),
+                   into=files)
+        if comparison.solutions:
+            plots = _plotting()
+            plots.plot_trajectories(scenario, comparison.solutions, figures[0], into=files)
+            plots.plot_energy_breakdown(comparison.solutions, figures[1], into=files)
     _say(f"wrote {out}")
     if not comparison.ok:
         raise SolverFailure("; ".join(comparison.failures))
@@ -634,20 +673,24 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     t_values = _t_values(args, scenario)
     _check_accept(args.methods, [scenario.replace(t_move=t) for t in t_values], "--methods")
     options = _options(args, args.methods)
-    out = _out_dir(args, os.path.join("results", "sweep"))
+    out = _out_dir(args, os.path.join("results", "sweep"), files=[
+        *(f"{stem}.{ext}" for stem in ("sweep", "sweep.failed") for ext in ("csv", "json")),
+        *(f for stem in ("fig2_energy_vs_t", *map(convergence_stem, args.methods))
+          for f in _figure_files(stem))])
     result = sweep_t(scenario, t_values, args.methods, options=options,
                      progress=not args.no_progress)
     bad = result.failed_rows
     # A sweep with failures never replaces an existing complete one: it goes next to it.
     complete = not bad or not os.path.exists(os.path.join(out, "sweep.json"))
     stem = "sweep" if complete else "sweep.failed"
-    writes: list[Callable[[], str | list[str]]] = [lambda: result.save(out, stem=stem)]
-    if complete:
-        writes.append(lambda: _draw_sweep_figures(result, out))
-    superseded = [os.path.join(out, f"sweep.failed.{ext}") for ext in ("csv", "json")] \
-        if not bad else []
-    for p in _write_set(writes, superseded):
-        _say(f"wrote {p}")
+    with ResultSet(out) as files:  # the table, the JSON and the figures: all or nothing
+        if not bad:  # a complete sweep supersedes the failed copies of an earlier run
+            for ext in ("csv", "json"):
+                files.supersede(os.path.join(out, f"sweep.failed.{ext}"))
+        result.save(out, stem=stem, into=files)
+        if complete:
+            _draw_sweep_figures(result, out, into=files)
+    _say_written(files)
     for r in result.rows:
         _say(f"t = {r['t_move']:<6.3g} {r['method']:>16s}  {r['status']:>10s}  "
              f"E = {r['energy']:.6g} J")
@@ -658,11 +701,12 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _draw_sweep_figures(result: SweepResult, out: str) -> list[str]:
-    written = _plotting().plot_energy_vs_t(result, os.path.join(out, "fig2_energy_vs_t"))
-    for stem, histories, reference in result.convergence_panels():
-        written += _plotting().plot_convergence(histories, reference, os.path.join(out, stem))
-    return written
+def _draw_sweep_figures(result: SweepResult, out: str, into: ResultSet) -> None:
+    """Fig. 2 and the Fig. 3 panels of a sweep, staged in the set ``into``."""
+    plots = _plotting()
+    plots.plot_energy_vs_t(result, os.path.join(out, "fig2_energy_vs_t"), into=into)
+    for stem, histories, reference in result.convergence_panels():  # registry names only
+        plots.plot_convergence(histories, reference, os.path.join(out, stem), into=into)
 
 
 def _study_flags(args: argparse.Namespace, command: str) -> None:
@@ -694,10 +738,16 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         raise InputError(f"invalid scenario: {exc}") from None
     _check_accept(args.methods, [scenario], "--methods")
     options = _options(args, args.methods)
+    seeds = range(seed, seed + args.n_seeds)
+    # every file of the study (a draw file whose place is taken by a folder included) is
+    # checked before any solving
+    study_files = [STUDY_FILE, *MONTECARLO_TABLES,
+                   *(name.format(seed=s) for s in seeds
+                     for name in (DRAW_FILE, FAILED_DRAW_FILE))]
     with _executor(args) as executor:  # a Dask scheduler answers before any file is written
-        out = _out_dir(args, os.path.join("results", "montecarlo"))
+        out = _out_dir(args, os.path.join("results", "montecarlo"), files=study_files)
         try:
-            result = monte_carlo(range(seed, seed + args.n_seeds), out, methods=args.methods,
+            result = monte_carlo(seeds, out, methods=args.methods,
                                  overrides=overrides, options=options, executor=executor,
                                  progress=not args.no_progress)
         except StudyConfigError as exc:
@@ -770,22 +820,25 @@ def _cmd_figures(args: argparse.Namespace) -> int:
     sweep, solutions = _read_results(results)
     if sweep is None and not solutions:
         raise InputError(f"--results: '{results}' has neither sweep.json nor solutions/*.json")
-    out = _out_dir(args, results)
-    writes: list[Callable[[], str | list[str]]] = []
-    if sweep is not None:
-        writes.append(lambda: _draw_sweep_figures(sweep, out))
-    if solutions:
-        scenario = next(iter(solutions.values())).scenario
-        writes += [lambda: _plotting().plot_trajectories(
-                       scenario, solutions, os.path.join(out, "fig1_trajectories")),
-                   lambda: _plotting().plot_energy_breakdown(
-                       solutions, os.path.join(out, "energy_breakdown"))]
-        # file names from the registry's names only (validated above)
-        writes += [(lambda sol=sol, m=m: _plotting().plot_slots(
-                        sol, os.path.join(out, f"slots_{METHODS[m].name}")))
-                   for m, sol in solutions.items()]
-    for p in _write_set(writes):
-        _say(f"wrote {p}")
+    stems = ["fig2_energy_vs_t", *(stem for stem, _, _ in sweep.convergence_panels())] \
+        if sweep is not None else []
+    if solutions:  # file names from the registry's names only (validated above)
+        stems += [*FIGURE_NAMES, *(f"slots_{METHODS[m].name}" for m in solutions)]
+    out = _out_dir(args, results, files=[f for stem in stems for f in _figure_files(stem)])
+    with ResultSet(out) as files:  # every figure inside --out, all or nothing
+        if sweep is not None:
+            _draw_sweep_figures(sweep, out, into=files)
+        if solutions:
+            scenario = next(iter(solutions.values())).scenario
+            plots = _plotting()
+            plots.plot_trajectories(scenario, solutions, os.path.join(out, FIGURE_NAMES[0]),
+                                    into=files)
+            plots.plot_energy_breakdown(solutions, os.path.join(out, FIGURE_NAMES[1]),
+                                        into=files)
+            for m, sol in solutions.items():
+                plots.plot_slots(sol, os.path.join(out, f"slots_{METHODS[m].name}"),
+                                 into=files)
+    _say_written(files)
     return EXIT_OK
 
 
@@ -819,7 +872,8 @@ def _cmd_duplex(args: argparse.Namespace) -> int:
             raise InputError(f"{option} cannot be used with duplex (its starts are set per "
                              "harvester: casadi_uav.duplex.STUDY_STARTS)")
     with _executor(args) as executor:
-        out = _out_dir(args, os.path.join("results", "duplex"))
+        out = _out_dir(args, os.path.join("results", "duplex"), files=[
+            *DUPLEX_TABLES, *(f for name in DUPLEX_FIGURES for f in _figure_files(name))])
         try:
             study = duplex_study(seeds, out, designs=designs, betas=betas, kappas=kappas,
                                  harvesters=args.harvesters, overrides=overrides,
@@ -829,18 +883,18 @@ def _cmd_duplex(args: argparse.Namespace) -> int:
             raise InputError(f"--out: {exc}") from None
     example = study.example
     shown = [d for d in designs if d != BASELINE][:1] + [BASELINE]
-    writes: list[Callable[[], str | list[str]]] = [
-        lambda: study.save(out),
-        lambda: _plotting().plot_duplex_ratio(study, os.path.join(out, "duplex_ratio"))]
-    if all(d in example["solutions"] for d in shown):
-        title = (f"Per slot, seed {example['seed']}, {example['harvester']} harvester, "
-                 f"beta = {example['beta']:g}, kappa = {example['kappa']:g}: "
-                 f"{shown[0]} (left) and {shown[1]} (right)")
-        writes.append(lambda: _plotting().plot_duplex_slots(
-            *(example["solutions"][d] for d in shown), os.path.join(out, "duplex_slots"),
-            title=title))
-    for p in _write_set(writes):
-        _say(f"wrote {p}")
+    with ResultSet(out) as files:  # the tables and the figures: all or nothing
+        study.save(out, into=files)
+        plots = _plotting()
+        plots.plot_duplex_ratio(study, os.path.join(out, DUPLEX_FIGURES[0]), into=files)
+        if all(d in example["solutions"] for d in shown):
+            title = (f"Per slot, seed {example['seed']}, {example['harvester']} harvester, "
+                     f"beta = {example['beta']:g}, kappa = {example['kappa']:g}: "
+                     f"{shown[0]} (left) and {shown[1]} (right)")
+            plots.plot_duplex_slots(*(example["solutions"][d] for d in shown),
+                                    os.path.join(out, DUPLEX_FIGURES[1]), title=title,
+                                    into=files)
+    _say_written(files)
     _say(f"{'harvester':>9s} {'kappa':>7s} {'beta':>8s} {'design':>12s} {'n':>4s} "
          f"{'base':>4s} {'both':>4s} {'median':>7s} {'q1':>7s} {'q3':>7s} {'pays':>5s}")
     for r in study.summary:
@@ -866,8 +920,9 @@ COMMANDS = {"solve": _cmd_solve, "compare": _cmd_compare, "sweep": _cmd_sweep,
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the CLI; return the exit status (0 ok, 1 solver failure, 2 bad input,
-    130 interrupted).
+    """Run the CLI; return the exit status (0 ok, 1 solver failure or a result set that
+    could not be written, 2 bad input, 130 interrupted; 143 SIGTERM and 129 SIGHUP once the
+    process entry point :func:`casadi_uav.launch.main` made them interrupts).
 
     Parameters
     ----------
@@ -894,15 +949,20 @@ def main(argv: Sequence[str] | None = None) -> int:
             traceback.print_exc()
         print(f"failed: {exc}", file=sys.stderr)
         return EXIT_FAILED
+    except ResultSetError as exc:  # a full disk, ...: nothing of the set was written
+        if debug:
+            traceback.print_exc()
+        print(f"failed: {exc}", file=sys.stderr)
+        return EXIT_FAILED
     except KeyboardInterrupt as exc:
-        # Raised by the solvers' SIGINT handling (or Python's own) before any result file
-        # was written; a Monte-Carlo study says how many finished draws it kept. When this is
-        # the process, it only stops from here on: a further Ctrl-C is ignored.
+        # SIGINT, or SIGTERM / SIGHUP once the entry point made them interrupts
+        # (casadi_uav.interrupts): one line saying what was kept (a result set completed
+        # first, a Monte-Carlo study's finished draws, or nothing written), exit status 128 +
+        # the signal number. When this is the process, it only stops from here on: a further
+        # Ctrl-C is ignored.
         if entry_point and threading.current_thread() is threading.main_thread():
             signal.signal(signal.SIGINT, signal.SIG_IGN)
-        detail = f": {exc}" if isinstance(exc, StudyInterrupted) else ""
-        print(f"interrupted{detail}", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return report_interrupt(exc)
     except Exception as exc:  # a solver crash: exit 1, one line unless --debug
         if debug:
             traceback.print_exc()

@@ -33,8 +33,8 @@ from collections.abc import Sequence
 from typing import Any
 
 from .io import (
+    ResultSet,
     ScenarioFileError,
-    deferred_interrupt,
     json_ready,
     read_json,
     scenario_to_dict,
@@ -56,6 +56,7 @@ from .scenario import (
 from .solution import Solution
 
 __all__ = ["DRAW_FORMAT", "READABLE_FORMATS", "DRAW_FILE", "FAILED_DRAW_FILE", "STUDY_FILE",
+           "TABLE_FILES",
            "StudyConfigError", "study_config", "draw_path", "draw_record", "decode_solution",
            "DrawStore"]
 
@@ -65,6 +66,8 @@ DRAW_FILE = "draw_{seed:06d}.json"
 FAILED_DRAW_FILE = "draw_{seed:06d}.failed.json"
 #: The configuration of the study in its folder.
 STUDY_FILE = "study.json"
+#: The tables of a complete study (:meth:`DrawStore.write_tables`), written as one set.
+TABLE_FILES = ("summary.csv", "records.csv", "summary.json")
 #: Version of the draw-file layout. Version 4 stores each method's whole solution (the io
 #: codec); version 3 stored (q, P, X) only.
 DRAW_FORMAT = 4
@@ -335,22 +338,25 @@ class DrawStore:
     # ------------------------------------------------------------------ tables
     def write_tables(self, seeds: Sequence[int], summary: list[dict], records: list[dict]
                      ) -> list[str]:
-        """Write the tables of a complete study as one set: ``summary.csv``, ``records.csv``,
-        ``summary.json`` (a Ctrl-C is held until all three are written).
+        """Write the tables of a complete study (:data:`TABLE_FILES`: ``summary.csv``,
+        ``records.csv``, ``summary.json``) as one result set (:class:`casadi_uav.io.
+        ResultSet`): all three or none, an interrupt signal held until they are written.
 
         Returns
         -------
         list of str
             The paths written.
+
+        Raises
+        ------
+        casadi_uav.io.ResultSetError
+            A file could not be written (the earlier tables are kept).
         """
-        files = [
-            (os.path.join(self.folder, "summary.csv"), lambda p: write_csv(p, summary)),
-            (os.path.join(self.folder, "records.csv"), lambda p: write_csv(p, records)),
-            (os.path.join(self.folder, "summary.json"),
-             lambda p: write_json(p, {"config": self.config, "seeds": list(seeds),
-                                      "summary": summary})),
-        ]
-        with deferred_interrupt():
-            for path, write in files:
-                write(path)
-        return [path for path, _ in files]
+        summary_csv, records_csv, summary_json = (os.path.join(self.folder, name)
+                                                  for name in TABLE_FILES)
+        with ResultSet(self.folder) as files:
+            write_csv(summary_csv, summary, into=files)
+            write_csv(records_csv, records, into=files)
+            write_json(summary_json, {"config": self.config, "seeds": list(seeds),
+                                      "summary": summary}, into=files)
+        return files.written

@@ -32,7 +32,7 @@ import numpy as np
 
 from .draws import DrawStore, decode_solution
 from .executors import Executor, interrupts_ignored, open_executor
-from .io import read_json, write_csv, write_json
+from .io import ResultSet, read_json, write_csv, write_json
 from .methods import get_method
 from .montecarlo import MonteCarloResult, StudyInterrupted, StudyPlan, monte_carlo
 from .records import check_methods, check_methods_accept, has_errors
@@ -40,7 +40,8 @@ from .scenario import BOSHKOVSKA_LOGISTIC, PAPER_DEFAULTS, Scenario
 from .solution import Solution
 
 __all__ = ["DEFAULT_BETAS", "DEFAULT_KAPPAS", "HARVESTERS", "STUDY_STARTS", "DEFAULT_DESIGNS",
-           "BASELINE", "BETA_FREE", "DuplexStudy", "duplex_study", "pays_threshold", "QUICK"]
+           "BASELINE", "BETA_FREE", "DuplexStudy", "duplex_study", "pays_threshold", "QUICK",
+           "TABLE_FILES"]
 
 #: Receiver distortions beta of the study: 1e-5 to 1e-1, log spaced (9 points).
 DEFAULT_BETAS = tuple(float(b) for b in np.logspace(-5, -1, 9))
@@ -65,6 +66,8 @@ QUICK = {"seeds": (0, 1), "betas": (1e-5, 1e-3, 1e-1), "kappas": (0.005,),
          "overrides": {"N": 4}}
 #: Fields of the scenario that are the study's own axes (not overrides).
 _AXES = ("beta", "kappa", "harvester")
+#: The tables of a duplex study in its folder (:meth:`DuplexStudy.save`).
+TABLE_FILES = ("duplex.json", "duplex_summary.csv", "duplex_draws.csv")
 
 
 @dataclass
@@ -163,14 +166,30 @@ class DuplexStudy:
                    thresholds=list(obj.get("thresholds", [])),
                    config=dict(obj.get("config", {})))
 
-    def save(self, folder: str | os.PathLike) -> list[str]:
-        """Write ``duplex.json``, ``duplex_summary.csv`` and ``duplex_draws.csv``."""
+    def save(self, folder: str | os.PathLike, *, into: ResultSet | None = None) -> list[str]:
+        """Write :data:`TABLE_FILES` (``duplex.json``, ``duplex_summary.csv``,
+        ``duplex_draws.csv``), all or none.
+
+        Parameters
+        ----------
+        folder : str or PathLike
+        into : ResultSet, optional
+            Stage the files in this result set (written with the rest of it); without it
+            the three files are a set of their own.
+
+        Returns
+        -------
+        list of str
+            The three paths.
+        """
         folder = os.fspath(folder)
-        paths = [os.path.join(folder, name) for name in
-                 ("duplex.json", "duplex_summary.csv", "duplex_draws.csv")]
-        write_json(paths[0], self.to_dict())
-        write_csv(paths[1], self.summary)
-        write_csv(paths[2], self.rows)
+        if into is None:
+            with ResultSet(folder) as files:
+                return self.save(folder, into=files)
+        paths = [os.path.join(folder, name) for name in TABLE_FILES]
+        write_json(paths[0], self.to_dict(), into=into)
+        write_csv(paths[1], self.summary, into=into)
+        write_csv(paths[2], self.rows, into=into)
         return paths
 
     @classmethod

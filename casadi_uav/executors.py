@@ -11,7 +11,9 @@ picklable values (never CasADi objects, which do not pickle). Three kinds:
   of the standard pools' internals). Workers ignore Ctrl-C outside a solve (the parent
   decides; a solve that is running when it comes stops and raises, see
   :mod:`casadi_uav.joint.solver`) and exit on their own when the parent process dies (a
-  watchdog thread polls ``os.getppid()``). The workers stay up between calls of
+  watchdog thread polls ``os.getppid()``). Multiprocessing's resource tracker, which the
+  'spawn' workers need, is started with SIGHUP blocked, so that a terminal's hang-up (to the
+  whole process group) does not kill it. The workers stay up between calls of
   :meth:`~Executor.run` (a study of many points pays their start-up once) until
   :meth:`~Executor.close`;
 * :class:`DaskExecutor` -- a Dask distributed scheduler (the optional dependency
@@ -40,6 +42,7 @@ import traceback
 import urllib.parse
 from collections import deque
 from collections.abc import Callable, Iterator, Sequence
+from multiprocessing import resource_tracker
 from typing import Any
 
 __all__ = ["Executor", "SerialExecutor", "ProcessExecutor", "DaskExecutor", "open_executor",
@@ -169,6 +172,21 @@ def _worker_main(conn: multiprocessing.connection.Connection, parent_pid: int) -
             return
 
 
+def _start_resource_tracker() -> None:
+    """Start multiprocessing's resource tracker (the 'spawn' workers need it) with SIGHUP
+    blocked in it; it blocks SIGINT and SIGTERM itself. A terminal that hangs up signals the
+    whole process group (the command treats SIGHUP as Ctrl-C): the tracker must survive it,
+    or it is relaunched with a warning and tracebacks about leaked semaphores. Main thread
+    only (elsewhere the tracker starts as multiprocessing starts it)."""
+    if not hasattr(signal, "SIGHUP") or threading.current_thread() is not threading.main_thread():
+        return
+    blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGHUP})
+    try:
+        resource_tracker.ensure_running()  # the tracker inherits the signal mask
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
+
+
 class _Worker:
     """One worker process and the parent's end of its pipe."""
 
@@ -210,6 +228,8 @@ class ProcessExecutor(Executor):
         return [w.process.pid for w in self._workers if w.process.pid is not None]
 
     def _grow(self, n: int) -> None:
+        if len(self._workers) < min(n, self.size):
+            _start_resource_tracker()
         while len(self._workers) < min(n, self.size):
             self._workers.append(_Worker(self._context, os.getpid(), len(self._workers)))
 

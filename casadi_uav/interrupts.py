@@ -142,8 +142,9 @@ def report(exc: BaseException, stream: Any = None) -> int:
 
     The line is ``"<word>: <detail>"``, e.g. ``"terminated (SIGTERM): the result set was
     completed first: 5 files written in F"``. The signal is the one ``exc`` carries
-    (:class:`Interrupted`), else the first one received through :func:`install`'s handlers,
-    else SIGINT. The detail is the one ``exc`` carries, or the message of a subclass of
+    (:class:`Interrupted`, or one in its ``original`` attribute, as the Monte-Carlo study's
+    interrupt has), else the first one received through :func:`install`'s handlers, else
+    SIGINT. The detail is the one ``exc`` carries, or the message of a subclass of
     ``KeyboardInterrupt`` (e.g. the Monte-Carlo study's "3 finished draw(s) kept"), else
     :data:`NOTHING_WRITTEN`. After :func:`install`, further interrupt signals are ignored, so
     that a second Ctrl-C cannot turn the exit into a traceback.
@@ -163,10 +164,12 @@ def report(exc: BaseException, stream: Any = None) -> int:
     """
     if _INSTALLED:
         ignore()
+    original = getattr(exc, "original", None)  # e.g. what stopped a Monte-Carlo study
     if isinstance(exc, Interrupted):
         signum, detail = exc.signum, exc.detail
     else:
-        signum = _RECEIVED[0] if _RECEIVED else signal.SIGINT
+        signum = original.signum if isinstance(original, Interrupted) else (
+            _RECEIVED[0] if _RECEIVED else signal.SIGINT)
         detail = "" if type(exc) is KeyboardInterrupt else str(exc)
     line = f"{describe(signum)}: {detail or NOTHING_WRITTEN}"
     try:

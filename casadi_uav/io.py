@@ -64,6 +64,7 @@ import numpy as np
 from .bounds import certified_infeasible
 from .model import FEASIBILITY_TOL
 from .output import (
+    FIGURE_FORMATS,
     OutputPathError,
     ResultSet,
     ResultSetError,
@@ -83,7 +84,8 @@ __all__ = ["save_scenario", "load_scenario", "save_solution", "load_solution", "
            "read_json", "write_csv", "read_csv", "check_output_folder", "check_output_file",
            "OutputPathError", "ScenarioFileError", "deferred_interrupt", "atomic_write_text",
            "atomic_write_bytes", "json_ready", "ResultSet", "ResultSetError", "path_inside",
-           "safe_file_name", "read_rows", "Column", "MAX_FILE_BYTES", "MAX_JSON_DEPTH"]
+           "safe_file_name", "read_rows", "Column", "MAX_FILE_BYTES", "MAX_JSON_DEPTH",
+           "FIGURE_FORMATS"]
 
 _SCENARIO_FIELDS = tuple(s for s in FIELDS if s.group == "scenario")
 #: Numbers of a scenario file (integers and real scalars), in file order.

@@ -10,7 +10,9 @@
   the staged files and leaves the earlier files as they were, and :class:`ResultSetError`
   names the file that could not be written. SIGINT, SIGTERM and SIGHUP are held while a set
   is produced and written (:class:`casadi_uav.interrupts.HeldSignals`) and delivered once it
-  is complete; a second one before the renames abandons the set.
+  is complete; a second one before the renames abandons the set. Files the set makes
+  obsolete (the ``.failed`` copies of an earlier run) are removed by the same commit
+  (:meth:`ResultSet.supersede`).
 * :func:`path_inside` is the check of every path a set writes: it must resolve inside the
   set's folder (symbolic links of its folders resolved). :func:`safe_file_name` makes a
   name read from data (e.g. a method name in a solution file) a plain file name.
@@ -38,8 +40,12 @@ from .interrupts import HeldSignals, Interrupted
 
 __all__ = ["atomic_write_bytes", "atomic_write_text", "ResultSet", "ResultSetError",
            "OutputPathError", "path_inside", "safe_file_name", "check_output_folder",
-           "check_output_file", "deferred_interrupt", "STAGED_SUFFIX", "PREVIOUS_SUFFIX"]
+           "check_output_file", "deferred_interrupt", "STAGED_SUFFIX", "PREVIOUS_SUFFIX",
+           "FIGURE_FORMATS"]
 
+#: The formats every figure is written in (:func:`casadi_uav.plotting.save_figure`): a figure
+#: ``base`` is the files ``base.png`` and ``base.pdf``.
+FIGURE_FORMATS = ("png", "pdf")
 #: Suffix of the hidden file a result set stages before renaming it into place.
 STAGED_SUFFIX = ".staged"
 #: Suffix of the hidden hard link that keeps a replaced file until its set is complete.
@@ -254,6 +260,9 @@ class ResultSet:
     files back) and fsyncs the folders. When the block raises, or a file cannot be staged,
     the staged files (and the folders the set created) are removed and the folder keeps its
     earlier files; a staging error becomes :class:`ResultSetError`, naming the file.
+    :meth:`supersede` names files the set makes obsolete (e.g. the ``.failed`` copies of an
+    earlier failed run): they are removed by the same commit, after every rename succeeded
+    (and put back if a rename fails).
 
     While the block runs (rendering figures included) SIGINT, SIGTERM and SIGHUP are held:
     the first one is delivered when the set is complete, as an
@@ -273,12 +282,17 @@ class ResultSet:
     written : list of str
         After a successful commit: the paths written, in the order they were added (as
         given to :meth:`add`).
+    removed : list of str
+        After a successful commit: the superseded files that existed and were removed (as
+        given to :meth:`supersede`).
     """
 
     def __init__(self, folder: str | os.PathLike) -> None:
         self.folder = os.fspath(folder)
         self.written: list[str] = []
+        self.removed: list[str] = []
         self._staged: list[tuple[str, str, str]] = []  # (temporary, target, path as given)
+        self._superseded: list[tuple[str, str]] = []  # (target, path as given)
         self._targets: set[str] = set()
         self._created: list[str] = []  # folders made by this set, outermost first
         self._state = "open"
@@ -327,6 +341,7 @@ class ResultSet:
         target = path_inside(self.folder, shown)
         if target in self._targets:
             raise OutputPathError(f"'{shown}' is written twice in one result set")
+        self._superseded = [(t, p) for t, p in self._superseded if t != target]  # replaced
         try:
             if os.path.isdir(target) and not os.path.islink(target):
                 raise IsADirectoryError(21, "a folder is in its place")
@@ -344,6 +359,34 @@ class ResultSet:
             raise ResultSetError(shown, self.folder, exc) from None
         return shown
 
+    def supersede(self, path: str | os.PathLike) -> None:
+        """Remove the file ``path`` when the set is committed (nothing if it does not exist).
+
+        For files the set makes obsolete, e.g. the ``.failed`` copies of an earlier failed
+        run: they go with the same commit, after all renames succeeded; if the commit fails,
+        they stay. A folder at ``path`` is left alone.
+
+        Parameters
+        ----------
+        path : str or PathLike
+            Must resolve inside the set's folder (:func:`path_inside`), and must not be a
+            file of the set.
+
+        Raises
+        ------
+        OutputPathError
+            ``path`` lies outside the folder, or is a file the set writes.
+        """
+        if self._state != "open":
+            raise RuntimeError(f"result set of '{self.folder}' is {self._state}")
+        shown = os.fspath(path)
+        target = path_inside(self.folder, shown)
+        if target in self._targets:
+            raise OutputPathError(f"'{shown}' is written by this result set; it cannot also "
+                                  "be superseded")
+        if all(target != t for t, _ in self._superseded):
+            self._superseded.append((target, shown))
+
     # ------------------------------------------------------------------ commit / discard
     def commit(self) -> list[str]:
         """Rename every staged file into place; return the paths (as given to :meth:`add`).
@@ -358,6 +401,7 @@ class ResultSet:
             raise RuntimeError(f"result set of '{self.folder}' is {self._state}")
         self._state = "committing"  # from here on, signals wait (no abandoning mid-way)
         done: list[tuple[str, str | None, bool]] = []  # (target, link to earlier file, existed)
+        removed: list[str] = []
         current = None
         try:
             for tmp, target, shown in self._staged:
@@ -379,6 +423,17 @@ class ResultSet:
                             os.unlink(previous)
                     raise
                 done.append((target, previous, existed))
+            for target, shown in self._superseded:  # kept aside until the commit succeeded
+                if not os.path.lexists(target) or (os.path.isdir(target)
+                                                   and not os.path.islink(target)):
+                    continue
+                current = shown
+                previous = os.path.join(os.path.dirname(target), f".{secrets.token_hex(6)}."
+                                        f"{os.path.basename(target)[:SAFE_NAME_LENGTH]}"
+                                        f"{PREVIOUS_SUFFIX}")
+                os.replace(target, previous)
+                done.append((target, previous, True))
+                removed.append(shown)
         except OSError as exc:
             self._roll_back(done)
             self._state = "open"
@@ -388,12 +443,14 @@ class ResultSet:
             if previous is not None:
                 with contextlib.suppress(OSError):
                     os.unlink(previous)
-        for folder in sorted({os.path.dirname(t) for _, t, _ in self._staged}):
+        for folder in sorted({os.path.dirname(t) for _, t, _ in self._staged}
+                             | {os.path.dirname(t) for t, _ in self._superseded}):
             _fsync_folder(folder)
         for folder in self._created:
             _fsync_folder(os.path.dirname(folder))
         self.written = [shown for _, _, shown in self._staged]
-        self._staged = []
+        self.removed = removed
+        self._staged, self._superseded = [], []
         self._state = "committed"
         return list(self.written)
 
@@ -418,7 +475,7 @@ class ResultSet:
         for folder in reversed(self._created):
             with contextlib.suppress(OSError):
                 os.rmdir(folder)
-        self._staged, self._created = [], []
+        self._staged, self._created, self._superseded = [], [], []
         self._targets = set()
         self._state = "discarded"
 

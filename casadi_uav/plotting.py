@@ -33,7 +33,7 @@ import matplotlib.ticker
 import numpy as np
 from matplotlib.figure import Figure
 
-from .io import ResultSet, read_csv, read_json
+from .io import FIGURE_FORMATS, ResultSet, read_csv, read_json
 from .methods import METHODS
 from .model import full_trajectory
 from .records import outer_loop_energies
@@ -60,8 +60,6 @@ __all__ = [
 _SAME_POINT_TOL = 1e-3
 #: Resolution of the PNG files, dots per inch.
 FIGURE_DPI = 150
-#: The formats every figure is written in.
-FIGURE_FORMATS = ("png", "pdf")
 
 
 def _label(name: str) -> str:

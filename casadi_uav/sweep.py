@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from .io import read_json, write_csv, write_json
+from .io import ResultSet, read_json, write_csv, write_json
 from .methods import METHODS
 from .records import (
     DEFAULT_METHODS,
@@ -43,6 +43,7 @@ __all__ = [
     "FIG3_METHOD",
     "FIG3_REFERENCE",
     "check_t_values",
+    "convergence_stem",
     "crossing_points",
     "SweepResult",
     "sweep_t",
@@ -91,6 +92,12 @@ def crossing_points(t: Sequence[float], a: Sequence[float], b: Sequence[float]) 
     if len(t) and d[-1] == 0.0 and (not out or out[-1] != t[-1]):
         out.append(float(t[-1]))
     return out
+
+
+def convergence_stem(method: str) -> str:
+    """File stem of the Fig. 3 panel of ``method`` (a name of :data:`casadi_uav.METHODS`):
+    ``fig3_convergence`` for :data:`FIG3_METHOD`, else ``fig3_convergence_<method>``."""
+    return "fig3_convergence" if method == FIG3_METHOD else f"fig3_convergence_{method}"
 
 
 def check_t_values(t_values: Sequence[float]) -> list[float]:
@@ -173,8 +180,7 @@ class SweepResult:
         """
         reference = {r["t_move"]: r["energy"] for r in self.rows
                      if r["method"] == FIG3_REFERENCE and r["feasible"]}
-        return [("fig3_convergence" if method == FIG3_METHOD else
-                 f"fig3_convergence_{method}", hist, reference)
+        return [(convergence_stem(method), hist, reference)
                 for method, hist in self.histories.items()]
 
     def to_dict(self) -> dict:
@@ -226,13 +232,31 @@ class SweepResult:
             raise ValueError("field 'config' must be an object")
         return cls(rows=rows, histories=hist, config=dict(config))
 
-    def save(self, folder: str | os.PathLike, stem: str = "sweep") -> list[str]:
-        """Write ``<stem>.csv`` and ``<stem>.json`` in ``folder``; return the paths."""
-        os.makedirs(folder, exist_ok=True)
+    def save(self, folder: str | os.PathLike, stem: str = "sweep", *,
+             into: ResultSet | None = None) -> list[str]:
+        """Write ``<stem>.csv`` and ``<stem>.json`` in ``folder``, both or neither.
+
+        Parameters
+        ----------
+        folder : str or PathLike
+        stem : str
+            File name without the extension.
+        into : ResultSet, optional
+            Stage both files in this result set (written with the rest of it, e.g. the
+            figures); without it the two files are a set of their own.
+
+        Returns
+        -------
+        list of str
+            The CSV and the JSON path.
+        """
+        if into is None:
+            with ResultSet(folder) as files:
+                return self.save(folder, stem, into=files)
         csv_path = os.path.join(folder, f"{stem}.csv")
         json_path = os.path.join(folder, f"{stem}.json")
-        write_csv(csv_path, self.rows)
-        write_json(json_path, self.to_dict())
+        write_csv(csv_path, self.rows, into=into)
+        write_json(json_path, self.to_dict(), into=into)
         return [csv_path, json_path]
 
     @classmethod

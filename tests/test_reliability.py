@@ -32,6 +32,7 @@ from casadi_uav.cli import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_O
 from casadi_uav.diagnosis import diagnose
 from casadi_uav.draws import DRAW_FORMAT, draw_path
 from casadi_uav.interrupts import NOTHING_WRITTEN, Interrupted
+from casadi_uav.interrupts import report as report_interrupt
 from casadi_uav.io import (
     OutputPathError,
     ResultSet,
@@ -626,6 +627,42 @@ def test_a_failed_rename_puts_the_earlier_files_back(tmp_path, monkeypatch):
     assert tree_bytes(tmp_path) == before  # a and b back, c not there, nothing left over
 
 
+def test_superseded_files_go_with_the_commit_and_stay_when_it_fails(tmp_path, monkeypatch):
+    """The ".failed" copies of an earlier run are removed by the commit of the set that
+    supersedes them, never before; a failed commit keeps them; outside the folder: refused."""
+    for name in ("a.failed.json", "b.failed.json"):
+        write_json(tmp_path / name, {"old": name})
+    (tmp_path / "folder.failed.json").mkdir()
+    with ResultSet(tmp_path) as files:
+        write_json(tmp_path / "a.json", {"new": 1}, into=files)
+        for name in ("a.failed.json", "missing.failed.json", "folder.failed.json"):
+            files.supersede(tmp_path / name)
+        with pytest.raises(OutputPathError):
+            files.supersede(tmp_path / "a.json")  # a file of the set
+        with pytest.raises(OutputPathError):
+            files.supersede(tmp_path / ".." / "x.failed.json")
+        assert (tmp_path / "a.failed.json").exists()  # not before the commit
+    assert files.removed == [str(tmp_path / "a.failed.json")]
+    assert sorted(os.listdir(tmp_path)) == ["a.json", "b.failed.json", "folder.failed.json"]
+    # a rename that fails: the superseded file is back, the earlier files unchanged
+    before = tree_bytes(tmp_path)
+    real_replace, calls = os.replace, []
+
+    def flaky_replace(src, dst):
+        calls.append(dst)
+        if len(calls) == 2:
+            raise OSError(errno.EIO, "Input/output error")
+        return real_replace(src, dst)
+
+    monkeypatch.setattr(os, "replace", flaky_replace)
+    with pytest.raises(ResultSetError):
+        with ResultSet(tmp_path) as files:
+            files.supersede(tmp_path / "b.failed.json")
+            write_json(tmp_path / "a.json", {"new": 2}, into=files)
+            write_json(tmp_path / "c.json", {"new": 2}, into=files)
+    assert tree_bytes(tmp_path) == before and files.removed == []
+
+
 def test_result_sets_write_only_inside_their_folder(tmp_path):
     """Issue 21 item 1: no path that resolves outside the folder, whatever its spelling."""
     out, outside = tmp_path / "out", tmp_path / "outside"
@@ -803,6 +840,31 @@ def test_a_failed_compare_keeps_the_earlier_set_and_its_figures(tmp_path, capsys
         os.path.join("solutions", "benchmark1.failed.json"),
         "fig1_trajectories.failed.png", "fig1_trajectories.failed.pdf",
         "energy_breakdown.failed.png", "energy_breakdown.failed.pdf"}
+    # a later complete comparison supersedes the whole failed set
+    assert main(["compare", "--methods", "benchmark1", "--N", "3", "--out", str(out)]) \
+        == EXIT_OK
+    assert set(tree_bytes(out)) == set(before) and leftovers(out) == []
+
+
+def test_a_later_successful_solve_removes_the_failed_copy_and_its_figures(tmp_path, capsys):
+    out = tmp_path / "res"
+    weak = tmp_path / "weak.json"
+    save_scenario(Scenario.generate(0, N=3, p_max=1e-9), weak)
+    good = ["solve", "--method", "benchmark1", "--N", "3", "--plot", "--out",
+            str(out / "b1.json")]
+    assert main(good) == EXIT_OK
+    before = tree_bytes(out)
+    assert main(["solve", "--method", "benchmark1", "--scenario-file", str(weak),
+                 "--no-diagnose", "--plot", "--out", str(out / "b1.json")]) == EXIT_FAILED
+    after = tree_bytes(out)
+    assert {name: after[name] for name in before} == before
+    assert set(after) - set(before) == {
+        "b1.failed.json", "b1.failed_trajectory.png", "b1.failed_trajectory.pdf",
+        "b1.failed_slots.png", "b1.failed_slots.pdf"}
+    capsys.readouterr()
+    assert main(good) == EXIT_OK
+    assert set(tree_bytes(out)) == set(before) and leftovers(out) == []
+    assert "removed " + str(out / "b1.failed_slots.pdf") in capsys.readouterr().out
 
 
 # --------------------------------------------------------------------------- item 3
@@ -1000,6 +1062,49 @@ def test_a_symlink_as_out_is_refused_before_solving(tmp_path, capsys):
     assert code == EXIT_BAD_INPUT and "--out" in line and "symbolic link" in line, line
     assert "E =" not in captured.out
     assert target.read_text() == "keep" and os.path.islink(link)
+
+
+@pytest.mark.parametrize("argv, name", [
+    (["compare", "--methods", "benchmark1"], "comparison.failed.json"),
+    (["compare", "--methods", "benchmark1"], os.path.join("solutions", "benchmark1.json")),
+    (["compare", "--methods", "benchmark1"], "energy_breakdown.png"),
+    (["sweep", "--t-values", "1", "--methods", "benchmark1"], "fig2_energy_vs_t.pdf"),
+    (["duplex", "--quick", "--serial", "--designs", "benchmark1,joint-hd"],
+     "duplex_summary.csv"),
+    (["solve", "--method", "benchmark1", "--plot"], "benchmark1.failed_slots.png"),
+], ids=["compare-table", "compare-solution", "compare-figure", "sweep", "duplex", "solve"])
+def test_a_folder_in_place_of_a_result_file_is_refused_before_solving(argv, name, tmp_path,
+                                                                      capsys):
+    out = tmp_path / "res"
+    os.makedirs(out / name)
+    code = main(argv + ["--N", "3", "--no-progress", "--out", str(out)])
+    captured = capsys.readouterr()
+    line = one_line(captured.err)
+    assert code == EXIT_BAD_INPUT and "--out" in line and name in line, line
+    assert "is a folder" in line and "E =" not in captured.out
+    assert [os.path.relpath(os.path.join(b, n), out) for b, d, f in os.walk(out)
+            for n in d + f] == [name.split(os.sep)[0]] + (
+                [name] if os.sep in name else [])  # nothing solved, nothing written
+
+
+def test_a_folder_in_place_of_a_figure_is_refused_before_drawing(tmp_path, capsys):
+    results, figs = tmp_path / "res", tmp_path / "figs"
+    assert main(["compare", "--methods", "benchmark1", "--N", "3", "--out", str(results)]) \
+        == EXIT_OK
+    (figs / "slots_benchmark1.pdf").mkdir(parents=True)
+    capsys.readouterr()
+    code = main(["figures", "--results", str(results), "--out", str(figs)])
+    line = one_line(capsys.readouterr().err)
+    assert code == EXIT_BAD_INPUT and "--out" in line and "slots_benchmark1.pdf" in line, line
+    assert os.listdir(figs) == ["slots_benchmark1.pdf"]
+
+
+def test_a_study_stopped_by_sigterm_reports_143_with_its_kept_draws(capsys):
+    """The Monte-Carlo study's interrupt carries the signal that stopped it."""
+    exc = StudyInterrupted([3, 4], "F", Interrupted(signal.SIGTERM))
+    assert report_interrupt(exc) == 143
+    assert capsys.readouterr().err == ("terminated (SIGTERM): 2 finished draw(s) kept in F; "
+                                       "the same command resumes\n")
 
 
 def test_a_folder_in_place_of_a_draw_file_is_refused_before_solving(tmp_path, capsys):

@@ -28,6 +28,7 @@ EXIT_TIMEOUT = 30.0
 #: Tries of the double Ctrl-C per command (the delays are seeded: the same every run).
 TRIES = 4
 KEPT = re.compile(r"^interrupted: (\d+) finished draw\(s\) kept in ")
+TERMINATED = re.compile(r"^terminated \(SIGTERM\): (\d+) finished draw\(s\) kept in <out>")
 MONTECARLO = ["montecarlo", "--N", "16", "--methods", "joint,benchmark1", "--n-seeds", "400",
               "--workers", "2", "--no-progress"]
 DUPLEX = ["duplex", "--N", "4", "--n-seeds", "6", "--harvesters", "linear", "--kappas",
@@ -106,5 +107,14 @@ def test_no_leaked_semaphore_warning_after_the_parent_is_signalled(argv, sig, tm
     # stderr closes when the parent, the workers and the resource tracker have all exited
     # (they share it); the tracker prints its warnings there before it exits.
     _, err = proc.communicate(timeout=EXIT_TIMEOUT)
-    err = err.decode()
+    # the study's folder is named after this test ("test_no_leaked_semaphore_warni..."): the
+    # one line of a SIGTERM names it, so it is taken out before the warnings are looked for
+    err = err.decode().replace(out, "<out>")
     assert "leaked" not in err and "resource_tracker" not in err, err
+    if sig == signal.SIGTERM:
+        assert proc.returncode == 143, err
+        lines = [line for line in err.splitlines() if line.strip()]
+        assert len(lines) == 1 and TERMINATED.match(lines[0]), err
+        assert int(TERMINATED.match(lines[0]).group(1)) == finished_draws(out), err
+    else:
+        assert proc.returncode == -signal.SIGKILL and err == "", err
