@@ -475,9 +475,8 @@ def _solution_path(args: argparse.Namespace) -> str | None:
             path = check_output_file(out)
         # the other files of the set, whichever the outcome: the failed copy, the figures
         failed = _failed_copy(path)
-        names = [failed] + [f for base in (path, failed) for kind in ("_trajectory", "_slots")
-                            for f in _figure_files(os.path.splitext(base)[0] + kind)
-                            if args.plot]
+        names = [failed, *(_solution_figures(path) + _solution_figures(failed)
+                           if args.plot else [])]
         check_output_folder(os.path.dirname(path) or ".",
                             files=[os.path.basename(name) for name in names])
         return path
@@ -535,6 +534,12 @@ def _say(text: str) -> None:
 def _figure_files(base: str) -> list[str]:
     """The files of the figure ``base`` (``base.png``, ``base.pdf``)."""
     return [f"{base}.{fmt}" for fmt in FIGURE_FORMATS]
+
+
+def _solution_figures(path: str) -> list[str]:
+    """The figure files ``solve --plot`` writes next to the solution file ``path``."""
+    base = os.path.splitext(path)[0]
+    return [f for kind in ("_trajectory", "_slots") for f in _figure_files(base + kind)]
 
 
 def _say_written(files: ResultSet) -> None:
@@ -603,8 +608,7 @@ def _cmd_solve(args: argparse.Namespace) -> int:
         with ResultSet(os.path.dirname(out) or ".") as files:
             if sol.ok:  # a success supersedes the failed copies of an earlier run
                 failed = _failed_copy(out)
-                for path in [failed, *(f for kind in ("_trajectory", "_slots")
-                                       for f in _figure_files(failed[:-5] + kind))]:
+                for path in [failed, *_solution_figures(failed)]:
                     files.supersede(path)
             save_solution(sol, target, replace_with_failure=True, into=files)
             if args.plot:
