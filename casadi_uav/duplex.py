@@ -15,6 +15,11 @@ A design without self-interference (:data:`BETA_FREE`: beta does not enter its m
 is solved once per (harvester, kappa) and compared at every beta (tested: its energy is the
 same for any beta, bit for bit).
 
+A design composed of others (:data:`COMPOSED`: the hybrid, which starts from the better of full
+and half duplex, docs/formulation.md, section 7.1) is solved at each point from the stored,
+re-evaluated solutions of its source designs on the same draw (they are not solved again;
+a source draw that is missing or does not verify is solved as part of the composed solve).
+
 Energies are compared only on draws that both designs serve (a feasible result); the study
 also reports, per point, how many draws each design serves at all. A ratio below 1 means the
 design needs less energy than the baseline ("pays").
@@ -22,6 +27,7 @@ design needs less energy than the baseline ("pays").
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 from collections.abc import Sequence
@@ -30,18 +36,19 @@ from typing import Any
 
 import numpy as np
 
-from .draws import DrawStore, decode_solution
+from .draws import DrawStore, decode_solution, draw_path
 from .executors import Executor, interrupts_ignored, open_executor
 from .io import ResultSet, read_json, write_csv, write_json
+from .joint import solve_joint_hybrid
 from .methods import get_method
 from .montecarlo import MonteCarloResult, StudyInterrupted, StudyPlan, monte_carlo
-from .records import check_methods, check_methods_accept, has_errors
+from .records import check_methods, check_methods_accept, has_errors, solve_method
 from .scenario import BOSHKOVSKA_LOGISTIC, PAPER_DEFAULTS, Scenario
 from .solution import Solution
 
 __all__ = ["DEFAULT_BETAS", "DEFAULT_KAPPAS", "HARVESTERS", "STUDY_STARTS", "DEFAULT_DESIGNS",
-           "BASELINE", "BETA_FREE", "DuplexStudy", "duplex_study", "pays_threshold", "QUICK",
-           "TABLE_FILES"]
+           "BASELINE", "BETA_FREE", "COMPOSED", "DuplexStudy", "duplex_study", "pays_threshold",
+           "QUICK", "TABLE_FILES"]
 
 #: Receiver distortions beta of the study: 1e-5 to 1e-1, log spaced (9 points).
 DEFAULT_BETAS = tuple(float(b) for b in np.logspace(-5, -1, 9))
@@ -61,6 +68,9 @@ BASELINE = "joint-hd"
 #: Designs without self-interference: beta does not enter their model (docs/formulation.md,
 #: section 7.1), so each is solved once per (harvester, kappa).
 BETA_FREE = ("joint-hd",)
+#: Designs solved from the stored results of other designs at the same point and draw: the
+#: hybrid starts from the better of joint and joint-hd (``solve_joint_hybrid(designs=...)``).
+COMPOSED = {"joint-hybrid": ("joint", "joint-hd")}
 #: Quick mode (tests, ``--quick``): few draws, three beta values, one kappa, N = 4.
 QUICK = {"seeds": (0, 1), "betas": (1e-5, 1e-3, 1e-1), "kappas": (0.005,),
          "overrides": {"N": 4}}
@@ -259,16 +269,51 @@ def _point_name(harvester: str, kappa: float, beta: float | None, design: str) -
 def _point_spec(config: dict, folder: str, point: tuple) -> dict[str, Any]:
     """The :func:`casadi_uav.montecarlo.monte_carlo` arguments of one design at one point
     ``(harvester, kappa, beta, design)`` of a study (``beta`` ignored for a beta-free
-    design)."""
+    design; a composed design solves from its sources' folders at the same point)."""
     harvester, kappa, beta, design = point
     beta = None if design in BETA_FREE else beta
     base = {**config["overrides"], "kappa": kappa, "harvester": HARVESTERS[harvester]}
     if beta is not None:
         base["beta"] = beta
     fields = {"starts": config["starts"][harvester]} if get_method(design).multi_start else {}
-    return {"seeds": config["seeds"],
+    spec = {"seeds": config["seeds"],
             "out_dir": os.path.join(folder, _point_name(harvester, kappa, beta, design)),
             "methods": [design], "overrides": base, "options": {design: fields}}
+    if design in COMPOSED and all(d in config["designs"] for d in COMPOSED[design]):
+        sources = {d: os.path.join(folder, _point_name(
+            harvester, kappa, None if d in BETA_FREE else beta, d)) for d in COMPOSED[design]}
+        spec["solve_fn"] = functools.partial(_composed_solve, sources=sources)
+    return spec
+
+
+def _stored_solution(folder: str, design: str, scenario: Scenario) -> Solution | None:
+    """The stored solution of ``design`` on the draw of ``scenario`` in a point folder,
+    decoded on the regenerated scenario (re-evaluated, its verdict recomputed), or None when
+    the draw is missing, failed or does not decode."""
+    path = draw_path(folder, int(scenario.extras["seed"]))
+    if not os.path.exists(path):
+        return None
+    try:
+        record = read_json(path)["records"][design]
+        if record.get("status") == "error":
+            return None
+        return decode_solution(record["solution"], scenario)
+    except (ValueError, KeyError, TypeError):
+        return None
+
+
+def _composed_solve(scenario: Scenario, method: str, warm_start: Any = None,
+                    options: Any = None, *, sources: dict[str, str]) -> Solution:
+    """Solve of a composed design (:data:`COMPOSED`) on one draw from the stored solutions of
+    its source designs in their point folders (``sources``: design -> folder)."""
+    if method != "joint-hybrid":
+        return solve_method(scenario, method, options=options)
+    given = {}
+    for design, folder in sources.items():
+        sol = _stored_solution(folder, design, scenario)
+        if sol is not None:
+            given[design] = sol
+    return solve_joint_hybrid(scenario, get_method(method).options(options), designs=given)
 
 
 def _energy(draw: dict, design: str) -> tuple[float, str]:

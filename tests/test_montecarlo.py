@@ -154,6 +154,32 @@ def test_the_duplex_study_reuses_every_point_and_draws_its_example_from_them(tmp
     assert summary[("linear", 1e-5)]["baseline"] == "joint-hd"
 
 
+#: The hybrid may end above min(joint, joint-hd) by at most IPOPT's tolerance (issue 18: 1e-6).
+HYBRID_REL_TOL = 1e-6
+
+
+def test_the_hybrid_starts_from_the_stored_designs_and_never_ends_above_them(tmp_path):
+    """joint-hybrid is solved from the stored joint and joint-hd results of the same draw (its
+    info records their energies, equal to the stored ones) and is at most 1e-6 above the
+    better of them on every draw that one of them serves."""
+    quick = {"betas": (1e-5, 1e-1), "kappas": QUICK["kappas"], "overrides": QUICK["overrides"],
+             "harvesters": ("linear", "logistic"), "progress": False}
+    designs = ("joint", "joint-hd", "joint-hybrid")
+    study = duplex_study(QUICK["seeds"], tmp_path, designs=designs, parallel=False, **quick)
+    checked = 0
+    for row in study.rows:
+        energies = [row[f"energy_{d}"] for d in ("joint", "joint-hd")]
+        served = [e for e in energies if math.isfinite(e)]
+        if served:
+            assert row["energy_joint-hybrid"] <= min(served) * (1 + HYBRID_REL_TOL)
+            checked += 1
+        stored = study.solutions_at(row["seed"], row["harvester"], row["kappa"], row["beta"])
+        hybrid = stored["joint-hybrid"]
+        for d in ("joint", "joint-hd"):
+            assert hybrid.info["designs"][d]["energy"] == stored[d].energy
+    assert checked == len(study.rows) > 0
+
+
 def test_an_earlier_draw_format_is_solved_again_and_an_unknown_one_refused(tmp_path):
     out = tmp_path / "mc"
     monte_carlo([3], out, solve_fn=hand_solve, **{**REAL, "methods": ("benchmark1",)})
