@@ -1,0 +1,304 @@
+"""Flight policies: who decides P[n], X[n] and q[n+1] from what is known at slot n.
+
+A policy has ``begin(mission) -> q[0]`` (before take-off) and ``act(observation) ->
+SlotAction`` (at slot n, after the pilots), see :mod:`casadi_uav.flight.simulator`. The
+registry :data:`POLICIES` names them (the CLI's choices, the study's policy lists):
+
+* ``oracle`` -- the joint NLP on the true channels (:func:`casadi_uav.solve_joint`), flown
+  as planned: the perfect-CSI lower bound; the one anticipative policy;
+* ``open-loop`` -- one plan before take-off on the planning channels, flown unchanged;
+* ``receding-horizon`` -- at every slot, re-plan the remaining mission (current hover point
+  fixed, the bits still owed, each device's stored energy, the revealed channels of the
+  slot, planning channels for the later slots), warm-started from the previous plan shifted
+  by one slot; apply the plan's first slot; a re-plan that fails falls back to the previous
+  plan's remainder (the flight never ends early);
+* ``hedged`` -- the receding horizon whose planning channel is pessimistic in the mission's
+  last slot (the slot without recourse).
+
+The planning channels of a policy (:mod:`casadi_uav.flight.planning`): ``future="quantile"``
+(a deterministic channel at quantile ``quantile`` of the gains, the default) or
+``future="sampled"`` (``samples`` draws of the statistics, seeded by the flight's sample
+seed).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..joint import solve_joint
+from ..scenario import Scenario
+from .planning import (
+    JointPlanner,
+    Plan,
+    QuantileChannel,
+    SampledFutures,
+    horizon_scenario,
+)
+from .simulator import Mission, SlotAction, SlotObservation
+
+__all__ = ["Policy", "PolicySpec", "POLICIES", "get_policy", "policy_names", "make_policy",
+           "Oracle", "OpenLoop", "RecedingHorizon"]
+
+
+class Policy:
+    """Base of the policies (module docstring).
+
+    Attributes
+    ----------
+    name : str
+        Registry key.
+    design : str
+        Duplex design of its decisions (a key of :data:`casadi_uav.model.DESIGNS`).
+    anticipative : bool
+        True only for the oracle: it is given the true scenario.
+    options : dict
+        Its options (plain values, recorded in the flight).
+    takeoff_plan : dict or None
+        Summary of the plan made before take-off.
+    """
+
+    name = ""
+    design = "full-duplex"
+    anticipative = False
+
+    def __init__(self, options: dict) -> None:
+        self.options = dict(options)
+        self.takeoff_plan: dict | None = None
+
+    def begin(self, mission: Mission) -> np.ndarray:
+        """Before take-off: the first hover point q[0], m."""
+        raise NotImplementedError
+
+    def act(self, obs: SlotObservation) -> SlotAction:
+        """At slot n: P[n], X[n] and q[n+1]."""
+        raise NotImplementedError
+
+
+class Oracle(Policy):
+    """The perfect-CSI bound: the joint NLP on the true scenario, flown as planned."""
+
+    name = "oracle"
+    anticipative = True
+
+    def begin(self, mission: Mission) -> np.ndarray:
+        if mission.truth is None:
+            raise ValueError("the oracle needs the true scenario (an anticipative mission)")
+        t0 = time.perf_counter()
+        self.solution = solve_joint(mission.truth)
+        self.plan_time = time.perf_counter() - t0
+        self.takeoff_plan = {"q": self.solution.q.tolist(), "energy": self.solution.energy,
+                             "status": self.solution.status}
+        return self.solution.q[0]
+
+    def act(self, obs: SlotObservation) -> SlotAction:
+        sol, n = self.solution, obs.n
+        return SlotAction(P=sol.P[n], X=sol.X[n],
+                          q_next=sol.q[n + 1] if n + 1 < sol.q.shape[0] else None,
+                          info={"plan_status": sol.status})
+
+
+def _future_model(mission: Mission, options: dict):
+    """The planning channels of a policy's options."""
+    if options["future"] == "sampled":
+        return SampledFutures(mission.statistics, options["samples"], mission.sample_seed)
+    return QuantileChannel(mission.statistics, options["quantile"],
+                           options.get("last_quantile"), options.get("last_slots", 1))
+
+
+def _owed(mission: Mission, delivered: np.ndarray) -> np.ndarray:
+    """Bits still owed as a fraction of R_k (the lower bound of the plan's bit rows)."""
+    return 1.0 - np.asarray(delivered, float) / mission.template.R
+
+
+class _Planned(Policy):
+    """Shared parts of the policies that plan on planning channels."""
+
+    def _setup(self, mission: Mission) -> None:
+        s = mission.template
+        self.mission = mission
+        self.future = _future_model(mission, self.options)
+        self.planner = JointPlanner(s.K, s.M, self.design, s.harvester.model,
+                                    warm_start=self.options.get("warm_start", False))
+        self.build_time = self.planner.prepare(s.N)
+
+    def _horizons(self, n: int, h_now: np.ndarray | None, Hsi_now: np.ndarray | None,
+                  q_now: np.ndarray | None) -> list[Scenario]:
+        """The horizon scenarios of a plan at slot n (one per planning sample): slot n's
+        revealed channels first (when given), planning channels after."""
+        s = self.mission.template
+        H = s.N - n
+        known = 0 if h_now is None else 1
+        out = []
+        if H - known > 0:
+            hf, Hf = self.future.future(n + known, H - known, s.N)
+        for i in range(self.future.samples):
+            if known:
+                h = np.concatenate([h_now[None], hf[i]]) if H > 1 else h_now[None]
+                H_si = np.concatenate([Hsi_now[None], Hf[i]]) if H > 1 else Hsi_now[None]
+            else:
+                h, H_si = hf[i], Hf[i]
+            out.append(horizon_scenario(s, h, H_si, q_start=q_now))
+        return out
+
+    @staticmethod
+    def _action(plan: Plan, slot: int, info: dict, replan_time: float) -> SlotAction:
+        return SlotAction(P=plan.P[0, slot], X=plan.X[0, slot],
+                          fractions=plan.fractions[0, slot],
+                          q_next=plan.q[slot + 1] if slot + 1 < plan.H else None,
+                          replan_time=replan_time, info=info)
+
+
+class OpenLoop(_Planned):
+    """One plan before take-off on the planning channels, flown unchanged."""
+
+    name = "open-loop"
+
+    def begin(self, mission: Mission) -> np.ndarray:
+        self._setup(mission)
+        t0 = time.perf_counter()
+        self.plan = self.planner.plan(self._horizons(0, None, None, None))
+        self.plan_time = time.perf_counter() - t0
+        self.takeoff_plan = self.plan.summary()
+        return self.plan.q[0]
+
+    def act(self, obs: SlotObservation) -> SlotAction:
+        return self._action(self.plan, obs.n, {"plan_status": self.plan.status}, 0.0)
+
+
+class RecedingHorizon(_Planned):
+    """Re-plan the remaining mission at every slot, apply its first slot (module docstring)."""
+
+    name = "receding-horizon"
+
+    def begin(self, mission: Mission) -> np.ndarray:
+        self._setup(mission)
+        t0 = time.perf_counter()
+        self.previous = self.planner.plan(self._horizons(0, None, None, None))
+        self.plan_time = time.perf_counter() - t0
+        self.previous_start = 0  # the slot of the mission where self.previous begins
+        self.takeoff_plan = self.previous.summary()
+        return self.previous.q[0]
+
+    def act(self, obs: SlotObservation) -> SlotAction:
+        t0 = time.perf_counter()
+        n = obs.n
+        flown = n - self.previous_start  # slots of the previous plan flown since it was made
+        plan = self.planner.plan(self._horizons(n, obs.h, obs.H_si, obs.q), first_q=obs.q,
+                                 initial_energy=obs.stored_energy,
+                                 bits_lower=_owed(self.mission, obs.delivered),
+                                 warm=self.previous, warm_slots=flown)
+        info = {"plan_status": plan.status, "solver_status": plan.solver_status,
+                "iterations": plan.iterations, "warm_started": plan.warm_started,
+                "fallback": not plan.ok}
+        if plan.ok:
+            self.previous, self.previous_start = plan, n
+            info["planned_bits"] = plan.bits[0, 0].tolist()
+            return self._action(plan, 0, info, time.perf_counter() - t0)
+        # a failed re-plan: the previous plan's remainder (the flight goes on)
+        info["planned_bits"] = self.previous.bits[0, flown].tolist()
+        return self._action(self.previous, flown, info, time.perf_counter() - t0)
+
+
+@dataclass(frozen=True)
+class PolicySpec:
+    """A registered policy.
+
+    Attributes
+    ----------
+    name : str
+    label : str
+        Legend label.
+    color : str
+        Matplotlib colour.
+    factory : callable
+        ``factory(options dict) -> Policy``.
+    defaults : dict
+        Default options.
+    description : str
+        One line for ``--help``.
+    """
+
+    name: str
+    label: str
+    color: str
+    factory: Callable[[dict], Policy]
+    defaults: dict
+    description: str
+
+    def options(self, overrides: dict | None = None) -> dict:
+        """The defaults with ``overrides`` (unknown keys raise ``ValueError``)."""
+        overrides = dict(overrides or {})
+        unknown = sorted(set(overrides) - set(self.defaults))
+        if unknown:
+            raise ValueError(f"policy {self.name} has no option(s) {unknown}; known: "
+                             f"{sorted(self.defaults)}")
+        out = {**self.defaults, **overrides}
+        _check_options(self.name, out)
+        return out
+
+
+def _check_options(name: str, options: dict) -> None:
+    future = options.get("future")
+    if future is not None and future not in ("quantile", "sampled"):
+        raise ValueError(f"policy {name}: future = {future!r} must be 'quantile' or 'sampled'")
+    samples = options.get("samples")
+    if samples is not None and (isinstance(samples, bool) or not isinstance(samples, int)
+                                or samples < 1):
+        raise ValueError(f"policy {name}: samples = {samples!r} must be an integer >= 1")
+    for key in ("quantile", "last_quantile"):
+        value = options.get(key)
+        if value is not None and not (isinstance(value, (int, float))
+                                      and not isinstance(value, bool) and 0 < value < 1):
+            raise ValueError(f"policy {name}: {key} = {value!r} must lie in (0, 1)")
+
+
+def _factory(cls: type) -> Callable[[dict], Policy]:
+    def make(options: dict) -> Policy:
+        return cls(options)
+    return make
+
+
+_PLANNED = {"future": "quantile", "quantile": 0.5, "last_quantile": None, "last_slots": 1,
+            "samples": 1, "warm_start": False}
+
+#: Every policy, by name, in the order of tables and legends.
+POLICIES: dict[str, PolicySpec] = {p.name: p for p in (
+    PolicySpec("oracle", "oracle (perfect CSI)", "black", _factory(Oracle), {},
+               "the joint NLP on the true channels: the perfect-CSI lower bound"),
+    PolicySpec("open-loop", "open loop", "tab:blue", _factory(OpenLoop), dict(_PLANNED),
+               "one plan before take-off on the planning channels, flown unchanged"),
+    PolicySpec("receding-horizon", "receding horizon", "tab:orange",
+               _factory(RecedingHorizon), dict(_PLANNED),
+               "re-plan the remaining mission at every slot on the revealed channels and "
+               "planning channels of the future"),
+    PolicySpec("hedged", "receding horizon, pessimistic last slot", "tab:green",
+               _factory(RecedingHorizon), {**_PLANNED, "last_quantile": 0.1},
+               "receding horizon planning the mission's last slot at a pessimistic quantile"),
+)}
+
+
+def policy_names() -> tuple[str, ...]:
+    """Names of :data:`POLICIES`, in order."""
+    return tuple(POLICIES)
+
+
+def get_policy(name: str) -> PolicySpec:
+    """The :class:`PolicySpec` called ``name`` (``ValueError`` naming the known ones)."""
+    try:
+        return POLICIES[name]
+    except KeyError:
+        raise ValueError(f"unknown policy '{name}'; expected one of "
+                         f"{', '.join(POLICIES)}") from None
+
+
+def make_policy(name: str, options: dict | None = None) -> Policy:
+    """A fresh policy of the registry with its options (defaults + ``options``)."""
+    spec = get_policy(name)
+    policy = spec.factory(spec.options(options))
+    policy.name = name
+    return policy

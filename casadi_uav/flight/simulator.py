@@ -1,0 +1,483 @@
+"""One flight without future channel knowledge: the information model and the simulator.
+
+The information model (docs/formulation.md, section 9):
+
+* known before take-off: every scenario parameter, the device positions and the channel
+  statistics (:class:`~casadi_uav.flight.statistics.ChannelStatistics`) -- a
+  :class:`Mission`;
+* revealed at the start of slot n, on arrival at q[n]: h[n] and H_si[n], exactly -- a
+  :class:`SlotObservation`, with the energy each device holds and the bits it has delivered;
+* decided after that: P[n], X[n] (and the slot fractions of a design that has them), then
+  q[n+1], before anything of slot n+1 is known -- a :class:`SlotAction`.
+
+:func:`fly` runs a policy (:mod:`casadi_uav.flight.policies`) through the N slots of a true
+scenario: it reveals slot n's channels only at slot n, applies the decisions on the true
+channels with the one physics model (:func:`casadi_uav.model.evaluate`, one slot at a time)
+and records what was flown (:class:`Flight`). A device never spends energy it has not
+harvested: when a plan asks for more than a device holds (its stored energy plus what it
+harvests in the slot), it sends what it holds (P is lowered to that). A UAV cannot fly faster
+than V_max: a next hover point out of reach is moved onto the reachable disc. X is applied as
+its Hermitian positive semidefinite part, scaled down to P_max when above it; P below 0 as 0.
+What was flown is a decision like any other: :func:`casadi_uav.evaluate` on the true
+scenario reproduces the recorded bits and energy (:func:`verify_flight`).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..model import DESIGNS, FEASIBILITY_TOL, evaluate, propulsion_energy, zero_forcing
+from ..scenario import Scenario
+from .planning import slot_scenario
+from .statistics import ChannelStatistics, channel_statistics
+
+__all__ = ["Mission", "SlotObservation", "SlotAction", "Flight", "fly", "verify_flight",
+           "revealed_gains", "DELIVERY_TOL", "VERIFY_REL_TOL"]
+
+#: A device has delivered when its bits reach R_k (1 - DELIVERY_TOL): the evaluator's
+#: feasibility tolerance of (14a) (:data:`casadi_uav.model.FEASIBILITY_TOL`).
+DELIVERY_TOL = FEASIBILITY_TOL
+#: Relative tolerance of :func:`verify_flight` (recorded vs re-evaluated bits and energy: the
+#: same formulas, summed in another order).
+VERIFY_REL_TOL = 1e-9
+#: Salt of the generator of a mission's template channels (:meth:`Mission.of`).
+_TEMPLATE_SALT = 0x7E3
+
+
+def revealed_gains(h: np.ndarray) -> dict[str, np.ndarray]:
+    """What a slot's device channels offer: the zero-forcing gain 1 / ||z_k||^2 (the SINR
+    of (9) per unit of P_k r_k / noise) and the beamforming gain ||h_k||^2 (the harvest of
+    (11) per unit of beam power towards device k alone), both dimensionless.
+
+    Parameters
+    ----------
+    h : array of complex, shape (K, M) or (S, K, M)
+
+    Returns
+    -------
+    dict
+        ``"zf_gain"`` and ``"beam_gain"``, shape (K,) or (S, K).
+    """
+    h = np.asarray(h, complex)
+    single = h.ndim == 2
+    hs = h[None] if single else h
+    Z = zero_forcing(hs)
+    out = {"zf_gain": 1.0 / np.sum(np.abs(Z) ** 2, axis=-1),
+           "beam_gain": np.sum(np.abs(hs) ** 2, axis=-1)}
+    return {k: v[0] for k, v in out.items()} if single else out
+
+
+@dataclass(frozen=True, eq=False)
+class Mission:
+    """What a policy knows before take-off.
+
+    Attributes
+    ----------
+    template : Scenario
+        The true scenario's parameters and device positions; its channels ``h`` and ``H_si``
+        are NOT the true ones but one draw of ``statistics`` (seeded by ``sample_seed``), so a
+        policy can read every parameter from it and cannot read the future.
+    statistics : ChannelStatistics
+        Rician means and scattered variances of the channels of every slot.
+    sample_seed : int
+        Seed of the policy's own randomness (sampled futures).
+    truth : Scenario or None
+        The true scenario, given only to an anticipative policy (the oracle bound).
+    """
+
+    template: Scenario
+    statistics: ChannelStatistics
+    sample_seed: int = 0
+    truth: Scenario | None = None
+
+    @classmethod
+    def of(cls, true: Scenario, statistics: ChannelStatistics | None = None,
+           sample_seed: int = 0, anticipative: bool = False) -> Mission:
+        """The mission of a true scenario: its statistics (default
+        :func:`~casadi_uav.flight.statistics.channel_statistics`), and its channels hidden
+        (replaced by a draw of the statistics)."""
+        statistics = channel_statistics(true) if statistics is None else statistics
+        if (statistics.K, statistics.M) != (true.K, true.M):
+            raise ValueError(f"channel statistics of (K, M) = {(statistics.K, statistics.M)} "
+                             f"do not match the scenario's {(true.K, true.M)}")
+        rng = np.random.default_rng([int(sample_seed), _TEMPLATE_SALT])
+        h, H_si = statistics.sample(rng, true.N)
+        template = true.replace(h=h, H_si=H_si)
+        return cls(template, statistics, int(sample_seed), true if anticipative else None)
+
+    @property
+    def scenario(self) -> Scenario:
+        """The template scenario (parameters; channels hidden)."""
+        return self.template
+
+
+@dataclass(frozen=True, eq=False)
+class SlotObservation:
+    """What the policy knows at slot n, after the pilots (arrays read-only).
+
+    Attributes
+    ----------
+    n : int
+        Slot index, 0..N-1.
+    h : ndarray of complex, shape (K, M)
+        The revealed device channels h_k[n].
+    H_si : ndarray of complex, shape (M, M)
+        The revealed self-interference channel H_u[n].
+    q : ndarray, shape (2,)
+        Where the UAV hovers, q[n], m.
+    stored_energy : ndarray, shape (K,)
+        Energy each device holds before slot n, J.
+    delivered : ndarray, shape (K,)
+        Bits each device has delivered before slot n, bit.
+    """
+
+    n: int
+    h: np.ndarray
+    H_si: np.ndarray
+    q: np.ndarray
+    stored_energy: np.ndarray
+    delivered: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class SlotAction:
+    """A policy's decision at slot n.
+
+    Attributes
+    ----------
+    P : ndarray, shape (K,)
+        Device powers asked for, W.
+    X : ndarray of complex, shape (M, M)
+        Energy-beam covariance, W.
+    fractions : ndarray, shape (3,), optional
+        (a_w, a_s, a_u) of the slot (designs that choose them; default full duplex).
+    q_next : ndarray, shape (2,), optional
+        The next hover point q[n+1], m (ignored at the last slot).
+    replan_time : float
+        Wall time the policy spent deciding, s (0 when it did not plan).
+    info : dict
+        Plain values for the record (plan status, iterations, planned bits, ...).
+    """
+
+    P: np.ndarray
+    X: np.ndarray
+    fractions: np.ndarray | None = None
+    q_next: np.ndarray | None = None
+    replan_time: float = 0.0
+    info: dict = field(default_factory=dict)
+
+
+@dataclass(eq=False)
+class Flight:
+    """What was flown on a true scenario (energies J, bits bit, powers W, times s).
+
+    Attributes
+    ----------
+    scenario : Scenario
+        The true scenario.
+    policy : str
+    options : dict
+        The policy's options.
+    sample_seed : int
+    design : str
+        A key of :data:`casadi_uav.model.DESIGNS`.
+    q : ndarray, shape (N, 2)
+        Hover points flown, m.
+    P : ndarray, shape (N, K)
+        Powers as actually sent (after the causality limit), W.
+    P_requested : ndarray, shape (N, K)
+        Powers the policy asked for, W.
+    X : ndarray of complex, shape (N, M, M)
+        Energy beams applied, W.
+    fractions : ndarray, shape (N, 3)
+        Slot fractions (a_w, a_s, a_u) applied.
+    bits_per_slot : ndarray, shape (N, K)
+    harvested, spent, stored_energy : ndarray, shape (N, K)
+        Per slot, J (stored after the slot).
+    wpt_energy_per_slot : ndarray, shape (N,)
+    energy, propulsion_energy, wpt_energy : float
+    bits : ndarray, shape (K,)
+    delivered : bool
+        Every R_k met (to :data:`DELIVERY_TOL`).
+    shortfall : ndarray, shape (K,)
+        max(0, R_k - bits_k), bit.
+    replan_times : list of float
+        Wall time of each decision that planned, s.
+    slots : list of dict
+        Per slot: the policy's record (plan status, iterations, planned bits) and the
+        revealed gains.
+    takeoff_plan : dict or None
+        The plan made before take-off (q, bits per slot, WPT power per slot), when the
+        policy made one.
+    oracle_energy : float or None
+        Energy of the perfect-CSI optimum of the same scenario (set by the caller).
+    wall_time : float
+        Wall time of the whole flight, s.
+    """
+
+    scenario: Scenario
+    policy: str
+    options: dict
+    sample_seed: int
+    design: str
+    q: np.ndarray
+    P: np.ndarray
+    P_requested: np.ndarray
+    X: np.ndarray
+    fractions: np.ndarray
+    bits_per_slot: np.ndarray
+    harvested: np.ndarray
+    spent: np.ndarray
+    stored_energy: np.ndarray
+    wpt_energy_per_slot: np.ndarray
+    energy: float
+    propulsion_energy: float
+    wpt_energy: float
+    bits: np.ndarray
+    delivered: bool
+    shortfall: np.ndarray
+    replan_times: list
+    slots: list
+    takeoff_plan: dict | None = None
+    oracle_energy: float | None = None
+    wall_time: float = 0.0
+
+    @property
+    def alpha(self) -> np.ndarray | None:
+        """The WPT fractions of a half-duplex flight (else None)."""
+        return self.fractions[:, 0].copy() if self.design == "half-duplex" else None
+
+    def decision_fields(self) -> dict[str, Any]:
+        """The flown decision as arguments of :func:`casadi_uav.evaluate` (q, P, X and alpha
+        or fractions by design)."""
+        out: dict[str, Any] = {"q": self.q, "P": self.P, "X": self.X}
+        if self.design == "half-duplex":
+            out["alpha"] = self.alpha
+        elif self.design == "hybrid":
+            out["fractions"] = self.fractions
+        return out
+
+    @property
+    def energy_ratio(self) -> float | None:
+        """E / E_oracle (None without the oracle energy)."""
+        if self.oracle_energy is None or not self.oracle_energy > 0:
+            return None
+        return self.energy / self.oracle_energy
+
+
+def _fractions_kw(design: str, F: np.ndarray) -> dict:
+    """Arguments of :func:`evaluate` for slot fractions F (rows (a_w, a_s, a_u))."""
+    if design == "half-duplex":
+        return {"alpha": F[:, 0]}
+    if design == "hybrid":
+        return {"fractions": F}
+    return {}
+
+
+def _design_fractions(design: str, given: np.ndarray | None) -> np.ndarray:
+    """The slot fractions a design applies: full duplex (0, 1, 0); half duplex
+    (alpha, 0, 1 - alpha); hybrid the given ones, clipped to [0, 1] and normalised."""
+    if design == "full-duplex":
+        return np.array([0.0, 1.0, 0.0])
+    if given is None:
+        raise ValueError(f"a {design} policy must give the slot fractions")
+    f = np.clip(np.asarray(given, float).reshape(3), 0.0, 1.0)
+    if design == "half-duplex":
+        alpha = f[0] if f[0] + f[2] <= 0 else f[0] / (f[0] + f[2])
+        return np.array([alpha, 0.0, 1.0 - alpha])
+    total = float(np.sum(f))
+    return np.array([0.0, 1.0, 0.0]) if total <= 0 else f / total
+
+
+def _admissible_beam(scenario: Scenario, X: np.ndarray) -> np.ndarray:
+    """X as it can be sent: its Hermitian PSD part, scaled down to (1 + kappa) trace X <= P_max."""
+    M = scenario.M
+    X = np.asarray(X, complex).reshape(M, M)
+    if not np.all(np.isfinite(X)):
+        raise ValueError("the policy's X contains NaN or inf")
+    Xh = 0.5 * (X + X.conj().T)
+    w, V = np.linalg.eigh(Xh)
+    if np.min(w) < 0:
+        Xh = (V * np.maximum(w, 0.0)) @ V.conj().T
+        Xh = 0.5 * (Xh + Xh.conj().T)
+    power = (1.0 + scenario.kappa) * float(np.real(np.trace(Xh)))
+    if power > scenario.p_max:
+        Xh = Xh * (scenario.p_max / power)
+    return Xh
+
+
+def _reachable(scenario: Scenario, q_from: np.ndarray, q_to: np.ndarray) -> np.ndarray:
+    """q_to moved onto the disc of radius V_max t around q_from when it is outside (14d)."""
+    q_to = np.asarray(q_to, float).reshape(2)
+    if not np.all(np.isfinite(q_to)):
+        raise ValueError("the policy's next hover point contains NaN or inf")
+    step = q_to - q_from
+    reach = scenario.v_max * scenario.t_move
+    length = float(np.linalg.norm(step))
+    if length <= reach:
+        return q_to
+    return q_from + step * (reach / length) * (1.0 - 1e-12)
+
+
+def fly(policy: Any, true: Scenario, *, statistics: ChannelStatistics | None = None,
+        sample_seed: int = 0, progress: Callable[[int], None] | None = None) -> Flight:
+    """Fly a policy on a true scenario, slot by slot (module docstring).
+
+    Parameters
+    ----------
+    policy : Policy
+        A policy of :mod:`casadi_uav.flight.policies` (``begin(mission) -> q[0]``,
+        ``act(observation) -> SlotAction``, attributes ``name``, ``design``,
+        ``anticipative``, ``options``; optional ``takeoff_plan``).
+    true : Scenario
+        The true scenario: its h and H_si are the channels that occur.
+    statistics : ChannelStatistics, optional
+        What the policy knows of the channels (default from the scenario's extras).
+    sample_seed : int
+        Seed of the policy's sampled futures.
+    progress : callable, optional
+        Called with the slot index after each slot.
+
+    Returns
+    -------
+    Flight
+    """
+    if policy.design not in DESIGNS:
+        raise ValueError(f"unknown design {policy.design!r}")
+    t_start = time.perf_counter()
+    K, M, N = true.shape
+    design = policy.design
+    mission = Mission.of(true, statistics, sample_seed, anticipative=policy.anticipative)
+    dt = true.slot_time
+    q = np.zeros((N, 2))
+    q[0] = _reachable(true, true.q_start, policy.begin(mission))
+    P_sent, P_asked = np.zeros((N, K)), np.zeros((N, K))
+    Xs = np.zeros((N, M, M), complex)
+    F = np.zeros((N, 3))
+    bits_slot, harvested, spent, stored = (np.zeros((N, K)) for _ in range(4))
+    wpt = np.zeros(N)
+    E = np.zeros(K)
+    D = np.zeros(K)
+    replan_times: list[float] = []
+    slots: list[dict] = []
+    for n in range(N):
+        obs = SlotObservation(n=n, h=_readonly(true.h[n]), H_si=_readonly(true.H_si[n]),
+                              q=_readonly(q[n]), stored_energy=_readonly(E),
+                              delivered=_readonly(D))
+        action = policy.act(obs)
+        P = np.asarray(action.P, float).reshape(K)
+        if not np.all(np.isfinite(P)):
+            raise ValueError("the policy's P contains NaN or inf")
+        P = np.maximum(P, 0.0)
+        X = _admissible_beam(true, action.X)
+        f = _design_fractions(design, action.fractions)
+        one = slot_scenario(true, n)
+        fkw = _fractions_kw(design, f[None])
+        charge_report = evaluate(one, q[n][None], np.zeros((1, K)), X[None], **fkw)
+        gained = charge_report.harvested[0]
+        upload = f[1] + f[2]
+        # a device never spends what it has not harvested: it sends what it holds
+        holds = E + gained
+        sent = P.copy()
+        if upload > 0:
+            over = dt * upload * P > holds
+            sent[over] = np.maximum(holds[over], 0.0) / (dt * upload)
+        report = evaluate(one, q[n][None], sent[None], X[None], **fkw, initial_energy=E)
+        P_asked[n], P_sent[n], Xs[n], F[n] = P, sent, X, f
+        bits_slot[n] = report.bits
+        harvested[n] = report.harvested[0]
+        spent[n] = report.spent[0]
+        stored[n] = report.stored_energy[0]
+        wpt[n] = report.wpt_energy
+        E = np.maximum(stored[n], 0.0)  # round-off of the limit above, never below 0 J
+        D = D + report.bits
+        if action.replan_time > 0:
+            replan_times.append(float(action.replan_time))
+        gains = revealed_gains(true.h[n])
+        slots.append({**_plain(action.info), "zf_gain": gains["zf_gain"].tolist(),
+                      "beam_gain": gains["beam_gain"].tolist(),
+                      "limited": bool(np.any(sent < P))})
+        if n + 1 < N:
+            if action.q_next is None:
+                raise ValueError(f"the policy gave no next hover point at slot {n}")
+            q[n + 1] = _reachable(true, q[n], action.q_next)
+        if progress is not None:
+            progress(n)
+    Ep = propulsion_energy(true, q)
+    bits = np.sum(bits_slot, axis=0)
+    shortfall = np.maximum(true.R - bits, 0.0)
+    delivered = bool(np.all(bits >= true.R * (1.0 - DELIVERY_TOL)))
+    return Flight(
+        scenario=true, policy=policy.name, options=dict(policy.options),
+        sample_seed=int(sample_seed), design=design, q=q, P=P_sent, P_requested=P_asked,
+        X=Xs, fractions=F, bits_per_slot=bits_slot, harvested=harvested, spent=spent,
+        stored_energy=stored, wpt_energy_per_slot=wpt,
+        energy=float(np.sum(Ep) + np.sum(wpt)), propulsion_energy=float(np.sum(Ep)),
+        wpt_energy=float(np.sum(wpt)), bits=bits, delivered=delivered, shortfall=shortfall,
+        replan_times=replan_times, slots=slots,
+        takeoff_plan=_plain(getattr(policy, "takeoff_plan", None)),
+        wall_time=time.perf_counter() - t_start)
+
+
+def verify_flight(flight: Flight, rel_tol: float = VERIFY_REL_TOL) -> list[str]:
+    """Re-evaluate a flight's decision on its true scenario with :func:`casadi_uav.evaluate`.
+
+    Returns
+    -------
+    list of str
+        What does not match (empty when the recorded bits and energy are the evaluator's, to
+        ``rel_tol``, and no device spent more than it held, to the evaluator's tolerance).
+    """
+    s = flight.scenario
+    report = evaluate(s, **flight.decision_fields())
+    problems = []
+    if not _close(report.energy, flight.energy, rel_tol):
+        problems.append(f"energy {flight.energy!r} J, evaluator {report.energy!r} J")
+    if not _close(report.propulsion_energy, flight.propulsion_energy, rel_tol):
+        problems.append(f"propulsion energy {flight.propulsion_energy!r} J, evaluator "
+                        f"{report.propulsion_energy!r} J")
+    scale = float(np.max(s.R))
+    if not np.all(np.abs(report.bits - flight.bits) <= rel_tol * scale):
+        problems.append(f"bits {flight.bits.tolist()}, evaluator {report.bits.tolist()}")
+    if report.violations["energy_causality"] > FEASIBILITY_TOL:
+        problems.append(f"a device spent {report.violations['energy_causality']:.3g} J more "
+                        "than it held")
+    for name in ("speed", "p_max", "X_psd", "P_nonnegative"):
+        if report.violations[name] > FEASIBILITY_TOL:
+            problems.append(f"{name} violated by {report.violations[name]:.3g}")
+    delivered = bool(np.all(report.bits >= s.R * (1.0 - DELIVERY_TOL)))
+    if delivered != flight.delivered:
+        problems.append(f"delivered {flight.delivered}, evaluator {delivered}")
+    return problems
+
+
+def _close(a: float, b: float, rel_tol: float) -> bool:
+    return abs(a - b) <= rel_tol * max(1.0, abs(a), abs(b))
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    out = np.array(a, copy=True)
+    out.setflags(write=False)
+    return out
+
+
+def _plain(value: Any) -> Any:
+    """A JSON-ready copy (arrays to lists, complex to {"real", "imag"})."""
+    if value is None or isinstance(value, (bool, int, float, str)):
+        return value
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        if np.iscomplexobj(value):
+            return {"real": value.real.tolist(), "imag": value.imag.tolist()}
+        return value.tolist()
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return str(value)
