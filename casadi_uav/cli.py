@@ -45,6 +45,7 @@ from typing import Any
 
 import numpy as np
 
+from .cli_flight import FLIGHT_COMMANDS, add_flight_commands  # fly, fly-study (issue 19)
 from .diagnosis import explain_failure
 from .duplex import DEFAULT_BETAS, DEFAULT_KAPPAS, HARVESTERS, duplex_study
 from .duplex import QUICK as DUPLEX_QUICK
@@ -250,7 +251,7 @@ def build_parser() -> argparse.ArgumentParser:
                      "MIMO full-duplex UAV: joint NLP (CasADi + IPOPT) vs SCA.")
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser,
-                                metavar="{solve,compare,sweep,montecarlo,duplex,figures}")
+                                metavar="{solve,compare,sweep,montecarlo,duplex,figures,fly,fly-study}")
 
     p = sub.add_parser("solve", parents=[common], help="solve one method on one scenario",
                        description="Solve one method; print its summary; write the solution "
@@ -320,6 +321,7 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Redraw figures from a results folder: sweep.json -> fig2, "
                        "fig3; solutions/*.json -> fig1, breakdown, per-slot charts.")
     p.add_argument("--results", required=True, metavar="DIR", help="results folder")
+    add_flight_commands(sub)  # fly, fly-study: casadi_uav/cli_flight.py (issue 19)
     return parser
 
 
@@ -752,7 +754,8 @@ def _cmd_duplex(args: argparse.Namespace) -> int:
 
 
 COMMANDS = {"solve": _cmd_solve, "compare": _cmd_compare, "sweep": _cmd_sweep,
-            "montecarlo": _cmd_montecarlo, "duplex": _cmd_duplex, "figures": _cmd_figures}
+            "montecarlo": _cmd_montecarlo, "duplex": _cmd_duplex, "figures": _cmd_figures,
+            **FLIGHT_COMMANDS}  # fly, fly-study: casadi_uav/cli_flight.py (issue 19)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -33,15 +33,20 @@ LAYERS = {
     "joint": 5.5, "sca_subproblems": 5.0, "sca": 5.6,
     "methods": 6,
     "diagnosis": 7, "sweep": 7, "duplex": 7,
-    "plotting": 8,
-    "cli": 9, "__main__": 9,
+    # flights without future CSI (issue 19): above the methods and analysis, below the
+    # figures and the command line
+    "flight.planning": 7.1, "flight.simulator": 7.2, "flight.records": 7.3,
+    "flight.policies": 7.3, "flight.study": 7.4, "flight": 7.5,
+    "plotting": 8, "flight.figures": 8.1,
+    "cli": 9, "cli_flight": 9, "__main__": 9,
 }
 #: Third-party modules that may be imported inside a function (heavy and optional).
 LAZY_ALLOWED = {"distributed", "matplotlib"}
 #: Package modules imported on first use, (importer, imported): the SCA (cvxpy, about 1.4 s
 #: to import) and the plotting (matplotlib, about 0.7 s), so that a process that only solves
 #: the joint NLP starts in about a second.
-LAZY_INTERNAL = {("", "sca"), ("methods", "sca"), ("cli", "plotting")}
+LAZY_INTERNAL = {("", "sca"), ("methods", "sca"), ("cli", "plotting"),
+                 ("cli_flight", "flight.figures")}
 
 
 def _modules() -> dict[str, str]:

@@ -7,29 +7,29 @@ statistics; :class:`QuantileChannel`: one deterministic channel at a chosen quan
 zero-forcing and beamforming gains), flown from the hover point q[n] (fixed), from the energy
 each device holds and for the bits it still owes.
 
-:class:`JointPlanner` solves such horizons with the joint NLP's parametric steps
-(:class:`casadi_uav.joint.JointNLP`: initial stored energy, first hover point fixed, lowered
-bit rows, warm starts shifted by one slot with :meth:`Layout.shift`), one planning sample
-(S = 1). It is the one place a policy calls a solver (``plan(scenarios, ...) -> Plan``), so a
-multi-sample planner drops in here.
+:class:`Replanner` solves such horizons with the joint NLP over S sampled futures sharing one
+trajectory (:class:`casadi_uav.joint.planning.HorizonPlanner`, docs/formulation.md, section
+2.8: initial stored energy, first hover point fixed, lowered bit rows; the first ``shared``
+slots decided once for every sample), one planner per horizon length, started from the
+previous plan (:data:`STARTS`). It is the one place a policy calls a solver.
 """
 
 from __future__ import annotations
 
-import math
 import time
-from dataclasses import dataclass, field
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
-from ..joint import get_solver
-from ..model import FEASIBILITY_TOL, evaluate, slot_fractions, uploaded_bits
-from ..scenario import Scenario
-from .statistics import ChannelStatistics
+from ..joint.formulation import START_POWER, START_TRACE_X, start_power_scale
+from ..joint.planning import HorizonPlanner, Plan
+from ..model import uploaded_bits
+from ..scenario import ChannelStatistics, Scenario
 
-__all__ = ["Plan", "JointPlanner", "horizon_scenario", "slot_scenario", "SampledFutures", "QuantileChannel",
-           "straight_to_end", "PLAN_IPOPT_OPTIONS", "QUANTILE_POOL"]
+__all__ = ["Replanner", "horizon_scenario", "slot_scenario", "SampledFutures",
+           "QuantileChannel", "straight_to_end", "plan_status", "planned_bits",
+           "plan_summary", "PLAN_IPOPT_OPTIONS", "QUANTILE_POOL", "STARTS"]
 
 #: IPOPT options of a re-plan (over the package defaults): tol 1e-8 and at most 400
 #: iterations (a slot lasts T / N; a plan that needs more falls back).
@@ -124,40 +124,45 @@ def _gains(h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 class QuantileChannel:
-    """One deterministic planning channel per quantile of the gains.
+    """Deterministic planning channels at chosen quantiles of the gains.
 
     A pool of :data:`QUANTILE_POOL` draws of the statistics gives each device's marginal
     distribution of its zero-forcing gain 1 / ||z_k||^2 (what an upload gets, (9)) and of its
     beamforming gain ||h_k||^2 (what a beam towards it harvests, (11)). The channel of
     quantile p is the pool draw closest (in log gains, every device) to the p-quantile of
     both: p = 0.5 a median channel, p = 0.1 a pessimistic one (90 % of the slots are better).
-    Its H_si is that draw's own. The mean channel is no planning model: with zero forcing
-    at K = M the mean noise enhancement E ||z_k||^2 is infinite.
+    Its H_si is that draw's own. (The mean channel is no planning model: with zero forcing
+    at K = M the mean noise enhancement E ||z_k||^2 is infinite.)
+
+    With several quantiles, each is one planning sample whose every future slot has that
+    quantile's channel (a stratified set of futures: from all slots bad to all slots good).
 
     Parameters
     ----------
     statistics : ChannelStatistics
-    quantile : float
-        p of every future slot, in (0, 1).
-    last_quantile : float, optional
-        p of the mission's last slot when it lies in the future (a pessimistic last slot:
-        the slot without recourse); default ``quantile``.
-    last_slots : int
-        How many of the mission's last slots get ``last_quantile``.
+    quantiles : float or sequence of float
+        p of the future slots of each sample, in (0, 1).
+    end_quantiles : sequence of float
+        p of the mission's last slots when they lie in the future (the slots with the least
+        recourse), in every sample: ``end_quantiles[0]`` the last slot, ``[1]`` the one
+        before, ...; the other slots get the sample's own.
     """
 
     kind = "quantile"
 
-    def __init__(self, statistics: ChannelStatistics, quantile: float,
-                 last_quantile: float | None = None, last_slots: int = 1) -> None:
-        for name, value in (("quantile", quantile), ("last_quantile", last_quantile)):
-            if value is not None and not 0.0 < float(value) < 1.0:
-                raise ValueError(f"{name} = {value!r} must lie in (0, 1)")
+    def __init__(self, statistics: ChannelStatistics, quantiles: float | Sequence[float],
+                 end_quantiles: Sequence[float] = ()) -> None:
+        quantiles = [quantiles] if np.ndim(quantiles) == 0 else list(quantiles)
+        end_quantiles = list(end_quantiles)
+        for value in [*quantiles, *end_quantiles]:
+            if not 0.0 < float(value) < 1.0:
+                raise ValueError(f"quantile {value!r} must lie in (0, 1)")
+        if not quantiles:
+            raise ValueError("at least one quantile is needed")
         self.statistics = statistics
-        self.samples = 1
-        self.quantile = float(quantile)
-        self.last_quantile = self.quantile if last_quantile is None else float(last_quantile)
-        self.last_slots = int(last_slots)
+        self.quantiles = [float(p) for p in quantiles]
+        self.samples = len(self.quantiles)
+        self.end_quantiles = [float(p) for p in end_quantiles]
         rng = np.random.default_rng(QUANTILE_POOL_SEED)
         self._h, self._H_si = statistics.sample(rng, QUANTILE_POOL)
         zf, beam = _gains(self._h)
@@ -179,230 +184,189 @@ class QuantileChannel:
         return self._h[i], self._H_si[i]
 
     def future(self, n: int, slots: int, N: int) -> tuple[np.ndarray, np.ndarray]:
-        """Planning channels of the ``slots`` slots n .. n + slots - 1 (the last
-        ``last_slots`` of the mission at ``last_quantile``), one sample.
+        """Planning channels of the ``slots`` slots n .. n + slots - 1 of each sample.
 
         Returns
         -------
-        h : ndarray, shape (1, slots, K, M)
-        H_si : ndarray, shape (1, slots, M, M)
+        h : ndarray, shape (S, slots, K, M)
+        H_si : ndarray, shape (S, slots, M, M)
         """
         K, M = self.statistics.K, self.statistics.M
-        h = np.zeros((1, slots, K, M), complex)
-        H_si = np.zeros((1, slots, M, M), complex)
-        for j in range(slots):
-            slot = n + j
-            p = self.last_quantile if slot >= N - self.last_slots else self.quantile
-            h[0, j], H_si[0, j] = self.channel(p)
+        h = np.zeros((self.samples, slots, K, M), complex)
+        H_si = np.zeros((self.samples, slots, M, M), complex)
+        for i, p_sample in enumerate(self.quantiles):
+            for j in range(slots):
+                from_end = N - 1 - (n + j)  # 0: the mission's last slot
+                p = (self.end_quantiles[from_end] if from_end < len(self.end_quantiles)
+                     else p_sample)
+                h[i, j], H_si[i, j] = self.channel(p)
         return h, H_si
 
 
-@dataclass(eq=False)
-class Plan:
-    """A plan of the remaining H slots (energies J, powers W, bits bit, times s).
-
-    Attributes
-    ----------
-    q : ndarray, shape (H, 2)
-        Hover points, m (q[0] fixed at the current one in a re-plan).
-    P : ndarray, shape (S, H, K)
-    X : ndarray of complex, shape (S, H, M, M)
-    fractions : ndarray, shape (S, H, 3)
-    bits : ndarray, shape (S, H, K)
-        Planned bits of each slot on each sample's channels.
-    energy : float
-        Planned energy of the horizon (propulsion + mean WPT energy), J.
-    status : {"success", "feasible", "failed"}
-        ``success``: the solver converged and the evaluator confirms every sample's bits,
-        causality from the stored energy, P_max and speed; ``feasible``: confirmed, not
-        converged; ``failed``: not confirmed.
-    solver_status : str
-    iterations : int
-    solve_time : float
-        Solver wall time, s.
-    warm_started : bool
-    vectors : dict or None
-        Primal and dual vectors of the solve (for the next warm start).
-    """
-
-    q: np.ndarray
-    P: np.ndarray
-    X: np.ndarray
-    fractions: np.ndarray
-    bits: np.ndarray
-    energy: float
-    status: str
-    solver_status: str
-    iterations: int
-    solve_time: float
-    warm_started: bool = False
-    vectors: dict | None = field(default=None, repr=False)
-
-    @property
-    def H(self) -> int:
-        """Slots of the plan."""
-        return int(self.q.shape[0])
-
-    @property
-    def ok(self) -> bool:
-        """True for status ``success`` or ``feasible``."""
-        return self.status in ("success", "feasible")
-
-    def remainder(self, slots: int = 1) -> Plan:
-        """The plan without its first ``slots`` slots (what is left after flying them; no
-        vectors, status as planned)."""
-        if not 0 <= slots < self.H:
-            raise ValueError(f"a plan of {self.H} slots has no remainder after {slots}")
-        return Plan(q=self.q[slots:], P=self.P[:, slots:], X=self.X[:, slots:],
-                    fractions=self.fractions[:, slots:], bits=self.bits[:, slots:],
-                    energy=math.nan, status=self.status, solver_status=self.solver_status,
-                    iterations=0, solve_time=0.0, warm_started=False, vectors=None)
-
-    def summary(self) -> dict[str, Any]:
-        """Plain values for a flight's record (first sample's per-slot bits and WPT)."""
-        return {"q": self.q.tolist(), "bits": self.bits[0].tolist(),
-                "wpt_power": np.real(np.einsum("hii->h", self.X[0])).tolist(),
-                "energy": self.energy, "status": self.status}
+def plan_status(plan: Plan) -> str:
+    """``"success"`` (IPOPT converged and the evaluator confirms every sample from the stored
+    energy for the bits still owed), ``"feasible"`` (confirmed, not converged) or
+    ``"failed"``."""
+    if plan.feasible:
+        return "success" if plan.converged else "feasible"
+    return "failed"
 
 
-class JointPlanner:
-    """Horizon plans with the joint NLP, one planning sample (S = 1).
+def planned_bits(scenario: Scenario, plan: Plan, sample: int = 0) -> np.ndarray:
+    """Bits of each slot of a plan on one sample's channels (``scenario``: that sample's
+    horizon), shape (H, K), bit."""
+    return np.array([uploaded_bits(slot_scenario(scenario, n), plan.q[n: n + 1],
+                                   plan.P[sample, n: n + 1], plan.X[sample, n: n + 1],
+                                   fractions=plan.fractions[sample, n: n + 1])
+                     for n in range(plan.horizon)])
+
+
+def plan_summary(scenario: Scenario, plan: Plan) -> dict[str, Any]:
+    """Plain values of a plan for a flight's record: q, the first sample's bits and
+    slot-average WPT power (W) per slot, the planned energy and the status."""
+    return {"q": plan.q.tolist(), "bits": planned_bits(scenario, plan).tolist(),
+            "wpt_power": ((1.0 + scenario.kappa) * (plan.fractions[0, :, 0]
+                                                    + plan.fractions[0, :, 1])
+                          * np.real(np.einsum("hii->h", plan.X[0]))).tolist(),
+            "energy": plan.expected_energy, "status": plan_status(plan)}
+
+
+#: Starts of a re-plan (measured in docs/performance.md, "Re-plan time"): ``cold`` the
+#: default start (trace X = 0.01 W, P = 0.01 W) on the previous plan's remaining trajectory;
+#: ``primal`` the previous plan's remaining decision; ``warm`` IPOPT's warm start from the
+#: previous plan's primal and dual vectors shifted by the slots flown.
+STARTS = ("cold", "primal", "warm")
+
+
+class Replanner:
+    """Plans of the remaining mission, one :class:`~casadi_uav.joint.planning.HorizonPlanner`
+    per horizon length (module docstring).
 
     Parameters
     ----------
     K, M : int
+    samples : int
+        Planning samples S of every plan.
+    shared : int or None
+        Leading slots every sample shares (1: the receding-horizon step; None: every slot,
+        an open-loop plan).
     design : str
         A key of :data:`casadi_uav.model.DESIGNS`.
     harvester : {"linear", "logistic"}
+    start : {"cold", "primal", "warm"}
+        Start of a re-plan from the previous plan (:data:`STARTS`); when it does not
+        succeed, the default start on the straight line to the end follows and the better
+        plan is kept.
     ipopt_options : dict, optional
         Overrides of :data:`PLAN_IPOPT_OPTIONS`.
     """
 
-    samples = 1
-
-    def __init__(self, K: int, M: int, design: str = "full-duplex",
-                 harvester: str = "linear", ipopt_options: dict | None = None,
-                 warm_start: bool = False) -> None:
-        self.K, self.M, self.design, self.harvester = int(K), int(M), design, harvester
+    def __init__(self, K: int, M: int, *, samples: int = 1, shared: int | None = 1,
+                 design: str = "full-duplex", harvester: str = "linear",
+                 start: str = "cold", ipopt_options: dict | None = None) -> None:
+        if start not in STARTS:
+            raise ValueError(f"start = {start!r} must be one of {list(STARTS)}")
+        self.K, self.M, self.samples, self.shared = int(K), int(M), int(samples), shared
+        self.design, self.harvester, self.start = design, harvester, start
         self.ipopt_options = {**PLAN_IPOPT_OPTIONS, **(ipopt_options or {})}
-        self.warm_start = bool(warm_start)
+        self._planners: dict[int, HorizonPlanner] = {}
 
-    def nlp(self, H: int):
-        """The cached joint NLP of H slots."""
-        return get_solver(self.K, self.M, H, design=self.design, harvester=self.harvester)
+    def planner(self, H: int) -> HorizonPlanner:
+        """The (cached) planner of H slots."""
+        if H not in self._planners:
+            self._planners[H] = HorizonPlanner(
+                self.K, self.M, H, samples=self.samples,
+                shared=H if self.shared is None else min(self.shared, H), design=self.design,
+                harvester=self.harvester)
+        return self._planners[H]
 
-    def prepare(self, N: int) -> float:
-        """Build the NLPs and IPOPT solvers of every horizon 1..N (before take-off); returns
-        the wall time, s."""
+    def prepare(self, horizons: Sequence[int]) -> float:
+        """Build the NLPs and IPOPT solvers of these horizon lengths (before take-off);
+        returns the wall time, s."""
         t0 = time.perf_counter()
-        for H in range(1, N + 1):
-            nlp = self.nlp(H)
+        for H in horizons:
+            nlp = self.planner(H).nlp
             nlp.solver(self.ipopt_options)
-            nlp.solver(self.ipopt_options, warm=True)
+            if self.start == "warm":
+                nlp.solver(self.ipopt_options, warm=True)
         return time.perf_counter() - t0
 
-    def plan(self, scenarios: list[Scenario], *, first_q: np.ndarray | None = None,
+    def _default_start(self, scenario: Scenario, q: np.ndarray) -> dict[str, np.ndarray]:
+        S, H, K, M = self.samples, scenario.N, self.K, self.M
+        scale = start_power_scale(scenario)
+        start: dict[str, Any] = {
+            "q": q, "P": np.full((S, H, K), scale * START_POWER),
+            "X": np.broadcast_to((scale * START_TRACE_X / M) * np.eye(M),
+                                 (S, H, M, M)).astype(complex)}
+        form = self.planner(H).nlp.formulation
+        if form.design.free_fractions:
+            start["fractions"] = np.broadcast_to(form.start_fractions(None, None), (S, H, 3))
+        return start
+
+    def plan(self, scenarios: Sequence[Scenario], *, first_q: np.ndarray | None = None,
              initial_energy: np.ndarray | None = None, bits_lower: np.ndarray | None = None,
-             warm: Plan | None = None, warm_slots: int = 1,
-             q_guess: np.ndarray | None = None) -> Plan:
-        """Plan a horizon.
+             previous: Plan | None = None, flown: int = 0) -> Plan:
+        """Plan the horizon of ``scenarios`` (S sampled futures of H slots).
 
         Parameters
         ----------
-        scenarios : list of Scenario
-            The horizon on each planning sample (here exactly one).
+        scenarios : sequence of Scenario
         first_q : ndarray, shape (2,), optional
-            Fix the first hover point there, m.
+            The hover point the UAV is at (fixed), m.
         initial_energy : ndarray, shape (K,), optional
-            Energy each device holds, J (default 0).
+            Energy each device holds, J.
         bits_lower : ndarray, shape (K,), optional
-            Bits still owed as a fraction of R_k (default 1).
-        warm : Plan, optional
-            The previous plan, ``warm_slots`` slots longer: its vectors shifted by that many
-            slots are the warm start; if that does not succeed, the plan is made from the
-            default start on its remaining trajectory.
-        warm_slots : int
-            Slots flown since ``warm`` was made.
-        q_guess : ndarray, shape (H, 2), optional
-            Trajectory of the default start (default: the warm plan's remainder, else the
-            straight line to the end), m.
+            Bits still owed, fraction of R_k.
+        previous : Plan, optional
+            The previous plan, ``flown`` slots ago (its horizon is H + flown): the start.
+        flown : int
 
         Returns
         -------
         Plan
+            ``solve_time`` and ``iterations`` are the totals of every solve of the call.
         """
-        if len(scenarios) != 1:
-            raise ValueError(f"JointPlanner plans on one sample, got {len(scenarios)}")
-        sc = scenarios[0]
-        H = sc.N
-        nlp = self.nlp(H)
-        E0 = np.zeros(self.K) if initial_energy is None else np.maximum(
-            np.asarray(initial_energy, float), 0.0)
-        lower = np.ones(self.K) if bits_lower is None else np.asarray(bits_lower, float)
-        bounds = nlp.step_bounds(first_q=first_q, bits_lower=lower)
-        total_time, total_iter = 0.0, 0
-        best: Plan | None = None
-        if warm is not None and warm.H != H + warm_slots:
-            raise ValueError(f"a warm plan of {warm.H} slots, {warm_slots} flown, does not "
-                             f"start a horizon of {H}")
-        if self.warm_start and warm is not None and warm.vectors is not None:
-            x0, lam_x, lam_g = self.nlp(warm.H).layout.shift(
-                warm.vectors["x"], warm.vectors["lam_x"], warm.vectors["lam_g"],
-                slots=warm_slots)
+        H = scenarios[0].N
+        planner = self.planner(H)
+        kw = {"first_q": first_q, "initial_energy": initial_energy,
+              "bits_lower": bits_lower, "ipopt_options": self.ipopt_options}
+        if previous is not None and previous.horizon != H + flown:
+            raise ValueError(f"a previous plan of {previous.horizon} slots, {flown} flown, "
+                             f"does not start a horizon of {H}")
+        straight = straight_to_end(scenarios[0], first_q if first_q is not None
+                                   else scenarios[0].q_start, H, first_q is not None)
+        tries = []
+        if previous is not None:
+            q = previous.q[flown:].copy()
             if first_q is not None:
-                x0[nlp.layout.x_slices["q"].start: nlp.layout.x_slices["q"].start + 2] = \
-                    first_q
-            sol = nlp.run(sc, x0, ipopt_options=self.ipopt_options, lam_x0=lam_x,
-                          lam_g0=lam_g, initial_energy=E0, bounds=bounds, method="plan")
-            total_time += sol.solve_time
-            total_iter += sol.iterations
-            best = self._judge(sc, sol, E0, lower, warm=True)
-            if best.status == "success":
-                return best
-        if q_guess is None:
-            if warm is not None:
-                q_guess = warm.q[warm_slots:].copy()
-            else:
-                start = sc.q_start if first_q is None else first_q
-                q_guess = straight_to_end(sc, start, H, fixed_first=first_q is not None)
-        q_guess = np.array(q_guess, float)
-        if first_q is not None:
-            q_guess[0] = first_q
-        x0 = nlp.default_x0(sc, q_guess, initial_energy=E0)
-        sol = nlp.run(sc, x0, ipopt_options=self.ipopt_options, initial_energy=E0,
-                      bounds=bounds, method="plan")
-        total_time += sol.solve_time
-        total_iter += sol.iterations
-        cold = self._judge(sc, sol, E0, lower, warm=False)
-        if best is None or _rank(cold) < _rank(best) or (
-                _rank(cold) == _rank(best) and cold.energy < best.energy):
-            best = cold
+                q[0] = first_q
+            if self.start == "warm":
+                tries.append({"warm": previous.shifted(flown)})
+            elif self.start == "primal":
+                S = self.samples
+                pick = np.arange(S) % previous.samples
+                tries.append({"start": {"q": q, "P": previous.P[pick, flown:],
+                                        "X": previous.X[pick, flown:],
+                                        "fractions": previous.fractions[pick, flown:]}})
+            elif not np.array_equal(q, straight):  # (else the same start as below)
+                tries.append({"start": self._default_start(scenarios[0], q)})
+        tries.append({"start": self._default_start(scenarios[0], straight)})
+        best = None
+        total_time, total_iter = 0.0, 0
+        for extra in tries:
+            plan = planner.plan(scenarios, **kw, **extra)
+            total_time += plan.solve_time
+            total_iter += plan.iterations
+            if best is None or _better(plan, best):
+                best = plan
+            if plan_status(best) == "success":
+                break
         best.solve_time, best.iterations = total_time, total_iter
         return best
 
-    def _judge(self, sc: Scenario, sol: Any, E0: np.ndarray, lower: np.ndarray,
-               warm: bool) -> Plan:
-        """The Plan of a solve, its status confirmed by the evaluator (module docstring)."""
-        F = slot_fractions(sc.N, sol.alpha, sol.fractions)
-        report = evaluate(sc, sol.q, sol.P, sol.X, sol.alpha, sol.fractions,
-                          initial_energy=E0)
-        bits_ok = bool(np.all(report.bits >= (lower - FEASIBILITY_TOL) * sc.R))
-        others = max(v for k, v in report.violations.items() if k != "bits")
-        verified = bits_ok and others <= FEASIBILITY_TOL
-        status = ("success" if verified and sol.converged else
-                  "feasible" if verified else "failed")
-        bits = np.array([uploaded_bits(slot_scenario(sc, n), sol.q[n: n + 1],
-                                       sol.P[n: n + 1], sol.X[n: n + 1],
-                                       fractions=F[n: n + 1]) for n in range(sc.N)])
-        return Plan(q=np.asarray(sol.q, float), P=np.asarray(sol.P, float)[None],
-                    X=np.asarray(sol.X, complex)[None], fractions=F[None],
-                    bits=bits[None], energy=float(report.energy), status=status,
-                    solver_status=sol.solver_status, iterations=int(sol.iterations),
-                    solve_time=float(sol.solve_time), warm_started=warm,
-                    vectors={"x": np.asarray(sol.info["nlp_x"]),
-                             "lam_x": np.asarray(sol.info["nlp_lam_x"]),
-                             "lam_g": np.asarray(sol.info["nlp_lam_g"])})
 
-
-def _rank(plan: Plan) -> int:
-    return {"success": 0, "feasible": 1}.get(plan.status, 2)
+def _better(a: Plan, b: Plan) -> bool:
+    """Whether plan a is better than plan b: a better status, then a lower planned energy."""
+    rank = {"success": 0, "feasible": 1, "failed": 2}
+    ra, rb = rank[plan_status(a)], rank[plan_status(b)]
+    return ra < rb or (ra == rb and a.expected_energy < b.expected_energy)

@@ -26,18 +26,20 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from ..joint import solve_joint
+from ..joint.planning import Plan
 from ..scenario import Scenario
 from .planning import (
-    JointPlanner,
-    Plan,
     QuantileChannel,
+    Replanner,
     SampledFutures,
     horizon_scenario,
+    plan_status,
+    plan_summary,
+    planned_bits,
 )
 from .simulator import Mission, SlotAction, SlotObservation
 
@@ -107,7 +109,7 @@ def _future_model(mission: Mission, options: dict):
     if options["future"] == "sampled":
         return SampledFutures(mission.statistics, options["samples"], mission.sample_seed)
     return QuantileChannel(mission.statistics, options["quantile"],
-                           options.get("last_quantile"), options.get("last_slots", 1))
+                           options.get("end_quantiles") or ())
 
 
 def _owed(mission: Mission, delivered: np.ndarray) -> np.ndarray:
@@ -118,90 +120,114 @@ def _owed(mission: Mission, delivered: np.ndarray) -> np.ndarray:
 class _Planned(Policy):
     """Shared parts of the policies that plan on planning channels."""
 
+    #: Leading slots every planning sample shares (None: all, an open-loop plan).
+    shared: int | None = 1
+
+    def __init__(self, options: dict) -> None:
+        super().__init__(options)
+        self.design = options.get("design", "full-duplex")
+
     def _setup(self, mission: Mission) -> None:
         s = mission.template
         self.mission = mission
         self.future = _future_model(mission, self.options)
-        self.planner = JointPlanner(s.K, s.M, self.design, s.harvester.model,
-                                    warm_start=self.options.get("warm_start", False))
-        self.build_time = self.planner.prepare(s.N)
+        self.replanner = Replanner(s.K, s.M, samples=self.future.samples, shared=self.shared,
+                                   design=self.design, harvester=s.harvester.model,
+                                   start=self.options.get("start", "cold"))
+        horizons = [s.N] if self.shared is None else range(1, s.N + 1)
+        self.build_time = self.replanner.prepare(horizons)
 
     def _horizons(self, n: int, h_now: np.ndarray | None, Hsi_now: np.ndarray | None,
                   q_now: np.ndarray | None) -> list[Scenario]:
         """The horizon scenarios of a plan at slot n (one per planning sample): slot n's
-        revealed channels first (when given), planning channels after."""
+        revealed channels first in every sample (when given), planning channels after."""
         s = self.mission.template
         H = s.N - n
         known = 0 if h_now is None else 1
-        out = []
         if H - known > 0:
             hf, Hf = self.future.future(n + known, H - known, s.N)
+        out = []
         for i in range(self.future.samples):
-            if known:
-                h = np.concatenate([h_now[None], hf[i]]) if H > 1 else h_now[None]
-                H_si = np.concatenate([Hsi_now[None], Hf[i]]) if H > 1 else Hsi_now[None]
+            if known and H > 1:
+                h, H_si = np.concatenate([h_now[None], hf[i]]), np.concatenate(
+                    [Hsi_now[None], Hf[i]])
+            elif known:
+                h, H_si = h_now[None], Hsi_now[None]
             else:
                 h, H_si = hf[i], Hf[i]
             out.append(horizon_scenario(s, h, H_si, q_start=q_now))
         return out
 
     @staticmethod
-    def _action(plan: Plan, slot: int, info: dict, replan_time: float) -> SlotAction:
+    def _action(plan: Plan, slot: int, info: dict,
+                started: tuple[float, float] | None = None) -> SlotAction:
+        """Slot ``slot`` of a plan as the action; ``started`` = (wall, CPU) clock readings
+        when the decision began (None: no re-plan)."""
+        wall = cpu = 0.0
+        if started is not None:
+            wall, cpu = time.perf_counter() - started[0], time.process_time() - started[1]
         return SlotAction(P=plan.P[0, slot], X=plan.X[0, slot],
                           fractions=plan.fractions[0, slot],
-                          q_next=plan.q[slot + 1] if slot + 1 < plan.H else None,
-                          replan_time=replan_time, info=info)
+                          q_next=plan.q[slot + 1] if slot + 1 < plan.horizon else None,
+                          replan_time=wall, replan_cpu_time=cpu, info=info)
+
+    def _takeoff(self, mission: Mission) -> Plan:
+        """The plan before take-off (no channel revealed yet)."""
+        self._setup(mission)
+        t0 = time.perf_counter()
+        horizons = self._horizons(0, None, None, None)
+        plan = self.replanner.plan(horizons)
+        self.plan_time = time.perf_counter() - t0
+        self.takeoff_plan = plan_summary(horizons[0], plan)
+        return plan
 
 
 class OpenLoop(_Planned):
-    """One plan before take-off on the planning channels, flown unchanged."""
+    """One plan before take-off over the planning samples (each slot's decision shared by
+    every sample: bits and causality on every sample, the sample-average approximation),
+    flown unchanged."""
 
     name = "open-loop"
+    shared = None
 
     def begin(self, mission: Mission) -> np.ndarray:
-        self._setup(mission)
-        t0 = time.perf_counter()
-        self.plan = self.planner.plan(self._horizons(0, None, None, None))
-        self.plan_time = time.perf_counter() - t0
-        self.takeoff_plan = self.plan.summary()
+        self.plan = self._takeoff(mission)
         return self.plan.q[0]
 
     def act(self, obs: SlotObservation) -> SlotAction:
-        return self._action(self.plan, obs.n, {"plan_status": self.plan.status}, 0.0)
+        return self._action(self.plan, obs.n, {"plan_status": plan_status(self.plan)})
 
 
 class RecedingHorizon(_Planned):
     """Re-plan the remaining mission at every slot, apply its first slot (module docstring)."""
 
     name = "receding-horizon"
+    shared = 1
 
     def begin(self, mission: Mission) -> np.ndarray:
-        self._setup(mission)
-        t0 = time.perf_counter()
-        self.previous = self.planner.plan(self._horizons(0, None, None, None))
-        self.plan_time = time.perf_counter() - t0
+        self.previous = self._takeoff(mission)
         self.previous_start = 0  # the slot of the mission where self.previous begins
-        self.takeoff_plan = self.previous.summary()
         return self.previous.q[0]
 
     def act(self, obs: SlotObservation) -> SlotAction:
-        t0 = time.perf_counter()
+        started = (time.perf_counter(), time.process_time())
         n = obs.n
         flown = n - self.previous_start  # slots of the previous plan flown since it was made
-        plan = self.planner.plan(self._horizons(n, obs.h, obs.H_si, obs.q), first_q=obs.q,
-                                 initial_energy=obs.stored_energy,
-                                 bits_lower=_owed(self.mission, obs.delivered),
-                                 warm=self.previous, warm_slots=flown)
-        info = {"plan_status": plan.status, "solver_status": plan.solver_status,
-                "iterations": plan.iterations, "warm_started": plan.warm_started,
-                "fallback": not plan.ok}
-        if plan.ok:
+        horizons = self._horizons(n, obs.h, obs.H_si, obs.q)
+        plan = self.replanner.plan(horizons, first_q=obs.q,
+                                   initial_energy=obs.stored_energy,
+                                   bits_lower=_owed(self.mission, obs.delivered),
+                                   previous=self.previous, flown=flown)
+        status = plan_status(plan)
+        info = {"plan_status": status, "solver_status": plan.solver_status,
+                "iterations": plan.iterations, "solve_time": plan.solve_time,
+                "fallback": status == "failed"}
+        if status != "failed":
             self.previous, self.previous_start = plan, n
-            info["planned_bits"] = plan.bits[0, 0].tolist()
-            return self._action(plan, 0, info, time.perf_counter() - t0)
+            info["planned_bits"] = planned_bits(horizons[0], plan)[0].tolist()
+            return self._action(plan, 0, info, started)
         # a failed re-plan: the previous plan's remainder (the flight goes on)
-        info["planned_bits"] = self.previous.bits[0, flown].tolist()
-        return self._action(self.previous, flown, info, time.perf_counter() - t0)
+        return self._action(self.previous, flown, info, started)
 
 
 @dataclass(frozen=True)
@@ -250,11 +276,15 @@ def _check_options(name: str, options: dict) -> None:
     if samples is not None and (isinstance(samples, bool) or not isinstance(samples, int)
                                 or samples < 1):
         raise ValueError(f"policy {name}: samples = {samples!r} must be an integer >= 1")
-    for key in ("quantile", "last_quantile"):
+    for key in ("quantile", "end_quantiles"):
         value = options.get(key)
-        if value is not None and not (isinstance(value, (int, float))
-                                      and not isinstance(value, bool) and 0 < value < 1):
-            raise ValueError(f"policy {name}: {key} = {value!r} must lie in (0, 1)")
+        values = value if isinstance(value, (list, tuple)) else [value]
+        if key == "quantile" and not values:
+            raise ValueError(f"policy {name}: quantile must name at least one quantile")
+        for v in values:
+            if v is not None and not (isinstance(v, (int, float)) and not isinstance(v, bool)
+                                      and 0 < v < 1):
+                raise ValueError(f"policy {name}: {key} = {value!r} must lie in (0, 1)")
 
 
 def _factory(cls: type) -> Callable[[dict], Policy]:
@@ -263,21 +293,22 @@ def _factory(cls: type) -> Callable[[dict], Policy]:
     return make
 
 
-_PLANNED = {"future": "quantile", "quantile": 0.5, "last_quantile": None, "last_slots": 1,
-            "samples": 1, "warm_start": False}
+_PLANNED = {"future": "quantile", "quantile": 0.5, "end_quantiles": [], "samples": 1,
+            "start": "cold", "design": "full-duplex"}
 
 #: Every policy, by name, in the order of tables and legends.
 POLICIES: dict[str, PolicySpec] = {p.name: p for p in (
     PolicySpec("oracle", "oracle (perfect CSI)", "black", _factory(Oracle), {},
                "the joint NLP on the true channels: the perfect-CSI lower bound"),
-    PolicySpec("open-loop", "open loop", "tab:blue", _factory(OpenLoop), dict(_PLANNED),
+    PolicySpec("open-loop", "open loop", "tab:blue", _factory(OpenLoop),
+               {**_PLANNED, "future": "sampled", "samples": 8},
                "one plan before take-off on the planning channels, flown unchanged"),
     PolicySpec("receding-horizon", "receding horizon", "tab:orange",
                _factory(RecedingHorizon), dict(_PLANNED),
                "re-plan the remaining mission at every slot on the revealed channels and "
                "planning channels of the future"),
     PolicySpec("hedged", "receding horizon, pessimistic last slot", "tab:green",
-               _factory(RecedingHorizon), {**_PLANNED, "last_quantile": 0.1},
+               _factory(RecedingHorizon), {**_PLANNED, "end_quantiles": [0.1]},
                "receding horizon planning the mission's last slot at a pessimistic quantile"),
 )}
 

@@ -3,7 +3,7 @@
 The information model (docs/formulation.md, section 9):
 
 * known before take-off: every scenario parameter, the device positions and the channel
-  statistics (:class:`~casadi_uav.flight.statistics.ChannelStatistics`) -- a
+  statistics (:class:`casadi_uav.scenario.ChannelStatistics`) -- a
   :class:`Mission`;
 * revealed at the start of slot n, on arrival at q[n]: h[n] and H_si[n], exactly -- a
   :class:`SlotObservation`, with the energy each device holds and the bits it has delivered;
@@ -32,9 +32,8 @@ from typing import Any
 import numpy as np
 
 from ..model import DESIGNS, FEASIBILITY_TOL, evaluate, propulsion_energy, zero_forcing
-from ..scenario import Scenario
+from ..scenario import ChannelStatistics, Scenario
 from .planning import slot_scenario
-from .statistics import ChannelStatistics, channel_statistics
 
 __all__ = ["Mission", "SlotObservation", "SlotAction", "Flight", "fly", "verify_flight",
            "revealed_gains", "DELIVERY_TOL", "VERIFY_REL_TOL"]
@@ -99,9 +98,9 @@ class Mission:
     def of(cls, true: Scenario, statistics: ChannelStatistics | None = None,
            sample_seed: int = 0, anticipative: bool = False) -> Mission:
         """The mission of a true scenario: its statistics (default
-        :func:`~casadi_uav.flight.statistics.channel_statistics`), and its channels hidden
-        (replaced by a draw of the statistics)."""
-        statistics = channel_statistics(true) if statistics is None else statistics
+        :meth:`Scenario.channel_statistics`), and its channels hidden (replaced by a draw of
+        the statistics)."""
+        statistics = true.channel_statistics() if statistics is None else statistics
         if (statistics.K, statistics.M) != (true.K, true.M):
             raise ValueError(f"channel statistics of (K, M) = {(statistics.K, statistics.M)} "
                              f"do not match the scenario's {(true.K, true.M)}")
@@ -160,6 +159,9 @@ class SlotAction:
         The next hover point q[n+1], m (ignored at the last slot).
     replan_time : float
         Wall time the policy spent deciding, s (0 when it did not plan).
+    replan_cpu_time : float
+        CPU time of this process over the same span, s (what the decision costs on an idle
+        core, whatever else the machine runs).
     info : dict
         Plain values for the record (plan status, iterations, planned bits, ...).
     """
@@ -169,6 +171,7 @@ class SlotAction:
     fractions: np.ndarray | None = None
     q_next: np.ndarray | None = None
     replan_time: float = 0.0
+    replan_cpu_time: float = 0.0
     info: dict = field(default_factory=dict)
 
 
@@ -208,6 +211,8 @@ class Flight:
         max(0, R_k - bits_k), bit.
     replan_times : list of float
         Wall time of each decision that planned, s.
+    replan_cpu_times : list of float
+        CPU time of the same decisions, s.
     slots : list of dict
         Per slot: the policy's record (plan status, iterations, planned bits) and the
         revealed gains.
@@ -242,6 +247,7 @@ class Flight:
     delivered: bool
     shortfall: np.ndarray
     replan_times: list
+    replan_cpu_times: list
     slots: list
     takeoff_plan: dict | None = None
     oracle_energy: float | None = None
@@ -364,6 +370,7 @@ def fly(policy: Any, true: Scenario, *, statistics: ChannelStatistics | None = N
     E = np.zeros(K)
     D = np.zeros(K)
     replan_times: list[float] = []
+    replan_cpu_times: list[float] = []
     slots: list[dict] = []
     for n in range(N):
         obs = SlotObservation(n=n, h=_readonly(true.h[n]), H_si=_readonly(true.H_si[n]),
@@ -398,6 +405,7 @@ def fly(policy: Any, true: Scenario, *, statistics: ChannelStatistics | None = N
         D = D + report.bits
         if action.replan_time > 0:
             replan_times.append(float(action.replan_time))
+            replan_cpu_times.append(float(action.replan_cpu_time))
         gains = revealed_gains(true.h[n])
         slots.append({**_plain(action.info), "zf_gain": gains["zf_gain"].tolist(),
                       "beam_gain": gains["beam_gain"].tolist(),
@@ -419,7 +427,7 @@ def fly(policy: Any, true: Scenario, *, statistics: ChannelStatistics | None = N
         stored_energy=stored, wpt_energy_per_slot=wpt,
         energy=float(np.sum(Ep) + np.sum(wpt)), propulsion_energy=float(np.sum(Ep)),
         wpt_energy=float(np.sum(wpt)), bits=bits, delivered=delivered, shortfall=shortfall,
-        replan_times=replan_times, slots=slots,
+        replan_times=replan_times, replan_cpu_times=replan_cpu_times, slots=slots,
         takeoff_plan=_plain(getattr(policy, "takeoff_plan", None)),
         wall_time=time.perf_counter() - t_start)
 
@@ -450,6 +458,9 @@ def verify_flight(flight: Flight, rel_tol: float = VERIFY_REL_TOL) -> list[str]:
     for name in ("speed", "p_max", "X_psd", "P_nonnegative"):
         if report.violations[name] > FEASIBILITY_TOL:
             problems.append(f"{name} violated by {report.violations[name]:.3g}")
+    if not np.all(np.abs(np.maximum(s.R - report.bits, 0.0) - flight.shortfall)
+                  <= rel_tol * scale):
+        problems.append(f"shortfall {flight.shortfall.tolist()} does not match the bits")
     delivered = bool(np.all(report.bits >= s.R * (1.0 - DELIVERY_TOL)))
     if delivered != flight.delivered:
         problems.append(f"delivered {flight.delivered}, evaluator {delivered}")

@@ -1,0 +1,314 @@
+"""The flight commands of ``casadi-uav``: ``fly`` and ``fly-study`` (issue 19).
+
+::
+
+    casadi-uav fly --policy NAME (--scenario-file TRUE.json | --seed SEED) --out DIR
+                   [--samples S] [--sample-seed SEED] [--no-progress] [--plot]
+    casadi-uav fly-study [--policies oracle,open-loop,receding-horizon,hedged]
+                   [--n-seeds 20] [--realizations 10] [--preset paper|N16|strong-los]
+                   [--quick] [--workers W | --serial] --out DIR
+
+``fly`` flies one policy on one true scenario (its h and H_si are the channels that occur;
+the policy learns each slot's channels on arrival) and writes ``DIR/flight.json``
+(:mod:`casadi_uav.flight.records`), with the oracle's energy on the same scenario.
+``fly-study`` flies the policies on ``n-seeds`` x ``realizations`` true scenarios, resumable
+(one file per flight), and writes the per-policy table and the figures.
+
+:func:`add_flight_commands` adds both subparsers to the ``casadi-uav`` parser;
+:data:`FLIGHT_COMMANDS` maps them to their handlers. A handler returns the exit status: 0
+done, 2 bad input (one line on stderr naming the option or field), and lets
+``KeyboardInterrupt`` through (130 in :func:`casadi_uav.cli.main`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import traceback
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from .flight.policies import POLICIES, make_policy
+from .flight.records import flight_to_dict
+from .flight.simulator import fly, verify_flight
+from .flight.study import (
+    PRESETS,
+    QUICK,
+    FlightStudyConfigError,
+    ProcessExecutor,
+    SerialExecutor,
+    fly_study,
+    parse_policies,
+)
+from .io import OutputPathError, ScenarioFileError, check_output_folder, load_scenario, write_json
+from .scenario import LOS_MODELS, Scenario
+
+__all__ = ["add_flight_commands", "FLIGHT_COMMANDS", "DEFAULT_STUDY_POLICIES"]
+
+#: Policies of ``fly-study`` by default.
+DEFAULT_STUDY_POLICIES = "oracle,open-loop,receding-horizon,hedged"
+EXIT_OK, EXIT_BAD_INPUT = 0, 2
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"'{text}' must be an integer >= 1")
+    return value
+
+
+def _nonnegative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not an integer") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"'{text}' must be an integer >= 0")
+    return value
+
+
+def _nonnegative_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+    if not 0 <= value < float("inf"):
+        raise argparse.ArgumentTypeError(f"'{text}' must be a finite number >= 0")
+    return value
+
+
+def _scenario_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("true scenario (generated from --seed)")
+    g.add_argument("--N", type=_positive_int, help="number of hover slots (default 8)")
+    g.add_argument("--K", type=_positive_int, help="number of devices (default 4)")
+    g.add_argument("--M", type=_positive_int, help="number of UAV antennas (default 4)")
+    g.add_argument("--k-factor-device", type=_nonnegative_float, metavar="KF",
+                   help="Rician K-factor of the device channels (default 0.1, the paper's)")
+    g.add_argument("--los", choices=list(LOS_MODELS),
+                   help="LOS part of the device channels: common (the paper's, default) or "
+                   "steering (a steering vector towards each device)")
+
+
+def _overrides(args: argparse.Namespace) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key in ("N", "K", "M"):
+        if getattr(args, key) is not None:
+            out[key] = getattr(args, key)
+    if args.k_factor_device is not None:
+        out["k_factor_device"] = args.k_factor_device
+    if args.los is not None:
+        out["los"] = args.los
+    return out
+
+
+def add_flight_commands(sub: Any) -> None:
+    """Add the ``fly`` and ``fly-study`` subparsers to the subparsers action ``sub`` of the
+    ``casadi-uav`` parser."""
+    names = ", ".join(f"{name}: {spec.description}" for name, spec in POLICIES.items())
+    p = sub.add_parser("fly", help="fly one policy on one true scenario (channels learned in "
+                       "flight)", description="Fly a policy slot by slot on a true scenario "
+                       "whose channels it learns on arrival at each hover point; write "
+                       "DIR/flight.json (what was flown, the bits, the energy and the "
+                       "oracle's energy).")
+    p.add_argument("--policy", required=True, choices=list(POLICIES), help=names)
+    p.add_argument("--scenario-file", metavar="TRUE.json",
+                   help="the true scenario (its h and H_si are the channels that occur)")
+    p.add_argument("--seed", type=_nonnegative_int, default=0,
+                   help="without --scenario-file: Scenario.generate(seed) (default 0)")
+    _scenario_options(p)
+    p.add_argument("--samples", type=_positive_int, metavar="S",
+                   help="planning samples of the policy (sampled futures)")
+    p.add_argument("--sample-seed", type=_nonnegative_int, default=0,
+                   help="seed of the policy's sampled futures (default 0)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--plot", action="store_true", help="also draw DIR/flight_slots.png")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                   help="show tracebacks on errors")
+
+    p = sub.add_parser("fly-study", help="policies over many true channel draws against the "
+                       "oracle", description="Fly the policies on n-seeds x realizations true "
+                       "scenarios (resumable: one file per flight in DIR/flights); write the "
+                       "per-policy table (summary.csv/json), flights.csv and the figures.")
+    p.add_argument("--policies", default=DEFAULT_STUDY_POLICIES, metavar="LIST",
+                   help="comma-separated policies, NAME or NAME:S (S planning samples); "
+                   f"the oracle is always flown (default {DEFAULT_STUDY_POLICIES})")
+    p.add_argument("--n-seeds", type=_positive_int, default=20,
+                   help="scenario seeds --seed .. --seed + n - 1 (20)")
+    p.add_argument("--seed", type=_nonnegative_int, default=0, help="first seed (0)")
+    p.add_argument("--realizations", type=_positive_int, default=10,
+                   help="true channel draws per seed (10)")
+    p.add_argument("--preset", choices=list(PRESETS), default="paper",
+                   help="paper (default), N16 (N = 16) or strong-los (k_factor_device 10, "
+                   "steering LOS)")
+    _scenario_options(p)
+    p.add_argument("--samples", type=_positive_int, metavar="S",
+                   help="planning samples of every policy given without ':S'")
+    p.add_argument("--sample-seed", type=_nonnegative_int, default=0,
+                   help="seed of the policies' sampled futures (0)")
+    p.add_argument("--quick", action="store_true",
+                   help="2 seeds, 1 realization, N = 3 (a smoke run)")
+    p.add_argument("--workers", type=_positive_int, help="worker processes (default: cores)")
+    p.add_argument("--serial", action="store_true", help="fly in this process")
+    p.add_argument("--no-figures", action="store_true", help="write no figures")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                   help="show tracebacks on errors")
+
+
+def _fail(args: argparse.Namespace, exc: BaseException) -> int:
+    if getattr(args, "debug", False):
+        traceback.print_exc()
+    print(f"error: {exc}", file=sys.stderr)
+    return EXIT_BAD_INPUT
+
+
+def _plotting():
+    """The flight figures, imported on first use with the file-only Agg backend."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import casadi_uav.flight.figures as figures
+
+    return figures
+
+
+def _cmd_fly(args: argparse.Namespace) -> int:
+    try:
+        out = check_output_folder(args.out)
+        overrides = _overrides(args)
+        if args.scenario_file:
+            if overrides:
+                raise ValueError(f"--{next(iter(overrides)).replace('_', '-')} applies to a "
+                                 "generated scenario, not with --scenario-file")
+            true = load_scenario(args.scenario_file)
+        else:
+            true = Scenario.generate(args.seed, **overrides)
+        options = {}
+        if args.samples is not None:
+            if "samples" not in POLICIES[args.policy].defaults:
+                raise ValueError(f"--samples: policy {args.policy} has no planning samples")
+            options["samples"] = args.samples
+            if POLICIES[args.policy].defaults.get("future") == "quantile" and args.samples > 1:
+                options["future"] = "sampled"
+        policy = make_policy(args.policy, options)
+    except (ScenarioFileError, OutputPathError, ValueError) as exc:
+        return _fail(args, exc)
+    bar = tqdm(total=true.N, desc=f"fly {args.policy}", unit="slot",
+               disable=args.no_progress, file=sys.stderr)
+    flight = fly(policy, true, sample_seed=args.sample_seed, progress=lambda n: bar.update())
+    bar.close()
+    oracle = flight if args.policy == "oracle" else fly(make_policy("oracle"), true)
+    flight.oracle_energy = oracle.energy
+    problems = verify_flight(flight)
+    if problems:  # the simulator and the evaluator disagree: never written as a result
+        raise RuntimeError("the flight does not re-evaluate: " + "; ".join(problems))
+    write_json(os.path.join(out, "flight.json"), flight_to_dict(flight))
+    times = np.array(flight.replan_times)
+    ratio = flight.energy_ratio
+    print(f"{flight.policy}: E = {flight.energy:.6g} J (oracle {oracle.energy:.6g} J, "
+          f"ratio {ratio:.3f}); "
+          + ("every R_k delivered" if flight.delivered else
+             f"shortfall {np.round(flight.shortfall, 1).tolist()} bit")
+          + (f"; re-plan median {np.median(times) * 1e3:.0f} ms, max "
+             f"{np.max(times) * 1e3:.0f} ms" if times.size else ""))
+    written = [os.path.join(out, "flight.json")]
+    if args.plot:
+        written += _plotting().plot_flight_slots(flight, os.path.join(out, "flight_slots"),
+                                                 oracle=None if oracle is flight else oracle)
+    print("wrote " + ", ".join(written))
+    return EXIT_OK
+
+
+def _table(summary: list[dict]) -> str:
+    lines = [f"{'policy':<24s} {'flights':>7s} {'deliver':>8s} {'E/E* med':>9s} "
+             f"{'p90':>6s} {'max':>7s} {'short.':>7s} {'replan med':>11s} {'max':>8s}"]
+    for r in summary:
+        short = "-" if r["shortfall_median"] != r["shortfall_median"] else \
+            f"{100 * r['shortfall_median']:.1f}%"
+        rp = "-" if r["replan_median"] != r["replan_median"] else \
+            f"{1e3 * r['replan_median']:.0f} ms"
+        rmax = "-" if r["replan_max"] != r["replan_max"] else f"{r['replan_max']:.2f} s"
+        lines.append(f"{r['policy']:<24s} {r['flights']:>7d} "
+                     f"{100 * r['delivery_rate']:>7.1f}% {r['ratio_median']:>9.3f} "
+                     f"{r['ratio_p90']:>6.2f} {r['ratio_max']:>7.2f} {short:>7s} "
+                     f"{rp:>11s} {rmax:>8s}")
+    return "\n".join(lines)
+
+
+def _cmd_fly_study(args: argparse.Namespace) -> int:
+    try:
+        out = check_output_folder(args.out)
+        policies = parse_policies(args.policies, samples=args.samples)
+        if "oracle" not in [p.name for p in policies]:
+            policies = parse_policies(["oracle", *args.policies.split(",")],
+                                      samples=args.samples)
+        overrides = {**PRESETS[args.preset], **_overrides(args)}
+        n_seeds, realizations = args.n_seeds, args.realizations
+        if args.quick:
+            n_seeds, realizations = QUICK["n_seeds"], QUICK["realizations"]
+            overrides = {**QUICK["overrides"], **overrides}
+        if args.serial and args.workers:
+            raise ValueError("--serial and --workers exclude each other")
+        Scenario.generate(args.seed, **overrides)  # a bad override fails here, named
+    except (OutputPathError, ValueError) as exc:
+        return _fail(args, exc)
+    executor = SerialExecutor() if args.serial else ProcessExecutor(args.workers)
+    bar = tqdm(desc="fly-study", unit="flight", disable=args.no_progress, file=sys.stderr)
+
+    def progress(done: int, total: int) -> None:
+        bar.total = total
+        bar.n = done
+        bar.refresh()
+
+    try:
+        study = fly_study(out, policies, range(args.seed, args.seed + n_seeds), realizations,
+                          overrides=overrides, sample_seed=args.sample_seed,
+                          executor=executor, progress=progress)
+    except FlightStudyConfigError as exc:
+        bar.close()
+        return _fail(args, exc)
+    bar.close()
+    print(_table(study.summary))
+    print(f"{study.flown} flights flown, {study.reused} read back and verified")
+    written = [os.path.join(out, f) for f in ("summary.csv", "summary.json", "flights.csv")]
+    if not args.no_figures:
+        written += _study_figures(out, study)
+    print("wrote " + ", ".join(written))
+    return EXIT_OK
+
+
+def _study_figures(out: str, study: Any) -> list[str]:
+    figures = _plotting()
+    order = study.config["order"]
+    written = figures.plot_energy_ratios(study.rows, order, os.path.join(out, "energy_ratio"))
+    samples = {label: entry["options"].get("samples")
+               for label, entry in study.config["policies"].items()
+               if entry["options"].get("future") == "sampled"}
+    families = {}
+    for label in samples:
+        families.setdefault(study.config["policies"][label]["name"], set()).add(
+            samples[label])
+    if any(len(v) > 1 for v in families.values()):
+        written += figures.plot_delivery_vs_samples(study.summary, samples,
+                                                    os.path.join(out, "delivery_vs_samples"))
+    first = min(study.flights["oracle"])
+    shown = next((p for p in order if p != "oracle"), None)
+    if shown is not None and first in study.flights[shown]:
+        written += figures.plot_flight_slots(study.flights[shown][first],
+                                             os.path.join(out, "flight_slots"),
+                                             oracle=study.flights["oracle"][first])
+    return written
+
+
+#: Handlers of the flight commands (``args -> exit status``).
+FLIGHT_COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
+    "fly": _cmd_fly, "fly-study": _cmd_fly_study}

@@ -1,0 +1,443 @@
+"""The flight study: policies flown on many true channel draws, judged against the oracle.
+
+A study flies every policy of a list on the true scenarios (seed, realization) for
+``n_seeds`` scenario seeds (device positions) and ``realizations`` true channel draws each
+(:func:`study_scenario`: realization 0 is ``Scenario.generate(seed)`` itself, the others
+redraw every slot's channels from the same statistics). Per policy
+(:func:`summarize`): the median, 90th percentile and worst of E / E_oracle (the oracle's
+energy on the same true scenario), the fraction of flights that deliver every R_k, the median
+shortfall of the others, the median and maximum re-plan time (wall and CPU).
+
+Reliability (like the Monte-Carlo study of the methods):
+
+* the study's configuration (policies and their options, seeds, realizations, scenario
+  overrides, sample seed) is written to ``study.json`` first; a run with another
+  configuration in the same folder is refused (:class:`FlightStudyConfigError`, naming the
+  differences) and changes nothing;
+* every finished flight is written to its own file (``flights/<label>/s<seed>_r<r>.json``,
+  atomically) as soon as it ends, so an interrupted study resumes where it stopped;
+* on resume a stored flight is read as untrusted data, its true scenario must be the one the
+  configuration draws, and its decision is re-evaluated (:func:`verify_flight`): a file that
+  does not match (tampered, truncated, another version) is flown again;
+* the flights run in worker processes ('spawn' context, :class:`ProcessExecutor`) or in this
+  process (:class:`SerialExecutor`); a task is a plain dict, a result a plain dict.
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing as mp
+import os
+import re
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..io import json_ready, read_json, write_csv, write_json
+from ..scenario import Scenario
+from .policies import get_policy, make_policy
+from .records import flight_from_dict, flight_to_dict
+from .simulator import Flight, fly, verify_flight
+
+__all__ = ["PolicyEntry", "parse_policies", "study_scenario", "study_config",
+           "FlightStudyConfigError", "SerialExecutor", "ProcessExecutor", "fly_task",
+           "FlightStudy", "fly_study", "summarize", "flight_path", "PRESETS", "QUICK",
+           "STUDY_FILE", "STUDY_FORMAT"]
+
+#: The study's configuration in its folder.
+STUDY_FILE = "study.json"
+#: Version of the study layout (configuration and flight files).
+STUDY_FORMAT = 1
+#: Salt of the generator of the true channel draws of realization r >= 1.
+_REALIZATION_SALT = 0xF1
+#: Scenario overrides of the named study settings (the issue's three studies).
+PRESETS: dict[str, dict[str, Any]] = {
+    "paper": {},
+    "N16": {"N": 16},
+    "strong-los": {"k_factor_device": 10.0, "los": "steering"},
+}
+#: The ``--quick`` study: 2 seeds, 1 realization, N = 3 (a smoke run of a few seconds).
+QUICK = {"n_seeds": 2, "realizations": 1, "overrides": {"N": 3}}
+#: Keys of the scenario overrides a study accepts (fields of ``Scenario.generate``).
+OVERRIDE_KEYS = ("N", "K", "M", "T", "t_move", "k_factor_device", "k_factor_si", "los", "R",
+                 "p_max", "sigma2")
+
+
+class FlightStudyConfigError(ValueError):
+    """The output folder holds a study of another configuration."""
+
+
+@dataclass(frozen=True)
+class PolicyEntry:
+    """One policy of a study: a registry name with option overrides, and its label.
+
+    ``label`` names the policy in tables and file names: the name, plus ``-S<samples>``
+    when the samples are overridden.
+    """
+
+    name: str
+    options: dict
+    label: str
+
+
+def parse_policies(text: str | Sequence[str], samples: int | None = None
+                   ) -> list[PolicyEntry]:
+    """Policies of a comma-separated list: ``NAME`` or ``NAME:S`` (S planning samples).
+
+    Parameters
+    ----------
+    text : str or sequence of str
+    samples : int, optional
+        Planning samples of every policy that has them and gives none (``--samples``).
+
+    Raises
+    ------
+    ValueError
+        An unknown policy, a bad S, or a label given twice.
+    """
+    items = text.split(",") if isinstance(text, str) else list(text)
+    out: list[PolicyEntry] = []
+    for item in (i.strip() for i in items):
+        if not item:
+            continue
+        name, _, count = item.partition(":")
+        spec = get_policy(name)
+        options: dict[str, Any] = {}
+        if count:
+            if not count.isdigit() or int(count) < 1:
+                raise ValueError(f"policy '{item}': the samples after ':' must be an integer "
+                                 ">= 1")
+            options["samples"] = int(count)
+        elif samples is not None and "samples" in spec.defaults:
+            options["samples"] = int(samples)
+        if "samples" in options:
+            if "samples" not in spec.defaults:
+                raise ValueError(f"policy {name} has no planning samples")
+            if spec.defaults.get("future") == "quantile" and options["samples"] != 1:
+                options["future"] = "sampled"
+        spec.options(options)  # validate
+        label = name if not count else f"{name}-S{int(count)}"
+        if any(e.label == label for e in out):
+            raise ValueError(f"policy '{label}' is given twice")
+        out.append(PolicyEntry(name, options, label))
+    if not out:
+        raise ValueError("policies must name at least one policy")
+    return out
+
+
+def study_scenario(seed: int, realization: int, overrides: dict | None = None) -> Scenario:
+    """The true scenario of a study flight.
+
+    Realization 0 is ``Scenario.generate(seed, **overrides)`` (the scenario of
+    ``casadi-uav fly --seed SEED``); realization r >= 1 has the same devices and parameters
+    and every slot's h and H_si drawn again from the same statistics with
+    ``default_rng([seed, r, salt])``.
+    """
+    scenario = Scenario.generate(int(seed), **dict(overrides or {}))
+    if realization == 0:
+        return scenario
+    rng = np.random.default_rng([int(seed), int(realization), _REALIZATION_SALT])
+    h, H_si = scenario.channel_statistics().sample(rng, scenario.N)
+    return scenario.replace(h=h, H_si=H_si)
+
+
+def study_config(policies: Sequence[PolicyEntry], seeds: Sequence[int], realizations: int,
+                 overrides: dict | None, sample_seed: int) -> dict[str, Any]:
+    """The configuration of a study (what ``study.json`` holds; JSON-ready)."""
+    unknown = sorted(set(overrides or {}) - set(OVERRIDE_KEYS))
+    if unknown:
+        raise ValueError(f"unknown scenario override(s) {unknown}; known: "
+                         f"{list(OVERRIDE_KEYS)}")
+    labels = [p.label for p in policies]
+    if "oracle" not in [p.name for p in policies]:
+        raise ValueError("a flight study needs the policy 'oracle' (the bound of E / "
+                         "E_oracle)")
+    return json_ready({
+        "format": STUDY_FORMAT,
+        "policies": {p.label: {"name": p.name, "options": get_policy(p.name).options(
+            p.options)} for p in policies},
+        "order": labels,
+        "seeds": [int(s) for s in seeds],
+        "realizations": int(realizations),
+        "overrides": dict(overrides or {}),
+        "sample_seed": int(sample_seed),
+    })
+
+
+def _differences(stored: Any, wanted: Any, prefix: str = "") -> list[str]:
+    if isinstance(stored, dict) and isinstance(wanted, dict):
+        out = []
+        for key in sorted(set(stored) | set(wanted), key=str):
+            out += _differences(stored.get(key), wanted.get(key), f"{prefix}{key}.")
+        return out
+    return [] if stored == wanted else [f"{prefix.rstrip('.')}: stored {stored!r}, "
+                                        f"asked {wanted!r}"]
+
+
+def _check_folder(out: str, config: dict) -> None:
+    path = os.path.join(out, STUDY_FILE)
+    if not os.path.exists(path):
+        write_json(path, config)
+        return
+    try:
+        stored = read_json(path)
+    except (OSError, ValueError) as exc:
+        raise FlightStudyConfigError(f"{path} cannot be read ({exc}); use another "
+                                     "folder") from None
+    if stored != config:
+        diffs = _differences(stored, config) if isinstance(stored, dict) else ["not a study"]
+        raise FlightStudyConfigError(f"{out} holds a flight study of another configuration "
+                                     f"({'; '.join(diffs[:4])}); use another folder")
+
+
+def _safe_label(label: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]", "_", label)
+
+
+def flight_path(out: str, label: str, seed: int, realization: int) -> str:
+    """File of one study flight, inside ``out``."""
+    return os.path.join(out, "flights", _safe_label(label),
+                        f"s{int(seed):06d}_r{int(realization):04d}.json")
+
+
+# --------------------------------------------------------------------------- executors
+class SerialExecutor:
+    """Runs ``fn(task)`` for every task in this process, in order (``run(fn, tasks,
+    on_result)``; the interface of ``casadi_uav.executors``)."""
+
+    def run(self, fn: Callable[[Any], Any], tasks: Sequence[Any],
+            on_result: Callable[[Any], None]) -> None:
+        for task in tasks:
+            on_result(fn(task))
+
+    def close(self) -> None:
+        """Nothing to release."""
+
+
+class ProcessExecutor(SerialExecutor):
+    """Runs the tasks in worker processes ('spawn' context); ``on_result`` in this process
+    as each ends. On an error or Ctrl-C the pending tasks are cancelled and the exception is
+    raised again (the results already handed over are kept)."""
+
+    def __init__(self, workers: int | None = None) -> None:
+        self.workers = max(1, int(workers or os.cpu_count() or 1))
+
+    def run(self, fn: Callable[[Any], Any], tasks: Sequence[Any],
+            on_result: Callable[[Any], None]) -> None:
+        if not tasks:
+            return
+        pool = ProcessPoolExecutor(max_workers=min(self.workers, len(tasks)),
+                                   mp_context=mp.get_context("spawn"))
+        try:
+            pending = {pool.submit(fn, task) for task in tasks}
+            while pending:
+                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for future in done:
+                    on_result(future.result())
+        except BaseException:
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+        pool.shutdown(wait=True)
+
+
+# --------------------------------------------------------------------------- one flight
+def fly_task(task: dict) -> dict:
+    """Fly one policy on one true scenario (a worker's job): ``task`` holds ``label``,
+    ``name``, ``options``, ``seed``, ``realization``, ``overrides``, ``sample_seed``;
+    returns ``{"task": task, "flight": flight dict}``."""
+    true = study_scenario(task["seed"], task["realization"], task["overrides"])
+    policy = make_policy(task["name"], task["options"])
+    flight = fly(policy, true, sample_seed=task["sample_seed"])
+    return {"task": task, "flight": flight_to_dict(flight)}
+
+
+def _stored_flight(path: str, task: dict) -> Flight | None:
+    """The stored flight of a task when it is complete, of this configuration and verified
+    by the evaluator; else None (it is flown again)."""
+    if not os.path.exists(path):
+        return None
+    try:
+        flight = flight_from_dict(read_json(path))
+    except (OSError, ValueError):
+        return None
+    true = study_scenario(task["seed"], task["realization"], task["overrides"])
+    options = get_policy(task["name"]).options(task["options"])
+    if (not flight.scenario.equals(true) or flight.policy != task["name"]
+            or json_ready(flight.options) != json_ready(options)
+            or flight.sample_seed != task["sample_seed"] or verify_flight(flight)):
+        return None
+    return flight
+
+
+@dataclass
+class FlightStudy:
+    """A study's flights and table.
+
+    Attributes
+    ----------
+    config : dict
+    flights : dict
+        ``{label: {(seed, realization): Flight}}``.
+    rows : list of dict
+        One row per flight (:func:`flight_rows`).
+    summary : list of dict
+        One row per policy (:func:`summarize`).
+    reused, flown : int
+        Flights read back from the folder, flights flown now.
+    """
+
+    config: dict
+    flights: dict
+    rows: list
+    summary: list
+    reused: int = 0
+    flown: int = 0
+
+
+def flight_rows(flights: dict, order: Sequence[str]) -> list[dict]:
+    """One row per flight: label, seed, realization, energy, oracle energy, E / E_oracle,
+    delivered, shortfall (bit, and fraction of sum R_k), re-plan times (median, max; wall
+    and CPU)."""
+    oracle = flights.get("oracle", {})
+    rows = []
+    for label in order:
+        for (seed, r), f in sorted(flights.get(label, {}).items()):
+            o = oracle.get((seed, r))
+            ratio = f.energy / o.energy if o is not None and o.energy > 0 else math.nan
+            times = np.array(f.replan_times) if f.replan_times else np.array([math.nan])
+            cpu = np.array(f.replan_cpu_times) if f.replan_cpu_times else np.array([math.nan])
+            rows.append({
+                "policy": label, "seed": seed, "realization": r, "energy": f.energy,
+                "oracle_energy": o.energy if o is not None else math.nan, "ratio": ratio,
+                "delivered": f.delivered, "shortfall_bits": float(np.sum(f.shortfall)),
+                "shortfall_fraction": float(np.sum(f.shortfall) / np.sum(f.scenario.R)),
+                "replans": len(f.replan_times),
+                "replan_median": float(np.median(times)), "replan_max": float(np.max(times)),
+                "replan_cpu_median": float(np.median(cpu)),
+                "replan_cpu_max": float(np.max(cpu)),
+                "fallbacks": sum(bool(s.get("fallback")) for s in f.slots),
+            })
+    return rows
+
+
+def summarize(rows: Sequence[dict], order: Sequence[str]) -> list[dict]:
+    """One row per policy from the flight rows (module docstring). Re-plan times are over
+    every re-plan of every flight of the policy (wall and CPU, s); NaN where none."""
+    out = []
+    for label in order:
+        mine = [r for r in rows if r["policy"] == label]
+        if not mine:
+            continue
+        ratio = np.array([r["ratio"] for r in mine if math.isfinite(r["ratio"])])
+        delivered = np.array([r["delivered"] for r in mine])
+        short = np.array([r["shortfall_fraction"] for r in mine if not r["delivered"]])
+        out.append({
+            "policy": label, "flights": len(mine),
+            "delivery_rate": float(np.mean(delivered)),
+            "ratio_median": float(np.median(ratio)) if ratio.size else math.nan,
+            "ratio_p90": float(np.percentile(ratio, 90)) if ratio.size else math.nan,
+            "ratio_max": float(np.max(ratio)) if ratio.size else math.nan,
+            "shortfall_median": float(np.median(short)) if short.size else math.nan,
+            "replan_median": math.nan, "replan_max": math.nan,
+            "replan_cpu_median": math.nan, "replan_cpu_max": math.nan,
+            "fallbacks": int(sum(r["fallbacks"] for r in mine)),
+        })
+    return out
+
+
+def _replan_times(flights: dict, summary: list[dict]) -> None:
+    """Fill the re-plan columns of the summary from every re-plan of the flights."""
+    for row in summary:
+        wall = [t for f in flights[row["policy"]].values() for t in f.replan_times]
+        cpu = [t for f in flights[row["policy"]].values() for t in f.replan_cpu_times]
+        if wall:
+            row.update(replan_median=float(np.median(wall)), replan_max=float(np.max(wall)),
+                       replan_cpu_median=float(np.median(cpu)),
+                       replan_cpu_max=float(np.max(cpu)))
+
+
+def fly_study(out: str, policies: Sequence[PolicyEntry], seeds: Iterable[int],
+              realizations: int, *, overrides: dict | None = None, sample_seed: int = 0,
+              executor: Any = None, progress: Callable[[int, int], None] | None = None
+              ) -> FlightStudy:
+    """Run (or resume) a flight study in folder ``out`` (module docstring).
+
+    Parameters
+    ----------
+    out : str
+        Output folder (created; every file written stays inside it).
+    policies : sequence of PolicyEntry
+        Must include ``oracle``.
+    seeds : iterable of int
+        Scenario seeds.
+    realizations : int
+        True channel draws per seed (>= 1).
+    overrides : dict, optional
+        Scenario overrides (:data:`OVERRIDE_KEYS`), e.g. ``{"N": 16}``.
+    sample_seed : int
+        Seed of the policies' sampled futures.
+    executor : SerialExecutor or ProcessExecutor, optional
+        Default: worker processes.
+    progress : callable, optional
+        ``progress(done, total)`` after each flight.
+
+    Returns
+    -------
+    FlightStudy
+
+    Raises
+    ------
+    FlightStudyConfigError
+        ``out`` holds a study of another configuration.
+    """
+    seeds = [int(s) for s in seeds]
+    if realizations < 1:
+        raise ValueError(f"realizations = {realizations} must be >= 1")
+    if not seeds:
+        raise ValueError("a flight study needs at least one seed")
+    overrides = dict(overrides or {})
+    config = study_config(policies, seeds, realizations, overrides, sample_seed)
+    os.makedirs(out, exist_ok=True)
+    _check_folder(out, config)
+    flights: dict[str, dict] = {p.label: {} for p in policies}
+    tasks = []
+    reused = 0
+    for p in policies:
+        for seed in seeds:
+            for r in range(realizations):
+                task = {"label": p.label, "name": p.name, "options": p.options, "seed": seed,
+                        "realization": r, "overrides": overrides, "sample_seed": sample_seed}
+                stored = _stored_flight(flight_path(out, p.label, seed, r), task)
+                if stored is not None:
+                    flights[p.label][(seed, r)] = stored
+                    reused += 1
+                else:
+                    tasks.append(task)
+    total = reused + len(tasks)
+    done = [reused]
+    if progress is not None:
+        progress(done[0], total)
+
+    def finish(result: dict) -> None:
+        task = result["task"]
+        flight = flight_from_dict(result["flight"])
+        write_json(flight_path(out, task["label"], task["seed"], task["realization"]),
+                   result["flight"])
+        flights[task["label"]][(task["seed"], task["realization"])] = flight
+        done[0] += 1
+        if progress is not None:
+            progress(done[0], total)
+
+    executor = ProcessExecutor() if executor is None else executor
+    executor.run(fly_task, tasks, finish)
+    order = [p.label for p in policies]
+    rows = flight_rows(flights, order)
+    summary = summarize(rows, order)
+    _replan_times(flights, summary)
+    write_csv(os.path.join(out, "flights.csv"), rows)
+    write_csv(os.path.join(out, "summary.csv"), summary)
+    write_json(os.path.join(out, "summary.json"), {"config": config, "summary": summary})
+    return FlightStudy(config, flights, rows, summary, reused=reused, flown=len(tasks))
