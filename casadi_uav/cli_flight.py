@@ -50,7 +50,7 @@ from .scenario import LOS_MODELS, Scenario
 __all__ = ["add_flight_commands", "FLIGHT_COMMANDS", "DEFAULT_STUDY_POLICIES"]
 
 #: Policies of ``fly-study`` by default.
-DEFAULT_STUDY_POLICIES = "oracle,open-loop,receding-horizon,hedged"
+DEFAULT_STUDY_POLICIES = "oracle,oracle-hd,open-loop,receding-horizon,hedged,hedged-hd"
 EXIT_OK, EXIT_BAD_INPUT = 0, 2
 
 
@@ -301,7 +301,13 @@ def _study_figures(out: str, study: Any) -> list[str]:
         written += figures.plot_delivery_vs_samples(study.summary, samples,
                                                     os.path.join(out, "delivery_vs_samples"))
     first = min(study.flights["oracle"])
-    shown = next((p for p in order if p != "oracle"), None)
+    causal = [r for r in study.summary
+              if not POLICIES[study.config["policies"][r["policy"]]["name"]].anticipative]
+    # the flight of the first true scenario, by the causal policy that delivers most often
+    # (then at the lowest median E / E_oracle)
+    shown = min(causal, key=lambda r: (-r["delivery_rate"], r["ratio_median"]),
+                default=None)
+    shown = None if shown is None else shown["policy"]
     if shown is not None and first in study.flights[shown]:
         written += figures.plot_flight_slots(study.flights[shown][first],
                                              os.path.join(out, "flight_slots"),

@@ -72,7 +72,7 @@ def test_oracle_flies_the_joint_optimum_of_the_true_scenario():
     np.testing.assert_allclose(flight.P, flight.P_requested, rtol=1e-6, atol=1e-12)
 
 
-@pytest.mark.parametrize("name", ["receding-horizon", "hedged"])
+@pytest.mark.parametrize("name", ["receding-horizon", "hedged", "hedged-hd"])
 def test_policy_is_non_anticipative(name):
     """Two true scenarios equal on slots 0..n-1 give the same decisions there and the same
     q[0..n]."""
@@ -319,13 +319,13 @@ def test_cli_quick_study_runs_and_resumes(tmp_path):
     out = tmp_path / "study"
     r = _cli("fly-study", "--quick", "--serial", "--out", str(out), "--no-progress")
     assert r.returncode == 0, r.stderr
-    assert "4 flights" not in r.stdout  # (sanity of the count line below)
+    assert "12 flights flown, 0 read back" in r.stdout
     summary = json.loads((out / "summary.json").read_text())["summary"]
-    assert [row["policy"] for row in summary] == ["oracle", "open-loop", "receding-horizon",
-                                                  "hedged"]
+    assert [row["policy"] for row in summary] == ["oracle", "oracle-hd", "open-loop",
+                                                  "receding-horizon", "hedged", "hedged-hd"]
     for name in ("energy_ratio.png", "flight_slots.png", "summary.csv", "flights.csv"):
         assert (out / name).exists()
     r = _cli("fly-study", "--quick", "--serial", "--out", str(out), "--no-progress",
              "--no-figures")
     assert r.returncode == 0, r.stderr
-    assert "0 flights flown, 8 read back and verified" in r.stdout
+    assert "0 flights flown, 12 read back and verified" in r.stdout

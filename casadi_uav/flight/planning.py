@@ -146,12 +146,16 @@ class QuantileChannel:
         p of the mission's last slots when they lie in the future (the slots with the least
         recourse), in every sample: ``end_quantiles[0]`` the last slot, ``[1]`` the one
         before, ...; the other slots get the sample's own.
+    beam_quantile : float, optional
+        Quantile of the beamforming gains of every planning channel (default: the same p as
+        the zero-forcing gains): pessimism on the uploads only.
     """
 
     kind = "quantile"
 
     def __init__(self, statistics: ChannelStatistics, quantiles: float | Sequence[float],
-                 end_quantiles: Sequence[float] = ()) -> None:
+                 end_quantiles: Sequence[float] = (), beam_quantile: float | None = None
+                 ) -> None:
         quantiles = [quantiles] if np.ndim(quantiles) == 0 else list(quantiles)
         end_quantiles = list(end_quantiles)
         for value in [*quantiles, *end_quantiles]:
@@ -163,6 +167,9 @@ class QuantileChannel:
         self.quantiles = [float(p) for p in quantiles]
         self.samples = len(self.quantiles)
         self.end_quantiles = [float(p) for p in end_quantiles]
+        if beam_quantile is not None and not 0.0 < float(beam_quantile) < 1.0:
+            raise ValueError(f"beam_quantile {beam_quantile!r} must lie in (0, 1)")
+        self.beam_quantile = None if beam_quantile is None else float(beam_quantile)
         rng = np.random.default_rng(QUANTILE_POOL_SEED)
         self._h, self._H_si = statistics.sample(rng, QUANTILE_POOL)
         zf, beam = _gains(self._h)
@@ -173,6 +180,9 @@ class QuantileChannel:
         """Pool index of the channel of quantile p."""
         if p not in self._chosen:
             target = np.quantile(self._log, p, axis=0)
+            if self.beam_quantile is not None:  # the beam gains at their own quantile
+                K = self.statistics.K
+                target[K:] = np.quantile(self._log[:, K:], self.beam_quantile, axis=0)
             spread = np.std(self._log, axis=0)
             distance = np.sum(((self._log - target) / spread) ** 2, axis=1)
             self._chosen[p] = int(np.argmin(distance))

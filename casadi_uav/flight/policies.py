@@ -5,15 +5,19 @@ SlotAction`` (at slot n, after the pilots), see :mod:`casadi_uav.flight.simulato
 registry :data:`POLICIES` names them (the CLI's choices, the study's policy lists):
 
 * ``oracle`` -- the joint NLP on the true channels (:func:`casadi_uav.solve_joint`), flown
-  as planned: the perfect-CSI lower bound; the one anticipative policy;
-* ``open-loop`` -- one plan before take-off on the planning channels, flown unchanged;
+  as planned: the perfect-CSI lower bound; ``oracle-hd`` the same with ``joint-hd``, the
+  bound of the half-duplex policies (the only anticipative policies);
+* ``open-loop`` -- one plan before take-off over S sampled futures (every slot's decision
+  shared by the samples: the sample-average approximation), flown unchanged;
 * ``receding-horizon`` -- at every slot, re-plan the remaining mission (current hover point
   fixed, the bits still owed, each device's stored energy, the revealed channels of the
-  slot, planning channels for the later slots), warm-started from the previous plan shifted
-  by one slot; apply the plan's first slot; a re-plan that fails falls back to the previous
-  plan's remainder (the flight never ends early);
-* ``hedged`` -- the receding horizon whose planning channel is pessimistic in the mission's
-  last slot (the slot without recourse).
+  slot, planning channels for the later slots: by default the median channel), started from
+  the previous plan's remaining trajectory; apply the plan's first slot; a re-plan that fails
+  falls back to the previous plan's remainder (the flight never ends early);
+* ``hedged`` -- the receding horizon whose planning channels are pessimistic for the uploads
+  in the mission's last two slots, the slots with the least recourse;
+* ``hedged-hd`` -- the same for the half-duplex design (each slot a charging part, then an
+  upload part with the UAV silent).
 
 The planning channels of a policy (:mod:`casadi_uav.flight.planning`): ``future="quantile"``
 (a deterministic channel at quantile ``quantile`` of the gains, the default) or
@@ -29,8 +33,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..joint import solve_joint
+from ..joint import solve_joint, solve_joint_hd, solve_joint_hybrid
 from ..joint.planning import Plan
+from ..model import DESIGNS
 from ..scenario import Scenario
 from .planning import (
     QuantileChannel,
@@ -81,17 +86,27 @@ class Policy:
         raise NotImplementedError
 
 
+#: The joint solve of each design: the oracle of that design.
+ORACLE_SOLVERS = {"full-duplex": solve_joint, "half-duplex": solve_joint_hd,
+                  "hybrid": solve_joint_hybrid}
+
+
 class Oracle(Policy):
-    """The perfect-CSI bound: the joint NLP on the true scenario, flown as planned."""
+    """The perfect-CSI bound: the joint NLP of its design on the true scenario (``joint``
+    for the paper's full duplex), flown as planned."""
 
     name = "oracle"
     anticipative = True
+
+    def __init__(self, options: dict) -> None:
+        super().__init__(options)
+        self.design = options.get("design", "full-duplex")
 
     def begin(self, mission: Mission) -> np.ndarray:
         if mission.truth is None:
             raise ValueError("the oracle needs the true scenario (an anticipative mission)")
         t0 = time.perf_counter()
-        self.solution = solve_joint(mission.truth)
+        self.solution = ORACLE_SOLVERS[self.design](mission.truth)
         self.plan_time = time.perf_counter() - t0
         self.takeoff_plan = {"q": self.solution.q.tolist(), "energy": self.solution.energy,
                              "status": self.solution.status}
@@ -99,7 +114,7 @@ class Oracle(Policy):
 
     def act(self, obs: SlotObservation) -> SlotAction:
         sol, n = self.solution, obs.n
-        return SlotAction(P=sol.P[n], X=sol.X[n],
+        return SlotAction(P=sol.P[n], X=sol.X[n], fractions=sol.slot_fractions[n],
                           q_next=sol.q[n + 1] if n + 1 < sol.q.shape[0] else None,
                           info={"plan_status": sol.status})
 
@@ -109,7 +124,7 @@ def _future_model(mission: Mission, options: dict):
     if options["future"] == "sampled":
         return SampledFutures(mission.statistics, options["samples"], mission.sample_seed)
     return QuantileChannel(mission.statistics, options["quantile"],
-                           options.get("end_quantiles") or ())
+                           options.get("end_quantiles") or (), options.get("beam_quantile"))
 
 
 def _owed(mission: Mission, delivered: np.ndarray) -> np.ndarray:
@@ -247,6 +262,8 @@ class PolicySpec:
         Default options.
     description : str
         One line for ``--help``.
+    anticipative : bool
+        True for the oracles (they are given the true channels).
     """
 
     name: str
@@ -255,6 +272,7 @@ class PolicySpec:
     factory: Callable[[dict], Policy]
     defaults: dict
     description: str
+    anticipative: bool = False
 
     def options(self, overrides: dict | None = None) -> dict:
         """The defaults with ``overrides`` (unknown keys raise ``ValueError``)."""
@@ -269,6 +287,10 @@ class PolicySpec:
 
 
 def _check_options(name: str, options: dict) -> None:
+    design = options.get("design")
+    if design is not None and design not in DESIGNS:
+        raise ValueError(f"policy {name}: design = {design!r} must be one of "
+                         f"{sorted(DESIGNS)}")
     future = options.get("future")
     if future is not None and future not in ("quantile", "sampled"):
         raise ValueError(f"policy {name}: future = {future!r} must be 'quantile' or 'sampled'")
@@ -276,7 +298,7 @@ def _check_options(name: str, options: dict) -> None:
     if samples is not None and (isinstance(samples, bool) or not isinstance(samples, int)
                                 or samples < 1):
         raise ValueError(f"policy {name}: samples = {samples!r} must be an integer >= 1")
-    for key in ("quantile", "end_quantiles"):
+    for key in ("quantile", "end_quantiles", "beam_quantile"):
         value = options.get(key)
         values = value if isinstance(value, (list, tuple)) else [value]
         if key == "quantile" and not values:
@@ -293,13 +315,19 @@ def _factory(cls: type) -> Callable[[dict], Policy]:
     return make
 
 
-_PLANNED = {"future": "quantile", "quantile": 0.5, "end_quantiles": [], "samples": 1,
-            "start": "cold", "design": "full-duplex"}
+_PLANNED = {"future": "quantile", "quantile": 0.5, "end_quantiles": [],
+            "beam_quantile": None, "samples": 1, "start": "cold", "design": "full-duplex"}
 
 #: Every policy, by name, in the order of tables and legends.
 POLICIES: dict[str, PolicySpec] = {p.name: p for p in (
-    PolicySpec("oracle", "oracle (perfect CSI)", "black", _factory(Oracle), {},
-               "the joint NLP on the true channels: the perfect-CSI lower bound"),
+    PolicySpec("oracle", "oracle (perfect CSI)", "black", _factory(Oracle),
+               {"design": "full-duplex"},
+               "the joint NLP on the true channels: the perfect-CSI lower bound",
+               anticipative=True),
+    PolicySpec("oracle-hd", "oracle, half duplex", "dimgrey", _factory(Oracle),
+               {"design": "half-duplex"},
+               "the half-duplex joint NLP (joint-hd) on the true channels: the bound of the "
+               "half-duplex policies", anticipative=True),
     PolicySpec("open-loop", "open loop", "tab:blue", _factory(OpenLoop),
                {**_PLANNED, "future": "sampled", "samples": 8},
                "one plan before take-off on the planning channels, flown unchanged"),
@@ -307,9 +335,17 @@ POLICIES: dict[str, PolicySpec] = {p.name: p for p in (
                _factory(RecedingHorizon), dict(_PLANNED),
                "re-plan the remaining mission at every slot on the revealed channels and "
                "planning channels of the future"),
-    PolicySpec("hedged", "receding horizon, pessimistic last slot", "tab:green",
-               _factory(RecedingHorizon), {**_PLANNED, "end_quantiles": [0.1]},
-               "receding horizon planning the mission's last slot at a pessimistic quantile"),
+    PolicySpec("hedged", "receding horizon, pessimistic last slots", "tab:green",
+               _factory(RecedingHorizon),
+               {**_PLANNED, "end_quantiles": [0.1, 0.3], "beam_quantile": 0.5},
+               "receding horizon planning the mission's last two slots' uploads at "
+               "pessimistic quantiles (0.1, 0.3)"),
+    PolicySpec("hedged-hd", "receding horizon, half duplex, pessimistic last slots",
+               "tab:purple", _factory(RecedingHorizon),
+               {**_PLANNED, "end_quantiles": [0.2, 0.4], "beam_quantile": 0.5,
+                "design": "half-duplex"},
+               "half-duplex receding horizon (charge, then upload in each slot) planning the "
+               "last two slots' uploads at pessimistic quantiles (0.2, 0.4)"),
 )}
 
 
