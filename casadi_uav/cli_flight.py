@@ -124,7 +124,8 @@ def add_flight_commands(sub: Any) -> None:
                    help="without --scenario-file: Scenario.generate(seed) (default 0)")
     _scenario_options(p)
     p.add_argument("--samples", type=_positive_int, metavar="S",
-                   help="planning samples of the policy (sampled futures)")
+                   help="plan on S sampled futures (default: the policy's own planning "
+                   "channels)")
     p.add_argument("--sample-seed", type=_nonnegative_int, default=0,
                    help="seed of the policy's sampled futures (default 0)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
@@ -197,8 +198,8 @@ def _cmd_fly(args: argparse.Namespace) -> int:
             if "samples" not in POLICIES[args.policy].defaults:
                 raise ValueError(f"--samples: policy {args.policy} has no planning samples")
             options["samples"] = args.samples
-            if POLICIES[args.policy].defaults.get("future") == "quantile" and args.samples > 1:
-                options["future"] = "sampled"
+            if POLICIES[args.policy].defaults.get("future") == "quantile":
+                options["future"] = "sampled"  # S sampled futures
         policy = make_policy(args.policy, options)
     except (ScenarioFileError, OutputPathError, ValueError) as exc:
         return _fail(args, exc)

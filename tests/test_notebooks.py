@@ -1,4 +1,4 @@
-"""Execute both notebooks in quick mode (CASADI_UAV_NOTEBOOK_QUICK=1) with nbclient."""
+"""Execute the notebooks in quick mode (CASADI_UAV_NOTEBOOK_QUICK=1) with nbclient."""
 
 from __future__ import annotations
 
@@ -11,7 +11,8 @@ nbclient = pytest.importorskip("nbclient")
 
 NOTEBOOK_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
                             "notebooks")
-NOTEBOOKS = ("joint_vs_sca.ipynb", "reproduce_figures.ipynb", "full_vs_half_duplex.ipynb")
+NOTEBOOKS = ("joint_vs_sca.ipynb", "reproduce_figures.ipynb", "full_vs_half_duplex.ipynb",
+             "flying_without_future_csi.ipynb")
 #: Generous cap per cell in quick mode, s (a hang fails the test instead of blocking CI).
 CELL_TIMEOUT_S = 300
 
@@ -51,5 +52,8 @@ def test_notebook_runs_in_quick_mode(name, monkeypatch):
         assert "2 draws solved now" in text and "sca-paper" in text
     elif name == "full_vs_half_duplex.ipynb":
         assert "full duplex pays" in text and "half duplex success" in text
+    elif name == "flying_without_future_csi.ipynb":
+        assert "paper: 12 flights flown now" in text and "hedged-hd" in text
+        assert "strong-los: 4 flights flown now" in text
     else:
         assert "complete outer loops" in text and "cross" in text

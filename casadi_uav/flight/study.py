@@ -85,7 +85,8 @@ class PolicyEntry:
 
 def parse_policies(text: str | Sequence[str], samples: int | None = None
                    ) -> list[PolicyEntry]:
-    """Policies of a comma-separated list: ``NAME`` or ``NAME:S`` (S planning samples).
+    """Policies of a comma-separated list: ``NAME`` or ``NAME:S`` (S sampled futures: a
+    policy that plans on a quantile channel by default then plans on S draws instead).
 
     Parameters
     ----------
@@ -116,7 +117,7 @@ def parse_policies(text: str | Sequence[str], samples: int | None = None
         if "samples" in options:
             if "samples" not in spec.defaults:
                 raise ValueError(f"policy {name} has no planning samples")
-            if spec.defaults.get("future") == "quantile" and options["samples"] != 1:
+            if spec.defaults.get("future") == "quantile":  # S given: S sampled futures
                 options["future"] = "sampled"
         spec.options(options)  # validate
         label = name if not count else f"{name}-S{int(count)}"
