@@ -20,14 +20,15 @@ PACKAGE_DIR = os.path.dirname(casadi_uav.__file__)
 
 #: Layer of every module of the package (dotted names relative to casadi_uav).
 LAYERS = {
-    "options": 0, "scenario": 0,
+    "options": 0, "scenario": 0, "interrupts": 0, "output": 0,
     "model": 1, "channel": 1,
     "bounds": 2, "trajectories": 2,
     "solution": 3,
     "io": 4,
     # the joint NLP, lowest first: data and factors, the shared stage structure, the slot
     # model, the derivatives, the solver, the run flow, the package
-    "joint.parameters": 5.0, "joint.factor": 5.0, "joint.forms": 5.1, "joint.structure": 5.1,
+    "joint.parameters": 5.0, "joint.factor": 5.0, "joint.propulsion": 5.05, "joint.forms": 5.1,
+    "joint.structure": 5.1,
     "joint.formulation": 5.2, "joint.derivatives": 5.2, "joint.solver": 5.3, "joint.run": 5.4,
     "joint.planning": 5.4,
     "joint": 5.5, "sca_subproblems": 5.0, "sca": 5.6,
@@ -38,15 +39,20 @@ LAYERS = {
     "flight.planning": 7.1, "flight.simulator": 7.2, "flight.records": 7.3,
     "flight.policies": 7.3, "flight.study": 7.4, "flight": 7.5,
     "plotting": 8, "flight.figures": 8.1,
-    "cli": 9, "cli_flight": 9, "__main__": 9,
+    "cli": 9, "cli_flight": 9, "__main__": 9, "launch": 9,
 }
 #: Third-party modules that may be imported inside a function (heavy and optional).
 LAZY_ALLOWED = {"distributed", "matplotlib"}
 #: Package modules imported on first use, (importer, imported): the SCA (cvxpy, about 1.4 s
 #: to import) and the plotting (matplotlib, about 0.7 s), so that a process that only solves
-#: the joint NLP starts in about a second.
-LAZY_INTERNAL = {("", "sca"), ("methods", "sca"), ("cli", "plotting"),
-                 ("cli_flight", "flight.figures")}
+#: the joint NLP starts in about a second; the command line by the process entry point, after
+#: it installed the interrupt handlers (a Ctrl-C while NumPy and CasADi are imported is
+#: handled), and for the same reason the public API by the package's ``__init__`` (PEP 562);
+#: the flight figures by the flight commands.
+LAZY_INTERNAL = {("", "sca"), ("methods", "sca"), ("cli", "plotting"), ("launch", "cli"),
+                 ("cli_flight", "flight.figures"),
+                 *(("", module) for module in ("scenario", "solution", "model", "io", "joint",
+                                               "diagnosis", "methods", "options"))}
 
 
 def _modules() -> dict[str, str]:

@@ -31,7 +31,14 @@ from typing import Any
 
 import numpy as np
 
-from ..model import DESIGNS, FEASIBILITY_TOL, evaluate, propulsion_energy, zero_forcing
+from ..model import (
+    DESIGNS,
+    FEASIBILITY_TOL,
+    evaluate,
+    hover_energy,
+    propulsion_energy,
+    zero_forcing,
+)
 from ..scenario import ChannelStatistics, Scenario
 from .planning import slot_scenario
 
@@ -204,6 +211,8 @@ class Flight:
         Per slot, J (stored after the slot).
     wpt_energy_per_slot : ndarray, shape (N,)
     energy, propulsion_energy, wpt_energy : float
+        Total, propulsion (the flights, plus hovering for T with a rotary-wing model) and
+        WPT energy, J.
     bits : ndarray, shape (K,)
     delivered : bool
         Every R_k met (to :data:`DELIVERY_TOL`).
@@ -416,7 +425,7 @@ def fly(policy: Any, true: Scenario, *, statistics: ChannelStatistics | None = N
             q[n + 1] = _reachable(true, q[n], action.q_next)
         if progress is not None:
             progress(n)
-    Ep = propulsion_energy(true, q)
+    propulsion = float(np.sum(propulsion_energy(true, q))) + hover_energy(true)
     bits = np.sum(bits_slot, axis=0)
     shortfall = np.maximum(true.R - bits, 0.0)
     delivered = bool(np.all(bits >= true.R * (1.0 - DELIVERY_TOL)))
@@ -425,7 +434,7 @@ def fly(policy: Any, true: Scenario, *, statistics: ChannelStatistics | None = N
         sample_seed=int(sample_seed), design=design, q=q, P=P_sent, P_requested=P_asked,
         X=Xs, fractions=F, bits_per_slot=bits_slot, harvested=harvested, spent=spent,
         stored_energy=stored, wpt_energy_per_slot=wpt,
-        energy=float(np.sum(Ep) + np.sum(wpt)), propulsion_energy=float(np.sum(Ep)),
+        energy=propulsion + float(np.sum(wpt)), propulsion_energy=propulsion,
         wpt_energy=float(np.sum(wpt)), bits=bits, delivered=delivered, shortfall=shortfall,
         replan_times=replan_times, replan_cpu_times=replan_cpu_times, slots=slots,
         takeoff_plan=_plain(getattr(policy, "takeoff_plan", None)),
