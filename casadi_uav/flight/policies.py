@@ -27,12 +27,16 @@ seed).
 
 from __future__ import annotations
 
+import collections
+import hashlib
+import json
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
+from ..io import json_ready, scenario_to_dict
 from ..joint import solve_joint, solve_joint_hd, solve_joint_hybrid
 from ..joint.planning import Plan
 from ..model import DESIGNS
@@ -127,6 +131,24 @@ def _future_model(mission: Mission, options: dict):
                            options.get("end_quantiles") or (), options.get("beam_quantile"))
 
 
+#: Take-off plans kept per process (:meth:`_Planned._takeoff`).
+TAKEOFF_CACHE_SIZE = 16
+_TAKEOFF_CACHE: collections.OrderedDict[str, Plan] = collections.OrderedDict()
+
+
+def _takeoff_key(policy: Policy, mission: Mission) -> str:
+    """What a take-off plan depends on: the policy's class and options, the mission's
+    template scenario (parameters, devices, its placeholder channels) and statistics, the
+    sample seed."""
+    st = mission.statistics
+    text = json.dumps({"policy": type(policy).__name__, "options": json_ready(policy.options),
+                       "scenario": scenario_to_dict(mission.template),
+                       "statistics": json_ready([st.h_mean, st.h_scatter_var, st.si_mean,
+                                                 st.si_scatter_var]),
+                       "sample_seed": mission.sample_seed}, sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
 def _owed(mission: Mission, delivered: np.ndarray) -> np.ndarray:
     """Bits still owed as a fraction of R_k (the lower bound of the plan's bit rows)."""
     return 1.0 - np.asarray(delivered, float) / mission.template.R
@@ -187,11 +209,21 @@ class _Planned(Policy):
                           replan_time=wall, replan_cpu_time=cpu, info=info)
 
     def _takeoff(self, mission: Mission) -> Plan:
-        """The plan before take-off (no channel revealed yet)."""
+        """The plan before take-off (no channel revealed yet). It depends on what is known
+        before take-off only, so flights of the same mission (other true channels) share it:
+        the last :data:`TAKEOFF_CACHE_SIZE` are kept in this process."""
         self._setup(mission)
         t0 = time.perf_counter()
         horizons = self._horizons(0, None, None, None)
-        plan = self.replanner.plan(horizons)
+        key = _takeoff_key(self, mission)
+        if key in _TAKEOFF_CACHE:
+            _TAKEOFF_CACHE.move_to_end(key)
+            plan = _TAKEOFF_CACHE[key]
+        else:
+            plan = self.replanner.plan(horizons)
+            _TAKEOFF_CACHE[key] = plan
+            while len(_TAKEOFF_CACHE) > TAKEOFF_CACHE_SIZE:
+                _TAKEOFF_CACHE.popitem(last=False)
         self.plan_time = time.perf_counter() - t0
         self.takeoff_plan = plan_summary(horizons[0], plan)
         return plan

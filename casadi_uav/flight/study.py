@@ -29,6 +29,9 @@ import math
 import multiprocessing as mp
 import os
 import re
+import signal
+import threading
+import time
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
@@ -51,6 +54,8 @@ __all__ = ["PolicyEntry", "parse_policies", "study_scenario", "study_config",
 STUDY_FILE = "study.json"
 #: Version of the study layout (configuration and flight files).
 STUDY_FORMAT = 1
+#: Seconds between two checks of a worker process that its parent is alive.
+WATCHDOG_PERIOD = 0.5
 #: Salt of the generator of the true channel draws of realization r >= 1.
 _REALIZATION_SALT = 0xF1
 #: Scenario overrides of the named study settings (the issue's three studies).
@@ -218,10 +223,25 @@ class SerialExecutor:
         """Nothing to release."""
 
 
+def _watch_parent(parent: int) -> None:
+    """A worker's watchdog: exit when the parent process is gone."""
+    while True:
+        time.sleep(WATCHDOG_PERIOD)
+        if os.getppid() != parent:
+            os._exit(1)
+
+
+def _worker_init(parent: int) -> None:
+    """Start the watchdog of a worker process; Ctrl-C is the parent's to handle."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+
+
 class ProcessExecutor(SerialExecutor):
     """Runs the tasks in worker processes ('spawn' context); ``on_result`` in this process
     as each ends. On an error or Ctrl-C the pending tasks are cancelled and the exception is
-    raised again (the results already handed over are kept)."""
+    raised again (the results already handed over are kept). Workers ignore Ctrl-C and exit
+    on their own when the parent process dies."""
 
     def __init__(self, workers: int | None = None) -> None:
         self.workers = max(1, int(workers or os.cpu_count() or 1))
@@ -231,7 +251,8 @@ class ProcessExecutor(SerialExecutor):
         if not tasks:
             return
         pool = ProcessPoolExecutor(max_workers=min(self.workers, len(tasks)),
-                                   mp_context=mp.get_context("spawn"))
+                                   mp_context=mp.get_context("spawn"),
+                                   initializer=_worker_init, initargs=(os.getpid(),))
         try:
             pending = {pool.submit(fn, task) for task in tasks}
             while pending:
