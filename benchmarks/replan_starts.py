@@ -1,15 +1,17 @@
 """Re-plan time of the flight policies by start (docs/performance.md, "Re-plan time").
 
-Flies a receding-horizon policy (default ``hedged``) on ``--n-seeds`` x ``--realizations``
+Flies a receding-horizon policy (default ``hedged-hd``) on ``--n-seeds`` x ``--realizations``
 true scenarios of the flight study (``casadi_uav.flight.study.study_scenario``) once per
 start of the re-plans (``cold``: the default start on the previous plan's remaining
 trajectory; ``primal``: the previous plan's remaining decision; ``warm``: IPOPT's warm start
-from the previous plan's primal and dual vectors shifted by one slot), and records every
-re-plan: IPOPT iterations (all tries), wall and CPU time, status; and each flight's energy
-and delivery. Writes a JSON file (atomically) and prints the table.
+from the previous plan's primal and dual vectors shifted by one slot) and per IPOPT iteration
+cap of each start (``--max-iters``). Records every re-plan (IPOPT iterations of all tries,
+wall and CPU time, status) and each flight's energy and delivery; writes a JSON file
+(atomically) and prints the table.
 
     python benchmarks/replan_starts.py --out replan_starts.json [--n-seeds 5]
-        [--realizations 2] [--policy hedged] [--N 8] [--starts cold,primal,warm]
+        [--realizations 2] [--policy hedged-hd] [--N 8] [--starts cold,primal,warm]
+        [--max-iters 400,150]
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import sys
 
 import numpy as np
 
+from casadi_uav.flight import planning
 from casadi_uav.flight.policies import make_policy
 from casadi_uav.flight.simulator import fly
 from casadi_uav.flight.study import study_scenario
@@ -30,10 +33,13 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from processes import machine_info  # noqa: E402
 
 
-def run(policy: str, starts: list[str], seeds: range, realizations: int, N: int) -> dict:
+def run(policy: str, starts: list[str], seeds: range, realizations: int, N: int,
+        max_iters: list[int]) -> dict:
     out: dict = {"policy": policy, "N": N, "seeds": list(seeds), "realizations": realizations,
                  "starts": {}}
-    for start in starts:
+    default_cap = planning.PLAN_IPOPT_OPTIONS["max_iter"]
+    for start, cap in ((s, c) for c in max_iters for s in starts):
+        planning.PLAN_IPOPT_OPTIONS["max_iter"] = cap  # (read by each new Replanner)
         replans, flights = [], []
         for seed in seeds:
             for r in range(realizations):
@@ -46,12 +52,14 @@ def run(policy: str, starts: list[str], seeds: range, realizations: int, N: int)
                                     "iterations": slot.get("iterations"),
                                     "status": slot.get("plan_status"),
                                     "wall": f.replan_times[n], "cpu": f.replan_cpu_times[n]})
-        out["starts"][start] = {"replans": replans, "flights": flights}
+        label = start if cap == default_cap else f"{start}, max_iter {cap}"
+        out["starts"][label] = {"replans": replans, "flights": flights}
+    planning.PLAN_IPOPT_OPTIONS["max_iter"] = default_cap
     return out
 
 
 def table(result: dict) -> str:
-    lines = [f"{'start':<8s} {'re-plans':>8s} {'iter med':>8s} {'p90':>5s} {'max':>5s} "
+    lines = [f"{'start':<20s} {'re-plans':>8s} {'iter med':>8s} {'p90':>5s} {'max':>5s} "
              f"{'CPU med':>8s} {'p90':>7s} {'max':>7s} {'wall med':>8s} {'max':>7s} "
              f"{'failed':>6s} {'E med':>7s} {'deliv.':>6s}"]
     for start, data in result["starts"].items():
@@ -62,7 +70,7 @@ def table(result: dict) -> str:
         energy = np.array([f["energy"] for f in data["flights"]])
         deliv = np.mean([f["delivered"] for f in data["flights"]])
         lines.append(
-            f"{start:<8s} {it.size:>8d} {np.median(it):>8.0f} {np.percentile(it, 90):>5.0f} "
+            f"{start:<20s} {it.size:>8d} {np.median(it):>8.0f} {np.percentile(it, 90):>5.0f} "
             f"{it.max():>5.0f} {1e3 * np.median(cpu):>6.0f}ms "
             f"{1e3 * np.percentile(cpu, 90):>5.0f}ms {1e3 * cpu.max():>5.0f}ms "
             f"{1e3 * np.median(wall):>6.0f}ms {1e3 * wall.max():>5.0f}ms {failed:>6d} "
@@ -73,15 +81,17 @@ def table(result: dict) -> str:
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--out", required=True)
-    p.add_argument("--policy", default="hedged")
+    p.add_argument("--policy", default="hedged-hd")
     p.add_argument("--starts", default="cold,primal,warm")
     p.add_argument("--n-seeds", type=int, default=5)
     p.add_argument("--seed", type=int, default=200)
     p.add_argument("--realizations", type=int, default=2)
     p.add_argument("--N", type=int, default=8)
+    p.add_argument("--max-iters", default="400,150",
+                   help="IPOPT iteration caps per start of a re-plan to compare")
     args = p.parse_args(argv)
     result = run(args.policy, args.starts.split(","), range(args.seed, args.seed + args.n_seeds),
-                 args.realizations, args.N)
+                 args.realizations, args.N, [int(c) for c in args.max_iters.split(",")])
     result["machine"] = machine_info()
     write_json(args.out, result)
     print(table(result))

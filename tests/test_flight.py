@@ -15,7 +15,7 @@ import pytest
 
 from casadi_uav import Scenario, evaluate, save_scenario, solve_joint
 from casadi_uav.flight.planning import QuantileChannel, Replanner, horizon_scenario
-from casadi_uav.flight.policies import POLICIES, make_policy
+from casadi_uav.flight.policies import _TAKEOFF_CACHE, POLICIES, make_policy
 from casadi_uav.flight.records import flight_from_dict, flight_to_dict
 from casadi_uav.flight.simulator import (
     Mission,
@@ -329,3 +329,17 @@ def test_cli_quick_study_runs_and_resumes(tmp_path):
              "--no-figures")
     assert r.returncode == 0, r.stderr
     assert "0 flights flown, 12 read back and verified" in r.stdout
+
+
+def test_takeoff_plan_is_shared_by_flights_of_one_mission():
+    """An open-loop plan depends on what is known before take-off only: two true channel
+    draws of one mission fly the same plan, and the cached plan is the one planned anew."""
+    a, b = study_scenario(0, 0, SMALL), study_scenario(0, 1, SMALL)
+    fa = fly(make_policy("open-loop", {"samples": 2}), a)
+    fb = fly(make_policy("open-loop", {"samples": 2}), b)
+    np.testing.assert_array_equal(fa.q, fb.q)
+    np.testing.assert_array_equal(fa.P_requested, fb.P_requested)
+    _TAKEOFF_CACHE.clear()
+    fc = fly(make_policy("open-loop", {"samples": 2}), b)
+    np.testing.assert_array_equal(fc.P, fb.P)
+    assert fc.energy == fb.energy
