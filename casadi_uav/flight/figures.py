@@ -148,7 +148,7 @@ def plot_flight_slots(flight: Flight, path: str | os.PathLike, *,
         gains = [d.get("zf_gain", [math.nan] * K)[k] for d in flight.slots]
         ax_g.plot(slots, gains, "o-", color=color, ms=3)
     ax_b.set_ylabel("bits uploaded")
-    ax_b.legend(fontsize=7, ncol=3)
+    ax_b.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax_b.set_title(f"{flight.policy}: E = {flight.energy:.3g} J"
                    + (f", E_oracle = {oracle.energy:.3g} J" if oracle is not None else "")
                    + ("" if flight.delivered else
@@ -165,5 +165,5 @@ def plot_flight_slots(flight: Flight, path: str | os.PathLike, *,
     ax_w.set_ylabel("WPT energy, J")
     ax_w.set_xlabel("slot n")
     ax_w.set_xticks(slots)
-    ax_w.legend(fontsize=7)
+    ax_w.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     return save_figure(fig, path)
