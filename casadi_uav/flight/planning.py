@@ -24,7 +24,7 @@ import numpy as np
 
 from ..joint.formulation import START_POWER, START_TRACE_X, start_power_scale
 from ..joint.planning import HorizonPlanner, Plan
-from ..model import uploaded_bits
+from ..model import uploaded_bits, zero_forcing
 from ..scenario import ChannelStatistics, Scenario
 
 __all__ = ["Replanner", "horizon_scenario", "slot_scenario", "SampledFutures",
@@ -116,10 +116,9 @@ class SampledFutures:
 
 
 def _gains(h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(zero-forcing gain 1 / ||z_k||^2, beamforming gain ||h_k||^2) of channels (S, K, M)."""
-    H = np.swapaxes(h, -1, -2)
-    HH = np.conj(np.swapaxes(H, -1, -2))
-    Z = np.linalg.solve(HH @ H, HH)
+    """(zero-forcing gain 1 / ||z_k||^2, beamforming gain ||h_k||^2) of channels (S, K, M),
+    each (S, K), dimensionless (zero forcing (7) by :func:`casadi_uav.model.zero_forcing`)."""
+    Z = zero_forcing(h)
     return 1.0 / np.sum(np.abs(Z) ** 2, axis=-1), np.sum(np.abs(h) ** 2, axis=-1)
 
 
