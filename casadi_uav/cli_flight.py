@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from .executors import open_executor
 from .flight.policies import POLICIES, make_policy
 from .flight.records import flight_to_dict
 from .flight.simulator import fly, verify_flight
@@ -39,8 +40,6 @@ from .flight.study import (
     PRESETS,
     QUICK,
     FlightStudyConfigError,
-    ProcessExecutor,
-    SerialExecutor,
     fly_study,
     parse_policies,
 )
@@ -262,7 +261,7 @@ def _cmd_fly_study(args: argparse.Namespace) -> int:
         Scenario.generate(args.seed, **overrides)  # a bad override fails here, named
     except (OutputPathError, ValueError) as exc:
         return _fail(args, exc)
-    executor = SerialExecutor() if args.serial else ProcessExecutor(args.workers)
+    executor = open_executor(parallel=not args.serial, workers=args.workers)
     bar = tqdm(desc="fly-study", unit="flight", disable=args.no_progress, file=sys.stderr)
 
     def progress(done: int, total: int) -> None:
@@ -275,11 +274,17 @@ def _cmd_fly_study(args: argparse.Namespace) -> int:
                           overrides=overrides, sample_seed=args.sample_seed,
                           executor=executor, progress=progress)
     except FlightStudyConfigError as exc:
-        bar.close()
         return _fail(args, exc)
-    bar.close()
+    finally:
+        bar.close()
+        executor.close()
     print(_table(study.summary))
     print(f"{study.flown} flights flown, {study.reused} read back and verified")
+    for item in study.failed:
+        t = item["task"]
+        print(f"warning: {t['label']} seed {t['seed']} draw {t['realization']} raised "
+              f"({item['error']}); kept as a .failed.json, flown again on resume",
+              file=sys.stderr)
     written = [os.path.join(out, f) for f in ("summary.csv", "summary.json", "flights.csv")]
     if not args.no_figures:
         written += _study_figures(out, study)
@@ -301,6 +306,8 @@ def _study_figures(out: str, study: Any) -> list[str]:
     if any(len(v) > 1 for v in families.values()):
         written += figures.plot_delivery_vs_samples(study.summary, samples,
                                                     os.path.join(out, "delivery_vs_samples"))
+    if not study.flights["oracle"]:
+        return written
     first = min(study.flights["oracle"])
     causal = [r for r in study.summary
               if not POLICIES[study.config["policies"][r["policy"]]["name"]].anticipative]

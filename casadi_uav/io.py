@@ -82,9 +82,8 @@ __all__ = ["save_scenario", "load_scenario", "save_solution", "load_solution", "
            "scenario_from_dict", "solution_to_dict", "solution_from_dict", "write_json",
            "read_json", "write_csv", "read_csv", "check_output_folder", "check_output_file",
            "OutputPathError", "ScenarioFileError", "deferred_interrupt", "atomic_write_text",
-           "atomic_write_bytes", "json_ready", "load_or_generate", "ResultSet",
-           "ResultSetError", "path_inside", "safe_file_name", "read_rows", "Column",
-           "MAX_FILE_BYTES", "MAX_JSON_DEPTH"]
+           "atomic_write_bytes", "json_ready", "ResultSet", "ResultSetError", "path_inside",
+           "safe_file_name", "read_rows", "Column", "MAX_FILE_BYTES", "MAX_JSON_DEPTH"]
 
 _SCENARIO_FIELDS = tuple(s for s in FIELDS if s.group == "scenario")
 #: Numbers of a scenario file (integers and real scalars), in file order.
@@ -765,34 +764,3 @@ def _parse_cell(text: str | None) -> Any:
             pass
     return text
 
-
-def load_or_generate(scenario_file: str | os.PathLike | None = None, seed: int = 0,
-                     **overrides: Any) -> Scenario:
-    """The scenario of a command line: read ``scenario_file``, or generate one from ``seed``.
-
-    Parameters
-    ----------
-    scenario_file : str or PathLike, optional
-        Scenario JSON; when given, ``seed`` is ignored.
-    seed : int
-        Seed of :meth:`Scenario.generate` when no file is given.
-    **overrides
-        Fields to change (``None`` values are ignored), e.g. ``t_move=2.0`` (s). With a file,
-        only fields that keep the array shapes may change.
-
-    Returns
-    -------
-    Scenario
-
-    Raises
-    ------
-    ScenarioFileError
-        Unreadable or invalid file (names the file and the field).
-    ValueError
-        Invalid override (names the field).
-    """
-    overrides = {k: v for k, v in overrides.items() if v is not None}
-    if scenario_file:
-        scenario = load_scenario(scenario_file)
-        return scenario.replace(**overrides) if overrides else scenario
-    return Scenario.generate(seed, **overrides)

@@ -33,7 +33,8 @@ LAYERS = {
     "joint.planning": 5.4,
     "joint": 5.5, "sca_subproblems": 5.0, "sca": 5.6,
     "methods": 6,
-    "diagnosis": 7, "sweep": 7, "duplex": 7,
+    "diagnosis": 7, "records": 7, "comparison": 7, "sweep": 7, "executors": 7, "draws": 7,
+    "montecarlo": 7, "duplex": 7,
     # flights without future CSI (issue 19): above the methods and analysis, below the
     # figures and the command line
     "flight.planning": 7.1, "flight.simulator": 7.2, "flight.records": 7.3,
@@ -172,13 +173,14 @@ def test_public_api():
 
 
 def test_nothing_points_outside_the_repository():
-    """Docstrings and docs cite docs/formulation.md, never reading notes outside the repo."""
+    """Docstrings, docs and notebooks (their cells and outputs) cite docs/formulation.md,
+    never reading notes outside the repo."""
     root = os.path.dirname(PACKAGE_DIR)
     offenders = []
-    for folder in ("casadi_uav", "tests", "examples", "benchmarks", "docs"):
+    for folder in ("casadi_uav", "tests", "examples", "benchmarks", "docs", "notebooks"):
         for base, _, files in os.walk(os.path.join(root, folder)):
             for name in files:
-                if name.endswith((".py", ".md")) and name != "test_architecture.py":
+                if name.endswith((".py", ".md", ".ipynb")) and name != "test_architecture.py":
                     text = open(os.path.join(base, name), encoding="utf-8").read()
                     if "NOTES.md" in text or "shared/paper" in text:
                         offenders.append(os.path.relpath(os.path.join(base, name), root))

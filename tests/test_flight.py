@@ -13,7 +13,9 @@ import sys
 import numpy as np
 import pytest
 
+import casadi_uav.flight.study as study_module
 from casadi_uav import Scenario, evaluate, save_scenario, solve_joint
+from casadi_uav.executors import SerialExecutor
 from casadi_uav.flight.planning import QuantileChannel, Replanner, horizon_scenario
 from casadi_uav.flight.policies import _TAKEOFF_CACHE, POLICIES, make_policy
 from casadi_uav.flight.records import flight_from_dict, flight_to_dict
@@ -26,7 +28,6 @@ from casadi_uav.flight.simulator import (
     verify_flight,
 )
 from casadi_uav.flight.study import (
-    SerialExecutor,
     flight_path,
     fly_study,
     parse_policies,
@@ -343,3 +344,28 @@ def test_takeoff_plan_is_shared_by_flights_of_one_mission():
     fc = fly(make_policy("open-loop", {"samples": 2}), b)
     np.testing.assert_array_equal(fc.P, fb.P)
     assert fc.energy == fb.energy
+
+
+def test_study_keeps_going_when_a_flight_raises(tmp_path, monkeypatch):
+    out = str(tmp_path / "study")
+    policies = parse_policies("oracle,receding-horizon")
+    original = study_module.fly
+
+    def crash_on_seed_1(policy, true, **kw):
+        if policy.name == "receding-horizon" and true.extras.get("seed") == 1:
+            raise RuntimeError("solver crashed")
+        return original(policy, true, **kw)
+
+    monkeypatch.setattr(study_module, "fly", crash_on_seed_1)
+    kw = {"overrides": {"N": 3}, "executor": SerialExecutor()}
+    first = fly_study(out, policies, [0, 1], 1, **kw)
+    assert first.flown == 3 and len(first.failed) == 1
+    assert "solver crashed" in first.failed[0]["error"]
+    failed_file = flight_path(out, "receding-horizon", 1, 0).removesuffix(".json") + \
+        ".failed.json"
+    assert os.path.exists(failed_file)
+    assert next(r for r in first.summary if r["policy"] == "receding-horizon")["flights"] == 1
+    monkeypatch.setattr(study_module, "fly", original)
+    again = fly_study(out, policies, [0, 1], 1, **kw)
+    assert again.flown == 1 and again.reused == 3 and not again.failed
+    assert not os.path.exists(failed_file)

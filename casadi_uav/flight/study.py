@@ -15,30 +15,29 @@ Reliability (like the Monte-Carlo study of the methods):
   configuration in the same folder is refused (:class:`FlightStudyConfigError`, naming the
   differences) and changes nothing;
 * every finished flight is written to its own file (``flights/<label>/s<seed>_r<r>.json``,
-  atomically) as soon as it ends, so an interrupted study resumes where it stopped;
+  atomically) as soon as it ends, so an interrupted study resumes where it stopped; a flight
+  that raised goes next to it as ``*.failed.json`` (never replacing a finished flight) and is
+  flown again on resume;
 * on resume a stored flight is read as untrusted data, its true scenario must be the one the
   configuration draws, and its decision is re-evaluated (:func:`verify_flight`): a file that
   does not match (tampered, truncated, another version) is flown again;
-* the flights run in worker processes ('spawn' context, :class:`ProcessExecutor`) or in this
-  process (:class:`SerialExecutor`); a task is a plain dict, a result a plain dict.
+* the flights run on an executor of :mod:`casadi_uav.executors` (worker processes by default,
+  this process, or a Dask cluster); a task is a plain dict, a result a plain dict.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
-import multiprocessing as mp
 import os
 import re
-import signal
-import threading
-import time
 from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from ..executors import Executor, open_executor
 from ..io import json_ready, read_json, write_csv, write_json
 from ..scenario import Scenario
 from .policies import get_policy, make_policy
@@ -46,7 +45,7 @@ from .records import flight_from_dict, flight_to_dict
 from .simulator import Flight, fly, verify_flight
 
 __all__ = ["PolicyEntry", "parse_policies", "study_scenario", "study_config",
-           "FlightStudyConfigError", "SerialExecutor", "ProcessExecutor", "fly_task",
+           "FlightStudyConfigError", "fly_task",
            "FlightStudy", "fly_study", "summarize", "flight_path", "PRESETS", "QUICK",
            "STUDY_FILE", "STUDY_FORMAT"]
 
@@ -54,8 +53,6 @@ __all__ = ["PolicyEntry", "parse_policies", "study_scenario", "study_config",
 STUDY_FILE = "study.json"
 #: Version of the study layout (configuration and flight files).
 STUDY_FORMAT = 1
-#: Seconds between two checks of a worker process that its parent is alive.
-WATCHDOG_PERIOD = 0.5
 #: Salt of the generator of the true channel draws of realization r >= 1.
 _REALIZATION_SALT = 0xF1
 #: Scenario overrides of the named study settings (the issue's three studies).
@@ -209,70 +206,18 @@ def flight_path(out: str, label: str, seed: int, realization: int) -> str:
                         f"s{int(seed):06d}_r{int(realization):04d}.json")
 
 
-# --------------------------------------------------------------------------- executors
-class SerialExecutor:
-    """Runs ``fn(task)`` for every task in this process, in order (``run(fn, tasks,
-    on_result)``; the interface of ``casadi_uav.executors``)."""
-
-    def run(self, fn: Callable[[Any], Any], tasks: Sequence[Any],
-            on_result: Callable[[Any], None]) -> None:
-        for task in tasks:
-            on_result(fn(task))
-
-    def close(self) -> None:
-        """Nothing to release."""
-
-
-def _watch_parent(parent: int) -> None:
-    """A worker's watchdog: exit when the parent process is gone."""
-    while True:
-        time.sleep(WATCHDOG_PERIOD)
-        if os.getppid() != parent:
-            os._exit(1)
-
-
-def _worker_init(parent: int) -> None:
-    """Start the watchdog of a worker process; Ctrl-C is the parent's to handle."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
-
-
-class ProcessExecutor(SerialExecutor):
-    """Runs the tasks in worker processes ('spawn' context); ``on_result`` in this process
-    as each ends. On an error or Ctrl-C the pending tasks are cancelled and the exception is
-    raised again (the results already handed over are kept). Workers ignore Ctrl-C and exit
-    on their own when the parent process dies."""
-
-    def __init__(self, workers: int | None = None) -> None:
-        self.workers = max(1, int(workers or os.cpu_count() or 1))
-
-    def run(self, fn: Callable[[Any], Any], tasks: Sequence[Any],
-            on_result: Callable[[Any], None]) -> None:
-        if not tasks:
-            return
-        pool = ProcessPoolExecutor(max_workers=min(self.workers, len(tasks)),
-                                   mp_context=mp.get_context("spawn"),
-                                   initializer=_worker_init, initargs=(os.getpid(),))
-        try:
-            pending = {pool.submit(fn, task) for task in tasks}
-            while pending:
-                done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for future in done:
-                    on_result(future.result())
-        except BaseException:
-            pool.shutdown(wait=False, cancel_futures=True)
-            raise
-        pool.shutdown(wait=True)
-
-
 # --------------------------------------------------------------------------- one flight
 def fly_task(task: dict) -> dict:
     """Fly one policy on one true scenario (a worker's job): ``task`` holds ``label``,
     ``name``, ``options``, ``seed``, ``realization``, ``overrides``, ``sample_seed``;
-    returns ``{"task": task, "flight": flight dict}``."""
-    true = study_scenario(task["seed"], task["realization"], task["overrides"])
-    policy = make_policy(task["name"], task["options"])
-    flight = fly(policy, true, sample_seed=task["sample_seed"])
+    returns ``{"task": task, "flight": flight dict}``, or ``{"task": task, "error": text}``
+    when the flight raised (a solver crash must not end the study)."""
+    try:
+        true = study_scenario(task["seed"], task["realization"], task["overrides"])
+        policy = make_policy(task["name"], task["options"])
+        flight = fly(policy, true, sample_seed=task["sample_seed"])
+    except Exception as exc:  # recorded next to the flight's file, the study goes on
+        return {"task": task, "error": f"{type(exc).__name__}: {exc}"}
     return {"task": task, "flight": flight_to_dict(flight)}
 
 
@@ -309,6 +254,8 @@ class FlightStudy:
         One row per policy (:func:`summarize`).
     reused, flown : int
         Flights read back from the folder, flights flown now.
+    failed : list of dict
+        Flights that raised (``task``, ``error``), written as ``*.failed.json``.
     """
 
     config: dict
@@ -317,6 +264,7 @@ class FlightStudy:
     summary: list
     reused: int = 0
     flown: int = 0
+    failed: list = dataclasses.field(default_factory=list)
 
 
 def flight_rows(flights: dict, order: Sequence[str]) -> list[dict]:
@@ -383,7 +331,8 @@ def _replan_times(flights: dict, summary: list[dict]) -> None:
 
 def fly_study(out: str, policies: Sequence[PolicyEntry], seeds: Iterable[int],
               realizations: int, *, overrides: dict | None = None, sample_seed: int = 0,
-              executor: Any = None, progress: Callable[[int, int], None] | None = None
+              executor: Executor | None = None,
+              progress: Callable[[int, int], None] | None = None
               ) -> FlightStudy:
     """Run (or resume) a flight study in folder ``out`` (module docstring).
 
@@ -401,8 +350,9 @@ def fly_study(out: str, policies: Sequence[PolicyEntry], seeds: Iterable[int],
         Scenario overrides (:data:`OVERRIDE_KEYS`), e.g. ``{"N": 16}``.
     sample_seed : int
         Seed of the policies' sampled futures.
-    executor : SerialExecutor or ProcessExecutor, optional
-        Default: worker processes.
+    executor : casadi_uav.executors.Executor, optional
+        Where the flights run (default: worker processes, :func:`open_executor`, closed at
+        the end).
     progress : callable, optional
         ``progress(done, total)`` after each flight.
 
@@ -443,18 +393,33 @@ def fly_study(out: str, policies: Sequence[PolicyEntry], seeds: Iterable[int],
     if progress is not None:
         progress(done[0], total)
 
+    failed: list[dict] = []
+
     def finish(result: dict) -> None:
         task = result["task"]
+        path = flight_path(out, task["label"], task["seed"], task["realization"])
+        if "error" in result:  # never replaces a finished flight; flown again on resume
+            write_json(path.removesuffix(".json") + ".failed.json", result)
+            failed.append(result)
+            done[0] += 1
+            return
         flight = flight_from_dict(result["flight"])
-        write_json(flight_path(out, task["label"], task["seed"], task["realization"]),
-                   result["flight"])
+        write_json(path, result["flight"])
+        stale = path.removesuffix(".json") + ".failed.json"
+        if os.path.exists(stale):
+            os.remove(stale)
         flights[task["label"]][(task["seed"], task["realization"])] = flight
         done[0] += 1
         if progress is not None:
             progress(done[0], total)
 
-    executor = ProcessExecutor() if executor is None else executor
-    executor.run(fly_task, tasks, finish)
+    own = executor is None
+    executor = open_executor() if own else executor
+    try:
+        executor.run(fly_task, tasks, finish)
+    finally:
+        if own:
+            executor.close()
     order = [p.label for p in policies]
     rows = flight_rows(flights, order)
     summary = summarize(rows, order)
@@ -462,4 +427,5 @@ def fly_study(out: str, policies: Sequence[PolicyEntry], seeds: Iterable[int],
     write_csv(os.path.join(out, "flights.csv"), rows)
     write_csv(os.path.join(out, "summary.csv"), summary)
     write_json(os.path.join(out, "summary.json"), {"config": config, "summary": summary})
-    return FlightStudy(config, flights, rows, summary, reused=reused, flown=len(tasks))
+    return FlightStudy(config, flights, rows, summary, reused=reused,
+                       flown=len(tasks) - len(failed), failed=failed)
