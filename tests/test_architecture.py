@@ -35,8 +35,12 @@ LAYERS = {
     "methods": 6,
     "diagnosis": 7, "records": 7, "comparison": 7, "sweep": 7, "executors": 7, "draws": 7,
     "montecarlo": 7, "duplex": 7,
-    "plotting": 8,
-    "cli": 9, "__main__": 9, "launch": 9,
+    # flights without future CSI (issue 19): above the methods and analysis, below the
+    # figures and the command line
+    "flight.planning": 7.1, "flight.simulator": 7.2, "flight.records": 7.3,
+    "flight.policies": 7.3, "flight.study": 7.4, "flight": 7.5,
+    "plotting": 8, "flight.figures": 8.1,
+    "cli": 9, "cli_flight": 9, "__main__": 9, "launch": 9,
 }
 #: Third-party modules that may be imported inside a function (heavy and optional).
 LAZY_ALLOWED = {"distributed", "matplotlib"}
@@ -44,8 +48,10 @@ LAZY_ALLOWED = {"distributed", "matplotlib"}
 #: to import) and the plotting (matplotlib, about 0.7 s), so that a process that only solves
 #: the joint NLP starts in about a second; the command line by the process entry point, after
 #: it installed the interrupt handlers (a Ctrl-C while NumPy and CasADi are imported is
-#: handled), and for the same reason the public API by the package's ``__init__`` (PEP 562).
+#: handled), and for the same reason the public API by the package's ``__init__`` (PEP 562);
+#: the flight figures by the flight commands.
 LAZY_INTERNAL = {("", "sca"), ("methods", "sca"), ("cli", "plotting"), ("launch", "cli"),
+                 ("cli_flight", "flight.figures"),
                  *(("", module) for module in ("scenario", "solution", "model", "io", "joint",
                                                "diagnosis", "methods", "options"))}
 
