@@ -1,4 +1,4 @@
-"""Command line ``casadi-uav`` (also ``python -m casadi_uav``).
+"""Command line ``casadi-uav`` (also ``python -m casadi_uav``): it parses and prints.
 
 Subcommands::
 
@@ -9,21 +9,30 @@ Subcommands::
     casadi-uav duplex     [--n-seeds 20 --betas ... --kappas ... --harvesters ...]  (E_FD/E_HD)
     casadi-uav figures    --results DIR                        (redraw from saved results)
 
-Method names, their choices in every option and their labels come from
-:data:`casadi_uav.METHODS`; ``--schemes`` is a deprecated alias of ``--methods``.
+The work is done by the library (:mod:`casadi_uav.comparison`, :mod:`casadi_uav.sweep`,
+:mod:`casadi_uav.montecarlo`, :mod:`casadi_uav.duplex`); method names, their choices in every
+option and their labels come from :data:`casadi_uav.METHODS`, the solver flags' defaults from
+the option dataclasses (:mod:`casadi_uav.options`). A list option (``--methods``,
+``--t-values``, ``--betas``, ...) that names a value twice is refused.
 
 The scenario comes from ``--scenario-file`` (JSON of :mod:`casadi_uav.io`) or is generated
 from ``--seed`` with the overrides ``--t-move --N --K --M``.
 
 Exit status: 0 success; 1 a solver failed or the result is infeasible; 2 bad input (bad
-JSON, invalid scenario, unknown option or method, conflicting options, an output path that
-cannot be written, a Monte-Carlo folder of another configuration) with one line on stderr
-naming the field or option (no traceback unless ``--debug``); 130 interrupted (Ctrl-C).
+JSON, invalid scenario, unknown option or method, a method that cannot take the scenario,
+conflicting options, an output path that cannot be written, a Monte-Carlo folder of another
+configuration, a Dask scheduler that cannot be reached, a results folder that does not
+validate) with one line on stderr naming the field or option (no traceback unless
+``--debug``), always before any solving; 130 interrupted (Ctrl-C), 143 terminated (SIGTERM),
+129 hung up (SIGHUP), with one line saying what was kept (a further signal while the command
+stops is ignored).
 
 Reliability (README, "Reliability"): every input and the output path are checked before any
-solving; result files are written only when a command has its results, all together (a Ctrl-C
-during the writing is held until the set is complete), so an interrupt or a failure never
-replaces an existing result; a Monte-Carlo study keeps every finished draw.
+solving; result files are written only when a command has them, as one result set per command
+(:class:`casadi_uav.io.ResultSet`: tables, solutions and figures all or nothing, every writer
+given ``into=`` the set; SIGINT, SIGTERM and SIGHUP while the set is drawn and written wait
+until it is complete, a second one abandons it), so an interrupt, a full disk or a failure
+never replaces an existing result; a Monte-Carlo study keeps every finished draw.
 
 Infeasible demands: ``solve`` answers with the certified verdict and the verified reachable
 fraction within :data:`DEFAULT_ANSWER_SECONDS` of its start (paper size); the deeper searches
@@ -34,9 +43,11 @@ bar.
 from __future__ import annotations
 
 import argparse
-import importlib.util
+import dataclasses
 import os
+import signal
 import sys
+import threading
 import time
 import traceback
 import urllib.parse
@@ -45,32 +56,43 @@ from typing import Any
 
 import numpy as np
 
+from .cli_flight import FLIGHT_COMMANDS, add_flight_commands  # fly, fly-study (issue 19)
+from .comparison import compare_methods
 from .diagnosis import explain_failure
-from .duplex import DEFAULT_BETAS, DEFAULT_KAPPAS, HARVESTERS, duplex_study
+from .draws import DRAW_FILE, FAILED_DRAW_FILE, STUDY_FILE, StudyConfigError
+from .draws import TABLE_FILES as MONTECARLO_TABLES
+from .duplex import (
+    BASELINE,
+    DEFAULT_BETAS,
+    DEFAULT_DESIGNS,
+    DEFAULT_KAPPAS,
+    HARVESTERS,
+    duplex_study,
+)
 from .duplex import QUICK as DUPLEX_QUICK
+from .duplex import TABLE_FILES as DUPLEX_TABLES
+from .executors import SchedulerUnreachable, open_executor
+from .interrupts import report as report_interrupt
 from .io import (
+    FIGURE_FORMATS,
     OutputPathError,
+    ResultSet,
+    ResultSetError,
     ScenarioFileError,
     check_output_file,
     check_output_folder,
-    deferred_interrupt,
     load_scenario,
     load_solution,
     save_solution,
+    scenario_to_dict,
     write_csv,
     write_json,
 )
 from .methods import METHODS, get_method
-from .scenario import Scenario
-from .sweep import (
-    DEFAULT_METHODS,
-    StudyConfigError,
-    StudyInterrupted,
-    SweepResult,
-    monte_carlo,
-    solution_record,
-    sweep_t,
-)
+from .montecarlo import monte_carlo
+from .records import DEFAULT_METHODS, check_methods_accept
+from .scenario import PAPER_DEFAULTS, Scenario
+from .sweep import SweepResult, check_t_values, convergence_stem, sweep_t
 
 __all__ = ["main", "build_parser", "InputError", "EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT",
            "EXIT_INTERRUPTED"]
@@ -99,10 +121,14 @@ PROG = "casadi-uav"
 DEFAULT_ANSWER_SECONDS = 6.5
 #: Least time the default reachable-fraction search gets, s.
 MIN_FRACTION_SECONDS = 1.0
-#: ``compare`` flags a method whose energy is more than this fraction above the best one.
-GAP_FLAG = 0.01
-#: Schemes of a Dask scheduler address.
-SCHEDULER_SCHEMES = ("tcp", "tls", "ucx", "inproc", "ws", "wss")
+#: Schemes of a Dask scheduler address another process can reach (an ``inproc://`` address
+#: exists only inside the process that made it).
+SCHEDULER_SCHEMES = ("tcp", "tls", "ucx", "ws", "wss")
+#: The figures of ``compare`` and ``figures`` (file stems in --out; a failed comparison
+#: beside a complete one adds ".failed").
+FIGURE_NAMES = ("fig1_trajectories", "energy_breakdown")
+#: The figures of ``duplex`` (file stems in --out).
+DUPLEX_FIGURES = ("duplex_ratio", "duplex_slots")
 
 
 class InputError(Exception):
@@ -161,18 +187,23 @@ def _nonnegative_float(text: str) -> float:
     return value
 
 
-def _float_list(text: str) -> list[float]:
-    values = [_positive_float(part.strip()) for part in text.split(",") if part.strip()]
+def _distinct(values: list, example: str) -> list:
     if not values:
-        raise argparse.ArgumentTypeError("needs at least one value, e.g. 0.5,1,2")
+        raise argparse.ArgumentTypeError(f"needs at least one value, e.g. {example}")
+    repeated = [v for i, v in enumerate(values) if v in values[:i]]
+    if repeated:
+        raise argparse.ArgumentTypeError(f"names {repeated[0]} more than once")
     return values
+
+
+def _float_list(text: str) -> list[float]:
+    return _distinct([_positive_float(part.strip()) for part in text.split(",")
+                      if part.strip()], "0.5,1,2")
 
 
 def _nonneg_float_list(text: str) -> list[float]:
-    values = [_nonnegative_float(part.strip()) for part in text.split(",") if part.strip()]
-    if not values:
-        raise argparse.ArgumentTypeError("needs at least one value, e.g. 0,0.005")
-    return values
+    return _distinct([_nonnegative_float(part.strip()) for part in text.split(",")
+                      if part.strip()], "0,0.005")
 
 
 def _harvester_list(text: str) -> list[str]:
@@ -181,9 +212,7 @@ def _harvester_list(text: str) -> list[str]:
         if name not in HARVESTERS:
             raise argparse.ArgumentTypeError(
                 f"unknown harvester '{name}' (choose from {', '.join(HARVESTERS)})")
-    if not names:
-        raise argparse.ArgumentTypeError("needs at least one harvester")
-    return names
+    return _distinct(names, ",".join(HARVESTERS))
 
 
 def _method_list(text: str) -> list[str]:
@@ -192,25 +221,34 @@ def _method_list(text: str) -> list[str]:
         if name not in METHODS:
             raise argparse.ArgumentTypeError(
                 f"unknown method '{name}' (choose from {', '.join(METHODS)})")
-    if not names:
-        raise argparse.ArgumentTypeError("needs at least one method")
-    return names
-
-
-class _DeprecatedAlias(argparse.Action):
-    """``--schemes``: the old name of ``--methods`` (kept for one release, with a warning)."""
-
-    def __call__(self, parser, namespace, values, option_string=None):
-        print(f"warning: {option_string} is deprecated; use --methods", file=sys.stderr)
-        setattr(namespace, self.dest, values)
+    return _distinct(names, ",".join(list(METHODS)[:2]))
 
 
 def _add_methods_option(p: argparse.ArgumentParser, default: Sequence[str]) -> None:
     p.add_argument("--methods", type=_method_list, default=list(default),
                    help=f"comma-separated methods of {', '.join(METHODS)} "
                    f"(default {','.join(default)})")
-    p.add_argument("--schemes", type=_method_list, dest="methods", action=_DeprecatedAlias,
-                   help="deprecated alias of --methods")
+
+
+#: The solver flags of every command: flag -> (field of the methods' options, what it sets).
+SOLVER_FLAGS = {
+    "--starts": ("starts", "number of starts"),
+    "--max-outer": ("max_outer", "maximum outer iterations"),
+    "--max-inner": ("max_inner", "maximum inner iterations"),
+}
+
+
+def _owners(field_name: str) -> list[str]:
+    """The methods whose options have ``field_name`` (``starts``: those with multi-start)."""
+    return [m.name for m in METHODS.values() if field_name in m.option_fields()
+            and (field_name != "starts" or m.multi_start)]
+
+
+def _field_default(field_name: str) -> str:
+    """The default of an option field over the methods that have it (from the dataclasses)."""
+    defaults = {f.default for m in METHODS.values() for f in dataclasses.fields(m.options_type)
+                if f.name == field_name and f.default is not dataclasses.MISSING}
+    return f"{defaults.pop()}" if len(defaults) == 1 else "that of each method"
 
 
 # --------------------------------------------------------------------------- parser
@@ -222,18 +260,16 @@ def _common_options() -> argparse.ArgumentParser:
     g.add_argument("--seed", type=_nonnegative_int, default=None,
                    help="seed of the generated scenario (default 0)")
     g.add_argument("--t-move", type=_positive_float, metavar="S",
-                   help="moving time t between hover points, s (default 1)")
-    g.add_argument("--N", type=_positive_int, help="number of hover slots (default 8)")
-    g.add_argument("--K", type=_positive_int, help="number of devices (default 4)")
-    g.add_argument("--M", type=_positive_int, help="number of UAV antennas (default 4)")
+                   help="moving time t between hover points, s (default "
+                   f"{PAPER_DEFAULTS['t_move']:g})")
+    for name, what in (("N", "hover slots"), ("K", "devices"), ("M", "UAV antennas")):
+        g.add_argument(f"--{name}", type=_positive_int,
+                       help=f"number of {what} (default {PAPER_DEFAULTS[name]})")
     s = common.add_argument_group("solvers")
-    s.add_argument("--starts", type=_positive_int, default=1,
-                   help="methods with multi-start (joint NLP, SCA): number of starts "
-                   "(default 1)")
-    s.add_argument("--max-outer", type=_positive_int, default=20,
-                   help="SCA: maximum outer iterations (default 20)")
-    s.add_argument("--max-inner", type=_positive_int, default=30,
-                   help="SCA: maximum inner iterations (default 30)")
+    for flag, (name, what) in SOLVER_FLAGS.items():
+        s.add_argument(flag, type=_positive_int, dest=name, default=None,
+                       help=f"{what} of {', '.join(_owners(name))} "
+                       f"(default {_field_default(name)})")
     o = common.add_argument_group("output")
     o.add_argument("--out", metavar="PATH", help="where result files are written")
     o.add_argument("--no-progress", action="store_true", help="hide progress bars")
@@ -250,7 +286,7 @@ def build_parser() -> argparse.ArgumentParser:
                      "MIMO full-duplex UAV: joint NLP (CasADi + IPOPT) vs SCA.")
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser,
-                                metavar="{solve,compare,sweep,montecarlo,duplex,figures}")
+                                metavar="{solve,compare,sweep,montecarlo,duplex,figures,fly,fly-study}")
 
     p = sub.add_parser("solve", parents=[common], help="solve one method on one scenario",
                        description="Solve one method; print its summary; write the solution "
@@ -298,21 +334,27 @@ def build_parser() -> argparse.ArgumentParser:
                    help="Dask scheduler address, e.g. tcp://127.0.0.1:8786")
 
     p = sub.add_parser("duplex", parents=[common], help="where full duplex pays (E_FD / E_HD)",
-                       description="Full duplex (joint) vs half duplex (joint-hd): the energy "
-                       "ratio E_FD / E_HD over Monte-Carlo draws (seeds --seed .. "
-                       "--seed+n-1) as beta and kappa vary, for both harvesters. Resumable "
-                       "(one Monte-Carlo folder per point); writes duplex.json/csv, "
-                       "duplex_ratio.png/pdf and duplex_slots.png/pdf to --out (default "
-                       "results/duplex).")
+                       description="Duplex designs against the half-duplex baseline "
+                       f"({BASELINE}): the energy ratio E_design / E_baseline over Monte-Carlo "
+                       "draws (seeds --seed .. --seed+n-1) as beta and kappa vary, for both "
+                       "harvesters. Resumable (one Monte-Carlo folder per design and point); "
+                       "writes duplex.json/csv, duplex_ratio.png/pdf and duplex_slots.png/pdf "
+                       "(from the stored solutions) to --out (default results/duplex).")
     p.add_argument("--n-seeds", type=_positive_int, default=20, help="number of draws (20)")
-    p.add_argument("--betas", type=_float_list, metavar="LIST",
-                   help="comma-separated beta values (default 9 values from 1e-5 to 1e-1)")
+    p.add_argument("--designs", type=_method_list, default=list(DEFAULT_DESIGNS),
+                   help=f"comma-separated designs (methods) compared, the baseline {BASELINE} "
+                   f"among them (default {','.join(DEFAULT_DESIGNS)})")
+    p.add_argument("--betas", type=_nonneg_float_list, metavar="LIST",
+                   help="comma-separated beta values >= 0 (default 9 values from 1e-5 to 1e-1)")
     p.add_argument("--kappas", type=_nonneg_float_list, metavar="LIST",
-                   help="comma-separated kappa values (default 0,1e-4,1e-3,0.005)")
+                   help="comma-separated kappa values >= 0 (default "
+                   f"{','.join(f'{k:g}' for k in DEFAULT_KAPPAS)})")
     p.add_argument("--harvesters", type=_harvester_list, default=list(HARVESTERS),
                    help=f"comma-separated harvesters (default {','.join(HARVESTERS)})")
     p.add_argument("--quick", action="store_true",
-                   help="2 draws, 3 beta values, the paper's kappa, N = 4 (smoke run)")
+                   help=f"{len(DUPLEX_QUICK['seeds'])} draws, "
+                   f"{len(DUPLEX_QUICK['betas'])} beta values, the paper's kappa, "
+                   f"N = {DUPLEX_QUICK['overrides']['N']} (smoke run)")
     p.add_argument("--workers", type=_positive_int, help="worker processes (default: cores)")
     p.add_argument("--serial", action="store_true", help="solve in this process")
 
@@ -320,6 +362,7 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Redraw figures from a results folder: sweep.json -> fig2, "
                        "fig3; solutions/*.json -> fig1, breakdown, per-slot charts.")
     p.add_argument("--results", required=True, metavar="DIR", help="results folder")
+    add_flight_commands(sub)  # fly, fly-study: casadi_uav/cli_flight.py (issue 19)
     return parser
 
 
@@ -362,34 +405,38 @@ def _scenario(args: argparse.Namespace) -> Scenario:
 
 
 def _options(args: argparse.Namespace, methods: Sequence[str]) -> dict[str, Any]:
-    """The options object of each method from the solver flags (--starts, --max-*).
+    """The options object of each method from the solver flags (:data:`SOLVER_FLAGS`).
 
-    ``--starts`` > 1 with no selected method that has multi-start is an input error; with
-    some, the others are named in a warning. ``--max-outer`` / ``--max-inner`` changed
-    without an SCA method: a warning.
+    Only the flags given on the command line are set; every other field keeps the default of
+    its options dataclass. ``--starts`` > 1 with no selected method that has multi-start is
+    an input error; with some, the others are named in a warning. A flag that no selected
+    method has: a warning.
     """
-    flags = {"starts": args.starts, "max_outer": args.max_outer, "max_inner": args.max_inner}
-    if args.starts > 1:
+    given = {name: getattr(args, name) for name, _ in SOLVER_FLAGS.values()
+             if getattr(args, name, None) is not None}
+    starts = given.get("starts", 1)
+    if starts > 1:
         without = [m for m in methods if not get_method(m).multi_start]
         if len(without) == len(methods):
-            raise InputError(f"--starts {args.starts}: {', '.join(methods)} ha"
+            raise InputError(f"--starts {starts}: {', '.join(methods)} ha"
                              f"{'s' if len(methods) == 1 else 've'} no multi-start (methods "
-                             "with starts: "
-                             f"{', '.join(m.name for m in METHODS.values() if m.multi_start)})")
+                             f"with starts: {', '.join(_owners('starts'))})")
         if without:
             _warn(f"--starts applies to {', '.join(m for m in methods if m not in without)} "
                   f"only; {', '.join(without)} solve once")
-    sca_flags = [f"--{k.replace('_', '-')}" for k in ("max_outer", "max_inner")
-                 if flags[k] != _DEFAULT_SCA_CAPS[k]]
-    if sca_flags and not any("max_outer" in get_method(m).option_fields() for m in methods):
-        _warn(f"{' and '.join(sca_flags)} only apply to the SCA methods, none of which is "
-              "selected")
+    unused = [flag for flag, (name, _) in SOLVER_FLAGS.items() if name != "starts"
+              and name in given and not any(name in get_method(m).option_fields()
+                                            for m in methods)]
+    if unused:
+        owners = sorted({m for flag in unused for m in _owners(SOLVER_FLAGS[flag][0])},
+                        key=list(METHODS).index)
+        _warn(f"{' and '.join(unused)} only appl{'ies' if len(unused) == 1 else 'y'} to "
+              f"{', '.join(owners)}, none of which is selected")
     options = {}
     for name in methods:
         method = get_method(name)
-        fields = {k: v for k, v in flags.items() if k in method.option_fields()}
-        if "starts" in fields and not method.multi_start:
-            del fields["starts"]
+        fields = {k: v for k, v in given.items() if k in method.option_fields()
+                  and (k != "starts" or method.multi_start)}
         try:
             options[name] = method.options(**fields)
         except ValueError as exc:
@@ -397,30 +444,44 @@ def _options(args: argparse.Namespace, methods: Sequence[str]) -> dict[str, Any]
     return options
 
 
-#: Defaults of --max-outer / --max-inner (to tell whether they were changed).
-_DEFAULT_SCA_CAPS = {"max_outer": 20, "max_inner": 30}
+def _check_accept(methods: Sequence[str], scenarios: Sequence[Scenario], option: str) -> None:
+    """Every method can take every scenario (harvester, ...), before any solving."""
+    for scenario in scenarios:
+        try:
+            check_methods_accept(methods, scenario)
+        except ValueError as exc:
+            raise InputError(f"{option}: {exc}") from None
 
 
-def _out_dir(args: argparse.Namespace, default: str) -> str:
-    """The output folder, checked (created, written in) before any solving."""
-    out = args.out or default
+def _out_dir(args: argparse.Namespace, default: str, files: Sequence[str] = ()) -> str:
+    """The output folder, checked (created, written in) before any solving; ``files`` (names
+    relative to it) must not be folders. ``--out ""`` is an error, not the default."""
+    out = default if args.out is None else args.out
     try:
-        return check_output_folder(out)
+        return check_output_folder(out, files=files)
     except OutputPathError as exc:
         raise InputError(f"--out: {exc}") from None
 
 
 def _solution_path(args: argparse.Namespace) -> str | None:
     """The solution file of ``solve`` (``--out`` a file, or a folder -> <method>.json),
-    checked before solving; None without --out."""
-    if not args.out:
+    checked before solving; None without --out (``--out ""`` is an error)."""
+    if args.out is None:
         return None
     out = args.out
     try:
         if os.path.isdir(out) or out.endswith(os.sep) or (os.altsep and out.endswith(
                 os.altsep)):
-            return os.path.join(check_output_folder(out), f"{args.method}.json")
-        return check_output_file(out)
+            path = os.path.join(check_output_folder(out), f"{args.method}.json")
+        else:
+            path = check_output_file(out)
+        # the other files of the set, whichever the outcome: the failed copy, the figures
+        failed = _failed_copy(path)
+        names = [failed, *(_solution_figures(path) + _solution_figures(failed)
+                           if args.plot else [])]
+        check_output_folder(os.path.dirname(path) or ".",
+                            files=[os.path.basename(name) for name in names])
+        return path
     except OutputPathError as exc:
         raise InputError(f"--out: {exc}") from None
 
@@ -432,34 +493,84 @@ def _t_values(args: argparse.Namespace, scenario: Scenario) -> list[float]:
     else:
         if args.t_max < args.t_min:
             raise InputError("--t-max must be >= --t-min")
+        if args.t_max == args.t_min and args.t_points > 1:
+            raise InputError(f"--t-points {args.t_points} with --t-min = --t-max repeats one "
+                             "moving time (use --t-points 1)")
         t_values = [float(t) for t in np.linspace(args.t_min, args.t_max, args.t_points)]
         option = "--t-min/--t-max"
-    for t in t_values:
-        try:
+    try:
+        t_values = check_t_values(t_values)
+        for t in t_values:
             scenario.replace(t_move=t)
-        except ValueError as exc:
-            raise InputError(f"{option}: {exc}") from None
+    except ValueError as exc:
+        raise InputError(f"{option}: {exc}") from None
     return t_values
 
 
 def _check_scheduler(address: str) -> None:
-    """A Dask scheduler address such as tcp://127.0.0.1:8786, and Dask installed."""
+    """A Dask scheduler address another process can reach, such as tcp://127.0.0.1:8786."""
     parsed = urllib.parse.urlsplit(address)
     try:
         port = parsed.port
     except ValueError:
         port = None
-    if parsed.scheme not in SCHEDULER_SCHEMES or (parsed.scheme != "inproc" and (
-            not parsed.hostname or port is None or not 0 < port < 65536)):
+    if parsed.scheme not in SCHEDULER_SCHEMES or not parsed.hostname or port is None \
+            or not 0 < port < 65536:
         raise InputError(f"--scheduler: '{address}' is not a scheduler address like "
                          f"tcp://127.0.0.1:8786 (schemes: {', '.join(SCHEDULER_SCHEMES)})")
-    if importlib.util.find_spec("distributed") is None:
-        raise InputError("--scheduler needs the optional dependency distributed "
-                         "(pip install 'casadi_uav[dask]')")
+
+
+def _executor(args: argparse.Namespace):
+    """The executor of a study command; a Dask scheduler is reached now (exit 2 if not)."""
+    try:
+        return open_executor(parallel=not args.serial, workers=args.workers,
+                             scheduler=getattr(args, "scheduler", None))
+    except SchedulerUnreachable as exc:
+        raise InputError(f"--scheduler: {exc}") from None
 
 
 def _say(text: str) -> None:
     print(text, flush=True)
+
+
+def _figure_files(base: str) -> list[str]:
+    """The files of the figure ``base`` (``base.png``, ``base.pdf``)."""
+    return [f"{base}.{fmt}" for fmt in FIGURE_FORMATS]
+
+
+def _solution_figures(path: str) -> list[str]:
+    """The figure files ``solve --plot`` writes next to the solution file ``path``."""
+    base = os.path.splitext(path)[0]
+    return [f for kind in ("_trajectory", "_slots") for f in _figure_files(base + kind)]
+
+
+def _say_written(files: ResultSet) -> None:
+    for path in files.written:
+        _say(f"wrote {path}")
+    for path in files.removed:
+        _say(f"removed {path} (superseded)")
+
+
+def _comparison_files(methods: Sequence[str]) -> list[str]:
+    """The files ``compare`` may write (names relative to --out), complete or failed."""
+    return [name for tag in ("", ".failed") for name in (
+        f"comparison{tag}.csv", f"comparison{tag}.json",
+        *(f for stem in FIGURE_NAMES for f in _figure_files(stem + tag)),
+        *(os.path.join("solutions", f"{m}{tag}.json") for m in methods))]
+
+
+def _failed_comparison_files(out: str) -> list[str]:
+    """Every file a failed ``compare`` writes next to a complete one in ``out`` (names from
+    the registry only): what a later complete comparison supersedes."""
+    return [os.path.join(out, f"comparison.failed.{ext}") for ext in ("csv", "json")] + [
+        f for name in FIGURE_NAMES for f in _figure_files(os.path.join(out, f"{name}.failed"))
+    ] + [os.path.join(out, "solutions", f"{m}.failed.json") for m in METHODS]
+
+
+def _failed_copy(path: str) -> str:
+    """``x.json`` -> ``x.failed.json`` (``x`` -> ``x.failed.json``): where a failed result
+    goes next to a result (the rule of :func:`casadi_uav.io.save_solution`)."""
+    return (path[:-5] if path.endswith(".json") else path) + ".failed.json"
 
 
 # --------------------------------------------------------------------------- commands
@@ -470,6 +581,7 @@ def _cmd_solve(args: argparse.Namespace) -> int:
         raise InputError("--no-diagnose and --diagnose-budget contradict each other")
     scenario = _scenario(args)
     method = get_method(args.method)
+    _check_accept([args.method], [scenario], "--method")
     options = _options(args, [args.method])[args.method]
     out = _solution_path(args)
     sol = method.run(scenario, options)
@@ -486,21 +598,30 @@ def _cmd_solve(args: argparse.Namespace) -> int:
                  "(certified bounds, reachable fraction, P_max and T that work) ...")
             sol = explain_failure(sol, time_budget=args.diagnose_budget, search=True,
                                   progress=not args.no_progress)
-    _say(sol.summary())
+    stopped = sol.info.get("stopped_by")  # joint NLP: how the last IPOPT call ended
+    reseeds = len(sol.info.get("reseeds") or ())
+    _say(sol.summary() + (f"  stopped: {stopped}" if stopped else "")
+         + (f" ({reseeds} re-seeds)" if reseeds else ""))
     if "diagnosis" in sol.info and isinstance(sol.info["diagnosis"], dict):
         _say(sol.info["diagnosis"]["message"])
     if out:
-        with deferred_interrupt():  # the solution and its figures: all or nothing
-            out = save_solution(sol, out)
-            written = [out]
+        target = out
+        if not sol.ok and os.path.exists(out):  # a failure never replaces a result
+            target = _failed_copy(out)
+        base = os.path.splitext(target)[0]
+        # one set: the solution and its figures, all or nothing
+        with ResultSet(os.path.dirname(out) or ".") as files:
+            if sol.ok:  # a success supersedes the failed copies of an earlier run
+                failed = _failed_copy(out)
+                for path in [failed, *_solution_figures(failed)]:
+                    files.supersede(path)
+            save_solution(sol, target, replace_with_failure=True, into=files)
             if args.plot:
-                base = os.path.splitext(out)[0]
                 plots = _plotting()
-                written += (plots.plot_trajectories(scenario, {args.method: sol},
-                                                    base + "_trajectory")
-                            + plots.plot_slots(sol, base + "_slots"))
-        for p in written:
-            _say(f"wrote {p}")
+                plots.plot_trajectories(scenario, {args.method: sol}, base + "_trajectory",
+                                        into=files)
+                plots.plot_slots(sol, base + "_slots", into=files)
+        _say_written(files)
     if not sol.ok:
         raise SolverFailure(f"{args.method}: status {sol.status} (solver: {sol.solver_status}; "
                             f"worst constraint {sol.report.worst_constraint()} = "
@@ -508,82 +629,77 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _gaps(rows: list[dict]) -> tuple[str | None, dict[str, float]]:
-    """The best feasible method and each feasible method's relative gap to it."""
-    feasible = {r["method"]: r["energy"] for r in rows if r.get("feasible")}
-    if not feasible:
-        return None, {}
-    best = min(feasible, key=feasible.get)
-    ref = feasible[best]
-    return best, {m: ((e - ref) / abs(ref) if ref else 0.0) for m, e in feasible.items()}
-
-
 def _cmd_compare(args: argparse.Namespace) -> int:
     scenario = _scenario(args)
+    _check_accept(args.methods, [scenario], "--methods")
     options = _options(args, args.methods)
-    out = _out_dir(args, os.path.join("results", "compare"))
-    solutions, rows, failed = {}, [], []
-    for method in args.methods:
-        try:
-            sol = get_method(method).run(scenario, options[method])
-        except Exception as exc:
-            if getattr(args, "debug", False):
-                traceback.print_exc()
-            failed.append(f"{method} raised {type(exc).__name__}: {exc}")
-            continue
-        _say(sol.summary())
-        solutions[method] = sol
-        rows.append(solution_record(sol, method=method))
-        if not sol.ok:
-            failed.append(f"{method}: {sol.status}")
-    best, gaps = _gaps(rows)
-    for row in rows:
-        gap = gaps.get(row["method"])
-        row["gap_to_best"] = gap
-        row["gap_flag"] = bool(gap is not None and gap > GAP_FLAG)
-    for row in rows:
+    out = _out_dir(args, os.path.join("results", "compare"),
+                   files=_comparison_files(args.methods))
+    debug = getattr(args, "debug", False)
+
+    def progress(method: str, result: Any) -> None:
+        if isinstance(result, BaseException):
+            if debug:
+                traceback.print_exception(result)
+        else:
+            _say(result.summary())
+
+    comparison = compare_methods(scenario, args.methods, options, on_result=progress)
+    for row in comparison.rows:
         if row["gap_flag"]:
             how = ("converged (its stopping rule held)" if row["status"] == "success" else
                    "stopped at its iteration cap (status feasible)")
             _say(f"note: {row['method']} is {100 * row['gap_to_best']:.3g} % above the best "
-                 f"method ({best}); it {how}")
-    # A comparison with failures never replaces an existing one: it is written next to it.
-    stem = "comparison.failed" if failed and os.path.exists(
-        os.path.join(out, "comparison.json")) else "comparison"
-    with deferred_interrupt():  # results are written together, after every method ran
-        for method, sol in solutions.items():
-            save_solution(sol, os.path.join(out, "solutions", f"{method}.json"))
-        write_csv(os.path.join(out, f"{stem}.csv"), rows)
-        write_json(os.path.join(out, f"{stem}.json"), {
-            "scenario_seed": scenario.extras.get("seed"), "best": best, "gap_flag": GAP_FLAG,
-            "rows": rows})
-        if solutions:
+                 f"method ({comparison.best}); it {how}")
+    # A comparison with failures never replaces an existing one: its whole set (tables,
+    # solutions, figures) is written next to it, with ".failed" in every name; a complete
+    # one supersedes the ".failed" set of an earlier run.
+    tag = "" if comparison.ok or not os.path.exists(os.path.join(out, "comparison.json")) \
+        else ".failed"
+    figures = [os.path.join(out, f"{name}{tag}") for name in FIGURE_NAMES]
+    with ResultSet(out) as files:
+        if comparison.ok:
+            for path in _failed_comparison_files(out):
+                files.supersede(path)
+        for m, sol in comparison.solutions.items():
+            save_solution(sol, os.path.join(out, "solutions", f"{m}{tag}.json"),
+                          replace_with_failure=bool(tag), into=files)
+        write_csv(os.path.join(out, f"comparison{tag}.csv"), comparison.rows, into=files)
+        write_json(os.path.join(out, f"comparison{tag}.json"), comparison.to_dict(),
+                   into=files)
+        if comparison.solutions:
             plots = _plotting()
-            plots.plot_trajectories(scenario, solutions, os.path.join(out, "fig1_trajectories"))
-            plots.plot_energy_breakdown(solutions, os.path.join(out, "energy_breakdown"))
+            plots.plot_trajectories(scenario, comparison.solutions, figures[0], into=files)
+            plots.plot_energy_breakdown(comparison.solutions, figures[1], into=files)
     _say(f"wrote {out}")
-    if failed:
-        raise SolverFailure("; ".join(failed))
+    if not comparison.ok:
+        raise SolverFailure("; ".join(comparison.failures))
     return EXIT_OK
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
     scenario = _scenario(args)
     t_values = _t_values(args, scenario)
+    _check_accept(args.methods, [scenario.replace(t_move=t) for t in t_values], "--methods")
     options = _options(args, args.methods)
-    out = _out_dir(args, os.path.join("results", "sweep"))
+    out = _out_dir(args, os.path.join("results", "sweep"), files=[
+        *(f"{stem}.{ext}" for stem in ("sweep", "sweep.failed") for ext in ("csv", "json")),
+        *(f for stem in ("fig2_energy_vs_t", *map(convergence_stem, args.methods))
+          for f in _figure_files(stem))])
     result = sweep_t(scenario, t_values, args.methods, options=options,
                      progress=not args.no_progress)
-    bad = [r for r in result.rows if not r["feasible"]]
+    bad = result.failed_rows
     # A sweep with failures never replaces an existing complete one: it goes next to it.
-    stem = "sweep.failed" if bad and os.path.exists(os.path.join(out, "sweep.json")) \
-        else "sweep"
-    with deferred_interrupt():  # the table, the JSON and the figures: all or nothing
-        written = result.save(out, stem=stem)
-        if stem == "sweep":
-            written += _draw_sweep_figures(result, out)
-    for p in written:
-        _say(f"wrote {p}")
+    complete = not bad or not os.path.exists(os.path.join(out, "sweep.json"))
+    stem = "sweep" if complete else "sweep.failed"
+    with ResultSet(out) as files:  # the table, the JSON and the figures: all or nothing
+        if not bad:  # a complete sweep supersedes the failed copies of an earlier run
+            for ext in ("csv", "json"):
+                files.supersede(os.path.join(out, f"sweep.failed.{ext}"))
+        result.save(out, stem=stem, into=files)
+        if complete:
+            _draw_sweep_figures(result, out, into=files)
+    _say_written(files)
     for r in result.rows:
         _say(f"t = {r['t_move']:<6.3g} {r['method']:>16s}  {r['status']:>10s}  "
              f"E = {r['energy']:.6g} J")
@@ -594,46 +710,57 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _draw_sweep_figures(result: SweepResult, out: str) -> list[str]:
-    written = _plotting().plot_energy_vs_t(result, os.path.join(out, "fig2_energy_vs_t"))
-    joint = {r["t_move"]: r["energy"] for r in result.rows
-             if r["method"] == "joint" and r["feasible"]}
-    for method, hist in result.histories.items():
-        stem = "fig3_convergence" if method == "sca-paper" else f"fig3_convergence_{method}"
-        written += _plotting().plot_convergence(hist, joint, os.path.join(out, stem))
-    return written
+def _draw_sweep_figures(result: SweepResult, out: str, into: ResultSet) -> None:
+    """Fig. 2 and the Fig. 3 panels of a sweep, staged in the set ``into``."""
+    plots = _plotting()
+    plots.plot_energy_vs_t(result, os.path.join(out, "fig2_energy_vs_t"), into=into)
+    for stem, histories, reference in result.convergence_panels():  # registry names only
+        plots.plot_convergence(histories, reference, os.path.join(out, stem), into=into)
 
 
-def _cmd_montecarlo(args: argparse.Namespace) -> int:
+def _study_flags(args: argparse.Namespace, command: str) -> None:
+    """The flags of montecarlo / duplex that contradict each other."""
     if args.scenario_file:
-        raise InputError("--scenario-file cannot be used with montecarlo (draws are generated "
+        raise InputError(f"--scenario-file cannot be used with {command} (draws are generated "
                          "from seeds)")
-    if args.serial and args.scheduler:
+    scheduler = getattr(args, "scheduler", None)
+    if args.serial and scheduler:
         raise InputError("--serial and --scheduler contradict each other (solve here, or on "
                          "the Dask cluster)")
     if args.serial and args.workers is not None:
         raise InputError("--serial and --workers contradict each other (--serial solves in "
                          "this process)")
-    if args.scheduler and args.workers is not None:
+    if scheduler and args.workers is not None:
         raise InputError("--workers cannot be combined with --scheduler (the cluster has its "
                          "own workers)")
-    if args.scheduler:
-        _check_scheduler(args.scheduler)
+    if scheduler:
+        _check_scheduler(scheduler)
+
+
+def _cmd_montecarlo(args: argparse.Namespace) -> int:
+    _study_flags(args, "montecarlo")
     overrides = _overrides(args)
     seed = args.seed or 0
     try:
-        Scenario.generate(seed, **overrides)
+        scenario = Scenario.generate(seed, **overrides)
     except ValueError as exc:
         raise InputError(f"invalid scenario: {exc}") from None
+    _check_accept(args.methods, [scenario], "--methods")
     options = _options(args, args.methods)
-    out = _out_dir(args, os.path.join("results", "montecarlo"))
-    try:
-        result = monte_carlo(range(seed, seed + args.n_seeds), out, methods=args.methods,
-                             overrides=overrides, options=options, workers=args.workers,
-                             parallel=not args.serial, scheduler=args.scheduler,
-                             progress=not args.no_progress)
-    except StudyConfigError as exc:
-        raise InputError(f"--out: {exc}") from None
+    seeds = range(seed, seed + args.n_seeds)
+    # every file of the study (a draw file whose place is taken by a folder included) is
+    # checked before any solving
+    study_files = [STUDY_FILE, *MONTECARLO_TABLES,
+                   *(name.format(seed=s) for s in seeds
+                     for name in (DRAW_FILE, FAILED_DRAW_FILE))]
+    with _executor(args) as executor:  # a Dask scheduler answers before any file is written
+        out = _out_dir(args, os.path.join("results", "montecarlo"), files=study_files)
+        try:
+            result = monte_carlo(seeds, out, methods=args.methods,
+                                 overrides=overrides, options=options, executor=executor,
+                                 progress=not args.no_progress)
+        except StudyConfigError as exc:
+            raise InputError(f"--out: {exc}") from None
     _say(f"{len(result.computed)} draws solved, {len(result.reused)} read back from {out}")
     _say(f"{'method':>16s} {'feasible':>8s} {'mean J':>10s} {'std J':>10s} {'median J':>10s} "
          f"{'win rate':>8s}")
@@ -650,54 +777,82 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _results_input(path: str, exc: BaseException) -> InputError:
+    text = str(exc)
+    return InputError(f"--results: {text if text.startswith(path) else f'{path}: {text}'}")
+
+
+def _read_results(results: str) -> tuple[SweepResult | None, dict[str, Any]]:
+    """The sweep and the solutions of a results folder, validated (they are untrusted data):
+    every method a name of the registry, at most one solution per method, all of one
+    scenario."""
+    sweep_file = os.path.join(results, "sweep.json")
+    sol_dir = os.path.join(results, "solutions")
+    sweep, solutions, sources = None, {}, {}
+    if os.path.isfile(sweep_file):
+        try:
+            sweep = SweepResult.load(sweep_file)
+        except (ValueError, TypeError, KeyError, OverflowError) as exc:
+            raise _results_input(sweep_file, exc) from None
+    if os.path.isdir(sol_dir):
+        first_scenario = None
+        for name in sorted(os.listdir(sol_dir)):
+            path = os.path.join(sol_dir, name)
+            if not name.endswith(".json") or name.endswith(".failed.json") \
+                    or not os.path.isfile(path):
+                continue
+            try:
+                sol = load_solution(path)
+            except (ValueError, TypeError, KeyError, OverflowError) as exc:
+                raise _results_input(path, exc) from None
+            if sol.method not in METHODS:
+                raise InputError(f"--results: {path}: field 'method': unknown method "
+                                 f"{sol.method[:80]!r} (known: {', '.join(METHODS)})")
+            if sol.method in solutions:
+                raise InputError(f"--results: {path}: field 'method': {sol.method} is also "
+                                 f"the method of {sources[sol.method]}")
+            scenario = scenario_to_dict(sol.scenario)
+            if first_scenario is None:
+                first_scenario, first_path = scenario, path
+            elif scenario != first_scenario:
+                raise InputError(f"--results: {path}: field 'scenario' differs from that of "
+                                 f"{first_path} (one folder holds the solutions of one "
+                                 "scenario)")
+            solutions[sol.method], sources[sol.method] = sol, path
+    return sweep, solutions
+
+
 def _cmd_figures(args: argparse.Namespace) -> int:
     results = args.results
     if not os.path.isdir(results):
         raise InputError(f"--results: '{results}' is not a folder")
-    sweep_file = os.path.join(results, "sweep.json")
-    sol_dir = os.path.join(results, "solutions")
-    sweep, solutions = None, {}
-    if os.path.exists(sweep_file):
-        try:
-            sweep = SweepResult.load(sweep_file)
-        except (ScenarioFileError, ValueError, KeyError) as exc:
-            raise InputError(f"--results: {sweep_file}: {exc}") from None
-    if os.path.isdir(sol_dir):
-        for name in sorted(os.listdir(sol_dir)):
-            if name.endswith(".json") and not name.endswith(".failed.json"):
-                try:
-                    sol = load_solution(os.path.join(sol_dir, name))
-                except ScenarioFileError as exc:
-                    raise InputError(f"--results: {exc}") from None
-                solutions[sol.method] = sol
+    sweep, solutions = _read_results(results)
     if sweep is None and not solutions:
         raise InputError(f"--results: '{results}' has neither sweep.json nor solutions/*.json")
-    out = _out_dir(args, results)
-    written: list[str] = []
-    with deferred_interrupt():
+    stems = ["fig2_energy_vs_t", *(stem for stem, _, _ in sweep.convergence_panels())] \
+        if sweep is not None else []
+    if solutions:  # file names from the registry's names only (validated above)
+        stems += [*FIGURE_NAMES, *(f"slots_{METHODS[m].name}" for m in solutions)]
+    out = _out_dir(args, results, files=[f for stem in stems for f in _figure_files(stem)])
+    with ResultSet(out) as files:  # every figure inside --out, all or nothing
         if sweep is not None:
-            written += _draw_sweep_figures(sweep, out)
+            _draw_sweep_figures(sweep, out, into=files)
         if solutions:
             scenario = next(iter(solutions.values())).scenario
             plots = _plotting()
-            written += plots.plot_trajectories(scenario, solutions,
-                                               os.path.join(out, "fig1_trajectories"))
-            written += plots.plot_energy_breakdown(solutions,
-                                                   os.path.join(out, "energy_breakdown"))
-            for method, sol in solutions.items():
-                written += _plotting().plot_slots(sol, os.path.join(out, f"slots_{method}"))
-    for p in written:
-        _say(f"wrote {p}")
+            plots.plot_trajectories(scenario, solutions, os.path.join(out, FIGURE_NAMES[0]),
+                                    into=files)
+            plots.plot_energy_breakdown(solutions, os.path.join(out, FIGURE_NAMES[1]),
+                                        into=files)
+            for m, sol in solutions.items():
+                plots.plot_slots(sol, os.path.join(out, f"slots_{METHODS[m].name}"),
+                                 into=files)
+    _say_written(files)
     return EXIT_OK
 
 
 def _cmd_duplex(args: argparse.Namespace) -> int:
-    if args.scenario_file:
-        raise InputError("--scenario-file cannot be used with duplex (draws are generated "
-                         "from seeds)")
-    if args.serial and args.workers is not None:
-        raise InputError("--serial and --workers contradict each other (--serial solves in "
-                         "this process)")
+    _study_flags(args, "duplex")
     seed = args.seed or 0
     overrides = _overrides(args)
     if args.quick:
@@ -709,62 +864,84 @@ def _cmd_duplex(args: argparse.Namespace) -> int:
         seeds = list(range(seed, seed + args.n_seeds))
         betas = args.betas or list(DEFAULT_BETAS)
         kappas = args.kappas or list(DEFAULT_KAPPAS)
+    designs = args.designs
+    if BASELINE not in designs or len(designs) < 2:
+        raise InputError(f"--designs: {','.join(designs)} must name at least two designs, the "
+                         f"baseline {BASELINE} among them")
     try:
-        for kappa in kappas:
-            for beta in betas:
-                Scenario.generate(seed, **overrides, beta=beta, kappa=kappa)
+        scenarios = [Scenario.generate(seed, **overrides, beta=beta, kappa=kappa,
+                                       harvester=HARVESTERS[h])
+                     for h in args.harvesters for kappa in kappas for beta in betas]
     except ValueError as exc:
         raise InputError(f"invalid scenario: {exc}") from None
-    out = _out_dir(args, os.path.join("results", "duplex"))
-    try:
-        study = duplex_study(seeds, out, betas=betas, kappas=kappas,
-                             harvesters=args.harvesters, overrides=overrides,
-                             workers=args.workers, parallel=not args.serial,
-                             progress=not args.no_progress, write=False)
-    except StudyConfigError as exc:
-        raise InputError(f"--out: {exc}") from None
-    # the per-slot charts: one draw (the first seed) at the paper's beta and kappa
-    example = Scenario.generate(seeds[0], **overrides)
-    full, half = METHODS["joint"].run(example), METHODS["joint-hd"].run(example)
-    with deferred_interrupt():  # the tables and the figures: all or nothing
-        written = study.save(out)
-        written += _plotting().plot_duplex_ratio(study, os.path.join(out, "duplex_ratio"))
-        written += _plotting().plot_duplex_slots(full, half, os.path.join(out, "duplex_slots"))
-    for p in written:
-        _say(f"wrote {p}")
-    _say(f"{'harvester':>9s} {'kappa':>7s} {'beta':>8s} {'FD':>4s} {'HD':>4s} {'both':>4s} "
-         f"{'median':>7s} {'q1':>7s} {'q3':>7s} {'FD pays':>7s}")
+    _check_accept(designs, scenarios[:: len(kappas) * len(betas)], "--designs")
+    for option, name in (("--max-outer", "max_outer"), ("--max-inner", "max_inner"),
+                         ("--starts", "starts")):
+        if getattr(args, name) is not None:
+            raise InputError(f"{option} cannot be used with duplex (its starts are set per "
+                             "harvester: casadi_uav.duplex.STUDY_STARTS)")
+    with _executor(args) as executor:
+        out = _out_dir(args, os.path.join("results", "duplex"), files=[
+            *DUPLEX_TABLES, *(f for name in DUPLEX_FIGURES for f in _figure_files(name))])
+        try:
+            study = duplex_study(seeds, out, designs=designs, betas=betas, kappas=kappas,
+                                 harvesters=args.harvesters, overrides=overrides,
+                                 executor=executor, progress=not args.no_progress,
+                                 write=False)
+        except StudyConfigError as exc:
+            raise InputError(f"--out: {exc}") from None
+    example = study.example
+    shown = [d for d in designs if d != BASELINE][:1] + [BASELINE]
+    with ResultSet(out) as files:  # the tables and the figures: all or nothing
+        study.save(out, into=files)
+        plots = _plotting()
+        plots.plot_duplex_ratio(study, os.path.join(out, DUPLEX_FIGURES[0]), into=files)
+        if all(d in example["solutions"] for d in shown):
+            title = (f"Per slot, seed {example['seed']}, {example['harvester']} harvester, "
+                     f"beta = {example['beta']:g}, kappa = {example['kappa']:g}: "
+                     f"{shown[0]} (left) and {shown[1]} (right)")
+            plots.plot_duplex_slots(*(example["solutions"][d] for d in shown),
+                                    os.path.join(out, DUPLEX_FIGURES[1]), title=title,
+                                    into=files)
+    _say_written(files)
+    _say(f"{'harvester':>9s} {'kappa':>7s} {'beta':>8s} {'design':>12s} {'n':>4s} "
+         f"{'base':>4s} {'both':>4s} {'median':>7s} {'q1':>7s} {'q3':>7s} {'pays':>5s}")
     for r in study.summary:
-        _say(f"{r['harvester']:>9s} {r['kappa']:>7.3g} {r['beta']:>8.2g} {r['n_fd']:>4d} "
-             f"{r['n_hd']:>4d} {r['n_both']:>4d} {r['ratio_median']:>7.4f} "
-             f"{r['ratio_q1']:>7.4f} {r['ratio_q3']:>7.4f} {r['fd_pays']:>7d}")
+        _say(f"{r['harvester']:>9s} {r['kappa']:>7.3g} {r['beta']:>8.2g} {r['design']:>12s} "
+             f"{r['n_design']:>4d} {r['n_baseline']:>4d} {r['n_both']:>4d} "
+             f"{r['ratio_median']:>7.4f} {r['ratio_q1']:>7.4f} {r['ratio_q3']:>7.4f} "
+             f"{r['pays']:>5d}")
     for t in study.thresholds:
         where = ("at every beta" if t["pays_everywhere"] else
                  f"for beta <= {t['beta_pays']:.3g}" if t["beta_pays"] is not None else
                  "at no beta of the grid")
         cross = "" if t["beta_cross"] is None else f" (median crosses 1 at beta = " \
             f"{t['beta_cross']:.3g})"
-        _say(f"{t['harvester']} harvester, kappa = {t['kappa']:g}: full duplex pays "
-             f"{where}{cross}")
+        _say(f"{t['harvester']} harvester, kappa = {t['kappa']:g}: {t['design']} pays "
+             f"against {t['baseline']} {where}{cross}")
     if not any(r["n_both"] for r in study.summary):
-        raise SolverFailure("no draw is served by both designs")
+        raise SolverFailure("no draw is served by a design and the baseline")
     return EXIT_OK
 
 
 COMMANDS = {"solve": _cmd_solve, "compare": _cmd_compare, "sweep": _cmd_sweep,
-            "montecarlo": _cmd_montecarlo, "duplex": _cmd_duplex, "figures": _cmd_figures}
+            "montecarlo": _cmd_montecarlo, "duplex": _cmd_duplex, "figures": _cmd_figures,
+            **FLIGHT_COMMANDS}  # fly, fly-study: casadi_uav/cli_flight.py (issue 19)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the CLI; return the exit status (0 ok, 1 solver failure, 2 bad input,
-    130 interrupted).
+    """Run the CLI; return the exit status (0 ok, 1 solver failure or a result set that
+    could not be written, 2 bad input, 130 interrupted; 143 SIGTERM and 129 SIGHUP once the
+    process entry point :func:`casadi_uav.launch.main` made them interrupts).
 
     Parameters
     ----------
     argv : sequence of str, optional
-        Arguments without the program name (default ``sys.argv[1:]``).
+        Arguments without the program name. Default ``sys.argv[1:]``: then ``main`` is the
+        process, and after a Ctrl-C it ignores further ones while it stops.
     """
     started = time.monotonic()
+    entry_point = argv is None  # the process itself (console script, python -m casadi_uav)
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
     parser = build_parser()
@@ -782,12 +959,20 @@ def main(argv: Sequence[str] | None = None) -> int:
             traceback.print_exc()
         print(f"failed: {exc}", file=sys.stderr)
         return EXIT_FAILED
+    except ResultSetError as exc:  # a full disk, ...: nothing of the set was written
+        if debug:
+            traceback.print_exc()
+        print(f"failed: {exc}", file=sys.stderr)
+        return EXIT_FAILED
     except KeyboardInterrupt as exc:
-        # Raised by the solvers' SIGINT handling (or Python's own) before any result file
-        # was written; a Monte-Carlo study says how many finished draws it kept.
-        detail = f": {exc}" if isinstance(exc, StudyInterrupted) else ""
-        print(f"interrupted{detail}", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        # SIGINT, or SIGTERM / SIGHUP once the entry point made them interrupts
+        # (casadi_uav.interrupts): one line saying what was kept (a result set completed
+        # first, a Monte-Carlo study's finished draws, or nothing written), exit status 128 +
+        # the signal number. When this is the process, it only stops from here on: a further
+        # Ctrl-C is ignored.
+        if entry_point and threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+        return report_interrupt(exc)
     except Exception as exc:  # a solver crash: exit 1, one line unless --debug
         if debug:
             traceback.print_exc()

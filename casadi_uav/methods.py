@@ -14,12 +14,18 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from .joint import solve_benchmark, solve_fixed_trajectory, solve_joint, solve_joint_hd
+from .joint import (
+    solve_benchmark,
+    solve_fixed_trajectory,
+    solve_joint,
+    solve_joint_hd,
+    solve_joint_hybrid,
+)
 from .options import JointOptions, ScaOptions
 from .scenario import Scenario
 from .solution import Solution
 
-__all__ = ["Method", "METHODS", "get_method", "method_names"]
+__all__ = ["Method", "METHODS", "get_method"]
 
 #: solve(scenario, options, warm_start) -> Solution
 SolveFn = Callable[[Scenario, Any, "Solution | None"], Solution]
@@ -60,6 +66,9 @@ class Method:
     harvesters : tuple of str
         Harvester models (:data:`casadi_uav.scenario.HARVESTER_MODELS`) it supports;
         :meth:`run` refuses others with a ``ValueError`` naming the harvester.
+    propulsions : tuple of str
+        Propulsion models (:data:`casadi_uav.scenario.PROPULSION_MODELS`) it supports;
+        :meth:`run` refuses others with a ``ValueError`` naming the model.
     """
 
     name: str
@@ -75,6 +84,7 @@ class Method:
     warm_start: bool = False
     multi_start: bool = False
     harvesters: tuple[str, ...] = ("linear", "logistic")
+    propulsions: tuple[str, ...] = ("quadratic", "rotary-wing")
 
     def options(self, value: Any = None, **fields: Any) -> Any:
         """This method's options from None, an options object or a dict, plus ``fields``.
@@ -119,11 +129,16 @@ class Method:
         return self.solve(scenario, opts, warm_start if self.warm_start else None)
 
     def check_scenario(self, scenario: Scenario) -> None:
-        """Raise ``ValueError`` when this method cannot solve ``scenario`` (its harvester)."""
+        """Raise ``ValueError`` when this method cannot solve ``scenario`` (its harvester or
+        its propulsion model)."""
         if scenario.harvester.model not in self.harvesters:
             raise ValueError(f"method {self.name} supports the harvester(s) "
                              f"{', '.join(self.harvesters)}, not "
                              f"'{scenario.harvester.model}'")
+        if scenario.propulsion.model not in self.propulsions:
+            raise ValueError(f"method {self.name} supports the propulsion model(s) "
+                             f"{', '.join(self.propulsions)}, not "
+                             f"'{scenario.propulsion.model}'")
 
     def option_fields(self) -> tuple[str, ...]:
         """Names of the fields of this method's options."""
@@ -145,7 +160,17 @@ def _joint_hd(scenario: Scenario, options: JointOptions, warm_start: Solution | 
 
 def _joint_hd_fixed(scenario: Scenario, q, options: JointOptions) -> Solution:
     return solve_fixed_trajectory(scenario, q, options, method="joint-hd",
-                                  formulation="half-duplex")
+                                  design="half-duplex")
+
+
+def _joint_hybrid(scenario: Scenario, options: JointOptions, warm_start: Solution | None
+                  ) -> Solution:
+    return solve_joint_hybrid(scenario, options, warm_start=warm_start)
+
+
+def _joint_hybrid_fixed(scenario: Scenario, q, options: JointOptions) -> Solution:
+    return solve_fixed_trajectory(scenario, q, options, method="joint-hybrid",
+                                  design="hybrid")
 
 
 # The SCA (and cvxpy) are imported when first run: a joint-only process starts 1.4 s sooner.
@@ -187,13 +212,20 @@ METHODS: dict[str, Method] = {m.name: m for m in (
            JointOptions, "half-duplex baseline: each slot split into a WPT part and an upload "
            "part, CasADi + IPOPT", solve_fixed=_joint_hd_fixed, warm_start=True,
            multi_start=True),
+    Method("joint-hybrid", "joint NLP, hybrid duplex", "joint hybrid", "tab:brown", "X",
+           _joint_hybrid, JointOptions, "hybrid design: each slot split into WPT-only, "
+           "simultaneous and upload-only parts, started from the better of joint and joint-hd, "
+           "CasADi + IPOPT", solve_fixed=_joint_hybrid_fixed, warm_start=True,
+           multi_start=True),
     Method("sca-paper", "SCA, paper (Alg. 1)", "SCA paper", "tab:blue", "s", _sca("paper"),
            ScaOptions, "the paper's two-loop SCA, surrogates (18), (23) as printed",
-           solve_fixed=_sca_fixed("paper"), multi_start=True, harvesters=("linear",)),
+           solve_fixed=_sca_fixed("paper"), multi_start=True, harvesters=("linear",),
+           propulsions=("quadratic",)),
     Method("sca-conservative", "SCA, conservative", "SCA cons.", "tab:cyan", "D",
            _sca("conservative"), ScaOptions,
            "the two-loop SCA with surrogates that are true bounds",
-           solve_fixed=_sca_fixed("conservative"), multi_start=True, harvesters=("linear",)),
+           solve_fixed=_sca_fixed("conservative"), multi_start=True, harvesters=("linear",),
+           propulsions=("quadratic",)),
     Method("benchmark1", "benchmark 1 (hover at centre)", "bench. 1", "tab:green", "^",
            _benchmark("benchmark1"), JointOptions,
            "Section V benchmark 1: hover at [0, 0], optimal P and X",
@@ -203,11 +235,6 @@ METHODS: dict[str, Method] = {m.name: m for m in (
            "Section V benchmark 2: N points on y = 0, optimal P and X",
            optimises_trajectory=False),
 )}
-
-
-def method_names() -> tuple[str, ...]:
-    """Names of :data:`METHODS`, in order."""
-    return tuple(METHODS)
 
 
 def get_method(name: str) -> Method:

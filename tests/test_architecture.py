@@ -20,27 +20,41 @@ PACKAGE_DIR = os.path.dirname(casadi_uav.__file__)
 
 #: Layer of every module of the package (dotted names relative to casadi_uav).
 LAYERS = {
-    "options": 0, "scenario": 0,
+    "options": 0, "scenario": 0, "interrupts": 0, "output": 0,
     "model": 1, "channel": 1,
     "bounds": 2, "trajectories": 2,
     "solution": 3,
     "io": 4,
-    "joint.parameters": 5, "joint.forms": 5, "joint.factor": 5, "joint.structure": 5,
-    "joint.formulation": 5, "joint.half_duplex": 5, "joint.derivatives": 5, "joint.reseed": 5,
-    "joint.solver": 5,
-    "joint.starts": 5,
-    "joint": 5, "sca_subproblems": 5, "sca": 5,
+    # the joint NLP, lowest first: data and factors, the shared stage structure, the slot
+    # model, the derivatives, the solver, the run flow, the package
+    "joint.parameters": 5.0, "joint.factor": 5.0, "joint.propulsion": 5.05, "joint.forms": 5.1,
+    "joint.structure": 5.1,
+    "joint.formulation": 5.2, "joint.derivatives": 5.2, "joint.reseed": 5.25,
+    "joint.solver": 5.3, "joint.run": 5.4,
+    "joint.planning": 5.4,
+    "joint": 5.5, "sca_subproblems": 5.0, "sca": 5.6,
     "methods": 6,
-    "diagnosis": 7, "sweep": 7, "duplex": 7,
-    "plotting": 8,
-    "cli": 9, "__main__": 9,
+    "diagnosis": 7, "records": 7, "comparison": 7, "sweep": 7, "executors": 7, "draws": 7,
+    "montecarlo": 7, "duplex": 7,
+    # flights without future CSI (issue 19): above the methods and analysis, below the
+    # figures and the command line
+    "flight.planning": 7.1, "flight.simulator": 7.2, "flight.records": 7.3,
+    "flight.policies": 7.3, "flight.study": 7.4, "flight": 7.5,
+    "plotting": 8, "flight.figures": 8.1,
+    "cli": 9, "cli_flight": 9, "__main__": 9, "launch": 9,
 }
 #: Third-party modules that may be imported inside a function (heavy and optional).
 LAZY_ALLOWED = {"distributed", "matplotlib"}
 #: Package modules imported on first use, (importer, imported): the SCA (cvxpy, about 1.4 s
 #: to import) and the plotting (matplotlib, about 0.7 s), so that a process that only solves
-#: the joint NLP starts in about a second.
-LAZY_INTERNAL = {("", "sca"), ("methods", "sca"), ("cli", "plotting")}
+#: the joint NLP starts in about a second; the command line by the process entry point, after
+#: it installed the interrupt handlers (a Ctrl-C while NumPy and CasADi are imported is
+#: handled), and for the same reason the public API by the package's ``__init__`` (PEP 562);
+#: the flight figures by the flight commands.
+LAZY_INTERNAL = {("", "sca"), ("methods", "sca"), ("cli", "plotting"), ("launch", "cli"),
+                 ("cli_flight", "flight.figures"),
+                 *(("", module) for module in ("scenario", "solution", "model", "io", "joint",
+                                               "diagnosis", "methods", "options"))}
 
 
 def _modules() -> dict[str, str]:
@@ -160,13 +174,14 @@ def test_public_api():
 
 
 def test_nothing_points_outside_the_repository():
-    """Docstrings and docs cite docs/formulation.md, never reading notes outside the repo."""
+    """Docstrings, docs and notebooks (their cells and outputs) cite docs/formulation.md,
+    never reading notes outside the repo."""
     root = os.path.dirname(PACKAGE_DIR)
     offenders = []
-    for folder in ("casadi_uav", "tests", "examples", "benchmarks", "docs"):
+    for folder in ("casadi_uav", "tests", "examples", "benchmarks", "docs", "notebooks"):
         for base, _, files in os.walk(os.path.join(root, folder)):
             for name in files:
-                if name.endswith((".py", ".md")) and name != "test_architecture.py":
+                if name.endswith((".py", ".md", ".ipynb")) and name != "test_architecture.py":
                     text = open(os.path.join(base, name), encoding="utf-8").read()
                     if "NOTES.md" in text or "shared/paper" in text:
                         offenders.append(os.path.relpath(os.path.join(base, name), root))

@@ -1,4 +1,4 @@
-"""Re-seeding collapsed beams (casadi_uav.joint.reseed, issue 20)."""
+"""Re-seeding collapsed beams (casadi_uav.joint.reseed)."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ import pytest
 
 from casadi_uav import JointOptions, Scenario, joint
 from casadi_uav.joint import reseed as reseeding
+from casadi_uav.joint.parameters import NlpScales
 from casadi_uav.joint.solver import JointNLP, last_progress, stop_reason
 from casadi_uav.trajectories import straight_line
 
@@ -25,7 +26,7 @@ RESEEDED_CASE = (64, 9)
 @pytest.fixture(scope="module")
 def small():
     scenario = Scenario.generate(0, K=4, M=4, N=16)
-    nlp = JointNLP(4, 4, 16, factor="triangular", reseed=True)
+    nlp = JointNLP(4, 4, 16, factor="triangular")
     return scenario, nlp
 
 
@@ -37,12 +38,16 @@ def _rows(nlp, scenario, x):
 
 
 def test_default_follows_size_and_design():
-    assert not joint.get_solver(4, 4, 8).reseed
-    assert not joint.get_solver(4, 4, 64).reseed
-    assert joint.get_solver(4, 4, reseeding.RESEED_MIN_SLOTS).reseed
-    assert not joint.get_solver(4, 4, reseeding.RESEED_MIN_SLOTS, reseed=False).reseed
-    # the half-duplex formulation has no re-seed: never watched
-    assert not joint.get_solver(4, 4, 8, formulation="half-duplex", reseed=True).reseed
+    default = reseeding.reseed_default
+    assert not default(joint.get_solver(4, 4, 8), None)
+    assert not default(joint.get_solver(4, 4, 64), None)
+    large = joint.get_solver(4, 4, reseeding.RESEED_MIN_SLOTS)
+    assert default(large, None) and default(large, True) and not default(large, False)
+    assert default(joint.get_solver(4, 4, 8), True)
+    # the designs with slot fractions and sampled futures are never watched
+    for design in ("half-duplex", "hybrid"):
+        assert not default(joint.get_solver(4, 4, 8, design=design), True)
+    assert not default(joint.get_solver(4, 4, 8, samples=2, shared=1), True)
     with pytest.raises(ValueError, match="reseed"):
         JointOptions(reseed="yes")
 
@@ -57,12 +62,13 @@ def test_reseeded_point_keeps_lifting_and_state_rows(small):
     x = nlp.encode(scenario, q, start["P"], X)
     rng = np.random.default_rng(1)
     lam_g = rng.normal(size=nlp.layout.ng)
-    x1 = reseeding.reseeded_x(nlp, scenario, x, lam_g, slots, 1.0)
+    x1 = reseeding.reseeded_x(nlp, scenario, x, lam_g, slots, 1.0, scales=NlpScales())
     before, after = _rows(nlp, scenario, x), _rows(nlp, scenario, x1)
     for name in before:
         assert np.max(np.abs(after[name] - before[name])) <= ABS_TOL_ROWS, name
     X1 = nlp.decision(scenario, x1)["X"]
-    Z, _ = nlp.formulation.x_gradient(scenario, lam_g, nlp.layout.g_slices, slots=slots)
+    Z, _ = nlp.formulation.x_gradient(scenario, lam_g, nlp.layout.g_slices, NlpScales(),
+                                      slots=slots)
     for i, n in enumerate(slots):
         assert np.trace(X1[n]).real == pytest.approx(reseeding.RESEED_TRACE, rel=1e-12)
         # rank one along the eigenvector of the smallest eigenvalue of Z[n]
@@ -87,7 +93,7 @@ def test_monitor_needs_a_collapsed_slot_that_should_charge(small):
     x = nlp.encode(scenario, q, start["P"], X)
     gs = nlp.layout.g_slices
     lam_g = np.zeros(nlp.layout.ng)
-    monitor = reseeding.CollapseMonitor(nlp.formulation, nlp.layout, scenario, 1.0)
+    monitor = reseeding.CollapseMonitor(nlp.formulation, nlp.layout, scenario, NlpScales(), 1.0)
     assert not monitor.check(x, lam_g)  # Z = c0 I: charging would not pay
     # a large multiplier of slot 5's harvest rows (and of slot 6's, whose beam is on) makes
     # Z negative along the channels
@@ -109,11 +115,11 @@ def test_screened_check_equals_the_eigenvalues_of_the_x_gradient(small, seed):
     the smallest eigenvalue of FullDuplex.x_gradient would, on multipliers that make about
     half of the slots want a beam."""
     scenario, nlp = small
-    monitor = reseeding.CollapseMonitor(nlp.formulation, nlp.layout, scenario, 1.0)
+    monitor = reseeding.CollapseMonitor(nlp.formulation, nlp.layout, scenario, NlpScales(), 1.0)
     rng = np.random.default_rng(seed)
     lam_g = rng.normal(scale=1.0, size=nlp.layout.ng)
     slots = np.arange(scenario.N)
-    Z, c0 = nlp.formulation.x_gradient(scenario, lam_g, nlp.layout.g_slices)
+    Z, c0 = nlp.formulation.x_gradient(scenario, lam_g, nlp.layout.g_slices, NlpScales())
     expected = np.linalg.eigvalsh(Z)[:, 0] / c0 < -reseeding.RESEED_CERTIFICATE
     assert 0 < expected.sum() < scenario.N  # both answers occur
     np.testing.assert_array_equal(monitor.should_charge(lam_g, slots), expected)
@@ -130,7 +136,7 @@ def test_reseeded_solve_reaches_the_same_kkt_point():
     assert watched.status == plain.status == "success"
     assert watched.info["stopped_by"] == "converged"
     assert watched.energy == pytest.approx(plain.energy, rel=REL_TOL_SAME_OPTIMUM)
-    nlp = joint.get_solver(4, 4, N, reseed=True)
+    nlp = joint.get_solver(4, 4, N)
     Z, c0 = nlp.formulation.x_gradient(scenario, watched.info["nlp_lam_g"],
                                        nlp.layout.g_slices)
     assert np.min(np.linalg.eigvalsh(Z)[:, 0] / c0) >= -CERTIFICATE_TOL
@@ -147,8 +153,9 @@ def test_stop_reason_and_last_progress():
 
 def test_capped_solve_reports_how_it_stopped():
     scenario = Scenario.generate(0)
-    nlp = joint.get_solver(4, 4, 8, ipopt_options={"max_iter": 12})
-    capped = nlp.run(scenario, nlp.default_x0(scenario, straight_line(scenario)))
+    nlp = joint.get_solver(4, 4, 8)
+    capped = nlp.run(scenario, nlp.default_x0(scenario, straight_line(scenario)),
+                     ipopt_options={"max_iter": 12})
     assert capped.info["stopped_by"] == "iteration cap" and capped.iterations == 12
     # the objective is recorded at iterations 0, 5, 10 (the callback's step)
     progress = capped.info["last_progress"]
