@@ -114,6 +114,7 @@ def test_solve_success_writes_solution(tmp_path, capsys):
         stored = json.load(fh)
     assert stored["energy"] == pytest.approx(sol.energy, rel=REL_TOL_ENERGY)
     assert "benchmark1" in stdout and "success" in stdout
+    assert "stopped: converged" in stdout  # how IPOPT's last call ended
     assert os.path.getsize(out / "benchmark1_slots.png") > 0
 
 

@@ -7,7 +7,8 @@ import pytest
 
 from casadi_uav import JointOptions, Scenario, joint
 from casadi_uav.joint import reseed as reseeding
-from casadi_uav.joint.parameters import NlpScales
+from casadi_uav.joint.formulation import start_scales
+from casadi_uav.joint.parameters import NlpScales, nlp_scales
 from casadi_uav.joint.solver import JointNLP, last_progress, stop_reason
 from casadi_uav.trajectories import straight_line
 
@@ -52,29 +53,35 @@ def test_default_follows_size_and_design():
         JointOptions(reseed="yes")
 
 
-def test_reseeded_point_keeps_lifting_and_state_rows(small):
+@pytest.mark.parametrize("sigma2", [0.01, 1e-6])
+def test_reseeded_point_keeps_lifting_and_state_rows(small, sigma2):
+    """Also in a scaled NLP (sigma^2 = 1e-6 W: powers and beams in units of 2^-13 W)."""
     scenario, nlp = small
+    scenario = scenario.replace(sigma2=sigma2)
+    scales = nlp_scales(scenario)
+    assert scales.unit == (sigma2 == 0.01)
+    power_scale = start_scales(scenario)[1]
     q = straight_line(scenario)
     start = nlp.formulation.default_decision()
-    X = start["X"].copy()
+    X = power_scale * start["X"]
     slots = np.array([3, 7])
     X[slots] = 0.0
-    x = nlp.encode(scenario, q, start["P"], X)
+    x = nlp.encode(scenario, q, power_scale * start["P"], X)
     rng = np.random.default_rng(1)
     lam_g = rng.normal(size=nlp.layout.ng)
-    x1 = reseeding.reseeded_x(nlp, scenario, x, lam_g, slots, 1.0, scales=NlpScales())
+    x1 = reseeding.reseeded_x(nlp, scenario, x, lam_g, slots, power_scale, scales=scales)
     before, after = _rows(nlp, scenario, x), _rows(nlp, scenario, x1)
     for name in before:
         assert np.max(np.abs(after[name] - before[name])) <= ABS_TOL_ROWS, name
     X1 = nlp.decision(scenario, x1)["X"]
-    Z, _ = nlp.formulation.x_gradient(scenario, lam_g, nlp.layout.g_slices, NlpScales(),
+    Z, _ = nlp.formulation.x_gradient(scenario, lam_g, nlp.layout.g_slices, scales,
                                       slots=slots)
+    tau = reseeding.RESEED_TRACE * power_scale  # W
     for i, n in enumerate(slots):
-        assert np.trace(X1[n]).real == pytest.approx(reseeding.RESEED_TRACE, rel=1e-12)
+        assert np.trace(X1[n]).real == pytest.approx(tau, rel=1e-12)
         # rank one along the eigenvector of the smallest eigenvalue of Z[n]
         w, U = np.linalg.eigh(Z[i])
-        assert np.real(U[:, 0].conj() @ X1[n] @ U[:, 0]) == pytest.approx(
-            reseeding.RESEED_TRACE, rel=1e-9)
+        assert np.real(U[:, 0].conj() @ X1[n] @ U[:, 0]) == pytest.approx(tau, rel=1e-9)
     untouched = np.setdiff1d(np.arange(scenario.N), slots)
     np.testing.assert_allclose(X1[untouched], nlp.decision(scenario, x)["X"][untouched],
                                atol=1e-15)
@@ -82,6 +89,12 @@ def test_reseeded_point_keeps_lifting_and_state_rows(small):
     E0, E1 = nlp.layout.x_blocks(x)["E"], nlp.layout.x_blocks(x1)["E"]
     assert np.all(E1[:, :slots[0]] == E0[:, :slots[0]])
     assert np.all(E1[:, slots[0]:] >= E0[:, slots[0]:])
+    # the monitor's threshold is in the NLP's units: the zeroed slots are off, the others not
+    monitor = reseeding.CollapseMonitor(nlp.formulation, nlp.layout, scenario, scales,
+                                        power_scale)
+    S = nlp.layout.x_blocks(x)["S"]
+    off = np.flatnonzero(np.sum(S**2, axis=0) < monitor.off)
+    assert off.tolist() == slots.tolist()
 
 
 def test_monitor_needs_a_collapsed_slot_that_should_charge(small):
