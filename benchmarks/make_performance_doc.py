@@ -287,7 +287,8 @@ def scale_markdown(path: str) -> str:
     worse = s.get("energies_worse_than_main", [])
     compared = [r for r in rows if "main_energy" in r]
     lines.append("")
-    lines.append(f"Energies compared with commit f3cbd50 on {len(compared)} cases: "
+    lines.append(f"Energies compared with the reference of `scale.MAIN_ENERGIES` (recorded "
+                 f"before re-seeding) on {len(compared)} cases: "
                  + ("none is worse." if not worse else
                     f"**worse on {worse}** (K, M, N, seed)."))
     for key, what in (("ratio_1024_256_per_seed", "wall-time"),
