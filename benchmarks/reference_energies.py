@@ -2,9 +2,8 @@
 
 The committed reference (``benchmarks/reference_energies.json``) holds the energies of the
 methods on ``Scenario.generate(seed, t_move=1.0)`` for seeds 0-9: ``energies`` with the paper's
-linear harvester (the paper's methods recorded before the architecture change of issue 11,
-``joint-hd`` when it was added), ``logistic`` with Boshkovska's logistic harvester. A refactor
-must reproduce each to :data:`REL_TOL` relative.
+linear harvester (each method as first recorded), ``logistic`` with Boshkovska's logistic
+harvester. A refactor must reproduce each to :data:`REL_TOL` relative.
 
 The SCA's energies depend on where its stopping rule (relative change below 1e-4) stops, and
 round-off moves that point between machines (measured up to 1.1e-4 between the Intel Xeon
@@ -36,7 +35,7 @@ from casadi_uav import METHODS, Scenario
 from casadi_uav.io import write_json
 from casadi_uav.scenario import BOSHKOVSKA_LOGISTIC
 
-#: Largest relative difference allowed against a record (issue 11: "equal to 1e-9").
+#: Largest relative difference allowed against a record (a refactor: "equal to 1e-9").
 REL_TOL = 1e-9
 #: SCA methods against a record made on another machine (module docstring).
 REL_TOL_SCA_OTHER_MACHINE = 1e-3

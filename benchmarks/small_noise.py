@@ -1,4 +1,4 @@
-"""The joint NLP at small noise powers (issue 14, item 10): time, status, energy.
+"""The joint NLP at small noise powers: time, status, energy.
 
 For each noise power sigma^2 and seed, ``solve_joint(Scenario.generate(seed, sigma2=...))``
 at paper size (K = M = 4, N = 8, t = 1 s, linear harvester unless ``--logistic``), in process
@@ -12,9 +12,8 @@ Usage::
     python benchmarks/small_noise.py --logistic --out results/small_noise_logistic
     python benchmarks/small_noise.py --quick --out results/small_noise  # 1e-8 W, seed 0
 
-Run on an earlier commit (``git worktree add``, ``PYTHONPATH=<worktree>``) to compare starts:
-docs/formulation.md, section 2.7, quotes this script at e9ef161 (before the default start was
-scaled with sigma^2) and after.
+Run on another checkout (``git worktree add``, ``PYTHONPATH=<worktree>``) to compare starts
+(docs/formulation.md, section 2.7, compares the start scaled with sigma^2 with an unscaled one).
 """
 
 from __future__ import annotations

@@ -56,7 +56,7 @@ from typing import Any
 
 import numpy as np
 
-from .cli_flight import FLIGHT_COMMANDS, add_flight_commands  # fly, fly-study (issue 19)
+from .cli_flight import FLIGHT_COMMANDS, add_flight_commands  # fly, fly-study
 from .comparison import compare_methods
 from .diagnosis import explain_failure
 from .draws import DRAW_FILE, FAILED_DRAW_FILE, STUDY_FILE, StudyConfigError
@@ -362,7 +362,7 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Redraw figures from a results folder: sweep.json -> fig2, "
                        "fig3; solutions/*.json -> fig1, breakdown, per-slot charts.")
     p.add_argument("--results", required=True, metavar="DIR", help="results folder")
-    add_flight_commands(sub)  # fly, fly-study: casadi_uav/cli_flight.py (issue 19)
+    add_flight_commands(sub)  # fly, fly-study: casadi_uav/cli_flight.py
     return parser
 
 
@@ -923,7 +923,7 @@ def _cmd_duplex(args: argparse.Namespace) -> int:
 
 COMMANDS = {"solve": _cmd_solve, "compare": _cmd_compare, "sweep": _cmd_sweep,
             "montecarlo": _cmd_montecarlo, "duplex": _cmd_duplex, "figures": _cmd_figures,
-            **FLIGHT_COMMANDS}  # fly, fly-study: casadi_uav/cli_flight.py (issue 19)
+            **FLIGHT_COMMANDS}  # fly, fly-study: casadi_uav/cli_flight.py
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -1,4 +1,4 @@
-"""The flight commands of ``casadi-uav``: ``fly`` and ``fly-study`` (issue 19).
+"""The flight commands of ``casadi-uav``: ``fly`` and ``fly-study``.
 
 ::
 

@@ -1,4 +1,4 @@
-"""Flying without future CSI (issue 19; docs/formulation.md, section 9).
+"""Flying without future CSI (docs/formulation.md, section 9).
 
 The paper plans a mission with every slot's channels known before take-off; a UAV learns
 them on arrival at each hover point. This package flies causal policies slot by slot on true
