@@ -7,6 +7,8 @@ Everything here is proved without a solver and holds at every point the evaluato
 * :func:`path_gain_upper` -- the largest path gain (1) any speed-feasible trajectory reaches;
 * :func:`certified_bits_upper` -- an upper bound on the bits each device can upload
   (docs/formulation.md, section 5: reach, harvest, causality at n = N, SINR, water-filling);
+* :func:`certified_energy_balance` -- the upload energy all devices together need against
+  the most one beam can let them harvest (section 5.1, step 6; linear harvester);
 * :func:`certified_lower_bound` -- proved lower bounds on the P_max and T any feasible
   scenario needs (within their accepted ranges).
 
@@ -32,7 +34,9 @@ from .model import FEASIBILITY_TOL, harvest_function
 from .scenario import SCALAR_RANGES, Scenario
 
 __all__ = ["Diagnosis", "certified_diagnosis", "certified_infeasible", "certified_bits_upper",
-           "certified_short_devices", "certified_lower_bound", "trajectory_possible"]
+           "certified_energy_balance", "certified_short_devices", "certified_lower_bound",
+           "trajectory_possible", "water_filling_energy", "balance_fraction_upper",
+           "energy_balance_fields"]
 
 #: Relative margin added to the certified bound for floating-point round-off (dimensionless).
 ROUNDOFF_MARGIN = 1e-9
@@ -123,6 +127,48 @@ def water_filling_bits(gains: np.ndarray, energy: float, slot_time: float,
     return float(slot_time * bandwidth * np.sum(np.log2(mu / inv[:m_active])))
 
 
+def water_filling_energy(gains: np.ndarray, bits: float, slot_time: float,
+                         bandwidth: float) -> float:
+    """min sum_n dt p_n s.t. sum_n dt B log2(1 + a_n p_n) >= bits, p_n >= 0: the inverse of
+    :func:`water_filling_bits`.
+
+    Closed form: sort 1/a_n ascending; with m active slots the water level is
+    log2 mu = (bits / (dt B) + sum_{i<=m} log2(1/a_i)) / m, valid when 1/a_m < mu <= 1/a_{m+1};
+    the energy is dt sum_{i<=m} (mu - 1/a_i).
+
+    Parameters
+    ----------
+    gains : array, shape (N,)
+        SINR per watt a_n, 1/W (>= 0; +inf makes any demand free).
+    bits : float
+        Demand, bit (<= 0: no energy).
+    slot_time : float
+        dt, s.
+    bandwidth : float
+        B, Hz.
+
+    Returns
+    -------
+    float
+        Energy, J (inf when every a_n = 0 and bits > 0).
+    """
+    a = np.asarray(gains, float).ravel()
+    if bits <= 0 or np.any(np.isinf(a)):
+        return 0.0
+    a = a[a > 0]
+    if a.size == 0:
+        return math.inf
+    inv = np.sort(1.0 / a)
+    m = np.arange(1, inv.size + 1)
+    log_mu = (bits / (slot_time * bandwidth) + np.cumsum(np.log2(inv))) / m
+    with np.errstate(over="ignore"):  # a level beyond float range is never the valid one
+        mu = np.exp2(log_mu)
+    upper = np.append(inv[1:], math.inf)
+    valid = np.flatnonzero((mu > inv) & (mu <= upper))
+    i = int(valid[0]) if valid.size else inv.size - 1
+    return float(slot_time * (m[i] * mu[i] - np.sum(inv[:m[i]])))
+
+
 def certified_bits_upper(scenario: Scenario, tol: float = FEASIBILITY_TOL, *,
                          unlimited_power: bool = False) -> np.ndarray:
     """Certified upper bound on the bits each device can upload, (14a) (docs/formulation.md,
@@ -156,7 +202,6 @@ def certified_bits_upper(scenario: Scenario, tol: float = FEASIBILITY_TOL, *,
     coef = channel_coefficients(scenario)
     r_up = path_gain_upper(scenario, tol)  # (N, K)
     lam_harvest = np.linalg.eigvalsh(coef.harvest)[..., -1]  # (N, K), lambda_max(G_k[n])
-    lam_interf = np.linalg.eigvalsh(coef.interference)[..., -1]  # lambda_max(D_k[n])
     trace_cap = (scenario.p_max + tol) / (1.0 + scenario.kappa) + M * tol  # W, step 2
     harvester = scenario.harvester
     if unlimited_power:
@@ -169,16 +214,93 @@ def certified_bits_upper(scenario: Scenario, tol: float = FEASIBILITY_TOL, *,
         p_in_max = r_up * np.maximum(lam_harvest, 0.0) * trace_cap
         harvest_cap = dt * harvest_function(harvester, scenario.eta, p_in_max)
     energy = np.sum(harvest_cap, axis=0) + tol * (1.0 + N * dt)  # E_k, J (step 3)
-    noise_floor = coef.noise - M * tol * np.maximum(lam_interf, 0.0)  # step 4, W
-    with np.errstate(divide="ignore"):
-        sinr_per_watt = np.where(noise_floor > 0, r_up * coef.gain / noise_floor, np.inf)
+    sinr_per_watt = _upload_gains(scenario, tol, coef)  # step 4
     bits = np.array([water_filling_bits(sinr_per_watt[:, k], float(energy[k]), dt,
                                         scenario.B) for k in range(K)])
     return bits * (1.0 + ROUNDOFF_MARGIN)
 
 
+def _upload_gains(scenario: Scenario, tol: float, coef) -> np.ndarray:
+    """a_k[n] of step 4 (section 5.1): the SINR per watt at any accepted point, 1/W, (N, K)."""
+    M = scenario.M
+    lam_interf = np.linalg.eigvalsh(coef.interference)[..., -1]  # lambda_max(D_k[n])
+    noise_floor = coef.noise - M * tol * np.maximum(lam_interf, 0.0)
+    with np.errstate(divide="ignore"):
+            return np.where(noise_floor > 0, path_gain_upper(scenario, tol) * coef.gain
+                        / noise_floor, np.inf)
+
+
+def certified_energy_balance(scenario: Scenario, tol: float = FEASIBILITY_TOL,
+                             fraction: float = 1.0) -> tuple[float, float]:
+    """Upload energy the devices need together against what one beam lets them harvest
+    (docs/formulation.md, section 5.1, step 6).
+
+    ``needed`` = sum_k min energy of device k for ``fraction`` R_k (1 - tol) bits on the
+    step-4 gains (water-filling, :func:`water_filling_energy`); ``available`` = the most
+    all devices together can harvest: sum_n dt eta lambda_max(sum_k r_up,k[n] G_k[n])
+    [(P_max + tol) / (1 + kappa) + M tol] + K tol (1 + N dt), one beam serving every
+    device. ``needed > available`` proves (14) infeasible, for every duplex design. Only the
+    linear harvester (the logistic one saturates per device: ``available`` is inf).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    tol : float
+        Evaluator tolerance.
+    fraction : float
+        Common fraction of the demands R (default 1).
+
+    Returns
+    -------
+    needed, available : float
+        J; (0, inf) when no trajectory exists (step 0 decides then) or the harvester is not
+        linear.
+    """
+    if not scenario.harvester.linear or not trajectory_possible(scenario, tol):
+        return 0.0, math.inf
+    K, M, N = scenario.shape
+    dt = scenario.slot_time
+    coef = channel_coefficients(scenario)
+    gains = _upload_gains(scenario, tol, coef)
+    needed = sum(water_filling_energy(gains[:, k], fraction * float(scenario.R[k])
+                                      * (1.0 - tol), dt, scenario.B) for k in range(K))
+    r_up = path_gain_upper(scenario, tol)
+    combined = np.einsum("nk,nkij->nij", r_up, coef.harvest)  # sum_k r_up,k G_k, (N, M, M)
+    lam = np.maximum(np.linalg.eigvalsh(combined)[:, -1], 0.0)
+    trace_cap = (scenario.p_max + tol) / (1.0 + scenario.kappa) + M * tol
+    available = dt * scenario.eta * float(np.sum(lam)) * trace_cap + K * tol * (1.0 + N * dt)
+    return (float(needed) * (1.0 - ROUNDOFF_MARGIN),
+            float(available) * (1.0 + ROUNDOFF_MARGIN))
+
+
+def _energy_short(scenario: Scenario, tol: float) -> bool:
+    needed, available = certified_energy_balance(scenario, tol)
+    return needed > available
+
+
+def balance_fraction_upper(scenario: Scenario, tol: float = FEASIBILITY_TOL) -> float:
+    """Certified upper bound on the common fraction of R from the energy balance (step 6):
+    the largest f with needed(f) <= available, by bisection (1.0 when f = 1 passes)."""
+    needed, available = certified_energy_balance(scenario, tol)
+    if needed <= available:
+        return 1.0
+    lo, hi = 0.0, 1.0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if certified_energy_balance(scenario, tol, mid)[0] <= available:
+            lo = mid
+        else:
+            hi = mid
+    return float(hi)
+
+
 def _short_devices(scenario: Scenario, bound: np.ndarray, tol: float) -> list[int]:
-    return [int(k) for k in np.flatnonzero(bound < scenario.R * (1.0 - tol))]
+    """Devices proved short: by the per-device bit bound, or every device when the energy
+    balance of step 6 fails (together they cannot harvest what they need)."""
+    short = [int(k) for k in np.flatnonzero(bound < scenario.R * (1.0 - tol))]
+    if not short and _energy_short(scenario, tol):
+        return list(range(scenario.K))
+    return short
 
 
 def certified_short_devices(scenario: Scenario, tol: float = FEASIBILITY_TOL) -> list[int]:
@@ -290,6 +412,10 @@ class Diagnosis:
         Certified lower bounds on the P_max (W) and T (s) any feasible scenario needs.
     trajectory_possible : bool
         False when no trajectory meets (14c)-(14d).
+    energy_needed, energy_available : float or None
+        The energy balance of the certified bound (section 5.1, step 6), J: the upload
+        energy all devices need together and the most they can harvest together (None for
+        the logistic harvester or without a trajectory).
     solves : int
         Solver calls made.
     attempts : list of dict
@@ -311,6 +437,8 @@ class Diagnosis:
     min_p_max_lower: float | None = None
     min_T_lower: float | None = None
     trajectory_possible: bool = True
+    energy_needed: float | None = None
+    energy_available: float | None = None
     solves: int = 0
     attempts: list = field(default_factory=list)
     best: Any = field(default=None, repr=False)
@@ -340,9 +468,25 @@ class Diagnosis:
             else float(self.min_p_max_lower),
             "min_T_lower": None if self.min_T_lower is None else float(self.min_T_lower),
             "trajectory_possible": bool(self.trajectory_possible),
+            "energy_needed": _finite_or_none(self.energy_needed),
+            "energy_available": _finite_or_none(self.energy_available),
             "solves": int(self.solves),
             "attempts": list(self.attempts),
         }
+
+
+def _finite_or_none(value: float | None) -> float | None:
+    return None if value is None or not math.isfinite(value) else float(value)
+
+
+def energy_balance_fields(scenario: Scenario, tol: float = FEASIBILITY_TOL
+                          ) -> dict[str, float | None]:
+    """``energy_needed`` and ``energy_available`` of a :class:`Diagnosis` (J, or None when
+    the balance does not apply)."""
+    needed, available = certified_energy_balance(scenario, tol)
+    if not math.isfinite(available):
+        return {"energy_needed": None, "energy_available": None}
+    return {"energy_needed": needed, "energy_available": available}
 
 
 def _fmt_list(values) -> str:
@@ -364,7 +508,12 @@ def diagnosis_message(scenario: Scenario, d: Diagnosis) -> str:
         return "Feasible: a verified point meets every demand R_k."
     devices = d.devices_short
     names = ", ".join(str(k + 1) for k in devices)  # k = 1..K as in the paper
-    if d.certified:
+    by_bits = bool(np.any(d.certified_bits_upper < scenario.R * (1.0 - FEASIBILITY_TOL)))
+    if d.certified and not by_bits and d.energy_needed is not None:
+        first = (f"Infeasible (certified): the devices need at least {d.energy_needed:.4g} J "
+                 f"together to upload R, but one beam lets them harvest at most "
+                 f"{d.energy_available:.4g} J (energy balance bound).")
+    elif d.certified:
         first = (f"Infeasible (certified): device(s) {names} can upload at most "
                  f"{_fmt_list(d.certified_bits_upper[devices])} bit < R = "
                  f"{_fmt_list(scenario.R[devices])} bit (energy / path-loss bound).")
@@ -403,7 +552,8 @@ def certified_infeasible(scenario: Scenario, tol: float = FEASIBILITY_TOL) -> bo
     Returns
     -------
     bool
-        No trajectory meets (14c)-(14d), or some certified bit bound is below R_k (1 - tol).
+        No trajectory meets (14c)-(14d), some certified bit bound is below R_k (1 - tol), or
+        the devices together need more upload energy than they can harvest (step 6).
     """
     return bool(certified_short_devices(scenario, tol))
 
@@ -428,11 +578,12 @@ def certified_diagnosis(scenario: Scenario, tol: float = FEASIBILITY_TOL) -> Dia
     bound = certified_bits_upper(scenario, tol)
     per_upper = np.minimum(1.0, bound / scenario.R)
     short = _short_devices(scenario, bound, tol) if possible else list(range(K))
+    upper = min(float(np.min(per_upper)), balance_fraction_upper(scenario, tol))
     diagnosis = Diagnosis(
         devices_short=short, certified_bits_upper=bound, achievable_fraction=0.0,
         per_device_upper_fraction=per_upper, min_p_max=None, min_T=None,
         certified=bool(short) or not possible, message="",
-        upper_fraction=float(np.min(per_upper)), achieved_fraction_per_device=np.zeros(K),
-        trajectory_possible=possible)
+        upper_fraction=upper, achieved_fraction_per_device=np.zeros(K),
+        trajectory_possible=possible, **energy_balance_fields(scenario, tol))
     diagnosis.message = diagnosis_message(scenario, diagnosis)
     return diagnosis

@@ -39,9 +39,11 @@ from tqdm import tqdm
 
 from .bounds import (
     Diagnosis,
+    balance_fraction_upper,
     certified_bits_upper,
     certified_lower_bound,
     diagnosis_message,
+    energy_balance_fields,
     trajectory_possible,
 )
 from .bounds import (
@@ -398,7 +400,7 @@ def diagnose(scenario: Scenario, *, budget_solves: int = DEFAULT_BUDGET_SOLVES,
     possible = trajectory_possible(scenario, tol)
     bound = certified_bits_upper(scenario, tol)
     per_upper = np.minimum(1.0, bound / scenario.R)
-    upper = float(np.min(per_upper))
+    upper = min(float(np.min(per_upper)), balance_fraction_upper(scenario, tol))
     certified_short = short_devices(scenario, bound, tol) if possible else list(range(K))
     certified = bool(certified_short) or not possible
     total = budget_solves + (search_solves * (int(search_p_max) + int(search_T)))
@@ -459,7 +461,8 @@ def diagnose(scenario: Scenario, *, budget_solves: int = DEFAULT_BUDGET_SOLVES,
         per_device_upper_fraction=per_upper, min_p_max=min_p_max, min_T=min_T,
         certified=certified, message="", upper_fraction=upper,
         achieved_fraction_per_device=reached, min_p_max_lower=p_lower, min_T_lower=t_lower,
-        trajectory_possible=possible, solves=sum(a.solution is not attempted for a in attempts),
+        trajectory_possible=possible, **energy_balance_fields(scenario, tol),
+        solves=sum(a.solution is not attempted for a in attempts),
         attempts=[a.to_dict() for a in attempts], best=best)
     diagnosis.message = _message(scenario, diagnosis, beyond, budget.stopped, hint)
     return diagnosis

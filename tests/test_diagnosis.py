@@ -9,16 +9,20 @@ import pytest
 
 from casadi_uav import Scenario, evaluate, solve_sca
 from casadi_uav.bounds import (
+    balance_fraction_upper,
     certified_bits_upper,
+    certified_energy_balance,
+    certified_infeasible,
     certified_lower_bound,
     certified_short_devices,
     path_gain_upper,
     trajectory_possible,
     water_filling_bits,
+    water_filling_energy,
 )
 from casadi_uav.diagnosis import Diagnosis, diagnose, explain_failure
 from casadi_uav.io import json_ready, solution_to_dict
-from casadi_uav.joint import solve_joint
+from casadi_uav.joint import solve_joint, solve_joint_hd
 from casadi_uav.solution import FEASIBILITY_TOL
 
 #: Relative tolerance of closed-form water-filling values against hand computations.
@@ -31,6 +35,11 @@ TEST_MAX_ITER = 400
 #: Solver calls of the fraction bisection / of each P_max, T search in these tests.
 TEST_BUDGET = 4
 TEST_SEARCH = 3
+#: Relative accuracy of water_filling_energy as the inverse of water_filling_bits.
+REL_TOL_INVERSE = 1e-9
+#: Harvesting efficiencies of the energy-balance checks: the paper's, and two at which WPT
+#: dominates the energy (eta = 0.006 needs about 216 J of WPT on seed 0).
+BALANCE_ETAS = (0.6, 0.02, 0.006)
 #: Seeds of the random scenarios on which the bound is checked against solve_joint.
 BOUND_SEEDS = range(8)
 #: Of the BOUND_SEEDS scenarios, at least this many must give a feasible point to check.
@@ -129,6 +138,54 @@ def test_bound_holds_at_point_maximising_one_device():
     assert np.all(sol.report.bits <= certified_bits_upper(scenario))
 
 
+def test_water_filling_energy_inverts_the_bits():
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        n = int(rng.integers(1, 30))
+        gains = rng.exponential(1.0, n) * 10 ** rng.uniform(-3, 3)
+        bits, dt, band = 10 ** rng.uniform(-1, 4), rng.uniform(0.1, 10), 10 ** rng.uniform(0, 3)
+        energy = water_filling_energy(gains, bits, dt, band)
+        assert water_filling_bits(gains, energy, dt, band) == pytest.approx(
+            bits, rel=REL_TOL_INVERSE)
+        # and it is the least energy: 1e-6 less falls short
+        assert water_filling_bits(gains, energy * (1 - 1e-6), dt, band) < bits
+    assert water_filling_energy(np.zeros(3), 1.0, 1.0, 1.0) == np.inf
+    assert water_filling_energy(np.ones(3), 0.0, 1.0, 1.0) == 0.0
+
+
+@pytest.mark.parametrize("solve", [solve_joint, solve_joint_hd], ids=["joint", "joint-hd"])
+def test_energy_balance_holds_at_solved_points(solve):
+    """At verified points, the devices' upload energy is >= what the balance says they need,
+    and their harvest <= what it says one beam can give (both designs)."""
+    checked = 0
+    for eta in BALANCE_ETAS:
+        for seed in range(2):
+            scenario = Scenario.generate(seed, eta=eta)
+            sol = solve(scenario)
+            if not sol.feasible:
+                continue
+            checked += 1
+            needed, available = certified_energy_balance(scenario)
+            upload = float(np.sum(sol.report.spent))
+            assert needed <= upload * (1 + FEASIBILITY_TOL), (eta, seed)
+            assert float(np.sum(sol.report.harvested)) <= available, (eta, seed)
+    assert checked >= 4
+
+
+def test_energy_balance_certifies_what_the_per_device_bound_cannot():
+    """eta = 1e-3 (inside the range): each device alone could harvest enough, the four
+    together cannot (1.716 J needed, 1.597 J available on seed 0): certified, not solved."""
+    scenario = Scenario.generate(0, eta=1e-3)
+    assert np.all(certified_bits_upper(scenario) >= scenario.R)
+    needed, available = certified_energy_balance(scenario)
+    assert needed > available
+    assert certified_infeasible(scenario)
+    sol = solve_joint(scenario)
+    assert sol.status == "infeasible" and sol.iterations == 0
+    assert "energy balance" in sol.info["diagnosis"]["message"]
+    assert sol.info["diagnosis"]["upper_fraction"] < 1.0
+
+
 # --------------------------------------------------------------------------- diagnoses
 def test_huge_demand_certified_and_named():
     scenario = small(R=1e6)
@@ -139,8 +196,11 @@ def test_huge_demand_certified_and_named():
     assert "device(s) 1, 2" in d.message
     assert "certified" in d.message
     assert d.message.count("\n") <= 1
-    assert d.upper_fraction == pytest.approx(float(np.min(d.certified_bits_upper)) / 1e6,
+    # the tighter of the per-device bit bound and the energy balance (here the balance)
+    per_device = float(np.min(d.certified_bits_upper)) / 1e6
+    assert d.upper_fraction == pytest.approx(min(per_device, balance_fraction_upper(scenario)),
                                              rel=REL_TOL_BITS)
+    assert d.upper_fraction < per_device
 
 
 def test_achievable_fraction_verified_by_evaluate():
@@ -192,9 +252,8 @@ def test_certified_lower_bound_brackets_the_bound():
     assert t_lower is not None and not beyond
     short_below = scenario.replace(T=0.999 * t_lower)
     ok_above = scenario.replace(T=1.001 * t_lower)
-    tol_r = 1 - FEASIBILITY_TOL
-    assert np.any(certified_bits_upper(short_below) < short_below.R * tol_r)
-    assert not np.any(certified_bits_upper(ok_above) < ok_above.R * tol_r)
+    assert certified_infeasible(short_below)  # bit bound or energy balance
+    assert not certified_infeasible(ok_above)
 
 
 def test_impossible_trajectory_certified_without_solves():
