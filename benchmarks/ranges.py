@@ -4,7 +4,7 @@ A corner is one field of :data:`casadi_uav.scenario.FIELDS` at the low or the hi
 accepted range (an open end is approached to a relative 1e-3, like tests/test_ranges.py),
 everything else the paper scenario ``Scenario.generate(0)``:
 
-* integers and scalars at each end (K at its top takes M = 64 with it: K <= M);
+* integers and scalars at each end (K at its top takes M to its top with it: K <= M);
 * ``R`` (every R_k), ``q_start``, ``q_end`` and ``devices`` (every coordinate) at each end;
 * ``h`` at the top (scaled so that its largest |entry| is the cap 1e4) and at the bottom
   (device 2's channel that of device 1 plus a multiple of its own, so that the smallest

@@ -100,10 +100,11 @@ REQUIRED_FIELDS = tuple(s.name for s in _SCENARIO_FIELDS if s.required)
 OPTIONAL_FIELDS = tuple(s.name for s in _SCENARIO_FIELDS if not s.required)
 #: Every top-level key a scenario file may have.
 KNOWN_FIELDS = REQUIRED_FIELDS + OPTIONAL_FIELDS + EXTRA_KEYS
-#: Largest file :func:`read_json` reads, bytes (256 MiB): admits the scenario files up to
-#: K = M = 16, N = 9,900 (26 MiB at N = 1,024) and their solution files up to N = 6,400
-#: (41 MiB at N = 1,024, the largest size the benchmarks solve); loading a 255 MiB scenario
-#: file took 13-23 s and 1 GiB of memory on a loaded 2-core machine.
+#: Largest file :func:`read_json` reads, bytes (256 MiB): admits the scenario and solution
+#: files of every accepted size (M^2 N <= 2^20, ``scenario.MAX_CHANNEL_ENTRIES``: at most
+#: about 2^21 complex channel entries, 2^20 beam entries; K = M = 16, N = 1,024 gives 26 and
+#: 41 MiB); loading a 255 MiB file took 13-23 s and 1 GiB of memory on a loaded 2-core
+#: machine.
 MAX_FILE_BYTES = 256 * 2**20
 #: Deepest nesting :func:`read_json` accepts ({"a": [1]} is 2 levels): a solution file
 #: needs 7 (solution, scenario, h, real, then slots, devices, antennas); the ``meta`` of its

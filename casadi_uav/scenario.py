@@ -33,8 +33,14 @@ __all__ = ["Scenario", "Harvester", "Propulsion", "ChannelStatistics", "FieldSpe
            "PAPER_DEFAULTS", "HARVESTER_MODELS", "PROPULSION_MODELS", "LOS_MODELS",
            "BOSHKOVSKA_LOGISTIC", "ZENG_ROTARY_WING", "SCALAR_RANGES", "accepted_range"]
 
-#: Largest number of antennas M (K <= M) and of hover slots N.
-SIZE_LIMITS = {"M": 64, "N": 10_000}
+#: Largest number of antennas M (K <= M) and of hover slots N: the sizes at which a solve
+#: was measured to finish (K = M = 32, N = 8: 55 s; K = M = 4, N = 4096: 5 min, both on a
+#: loaded 2-core machine; K = M = 64 and N = 10,000 did not finish in 300 s).
+SIZE_LIMITS = {"M": 32, "N": 4096}
+#: Largest M^2 N, the number of entries of H_si (and of the beams X): bounds the scenario
+#: and solution files (<= 256 MiB, ``io.MAX_FILE_BYTES``) and the NLP (K = M = 32 up to
+#: N = 1024).
+MAX_CHANNEL_ENTRIES = 2**20
 #: Largest |coordinate| of q_start, q_end and the devices, m (1000 km).
 COORDINATE_LIMIT = 1e6
 #: Largest |entry| of the small-scale fading h and of the self-interference channel H_si
@@ -195,7 +201,7 @@ FIELDS: tuple[FieldSpec, ...] = (
     FieldSpec("M", _S, "int", "", "M", "UAV antennas", 4, low=1, high=SIZE_LIMITS["M"],
               required=True),
     FieldSpec("N", _S, "int", "", "N", "hover slots", 8, low=1, high=SIZE_LIMITS["N"],
-              required=True),
+              rule=f"M² N <= {MAX_CHANNEL_ENTRIES} (the entries of H_si)", required=True),
     FieldSpec("T", _S, "scalar", "s", "T",
               "total hover time; slot Δt = T/N (section 6, item 12)", 60.0, low=1e-3,
               high=1e6, required=True),
@@ -489,6 +495,9 @@ def _check_sizes(K: int, M: int, N: int) -> None:
         _check_int(_BY_NAME[name], value)
     if K > M:
         _fail("K", K, f"must be <= M = {M} {_SIZE}")
+    if M * M * N > MAX_CHANNEL_ENTRIES:
+        _fail("N", N, f"must be <= {MAX_CHANNEL_ENTRIES // (M * M)} for M = {M} "
+              f"(M² N <= {MAX_CHANNEL_ENTRIES}, the entries of H_si)")
 
 
 def _check_extras(extras: dict) -> None:

@@ -83,11 +83,14 @@ def test_each_scalar_rejects_values_outside_naming_the_field(name, where):
 
 
 def test_sizes_coordinates_demands_and_channels():
-    with pytest.raises(ValueError, match=r"'N'.*<= 10000"):
+    with pytest.raises(ValueError, match=r"'N'.*<= 4096"):
         Scenario.generate(0, N=SIZE_LIMITS["N"] + 1)
+    # M^2 N <= 2^20: K = M = 32 up to N = 1024 (checked before anything is drawn)
+    with pytest.raises(ValueError, match=r"'N'.*<= 1024 for M = 32"):
+        Scenario.generate(0, K=1, M=32, N=1025)
     with pytest.raises(ValueError, match="'N'"):  # used to be numpy's "maximum dimension"
         Scenario.generate(0, N=99999999999999999999)
-    with pytest.raises(ValueError, match=r"'M'.*<= 64"):
+    with pytest.raises(ValueError, match=r"'M'.*<= 32"):
         Scenario.generate(0, K=1, M=SIZE_LIMITS["M"] + 1, N=1)
     base = Scenario.generate(0, **SMALL)
     for name in ("q_start", "q_end", "devices"):
