@@ -252,7 +252,7 @@ FIELDS: tuple[FieldSpec, ...] = (
     FieldSpec("harvester.model", "harvester", "choice", "", "–", "harvester model",
               "linear", default_text='"linear"', choices=HARVESTER_MODELS, required=True),
     FieldSpec("harvester.a", "harvester", "scalar", "1/W", "a", "steepness (logistic model)",
-              default_text="– (Boshkovska: 150)", low=1e-3, high=1e6, required=True),
+              default_text="– (Boshkovska: 150)", low=1e-3, high=1e3, required=True),
     FieldSpec("harvester.b", "harvester", "scalar", "W", "b", "turning point (logistic model)",
               default_text="– (Boshkovska: 0.014)", low=1e-9, high=1e3, required=True),
     FieldSpec("harvester.p_sat", "harvester", "scalar", "W", "p_sat",

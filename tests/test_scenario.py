@@ -286,7 +286,7 @@ def test_paper_defaults_come_from_the_table():
     assert SCALAR_RANGES["T"] == (1e-3, 1e6, True, True, "s")
     assert accepted_range("T") == "0.001 <= T <= 1e6 s"
     assert accepted_range("eta") == "0 < eta <= 1"
-    assert accepted_range("harvester.a") == "0.001 <= harvester.a <= 1e6 1/W"
+    assert accepted_range("harvester.a") == "0.001 <= harvester.a <= 1000 1/W"
 
 
 @pytest.mark.parametrize("kind, path", [("ranges", "README.md"),

@@ -347,6 +347,22 @@ def test_logistic_scenario_solves_with_starts(logistic, method):
     assert multi.energy <= single.energy
 
 
+#: Steepness of a logistic harvester at which the default start sits on Phi's flat foot
+#: (a b = 14 with b = 0.014 W): seed 0 failed from the default and fixed-stage starts.
+STEEP_A = 1000.0
+
+
+def test_steep_logistic_harvester_solves_from_the_turning_point_start():
+    scenario = Scenario.generate(0, harvester={**BOSHKOVSKA_LOGISTIC, "a": STEEP_A})
+    sol = solve_joint(scenario)
+    assert sol.status == "success", sol.summary()
+    assert sol.info["start_strategy"] == "turning point"
+    assert evaluate(scenario, sol.q, sol.P, sol.X).feasible(FEAS_TOL)
+    # the paper's Boshkovska harvester keeps its default start
+    assert solve_joint(Scenario.generate(0, harvester=BOSHKOVSKA_LOGISTIC)).info[
+        "start_strategy"] == "direct"
+
+
 def test_sca_refuses_the_logistic_harvester(logistic):
     with pytest.raises(ValueError, match="logistic"):
         solve_sca(logistic)

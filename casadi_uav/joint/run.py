@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from ..bounds import certified_infeasible
+from ..channel import channel_coefficients
 from ..model import DESIGNS
 from ..options import JointOptions
 from ..scenario import Scenario
@@ -219,7 +220,25 @@ class JointRun:
             return sol
         fallback = self.fixed_stage(q0, name)
         best = better(sol, fallback)
+        if best.status != "success" and not self.scenario.harvester.linear:
+            best = better(best, self.turning_point_start(q0, name, cap))
         return best.replace(info={**best.info, "direct_status": sol.solver_status})
+
+    def turning_point_start(self, q0: np.ndarray, name: str, cap: int | None) -> Solution:
+        """Last start of a logistic harvester whose default start failed: the direct run
+        with the beam's trace set so that the median device receives the turning point b of
+        Phi at the start (docs/formulation.md, section 7.2): where Phi is steep (large a b)
+        the default small beam sits on its flat foot, and IPOPT sees no gradient to harvest."""
+        sc = self.scenario
+        r = 1.0 / (sc.L**2 + np.sum((q0[:, None, :] - sc.devices[None]) ** 2, axis=-1))
+        forms = np.real(np.einsum("nkii->nk", channel_coefficients(sc).harvest))
+        received_per_watt = float(np.median(r * forms)) / sc.M  # W received per W of trace
+        trace = sc.harvester.b / received_per_watt if received_per_watt > 0 else 0.0
+        trace = min(trace, sc.p_max / (1.0 + sc.kappa))
+        x_scale = start_scales(sc)[1]
+        x0 = self.nlp.default_x0(sc, q0, trace_x=trace / x_scale, power=self.options.start_power)
+        return self.ipopt(x0, max_iter=cap, info={"start": name,
+                                                  "start_strategy": "turning point"})
 
     def fixed_stage(self, q0: np.ndarray, name: str) -> Solution:
         """Fallback start: the fixed-trajectory NLP on q0, then the joint NLP from its primal
