@@ -63,6 +63,8 @@ from casadi_uav.scenario import (
 SEED = 0
 #: Relative step inside an open end of a range.
 INSIDE = 1e-3
+#: A channel scaled onto its cap ends this close below it (round-off of the scaling).
+TOP = 1 - 1e-12
 #: Corners of the quick run (cheap ones).
 QUICK_CORNERS = ("T_low", "kappa_high", "harvester.a_high", "H_si_low")
 #: Default wall-time cap of one solve process, s.
@@ -132,11 +134,11 @@ def corners(include_propulsion: bool = False) -> dict[str, Callable[[], Scenario
         elif name == "h":
             out["h_low"] = _replaced(_nearly_dependent)
             out["h_high"] = _replaced(lambda base, c=spec.high: {
-                "h": base.h * c / np.max(np.abs(base.h))})
+                "h": base.h * (c * TOP / np.max(np.abs(base.h)))})
         elif name == "H_si":
             out["H_si_low"] = _replaced(lambda base: {"H_si": np.zeros_like(base.H_si)})
             out["H_si_high"] = _replaced(lambda base, c=spec.high: {
-                "H_si": base.H_si * c / np.max(np.abs(base.H_si))})
+                "H_si": base.H_si * (c * TOP / np.max(np.abs(base.H_si)))})
         elif spec.group == "harvester" and spec.kind == "scalar":
             for end in ("low", "high"):
                 out[f"{name}_{end}"] = _generated(

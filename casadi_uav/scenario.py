@@ -43,9 +43,14 @@ SIZE_LIMITS = {"M": 32, "N": 4096}
 MAX_CHANNEL_ENTRIES = 2**20
 #: Largest |coordinate| of q_start, q_end and the devices, m (1000 km).
 COORDINATE_LIMIT = 1e6
-#: Largest |entry| of the small-scale fading h and of the self-interference channel H_si
-#: (dimensionless; the generated draws have unit mean power).
+#: Largest |entry| of the small-scale fading h (dimensionless; the generated draws have unit
+#: mean power).
 CHANNEL_LIMIT = 1e4
+#: Largest |entry| of the self-interference channel H_si (dimensionless, unit mean power as
+#: generated; the residual SI level after suppression is beta's, (3)). At 10 (20 dB above a
+#: typical entry) seeds 0-3 solve in 0.2-0.4 s; at 100 IPOPT reaches its iteration cap
+#: (full duplex must then switch the beam off in every upload slot).
+SI_CHANNEL_LIMIT = 10.0
 #: Smallest singular value of each slot's K x M device-channel matrix h[n]: zero forcing (7)
 #: amplifies the noise by up to 1 / s_min^2, which stays <= 1e16.
 MIN_CHANNEL_SINGULAR_VALUE = 1e-8
@@ -245,7 +250,7 @@ FIELDS: tuple[FieldSpec, ...] = (
                    f"{_number(MIN_CHANNEL_SINGULAR_VALUE)} (zero forcing amplifies the noise "
                    f"by at most 1e16)", shape="(N, K, M)", required=True),
     FieldSpec("H_si", _S, "complex", "", "H_u[n]", "self-interference channel",
-              default_text="Rician draw (1.3)", high=CHANNEL_LIMIT, entry="|entry|",
+              default_text="Rician draw (1.3)", high=SI_CHANNEL_LIMIT, entry="|entry|",
               shape="(N, M, M)", required=True),
     FieldSpec("harvester", _S, "object", "", "Φ", "harvest model of the devices (7.2)",
               {"model": "linear"}, default_text='{"model": "linear"} (also when absent)'),

@@ -27,10 +27,13 @@ from casadi_uav.scenario import (
     MIN_CHANNEL_SINGULAR_VALUE,
     R_MAX,
     SCALAR_RANGES,
+    SI_CHANNEL_LIMIT,
     SIZE_LIMITS,
 )
 from casadi_uav.solution import STATUSES
 
+#: Scaling a channel onto its cap: this close below it (round-off of the scaling).
+TOP = 1 - 1e-12
 #: A small shape for the corner scenarios (cheap solves).
 SMALL = {"K": 2, "M": 3, "N": 3}
 #: Inside an open end of a range, relatively.
@@ -100,9 +103,10 @@ def test_sizes_coordinates_demands_and_channels():
             base.replace(**{name: far})
     with pytest.raises(ValueError, match="'R'.*<= 1e"):
         base.replace(R=[256.0, 2 * R_MAX])
-    for name in ("h", "H_si"):
-        with pytest.raises(ValueError, match=f"'{name}'.*<= 10000"):
+    for name, limit in (("h", "10000"), ("H_si", "10")):
+        with pytest.raises(ValueError, match=f"'{name}'.*<= {limit}"):
             base.replace(**{name: 2 * CHANNEL_LIMIT * np.ones_like(getattr(base, name))})
+    base.replace(H_si=base.H_si * (SI_CHANNEL_LIMIT * TOP / np.max(np.abs(base.H_si))))  # in
     h = np.array(base.h)
     h[1, 1] = h[1, 0] + 1e-12 * h[1, 1]  # nearly the same channel: noise amplified ~1e24
     with pytest.raises(ValueError, match=r"'h'.*slot\(s\) \[1\].*nearly dependent"):
@@ -129,9 +133,9 @@ def corner_scenarios() -> dict[str, Scenario]:
                                    q_end=[COORDINATE_LIMIT, -COORDINATE_LIMIT],
                                    devices=rng.uniform(-COORDINATE_LIMIT, COORDINATE_LIMIT,
                                                        (2, 2)))
-    out["strong_channels"] = base.replace(h=base.h * CHANNEL_LIMIT / np.max(np.abs(base.h)),
-                                          H_si=base.H_si * CHANNEL_LIMIT
-                                          / np.max(np.abs(base.H_si)))
+    out["strong_channels"] = base.replace(
+        h=base.h * (CHANNEL_LIMIT * TOP / np.max(np.abs(base.h))),
+        H_si=base.H_si * (SI_CHANNEL_LIMIT * TOP / np.max(np.abs(base.H_si))))
     weak = np.array(base.h)
     weak[:, 1] = weak[:, 0] + 2 * MIN_CHANNEL_SINGULAR_VALUE * base.h[:, 1]
     out["nearly_dependent"] = base.replace(h=weak, sigma2=SCALAR_RANGES["sigma2"][1])
