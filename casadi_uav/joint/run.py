@@ -221,7 +221,9 @@ class JointRun:
         fallback = self.fixed_stage(q0, name)
         best = better(sol, fallback)
         if best.status != "success" and not self.scenario.harvester.linear:
-            best = better(best, self.turning_point_start(q0, name, cap))
+            turning = self.turning_point_start(q0, name, cap)
+            if turning.status == "success":  # else the failure of before, unchanged
+                best = turning
         return best.replace(info={**best.info, "direct_status": sol.solver_status})
 
     def turning_point_start(self, q0: np.ndarray, name: str, cap: int | None) -> Solution:
