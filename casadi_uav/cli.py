@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import glob
 import os
 import signal
 import sys
@@ -72,6 +73,7 @@ from .duplex import (
 from .duplex import QUICK as DUPLEX_QUICK
 from .duplex import TABLE_FILES as DUPLEX_TABLES
 from .executors import SchedulerUnreachable, open_executor
+from .interrupts import Interrupted
 from .interrupts import report as report_interrupt
 from .io import (
     FIGURE_FORMATS,
@@ -89,7 +91,7 @@ from .io import (
     write_json,
 )
 from .methods import METHODS, get_method
-from .montecarlo import monte_carlo
+from .montecarlo import StudyInterrupted, monte_carlo
 from .records import DEFAULT_METHODS, check_methods_accept
 from .scenario import PAPER_DEFAULTS, Scenario
 from .sweep import SweepResult, check_t_values, convergence_stem, sweep_t
@@ -848,6 +850,17 @@ def _cmd_figures(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _study_interrupt(out: str, exc: KeyboardInterrupt) -> KeyboardInterrupt:
+    """A Ctrl-C (or SIGTERM/SIGHUP) that reached a study command outside the study's own
+    loop (e.g. while its tables and figures were written), as the study's interrupt: the line
+    says how many finished draws the folder keeps (the point folders' draw files)."""
+    if isinstance(exc, StudyInterrupted) or (isinstance(exc, Interrupted) and exc.detail):
+        return exc
+    kept = [p for p in glob.glob(os.path.join(glob.escape(out), "*", DRAW_FILE.replace(
+        "{seed:06d}", "[0-9]" * 6)))]
+    return StudyInterrupted(kept, out, exc)
+
+
 def _cmd_duplex(args: argparse.Namespace) -> int:
     _study_flags(args, "duplex")
     seed = args.seed or 0
@@ -887,19 +900,24 @@ def _cmd_duplex(args: argparse.Namespace) -> int:
                                  write=False)
         except StudyConfigError as exc:
             raise InputError(f"--out: {exc}") from None
-    example = study.example
-    shown = [d for d in designs if d != BASELINE][:1] + [BASELINE]
-    with ResultSet(out) as files:  # the tables and the figures: all or nothing
-        study.save(out, into=files)
-        plots = _plotting()
-        plots.plot_duplex_ratio(study, os.path.join(out, DUPLEX_FIGURES[0]), into=files)
-        if all(d in example["solutions"] for d in shown):
-            title = (f"Per slot, seed {example['seed']}, {example['harvester']} harvester, "
-                     f"beta = {example['beta']:g}, kappa = {example['kappa']:g}: "
-                     f"{shown[0]} (left) and {shown[1]} (right)")
-            plots.plot_duplex_slots(*(example["solutions"][d] for d in shown),
-                                    os.path.join(out, DUPLEX_FIGURES[1]), title=title,
-                                    into=files)
+        except KeyboardInterrupt as exc:  # after the last draw: still say what was kept
+            raise _study_interrupt(out, exc) from None
+    try:
+        example = study.example
+        shown = [d for d in designs if d != BASELINE][:1] + [BASELINE]
+        with ResultSet(out) as files:  # the tables and the figures: all or nothing
+            study.save(out, into=files)
+            plots = _plotting()
+            plots.plot_duplex_ratio(study, os.path.join(out, DUPLEX_FIGURES[0]), into=files)
+            if all(d in example["solutions"] for d in shown):
+                title = (f"Per slot, seed {example['seed']}, {example['harvester']} harvester, "
+                         f"beta = {example['beta']:g}, kappa = {example['kappa']:g}: "
+                         f"{shown[0]} (left) and {shown[1]} (right)")
+                plots.plot_duplex_slots(*(example["solutions"][d] for d in shown),
+                                        os.path.join(out, DUPLEX_FIGURES[1]), title=title,
+                                        into=files)
+    except KeyboardInterrupt as exc:  # while writing: the draws are kept all the same
+        raise _study_interrupt(out, exc) from None
     _say_written(files)
     _say(f"{'harvester':>9s} {'kappa':>7s} {'beta':>8s} {'design':>12s} {'n':>4s} "
          f"{'base':>4s} {'both':>4s} {'median':>7s} {'q1':>7s} {'q3':>7s} {'pays':>5s}")

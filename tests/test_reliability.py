@@ -1116,3 +1116,34 @@ def test_a_folder_in_place_of_a_draw_file_is_refused_before_solving(tmp_path, ca
     assert code == EXIT_BAD_INPUT and "--out" in line and "draw_000001.json" in line, line
     assert "is a folder" in line
     assert sorted(os.listdir(out)) == ["draw_000001.json"]  # nothing solved, nothing written
+
+
+@pytest.mark.parametrize("stage", ["study", "writing"])
+def test_duplex_interrupted_after_its_last_draw_says_what_was_kept(tmp_path, monkeypatch,
+                                                                   capsys, stage):
+    """A Ctrl-C after the study's loop (its summary, or writing the tables and figures) is
+    reported as the study's interrupt, with the count of draw files on disk."""
+    import casadi_uav.cli as cli
+
+    out = tmp_path / "duplex"
+
+    def interrupted_study(seeds, folder, **kwargs):
+        for point, seed in (("linear_a_joint", 0), ("linear_a_joint", 1), ("linear_b_hd", 0)):
+            os.makedirs(os.path.join(folder, point), exist_ok=True)
+            open(draw_path(os.path.join(folder, point), seed), "w").close()
+        if stage == "study":
+            raise KeyboardInterrupt
+
+        class Study:
+            example = {"solutions": {}}
+
+            def save(self, folder, into):
+                raise KeyboardInterrupt
+
+        return Study()
+
+    monkeypatch.setattr(cli, "duplex_study", interrupted_study)
+    assert main(["duplex", "--quick", "--serial", "--no-progress", "--out", str(out)]) \
+        == EXIT_INTERRUPTED
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("interrupted: 3 finished draw(s) kept in "), err
