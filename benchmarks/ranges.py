@@ -4,7 +4,7 @@ A corner is one field of :data:`casadi_uav.scenario.FIELDS` at the low or the hi
 accepted range (an open end is approached to a relative 1e-3, like tests/test_ranges.py),
 everything else the paper scenario ``Scenario.generate(0)``:
 
-* integers and scalars at each end (K at its top takes M = 64 with it: K <= M);
+* integers and scalars at each end (K at its top takes M to its top with it: K <= M);
 * ``R`` (every R_k), ``q_start``, ``q_end`` and ``devices`` (every coordinate) at each end;
 * ``h`` at the top (scaled so that its largest |entry| is the cap 1e4) and at the bottom
   (device 2's channel that of device 1 plus a multiple of its own, so that the smallest
@@ -63,6 +63,8 @@ from casadi_uav.scenario import (
 SEED = 0
 #: Relative step inside an open end of a range.
 INSIDE = 1e-3
+#: A channel scaled onto its cap ends this close below it (round-off of the scaling).
+TOP = 1 - 1e-12
 #: Corners of the quick run (cheap ones).
 QUICK_CORNERS = ("T_low", "kappa_high", "harvester.a_high", "H_si_low")
 #: Default wall-time cap of one solve process, s.
@@ -132,11 +134,11 @@ def corners(include_propulsion: bool = False) -> dict[str, Callable[[], Scenario
         elif name == "h":
             out["h_low"] = _replaced(_nearly_dependent)
             out["h_high"] = _replaced(lambda base, c=spec.high: {
-                "h": base.h * c / np.max(np.abs(base.h))})
+                "h": base.h * (c * TOP / np.max(np.abs(base.h)))})
         elif name == "H_si":
             out["H_si_low"] = _replaced(lambda base: {"H_si": np.zeros_like(base.H_si)})
             out["H_si_high"] = _replaced(lambda base, c=spec.high: {
-                "H_si": base.H_si * c / np.max(np.abs(base.H_si))})
+                "H_si": base.H_si * (c * TOP / np.max(np.abs(base.H_si)))})
         elif spec.group == "harvester" and spec.kind == "scalar":
             for end in ("low", "high"):
                 out[f"{name}_{end}"] = _generated(

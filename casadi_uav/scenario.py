@@ -33,13 +33,24 @@ __all__ = ["Scenario", "Harvester", "Propulsion", "ChannelStatistics", "FieldSpe
            "PAPER_DEFAULTS", "HARVESTER_MODELS", "PROPULSION_MODELS", "LOS_MODELS",
            "BOSHKOVSKA_LOGISTIC", "ZENG_ROTARY_WING", "SCALAR_RANGES", "accepted_range"]
 
-#: Largest number of antennas M (K <= M) and of hover slots N.
-SIZE_LIMITS = {"M": 64, "N": 10_000}
+#: Largest number of antennas M (K <= M) and of hover slots N: the sizes at which a solve
+#: was measured to finish (K = M = 32, N = 8: 55 s; K = M = 4, N = 4096: 5 min, both on a
+#: loaded 2-core machine; K = M = 64 and N = 10,000 did not finish in 300 s).
+SIZE_LIMITS = {"M": 32, "N": 4096}
+#: Largest M^2 N, the number of entries of H_si (and of the beams X): bounds the scenario
+#: and solution files (<= 256 MiB, ``io.MAX_FILE_BYTES``) and the NLP (K = M = 32 up to
+#: N = 1024).
+MAX_CHANNEL_ENTRIES = 2**20
 #: Largest |coordinate| of q_start, q_end and the devices, m (1000 km).
 COORDINATE_LIMIT = 1e6
-#: Largest |entry| of the small-scale fading h and of the self-interference channel H_si
-#: (dimensionless; the generated draws have unit mean power).
+#: Largest |entry| of the small-scale fading h (dimensionless; the generated draws have unit
+#: mean power).
 CHANNEL_LIMIT = 1e4
+#: Largest |entry| of the self-interference channel H_si (dimensionless, unit mean power as
+#: generated; the residual SI level after suppression is beta's, (3)). At 10 (20 dB above a
+#: typical entry) seeds 0-3 solve in 0.2-0.4 s; at 100 IPOPT reaches its iteration cap
+#: (full duplex must then switch the beam off in every upload slot).
+SI_CHANNEL_LIMIT = 10.0
 #: Smallest singular value of each slot's K x M device-channel matrix h[n]: zero forcing (7)
 #: amplifies the noise by up to 1 / s_min^2, which stays <= 1e16.
 MIN_CHANNEL_SINGULAR_VALUE = 1e-8
@@ -195,7 +206,7 @@ FIELDS: tuple[FieldSpec, ...] = (
     FieldSpec("M", _S, "int", "", "M", "UAV antennas", 4, low=1, high=SIZE_LIMITS["M"],
               required=True),
     FieldSpec("N", _S, "int", "", "N", "hover slots", 8, low=1, high=SIZE_LIMITS["N"],
-              required=True),
+              rule=f"M² N <= {MAX_CHANNEL_ENTRIES} (the entries of H_si)", required=True),
     FieldSpec("T", _S, "scalar", "s", "T",
               "total hover time; slot Δt = T/N (section 6, item 12)", 60.0, low=1e-3,
               high=1e6, required=True),
@@ -239,14 +250,14 @@ FIELDS: tuple[FieldSpec, ...] = (
                    f"{_number(MIN_CHANNEL_SINGULAR_VALUE)} (zero forcing amplifies the noise "
                    f"by at most 1e16)", shape="(N, K, M)", required=True),
     FieldSpec("H_si", _S, "complex", "", "H_u[n]", "self-interference channel",
-              default_text="Rician draw (1.3)", high=CHANNEL_LIMIT, entry="|entry|",
+              default_text="Rician draw (1.3)", high=SI_CHANNEL_LIMIT, entry="|entry|",
               shape="(N, M, M)", required=True),
     FieldSpec("harvester", _S, "object", "", "Φ", "harvest model of the devices (7.2)",
               {"model": "linear"}, default_text='{"model": "linear"} (also when absent)'),
     FieldSpec("harvester.model", "harvester", "choice", "", "–", "harvester model",
               "linear", default_text='"linear"', choices=HARVESTER_MODELS, required=True),
     FieldSpec("harvester.a", "harvester", "scalar", "1/W", "a", "steepness (logistic model)",
-              default_text="– (Boshkovska: 150)", low=1e-3, high=1e6, required=True),
+              default_text="– (Boshkovska: 150)", low=1e-3, high=1e3, required=True),
     FieldSpec("harvester.b", "harvester", "scalar", "W", "b", "turning point (logistic model)",
               default_text="– (Boshkovska: 0.014)", low=1e-9, high=1e3, required=True),
     FieldSpec("harvester.p_sat", "harvester", "scalar", "W", "p_sat",
@@ -489,6 +500,9 @@ def _check_sizes(K: int, M: int, N: int) -> None:
         _check_int(_BY_NAME[name], value)
     if K > M:
         _fail("K", K, f"must be <= M = {M} {_SIZE}")
+    if M * M * N > MAX_CHANNEL_ENTRIES:
+        _fail("N", N, f"must be <= {MAX_CHANNEL_ENTRIES // (M * M)} for M = {M} "
+              f"(M² N <= {MAX_CHANNEL_ENTRIES}, the entries of H_si)")
 
 
 def _check_extras(extras: dict) -> None:
