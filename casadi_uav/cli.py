@@ -600,7 +600,10 @@ def _cmd_solve(args: argparse.Namespace) -> int:
                  "(certified bounds, reachable fraction, P_max and T that work) ...")
             sol = explain_failure(sol, time_budget=args.diagnose_budget, search=True,
                                   progress=not args.no_progress)
-    _say(sol.summary())
+    stopped = sol.info.get("stopped_by")  # joint NLP: how the last IPOPT call ended
+    reseeds = len(sol.info.get("reseeds") or ())
+    _say(sol.summary() + (f"  stopped: {stopped}" if stopped else "")
+         + (f" ({reseeds} re-seeds)" if reseeds else ""))
     if "diagnosis" in sol.info and isinstance(sol.info["diagnosis"], dict):
         _say(sol.info["diagnosis"]["message"])
     if out:

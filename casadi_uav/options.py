@@ -109,6 +109,12 @@ class JointOptions(_Options):
         otherwise the triangular factor continues from it (docs/formulation.md, section 2.2).
         Converged rank-1 points measured between -1.1e-6 and 0 (round-off of the
         multipliers). Default 1e-5.
+    reseed : bool or None
+        Re-seed beams that collapsed in slots that should charge, and continue IPOPT warm
+        (:mod:`casadi_uav.joint.reseed`; the problem is unchanged, only the path to a KKT
+        point). None: from N = 256 slots on (``RESEED_MIN_SLOTS``), for the full-duplex
+        design with one sampled future; True: at every N (same designs); False: never (the
+        iterates of before). Default None.
     """
 
     starts: int = 1
@@ -121,6 +127,7 @@ class JointOptions(_Options):
     warm_jitter: float = 1e-6
     free_fraction_iteration_cap: int | None = 150
     rank1_certificate_tol: float = 1e-5
+    reseed: bool | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "starts", _positive_int("JointOptions", "starts", self.starts))
@@ -144,6 +151,9 @@ class JointOptions(_Options):
         if self.factor is not None and self.factor not in FACTORS:
             raise ValueError(f"JointOptions.factor = {self.factor!r}: unknown factor; use one "
                              f"of {FACTORS} or None")
+        if self.reseed is not None and not isinstance(self.reseed, bool):
+            raise ValueError(f"JointOptions.reseed = {self.reseed!r} must be True, False or "
+                             "None")
 
 
 @dataclass(frozen=True)

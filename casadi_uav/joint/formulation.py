@@ -596,6 +596,40 @@ class SlotModel:
             Smallest eigenvalue of Z[n] relative to c0[n]: >= 0 (up to round-off) certifies
             the slot.
         """
+        Z, c0 = self.x_gradient(scenario, lam_g, g_slices, scales)
+        return np.linalg.eigvalsh(Z)[:, 0] / c0
+
+    def x_gradient(self, scenario: Scenario, lam_g: np.ndarray, g_slices: dict[str, slice],
+                   scales: NlpScales | None = None,
+                   forms: tuple[np.ndarray, np.ndarray] | None = None,
+                   slots: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The Lagrangian's gradient in X of each slot, Z[n], and its scale c0[n] (full
+        duplex; :meth:`rank1_certificate`).
+
+        Z[n] PSD in every slot is the optimality of a KKT point in X >= 0; a negative
+        eigenvalue in a slot with X[n] = 0 says that charging in that slot lowers the
+        Lagrangian (:mod:`casadi_uav.joint.reseed`).
+
+        Parameters
+        ----------
+        scenario : Scenario
+        lam_g : ndarray, shape (ng,)
+            Constraint multipliers (CasADi's sign), of the NLP in the units ``scales``.
+        g_slices : dict of str to slice
+        scales : NlpScales, optional
+            The NLP's units (default :func:`nlp_scales` of the scenario).
+        forms : (ndarray, ndarray), optional
+            D_k / c_k and G_k, each (N, K, M, M) (default from ``channel_coefficients``).
+        slots : ndarray of int, optional
+            Only these slots (default all).
+
+        Returns
+        -------
+        Z : ndarray of complex, shape (slots, M, M)
+            J per W of X (the energy's units).
+        c0 : ndarray, shape (slots,)
+            dt (1 + kappa) + lambda_pmax[n] (1 + kappa) / P_max, J/W.
+        """
         if not self.certifies_rank1:
             raise ValueError(f"the {self.name} design has no rank-1 certificate")
         K, M, N = self.K, self.M, self.N
@@ -603,17 +637,72 @@ class SlotModel:
         mu_y = lam_g[g_slices["interference"]].reshape(K, N, order="F")
         mu_w = lam_g[g_slices["harvest"]].reshape(K, N, order="F")
         lam_p = lam_g[g_slices["p_max"]]
-        coef = channel_coefficients(scenario)
+        if forms is None:
+            coef = channel_coefficients(scenario)
+            forms = (coef.interference / coef.noise[:, :, None, None], coef.harvest)
+        D, G = forms
+        if slots is not None:
+            slots = np.asarray(slots, int)
+            mu_y, mu_w, lam_p, D, G = (mu_y[:, slots], mu_w[:, slots], lam_p[slots],
+                                       D[slots], G[slots])
         # in the NLP's units (2.6) the gradient in X~ = X / beam is beam times this Z, with
         # mu_w divided by beam (the harvest rows are in beam units)
         beam = (nlp_scales(scenario) if scales is None else scales).beam
         mu_w = mu_w / beam
         c0 = scenario.slot_time * (1.0 + scenario.kappa) + lam_p * (1.0 + scenario.kappa) \
             / scenario.p_max
-        D = coef.interference / coef.noise[:, :, None, None]
         Z = (c0[:, None, None] * np.eye(M) - np.einsum("kn,nkij->nij", mu_y, D)
-             - np.einsum("kn,nkij->nij", mu_w, coef.harvest))
-        return np.linalg.eigvalsh(Z)[:, 0] / c0
+             - np.einsum("kn,nkij->nij", mu_w, G))
+        return Z, c0
+
+    def reseed_blocks(self, scenario: Scenario, blocks: dict[str, np.ndarray], q: np.ndarray,
+                      slots: np.ndarray, X: np.ndarray,
+                      scales: NlpScales | None = None) -> dict[str, np.ndarray]:
+        """Primal blocks with new beams X in some slots (full duplex;
+        :mod:`casadi_uav.joint.reseed`).
+
+        The factor entries S of those slots become the factor of X, their lifted y, w the
+        quadratic forms of X (lifting rows exact), and the stored energy E of every later slot
+        grows by the extra harvest (the state rows (14b) stay exact), in the NLP's units.
+
+        Parameters
+        ----------
+        scenario : Scenario
+        blocks : dict of str to ndarray
+            Named blocks (rows, N) of the iterate (changed in place and returned).
+        q : ndarray, shape (N, 2)
+            Hover points, m.
+        slots : ndarray of int
+        X : ndarray of complex, shape (slots, M, M)
+            The new covariances, W.
+        scales : NlpScales, optional
+            The NLP's units (default :func:`nlp_scales` of the scenario).
+
+        Returns
+        -------
+        dict of str to ndarray
+        """
+        if not self.certifies_rank1:
+            raise ValueError(f"the {self.name} design has no re-seeding")
+        u = nlp_scales(scenario) if scales is None else scales
+        coef = channel_coefficients(scenario)
+        slots = np.asarray(slots, int)
+        s = factor_of(np.asarray(X, complex) / u.beam, self.factor)
+        for i, n in enumerate(slots):
+            y = np.real(np.einsum("kij,ji->k", coef.interference[n], X[i])) / coef.noise[n]
+            w = np.real(np.einsum("kij,ji->k", coef.harvest[n], X[i]))  # W
+            w_old = blocks["w"][:, n] * u.beam
+            r = 1.0 / (scenario.L**2 + np.sum((q[n][None, :] - scenario.devices) ** 2, -1))
+            if self.harvester == "linear":
+                gain = scenario.eta * r * (w - w_old)
+            else:
+                gain = (harvest_function(scenario.harvester, scenario.eta, r * w)
+                        - harvest_function(scenario.harvester, scenario.eta, r * w_old))
+            blocks["S"][:, n] = s[:, i]
+            blocks["y"][:, n] = y
+            blocks["w"][:, n] = w / u.beam
+            blocks["E"][:, n:] += (scenario.slot_time * gain / u.power)[:, None]
+        return blocks
 
     def default_decision(self, trace_x: float = START_TRACE_X,
                          power: float = START_POWER) -> dict[str, np.ndarray]:

@@ -36,6 +36,7 @@ from ..solution import Solution
 from ..trajectories import TRAJECTORIES, random_trajectory, straight_line
 from .formulation import start_scales
 from .parameters import nlp_scales
+from .reseed import reseed_default
 from .solver import JointNLP, get_solver
 from .structure import Layout
 
@@ -146,7 +147,8 @@ class JointRun:
               info: dict | None = None) -> Solution:
         """One IPOPT run, recorded in the ledger; a rank-1 result whose certificate fails
         (below ``-options.rank1_certificate_tol``) continues with the triangular factor from
-        it, and the better of the two is returned.
+        it, and the better of the two is returned. Collapsed beams are re-seeded as
+        ``options.reseed`` says (:func:`~casadi_uav.joint.reseed.reseed_default`).
 
         Parameters
         ----------
@@ -173,7 +175,9 @@ class JointRun:
         if max_iter is not None and max_iter < limit:
             ipopt_options["max_iter"] = max_iter
         sol = nlp.run(self.scenario, x0, ipopt_options=ipopt_options, q_fixed=q_fixed,
-                      lam_x0=lam_x0, lam_g0=lam_g0, method=self.method, info=info)
+                      lam_x0=lam_x0, lam_g0=lam_g0, method=self.method, info=info,
+                      reseed=reseed_default(nlp, self.options.reseed),
+                      reseed_scale=self.power_scale)
         self._record(sol, nlp)
         certificate = sol.info.get("rank1_certificate")
         if certificate is None or certificate >= -self.options.rank1_certificate_tol:
@@ -184,7 +188,9 @@ class JointRun:
         labels = {k: v for k, v in sol.info.items() if not k.startswith("nlp_")}
         full = triangular.run(self.scenario, x0, ipopt_options=dict(self.options.ipopt_options),
                               q_fixed=q_fixed, method=self.method,
-                              info={**labels, "factor_fallback": "triangular"})
+                              info={**labels, "factor_fallback": "triangular"},
+                              reseed=reseed_default(triangular, self.options.reseed),
+                              reseed_scale=self.power_scale)
         self._record(full, triangular)
         best = better(sol, full)
         return best.replace(info={**best.info, "rank1_certificate": certificate})

@@ -21,9 +21,15 @@ Ctrl-C: CasADi evaluates the NLP callbacks inside IPOPT, which catches exception
 carries on, so Python's KeyboardInterrupt would be swallowed and the solve would run to its
 end. In the main thread, :meth:`JointNLP.run` therefore installs its own SIGINT handler for the
 duration of the solve: it only sets a flag, which an IPOPT iteration callback
-(:class:`_StopRequest`, every :data:`INTERRUPT_CHECK_STEP` iterations) turns into IPOPT's
+(:class:`_IterationWatch`, every :data:`INTERRUPT_CHECK_STEP` iterations) turns into IPOPT's
 "User_Requested_Stop"; ``run`` then raises ``KeyboardInterrupt``. An interrupted solve is
 never reported as a result.
+
+Re-seeding (``run(..., reseed=True)``; :mod:`casadi_uav.joint.reseed`): the same callback,
+then every iteration, asks IPOPT to stop when a slot's beam collapsed where the multipliers
+say it should charge; ``run`` re-seeds those slots and continues IPOPT warm from the stop.
+The returned Solution says how the last IPOPT call ended (``info["stopped_by"]``) and, for an
+unconverged solve, the objective's last progress (``info["last_progress"]``).
 """
 
 from __future__ import annotations
@@ -45,10 +51,12 @@ from .derivatives import constraint_jacobian, lagrangian_hessian
 from .factor import numerical_rank
 from .formulation import START_POWER, START_TRACE_X, SlotModel, start_scales
 from .parameters import NlpScales, nlp_scales
+from .reseed import MAX_RESEEDS, CollapseMonitor, reseeded_x, supports_reseed
 from .structure import Layout, slot_functions, symbolic_nlp
 
 __all__ = ["JointNLP", "get_solver", "casadi_expressions", "DEFAULT_IPOPT_OPTIONS",
-           "MAX_CACHED_NLPS", "SOLVERS_PER_NLP"]
+           "MAX_CACHED_NLPS", "SOLVERS_PER_NLP", "stop_reason", "last_progress",
+           "LAST_PROGRESS_ITERATIONS"]
 
 #: IPOPT options of every solver (tight: results must pass the evaluator at 1e-6; the
 #: measurements behind each choice are in docs/performance.md, "IPOPT options").
@@ -93,13 +101,16 @@ INTERRUPT_CHECK_STEP = 5
 _INTERRUPT = threading.Event()
 
 
-class _StopRequest(ca.Callback):
-    """IPOPT iteration callback: asks IPOPT to stop once Ctrl-C was pressed (returns 1)."""
+class _IterationWatch(ca.Callback):
+    """IPOPT iteration callback: asks IPOPT to stop (returns 1) once Ctrl-C was pressed, or
+    when the :class:`~casadi_uav.joint.reseed.CollapseMonitor` of the running solve (if any)
+    finds collapsed slots."""
 
     def __init__(self, nx: int, ng: int, n_p: int) -> None:
         ca.Callback.__init__(self)
         self._sizes = {"f": 1, "x": nx, "lam_x": nx, "g": ng, "lam_g": ng, "lam_p": n_p}
-        self.construct("stop_request", {})
+        self.monitor: CollapseMonitor | None = None
+        self.construct("iteration_watch", {})
 
     def get_n_in(self) -> int:
         return ca.nlpsol_n_out()
@@ -116,8 +127,23 @@ class _StopRequest(ca.Callback):
     def get_sparsity_in(self, i: int) -> ca.Sparsity:
         return ca.Sparsity.dense(self._sizes[ca.nlpsol_out(i)])
 
-    def eval(self, arg: Any) -> list:
-        return [1 if _INTERRUPT.is_set() else 0]
+    def has_eval_buffer(self) -> bool:
+        return True  # eval_buffer: NumPy views of IPOPT's vectors, no copies
+
+    def eval_buffer(self, arg: Any, res: Any) -> int:
+        stop = np.frombuffer(res[0], dtype=np.float64)
+        stop[0] = 0.0
+        if _INTERRUPT.is_set():
+            stop[0] = 1.0
+            return 0
+        monitor = self.monitor
+        if monitor is not None and monitor.active:
+            # nlpsol_out order: x, f, g, lam_x, lam_g, lam_p
+            x = np.frombuffer(arg[0], dtype=np.float64)
+            lam_g = np.frombuffer(arg[4], dtype=np.float64)
+            if monitor.check(x, lam_g):
+                stop[0] = 1.0
+        return 0
 
 
 def _on_sigint(signum: int, frame: Any) -> None:
@@ -140,6 +166,46 @@ class _InterruptGuard:
             if _INTERRUPT.is_set():
                 _INTERRUPT.clear()
                 raise KeyboardInterrupt("interrupted during an IPOPT solve")
+
+
+#: IPOPT return statuses of a run stopped by its iteration or time cap.
+_CAP_STATUSES = ("Maximum_Iterations_Exceeded", "Maximum_CpuTime_Exceeded",
+                 "Maximum_WallTime_Exceeded")
+#: Entries of the objective record an unconverged solution reports (``info["last_progress"]``).
+LAST_PROGRESS_ITERATIONS = 10
+
+
+def stop_reason(return_status: str) -> str:
+    """How IPOPT's last call ended, for users: ``"converged"`` (its tolerances met),
+    ``"iteration cap"`` (its iteration or time limit), else IPOPT's return status."""
+    if return_status == "Solve_Succeeded":
+        return "converged"
+    if return_status in _CAP_STATUSES:
+        return "iteration cap"
+    return return_status
+
+
+def last_progress(objectives: list[float], step: int = 1) -> dict:
+    """Progress of the objective at the end of a solve that did not converge.
+
+    Parameters
+    ----------
+    objectives : list of float
+        CasADi's record of IPOPT's objective (J), one entry every ``step`` iterations (the
+        iteration callback's step; iterates need not be feasible).
+    step : int
+        Iterations between two entries.
+
+    Returns
+    -------
+    dict
+        ``iterations_per_entry`` (= step) and ``relative_decrease``: (f_i - f_{i+1}) / |f_{i+1}|
+        over the last LAST_PROGRESS_ITERATIONS entries (positive: the energy fell).
+    """
+    tail = [float(v) for v in objectives[-(LAST_PROGRESS_ITERATIONS + 1):]]
+    return {"iterations_per_entry": int(step),
+            "relative_decrease": [(a - b) / abs(b) if b else math.nan
+                                  for a, b in zip(tail[:-1], tail[1:], strict=True)]}
 
 
 class JointNLP:
@@ -214,7 +280,7 @@ class JointNLP:
             "expressions", [nlp.x, nlp.p],
             [nlp.g, nlp.f, nlp.propulsion, *nlp.sums.values(), *nlp.states.values(),
              *nlp.diagnostics.values()], ["x", "p"], names)
-        self._stop_request = _StopRequest(self.layout.nx, self.layout.ng, nlp.p.numel())
+        self._watch = _IterationWatch(self.layout.nx, self.layout.ng, nlp.p.numel())
         self._solvers: collections.OrderedDict[tuple, tuple[ca.Function, float]] = \
             collections.OrderedDict()
         self.build_time = time.perf_counter() - t0
@@ -232,13 +298,15 @@ class JointNLP:
         options.update(overrides or {})
         return options
 
-    def solver(self, ipopt_options: dict | None = None, warm: bool = False
-               ) -> tuple[ca.Function, float]:
+    def solver(self, ipopt_options: dict | None = None, warm: bool = False,
+               every_iteration: bool = False) -> tuple[ca.Function, float]:
         """The IPOPT solver of an option set (:meth:`ipopt_options`) and its build time (s),
         built on first use from the shared symbolic NLP (at most :data:`SOLVERS_PER_NLP` are
-        kept)."""
+        kept). ``every_iteration``: the iteration callback runs at every iteration (a
+        re-seeding solve) instead of every :data:`INTERRUPT_CHECK_STEP`."""
         options = self.ipopt_options(ipopt_options, warm)
-        key = tuple(sorted((str(k), repr(v)) for k, v in options.items()))
+        key = (tuple(sorted((str(k), repr(v)) for k, v in options.items())),
+               bool(every_iteration))
         with SOLVE_LOCK:
             if key in self._solvers:
                 self._solvers.move_to_end(key)
@@ -248,8 +316,11 @@ class JointNLP:
             opts = {"ipopt." + k: v for k, v in options.items()}
             opts.update({"print_time": False, "record_time": True, "error_on_fail": False,
                          "jac_g": self._jac_g, "hess_lag": self._hess_lag,
-                         "iteration_callback": self._stop_request,
-                         "iteration_callback_step": INTERRUPT_CHECK_STEP})
+                         "iteration_callback": self._watch,
+                         # a re-seeding solve checks every iteration (N >= RESEED_MIN_SLOTS:
+                         # an iteration costs >= 15 ms, the check < 1 ms per 10^4 variables)
+                         "iteration_callback_step": 1 if every_iteration
+                         else INTERRUPT_CHECK_STEP})
             entry = (ca.nlpsol("joint_nlp", "ipopt", problem, opts), time.perf_counter() - t0)
             self._solvers[key] = entry
             while len(self._solvers) > SOLVERS_PER_NLP:
@@ -397,7 +468,8 @@ class JointNLP:
             q_fixed: np.ndarray | None = None, lam_x0: np.ndarray | None = None,
             lam_g0: np.ndarray | None = None, initial_energy: np.ndarray | None = None,
             bounds: tuple | None = None, method: str = "joint",
-            info: dict | None = None) -> Solution:
+            info: dict | None = None, reseed: bool = False,
+            reseed_scale: float | None = None) -> Solution:
         """One IPOPT solve from x0 (warm-start variant when multipliers are given).
 
         Parameters
@@ -419,6 +491,14 @@ class JointNLP:
             Name stored in the Solution.
         info : dict, optional
             Extra entries of ``Solution.info``.
+        reseed : bool
+            Watch the iterates for collapsed beams, re-seed them and continue warm
+            (:mod:`casadi_uav.joint.reseed`; ignored where
+            :func:`~casadi_uav.joint.reseed.supports_reseed` is False; IPOPT's ``max_iter``
+            applies to each continuation). Default False.
+        reseed_scale : float, optional
+            Factor on the re-seeding thresholds, which are powers (default the beam factor of
+            :func:`~casadi_uav.joint.formulation.start_scales`).
 
         Returns
         -------
@@ -427,7 +507,10 @@ class JointNLP:
             ``return_status`` in ``solver_status``; primal/dual vectors in
             ``info["nlp_x"]``, ``"nlp_lam_x"``, ``"nlp_lam_g"``; ``info["marginal_bit_cost"]``
             (J/bit) and ``info["x_rank"]``; ``info["ipopt_wall_time"]`` (s, IPOPT call) and
-            ``info["callback_wall_time"]`` (s, of which in the NLP callbacks). Its report
+            ``info["callback_wall_time"]`` (s, of which in the NLP callbacks);
+            ``info["stopped_by"]`` (:func:`stop_reason` of the last IPOPT call); with
+            ``reseed``, ``info["reseeds"]`` (iteration, slots and objective of each re-seed);
+            unconverged, ``info["last_progress"]`` (:func:`last_progress`). Its report
             is of the scenario alone (stored energy from 0); a step with
             ``initial_energy`` or ``bounds`` is judged by its caller.
 
@@ -440,18 +523,58 @@ class JointNLP:
         scales = nlp_scales(scenario)
         p = self.parameters(scenario, q_fixed, initial_energy=initial_energy, scales=scales)
         warm = lam_x0 is not None and lam_g0 is not None
-        solver, solver_build_time = self.solver(ipopt_options, warm)
         lbx, ubx, lbg, ubg = bounds if bounds is not None else (self.lbx, self.ubx, self.lbg,
                                                                 self.ubg)
+        reseed = bool(reseed) and supports_reseed(self)
+        if reseed:
+            solver, solver_build_time = self.solver(ipopt_options, warm, every_iteration=True)
+        else:
+            solver, solver_build_time = self.solver(ipopt_options, warm)
         args = {"x0": x0, "p": p, "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
         if warm:
             args.update(lam_x0=lam_x0, lam_g0=lam_g0)
+        power_scale = start_scales(scenario, scales)[1] if reseed_scale is None \
+            else float(reseed_scale)
+        monitor = (CollapseMonitor(self.formulation, self.layout, scenario, scales,
+                                   power_scale) if reseed else None)
+        reseeds: list[dict] = []
+        iterations, ipopt_time, callback_time = 0, 0.0, 0.0
+        objectives: list[float] = []
         # a CasADi solver is not thread-safe: one solve (+ stats) at a time
         with SOLVE_LOCK, _InterruptGuard():
-            t0 = time.perf_counter()
-            out = solver(**args)
-            solve_time = time.perf_counter() - t0
-            stats = solver.stats()
+            self._watch.monitor = monitor
+            try:
+                t0 = time.perf_counter()
+                while True:
+                    out = solver(**args)
+                    stats = solver.stats()
+                    iterations += int(stats.get("iter_count", 0))
+                    ipopt_time += float(stats.get("t_wall_total", math.nan))
+                    callback_time += float(sum(v for k, v in stats.items()
+                                               if k.startswith("t_wall_nlp")))
+                    objectives += [float(v) for v in
+                                   (stats.get("iterations") or {}).get("obj", [])]
+                    if (monitor is None or monitor.flagged is None or _INTERRUPT.is_set()
+                            or stats.get("return_status") != "User_Requested_Stop"):
+                        break
+                    # collapsed beams: re-seed them, continue warm from the stop
+                    x_stop = np.array(out["x"]).ravel()
+                    lam_g_stop = np.array(out["lam_g"]).ravel()
+                    reseeds.append({"iteration": iterations,
+                                    "slots": [int(n) for n in monitor.flagged],
+                                    "objective": float(out["f"])})
+                    args.update(x0=reseeded_x(self, scenario, x_stop, lam_g_stop,
+                                              monitor.flagged, power_scale, q_fixed, scales),
+                                lam_x0=np.array(out["lam_x"]).ravel(), lam_g0=lam_g_stop)
+                    monitor.reset(active=len(reseeds) < MAX_RESEEDS)
+                    if len(reseeds) == 1 and not warm:  # the warm solver's first use here
+                        solver, build = self.solver(ipopt_options, True, every_iteration=True)
+                        solver_build_time += build
+                    else:
+                        solver, _ = self.solver(ipopt_options, True, every_iteration=True)
+                solve_time = time.perf_counter() - t0
+            finally:
+                self._watch.monitor = None
         return_status = str(stats.get("return_status", "unknown"))
         x = np.array(out["x"]).ravel()
         lam_g = np.array(out["lam_g"]).ravel()
@@ -478,15 +601,19 @@ class JointNLP:
             fixed_trajectory=self.fixed_trajectory, warm_started=warm,
             marginal_bit_cost=(-lam_g[gs["bits"]] / scenario.R).tolist(),
             x_rank=numerical_rank(X),
-            ipopt_wall_time=float(stats.get("t_wall_total", math.nan)),
-            callback_wall_time=float(sum(v for k, v in stats.items()
-                                         if k.startswith("t_wall_nlp"))),
+            ipopt_wall_time=ipopt_time, callback_wall_time=callback_time,
+            stopped_by=stop_reason(return_status),
         )
+        if monitor is not None:
+            extra["reseeds"] = reseeds
+        if not converged:
+            extra["last_progress"] = last_progress(
+                objectives, 1 if reseed else INTERRUPT_CHECK_STEP)
         return Solution(scenario=scenario, method=method, q=decision["q"], P=decision["P"],
                         X=X, alpha=decision.get("alpha"), fractions=decision.get("fractions"),
                         converged=converged,
                         solver_status=return_status,
-                        iterations=int(stats.get("iter_count", 0)),
+                        iterations=iterations,
                         build_time=self.build_time + solver_build_time,
                         solve_time=solve_time, info=extra)
 
