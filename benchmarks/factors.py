@@ -1,4 +1,4 @@
-"""Study of the two parametrisations of X[n] = V V^H in the joint NLP (issue 6).
+"""Study of the two parametrisations of X[n] = V V^H in the joint NLP.
 
 "full": V any complex M x M matrix (2 M^2 real entries); "triangular": V lower triangular
 with a real diagonal (M^2 entries, the complex Cholesky factor). For each N and seed, on

@@ -1,6 +1,6 @@
 """IPOPT's iteration log of one joint solve: objective, infeasibilities, barrier, regularisation.
 
-A diagnostic run, separate from the timed one (issue 20): the same solve as
+A diagnostic run, separate from the timed one: the same solve as
 ``casadi-uav solve --method joint`` (default options, default single start), with IPOPT
 writing its ``print_level`` 5 iteration table to a file (``output_file``,
 ``file_print_level``), which is parsed here. Writing the log does not change the iterates
@@ -139,7 +139,7 @@ def logged_solve(K: int, M: int, N: int, seed: int,
     ----------
     K, M, N, seed : int
     ipopt_options : dict, optional
-        Further IPOPT options (the experiments of issue 20).
+        Further IPOPT options (experiments).
 
     Returns
     -------

@@ -1,4 +1,4 @@
-"""Joint NLP vs the paper's SCA as the problem grows (issue 13): time, iterations, gap, memory.
+"""Joint NLP vs the paper's SCA as the problem grows: time, iterations, gap, memory.
 
 For K = M = 4 and 8 and N = 8 ... 128 (and on while the SCA finishes), both methods solve the
 same scenario (seed 0), each in its own ``casadi-uav solve`` process
@@ -44,7 +44,7 @@ TABLE_MAX_N = 128
 QUICK_ARRAYS = [4]
 QUICK_N_VALUES = [8]
 SEED = 0
-#: Longest SCA solve attempted, s (issue 13: "up to where one solve fits in 10 minutes").
+#: Longest SCA solve attempted, s ("up to where one solve fits in 10 minutes").
 SCA_LIMIT = 600.0
 #: Address space given to one SCA process, MiB (the machine has 24 GiB; the SCA's memory
 #: grows fastest: 4.6 GiB at K = M = 8, N = 128).

@@ -15,7 +15,7 @@ problem grows, whole-process timings), of the joint-vs-SCA study
 they exist.
 
 The machine (CPU, cores, Python, CasADi/IPOPT versions) and the date come from the JSON that
-pytest-benchmark wrote in the same run. Targets of issue 6 are printed next to the medians;
+pytest-benchmark wrote in the same run. The paper-size targets are printed next to the medians;
 they are compared here, never asserted in tests.
 """
 
@@ -28,7 +28,7 @@ import statistics
 import sys
 from collections import defaultdict
 
-#: Targets (s) of issue 6, medians on a 2-core machine.
+#: Paper-size targets (s), medians on a 2-core machine.
 TARGETS = {
     ("build", 8): 0.5,
     ("cold_solve", 8): 0.050,
@@ -248,7 +248,7 @@ def _value(entry: dict) -> str:
 
 def scale_markdown(path: str) -> str:
     """Sections "Targets as the problem grows" and "Scaling in N, whole process" from the JSON
-    of ``benchmarks/scale.py`` (distributions over the seeds, targets of issue 20)."""
+    of ``benchmarks/scale.py`` (distributions over the seeds, long-mission targets)."""
     with open(path, encoding="utf-8") as fh:
         data = json.load(fh)
     s, rows, m = data["summary"], data["rows"], data["machine"]

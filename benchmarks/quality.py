@@ -1,4 +1,4 @@
-"""Quality study of the joint NLP at paper size (issue 6): single start vs 16 starts vs SCA.
+"""Quality study of the joint NLP at paper size: single start vs 16 starts vs SCA.
 
 For each seed, on ``Scenario.generate(seed)`` (K = M = 4, N = 8, t = 1 s):
 

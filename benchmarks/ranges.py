@@ -1,4 +1,4 @@
-"""``casadi-uav solve --method joint`` at every corner of the range table (issue 21, 13-15).
+"""``casadi-uav solve --method joint`` at every corner of the range table.
 
 A corner is one field of :data:`casadi_uav.scenario.FIELDS` at the low or the high end of its
 accepted range (an open end is approached to a relative 1e-3, like tests/test_ranges.py),

@@ -23,7 +23,7 @@ solver), ``--only`` restricts the run to some (K, M, N). The JSON (``<out>.json`
 after every case, so an interrupted run keeps what it measured; ``--resume`` skips the cases
 already in it. ``make_performance_doc.py`` turns it into the tables of
 ``docs/performance.md`` ("Targets as the problem grows", "Scaling in N, whole process").
-Energies are compared with those of commit f3cbd50 (``MAIN_ENERGIES``).
+Energies are compared with those of an earlier version (``MAIN_ENERGIES``).
 """
 
 from __future__ import annotations
@@ -45,7 +45,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 #: N of the K = M = 4 family measured on SMALL_SEEDS.
 SMALL_N = [8, 16, 32, 64, 128]
 SMALL_SEEDS = [0, 1, 2, 3, 4]
-#: N of the K = M = 4 family measured on LARGE_SEEDS (issue 20: the distribution).
+#: N of the K = M = 4 family measured on LARGE_SEEDS (the distribution).
 LARGE_N = [256, 512, 1024]
 #: Seeds 0-9 and three drawn once by ``numpy.random.default_rng(20).integers(10, 10000, 3)``
 #: (not chosen by their timings).
@@ -63,7 +63,7 @@ QUICK_DIAGNOSE_MIN_N = 16
 TIMEOUT = 900.0
 #: Relative slack of "no worse than main" (IPOPT's tolerance is 1e-9 relative to scale).
 ENERGY_SLACK = 1e-7
-#: Energies (J) of main (commit f3cbd50) on the same scenarios, (K, M, N, seed) -> E.
+#: Energies (J) of an earlier version on the same scenarios, (K, M, N, seed) -> E.
 MAIN_ENERGIES = {
     (4, 4, 8, 0): 2.105352879435457, (4, 4, 8, 1): 3.552811194132216,
     (4, 4, 8, 2): 2.7890232251644904, (4, 4, 8, 3): 3.2852579923845058,
@@ -88,7 +88,7 @@ MAIN_ENERGIES = {
     (16, 16, 32, 7): 1.8412110063468359, (8, 8, 128, 7): 1.54192643916516,
 }
 
-#: Targets of issue 20 (whole process through the CLI, default options): key ->
+#: Long-mission targets (whole process through the CLI, default options): key ->
 #: (label, target, unit). Wall times are seconds, memory MiB.
 TARGETS = {
     "n1024_median_wall": ("N = 1024, K = M = 4: median wall time over the seeds", 10.0, "s"),
@@ -143,7 +143,7 @@ def _group(rows: list[dict]) -> dict:
 
 
 def _summary(rows: list[dict]) -> dict:
-    """Distributions, the targets of issue 20 (measured value, met / not met; None when a case
+    """Distributions, the long-mission targets (measured value, met / not met; None when a case
     is absent) and the comparison with main."""
     def times(K, N, what):
         return {r["seed"]: r[what] for r in rows

@@ -1,5 +1,5 @@
 """Timings of the variants (pytest-benchmark): the half-duplex baseline and the logistic
-harvester, at paper size and at N = 64 (issue 12).
+harvester, at paper size and at N = 64.
 
 Cold solves with the solver built beforehand, one scenario per case (seed 0, t = 1 s); the
 method's energy, status and iterations go to ``extra_info`` for ``make_performance_doc.py``
