@@ -180,7 +180,7 @@ def build_markdown(data: dict) -> tuple[str, list[dict]]:
         lines.append("|---|---|---|---|---|---|---|---|")
         for row in large:
             first = row.get("first_build_time")
-            # the issue-6 targets of this table are for K = M = 8, N = 32
+            # the paper-size targets of this table are for K = M = 8, N = 32
             target = _target(row["kind"], row.get("N"), row["median"]) if row.get("K") == 8 \
                 else ""
             lines.append(f"| {row['name']} | {row.get('K')} | {row.get('M')} | {row.get('N')} "

@@ -1,4 +1,4 @@
-"""The joint NLP as the problem grows: whole-process timings through the CLI (issues 13, 20).
+"""The joint NLP as the problem grows: whole-process timings through the CLI.
 
 Every case is one ``casadi-uav solve --method joint`` process (default options, single
 start), timed from start to exit, with the peak memory of that process
