@@ -73,7 +73,6 @@ from .duplex import (
 from .duplex import QUICK as DUPLEX_QUICK
 from .duplex import TABLE_FILES as DUPLEX_TABLES
 from .executors import SchedulerUnreachable, open_executor
-from .interrupts import Interrupted
 from .interrupts import report as report_interrupt
 from .io import (
     FIGURE_FORMATS,
@@ -856,8 +855,9 @@ def _cmd_figures(args: argparse.Namespace) -> int:
 def _study_interrupt(out: str, exc: KeyboardInterrupt) -> KeyboardInterrupt:
     """A Ctrl-C (or SIGTERM/SIGHUP) that reached a study command outside the study's own
     loop (e.g. while its tables and figures were written), as the study's interrupt: the line
-    says how many finished draws the folder keeps (the point folders' draw files)."""
-    if isinstance(exc, StudyInterrupted) or (isinstance(exc, Interrupted) and exc.detail):
+    says how many finished draws the folder keeps (the point folders' draw files), also when
+    the interrupt arrived while a point's tables were committed (that set was completed)."""
+    if isinstance(exc, StudyInterrupted):
         return exc
     kept = [p for p in glob.glob(os.path.join(glob.escape(out), "*", DRAW_FILE.replace(
         "{seed:06d}", "[0-9]" * 6)))]

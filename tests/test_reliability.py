@@ -1118,7 +1118,7 @@ def test_a_folder_in_place_of_a_draw_file_is_refused_before_solving(tmp_path, ca
     assert sorted(os.listdir(out)) == ["draw_000001.json"]  # nothing solved, nothing written
 
 
-@pytest.mark.parametrize("stage", ["study", "writing"])
+@pytest.mark.parametrize("stage", ["study", "point tables", "writing"])
 def test_duplex_interrupted_after_its_last_draw_says_what_was_kept(tmp_path, monkeypatch,
                                                                    capsys, stage):
     """A Ctrl-C after the study's loop (its summary, or writing the tables and figures) is
@@ -1133,6 +1133,9 @@ def test_duplex_interrupted_after_its_last_draw_says_what_was_kept(tmp_path, mon
             open(draw_path(os.path.join(folder, point), seed), "w").close()
         if stage == "study":
             raise KeyboardInterrupt
+        if stage == "point tables":  # a point's tables were committed first, then it stopped
+            raise Interrupted(signal.SIGINT, "the result set was completed first: 3 files "
+                                             "written in <a point folder>")
 
         class Study:
             example = {"solutions": {}}
