@@ -172,6 +172,23 @@ def _comparable(config: Any) -> dict | None:
     return out
 
 
+def _with_option_defaults(config: Any) -> Any:
+    """A stored configuration whose options lack fields added since it was written: each
+    missing field takes its default (an options object built from the stored fields), so
+    that a new option with the old behaviour as its default does not orphan a folder. A
+    stored entry that does not build (unknown field, bad value) is kept as it is, and then
+    differs."""
+    if not isinstance(config, dict) or not isinstance(config.get("options"), dict):
+        return config
+    options = {}
+    for method, fields in config["options"].items():
+        try:
+            options[method] = json_ready(get_method(method).options(fields).to_dict())
+        except (KeyError, TypeError, ValueError):
+            options[method] = fields
+    return {**config, "options": options}
+
+
 def _differences(stored: Any, wanted: Any, prefix: str = "") -> list[str]:
     """Readable differences 'key: stored -> wanted' between two JSON values."""
     if isinstance(stored, dict) and isinstance(wanted, dict):
@@ -242,7 +259,8 @@ class DrawStore:
                     f"'{self.folder}' holds a Monte-Carlo study of draw format {fmt!r}, which "
                     f"this version does not read (it reads formats "
                     f"{', '.join(map(str, READABLE_FORMATS))}); use another output folder")
-            diffs = _differences(_comparable(stored), _comparable(self.config))
+            diffs = _differences(_comparable(_with_option_defaults(stored)),
+                                 _comparable(self.config))
             if diffs:
                 shown = "; ".join(diffs[:4]) + (f"; ... ({len(diffs)} differences)"
                                                 if len(diffs) > 4 else "")

@@ -298,6 +298,25 @@ def test_open_executor_and_an_unreachable_scheduler():
 
 
 # --------------------------------------------------------------------------- storage
+def test_a_folder_written_before_an_option_was_added_still_resumes(tmp_path):
+    """A stored configuration without a field added since (its default keeps the old
+    behaviour) is the same study; a stored value other than the default is not."""
+    plan = StudyPlan.create([1], ("joint",), {"N": 4})
+    DrawStore(tmp_path, plan.config).open()
+    stored = read_json(tmp_path / STUDY_FILE)
+    del stored["options"]["joint"]["reseed"]  # as written before JointOptions.reseed existed
+    (tmp_path / STUDY_FILE).write_text(json.dumps(stored))
+    DrawStore(tmp_path, plan.config).open()  # accepted
+    stored["options"]["joint"]["reseed"] = True
+    (tmp_path / STUDY_FILE).write_text(json.dumps(stored))
+    with pytest.raises(StudyConfigError, match=r"options\.joint\.reseed: True -> None"):
+        DrawStore(tmp_path, plan.config).open()
+    stored["options"]["joint"]["no_such_option"] = 1
+    (tmp_path / STUDY_FILE).write_text(json.dumps(stored))
+    with pytest.raises(StudyConfigError, match="no_such_option"):
+        DrawStore(tmp_path, plan.config).open()
+
+
 def test_draw_store_refuses_another_configuration_and_keeps_the_folder(tmp_path):
     plan = StudyPlan.create([1], ("benchmark1",), {"N": 4})
     store = DrawStore(tmp_path, plan.config)
