@@ -300,12 +300,13 @@ class DrawStore:
     def verified(self, obj: Any, seed: int, scenario: Scenario) -> dict | None:
         """``obj`` as a draw of ``seed`` if every record matches its decoded solution.
 
-        Checks the seed, the configuration (this draw format), that every method has a
+        Checks the seed, the configuration (this draw format; an option field added since the
+        draw was written takes its default), that every method has a
         record without an error, and for each the decoded solution's method, status,
         feasibility and energies. The winner is recomputed from the verified records.
         """
         if not isinstance(obj, dict) or obj.get("seed") != seed \
-                or obj.get("config") != self.config:
+                or _with_option_defaults(obj.get("config")) != self.config:
             return None
         records = obj.get("records")
         if not isinstance(records, dict) or set(records) != set(self.config["methods"]):

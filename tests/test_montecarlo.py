@@ -302,11 +302,18 @@ def test_a_folder_written_before_an_option_was_added_still_resumes(tmp_path):
     """A stored configuration without a field added since (its default keeps the old
     behaviour) is the same study; a stored value other than the default is not."""
     plan = StudyPlan.create([1], ("joint",), {"N": 4})
-    DrawStore(tmp_path, plan.config).open()
+    monte_carlo([1], tmp_path, methods=["joint"], overrides={"N": 4}, parallel=False,
+                progress=False)
+    for path in (tmp_path / STUDY_FILE, draw_path(tmp_path, 1)):
+        obj = read_json(path)
+        config = obj.get("config", obj)
+        del config["options"]["joint"]["reseed"]  # as written before JointOptions.reseed
+        with open(path, "w") as f:
+            json.dump(obj, f)
+    again = monte_carlo([1], tmp_path, methods=["joint"], overrides={"N": 4}, parallel=False,
+                        progress=False)
+    assert again.reused == [1] and again.computed == []  # the draw is reused, not solved
     stored = read_json(tmp_path / STUDY_FILE)
-    del stored["options"]["joint"]["reseed"]  # as written before JointOptions.reseed existed
-    (tmp_path / STUDY_FILE).write_text(json.dumps(stored))
-    DrawStore(tmp_path, plan.config).open()  # accepted
     stored["options"]["joint"]["reseed"] = True
     (tmp_path / STUDY_FILE).write_text(json.dumps(stored))
     with pytest.raises(StudyConfigError, match=r"options\.joint\.reseed: True -> None"):
