@@ -58,6 +58,9 @@ from typing import Any
 import numpy as np
 
 from .cli_flight import FLIGHT_COMMANDS, add_flight_commands  # fly, fly-study
+from .cli_types import nonnegative_float as _nonnegative_float
+from .cli_types import nonnegative_int as _nonnegative_int
+from .cli_types import positive_int as _positive_int
 from .comparison import compare_methods
 from .diagnosis import explain_failure
 from .draws import DRAW_FILE, FAILED_DRAW_FILE, STUDY_FILE, StudyConfigError
@@ -155,36 +158,6 @@ def _positive_float(text: str) -> float:
         raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
     if not value > 0 or value == float("inf"):
         raise argparse.ArgumentTypeError(f"'{text}' must be a finite number > 0")
-    return value
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not an integer") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"'{text}' must be an integer >= 1")
-    return value
-
-
-def _nonnegative_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not an integer") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"'{text}' must be an integer >= 0")
-    return value
-
-
-def _nonnegative_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
-    if not value >= 0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"'{text}' must be a finite number >= 0")
     return value
 
 

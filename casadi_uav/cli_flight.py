@@ -32,6 +32,9 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from .cli_types import nonnegative_float as _nonnegative_float
+from .cli_types import nonnegative_int as _nonnegative_int
+from .cli_types import positive_int as _positive_int
 from .executors import open_executor
 from .flight.policies import POLICIES, make_policy
 from .flight.records import flight_to_dict
@@ -51,36 +54,6 @@ __all__ = ["add_flight_commands", "FLIGHT_COMMANDS", "DEFAULT_STUDY_POLICIES"]
 #: Policies of ``fly-study`` by default.
 DEFAULT_STUDY_POLICIES = "oracle,oracle-hd,open-loop,receding-horizon,hedged,hedged-hd"
 EXIT_OK, EXIT_BAD_INPUT = 0, 2
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not an integer") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"'{text}' must be an integer >= 1")
-    return value
-
-
-def _nonnegative_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not an integer") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"'{text}' must be an integer >= 0")
-    return value
-
-
-def _nonnegative_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
-    if not 0 <= value < float("inf"):
-        raise argparse.ArgumentTypeError(f"'{text}' must be a finite number >= 0")
-    return value
 
 
 def _scenario_options(p: argparse.ArgumentParser) -> None:

@@ -41,7 +41,7 @@ LAYERS = {
     "flight.planning": 7.1, "flight.simulator": 7.2, "flight.records": 7.3,
     "flight.policies": 7.3, "flight.study": 7.4, "flight": 7.5,
     "plotting": 8, "flight.figures": 8.1,
-    "cli": 9, "cli_flight": 9, "__main__": 9, "launch": 9,
+    "cli": 9, "cli_flight": 9, "cli_types": 8.9, "__main__": 9, "launch": 9,
 }
 #: Third-party modules that may be imported inside a function (heavy and optional).
 LAZY_ALLOWED = {"distributed", "matplotlib"}
