@@ -214,20 +214,20 @@ def certified_bits_upper(scenario: Scenario, tol: float = FEASIBILITY_TOL, *,
         p_in_max = r_up * np.maximum(lam_harvest, 0.0) * trace_cap
         harvest_cap = dt * harvest_function(harvester, scenario.eta, p_in_max)
     energy = np.sum(harvest_cap, axis=0) + tol * (1.0 + N * dt)  # E_k, J (step 3)
-    sinr_per_watt = _upload_gains(scenario, tol, coef)  # step 4
+    sinr_per_watt = _upload_gains(scenario, tol, coef, r_up)  # step 4
     bits = np.array([water_filling_bits(sinr_per_watt[:, k], float(energy[k]), dt,
                                         scenario.B) for k in range(K)])
     return bits * (1.0 + ROUNDOFF_MARGIN)
 
 
-def _upload_gains(scenario: Scenario, tol: float, coef) -> np.ndarray:
-    """a_k[n] of step 4 (section 5.1): the SINR per watt at any accepted point, 1/W, (N, K)."""
+def _upload_gains(scenario: Scenario, tol: float, coef, r_up: np.ndarray) -> np.ndarray:
+    """a_k[n] of step 4 (section 5.1): the SINR per watt at any accepted point, 1/W, (N, K)
+    (``r_up``: :func:`path_gain_upper`)."""
     M = scenario.M
     lam_interf = np.linalg.eigvalsh(coef.interference)[..., -1]  # lambda_max(D_k[n])
     noise_floor = coef.noise - M * tol * np.maximum(lam_interf, 0.0)
     with np.errstate(divide="ignore"):
-            return np.where(noise_floor > 0, path_gain_upper(scenario, tol) * coef.gain
-                        / noise_floor, np.inf)
+        return np.where(noise_floor > 0, r_up * coef.gain / noise_floor, np.inf)
 
 
 def certified_energy_balance(scenario: Scenario, tol: float = FEASIBILITY_TOL,
@@ -261,10 +261,10 @@ def certified_energy_balance(scenario: Scenario, tol: float = FEASIBILITY_TOL,
     K, M, N = scenario.shape
     dt = scenario.slot_time
     coef = channel_coefficients(scenario)
-    gains = _upload_gains(scenario, tol, coef)
+    r_up = path_gain_upper(scenario, tol)
+    gains = _upload_gains(scenario, tol, coef, r_up)
     needed = sum(water_filling_energy(gains[:, k], fraction * float(scenario.R[k])
                                       * (1.0 - tol), dt, scenario.B) for k in range(K))
-    r_up = path_gain_upper(scenario, tol)
     combined = np.einsum("nk,nkij->nij", r_up, coef.harvest)  # sum_k r_up,k G_k, (N, M, M)
     lam = np.maximum(np.linalg.eigvalsh(combined)[:, -1], 0.0)
     trace_cap = (scenario.p_max + tol) / (1.0 + scenario.kappa) + M * tol

@@ -34,8 +34,9 @@ __all__ = ["Scenario", "Harvester", "Propulsion", "ChannelStatistics", "FieldSpe
            "BOSHKOVSKA_LOGISTIC", "ZENG_ROTARY_WING", "SCALAR_RANGES", "accepted_range"]
 
 #: Largest number of antennas M (K <= M) and of hover slots N: the sizes at which a solve
-#: was measured to finish (K = M = 32, N = 8: 55 s; K = M = 4, N = 4096: 5 min, both on a
-#: loaded 2-core machine; K = M = 64 and N = 10,000 did not finish in 300 s).
+#: was measured to finish (``benchmarks/ranges.py``, corners K_high and N_high: K = M = 32,
+#: N = 8 in 6.9 s; K = M = 4, N = 4096 in 200-279 s on a loaded 2-core machine; K = M = 64
+#: and N = 10,000 did not finish in 300 s).
 SIZE_LIMITS = {"M": 32, "N": 4096}
 #: Largest M^2 N, the number of entries of H_si (and of the beams X): bounds the scenario
 #: and solution files (<= 256 MiB, ``io.MAX_FILE_BYTES``) and the NLP (K = M = 32 up to
@@ -48,8 +49,9 @@ COORDINATE_LIMIT = 1e6
 CHANNEL_LIMIT = 1e4
 #: Largest |entry| of the self-interference channel H_si (dimensionless, unit mean power as
 #: generated; the residual SI level after suppression is beta's, (3)). At 10 (20 dB above a
-#: typical entry) seeds 0-3 solve in 0.2-0.4 s; at 100 IPOPT reaches its iteration cap
-#: (full duplex must then switch the beam off in every upload slot).
+#: typical entry; ``benchmarks/ranges.py`` corner H_si_high) the paper scenario solves in 75
+#: iterations; scaled to 100 or 1e4, IPOPT ended at its iteration cap or failed (full
+#: duplex must then switch the beam off in every upload slot).
 SI_CHANNEL_LIMIT = 10.0
 #: Smallest singular value of each slot's K x M device-channel matrix h[n]: zero forcing (7)
 #: amplifies the noise by up to 1 / s_min^2, which stays <= 1e16.

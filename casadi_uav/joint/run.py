@@ -28,8 +28,7 @@ from typing import Any
 import numpy as np
 
 from ..bounds import certified_infeasible
-from ..channel import channel_coefficients
-from ..model import DESIGNS
+from ..model import DESIGNS, received_power
 from ..options import JointOptions
 from ..scenario import Scenario
 from ..solution import Solution
@@ -238,9 +237,8 @@ class JointRun:
         Phi at the start (docs/formulation.md, section 7.2): where Phi is steep (large a b)
         the default small beam sits on its flat foot, and IPOPT sees no gradient to harvest."""
         sc = self.scenario
-        r = 1.0 / (sc.L**2 + np.sum((q0[:, None, :] - sc.devices[None]) ** 2, axis=-1))
-        forms = np.real(np.einsum("nkii->nk", channel_coefficients(sc).harvest))
-        received_per_watt = float(np.median(r * forms)) / sc.M  # W received per W of trace
+        unit_beam = np.repeat(np.eye(sc.M)[None] / sc.M, sc.N, axis=0).astype(complex)
+        received_per_watt = float(np.median(received_power(sc, q0, unit_beam)))  # W per W
         trace = sc.harvester.b / received_per_watt if received_per_watt > 0 else 0.0
         trace = min(trace, sc.p_max / (1.0 + sc.kappa))
         x_scale = start_scales(sc)[1]
