@@ -3,7 +3,9 @@
 The committed reference (``benchmarks/reference_energies.json``) holds the energies of the
 methods on ``Scenario.generate(seed, t_move=1.0)`` for seeds 0-9: ``energies`` with the paper's
 linear harvester (each method as first recorded), ``logistic`` with Boshkovska's logistic
-harvester. A refactor must reproduce each to :data:`REL_TOL` relative.
+harvester, ``rotary-wing`` with the rotary-wing UAV of Zeng et al. (linear harvester), and
+``flights``: the energy of every flight policy (``casadi_uav.flight``) on the paper scenario of
+seeds 0-2 (sample seed 0). A refactor must reproduce each to :data:`REL_TOL` relative.
 
 The SCA's energies depend on where its stopping rule (relative change below 1e-4) stops, and
 round-off moves that point between machines (measured up to 1.1e-4 between the Intel Xeon
@@ -33,16 +35,20 @@ from processes import machine_info
 
 from casadi_uav import METHODS, Scenario
 from casadi_uav.io import write_json
-from casadi_uav.scenario import BOSHKOVSKA_LOGISTIC
+from casadi_uav.scenario import BOSHKOVSKA_LOGISTIC, ZENG_ROTARY_WING
 
 #: Largest relative difference allowed against a record (a refactor: "equal to 1e-9").
 REL_TOL = 1e-9
 #: SCA methods against a record made on another machine (module docstring).
 REL_TOL_SCA_OTHER_MACHINE = 1e-3
 REFERENCE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "reference_energies.json")
-#: The harvesters of the record: key of the record -> Scenario.generate override.
-HARVESTERS = {"energies": None, "logistic": BOSHKOVSKA_LOGISTIC}
+#: The cases of the record: key of the record -> Scenario.generate overrides.
+HARVESTERS = {"energies": {}, "logistic": {"harvester": dict(BOSHKOVSKA_LOGISTIC)},
+              "rotary-wing": {"propulsion": dict(ZENG_ROTARY_WING)}}
+#: Key of the flight energies in a record (policy -> seed -> J).
+FLIGHTS = "flights"
 SEEDS = range(10)
+FLIGHT_SEEDS = range(3)
 
 
 def load_reference(path: str = REFERENCE) -> dict:
@@ -52,14 +58,37 @@ def load_reference(path: str = REFERENCE) -> dict:
 
 
 def _scenario(seed: int, key: str, t_move: float) -> Scenario:
-    harvester = HARVESTERS[key]
-    extra = {} if harvester is None else {"harvester": dict(harvester)}
-    return Scenario.generate(seed, t_move=t_move, **extra)
+    return Scenario.generate(seed, t_move=t_move, **HARVESTERS[key])
 
 
-def solve_all(methods: dict[str, list[str]], seeds, t_move: float = 1.0) -> dict:
-    """Energies (J) of ``methods[harvester_key]`` on every seed, as a record."""
+def _supports(method: str, key: str) -> bool:
+    """Whether a method can take the scenarios of case ``key``."""
+    try:
+        METHODS[method].check_scenario(_scenario(0, key, 1.0))
+    except ValueError:
+        return False
+    return True
+
+
+def fly_all(policies: list[str], seeds, t_move: float = 1.0) -> dict:
+    """Energies (J) of every flight policy on the paper scenario of each seed."""
+    from casadi_uav.flight import fly, make_policy
+
+    out: dict = {name: {} for name in policies}
+    for seed in seeds:
+        scenario = Scenario.generate(seed, t_move=t_move)
+        for name in policies:
+            out[name][str(seed)] = fly(make_policy(name), scenario, sample_seed=0).energy
+    return out
+
+
+def solve_all(methods: dict[str, list[str]], seeds, t_move: float = 1.0,
+              policies: list[str] | None = None, flight_seeds=FLIGHT_SEEDS) -> dict:
+    """Energies (J) of ``methods[harvester_key]`` on every seed, and of ``policies``'
+    flights, as a record."""
     record: dict = {"t_move": t_move, "machine": machine_info()}
+    if policies:
+        record[FLIGHTS] = fly_all(policies, flight_seeds, t_move)
     for key, names in methods.items():
         record[key] = {name: {} for name in names}
         for seed in seeds:
@@ -72,7 +101,7 @@ def solve_all(methods: dict[str, list[str]], seeds, t_move: float = 1.0) -> dict
 def compare(record: dict, reference: dict, same_machine: bool) -> list[dict]:
     """One row per (harvester, method, seed) present in both."""
     rows = []
-    for key in HARVESTERS:
+    for key in (*HARVESTERS, FLIGHTS):
         for name, values in record.get(key, {}).items():
             for seed, energy in values.items():
                 ref = reference.get(key, {}).get(name, {}).get(seed)
@@ -98,14 +127,17 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     reference = load_reference(args.against or REFERENCE)
     seeds = range(2) if args.quick else SEEDS
-    methods = {key: [m for m in METHODS if (harvester is None
-                                            or "logistic" in METHODS[m].harvesters)
+    methods = {key: [m for m in METHODS if _supports(m, key)
                      and not (args.quick and m.startswith("sca"))]
-               for key, harvester in HARVESTERS.items()}
+               for key in HARVESTERS}
+    from casadi_uav.flight import policy_names
+
+    policies = [] if args.quick else list(policy_names())
     if not args.record:  # only what the reference has
         methods = {key: [m for m in names if m in reference.get(key, {})]
                    for key, names in methods.items()}
-    record = solve_all(methods, seeds, reference.get("t_move", 1.0))
+        policies = [p for p in policies if p in reference.get(FLIGHTS, {})]
+    record = solve_all(methods, seeds, reference.get("t_move", 1.0), policies)
     if args.record:
         write_json(args.record, record)
         print(f"wrote {args.record}")
