@@ -1,0 +1,249 @@
+"""The realistic mission's grid: every seed and demand solved by ``joint-hd``, per case status,
+energy, violation, iterations, CPU and wall time, and the CasADi warning lines printed.
+
+The scenarios are the realistic mission of ``examples/rotary_wing.py`` (rotary-wing UAV of
+Zeng et al., 200 m x 200 m, altitude 30 m, 915 MHz, 1 MHz; the preset ``"realistic"`` where
+the package has it, otherwise the example's ``realistic_scenario``: the same scenario bit for
+bit). Each case is solved in process (the NLP of the shape is built before the timing) with
+each configuration of :data:`CONFIGS`: ``default`` (the method's default options, 1 start)
+and ``starts4`` (4 starts, as the example does). CasADi's warnings (e.g. "NaN detected") are
+captured per solve, from Python's streams and from file descriptors 1 and 2.
+
+Usage::
+
+    nice -n 10 python benchmarks/realistic_grid.py --out results/realistic_grid     # 10 x 4
+    python benchmarks/realistic_grid.py --quick --out /tmp/grid                      # 1 case
+    python benchmarks/realistic_grid.py --out new --against results/realistic_grid.json
+
+``--against`` compares each case with a previous run (same case and configuration): the
+energy difference (relative) and whether the case is worse (not ``success`` where the other
+was, or a higher energy by more than :data:`WORSE_REL`). Run on another checkout
+(``PYTHONPATH=<worktree>``) to compare code versions. Times are CPU seconds of this process
+(``time.process_time``) and wall seconds; wall times are inflated by other jobs.
+
+Exit status 0 when the grid ran (its statuses are in the JSON), 2 on bad arguments.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+from processes import machine_info
+
+import casadi_uav
+from casadi_uav import METHODS
+from casadi_uav.io import atomic_write_bytes
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+#: Seeds and demands R_k (bit) of the full grid.
+SEEDS = tuple(range(10))
+DEMANDS = (2.5e8, 5e8, 1e9, 1.25e9)
+#: The quick run: one case.
+QUICK_SEEDS = (0,)
+QUICK_DEMANDS = (1e9,)
+#: Method of every solve.
+METHOD = "joint-hd"
+#: Option sets, by name (None: the method's defaults).
+CONFIGS = {"default": None, "starts4": {"starts": 4}}
+#: A case is worse than the other run's when its energy is above by more than this, relative.
+WORSE_REL = 1e-9
+#: Words of a captured line that make it a warning.
+WARNING_WORDS = ("WARNING", "NaN detected", "Inf detected")
+
+
+def scenario_of(seed: int, demand: float):
+    """The realistic mission of ``seed`` with demand R_k = ``demand`` bit for every device."""
+    try:
+        from casadi_uav.presets import preset
+    except ImportError:  # a checkout before the preset: the example's function
+        sys.path.insert(0, os.path.join(ROOT, "examples"))
+        from rotary_wing import realistic_scenario
+
+        return realistic_scenario(seed, demand)
+    return preset("realistic", seed=seed, R=demand)
+
+
+@contextlib.contextmanager
+def captured_output():
+    """Capture what is printed inside (Python's sys.stdout/stderr and file descriptors 1, 2);
+    yields a list that receives the captured lines on exit."""
+    lines: list[str] = []
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
+    buffer = io.StringIO()
+    with tempfile.TemporaryFile(mode="w+b") as tmp:
+        os.dup2(tmp.fileno(), 1)
+        os.dup2(tmp.fileno(), 2)
+        try:
+            with contextlib.redirect_stdout(buffer), contextlib.redirect_stderr(buffer):
+                yield lines
+        finally:
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            for fd in saved:
+                os.close(fd)
+            tmp.seek(0)
+            text = tmp.read().decode("utf-8", "replace") + buffer.getvalue()
+            lines.extend(line for line in text.splitlines() if line.strip())
+
+
+def solve_case(seed: int, demand: float, config: str) -> dict:
+    """One solve of the grid: a row of the JSON."""
+    scenario = scenario_of(seed, demand)
+    method = METHODS[METHOD]
+    cpu0, wall0 = time.process_time(), time.perf_counter()
+    with captured_output() as lines:
+        sol = method.run(scenario, CONFIGS[config])
+    cpu, wall = time.process_time() - cpu0, time.perf_counter() - wall0
+    warnings = [line for line in lines if any(w in line for w in WARNING_WORDS)]
+    runs = sol.info.get("runs", [])
+    return {
+        "seed": seed, "R": demand, "config": config, "status": sol.status,
+        "solver_status": sol.solver_status, "energy": float(sol.energy),
+        "max_violation": float(sol.max_violation), "iterations": int(sol.iterations),
+        "cpu": cpu, "wall": wall, "ipopt_wall": float(sol.solve_time),
+        "warnings": len(warnings), "warning_lines": warnings[:5],
+        "other_output": len(lines) - len(warnings),
+        "start": sol.info.get("start"), "nlp_scales": sol.info.get("nlp_scales"),
+        "runs": [{k: r.get(k) for k in ("start", "strategy", "fixed_trajectory",
+                                         "solver_status", "iterations", "solve_time")}
+                 for r in runs],
+    }
+
+
+def _quantiles(values: list[float]) -> dict:
+    v = np.asarray(values, float)
+    if v.size == 0:
+        return {}
+    return {"median": float(np.median(v)), "p90": float(np.quantile(v, 0.9)),
+            "worst": float(np.max(v))}
+
+
+def summary(rows: list[dict]) -> dict:
+    """Per configuration: success count, statuses, CPU and wall quantiles, warnings."""
+    out = {}
+    for config in dict.fromkeys(r["config"] for r in rows):
+        mine = [r for r in rows if r["config"] == config]
+        statuses: dict[str, int] = {}
+        for r in mine:
+            statuses[r["status"]] = statuses.get(r["status"], 0) + 1
+        out[config] = {"cases": len(mine), "success": statuses.get("success", 0),
+                       "statuses": statuses, "cpu": _quantiles([r["cpu"] for r in mine]),
+                       "wall": _quantiles([r["wall"] for r in mine]),
+                       "iterations": _quantiles([r["iterations"] for r in mine]),
+                       "warning_cases": sum(r["warnings"] > 0 for r in mine),
+                       "warning_lines": sum(r["warnings"] for r in mine)}
+    return out
+
+
+def compare(rows: list[dict], other: list[dict]) -> dict:
+    """Each case against the same case and configuration of another run."""
+    index = {(r["seed"], r["R"], r["config"]): r for r in other}
+    cases, worse, better = [], 0, 0
+    for r in rows:
+        o = index.get((r["seed"], r["R"], r["config"]))
+        if o is None:
+            continue
+        rel = (r["energy"] - o["energy"]) / abs(o["energy"])
+        is_worse = (o["status"] == "success" and r["status"] != "success") or (
+            r["status"] == "success" and o["status"] == "success" and rel > WORSE_REL)
+        is_better = (r["status"] == "success" and o["status"] != "success") or (
+            r["status"] == "success" and o["status"] == "success" and rel < -WORSE_REL)
+        worse += is_worse
+        better += is_better
+        cases.append({"seed": r["seed"], "R": r["R"], "config": r["config"],
+                      "status": r["status"], "other_status": o["status"], "relative": rel,
+                      "worse": bool(is_worse), "better": bool(is_better)})
+    return {"cases": cases, "worse": worse, "better": better, "compared": len(cases)}
+
+
+def _commit() -> str | None:
+    folder = os.path.dirname(os.path.dirname(os.path.abspath(casadi_uav.__file__)))
+    try:
+        return subprocess.run(["git", "-C", folder, "rev-parse", "--short=10", "HEAD"],
+                              capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return None
+
+
+def _floats(text: str) -> tuple[float, ...]:
+    return tuple(float(v) for v in text.split(","))
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", required=True, help="stem of the JSON written (.json added)")
+    parser.add_argument("--quick", action="store_true", help="seed 0, R_k = 1 Gbit only")
+    parser.add_argument("--seeds", type=lambda s: tuple(int(v) for v in s.split(",")),
+                        help="comma-separated seeds (default 0-9)")
+    parser.add_argument("--demands", type=_floats, help="comma-separated R_k, bit")
+    parser.add_argument("--configs", default=",".join(CONFIGS),
+                        help=f"comma-separated option sets of {sorted(CONFIGS)}")
+    parser.add_argument("--against", help="a previous JSON of this script to compare with")
+    args = parser.parse_args(argv)
+    configs = args.configs.split(",")
+    unknown = [c for c in configs if c not in CONFIGS]
+    if unknown:
+        print(f"error: --configs: unknown {unknown}; use {sorted(CONFIGS)}", file=sys.stderr)
+        return 2
+    other = None
+    if args.against:
+        try:
+            with open(args.against, encoding="utf-8") as fh:
+                other = json.load(fh)["rows"]
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            print(f"error: --against: {exc}", file=sys.stderr)
+            return 2
+    seeds = args.seeds or (QUICK_SEEDS if args.quick else SEEDS)
+    demands = args.demands or (QUICK_DEMANDS if args.quick else DEMANDS)
+    path = args.out if args.out.endswith(".json") else args.out + ".json"
+    with captured_output():  # builds the NLPs of the shape before any timing
+        METHODS[METHOD].run(scenario_of(0, demands[0]),
+                            {"ipopt_options": {"max_iter": 5}})
+    rows = []
+    began = time.perf_counter()
+    for config in configs:
+        for demand in demands:
+            for seed in seeds:
+                row = solve_case(seed, demand, config)
+                rows.append(row)
+                print(f"{config:8s} R {demand / 1e9:5.3g} Gbit seed {seed}: {row['status']:8s}"
+                      f" E = {row['energy']:.7g} J viol {row['max_violation']:.1e} "
+                      f"{row['iterations']:6d} it {row['cpu']:6.2f} s CPU {row['wall']:6.2f} s"
+                      f" wall, {row['warnings']} warnings", flush=True)
+    data = {"machine": machine_info(), "commit": _commit(), "quick": args.quick,
+            "method": METHOD, "configs": {c: CONFIGS[c] for c in configs},
+            "load_average": list(os.getloadavg()),
+            "total_wall": time.perf_counter() - began,
+            "summary": summary(rows), "rows": rows}
+    if other is not None:
+        data["comparison"] = compare(rows, other)
+    atomic_write_bytes(path, json.dumps(data, indent=1).encode("utf-8"))
+    for config, s in data["summary"].items():
+        print(f"{config}: {s['success']}/{s['cases']} success {s['statuses']}, CPU s median "
+              f"{s['cpu']['median']:.2f} p90 {s['cpu']['p90']:.2f} worst {s['cpu']['worst']:.2f}"
+              f", warnings in {s['warning_cases']} cases")
+    if other is not None:
+        c = data["comparison"]
+        print(f"against {args.against}: {c['compared']} cases, {c['worse']} worse, "
+              f"{c['better']} better; largest relative energy change "
+              f"{max((abs(x['relative']) for x in c['cases']), default=math.nan):.2e}")
+    print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
