@@ -2,11 +2,12 @@
 energy, violation, iterations, CPU and wall time, and the CasADi warning lines printed.
 
 The scenarios are the realistic mission of ``examples/rotary_wing.py`` (rotary-wing UAV of
-Zeng et al., 200 m x 200 m, altitude 30 m, 915 MHz, 1 MHz; the preset ``"realistic"`` where
-the package has it, otherwise the example's ``realistic_scenario``: the same scenario bit for
-bit). Each case is solved in process (the NLP of the shape is built before the timing) with
-each configuration of :data:`CONFIGS`: ``default`` (the method's default options, 1 start)
-and ``starts4`` (4 starts, as the example does). CasADi's warnings (e.g. "NaN detected") are
+Zeng et al., 200 m x 200 m, altitude 30 m, 915 MHz, 1 MHz): ``Scenario.preset("realistic")``
+where the package has it, otherwise the example's construction of before the preset (the
+same scenario but for the last bits of h; the JSON's ``scenarios`` says which). Each case is
+solved in process (the NLP of the shape is built before the timing) with each configuration
+of :data:`CONFIGS`: ``default`` (the method's default options, 1 start) and ``starts4`` (4
+starts, as the example does). CasADi's warnings (e.g. "NaN detected") are
 captured per solve, from Python's streams and from file descriptors 1 and 2.
 
 Usage::
@@ -41,10 +42,9 @@ import numpy as np
 from processes import machine_info
 
 import casadi_uav
-from casadi_uav import METHODS
+from casadi_uav import METHODS, Scenario
 from casadi_uav.io import atomic_write_bytes
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 #: Seeds and demands R_k (bit) of the full grid.
 SEEDS = tuple(range(10))
 DEMANDS = (2.5e8, 5e8, 1e9, 1.25e9)
@@ -61,16 +61,29 @@ WORSE_REL = 1e-9
 WARNING_WORDS = ("WARNING", "NaN detected", "Inf detected")
 
 
-def scenario_of(seed: int, demand: float):
-    """The realistic mission of ``seed`` with demand R_k = ``demand`` bit for every device."""
-    try:
-        from casadi_uav.presets import preset
-    except ImportError:  # a checkout before the preset: the example's function
-        sys.path.insert(0, os.path.join(ROOT, "examples"))
-        from rotary_wing import realistic_scenario
+def scenario_source() -> str:
+    """``"preset"`` when the package has ``Scenario.preset``, else ``"example"``."""
+    return "preset" if hasattr(Scenario, "preset") else "example"
 
-        return realistic_scenario(seed, demand)
-    return preset("realistic", seed=seed, R=demand)
+
+def scenario_of(seed: int, demand: float) -> Scenario:
+    """The realistic mission of ``seed`` with demand R_k = ``demand`` bit for every device.
+
+    Without ``Scenario.preset`` (a checkout before it), the construction examples/rotary_wing.py
+    used then: the unit-power draw multiplied by sqrt(beta_0) afterwards. The preset draws
+    from the scaled statistics, so its h differs from that in the last bits (at most 3.9e-16
+    relative on seeds 0-2).
+    """
+    if scenario_source() == "preset":
+        return Scenario.preset("realistic", seed=seed, R=demand)
+    a, carrier = 100.0, 915e6
+    beta0 = (299_792_458.0 / carrier / (4.0 * math.pi)) ** 2
+    sigma2 = 10.0 ** ((-174.0 + 10.0 * math.log10(1e6) + 6.0 - 30.0) / 10.0)
+    drawn = Scenario.generate(
+        seed, area_half_width=a, sigma2=sigma2, R=demand, q_start=[-a, -a], q_end=[a, -a],
+        propulsion={"model": "rotary-wing"}, L=30.0, B=1e6, p_max=10.0, v_max=20.0,
+        t_move=10.0, T=480.0)
+    return drawn.replace(h=math.sqrt(beta0) * drawn.h)
 
 
 @contextlib.contextmanager
@@ -225,7 +238,8 @@ def main(argv: list[str] | None = None) -> int:
                       f"{row['iterations']:6d} it {row['cpu']:6.2f} s CPU {row['wall']:6.2f} s"
                       f" wall, {row['warnings']} warnings", flush=True)
     data = {"machine": machine_info(), "commit": _commit(), "quick": args.quick,
-            "method": METHOD, "configs": {c: CONFIGS[c] for c in configs},
+            "method": METHOD, "scenarios": scenario_source(),
+            "configs": {c: CONFIGS[c] for c in configs},
             "load_average": list(os.getloadavg()),
             "total_wall": time.perf_counter() - began,
             "summary": summary(rows), "rows": rows}
