@@ -28,6 +28,8 @@ from typing import Any
 
 import numpy as np
 
+from .presets import get_preset
+
 __all__ = ["Scenario", "Harvester", "Propulsion", "ChannelStatistics", "FieldSpec", "FIELDS",
            "field_spec", "field_table_markdown", "json_depth", "rician", "steering_vectors",
            "PAPER_DEFAULTS", "HARVESTER_MODELS", "PROPULSION_MODELS", "LOS_MODELS",
@@ -300,6 +302,9 @@ FIELDS: tuple[FieldSpec, ...] = (
     FieldSpec("los", "extras", "choice", "", "–",
               "line-of-sight model of h (1.3; recorded by generate when not common)",
               "common", default_text='"common"', choices=LOS_MODELS),
+    FieldSpec("channel_gain", "extras", "scalar", "", "β₀",
+              "power gain of h at 1 m: h = √β₀ × the Rician draw (1.3; recorded by generate "
+              "when not 1)", 1.0, low=0.0, high=1e4, low_in=False),
     FieldSpec("name", "extras", "text", "", "–", "a name of the scenario", default_text="–"),
     FieldSpec("meta", "extras", "object", "", "–", "free-form notes", default_text="–"),
 )
@@ -645,7 +650,8 @@ class ChannelStatistics:
 
     @classmethod
     def rician(cls, devices: np.ndarray, L: float, M: int, k_factor_device: float,
-               k_factor_si: float, los: str = "common") -> ChannelStatistics:
+               k_factor_si: float, los: str = "common", gain: float = 1.0
+               ) -> ChannelStatistics:
         """The statistics of :meth:`Scenario.generate`'s Rician draws.
 
         Parameters
@@ -662,12 +668,18 @@ class ChannelStatistics:
             ``"common"``: the paper's model, every entry of h has the same real mean mu;
             ``"steering"``: h_k has the mean mu a_k (:func:`steering_vectors`). H_si always has
             the common mean.
+        gain : float
+            Power gain beta_0 of h at 1 m (> 0; 1 in the paper): the mean of h is sqrt(beta_0)
+            times the unit-power one and its scattered variance beta_0 nu^2 (docs/formulation.md,
+            section 1.3). H_si keeps unit power.
         """
         if los not in LOS_MODELS:
             _fail("los", los, f"must be one of {list(LOS_MODELS)}")
         devices = np.asarray(devices, float)
         K = devices.shape[0]
         mu, nu2 = _rician_split(k_factor_device)
+        if gain != 1.0:  # (1.0: the unit-power numbers, bit for bit)
+            mu, nu2 = math.sqrt(gain) * mu, gain * nu2
         mu_si, nu2_si = _rician_split(k_factor_si)
         if los == "common":
             h_mean = np.full((K, M), mu, dtype=complex)
@@ -1066,6 +1078,7 @@ class Scenario:
         k_factor_si: float = PAPER_K_FACTOR_SI,
         area_half_width: float = 1.0,
         los: str = "common",
+        channel_gain: float = 1.0,
         **overrides: Any,
     ) -> Scenario:
         """Draw a scenario: Section V parameters, random devices and Rician channels.
@@ -1092,6 +1105,11 @@ class Scenario:
             device k (:func:`steering_vectors`). Both use the same random draws (same
             devices, same scattered parts); H_si always has the common mean. A non-default
             value is recorded in ``extras["los"]``.
+        channel_gain : float
+            Power gain beta_0 of h at 1 m (paper: 1): h = sqrt(beta_0) x the Rician draw
+            (:meth:`ChannelStatistics.rician`), e.g. the free-space gain of a carrier
+            (:func:`casadi_uav.presets.reference_gain`). A value other than 1 is recorded in
+            ``extras["channel_gain"]``.
         **overrides
             Any field of :class:`Scenario`. ``R`` may be a scalar (same demand for every
             device). Passing ``devices``, ``h`` or ``H_si`` replaces the drawn array;
@@ -1117,11 +1135,14 @@ class Scenario:
                     "k_factor_si": k_factor_si, "area_half_width": area_half_width}
         if los != "common":
             recorded["los"] = los
+        if channel_gain != 1.0:
+            recorded["channel_gain"] = channel_gain
         _check_extras(recorded)  # before drawing: names the argument
         user_extras = overrides.get("extras", {})
-        if isinstance(user_extras, dict) and "los" in user_extras:
-            _fail("los", user_extras["los"], "is recorded by generate: pass los=... instead "
-                  "of extras={'los': ...}")
+        for key in ("los", "channel_gain"):
+            if isinstance(user_extras, dict) and key in user_extras:
+                _fail(key, user_extras[key], f"is recorded by generate: pass {key}=... "
+                      f"instead of extras={{'{key}': ...}}")
         rng = np.random.default_rng(seed)
         devices = rng.uniform(-area_half_width, area_half_width, size=(K, 2))
         los_devices, L = devices, 1.0  # (the common model uses neither)
@@ -1130,7 +1151,7 @@ class Scenario:
             if "devices" in overrides:
                 los_devices = _array_of_shape("devices", overrides["devices"], (K, 2))
         statistics = ChannelStatistics.rician(los_devices, L, M, k_factor_device, k_factor_si,
-                                              los)
+                                              los, float(channel_gain))
         h, H_si = statistics.sample(rng, N)
         R = overrides.get("R", PAPER_R_BITS)
         if np.ndim(R) == 0:
@@ -1154,6 +1175,28 @@ class Scenario:
             extras=extras,
         )
         return cls(**params)
+
+    @classmethod
+    def preset(cls, name: str, seed: int = 0, *, R: Any = None, **overrides: Any) -> Scenario:
+        """Draw a named mission (:data:`casadi_uav.presets.PRESETS`, docs/presets.md).
+
+        Parameters
+        ----------
+        name : str
+            The preset, e.g. ``"realistic"``.
+        seed : int
+            Seed of the draw (as :meth:`generate`).
+        R : float or array, optional
+            Demand R_k, bit (a scalar for every device; default the preset's).
+        **overrides
+            Arguments of :meth:`generate` replacing the preset's (recorded in
+            ``extras["meta"]["overrides"]``).
+
+        Returns
+        -------
+        Scenario
+        """
+        return cls.generate(seed, **get_preset(name).generate_arguments(seed, R, overrides))
 
     def replace(self, **changes: Any) -> Scenario:
         """Return a copy with some fields changed (validated again).
@@ -1179,10 +1222,11 @@ class Scenario:
     def channel_statistics(self) -> ChannelStatistics:
         """The channel statistics known before take-off (:class:`ChannelStatistics`).
 
-        Built from ``extras``: the K-factors ``k_factor_device`` and ``k_factor_si`` and the
-        LOS model ``los`` that :meth:`generate` recorded, with the devices and the altitude L
-        of this scenario. A scenario without them (e.g. a hand-written file) gets the paper's
-        K-factors 0.1 and 1 and the ``"common"`` LOS model. With the generator of
+        Built from ``extras``: the K-factors ``k_factor_device`` and ``k_factor_si``, the
+        LOS model ``los`` and the channel gain ``channel_gain`` that :meth:`generate`
+        recorded, with the devices and the altitude L of this scenario. A scenario without
+        them (e.g. a hand-written file) gets the paper's K-factors 0.1 and 1, the
+        ``"common"`` LOS model and unit gain. With the generator of
         :meth:`generate` after its device draw, ``channel_statistics().sample(rng, N)``
         returns this scenario's ``h`` and ``H_si`` bit for bit.
         """
@@ -1190,7 +1234,7 @@ class Scenario:
             self.devices, self.L, self.M,
             self.extras.get("k_factor_device", PAPER_K_FACTOR_DEVICE),
             self.extras.get("k_factor_si", PAPER_K_FACTOR_SI),
-            self.extras.get("los", "common"))
+            self.extras.get("los", "common"), self.extras.get("channel_gain", 1.0))
 
     def equals(self, other: Scenario) -> bool:
         """Exact (bit-identical) equality of every field and array."""

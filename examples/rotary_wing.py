@@ -13,8 +13,8 @@ the split of the energy into hover, flights and WPT, the flight speeds, the path
 far from the devices the UAV hovers and charges, and what the trajectory planned with (12)
 costs when flown by the rotary-wing UAV.
 
-Part 2, a mission of realistic size (:func:`realistic_scenario`; every number is explained
-in the README, section "A rotary-wing UAV"): devices over 200 m x 200 m, altitude 30 m, a
+Part 2, a mission of realistic size (the preset ``Scenario.preset("realistic")``; every
+number and its source is in docs/presets.md): devices over 200 m x 200 m, altitude 30 m, a
 915 MHz link of 1 MHz bandwidth, the thermal noise of a 6 dB receiver, P_max = 10 W,
 v_max = 20 m/s, flights of 10 s and 8 hover slots of 60 s. The demand R_k is swept; the
 half-duplex design (``joint-hd``, multi-start) is solved on seeds 0-4, and both benchmark
@@ -56,6 +56,7 @@ from casadi_uav.io import (
 )
 from casadi_uav.model import flight_lengths, rotary_wing_power
 from casadi_uav.plotting import plot_trajectories, save_figure
+from casadi_uav.presets import REALISTIC_AREA_HALF_WIDTH, REALISTIC_FIELDS
 from casadi_uav.solution import Solution
 from casadi_uav.trajectories import BENCHMARK2_HALF_SPAN, benchmark1
 
@@ -74,20 +75,9 @@ QUICK_PAPER_METHODS = ("joint", "joint-hd", "benchmark1", "benchmark2")
 PAPER_STARTS = 8
 
 # ----------------------------------------------------------------------------- part 2
-#: Speed of light, m/s.
-SPEED_OF_LIGHT = 299_792_458.0
-#: Carrier of the WPT beam and of the uplink, Hz (the 902-928 MHz ISM band).
-CARRIER_HZ = 915e6
-#: Thermal noise density at 290 K, dBm/Hz.
-NOISE_DENSITY_DBM_HZ = -174.0
-#: Noise figure of the UAV's receiver, dB.
-NOISE_FIGURE_DB = 6.0
-#: Half side of the square the devices are drawn in, m (devices over 200 m x 200 m).
-AREA_HALF_WIDTH = 100.0
-#: Fields of the realistic mission (units of :data:`casadi_uav.scenario.FIELDS`): altitude
-#: L (m), bandwidth B (Hz), P_max (W), v_max (m/s), flight time t (s), hover time T (s).
-REALISTIC_FIELDS = {"L": 30.0, "B": 1e6, "p_max": 10.0, "v_max": 20.0, "t_move": 10.0,
-                    "T": 480.0}
+#: Half side of the square the devices are drawn in, m (the preset's; devices over 200 m x
+#: 200 m).
+AREA_HALF_WIDTH = REALISTIC_AREA_HALF_WIDTH
 #: Demands R_k of the sweep, bit (the same for every device).
 REALISTIC_DEMANDS = (2.5e8, 5e8, 1e9, 1.25e9)
 #: Seeds of part 2 (full run), its starts of the half-duplex NLP.
@@ -102,52 +92,10 @@ FULL_DUPLEX_DEMAND = 2.5e8
 CHARGING_FRACTION = 1e-6
 
 
-def reference_gain(carrier_hz: float = CARRIER_HZ) -> float:
-    """Free-space channel power gain at 1 m, (lambda / (4 pi))^2 (Friis, isotropic antennas).
-
-    Parameters
-    ----------
-    carrier_hz : float
-        Carrier frequency, Hz.
-
-    Returns
-    -------
-    float
-        beta_0, dimensionless (6.80e-4, -31.7 dB, at 915 MHz).
-    """
-    wavelength = SPEED_OF_LIGHT / carrier_hz
-    return (wavelength / (4.0 * math.pi)) ** 2
-
-
-def noise_power(bandwidth_hz: float, noise_figure_db: float = NOISE_FIGURE_DB) -> float:
-    """Receiver noise power k T0 B F, W.
-
-    Parameters
-    ----------
-    bandwidth_hz : float
-        B, Hz.
-    noise_figure_db : float
-        F, dB.
-
-    Returns
-    -------
-    float
-        sigma^2, W (1.58e-14 W, -108 dBm, for B = 1 MHz and F = 6 dB).
-    """
-    dbm = NOISE_DENSITY_DBM_HZ + 10.0 * math.log10(bandwidth_hz) + noise_figure_db
-    return 10.0 ** ((dbm - 30.0) / 10.0)
-
-
 def realistic_scenario(seed: int, demand_bits: float) -> Scenario:
-    """The mission of part 2: the paper's K = M = 4, N = 8, kappa, beta, eta and Rician
-    K-factors, at a realistic scale, with the rotary-wing UAV of Zeng et al.
-
-    Devices uniform in [-100, 100]^2 m, start (-100, -100) m, end (100, -100) m (the paper's
-    corners, scaled), and :data:`REALISTIC_FIELDS`. The path gain (1) of the package is
-    1 / (L^2 + d^2), i.e. a unit gain at 1 m; the free-space gain at 1 m of the 915 MHz
-    carrier, :func:`reference_gain`, is put into the channels: h = sqrt(beta_0) x the Rician
-    draw of ``Scenario.generate`` (recorded in ``extras["meta"]``). The self-interference
-    channel keeps the paper's unit-power Rician draw.
+    """The mission of part 2: the preset ``"realistic"`` (docs/presets.md; the paper's
+    K = M = 4, N = 8, kappa, beta, eta and Rician K-factors at a realistic scale, with the
+    rotary-wing UAV of Zeng et al.) with R_k = ``demand_bits`` for every device.
 
     Parameters
     ----------
@@ -160,18 +108,7 @@ def realistic_scenario(seed: int, demand_bits: float) -> Scenario:
     -------
     Scenario
     """
-    a = AREA_HALF_WIDTH
-    beta0 = reference_gain()
-    drawn = Scenario.generate(
-        seed, area_half_width=a, sigma2=noise_power(REALISTIC_FIELDS["B"]), R=demand_bits,
-        q_start=[-a, -a], q_end=[a, -a], propulsion={"model": "rotary-wing"},
-        extras={"name": f"realistic mission, seed {seed}, R_k = {demand_bits:g} bit",
-                "meta": {"h": "Rician draw of Scenario.generate times sqrt(beta0)",
-                         "beta0": beta0, "carrier_hz": CARRIER_HZ,
-                         "noise_figure_db": NOISE_FIGURE_DB,
-                         "script": "examples/rotary_wing.py"}},
-        **REALISTIC_FIELDS)
-    return drawn.replace(h=math.sqrt(beta0) * drawn.h)
+    return Scenario.preset("realistic", seed=seed, R=demand_bits)
 
 
 def realistic_stem(seed: int, demand_bits: float) -> str:

@@ -20,7 +20,7 @@ PACKAGE_DIR = os.path.dirname(casadi_uav.__file__)
 
 #: Layer of every module of the package (dotted names relative to casadi_uav).
 LAYERS = {
-    "options": 0, "scenario": 0, "interrupts": 0, "output": 0,
+    "options": 0, "presets": 0, "scenario": 0, "interrupts": 0, "output": 0,
     "model": 1, "channel": 1,
     "bounds": 2, "trajectories": 2,
     "solution": 3,

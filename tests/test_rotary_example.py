@@ -92,8 +92,9 @@ def test_realistic_mission_files(quick_run):
     scenario = load_scenario(out / "scenarios" / f"{stem}.json")
     assert scenario.propulsion.model == "rotary-wing"
     wavelength = 299_792_458.0 / 915e6
-    assert scenario.extras["meta"]["beta0"] == pytest.approx(
+    assert scenario.extras["channel_gain"] == pytest.approx(
         (wavelength / (4 * math.pi)) ** 2, rel=REL_TOL)
+    assert scenario.extras["meta"]["preset"] == "realistic"
     # -174 dBm/Hz + 60 dB (1 MHz) + 6 dB noise figure = -108 dBm.
     assert scenario.sigma2 == pytest.approx(10 ** (-10.8) * 1e-3, rel=REL_TOL)
     text = (out / "rotary_wing.md").read_text()
