@@ -36,9 +36,10 @@ def study(N: int, seeds: range, repeats: int) -> list[dict]:
     from casadi_uav import Scenario
     from casadi_uav.joint import JointNLP
     from casadi_uav.joint.factor import FACTORS
+    from casadi_uav.joint.key import NlpKey
     from casadi_uav.trajectories import straight_line
 
-    solvers = {f: JointNLP(4, 4, N, factor=f) for f in FACTORS}
+    solvers = {f: JointNLP(NlpKey.paper(4, 4, N, factor=f)) for f in FACTORS}
     rows = []
     for seed in seeds:
         scenario = Scenario.generate(seed, N=N)

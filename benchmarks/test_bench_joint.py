@@ -15,6 +15,7 @@ from conftest import LARGE_SHAPES, N_VALUES, ROUNDS, SCALING_SEEDS
 
 from casadi_uav import Scenario
 from casadi_uav.joint import JointNLP, get_solver, solve_joint
+from casadi_uav.joint.key import NlpKey
 
 
 def _scenario(seed: int = 0, **overrides) -> Scenario:
@@ -32,7 +33,7 @@ def _profile(sol) -> dict:
 def _first_build(K: int, M: int, N: int) -> float:
     """Wall time of the first build of a shape in this process, s."""
     t0 = time.perf_counter()
-    JointNLP(K, M, N)
+    JointNLP(NlpKey.paper(K, M, N))
     return time.perf_counter() - t0
 
 
@@ -40,7 +41,7 @@ def _first_build(K: int, M: int, N: int) -> float:
 def test_build(benchmark, N):
     """Build time of the joint NLP (problem (14)) for K = M = 4."""
     first = _first_build(4, 4, N)
-    nlp = benchmark.pedantic(lambda: JointNLP(4, 4, N), rounds=3, iterations=1)
+    nlp = benchmark.pedantic(lambda: JointNLP(NlpKey.paper(4, 4, N)), rounds=3, iterations=1)
     benchmark.extra_info.update(K=4, M=4, N=N, kind="build", nx=nlp.layout.nx,
                                 first_build_time=first, factor=nlp.factor)
 
@@ -50,7 +51,7 @@ def test_build_large(benchmark, shape):
     """Build time for larger arrays."""
     K, M, N = shape
     first = _first_build(K, M, N)
-    nlp = benchmark.pedantic(lambda: JointNLP(K, M, N), rounds=3, iterations=1)
+    nlp = benchmark.pedantic(lambda: JointNLP(NlpKey.paper(K, M, N)), rounds=3, iterations=1)
     benchmark.extra_info.update(K=K, M=M, N=N, kind="build", first_build_time=first,
                                 factor=nlp.factor)
 
@@ -58,8 +59,8 @@ def test_build_large(benchmark, shape):
 def test_cold_solve_paper(benchmark):
     """Cold solve at paper size (solver already built), seed 0, t = 1 s."""
     scenario = _scenario(0)
-    get_solver(4, 4, 8)
-    get_solver(4, 4, 8, True)
+    get_solver(NlpKey.paper(4, 4, 8))
+    get_solver(NlpKey.paper(4, 4, 8, fixed_trajectory=True))
     sol = benchmark.pedantic(lambda: solve_joint(scenario), rounds=ROUNDS, iterations=1,
                              warmup_rounds=1)
     assert sol.status == "success"
@@ -87,8 +88,8 @@ def test_warm_sweep_step(benchmark):
 def test_solve_scaling_N(benchmark, N, seed):
     """Cold solve for N slots (K = M = 4, T = 60 s), solver built beforehand."""
     scenario = _scenario(seed, N=N)
-    get_solver(4, 4, N)
-    get_solver(4, 4, N, True)
+    get_solver(NlpKey.paper(4, 4, N))
+    get_solver(NlpKey.paper(4, 4, N, fixed_trajectory=True))
     sol = benchmark.pedantic(lambda: solve_joint(scenario), rounds=1, iterations=1)
     benchmark.extra_info.update(K=4, M=4, N=N, seed=seed, kind="solve_N",
                                 iterations=sol.iterations, energy=sol.energy,
@@ -102,8 +103,8 @@ def test_solve_large(benchmark, shape):
     """Cold solve for larger arrays (seed 0)."""
     K, M, N = shape
     scenario = _scenario(0, K=K, M=M, N=N)
-    get_solver(K, M, N)
-    get_solver(K, M, N, True)
+    get_solver(NlpKey.paper(K, M, N))
+    get_solver(NlpKey.paper(K, M, N, fixed_trajectory=True))
     sol = benchmark.pedantic(lambda: solve_joint(scenario), rounds=1, iterations=1)
     benchmark.extra_info.update(K=K, M=M, N=N, kind="solve_large", iterations=sol.iterations,
                                 energy=sol.energy, status=sol.status, **_profile(sol))

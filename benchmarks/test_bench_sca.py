@@ -12,6 +12,7 @@ from conftest import SCA_SEEDS
 
 from casadi_uav import Scenario
 from casadi_uav.joint import get_solver, solve_joint
+from casadi_uav.joint.key import NlpKey
 from casadi_uav.sca import solve_sca
 
 
@@ -30,8 +31,8 @@ def test_sca_paper_size(benchmark, seed):
 def test_joint_end_to_end_paper_size(benchmark, seed):
     """Joint NLP end to end on the same scenario (solver already built for the shape)."""
     scenario = Scenario.generate(seed)
-    get_solver(4, 4, 8)
-    get_solver(4, 4, 8, True)
+    get_solver(NlpKey.paper(4, 4, 8))
+    get_solver(NlpKey.paper(4, 4, 8, fixed_trajectory=True))
     sol = benchmark.pedantic(lambda: solve_joint(scenario), rounds=5, iterations=1,
                              warmup_rounds=1)
     assert sol.ok, sol.solver_status

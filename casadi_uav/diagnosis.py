@@ -51,7 +51,7 @@ from .bounds import (
 )
 from .joint import solve_joint, solve_joint_hd, solve_joint_hybrid
 from .joint.run import DESIGN_METHODS
-from .model import FEASIBILITY_TOL, uploaded_bits
+from .model import FEASIBILITY_TOL, Design, as_design, uploaded_bits
 from .options import JointOptions
 from .scenario import SCALAR_RANGES, Scenario, accepted_range
 from .solution import Solution
@@ -98,10 +98,10 @@ DESIGN_SOLVERS: dict[str, Callable[..., Solution]] = {
     "full-duplex": solve_joint, "half-duplex": solve_joint_hd, "hybrid": solve_joint_hybrid}
 
 
-def _default_solver(design: str = "full-duplex") -> Solver:
+def _default_solver(design: Design | str = "full-duplex") -> Solver:
     """The design's joint-NLP solver with :data:`DIAGNOSIS_IPOPT_OPTIONS` (the default solver
     of the searches)."""
-    solver = DESIGN_SOLVERS[design]
+    solver = DESIGN_SOLVERS[as_design(design).name]
 
     def solve(scenario: Scenario) -> Solution:
         return solver(scenario, JointOptions(ipopt_options=DIAGNOSIS_IPOPT_OPTIONS))
@@ -119,9 +119,9 @@ def _wall_cap(remaining: float) -> float:
     return 2.0 ** math.floor(math.log2(max(remaining / 3.0, 1.0 / 64.0)))
 
 
-def _budget_solver(deadline: float, design: str = "full-duplex") -> Solver:
+def _budget_solver(deadline: float, design: Design | str = "full-duplex") -> Solver:
     """The default solver with every IPOPT run capped to the time left before ``deadline``."""
-    solver = DESIGN_SOLVERS[design]
+    solver = DESIGN_SOLVERS[as_design(design).name]
 
     def solve(scenario: Scenario) -> Solution:
         cap = _wall_cap(deadline - time.monotonic())
@@ -353,7 +353,7 @@ def diagnose(scenario: Scenario, *, budget_solves: int = DEFAULT_BUDGET_SOLVES,
              search_T: bool = True, solve: Solver | None = None,
              attempted: Solution | None = None, tol: float = FEASIBILITY_TOL,
              time_budget: float | None = None, progress: bool = False,
-             hint: str | None = None, design: str = "full-duplex") -> Diagnosis:
+             hint: str | None = None, design: Design | str = "full-duplex") -> Diagnosis:
     """Diagnose a scenario of (14): certified bounds, verified max-min fraction, fixes.
 
     Steps: (1) :func:`certified_bits_upper` (free); (2) :func:`achievable_fraction` (at most
@@ -387,8 +387,8 @@ def diagnose(scenario: Scenario, *, budget_solves: int = DEFAULT_BUDGET_SOLVES,
         A tqdm progress bar (one step per solve) on stderr.
     hint : str, optional
         Appended to the second line of the message (e.g. how to search deeper).
-    design : str
-        The duplex design diagnosed (a key of :data:`casadi_uav.model.DESIGNS`): the default
+    design : Design or str
+        The duplex design diagnosed (:data:`casadi_uav.model.DESIGNS`, or its name): the default
         solver is its joint NLP (:data:`DESIGN_SOLVERS`); the certified bounds hold for every
         design.
 
@@ -502,7 +502,7 @@ def explain_failure(solution: Solution, *, time_budget: float | None = None,
         return solution
     # Reuse the failed result as the verdict at full demand only when it came from the
     # diagnosis' own solver (the joint NLP of its design); a failed SCA run says nothing.
-    own = DESIGN_METHODS[solution.design]
+    own = DESIGN_METHODS[solution.design.name]
     reuse = solution if solution.method == own and "solve" not in diagnose_options else None
     diagnose_options.setdefault("design", solution.design)
     if not search:

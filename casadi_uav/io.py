@@ -62,7 +62,7 @@ from typing import Any
 import numpy as np
 
 from .bounds import certified_infeasible
-from .model import FEASIBILITY_TOL
+from .model import DESIGNS, FEASIBILITY_TOL
 from .output import (
     FIGURE_FORMATS,
     OutputPathError,
@@ -374,12 +374,19 @@ def solution_to_dict(solution: Solution) -> dict[str, Any]:
         "feasible": bool(solution.feasible),
         "bits": r.bits.tolist(),
         "tol": FEASIBILITY_TOL,
-        **({} if solution.alpha is None else {"alpha": solution.alpha.tolist()}),
-        **({} if solution.fractions is None else {"fractions": solution.fractions.tolist()}),
+        **_decision_entry(solution),
         "info": solution.info,
     }
 
 
+def _decision_entry(solution: Solution) -> dict[str, Any]:
+    """The design's decision value under its key (``alpha``, ``fractions``), or nothing."""
+    key = solution.design.key
+    return {} if key is None else {key: getattr(solution, key).tolist()}
+
+
+#: The keys of the designs' decision values in a solution file (:attr:`Design.key`).
+DECISION_KEYS = tuple(d.key for d in DESIGNS.values() if d.key is not None)
 #: Every key of a solution file: (required, kind). Kinds: "object" (the scenario), "text" (a
 #: non-empty string), "string", "bool", "count" (an integer >= 0), "time" (a finite number
 #: >= 0, s), "stored" (a number recomputed on load: a number, null for NaN, "inf"/"-inf"),
@@ -393,7 +400,7 @@ SOLUTION_KEYS: dict[str, tuple[bool, str]] = {
     "build_time": (False, "time"), "solve_time": (False, "time"),
     "max_violation": (False, "stored"), "violations": (False, "stored_map"),
     "feasible": (False, "bool"), "bits": (False, "stored_list"), "tol": (False, "stored"),
-    "alpha": (False, "real"), "fractions": (False, "real"), "info": (False, "info"),
+    **{key: (False, "real") for key in DECISION_KEYS}, "info": (False, "info"),
 }
 #: Deepest nesting of a solution's ``info`` object (levels, :func:`json_depth`).
 INFO_MAX_DEPTH = 32
@@ -485,15 +492,14 @@ def solution_from_dict(obj: Any) -> Solution:
     scenario = scenario_from_dict(obj["scenario"])
     for key, (_, kind) in SOLUTION_KEYS.items():
         if key in obj and kind not in ("object", "real", "complex") and not (
-                key in ("alpha", "fractions") and obj[key] is None):
+                key in DECISION_KEYS and obj[key] is None):
             _check_solution_field(key, kind, obj[key])
     K, M, N = scenario.shape
     q = _decision_array(obj, "q", (N, 2))
     P = _decision_array(obj, "P", (N, K))
     X = _decision_array(obj, "X", (N, M, M))
-    alpha = _decision_array(obj, "alpha", (N,)) if obj.get("alpha") is not None else None
-    fractions = (_decision_array(obj, "fractions", (N, 3))
-                 if obj.get("fractions") is not None else None)
+    decision = {d.key: _decision_array(obj, d.key, d.value_shape(N))
+                for d in DESIGNS.values() if d.key is not None and obj.get(d.key) is not None}
     converged = obj.get("converged", obj["status"] == "success")
     info = dict(obj.get("info", {}))
     diagnosis = info.get("diagnosis")
@@ -504,8 +510,7 @@ def solution_from_dict(obj: Any) -> Solution:
         scenario=scenario, method=obj["method"], q=q, P=P, X=X, converged=converged,
         solver_status=obj.get("solver_status", ""), iterations=int(obj.get("iterations", 0)),
         build_time=float(obj.get("build_time", 0.0)),
-        solve_time=float(obj.get("solve_time", 0.0)), info=info, alpha=alpha,
-        fractions=fractions)
+        solve_time=float(obj.get("solve_time", 0.0)), info=info, **decision)
 
 
 def save_solution(solution: Solution, path: str | os.PathLike, *,

@@ -46,6 +46,7 @@ __all__ = [
     "check_decision",
     "Design",
     "DESIGNS",
+    "as_design",
     "SLOT_PARTS",
     "design_of",
     "slot_fractions",
@@ -387,12 +388,21 @@ def half_duplex_sinr(scenario: Scenario, q: np.ndarray, P: np.ndarray) -> np.nda
 SLOT_PARTS = ("wpt", "simultaneous", "upload")
 
 
+#: The parts of a slot with the beam on (the devices charge) and with uploads.
+CHARGING_PARTS = ("wpt", "simultaneous")
+UPLOADING_PARTS = ("simultaneous", "upload")
+
+
 @dataclass(frozen=True)
 class Design:
-    """A duplex design: the parts of a slot it uses (:data:`SLOT_PARTS`).
+    """A duplex design: the parts of a slot it uses (:data:`SLOT_PARTS`), how its decision
+    maps to the slot fractions (a_w, a_s, a_u) and what it is called in a decision.
 
-    A design with one part spends every slot in it (its fraction is fixed at 1); a design
-    with several parts chooses their fractions in every slot (they sum to 1).
+    A design with one part spends every slot in it (its fraction is fixed at 1, no decision);
+    a design with two parts decides the fraction of its first part, alpha[n], the second
+    gets 1 - alpha[n]; a design with three parts decides all three fractions (they sum to 1).
+    Every behaviour that depends on the design is a method or a property here (the evaluator,
+    the joint NLP, the codecs and the flights read them; no code tests a design's name).
 
     Attributes
     ----------
@@ -400,11 +410,33 @@ class Design:
         Key of :data:`DESIGNS`.
     parts : tuple of str
         The parts used, in the order of :data:`SLOT_PARTS`.
+    key : str or None
+        The name of its decision value: the keyword of :func:`evaluate` and the key of a
+        solution file (None: no decision, one part).
+    start : tuple of float
+        Fractions (a_w, a_s, a_u) of every slot of its default start.
+    idle : tuple of float or None
+        Fractions reported for a slot with neither a beam nor uploads, where the fractions
+        are arbitrary (None: reported as they are).
     """
 
     name: str
     parts: tuple[str, ...]
+    key: str | None = None
+    start: tuple[float, float, float] = (0.0, 1.0, 0.0)
+    idle: tuple[float, float, float] | None = None
 
+    def __post_init__(self) -> None:
+        parts = tuple(self.parts)
+        if not parts or parts != tuple(p for p in SLOT_PARTS if p in parts):
+            raise ValueError(f"design {self.name!r}: parts {parts} must be distinct names of "
+                             f"{SLOT_PARTS}, in that order")
+        if (self.key is None) != (len(parts) == 1):
+            raise ValueError(f"design {self.name!r}: a design has a decision key exactly when "
+                             "it has more than one part")
+        object.__setattr__(self, "parts", parts)
+
+    # ------------------------------------------------------------- what it is
     @property
     def free_fractions(self) -> bool:
         """True when the design chooses its slot fractions (more than one part)."""
@@ -414,25 +446,175 @@ class Design:
         """Whether the design has the slot part ``part`` (a name of :data:`SLOT_PARTS`)."""
         return part in self.parts
 
+    @property
+    def value_rows(self) -> int:
+        """Numbers of its decision per slot: 0 (one part), 1 (alpha, two parts) or 3 (the
+        three fractions, with the row a_w + a_s + a_u = 1)."""
+        return (0, 0, 1, 3)[len(self.parts)]
+
+    @property
+    def certifies_rank1(self) -> bool:
+        """True for a design that spends every slot in the simultaneous part alone: its
+        Lagrangian's X-gradient is the one of docs/formulation.md, section 2.2, which
+        certifies (and re-seeds) rank-1 beams."""
+        return self.parts == ("simultaneous",)
+
+    @property
+    def separates_charging(self) -> bool:
+        """True for a design whose slots charge and upload in separate parts (WPT, then
+        upload): its NLP has the product form of docs/formulation.md, section 7.1, for a
+        harvester linear in the received power."""
+        return self.parts == ("wpt", "upload")
+
+    # ------------------------------------------------------------- decisions
+    def value_shape(self, N: int) -> tuple[int, ...] | None:
+        """Shape of its decision value for N slots: None, (N,) or (N, 3)."""
+        return (None, None, (N,), (N, 3))[len(self.parts)]
+
+    def slot_fractions(self, N: int, value: np.ndarray | None = None) -> np.ndarray:
+        """The fractions (a_w, a_s, a_u) of every slot from the design's decision value,
+        shape (N, 3).
+
+        Parameters
+        ----------
+        N : int
+            Slots.
+        value : array, optional
+            None (one part), alpha (N,) (two parts) or the fractions (N, 3) (three parts).
+
+        Returns
+        -------
+        numpy.ndarray, shape (N, 3), dimensionless
+        """
+        if (value is None) != (self.key is None):
+            raise ValueError(f"the {self.name} design takes "
+                             f"{'no decision value' if self.key is None else self.key}")
+        if len(self.parts) == 3:
+            return np.array(value, float)
+        out = np.zeros((N, 3))
+        if value is None:
+            out[:, SLOT_PARTS.index(self.parts[0])] = 1.0
+        else:
+            alpha = np.asarray(value, float)
+            out[:, SLOT_PARTS.index(self.parts[0])] = alpha
+            out[:, SLOT_PARTS.index(self.parts[1])] = 1.0 - alpha
+        return out
+
+    def decision_value(self, F: np.ndarray) -> np.ndarray | None:
+        """The inverse of :meth:`slot_fractions`: None, alpha (N,) or the fractions (N, 3)
+        of the slot fractions F (N, 3)."""
+        if self.key is None:
+            return None
+        F = np.asarray(F, float)
+        if len(self.parts) == 3:
+            return F
+        return F[:, SLOT_PARTS.index(self.parts[0])]
+
+    def decision_kwargs(self, F: np.ndarray) -> dict[str, np.ndarray]:
+        """The keyword arguments of :func:`evaluate` (and of a :class:`casadi_uav.Solution`)
+        of the slot fractions F (N, 3): ``{}``, ``{"alpha": ...}`` or ``{"fractions": ...}``."""
+        return {} if self.key is None else {self.key: self.decision_value(F)}
+
+    def part_fractions(self, value):
+        """(a_w, a_s, a_u) from a decision value with one column per slot (an expression,
+        e.g. CasADi symbols: alpha (1, n), or the three fractions (3, n)), floats where a part
+        is fixed."""
+        if self.key is None:
+            return tuple(1.0 if part in self.parts else 0.0 for part in SLOT_PARTS)
+        if len(self.parts) == 3:
+            return value[0, :], value[1, :], value[2, :]
+        out = {self.parts[0]: value, self.parts[1]: 1.0 - value}
+        return tuple(out.get(part, 0.0) for part in SLOT_PARTS)
+
+    def _sum(self, F: np.ndarray, parts: tuple[str, ...]) -> np.ndarray:
+        F = np.asarray(F, float)
+        columns = [F[:, SLOT_PARTS.index(p)] for p in parts if p in self.parts]
+        total = columns[0]
+        for column in columns[1:]:
+            total = total + column
+        return total
+
+    def charge(self, F: np.ndarray) -> np.ndarray:
+        """a_w + a_s over its parts: the part of each slot with the beam on, shape (N,)."""
+        if not any(p in self.parts for p in CHARGING_PARTS):
+            return np.zeros(np.shape(F)[0])
+        return self._sum(F, CHARGING_PARTS)
+
+    def upload(self, F: np.ndarray) -> np.ndarray:
+        """a_s + a_u over its parts: the part of each slot with uploads, shape (N,)."""
+        if not any(p in self.parts for p in UPLOADING_PARTS):
+            return np.zeros(np.shape(F)[0])
+        return self._sum(F, UPLOADING_PARTS)
+
+    def start_fractions(self, N: int, fractions: np.ndarray | None = None,
+                        source: Design | None = None) -> np.ndarray:
+        """Slot fractions (N, 3) of a start of this design from a decision of design
+        ``source`` with the fractions ``fractions`` (None: the default start,
+        :attr:`start`).
+
+        The same design, or a design that has every part of the source (the hybrid has every
+        design's), keeps the fractions (clipped to [0, 1]); a two-part design from a design
+        with more parts gives the source's charging fraction a_w + a_s to its first part and
+        the rest to its second; otherwise the default.
+        """
+        if fractions is not None and source is not None:
+            F = np.clip(np.asarray(fractions, float), 0.0, 1.0)
+            if source == self or set(source.parts) <= set(self.parts):
+                return F
+            if len(self.parts) == 2 and set(self.parts) < set(source.parts):
+                charge = np.clip(source.charge(F), 0.0, 1.0)
+                return self.slot_fractions(N, charge)
+        return np.tile(np.asarray(self.start, float), (N, 1))
+
+    def report_idle(self, F: np.ndarray, idle: np.ndarray) -> np.ndarray:
+        """The fractions F (N, 3) with :attr:`idle` in the slots ``idle`` (N,) bool, which
+        have neither a beam nor uploads (unchanged when the design has no such rule)."""
+        if self.idle is None:
+            return F
+        return np.where(np.asarray(idle, bool)[:, None], np.asarray(self.idle, float), F)
+
 
 #: The duplex designs: the paper's full duplex (every slot simultaneous), half duplex (a WPT
 #: part alpha[n] and an upload part 1 - alpha[n]) and the hybrid (all three parts free).
 DESIGNS: dict[str, Design] = {d.name: d for d in (
     Design("full-duplex", ("simultaneous",)),
-    Design("half-duplex", ("wpt", "upload")),
-    Design("hybrid", SLOT_PARTS),
+    Design("half-duplex", ("wpt", "upload"), key="alpha", start=(0.5, 0.0, 0.5),
+           idle=(0.0, 0.0, 1.0)),
+    Design("hybrid", SLOT_PARTS, key="fractions", start=(1.0 / 3, 1.0 / 3, 1.0 / 3)),
 )}
+#: The design of each decision key (None: the design without a decision).
+_BY_KEY: dict[str | None, Design] = {d.key: d for d in DESIGNS.values()}
+
+
+def as_design(design: Design | str) -> Design:
+    """A :class:`Design` from itself or its name (a key of :data:`DESIGNS`).
+
+    Raises
+    ------
+    ValueError
+        Naming the unknown design and the known ones.
+    """
+    if isinstance(design, Design):
+        return design
+    if isinstance(design, str) and design in DESIGNS:
+        return DESIGNS[design]
+    raise ValueError(f"unknown design {design!r}; use one of {sorted(DESIGNS)}")
 
 
 def design_of(alpha: np.ndarray | None = None, fractions: np.ndarray | None = None) -> Design:
     """The design of a decision: ``fractions`` given: hybrid; ``alpha`` given: half duplex;
-    neither: full duplex."""
+    neither: full duplex (the design whose :attr:`Design.key` is given)."""
     if alpha is not None and fractions is not None:
         raise ValueError("a decision has either alpha (half duplex) or fractions (hybrid), "
                          "not both")
-    if fractions is not None:
-        return DESIGNS["hybrid"]
-    return DESIGNS["half-duplex" if alpha is not None else "full-duplex"]
+    return _BY_KEY["fractions" if fractions is not None else
+                   "alpha" if alpha is not None else None]
+
+
+def decision_value(alpha: np.ndarray | None = None,
+                   fractions: np.ndarray | None = None) -> np.ndarray | None:
+    """The one decision value of ``alpha`` or ``fractions`` (whichever is given)."""
+    return fractions if fractions is not None else alpha
 
 
 def slot_fractions(N: int, alpha: np.ndarray | None = None,
@@ -440,7 +622,7 @@ def slot_fractions(N: int, alpha: np.ndarray | None = None,
     """The fractions (a_w, a_s, a_u) of every slot of a decision, shape (N, 3).
 
     Full duplex (neither given): (0, 1, 0); half duplex: (alpha, 0, 1 - alpha); hybrid: the
-    given ``fractions`` (N, 3), as they are.
+    given ``fractions`` (N, 3), as they are (:meth:`Design.slot_fractions`).
 
     Parameters
     ----------
@@ -455,17 +637,7 @@ def slot_fractions(N: int, alpha: np.ndarray | None = None,
     -------
     numpy.ndarray, shape (N, 3), dimensionless
     """
-    design_of(alpha, fractions)
-    if fractions is not None:
-        return np.array(fractions, float)
-    out = np.zeros((N, 3))
-    if alpha is None:
-        out[:, 1] = 1.0
-    else:
-        alpha = np.asarray(alpha, float)
-        out[:, 0] = alpha
-        out[:, 2] = 1.0 - alpha
-    return out
+    return design_of(alpha, fractions).slot_fractions(N, decision_value(alpha, fractions))
 
 
 def _upload_rates(scenario: Scenario, q: np.ndarray, P: np.ndarray, X: np.ndarray,
@@ -592,8 +764,8 @@ class Report:
         Worst violation (>= 0) of each constraint, units in ``VIOLATION_UNITS``.
     fractions : ndarray, shape (N, 3)
         (a_w, a_s, a_u) of every slot, as given (full duplex: (0, 1, 0)).
-    design : str
-        Key of :data:`DESIGNS`.
+    design : Design
+        The design of the decision (:data:`DESIGNS`).
     sinr_silent : ndarray, shape (N, K), or None
         SINR of the upload-only part (the UAV silent), for designs that have one.
     """
@@ -611,7 +783,7 @@ class Report:
     speed: np.ndarray
     violations: dict = field(default_factory=dict)
     fractions: np.ndarray | None = None
-    design: str = "full-duplex"
+    design: Design = field(default_factory=lambda: DESIGNS["full-duplex"])
     sinr_silent: np.ndarray | None = None
     hover_energy: float = 0.0
 
@@ -637,6 +809,8 @@ class Report:
         for key, value in self.__dict__.items():
             if value is None:
                 continue
+            if isinstance(value, Design):
+                value = value.name
             out[key] = value.tolist() if isinstance(value, np.ndarray) else value
         out["max_violation"] = self.max_violation
         return out
@@ -687,16 +861,14 @@ def evaluate(scenario: Scenario, q, P, X, alpha=None, fractions=None, *,
     design = design_of(alpha, fractions)
     checked = check_decision(scenario, q, P, X, alpha, fractions)
     q, P, X = checked[:3]
-    F_given = slot_fractions(scenario.N, *((checked[3], None) if alpha is not None else
-                                           (None, checked[3]) if fractions is not None
-                                           else (None, None)))
+    F_given = design.slot_fractions(scenario.N, checked[3] if len(checked) > 3 else None)
     dt = scenario.slot_time
     # Evaluate the physics on the Hermitian part and report asymmetry as its own violation;
     # the fractions are clipped to [0, 1] for the physics, leaving them is a violation.
     Xh = 0.5 * (X + np.conj(np.swapaxes(X, 1, 2)))
     F = np.clip(F_given, 0.0, 1.0)
-    charge = F[:, 0] + F[:, 1]  # a_w + a_s: the parts with the beam on
-    upload = F[:, 1] + F[:, 2]  # a_s + a_u: the parts with uploads
+    charge = design.charge(F)  # a_w + a_s: the parts with the beam on
+    upload = design.upload(F)  # a_s + a_u: the parts with uploads
     Pplus = np.maximum(P, 0.0)
     Ep = propulsion_energy(scenario, q)
     p_peak = wpt_power(scenario, Xh)  # power while the beam is on, W
@@ -725,10 +897,11 @@ def evaluate(scenario: Scenario, q, P, X, alpha=None, fractions=None, *,
         violations["fractions"] = float(max(0.0, -np.min(F_given), np.max(F_given) - 1.0,
                                             np.max(np.abs(np.sum(F_given, 1) - 1.0))))
     hover = hover_energy(scenario)
-    propulsion = float(np.sum(Ep)) + hover if hover else float(np.sum(Ep))
+    # The flights, then the hover energy (0.0 without one: x + 0.0 is x, so the sum is the
+    # paper's to the bit), then the WPT energy of (13).
+    propulsion = float(np.sum(Ep)) + hover
     return Report(
-        energy=float(propulsion + dt * np.sum(p_wpt)) if hover else float(
-            np.sum(Ep) + dt * np.sum(p_wpt)),
+        energy=float(propulsion + dt * np.sum(p_wpt)),
         propulsion_energy=propulsion,
         wpt_energy=float(dt * np.sum(p_wpt)),
         propulsion_per_flight=Ep,
@@ -741,7 +914,7 @@ def evaluate(scenario: Scenario, q, P, X, alpha=None, fractions=None, *,
         speed=speed,
         violations=violations,
         fractions=F_given,
-        design=design.name,
+        design=design,
         sinr_silent=s_silent,
         hover_energy=hover,
     )

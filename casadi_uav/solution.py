@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from .bounds import certified_diagnosis
-from .model import FEASIBILITY_TOL, Report, evaluate
+from .model import FEASIBILITY_TOL, Design, Report, evaluate
 from .scenario import Scenario
 
 __all__ = ["Solution", "FEASIBILITY_TOL", "STATUSES", "verdict"]
@@ -201,8 +201,8 @@ class Solution:
         return FEASIBILITY_TOL
 
     @property
-    def design(self) -> str:
-        """The duplex design of the decision (a key of :data:`casadi_uav.model.DESIGNS`)."""
+    def design(self) -> Design:
+        """The duplex design of the decision (:data:`casadi_uav.model.DESIGNS`)."""
         return self.report.design
 
     @property

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from casadi_uav import Scenario
+from casadi_uav.joint.key import NlpKey
 from casadi_uav.scenario import BOSHKOVSKA_LOGISTIC
 
 #: Recorded optima of the IPOPT-based methods must be reproduced to this relative difference
@@ -34,6 +35,15 @@ REL_TOL_KNOWN = 1e-9
 #: AMD EPYC machine (seeds 0-9, both variants), so a recorded SCA energy is reproducible only
 #: to a few stopping tolerances. On one machine it is reproduced exactly.
 REL_TOL_KNOWN_SCA = 1e-3
+
+
+def paper_key(K: int, M: int, N: int, fixed_trajectory: bool = False, *,
+              design: str = "full-duplex", harvester: str = "linear",
+              propulsion: str = "quadratic", **shaping) -> NlpKey:
+    """The structure key of an NLP of shape (K, M, N), by default of the paper's models (full
+    duplex, linear harvester, quadratic propulsion): tests that build NLPs by shape."""
+    return NlpKey(design, harvester, propulsion, K, M, N, fixed_trajectory=fixed_trajectory,
+                  **shaping)
 
 
 def known_tolerance(method: str) -> float:

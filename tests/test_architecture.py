@@ -27,7 +27,8 @@ LAYERS = {
     "io": 4,
     # the joint NLP, lowest first: data and factors, the shared stage structure, the slot
     # model, the derivatives, the solver, the run flow, the package
-    "joint.parameters": 5.0, "joint.factor": 5.0, "joint.propulsion": 5.05, "joint.forms": 5.1,
+    "joint.key": 5.0, "joint.parameters": 5.0, "joint.factor": 5.0, "joint.propulsion": 5.05,
+    "joint.forms": 5.1,
     "joint.structure": 5.1,
     "joint.formulation": 5.2, "joint.derivatives": 5.2, "joint.reseed": 5.25,
     "joint.solver": 5.3, "joint.run": 5.4,

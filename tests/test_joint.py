@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from problems import paper_key
 
 from casadi_uav import (
     JointOptions,
@@ -90,7 +91,7 @@ def test_lifting_residual_detects_a_wrong_covariance():
     """The residual check above can fail: encode X but evaluate CasADi's S of another X."""
     scenario = Scenario.generate(101)
     q, P, X = _random_decision(scenario, np.random.default_rng(5))
-    nlp = joint.get_solver(*scenario.shape)
+    nlp = joint.get_solver(paper_key(*scenario.shape))
     x = nlp.encode(scenario, q, P, X)
     x_other = nlp.encode(scenario, q, P, 2.0 * X)
     s = nlp.layout.x_slices["S"]
@@ -108,7 +109,7 @@ def test_custom_derivatives_match_casadi_ad(factor):
     scenario = Scenario.generate(3, N=5)
     rng = np.random.default_rng(7)
     for fixed in (False, True):
-        nlp = joint.JointNLP(4, 4, 5, fixed_trajectory=fixed, factor=factor)
+        nlp = joint.JointNLP(paper_key(4, 4, 5, fixed_trajectory=fixed, factor=factor))
         x = rng.uniform(0.1, 1.0, nlp.layout.nx)
         p = nlp.parameters(scenario, rng.uniform(-1, 1, (5, 2)) if fixed else None)
         lam_f, lam_g = 0.7, rng.normal(size=nlp.layout.ng)
@@ -127,17 +128,18 @@ def test_custom_derivatives_match_casadi_ad(factor):
 
 
 def test_default_factor_follows_problem_size():
-    small = joint.JointNLP(4, 4, 8)
+    small = joint.JointNLP(paper_key(4, 4, 8))
     assert small.factor == "full" and small.formulation.n_s == 2 * 4 * 4
-    large = joint.JointNLP(4, 4, factors.FULL_FACTOR_MAX_SLOTS + 1)
+    large = joint.JointNLP(paper_key(4, 4, factors.FULL_FACTOR_MAX_SLOTS + 1))
     assert large.factor == "triangular" and large.formulation.n_s == 4 * 4
-    wide = joint.JointNLP(3, factors.RANK1_MIN_M, 8)
+    wide = joint.JointNLP(paper_key(3, factors.RANK1_MIN_M, 8))
     assert wide.factor == "rank1" and wide.formulation.n_s == 2 * factors.RANK1_MIN_M - 1
     # the half-duplex formulation has no rank-1 certificate: it keeps the factor by N
-    assert joint.JointNLP(3, factors.RANK1_MIN_M, 8, design="half-duplex").factor == "full"
-    assert joint.JointNLP(3, factors.RANK1_MIN_M, 8, design="hybrid").factor == "full"
+    for design in ("half-duplex", "hybrid"):
+        nlp = joint.JointNLP(paper_key(3, factors.RANK1_MIN_M, 8, design=design))
+        assert nlp.factor == "full"
     with pytest.raises(ValueError, match="unknown factor"):
-        joint.JointNLP(4, 4, 3, factor="cholesky")
+        joint.JointNLP(paper_key(4, 4, 3, factor="cholesky"))
     with pytest.raises(ValueError, match="unknown factor"):
         JointOptions(factor="cholesky")
 
@@ -164,7 +166,7 @@ def test_triangular_factor_is_cholesky_and_exact(rank):
 
 def test_factors_reach_the_same_optimum(paper, paper_joint):
     """Both parametrisations of X solve the paper scenario, seed 0, to the same energy."""
-    nlp = joint.JointNLP(4, 4, 8, factor="triangular")
+    nlp = joint.JointNLP(paper_key(4, 4, 8, factor="triangular"))
     sol = nlp.run(paper, nlp.default_x0(paper, straight_line(paper)))
     assert sol.status == "success"
     assert evaluate(paper, sol.q, sol.P, sol.X).max_violation <= FEAS_TOL
@@ -226,7 +228,7 @@ def test_paper_solution_fields(paper, paper_joint):
     assert len(ranks) == paper.N and all(0 <= r <= paper.M for r in ranks)
     cost = np.asarray(sol.info["marginal_bit_cost"])
     assert cost.shape == (paper.K,) and np.all(cost >= 0)
-    nlp = joint.get_solver(*paper.shape)
+    nlp = joint.get_solver(paper_key(*paper.shape))
     assert len(sol.info["nlp_x"]) == nlp.layout.nx
     assert len(sol.info["nlp_lam_g"]) == nlp.layout.ng
 
@@ -264,7 +266,7 @@ def test_benchmark_energy_equals_fixed_trajectory(paper):
 
 # ------------------------------------------------------------------------ build once
 def test_one_built_solver_reused_across_seeds():
-    first = joint.get_solver(4, 4, 8)
+    first = joint.get_solver(paper_key(4, 4, 8))
     joint.solve_joint(Scenario.generate(11))  # builds the fixed-mode solver if needed
     ipopt = first.solver()[0]
     for seed in (12, 13, 14):
@@ -275,12 +277,12 @@ def test_one_built_solver_reused_across_seeds():
         sol = joint.solve_joint(Scenario.generate(12).replace(**changes))
         assert sol.ok
         assert sol.scenario.t_move == changes["t_move"]
-    assert joint.get_solver(4, 4, 8) is first
+    assert joint.get_solver(paper_key(4, 4, 8)) is first
     assert first.solver()[0] is ipopt
 
 
 def test_solver_rejects_other_shape():
-    nlp = joint.get_solver(4, 4, 8)
+    nlp = joint.get_solver(paper_key(4, 4, 8))
     with pytest.raises(ValueError, match="does not match"):
         nlp.parameters(Scenario.generate(0, N=6))
 
@@ -416,46 +418,46 @@ def test_solver_with_custom_options_is_built_once():
     built IPOPT solver; other options get their own, from the same symbolic NLP."""
     options = {"max_iter": 700}
     joint.solve_joint(Scenario.generate(30), ipopt_options=options)
-    nlp = joint.get_solver(4, 4, 8)
+    nlp = joint.get_solver(paper_key(4, 4, 8))
     built = nlp.solver(options)[0]
     for seed in (31, 32):
         assert joint.solve_joint(Scenario.generate(seed), ipopt_options=dict(options)).ok
     assert nlp.solver(dict(options))[0] is built
     joint.solve_joint(Scenario.generate(31), ipopt_options={"max_iter": 701})
-    assert joint.get_solver(4, 4, 8) is nlp  # one structure for every option set
+    assert joint.get_solver(paper_key(4, 4, 8)) is nlp  # one structure for every option set
     assert nlp.solver({"max_iter": 701})[0] is not built
 
 
 def test_solver_caches_are_bounded():
     """At most SOLVERS_PER_NLP option sets per structure and MAX_CACHED_NLPS structures."""
-    nlp = joint.JointNLP(2, 2, 2)
+    nlp = joint.JointNLP(paper_key(2, 2, 2))
     first = nlp.solver({"max_iter": 10})[0]
     for i in range(joint_solver.SOLVERS_PER_NLP):
         nlp.solver({"max_iter": 11 + i})
     assert len(nlp._solvers) == joint_solver.SOLVERS_PER_NLP
     assert nlp.solver({"max_iter": 10})[0] is not first  # evicted, built again
     shapes = [(1, 1, n) for n in range(1, joint_solver.MAX_CACHED_NLPS + 2)]
-    kept = joint.get_solver(*shapes[0])
+    kept = joint.get_solver(paper_key(*shapes[0]))
     for shape in shapes[1:]:
-        joint.get_solver(*shape)
+        joint.get_solver(paper_key(*shape))
     assert len(joint_solver._CACHE) <= joint_solver.MAX_CACHED_NLPS
-    assert joint.get_solver(*shapes[0]) is not kept
+    assert joint.get_solver(paper_key(*shapes[0])) is not kept
 
 
 def test_warm_start_from_other_factor_keeps_the_decision(paper, paper_joint):
     """A result whose NLP vectors have another layout (another factor of X) warm-starts
     from its decision (q, P, X) instead of raising."""
-    nlp = joint.JointNLP(4, 4, 8, factor="triangular")
+    nlp = joint.JointNLP(paper_key(4, 4, 8, factor="triangular"))
     other = nlp.run(paper, nlp.default_x0(paper, straight_line(paper)))
-    assert len(other.info["nlp_x"]) != joint.get_solver(4, 4, 8).layout.nx
+    assert len(other.info["nlp_x"]) != joint.get_solver(paper_key(4, 4, 8)).layout.nx
     sol = joint.solve_joint(paper, warm_start=other)
     assert sol.status == "success"
     assert sol.energy == pytest.approx(paper_joint.energy, rel=REL_TOL_SAME_OPTIMUM)
 
 
 def test_large_nlp_options_follow_size_and_yield_to_user_options():
-    assert "mumps_pivot_order" not in joint.JointNLP(4, 4, 8).ipopt_options()
-    big = joint.JointNLP(4, 4, 256)
+    assert "mumps_pivot_order" not in joint.JointNLP(paper_key(4, 4, 8)).ipopt_options()
+    big = joint.JointNLP(paper_key(4, 4, 256))
     assert big.layout.nx >= joint_solver.LARGE_NLP_VARIABLES
     assert big.ipopt_options()["mumps_pivot_order"] == joint_solver.LARGE_NLP_IPOPT_OPTIONS[
         "mumps_pivot_order"]
@@ -516,8 +518,8 @@ def test_structured_forms_equal_embedded_forms(interference):
 def test_large_arrays_use_structured_forms():
     from casadi_uav.joint.forms import STRUCTURED_MIN_M
 
-    assert joint.JointNLP(2, STRUCTURED_MIN_M - 1, 3).formulation.forms.name == "embedded"
-    assert joint.JointNLP(2, STRUCTURED_MIN_M, 3).formulation.forms.name == "structured"
+    for M, name in ((STRUCTURED_MIN_M - 1, "embedded"), (STRUCTURED_MIN_M, "structured")):
+        assert joint.JointNLP(paper_key(2, M, 3)).formulation.forms.name == name
 
 
 # ------------------------------------------------------------------ rank-1 certificate
@@ -535,7 +537,7 @@ def test_rank1_certificate_is_the_x_gradient_of_the_lagrangian(seed):
     scenario = Scenario.generate(seed, K=3, M=8, N=6)
     sol = joint.solve_joint(scenario)
     assert sol.status == "success" and sol.feasible
-    nlp = joint.get_solver(3, 8, 6)
+    nlp = joint.get_solver(paper_key(3, 8, 6))
     assert nlp.factor == "rank1" and "factor_fallback" not in sol.info
     assert sol.info["rank1_certificate"] >= -JointOptions().rank1_certificate_tol
     lam = np.asarray(sol.info["nlp_lam_g"])
@@ -645,7 +647,7 @@ def test_scaled_nlp_is_the_same_problem():
         np.testing.assert_allclose(expr["bits"], rep.bits, rtol=1e-10)
         np.testing.assert_allclose(expr["harvested"], rep.harvested, rtol=1e-10)
         assert expr["energy"] == pytest.approx(rep.energy, rel=1e-12)
-        nlp = joint.get_solver(*sc.shape)
+        nlp = joint.get_solver(paper_key(*sc.shape))
         d = nlp.decision(sc, nlp.encode(sc, q, P, X))
         np.testing.assert_allclose(d["P"], P, rtol=1e-15)
         np.testing.assert_allclose(d["X"], X, rtol=1e-12, atol=1e-20)

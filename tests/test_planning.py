@@ -7,6 +7,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 import pytest
+from problems import paper_key
 
 from casadi_uav import Scenario, evaluate, solve_joint
 from casadi_uav.joint import JointNLP, get_solver
@@ -34,7 +35,7 @@ def _futures(scenario: Scenario, n: int, samples: int, seed: int) -> list[Scenar
 @pytest.mark.parametrize("design", ["full-duplex", "half-duplex", "hybrid"])
 @pytest.mark.parametrize("samples, shared", [(3, 1), (2, 3), (2, 0)])
 def test_sampled_nlp_derivatives_match_casadi_ad(design, samples, shared):
-    nlp = JointNLP(2, 3, 3, design=design, samples=samples, shared=shared, factor="full")
+    nlp = JointNLP(paper_key(2, 3, 3, design=design, samples=samples, shared=shared, factor="full"))
     scenario = Scenario.generate(0, K=2, M=3, N=3 * samples)
     rng = np.random.default_rng(1)
     x = rng.uniform(0.1, 0.9, nlp.layout.nx)
@@ -53,7 +54,7 @@ def test_sampled_nlp_derivatives_match_casadi_ad(design, samples, shared):
 
 def test_one_sample_plan_of_the_whole_mission_is_the_joint_optimum():
     scenario = Scenario.generate(0)
-    plan = HorizonPlanner(4, 4, 8).plan([scenario])
+    plan = HorizonPlanner(paper_key(4, 4, 8)).plan([scenario])
     assert plan.converged and plan.feasible
     assert plan.expected_energy == pytest.approx(solve_joint(scenario).energy,
                                                  rel=REL_TOL_SAME_OPTIMUM)
@@ -64,7 +65,7 @@ def test_receding_horizon_step_shares_the_current_slot_and_verifies_per_sample()
     here = np.array([0.1, -0.2])
     futures = [f.replace(q_start=here) for f in _futures(scenario, 3, 3, seed=5)]
     E0, lower = np.array([0.02, 0.0, 0.01, 0.03]), np.array([0.6, 0.5, 0.0, 1.0])
-    planner = HorizonPlanner(4, 4, 5, samples=3, shared=1)
+    planner = HorizonPlanner(paper_key(4, 4, 5, samples=3, shared=1))
     plan = planner.plan(futures, first_q=here, initial_energy=E0, bits_lower=lower)
     assert plan.converged and plan.feasible
     np.testing.assert_array_equal(plan.q[0], here)
@@ -77,7 +78,7 @@ def test_receding_horizon_step_shares_the_current_slot_and_verifies_per_sample()
         assert np.all(rep.bits >= future.R * lower * (1 - 1e-6))
         assert rep.violations["energy_causality"] <= 1e-6
     shifted = plan.shifted()
-    short = get_solver(4, 4, 4, samples=3, shared=1, factor=planner.nlp.factor)
+    short = get_solver(paper_key(4, 4, 4, samples=3, shared=1, factor=planner.nlp.factor))
     assert shifted["x"].size == short.layout.nx and shifted["lam_g"].size == short.layout.ng
 
 
@@ -86,7 +87,7 @@ def test_open_loop_plan_is_one_decision_for_every_sample():
     rng = np.random.default_rng(2)
     futures = [scenario.replace(h=rician(rng, (8, 4, 4), 0.1),
                                 H_si=rician(rng, (8, 4, 4), 1.0)) for _ in range(3)]
-    plan = HorizonPlanner(4, 4, 8, samples=3, shared=8).plan(futures)
+    plan = HorizonPlanner(paper_key(4, 4, 8, samples=3, shared=8)).plan(futures)
     assert plan.converged and plan.feasible
     np.testing.assert_allclose(plan.P[1], plan.P[0], rtol=0, atol=1e-12)
     np.testing.assert_allclose(plan.P[2], plan.P[0], rtol=0, atol=1e-12)

@@ -9,6 +9,7 @@ import math
 import casadi as ca
 import numpy as np
 import pytest
+from problems import paper_key
 
 from casadi_uav import METHODS, Scenario, evaluate, load_scenario, save_scenario
 from casadi_uav.joint import JointNLP, casadi_expressions
@@ -82,7 +83,7 @@ def test_nlp_expressions_and_derivatives_of_the_rotary_wing(design, rng):
     assert expr["energy"] == pytest.approx(rep.energy, rel=REL_TOL_EXPRESSIONS)
     assert expr["propulsion_energy"] == pytest.approx(rep.propulsion_energy,
                                                       rel=REL_TOL_EXPRESSIONS)
-    nlp = JointNLP(3, 3, 5, design=design, propulsion="rotary-wing", factor="full")
+    nlp = JointNLP(paper_key(3, 3, 5, design=design, propulsion="rotary-wing", factor="full"))
     x = rng.uniform(0.1, 0.9, nlp.layout.nx)
     x[nlp.layout.x_slices["q"]] = rng.uniform(-1, 1, 2 * sc.N)  # flights of both signs
     p = nlp.parameters(sc)

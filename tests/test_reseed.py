@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from problems import paper_key
 
 from casadi_uav import JointOptions, Scenario, joint
 from casadi_uav.joint import reseed as reseeding
@@ -27,7 +28,7 @@ RESEEDED_CASE = (64, 9)
 @pytest.fixture(scope="module")
 def small():
     scenario = Scenario.generate(0, K=4, M=4, N=16)
-    nlp = JointNLP(4, 4, 16, factor="triangular")
+    nlp = JointNLP(paper_key(4, 4, 16, factor="triangular"))
     return scenario, nlp
 
 
@@ -40,15 +41,15 @@ def _rows(nlp, scenario, x):
 
 def test_default_follows_size_and_design():
     default = reseeding.reseed_default
-    assert not default(joint.get_solver(4, 4, 8), None)
-    assert not default(joint.get_solver(4, 4, 64), None)
-    large = joint.get_solver(4, 4, reseeding.RESEED_MIN_SLOTS)
+    assert not default(joint.get_solver(paper_key(4, 4, 8)), None)
+    assert not default(joint.get_solver(paper_key(4, 4, 64)), None)
+    large = joint.get_solver(paper_key(4, 4, reseeding.RESEED_MIN_SLOTS))
     assert default(large, None) and default(large, True) and not default(large, False)
-    assert default(joint.get_solver(4, 4, 8), True)
+    assert default(joint.get_solver(paper_key(4, 4, 8)), True)
     # the designs with slot fractions and sampled futures are never watched
     for design in ("half-duplex", "hybrid"):
-        assert not default(joint.get_solver(4, 4, 8, design=design), True)
-    assert not default(joint.get_solver(4, 4, 8, samples=2, shared=1), True)
+        assert not default(joint.get_solver(paper_key(4, 4, 8, design=design)), True)
+    assert not default(joint.get_solver(paper_key(4, 4, 8, samples=2, shared=1)), True)
     with pytest.raises(ValueError, match="reseed"):
         JointOptions(reseed="yes")
 
@@ -149,7 +150,7 @@ def test_reseeded_solve_reaches_the_same_kkt_point():
     assert watched.status == plain.status == "success"
     assert watched.info["stopped_by"] == "converged"
     assert watched.energy == pytest.approx(plain.energy, rel=REL_TOL_SAME_OPTIMUM)
-    nlp = joint.get_solver(4, 4, N)
+    nlp = joint.get_solver(paper_key(4, 4, N))
     Z, c0 = nlp.formulation.x_gradient(scenario, watched.info["nlp_lam_g"],
                                        nlp.layout.g_slices)
     assert np.min(np.linalg.eigvalsh(Z)[:, 0] / c0) >= -CERTIFICATE_TOL
@@ -166,7 +167,7 @@ def test_stop_reason_and_last_progress():
 
 def test_capped_solve_reports_how_it_stopped():
     scenario = Scenario.generate(0)
-    nlp = joint.get_solver(4, 4, 8)
+    nlp = joint.get_solver(paper_key(4, 4, 8))
     capped = nlp.run(scenario, nlp.default_x0(scenario, straight_line(scenario)),
                      ipopt_options={"max_iter": 12})
     assert capped.info["stopped_by"] == "iteration cap" and capped.iterations == 12

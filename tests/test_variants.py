@@ -12,6 +12,7 @@ import json
 import casadi as ca
 import numpy as np
 import pytest
+from problems import paper_key
 
 from casadi_uav import METHODS, Scenario, evaluate, load_solution, model, save_solution, solve_sca
 from casadi_uav.bounds import certified_bits_upper, certified_infeasible, certified_lower_bound
@@ -179,7 +180,7 @@ def test_half_duplex_decode_keeps_the_upload_energy_of_a_slot_without_beam(harve
                            else None)
     q, P, X, alpha = _random_decision(sc, rng, alpha=True)
     X[2], alpha[2] = 0.0, 0.999  # no beam, a short upload part at high power
-    nlp = get_solver(sc.K, sc.M, sc.N, False, design="half-duplex", harvester=harvester)
+    nlp = get_solver(paper_key(sc.K, sc.M, sc.N, False, design="half-duplex", harvester=harvester))
     d = nlp.decision(sc, nlp.encode(sc, q, P, X, fractions=slot_fractions(sc.N, alpha),
                                     source="half-duplex"))
     before, after = evaluate(sc, q, P, X, alpha=alpha), evaluate(sc, **d)
@@ -204,8 +205,8 @@ def test_hybrid_slot_model_contains_full_and_half_duplex(paper_scenario, rng):
         np.testing.assert_array_equal(a.stored_energy, b.stored_energy)
         assert {k: v for k, v in a.violations.items() if k != "fractions"} == {
             k: v for k, v in b.violations.items() if k != "fractions"}
-    assert fd.design == "full-duplex" and hd.design == "half-duplex"
-    assert fd_as.design == hd_as.design == "hybrid"
+    assert fd.design.name == "full-duplex" and hd.design.name == "half-duplex"
+    assert fd_as.design.name == hd_as.design.name == "hybrid"
 
 
 def test_hybrid_evaluation_by_hand(paper_scenario, rng):
@@ -279,8 +280,8 @@ def test_custom_derivatives_match_casadi_ad(design, harvester, factor, K, M):
     scenario = Scenario.generate(3, K=K, M=M, N=4, harvester=hv)
     rng = np.random.default_rng(7)
     for fixed in (False, True):
-        nlp = JointNLP(K, M, 4, fixed_trajectory=fixed, factor=factor,
-                       design=design, harvester=harvester)
+        nlp = JointNLP(paper_key(K, M, 4, fixed_trajectory=fixed, factor=factor,
+                       design=design, harvester=harvester))
         x = rng.uniform(0.1, 0.9, nlp.layout.nx)
         p = nlp.parameters(scenario, rng.uniform(-1, 1, (4, 2)) if fixed else None)
         lam_f, lam_g = 0.7, rng.normal(size=nlp.layout.ng)
@@ -299,9 +300,9 @@ def test_custom_derivatives_match_casadi_ad(design, harvester, factor, K, M):
 
 def test_a_solver_refuses_a_scenario_of_another_harvester(paper_scenario, logistic):
     with pytest.raises(ValueError, match="harvester"):
-        JointNLP(4, 4, 8).parameters(logistic)
+        JointNLP(paper_key(4, 4, 8)).parameters(logistic)
     with pytest.raises(ValueError, match="harvester"):
-        JointNLP(4, 4, 8, harvester="logistic").parameters(paper_scenario)
+        JointNLP(paper_key(4, 4, 8, harvester="logistic")).parameters(paper_scenario)
 
 
 # --------------------------------------------------------------------------- solvers

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from ..joint.formulation import START_POWER, START_TRACE_X, start_power_scale
+from ..joint.key import NlpKey
 from ..joint.planning import HorizonPlanner, Plan
 from ..model import uploaded_bits, zero_forcing
 from ..scenario import ChannelStatistics, Scenario
@@ -253,15 +254,13 @@ class Replanner:
 
     Parameters
     ----------
-    K, M : int
-    samples : int
-        Planning samples S of every plan.
-    shared : int or None
-        Leading slots every sample shares (1: the receding-horizon step; None: every slot,
-        an open-loop plan).
-    design : str
-        A key of :data:`casadi_uav.model.DESIGNS`.
-    harvester : {"linear", "logistic"}
+    key : NlpKey
+        The structure of the mission's plans (:class:`~casadi_uav.joint.key.NlpKey`, e.g.
+        ``NlpKey.of(template, design, samples=S, shared=1)``): the design, the harvester and
+        propulsion models, K, M, the mission's N, the planning samples S of every plan and
+        the leading slots every sample shares (1: the receding-horizon step; N: every slot,
+        an open-loop plan). The plan of H slots has the key with N = H and at most H shared
+        slots.
     start : {"cold", "primal", "warm"}
         Start of a re-plan from the previous plan (:data:`STARTS`); when it does not
         succeed, the default start on the straight line to the end follows and the better
@@ -270,23 +269,21 @@ class Replanner:
         Overrides of :data:`PLAN_IPOPT_OPTIONS`.
     """
 
-    def __init__(self, K: int, M: int, *, samples: int = 1, shared: int | None = 1,
-                 design: str = "full-duplex", harvester: str = "linear",
-                 start: str = "cold", ipopt_options: dict | None = None) -> None:
+    def __init__(self, key: NlpKey, *, start: str = "cold",
+                 ipopt_options: dict | None = None) -> None:
         if start not in STARTS:
             raise ValueError(f"start = {start!r} must be one of {list(STARTS)}")
-        self.K, self.M, self.samples, self.shared = int(K), int(M), int(samples), shared
-        self.design, self.harvester, self.start = design, harvester, start
+        self.key = key
+        self.K, self.M, self.samples = key.K, key.M, key.samples
+        self.design, self.start = key.design, start
         self.ipopt_options = {**PLAN_IPOPT_OPTIONS, **(ipopt_options or {})}
         self._planners: dict[int, HorizonPlanner] = {}
 
     def planner(self, H: int) -> HorizonPlanner:
-        """The (cached) planner of H slots."""
+        """The (cached) planner of H slots: the key with N = H."""
         if H not in self._planners:
-            self._planners[H] = HorizonPlanner(
-                self.K, self.M, H, samples=self.samples,
-                shared=H if self.shared is None else min(self.shared, H), design=self.design,
-                harvester=self.harvester)
+            self._planners[H] = HorizonPlanner(self.key.replace(
+                N=H, shared=min(self.key.shared, H)))
         return self._planners[H]
 
     def prepare(self, horizons: Sequence[int]) -> float:

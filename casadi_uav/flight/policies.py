@@ -38,6 +38,7 @@ import numpy as np
 
 from ..io import json_ready, scenario_to_dict
 from ..joint import solve_joint, solve_joint_hd, solve_joint_hybrid
+from ..joint.key import NlpKey
 from ..joint.planning import Plan
 from ..model import DESIGNS
 from ..scenario import Scenario
@@ -168,8 +169,8 @@ class _Planned(Policy):
         s = mission.template
         self.mission = mission
         self.future = _future_model(mission, self.options)
-        self.replanner = Replanner(s.K, s.M, samples=self.future.samples, shared=self.shared,
-                                   design=self.design, harvester=s.harvester.model,
+        self.replanner = Replanner(NlpKey.of(s, self.design, samples=self.future.samples,
+                                             shared=s.N if self.shared is None else self.shared),
                                    start=self.options.get("start", "cold"))
         horizons = [s.N] if self.shared is None else range(1, s.N + 1)
         self.build_time = self.replanner.prepare(horizons)

@@ -40,10 +40,11 @@ import casadi as ca
 import numpy as np
 
 from ..channel import channel_coefficients
-from ..model import DESIGNS, Design, harvest_function, logistic
+from ..model import Design, as_design, harvest_function, logistic
 from ..scenario import Scenario
 from .factor import covariance, default_factor, factor_of, factor_positions
 from .forms import choose_forms
+from .key import NlpKey
 from .parameters import (
     NlpScales,
     Parameter,
@@ -56,7 +57,7 @@ from .propulsion import MODELS as PROPULSION_MODELS
 from .propulsion import propulsion_parameters
 from .structure import Block, Output, State
 
-__all__ = ["SlotModel", "START_TRACE_X", "START_POWER", "START_NOISE_POWER", "START_FRACTIONS",
+__all__ = ["SlotModel", "START_TRACE_X", "START_POWER", "START_NOISE_POWER",
            "start_power_scale", "start_scales", "Y_LOWER", "scenario_parameters",
            "harvester_parameters", "harvested_power", "PART_EPS", "IDLE_WPT_POWER"]
 
@@ -69,8 +70,6 @@ START_POWER = 0.01
 #: At a smaller sigma^2 the optimal powers are smaller in proportion, and the start scales with
 #: it (:func:`start_power_scale`; docs/formulation.md, section 2.7).
 START_NOISE_POWER = 0.01
-#: Slot fractions (a_w, a_s, a_u) of the default start of each design with free fractions.
-START_FRACTIONS = {"half-duplex": (0.5, 0.0, 0.5), "hybrid": (1.0 / 3, 1.0 / 3, 1.0 / 3)}
 #: Lower bound of the lifted interference ratio y (> -1 keeps log(1 + SINR) defined; y >= 0 at
 #: any consistent point, so the bound is never active).
 Y_LOWER = -0.5
@@ -250,53 +249,40 @@ class SlotModel:
 
     Parameters
     ----------
-    K, M, N : int
-        Devices, antennas, slots.
-    fixed : bool
-        Fixed-trajectory mode (q is a parameter).
-    factor : {"full", "triangular", "rank1"}, optional
-        Parametrisation of X[n] (:mod:`casadi_uav.joint.factor`); default by size (rank-1
-        only where a rank-1 result can be certified: the full-duplex design).
-    harvester : {"linear", "logistic"}
-        Harvester model of (11) (docs/formulation.md, section 7.2); a solver is built per
-        model (the formula differs), its parameters are NLP parameters.
-    design : str
-        Key of :data:`casadi_uav.model.DESIGNS`.
-    propulsion : {"quadratic", "rotary-wing"}
-        Propulsion model of the flights (:mod:`casadi_uav.joint.propulsion`).
+    key : NlpKey
+        The structure (:class:`~casadi_uav.joint.key.NlpKey`): the design, the harvester model
+        of (11) (docs/formulation.md, section 7.2; a solver is built per model, its parameters
+        are NLP parameters), the propulsion model of the flights, the sizes K, M, N (of one
+        sampled future), the fixed-trajectory mode (q a parameter) and the factor of X[n]
+        (:mod:`casadi_uav.joint.factor`; None: by size, rank-1 only where a rank-1 result can
+        be certified, :attr:`Design.certifies_rank1`).
     """
 
-    def __init__(self, K: int, M: int, N: int, fixed: bool, factor: str | None = None,
-                 harvester: str = "linear", design: str = "full-duplex",
-                 propulsion: str = "quadratic") -> None:
-        if design not in DESIGNS:
-            raise ValueError(f"unknown design {design!r}; use one of {sorted(DESIGNS)}")
-        if propulsion not in PROPULSION_MODELS:
-            raise ValueError(f"unknown propulsion model {propulsion!r}; use one of "
+    def __init__(self, key: NlpKey) -> None:
+        if key.propulsion not in PROPULSION_MODELS:
+            raise ValueError(f"unknown propulsion model {key.propulsion!r}; use one of "
                              f"{PROPULSION_MODELS}")
-        self.propulsion = str(propulsion)
-        self.design: Design = DESIGNS[design]
-        self.name = self.design.name
-        self.K, self.M, self.N, self.fixed = int(K), int(M), int(N), bool(fixed)
-        self.harvester = str(harvester)
-        self.certifies_rank1 = self.name == "full-duplex"
+        self.key = key
+        self.propulsion = key.propulsion
+        self.design: Design = key.design
+        self.K, self.M, self.N, self.fixed = key.K, key.M, key.N, key.fixed_trajectory
+        self.harvester = key.harvester
+        d = self.design
+        self.certifies_rank1 = d.certifies_rank1
         self.factor = (default_factor(self.N, self.M, certifies_rank1=self.certifies_rank1)
-                       if factor is None else str(factor))
+                       if key.factor is None else key.factor)
         self.n_s = int(factor_positions(self.M, self.factor).size)
         K = self.K
-        d = self.design
         #: The half-duplex product form (linear harvester; module docstring).
-        self.products = self.name == "half-duplex" and self.harvester == "linear"
+        self.products = d.separates_charging and self.harvester == "linear"
         self.interference = d.uses("simultaneous")
         #: The quadratic forms: [D_k / c_k (9) if a simultaneous part, then G_k (11)].
         self.forms = choose_forms(K, self.M, self.N, interference=self.interference)
         self.n_forms = self.forms.n_forms
         inf = math.inf
         blocks: list[Block] = []
-        if self.name == "half-duplex":
-            blocks.append(Block("alpha", 1, 0.0, 1.0))
-        elif d.free_fractions:
-            blocks.append(Block("fractions", 3, 0.0, 1.0))
+        if d.key is not None:  # the design's decision value: alpha, or the three fractions
+            blocks.append(Block(d.key, d.value_rows, 0.0, 1.0))
         blocks.append(Block("e" if self.products else "P", K, 0.0))
         blocks.append(Block("S", self.n_s))
         if self.interference:
@@ -315,7 +301,7 @@ class SlotModel:
             Output("p_max", 1, "slot", -inf, 0.0 if self.products else 1.0,
                    decision_only=True),
         ]
-        if self.name == "hybrid":  # a_w + a_s + a_u = 1
+        if d.value_rows > 1:  # three fractions: a_w + a_s + a_u = 1
             outputs.append(Output("fractions", 1, "slot", 1.0, 1.0, decision_only=True))
         self.outputs = outputs
 
@@ -332,13 +318,8 @@ class SlotModel:
     # ------------------------------------------------------------- physics
     def _fractions(self, v: dict):
         """(a_w, a_s, a_u) as expressions of the slot variables, or float constants."""
-        if self.name == "half-duplex":
-            return v["alpha"], 0.0, 1.0 - v["alpha"]
-        if self.design.free_fractions:
-            f = v["fractions"]
-            return f[0], f[1], f[2]
-        return tuple(1.0 if part in self.design.parts else 0.0
-                     for part in ("wpt", "simultaneous", "upload"))
+        d = self.design
+        return d.part_fractions(None if d.key is None else v[d.key])
 
     def slot_physics(self, v: dict, quad: ca.SX, par: dict) -> dict:
         """One slot's outputs (module docstring) from its variables ``v``, its quadratic
@@ -387,7 +368,7 @@ class SlotModel:
         }
         if self.interference:
             out["interference"] = v["y"] - quad[:K]
-        if self.name == "hybrid":
+        if self.design.value_rows > 1:
             out["fractions"] = a_w + a_s + a_u
         return out
 
@@ -420,35 +401,21 @@ class SlotModel:
         scale = sym["wpt_scale"] * sym["dt"] * (1.0 + sym["kappa"])
         if self.products or not self.design.free_fractions:
             return scale * ca.sumsqr(var["S"])
-        if self.name == "half-duplex":
-            charge = var["alpha"]
-        else:
-            charge = var["fractions"][0, :] + var["fractions"][1, :]
+        a_w, a_s, _ = self._fractions(var)
+        charge = _plus(a_w, a_s)  # the parts with the beam on, (1, N)
         return scale * ca.sum2(charge * ca.sum1(var["S"] ** 2))
 
     # ------------------------------------------------------------- decisions
-    def start_fractions(self, fractions: np.ndarray | None, source: str | None) -> np.ndarray:
+    def start_fractions(self, fractions: np.ndarray | None,
+                        source: Design | str | None) -> np.ndarray:
         """Slot fractions (N, 3) of a start of this design from a decision of design
-        ``source`` (None: the default start).
-
-        The same design, or a hybrid start (which contains every design), keeps the
-        fractions as they are; a half-duplex start from a hybrid decision charges for
-        a_w + a_s; otherwise the default :data:`START_FRACTIONS`.
-        """
-        N = self.N
-        if fractions is not None and source is not None:
-            F = np.clip(np.asarray(fractions, float), 0.0, 1.0)
-            if source == self.name or self.name == "hybrid":
-                return F
-            if self.name == "half-duplex" and source == "hybrid":
-                charge = np.clip(F[:, 0] + F[:, 1], 0.0, 1.0)
-                return np.column_stack([charge, np.zeros(N), 1.0 - charge])
-        default = START_FRACTIONS.get(self.name, (0.0, 1.0, 0.0))
-        return np.tile(np.asarray(default, float), (N, 1))
+        ``source`` (None: the default start; :meth:`Design.start_fractions`)."""
+        return self.design.start_fractions(self.N, fractions,
+                                           None if source is None else as_design(source))
 
     def encode(self, scenario: Scenario, q: np.ndarray, P: np.ndarray, X: np.ndarray,
                jitter: float = 0.0, fractions: np.ndarray | None = None,
-               source: str | None = None, initial_energy: np.ndarray | None = None,
+               source: Design | str | None = None, initial_energy: np.ndarray | None = None,
                scales: NlpScales | None = None) -> dict[str, np.ndarray]:
         """Blocks (rows, N) of a decision (q, P, X[, fractions]), with consistent lifted
         values and states, in the NLP's units (:class:`NlpScales`; 2.6).
@@ -467,7 +434,7 @@ class SlotModel:
             full-rank addition with that trace, W (V = 0 is a degenerate point of X = V V^H).
         fractions : ndarray, shape (N, 3), optional
             Slot fractions of the decision (:func:`casadi_uav.model.slot_fractions`).
-        source : str, optional
+        source : Design or str, optional
             Design of the decision (None: a default start); see :meth:`start_fractions`.
         initial_energy : ndarray, shape (K,), optional
             Energy stored before the first slot, J (default 0).
@@ -478,10 +445,10 @@ class SlotModel:
         -------
         dict of str to ndarray
         """
-        M, N = self.M, self.N
+        M = self.M
         u = nlp_scales(scenario) if scales is None else scales
         F = self.start_fractions(fractions, source)
-        a_w, a_s, a_u = F[:, 0], F[:, 1], F[:, 2]
+        a_w, a_u = F[:, 0], F[:, 2]  # (the product form's alpha and 1 - alpha)
         q = np.asarray(q, float)
         P = np.maximum(np.asarray(P, float), 0.0)
         Xs = np.array(X, complex)
@@ -497,26 +464,26 @@ class SlotModel:
         r = 1.0 / (scenario.L**2 + np.sum((q[:, None, :] - scenario.devices[None]) ** 2, -1))
         E0 = np.zeros(self.K) if initial_energy is None else np.asarray(initial_energy, float)
         blocks: dict[str, np.ndarray] = {"q": q.T}
+        d = self.design
         if self.products:
             e = a_u[:, None] * P  # upload energy per slot time, W
             harvested = scenario.eta * r * w.T
             E = np.maximum(E0 + np.cumsum(scenario.slot_time * (harvested - e), axis=0), 0.0)
-            blocks.update(alpha=a_w[None, :], e=e.T / u.power, S=s, w=w / u.beam,
+            blocks.update({d.key: a_w[None, :]}, e=e.T / u.power, S=s, w=w / u.beam,
                           E=E.T / u.power)
             return blocks
-        charge = a_w + a_s if self.design.free_fractions else np.ones(N)
-        upload = a_s + a_u if self.design.free_fractions else np.ones(N)
         if self.harvester == "linear":
             phi = scenario.eta * r * w.T
         else:
             phi = harvest_function(scenario.harvester, scenario.eta, r * w.T)
-        harvested = phi if not self.design.free_fractions else charge[:, None] * phi
-        spent = P if not self.design.free_fractions else upload[:, None] * P
+        if d.free_fractions:
+            harvested = d.charge(F)[:, None] * phi
+            spent = d.upload(F)[:, None] * P
+        else:
+            harvested, spent = phi, P
         E = np.maximum(E0 + np.cumsum(scenario.slot_time * (harvested - spent), axis=0), 0.0)
-        if self.name == "half-duplex":
-            blocks["alpha"] = a_w[None, :]
-        elif self.design.free_fractions:
-            blocks["fractions"] = F.T
+        if d.key is not None:
+            blocks[d.key] = np.atleast_2d(d.decision_value(F).T)  # (rows, N)
         blocks.update(P=P.T / u.power, S=s)
         if self.interference:
             blocks["y"] = (np.real(np.einsum("nkij,nji->nk", coef.interference, Xs))
@@ -537,25 +504,24 @@ class SlotModel:
         P = np.maximum(blocks["P"].T, 0.0) * u.power
         if not self.design.free_fractions:
             return {"P": P, "X": X}
+        d = self.design
         trace = np.real(np.einsum("nii->n", X))
-        if self.name == "half-duplex":
-            alpha = np.clip(blocks["alpha"][0], 0.0, 1.0)
-            no_beam = alpha * trace <= IDLE_WPT_POWER
-            X = np.where(no_beam[:, None, None], 0.0, X)
-            # alpha is reported as 0 only where the slot has neither a beam nor uploads: moving
-            # alpha while P stays would change the upload energy (1 - alpha) dt P of (14b)
-            idle = no_beam & (P.sum(axis=1) <= IDLE_WPT_POWER)
-            return {"P": P, "X": X, "alpha": np.where(idle, 0.0, alpha)}
-        F = np.clip(blocks["fractions"].T, 0.0, 1.0)
-        no_beam = (F[:, 0] + F[:, 1]) * trace <= IDLE_WPT_POWER
+        value = blocks[d.key]
+        F = d.slot_fractions(self.N, np.clip(value[0] if d.value_rows == 1 else value.T, 0.0,
+                                             1.0))
+        no_beam = d.charge(F) * trace <= IDLE_WPT_POWER
         X = np.where(no_beam[:, None, None], 0.0, X)
-        return {"P": P, "X": X, "fractions": F}
+        # the design's idle fractions (half duplex: alpha = 0) only where the slot has neither
+        # a beam nor uploads: moving alpha while P stays would change the upload energy
+        # (1 - alpha) dt P of (14b)
+        F = d.report_idle(F, no_beam & (P.sum(axis=1) <= IDLE_WPT_POWER))
+        return {"P": P, "X": X, **d.decision_kwargs(F)}
 
     def _decode_products(self, blocks: dict, scenario: Scenario, Xs: np.ndarray,
                          u: NlpScales) -> dict:
         """P = e / (1 - alpha), X = X~ / alpha (0 where the part has no time); X is scaled
         down where round-off of X~ / alpha would exceed (1 + kappa) trace X <= P_max."""
-        alpha = np.clip(blocks["alpha"][0], 0.0, 1.0)
+        alpha = np.clip(blocks[self.design.key][0], 0.0, 1.0)
         trace = np.real(np.einsum("nii->n", Xs))
         idle = trace <= IDLE_WPT_POWER
         alpha = np.where(idle, 0.0, alpha)
@@ -567,7 +533,7 @@ class SlotModel:
         peak = (1.0 + scenario.kappa) * np.real(np.einsum("nii->n", X))
         over = peak > scenario.p_max
         X[over] *= (scenario.p_max / peak[over])[:, None, None]
-        return {"P": P, "X": X, "alpha": alpha}
+        return {"P": P, "X": X, self.design.key: alpha}
 
     def rank1_certificate(self, scenario: Scenario, lam_g: np.ndarray,
                           g_slices: dict[str, slice],
@@ -631,7 +597,7 @@ class SlotModel:
             dt (1 + kappa) + lambda_pmax[n] (1 + kappa) / P_max, J/W.
         """
         if not self.certifies_rank1:
-            raise ValueError(f"the {self.name} design has no rank-1 certificate")
+            raise ValueError(f"the {self.design.name} design has no rank-1 certificate")
         K, M, N = self.K, self.M, self.N
         lam_g = np.asarray(lam_g, float)
         mu_y = lam_g[g_slices["interference"]].reshape(K, N, order="F")
@@ -683,7 +649,7 @@ class SlotModel:
         dict of str to ndarray
         """
         if not self.certifies_rank1:
-            raise ValueError(f"the {self.name} design has no re-seeding")
+            raise ValueError(f"the {self.design.name} design has no re-seeding")
         u = nlp_scales(scenario) if scales is None else scales
         coef = channel_coefficients(scenario)
         slots = np.asarray(slots, int)
@@ -707,7 +673,8 @@ class SlotModel:
     def default_decision(self, trace_x: float = START_TRACE_X,
                          power: float = START_POWER) -> dict[str, np.ndarray]:
         """The default start's P and X: X[n] = (trace_x / M) I (W), P = power (W), with the
-        design's :data:`START_FRACTIONS` (its charging part radiates X)."""
+        design's start fractions (:attr:`casadi_uav.model.Design.start`; its charging part
+        radiates X)."""
         X = np.repeat((trace_x / self.M) * np.eye(self.M)[None], self.N, axis=0)
         out = {"P": np.full((self.N, self.K), power), "X": X.astype(complex)}
         if self.design.free_fractions:

@@ -29,10 +29,11 @@ from typing import Any
 
 import numpy as np
 
-from ..model import FEASIBILITY_TOL, evaluate
+from ..model import FEASIBILITY_TOL, Design, evaluate
 from ..scenario import Scenario
 from .factor import default_factor
 from .formulation import START_POWER, START_TRACE_X, start_power_scale
+from .key import NlpKey
 from .solver import SOLVE_LOCK, JointNLP, _InterruptGuard, get_solver
 
 __all__ = ["HorizonPlanner", "Plan", "stack_samples"]
@@ -75,7 +76,7 @@ class Plan:
         Beams per sample, W.
     fractions : ndarray, shape (S, H, 3)
         Slot fractions (WPT only, simultaneous, upload only) per sample.
-    design : str
+    design : Design
     converged : bool
         IPOPT reported success at a finite point.
     feasible : bool
@@ -96,7 +97,7 @@ class Plan:
     P: np.ndarray
     X: np.ndarray
     fractions: np.ndarray
-    design: str
+    design: Design
     converged: bool
     feasible: bool
     solver_status: str
@@ -137,33 +138,23 @@ class HorizonPlanner:
 
     Parameters
     ----------
-    K, M, H : int
-        Devices, antennas, slots ahead.
-    samples : int
-        Sampled futures S (default 1: a deterministic plan).
-    shared : int
-        Leading slots whose decisions every sample shares (default 1, the current slot).
-    design : str
-        A key of :data:`casadi_uav.model.DESIGNS`.
-    harvester : {"linear", "logistic"}
-    propulsion : {"quadratic", "rotary-wing"}
-    factor : str, optional
-        Factor of X (default by size; never the rank-1 factor, whose certificate needs one
-        sample).
+    key : NlpKey
+        The structure of the plan (:class:`~casadi_uav.joint.key.NlpKey`, e.g.
+        ``NlpKey.of(scenario, design, samples=S, shared=1)``): its N is the horizon H of
+        slots ahead, its ``samples`` the sampled futures S, its ``shared`` the leading slots
+        whose decisions every sample shares (at most H), its factor of X default by size
+        (never the rank-1 factor with several samples, whose certificate needs one sample).
     """
 
-    def __init__(self, K: int, M: int, H: int, *, samples: int = 1, shared: int = 1,
-                 design: str = "full-duplex", harvester: str = "linear",
-                 propulsion: str = "quadratic", factor: str | None = None) -> None:
-        factor = factor or (default_factor(H) if samples > 1 else None)
+    def __init__(self, key: NlpKey) -> None:
+        if key.factor is None and key.samples > 1:
+            key = key.replace(factor=default_factor(key.N))
         t0 = time.perf_counter()
-        self.nlp: JointNLP = get_solver(K, M, H, False, factor=factor, design=design,
-                                        harvester=harvester, propulsion=propulsion,
-                                        samples=samples,
-                                        shared=min(int(shared), int(H)))
+        self.nlp: JointNLP = get_solver(key)
         self.build_time = time.perf_counter() - t0
-        self.K, self.M, self.H, self.samples = int(K), int(M), int(H), int(samples)
-        self.design = design
+        self.key = key
+        self.K, self.M, self.H, self.samples = key.K, key.M, key.N, key.samples
+        self.design = key.design
 
     # ------------------------------------------------------------- vectors
     def encode(self, scenarios: Sequence[Scenario], q: np.ndarray, P: np.ndarray,
@@ -194,13 +185,9 @@ class HorizonPlanner:
             d = form.decode(blocks, scenario)
             out["P"].append(d["P"])
             out["X"].append(d["X"])
-            if "fractions" in d:
-                out["fractions"].append(d["fractions"])
-            elif "alpha" in d:
-                a = d["alpha"]
-                out["fractions"].append(np.column_stack([a, np.zeros(H), 1.0 - a]))
-            else:
-                out["fractions"].append(np.tile([0.0, 1.0, 0.0], (H, 1)))
+            design = self.design
+            out["fractions"].append(design.slot_fractions(
+                H, None if design.key is None else d[design.key]))
         return {"q": virtual["q"].T, **{k: np.array(v) for k, v in out.items()}}
 
     # ------------------------------------------------------------- the step

@@ -28,12 +28,13 @@ from typing import Any
 import numpy as np
 
 from ..bounds import certified_infeasible
-from ..model import DESIGNS, received_power
+from ..model import DESIGNS, Design, as_design, received_power
 from ..options import JointOptions
 from ..scenario import Scenario
 from ..solution import Solution
 from ..trajectories import TRAJECTORIES, random_trajectory, straight_line
 from .formulation import start_scales
+from .key import NlpKey
 from .parameters import nlp_scales
 from .reseed import reseed_default
 from .solver import JointNLP, get_solver
@@ -92,16 +93,16 @@ def better(a: Solution, b: Solution) -> Solution:
     return b if b.energy < a.energy else a
 
 
-def _not_started(scenario: Scenario, method: str, design: str,
+def _not_started(scenario: Scenario, method: str, design: Design,
                  q: np.ndarray | None = None) -> Solution:
     """A certified-infeasible scenario: IPOPT is not run (status "infeasible"); the decision
-    is q (default the straight line) with P = 0, X = 0 and the design's zero fractions."""
+    is q (default the straight line) with P = 0, X = 0 and no charging part (the design's
+    decision of the fractions (0, 1, 0))."""
     N, K, M = scenario.N, scenario.K, scenario.M
     q = straight_line(scenario) if q is None else q
+    zero = design.decision_kwargs(np.tile([0.0, 1.0, 0.0], (N, 1)))
     return Solution(scenario=scenario, method=method, q=q,
-                    P=np.zeros((N, K)), X=np.zeros((N, M, M), complex),
-                    alpha=np.zeros(N) if design == "half-duplex" else None,
-                    fractions=np.tile([0.0, 1.0, 0.0], (N, 1)) if design == "hybrid" else None,
+                    P=np.zeros((N, K)), X=np.zeros((N, M, M), complex), **zero,
                     solver_status="not started: certified infeasible")
 
 
@@ -112,20 +113,18 @@ class JointRun:
     ----------
     scenario : Scenario
     options : JointOptions
-    design : str
-        A key of :data:`casadi_uav.model.DESIGNS`.
+    design : Design or str
+        The duplex design (:data:`casadi_uav.model.DESIGNS`; its name is accepted).
     method : str
         Name of the results (``Solution.method``).
     q_fixed : ndarray, shape (N, 2), optional
         Fixed-trajectory mode at this trajectory, m.
     """
 
-    def __init__(self, scenario: Scenario, options: JointOptions, design: str, method: str,
-                 q_fixed: np.ndarray | None = None) -> None:
-        if design not in DESIGNS:
-            raise ValueError(f"unknown design {design!r}; use one of {sorted(DESIGNS)}")
-        self.scenario, self.options, self.design, self.method = (scenario, options, design,
-                                                                 method)
+    def __init__(self, scenario: Scenario, options: JointOptions, design: Design | str,
+                 method: str, q_fixed: np.ndarray | None = None) -> None:
+        self.scenario, self.options, self.method = scenario, options, method
+        self.design = as_design(design)
         self.q_fixed = None if q_fixed is None else np.asarray(q_fixed, float)
         self.runs: list[dict[str, Any]] = []
         self.infeasible = certified_infeasible(scenario)
@@ -134,10 +133,8 @@ class JointRun:
         self.nlp = self._nlp(self.q_fixed is not None)
 
     def _nlp(self, fixed: bool, factor: str | None = None) -> JointNLP:
-        s = self.scenario
-        return get_solver(s.K, s.M, s.N, fixed, factor=factor or self.options.factor,
-                          design=self.design, harvester=s.harvester.model,
-                          propulsion=s.propulsion.model)
+        return get_solver(NlpKey.of(self.scenario, self.design, fixed_trajectory=fixed,
+                                    factor=factor or self.options.factor))
 
     # ------------------------------------------------------------- the IPOPT runner
     def ipopt(self, x0: np.ndarray, *, nlp: JointNLP | None = None,
@@ -218,7 +215,7 @@ class JointRun:
         energy is never above the fallback's by more than 3e-9 (relative).
         """
         cap = (self.options.free_fraction_iteration_cap
-               if DESIGNS[self.design].free_fractions else None)
+               if self.design.free_fractions else None)
         sol = self.ipopt(self.default_x0(self.nlp, q0), max_iter=cap,
                          info={"start": name, "start_strategy": "direct"})
         if sol.status == "success":
@@ -367,7 +364,7 @@ def solve_joint(scenario: Scenario, options: JointOptions | dict | None = None, 
         IPOPT run (``iterations`` and ``solve_time`` are their totals).
     """
     options = _options(options, option_fields)
-    return JointRun(scenario, options, "full-duplex", "joint").solve(warm_start, q0)
+    return JointRun(scenario, options, DESIGNS["full-duplex"], "joint").solve(warm_start, q0)
 
 
 def solve_joint_hd(scenario: Scenario, options: JointOptions | dict | None = None, *,
@@ -397,7 +394,8 @@ def solve_joint_hd(scenario: Scenario, options: JointOptions | dict | None = Non
         Method ``"joint-hd"``, with ``alpha`` (N,).
     """
     options = _options(options, option_fields)
-    return JointRun(scenario, options, "half-duplex", "joint-hd").solve(warm_start, q0)
+    return JointRun(scenario, options, DESIGNS["half-duplex"], "joint-hd").solve(warm_start,
+                                                                           q0)
 
 
 def solve_joint_hybrid(scenario: Scenario, options: JointOptions | dict | None = None, *,
@@ -434,7 +432,7 @@ def solve_joint_hybrid(scenario: Scenario, options: JointOptions | dict | None =
         the design it started from, ``info["designs"]`` the energies of both.
     """
     options = _options(options, option_fields)
-    run = JointRun(scenario, options, "hybrid", "joint-hybrid")
+    run = JointRun(scenario, options, DESIGNS["hybrid"], "joint-hybrid")
     if run.infeasible:
         return _not_started(scenario, run.method, run.design)
     if warm_start is not None:
@@ -467,7 +465,8 @@ def solve_joint_hybrid(scenario: Scenario, options: JointOptions | dict | None =
 def solve_fixed_trajectory(scenario: Scenario, q: np.ndarray,
                            options: JointOptions | dict | None = None, *,
                            warm_start: Solution | None = None, method: str = "fixed_trajectory",
-                           design: str = "full-duplex", **option_fields: Any) -> Solution:
+                           design: Design | str = "full-duplex", **option_fields: Any
+                           ) -> Solution:
     """Optimal P and X of problem (14) for a given trajectory q (fixed-trajectory mode).
 
     Parameters
@@ -481,8 +480,8 @@ def solve_fixed_trajectory(scenario: Scenario, q: np.ndarray,
         Previous result (same trajectory preferred) for a warm start.
     method : str
         Name stored in the returned :class:`Solution`.
-    design : str
-        A key of :data:`casadi_uav.model.DESIGNS`.
+    design : Design or str
+        The duplex design (:data:`casadi_uav.model.DESIGNS`; its name is accepted).
     **option_fields
         Fields of :class:`~casadi_uav.options.JointOptions` overriding ``options``.
 

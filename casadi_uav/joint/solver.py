@@ -1,8 +1,9 @@
 """Build, cache and run the joint NLP: one symbolic NLP per structure, reused for every scenario.
 
 :class:`JointNLP` builds the NLP of a duplex design (:mod:`casadi_uav.joint.formulation`) over
-its slots once per structure (K, M, N, mode, design, harvester, factor): the symbolic NLP and
-its exact derivatives. Every scenario number enters through the parameter vector p
+its slots once per structure, the :class:`~casadi_uav.joint.key.NlpKey` (design, models, sizes,
+mode, factor, sampled futures): the symbolic NLP and its exact derivatives. Every scenario
+number enters through the parameter vector p
 (:mod:`casadi_uav.joint.parameters`), so one structure serves every scenario of its shape;
 IPOPT solvers (``nlpsol``, whose options are fixed when they are built) are made from it per
 option set, sharing the symbolic NLP, and kept in a small cache (:data:`SOLVERS_PER_NLP`).
@@ -44,12 +45,13 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ..model import DESIGNS, design_of, hover_energy, slot_fractions
+from ..model import Design, decision_value, design_of, hover_energy
 from ..scenario import Scenario
 from ..solution import Solution
 from .derivatives import constraint_jacobian, lagrangian_hessian
 from .factor import numerical_rank
 from .formulation import START_POWER, START_TRACE_X, SlotModel, start_scales
+from .key import NlpKey
 from .parameters import NlpScales, nlp_scales
 from .reseed import MAX_RESEEDS, CollapseMonitor, reseeded_x, supports_reseed
 from .structure import Layout, slot_functions, symbolic_nlp
@@ -213,24 +215,14 @@ class JointNLP:
 
     Parameters
     ----------
-    K, M, N : int
-        Devices, antennas, slots.
-    fixed_trajectory : bool
-        If True, q is a parameter and only the slot variables are optimised (the
-        fixed-trajectory mode of the benchmarks).
-    factor : {"full", "triangular", "rank1"}, optional
-        Parametrisation of X[n] (:mod:`casadi_uav.joint.factor`); default by size.
-    design : str
-        A key of :data:`casadi_uav.model.DESIGNS` (default the paper's full duplex).
-    harvester : {"linear", "logistic"}
-        Harvester model the NLP is built for (scenarios must use the same model).
-    propulsion : {"quadratic", "rotary-wing"}
-        Propulsion model of the flights (scenarios must use the same model).
-    samples : int
-        Sampled futures of the N slots that share one trajectory (default 1; the planner of
-        :mod:`casadi_uav.joint.planning` stacks them into one scenario of samples x N slots).
-    shared : int
-        Leading slots whose decisions every sample shares (samples > 1).
+    key : NlpKey
+        The structure (:class:`~casadi_uav.joint.key.NlpKey`): the design, the harvester and
+        propulsion models it is built for (scenarios must use the same), the sizes K, M, N,
+        the fixed-trajectory mode (q a parameter, only the slot variables optimised: the
+        benchmarks'), the factor of X[n] (:mod:`casadi_uav.joint.factor`; None: by size), the
+        sampled futures of the N slots that share one trajectory (the planner of
+        :mod:`casadi_uav.joint.planning` stacks them into one scenario of samples x N slots)
+        and the leading slots whose decisions every sample shares.
 
     Attributes
     ----------
@@ -244,24 +236,21 @@ class JointNLP:
         Wall time of building the symbolic NLP and its derivatives, s.
     """
 
-    def __init__(self, K: int, M: int, N: int, fixed_trajectory: bool = False, *,
-                 factor: str | None = None, design: str = "full-duplex",
-                 harvester: str = "linear", propulsion: str = "quadratic", samples: int = 1,
-                 shared: int = 0) -> None:
-        if design not in DESIGNS:
-            raise ValueError(f"unknown design {design!r}; use one of {sorted(DESIGNS)}")
+    def __init__(self, key: NlpKey) -> None:
+        if not isinstance(key, NlpKey):
+            raise TypeError(f"JointNLP takes an NlpKey, got {type(key).__name__}")
         t0 = time.perf_counter()
-        form = SlotModel(int(K), int(M), int(N), bool(fixed_trajectory), factor, harvester,
-                         design, propulsion)
+        self.key = key
+        form = SlotModel(key)
         self.formulation = form
-        self.design = form.name
+        self.design = form.design
         self.K, self.M, self.N = form.K, form.M, form.N
         self.fixed_trajectory = form.fixed
         self.factor = form.factor
         self.harvester = form.harvester
         self.propulsion = form.propulsion
         self.layout = Layout(self.N, self.fixed_trajectory, form.blocks, form.states,
-                             form.outputs, samples, shared)
+                             form.outputs, key.samples, key.shared)
         self.samples, self.shared = self.layout.samples, self.layout.shared
         #: Slots of the scenarios it takes: N, or samples x N (the stacked sampled futures).
         self.n_virtual = self.layout.n_virtual
@@ -329,15 +318,9 @@ class JointNLP:
 
     # ------------------------------------------------------------- data
     def _check(self, scenario: Scenario) -> None:
-        if scenario.shape != (self.K, self.M, self.n_virtual):
-            raise ValueError(f"scenario shape {scenario.shape} does not match the solver's "
-                             f"(K, M, N) = {(self.K, self.M, self.n_virtual)}")
-        if scenario.harvester.model != self.harvester:
-            raise ValueError(f"the scenario's harvester is {scenario.harvester.model!r} but "
-                             f"this solver was built for {self.harvester!r}")
-        if scenario.propulsion.model != self.propulsion:
-            raise ValueError(f"the scenario's propulsion is {scenario.propulsion.model!r} but "
-                             f"this solver was built for {self.propulsion!r}")
+        """Raise ``ValueError`` when ``scenario`` does not fit this NLP's key
+        (:meth:`NlpKey.check`)."""
+        self.key.check(scenario)
 
     def parameters(self, scenario: Scenario, q: np.ndarray | None = None, *,
                    initial_energy: np.ndarray | None = None,
@@ -409,7 +392,7 @@ class JointNLP:
         return lbx, ubx, lbg, ubg
 
     def encode(self, scenario: Scenario, q, P, X, jitter: float = 0.0,
-               fractions: np.ndarray | None = None, source: str | None = None,
+               fractions: np.ndarray | None = None, source: Design | str | None = None,
                initial_energy: np.ndarray | None = None,
                scales: NlpScales | None = None) -> np.ndarray:
         """Primal vector x of a decision (q, P, X[, fractions]), with consistent lifted values
@@ -422,8 +405,8 @@ class JointNLP:
             (V = 0 is a degenerate point of X = V V^H), W.
         fractions : ndarray, shape (N, 3), optional
             Slot fractions of the decision (:func:`casadi_uav.model.slot_fractions`).
-        source : str, optional
-            Design of the decision (a key of :data:`casadi_uav.model.DESIGNS`).
+        source : Design or str, optional
+            Design of the decision (:data:`casadi_uav.model.DESIGNS`).
         initial_energy : ndarray, shape (K,), optional
             Energy stored before the first slot, J.
         """
@@ -631,9 +614,9 @@ class JointNLP:
             real-arithmetic expansion is right).
         """
         design = design_of(alpha, fractions)
-        x = self.encode(scenario, q, P, X, fractions=slot_fractions(scenario.N, alpha,
-                                                                    fractions),
-                        source=design.name, initial_energy=initial_energy)
+        x = self.encode(scenario, q, P, X, fractions=design.slot_fractions(
+                            scenario.N, decision_value(alpha, fractions)),
+                        source=design, initial_energy=initial_energy)
         p = self.parameters(scenario, q if self.fixed_trajectory else None,
                             initial_energy=initial_energy)
         out = self._expr(x=x, p=p)
@@ -652,44 +635,31 @@ class JointNLP:
 
 
 # --------------------------------------------------------------------------- cache
-_CACHE: collections.OrderedDict[tuple, JointNLP] = collections.OrderedDict()
+_CACHE: collections.OrderedDict[NlpKey, JointNLP] = collections.OrderedDict()
 
 
-def get_solver(K: int, M: int, N: int, fixed_trajectory: bool = False, *,
-               factor: str | None = None, design: str = "full-duplex",
-               harvester: str = "linear", propulsion: str = "quadratic", samples: int = 1,
-               shared: int = 0) -> JointNLP:
-    """Cached :class:`JointNLP`, one per structure (shape, mode, design, harvester, factor);
-    IPOPT option sets share it (:meth:`JointNLP.solver`). At most :data:`MAX_CACHED_NLPS`
-    are kept, the least recently used goes first.
+def get_solver(key: NlpKey) -> JointNLP:
+    """Cached :class:`JointNLP`, one per structure key (:class:`~casadi_uav.joint.key.NlpKey`:
+    design, models, sizes, mode, factor as given, samples); IPOPT option sets share it
+    (:meth:`JointNLP.solver`). At most :data:`MAX_CACHED_NLPS` are kept, the least recently
+    used goes first.
 
     Parameters
     ----------
-    K, M, N : int
-    fixed_trajectory : bool
-    factor : {"full", "triangular", "rank1"}, optional
-        None: the design's default for the size (part of the key as given).
-    design : str
-        A key of :data:`casadi_uav.model.DESIGNS`.
-    harvester : {"linear", "logistic"}
-    propulsion : {"quadratic", "rotary-wing"}
-    samples, shared : int
-        Sampled futures and shared leading slots (:class:`JointNLP`).
+    key : NlpKey
+        E.g. ``NlpKey.of(scenario, "half-duplex")``.
 
     Returns
     -------
     JointNLP
     """
-    shared = int(shared) if int(samples) > 1 else 0
-    key = (design, harvester, propulsion, int(K), int(M), int(N), bool(fixed_trajectory),
-           factor, int(samples), shared)
+    if not isinstance(key, NlpKey):
+        raise TypeError(f"get_solver takes an NlpKey, got {type(key).__name__}")
     with SOLVE_LOCK:
         if key in _CACHE:
             _CACHE.move_to_end(key)
             return _CACHE[key]
-        nlp = JointNLP(K, M, N, fixed_trajectory, factor=factor, design=design,
-                       harvester=harvester, propulsion=propulsion, samples=samples,
-                       shared=shared)
+        nlp = JointNLP(key)
         _CACHE[key] = nlp
         while len(_CACHE) > MAX_CACHED_NLPS:
             _CACHE.popitem(last=False)
@@ -701,8 +671,5 @@ def casadi_expressions(scenario: Scenario, q, P, X, alpha=None, fractions=None
     """Bits (K,), harvested energy per slot (N, K) (J) and total energy (J) from the CasADi
     expressions of the joint NLP of the decision's design at (q, P, X[, alpha | fractions]),
     for cross-checks with :func:`casadi_uav.evaluate` (see :meth:`JointNLP.expressions`)."""
-    design = design_of(alpha, fractions).name
-    nlp = get_solver(scenario.K, scenario.M, scenario.N, False, design=design,
-                     harvester=scenario.harvester.model,
-                     propulsion=scenario.propulsion.model)
+    nlp = get_solver(NlpKey.of(scenario, design_of(alpha, fractions)))
     return nlp.expressions(scenario, q, P, X, alpha, fractions)
