@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from .channel import channel_coefficients
-from .model import FEASIBILITY_TOL, harvest_function
+from .model import FEASIBILITY_TOL
 from .scenario import SCALAR_RANGES, Scenario
 
 __all__ = ["Diagnosis", "certified_diagnosis", "certified_infeasible", "certified_bits_upper",
@@ -203,16 +203,15 @@ def certified_bits_upper(scenario: Scenario, tol: float = FEASIBILITY_TOL, *,
     r_up = path_gain_upper(scenario, tol)  # (N, K)
     lam_harvest = np.linalg.eigvalsh(coef.harvest)[..., -1]  # (N, K), lambda_max(G_k[n])
     trace_cap = (scenario.p_max + tol) / (1.0 + scenario.kappa) + M * tol  # W, step 2
-    harvester = scenario.harvester
+    harvester = scenario.harvester  # its bound terms (casadi_uav.harvesters.Harvester)
     if unlimited_power:
-        if harvester.linear:
+        saturation = harvester.saturation_power()
+        if saturation is None:
             return np.full(K, math.inf)
-        harvest_cap = dt * np.full((N, K), harvester.p_sat)
-    elif harvester.linear:
-        harvest_cap = dt * scenario.eta * r_up * np.maximum(lam_harvest, 0.0) * trace_cap
+        harvest_cap = dt * np.full((N, K), saturation)
     else:  # Phi is increasing: the largest received power gives the largest harvest
-        p_in_max = r_up * np.maximum(lam_harvest, 0.0) * trace_cap
-        harvest_cap = dt * harvest_function(harvester, scenario.eta, p_in_max)
+        harvest_cap = harvester.harvest_cap(dt, r_up, np.maximum(lam_harvest, 0.0), trace_cap,
+                                            scenario.eta)
     energy = np.sum(harvest_cap, axis=0) + tol * (1.0 + N * dt)  # E_k, J (step 3)
     sinr_per_watt = _upload_gains(scenario, tol, coef, r_up)  # step 4
     bits = np.array([water_filling_bits(sinr_per_watt[:, k], float(energy[k]), dt,
@@ -256,7 +255,8 @@ def certified_energy_balance(scenario: Scenario, tol: float = FEASIBILITY_TOL,
         J; (0, inf) when no trajectory exists (step 0 decides then) or the harvester is not
         linear.
     """
-    if not scenario.harvester.linear or not trajectory_possible(scenario, tol):
+    efficiency = scenario.harvester.balance_efficiency(scenario.eta)
+    if efficiency is None or not trajectory_possible(scenario, tol):
         return 0.0, math.inf
     K, M, N = scenario.shape
     dt = scenario.slot_time
@@ -268,7 +268,7 @@ def certified_energy_balance(scenario: Scenario, tol: float = FEASIBILITY_TOL,
     combined = np.einsum("nk,nkij->nij", r_up, coef.harvest)  # sum_k r_up,k G_k, (N, M, M)
     lam = np.maximum(np.linalg.eigvalsh(combined)[:, -1], 0.0)
     trace_cap = (scenario.p_max + tol) / (1.0 + scenario.kappa) + M * tol
-    available = dt * scenario.eta * float(np.sum(lam)) * trace_cap + K * tol * (1.0 + N * dt)
+    available = dt * efficiency * float(np.sum(lam)) * trace_cap + K * tol * (1.0 + N * dt)
     return (float(needed) * (1.0 - ROUNDOFF_MARGIN),
             float(available) * (1.0 + ROUNDOFF_MARGIN))
 

@@ -22,6 +22,7 @@ from .joint import (
     solve_joint_hybrid,
 )
 from .options import JointOptions, ScaOptions
+from .plugins import CAPABILITIES, LINEAR_HARVEST, QUADRATIC_FLIGHT
 from .scenario import Scenario
 from .solution import Solution
 
@@ -54,8 +55,6 @@ class Method:
         :class:`~casadi_uav.options.ScaOptions`).
     description : str
         One line for ``--help``.
-    optimises_trajectory : bool
-        False for the benchmarks (their trajectory is fixed by definition).
     solve_fixed : callable or None
         Capability "fixed trajectory": ``solve_fixed(scenario, q, options)`` optimises the
         rest at a given trajectory; None if the method has no such mode.
@@ -63,12 +62,10 @@ class Method:
         Capability: accepts a previous result as warm start.
     multi_start : bool
         Capability: ``options.starts > 1`` runs extra random starts.
-    harvesters : tuple of str
-        Harvester models (:data:`casadi_uav.scenario.HARVESTER_MODELS`) it supports;
-        :meth:`run` refuses others with a ``ValueError`` naming the harvester.
-    propulsions : tuple of str
-        Propulsion models (:data:`casadi_uav.scenario.PROPULSION_MODELS`) it supports;
-        :meth:`run` refuses others with a ``ValueError`` naming the model.
+    harvester_needs, propulsion_needs : tuple of str
+        Capabilities (:data:`casadi_uav.plugins.CAPABILITIES`) the scenario's harvester and
+        propulsion models must have (default none: every model); :meth:`run` refuses a
+        scenario whose model lacks one with a ``ValueError`` naming the model.
     """
 
     name: str
@@ -79,12 +76,11 @@ class Method:
     solve: SolveFn
     options_type: type
     description: str
-    optimises_trajectory: bool = True
     solve_fixed: FixedFn | None = None
     warm_start: bool = False
     multi_start: bool = False
-    harvesters: tuple[str, ...] = ("linear", "logistic")
-    propulsions: tuple[str, ...] = ("quadratic", "rotary-wing")
+    harvester_needs: tuple[str, ...] = ()
+    propulsion_needs: tuple[str, ...] = ()
 
     def options(self, value: Any = None, **fields: Any) -> Any:
         """This method's options from None, an options object or a dict, plus ``fields``.
@@ -129,16 +125,25 @@ class Method:
         return self.solve(scenario, opts, warm_start if self.warm_start else None)
 
     def check_scenario(self, scenario: Scenario) -> None:
-        """Raise ``ValueError`` when this method cannot solve ``scenario`` (its harvester or
-        its propulsion model)."""
-        if scenario.harvester.model not in self.harvesters:
-            raise ValueError(f"method {self.name} supports the harvester(s) "
-                             f"{', '.join(self.harvesters)}, not "
-                             f"'{scenario.harvester.model}'")
-        if scenario.propulsion.model not in self.propulsions:
-            raise ValueError(f"method {self.name} supports the propulsion model(s) "
-                             f"{', '.join(self.propulsions)}, not "
-                             f"'{scenario.propulsion.model}'")
+        """Raise ``ValueError`` when this method cannot solve ``scenario``: its harvester or
+        its propulsion model lacks a capability the method needs (naming the model)."""
+        for kind, needs in (("harvester", self.harvester_needs),
+                            ("propulsion", self.propulsion_needs)):
+            model = getattr(scenario, kind)
+            missing = [c for c in needs if c not in model.capabilities]
+            if missing:
+                raise ValueError(f"method {self.name} needs a {kind} model with "
+                                 f"{' and '.join(repr(c) for c in missing)} "
+                                 f"({'; '.join(CAPABILITIES[c] for c in missing)}); the "
+                                 f"scenario's {kind} '{model.model}' does not have it")
+
+    def takes(self, scenario: Scenario) -> bool:
+        """Whether this method can solve ``scenario`` (:meth:`check_scenario` passes)."""
+        try:
+            self.check_scenario(scenario)
+        except ValueError:
+            return False
+        return True
 
     def option_fields(self) -> tuple[str, ...]:
         """Names of the fields of this method's options."""
@@ -203,6 +208,10 @@ def _benchmark(name: str) -> SolveFn:
     return solve
 
 
+#: What the SCA needs of the models: its surrogates are linear in the harvest, its trajectory
+#: SOCP (24) is built on the quadratic flight energy (12) (``casadi_uav.sca``).
+_SCA_NEEDS = {"harvester_needs": (LINEAR_HARVEST,), "propulsion_needs": (QUADRATIC_FLIGHT,)}
+
 #: Every method, by name, in the order of tables and legends.
 METHODS: dict[str, Method] = {m.name: m for m in (
     Method("joint", "joint NLP (IPOPT)", "joint NLP", "tab:red", "o", _joint, JointOptions,
@@ -219,21 +228,17 @@ METHODS: dict[str, Method] = {m.name: m for m in (
            multi_start=True),
     Method("sca-paper", "SCA, paper (Alg. 1)", "SCA paper", "tab:blue", "s", _sca("paper"),
            ScaOptions, "the paper's two-loop SCA, surrogates (18), (23) as printed",
-           solve_fixed=_sca_fixed("paper"), multi_start=True, harvesters=("linear",),
-           propulsions=("quadratic",)),
+           solve_fixed=_sca_fixed("paper"), multi_start=True, **_SCA_NEEDS),
     Method("sca-conservative", "SCA, conservative", "SCA cons.", "tab:cyan", "D",
            _sca("conservative"), ScaOptions,
            "the two-loop SCA with surrogates that are true bounds",
-           solve_fixed=_sca_fixed("conservative"), multi_start=True, harvesters=("linear",),
-           propulsions=("quadratic",)),
+           solve_fixed=_sca_fixed("conservative"), multi_start=True, **_SCA_NEEDS),
     Method("benchmark1", "benchmark 1 (hover at centre)", "bench. 1", "tab:green", "^",
            _benchmark("benchmark1"), JointOptions,
-           "Section V benchmark 1: hover at [0, 0], optimal P and X",
-           optimises_trajectory=False),
+           "Section V benchmark 1: hover at [0, 0], optimal P and X"),
     Method("benchmark2", "benchmark 2 (line y = 0)", "bench. 2", "tab:orange", "v",
            _benchmark("benchmark2"), JointOptions,
-           "Section V benchmark 2: N points on y = 0, optimal P and X",
-           optimises_trajectory=False),
+           "Section V benchmark 2: N points on y = 0, optimal P and X"),
 )}
 
 

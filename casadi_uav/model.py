@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .harvesters import logistic
 from .scenario import Harvester, Propulsion, Scenario
 
 __all__ = [
@@ -194,28 +195,16 @@ def received_power(scenario: Scenario, q: np.ndarray, X: np.ndarray) -> np.ndarr
     return path_gain(scenario, q) * _received_quadratic(scenario, X)
 
 
-def logistic(z: np.ndarray) -> np.ndarray:
-    """The logistic function 1 / (1 + exp(-z)), written as (1 + tanh(z / 2)) / 2 (no overflow).
-
-    Parameters
-    ----------
-    z : array_like
-
-    Returns
-    -------
-    numpy.ndarray
-    """
-    return 0.5 * (1.0 + np.tanh(0.5 * np.asarray(z, float)))
-
-
 def harvest_function(harvester: Harvester, eta: float, p_in: np.ndarray) -> np.ndarray:
-    """Harvested power Phi(p_in) of a device, W (docs/formulation.md, section 7.2).
+    """Harvested power Phi(p_in) of a device, W (docs/formulation.md, section 7.2): the NumPy
+    form of the scenario's harvester model (:meth:`casadi_uav.harvesters.Harvester.harvest`).
 
     Parameters
     ----------
     harvester : Harvester
-        ``"linear"``: Phi = eta p_in (11); ``"logistic"``:
-        Phi = p_sat (logistic(a (p_in - b)) - Omega) / (1 - Omega), Omega = logistic(-a b).
+        A harvester model (:data:`casadi_uav.harvesters.HARVESTER_MODELS`), e.g. the paper's
+        linear Phi = eta p_in (11) or the logistic Phi = p_sat (logistic(a (p_in - b)) -
+        Omega) / (1 - Omega), Omega = logistic(-a b).
     eta : float
         Efficiency of the linear model (dimensionless).
     p_in : array_like
@@ -223,19 +212,14 @@ def harvest_function(harvester: Harvester, eta: float, p_in: np.ndarray) -> np.n
 
     Returns
     -------
-    numpy.ndarray, W (0 at p_in = 0, increasing; below p_sat for the logistic model)
+    numpy.ndarray, W (0 at p_in = 0, increasing)
     """
-    p_in = np.asarray(p_in, float)
-    if harvester.linear:
-        return eta * p_in
-    omega = logistic(-harvester.a * harvester.b)
-    return harvester.p_sat * (logistic(harvester.a * (p_in - harvester.b)) - omega) / (1.0
-                                                                                      - omega)
+    return harvester.harvest(np.asarray(p_in, float), eta)
 
 
 def harvested_power(scenario: Scenario, q: np.ndarray, X: np.ndarray) -> np.ndarray:
     """Harvested power P_hp,k[n] = Phi(r_k h_k^T W conj(h_k)), eq. (11) with the scenario's
-    harvester (linear: eta r_k h_k^T W conj(h_k)).
+    harvester (linear: eta r_k h_k^T W conj(h_k); :meth:`Harvester.harvested`).
 
     Deviation: the paper prints h^T W h, which is complex; E|y_k|^2 from (10) is
     h^T W conj(h), which is real (docs/formulation.md, section 6).
@@ -253,9 +237,7 @@ def harvested_power(scenario: Scenario, q: np.ndarray, X: np.ndarray) -> np.ndar
     numpy.ndarray, shape (N, K), W
     """
     quad = _received_quadratic(scenario, X)
-    if scenario.harvester.linear:  # the paper's (11), in this exact order of operations
-        return scenario.eta * path_gain(scenario, q) * quad
-    return harvest_function(scenario.harvester, scenario.eta, path_gain(scenario, q) * quad)
+    return scenario.harvester.harvested(path_gain(scenario, q), quad, scenario.eta)
 
 
 def wpt_power(scenario: Scenario, X: np.ndarray) -> np.ndarray:
@@ -296,14 +278,11 @@ def rotary_wing_power(propulsion: Propulsion, speed: np.ndarray) -> np.ndarray:
     their eq. (12); docs/formulation.md, section 7.4):
 
     P(V) = P0 (1 + 3 V^2 / U_tip^2) + Pi (sqrt(1 + x^2) - x)^(1/2) + (1/2) d0 rho s A V^3,
-    x = V^2 / (2 v0^2),
-
-    the induced term computed as Pi / sqrt(sqrt(1 + x^2) + x) (the same number, without the
-    cancellation of sqrt(1 + x^2) - x at high speed).
+    x = V^2 / (2 v0^2) (:meth:`casadi_uav.propulsions.RotaryWingPropulsion.power`).
 
     Parameters
     ----------
-    propulsion : Propulsion
+    propulsion : RotaryWingPropulsion
         A rotary-wing model (its parameters P0, Pi in W, U_tip, v0 in m/s, d0, s, rho in
         kg/m^3, A in m^2).
     speed : array_like
@@ -313,17 +292,14 @@ def rotary_wing_power(propulsion: Propulsion, speed: np.ndarray) -> np.ndarray:
     -------
     numpy.ndarray, W (P(0) = P0 + Pi, the hover power)
     """
-    p = propulsion
-    V = np.asarray(speed, float)
-    x = V**2 / (2.0 * p.v0**2)
-    induced = p.Pi / np.sqrt(np.sqrt(1.0 + x**2) + x)
-    return p.P0 * (1.0 + 3.0 * V**2 / p.U_tip**2) + induced + 0.5 * p.d0 * p.rho * p.s * p.A * V**3
+    return propulsion.power(speed)
 
 
 def propulsion_energy(scenario: Scenario, q: np.ndarray) -> np.ndarray:
-    """Energy of each of the N + 1 flights, J: the paper's (12), E_p[n] = tau ||q[n+1] -
-    q[n]||^2 / t^2 (``propulsion`` "quadratic"), or P(||q[n+1] - q[n]|| / t) t with the
-    rotary-wing power :func:`rotary_wing_power` (docs/formulation.md, section 7.4).
+    """Energy of each of the N + 1 flights, J, in the moving time t of each: the scenario's
+    propulsion model (:meth:`casadi_uav.propulsions.Propulsion.flight_energy`), e.g. the
+    paper's (12), E_p[n] = tau ||q[n+1] - q[n]||^2 / t^2, or P(||q[n+1] - q[n]|| / t) t with
+    the rotary-wing power :func:`rotary_wing_power` (docs/formulation.md, section 7.4).
 
     Parameters
     ----------
@@ -335,15 +311,14 @@ def propulsion_energy(scenario: Scenario, q: np.ndarray) -> np.ndarray:
     -------
     numpy.ndarray, shape (N + 1,), J
     """
-    if scenario.propulsion.quadratic:
-        return scenario.tau * flight_lengths(scenario, q) ** 2 / scenario.t_move**2
-    speed = flight_lengths(scenario, q) / scenario.t_move
-    return rotary_wing_power(scenario.propulsion, speed) * scenario.t_move
+    return scenario.propulsion.flight_energy(scenario, flight_lengths(scenario, q),
+                                             scenario.t_move)
 
 
 def hover_energy(scenario: Scenario) -> float:
-    """Energy of hovering for the total hover time T, J: P(0) T for a rotary-wing UAV, 0 in
-    the paper's quadratic model (12), which charges only the flights.
+    """Energy of hovering for the total hover time T, J: the hover power of the scenario's
+    propulsion model times T (P(0) T for a rotary-wing UAV, 0 in the paper's quadratic model
+    (12), which charges only the flights).
 
     Parameters
     ----------
@@ -353,9 +328,7 @@ def hover_energy(scenario: Scenario) -> float:
     -------
     float, J
     """
-    if scenario.propulsion.quadratic:
-        return 0.0
-    return float(rotary_wing_power(scenario.propulsion, 0.0)) * scenario.T
+    return float(scenario.propulsion.hover_power(scenario)) * scenario.T
 
 
 def half_duplex_sinr(scenario: Scenario, q: np.ndarray, P: np.ndarray) -> np.ndarray:

@@ -44,6 +44,7 @@ from .channel import channel_coefficients
 from .joint import solve_fixed_trajectory
 from .model import FEASIBILITY_TOL, evaluate, path_gain
 from .options import ScaOptions
+from .plugins import LINEAR_HARVEST, QUADRATIC_FLIGHT
 from .sca_subproblems import (
     PowerBeamSDP,
     ScheduleRestriction,
@@ -332,15 +333,17 @@ def _options(options: ScaOptions | dict | None, overrides: dict) -> ScaOptions:
 
 def _check_harvester(scenario: Scenario) -> None:
     """The SCA's surrogates are linear in the harvested power and its trajectory SOCP (24) is
-    built on the quadratic propulsion (12): only the linear harvester and that model."""
-    if not scenario.harvester.linear:
-        raise ValueError(f"the SCA supports only the linear harvester (its surrogates are "
-                         f"linear in the harvest); this scenario's harvester is "
-                         f"'{scenario.harvester.model}': use a joint NLP method")
-    if not scenario.propulsion.quadratic:
-        raise ValueError(f"the SCA supports only the paper's quadratic propulsion (12) (its "
-                         f"trajectory SOCP (24) is built on it); this scenario's propulsion "
-                         f"is '{scenario.propulsion.model}': use a joint NLP method")
+    built on the quadratic propulsion (12): only models with those capabilities
+    (:mod:`casadi_uav.plugins`)."""
+    if LINEAR_HARVEST not in scenario.harvester.capabilities:
+        raise ValueError(f"the SCA needs a harvester linear in the received power (its "
+                         f"surrogates are linear in the harvest); this scenario's harvester "
+                         f"'{scenario.harvester.model}' is not: use a joint NLP method")
+    if QUADRATIC_FLIGHT not in scenario.propulsion.capabilities:
+        raise ValueError(f"the SCA needs the quadratic flight energy of (12) (its trajectory "
+                         f"SOCP (24) is built on it); this scenario's propulsion "
+                         f"'{scenario.propulsion.model}' does not have it: use a joint NLP "
+                         "method")
 
 
 def _not_started(scenario: Scenario, variant: str, q: np.ndarray) -> Solution:

@@ -20,15 +20,17 @@ PACKAGE_DIR = os.path.dirname(casadi_uav.__file__)
 
 #: Layer of every module of the package (dotted names relative to casadi_uav).
 LAYERS = {
-    "options": 0, "scenario": 0, "interrupts": 0, "output": 0,
+    # the field table, the channel statistics, the model plug-ins and their registries, then
+    # the scenario they make up
+    "options": 0, "interrupts": 0, "output": 0, "fields": 0, "statistics": 0.1,
+    "plugins": 0.1, "harvesters": 0.2, "propulsions": 0.2, "scenario": 0.3,
     "model": 1, "channel": 1,
     "bounds": 2, "trajectories": 2,
     "solution": 3,
     "io": 4,
     # the joint NLP, lowest first: data and factors, the shared stage structure, the slot
     # model, the derivatives, the solver, the run flow, the package
-    "joint.key": 5.0, "joint.parameters": 5.0, "joint.factor": 5.0, "joint.propulsion": 5.05,
-    "joint.forms": 5.1,
+    "joint.key": 5.0, "joint.parameters": 5.0, "joint.factor": 5.0, "joint.forms": 5.1,
     "joint.structure": 5.1,
     "joint.formulation": 5.2, "joint.derivatives": 5.2, "joint.reseed": 5.25,
     "joint.solver": 5.3, "joint.run": 5.4,

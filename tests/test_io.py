@@ -252,7 +252,7 @@ def test_propulsion_round_trip_and_default_not_written(tmp_path, scenario_file):
     loaded = load_scenario(scenario_file)
     assert loaded.propulsion.to_dict() == ZENG_ROTARY_WING  # every default
     _edit(scenario_file, lambda o: o.update(propulsion={"model": "quadratic"}))
-    assert load_scenario(scenario_file).propulsion.quadratic
+    assert load_scenario(scenario_file).propulsion.model == "quadratic"
     assert "propulsion" not in scenario_to_dict(load_scenario(scenario_file))
 
 

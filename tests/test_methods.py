@@ -30,7 +30,7 @@ PROBLEMS = {p.name: p for p in catalogue()}
 def test_method_contract(method_name, problem_name):
     method, problem = METHODS[method_name], PROBLEMS[problem_name]
     scenario = problem.scenario
-    if scenario.harvester.model not in method.harvesters:
+    if not method.takes(scenario):  # a model without a capability the method needs
         with pytest.raises(ValueError, match=scenario.harvester.model):
             method.run(scenario)
         return

@@ -218,7 +218,7 @@ def test_a_bad_plan_is_refused_before_anything_is_solved(tmp_path):
     SOLVES.clear()
     bad = [({"methods": ("joint", "joint")}, "more than once"),
            ({"methods": ("sca-paper",), "overrides": {"N": 4, "harvester": BOSHKOVSKA_LOGISTIC}},
-            "sca-paper supports the harvester"),
+            "sca-paper needs a harvester model"),
            ({"methods": ("nope",)}, "unknown method 'nope'"),
            ({"methods": ()}, "at least one")]
     for change, needle in bad:

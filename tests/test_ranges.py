@@ -182,7 +182,7 @@ def test_solvers_return_a_status_at_the_corners(name):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         solutions = [solve_joint(sc, ipopt_options={"max_iter": 60})]
-        if sc.harvester.linear:  # the SCA refuses the logistic harvester (section 7.2)
+        if sc.harvester.model == "linear":  # the SCA refuses the logistic harvester (section 7.2)
             solutions.append(solve_sca(sc, max_outer=1, max_inner=2))
     for sol in solutions:
         assert sol.status in STATUSES

@@ -19,9 +19,11 @@ from casadi_uav.scenario import (
     BOSHKOVSKA_LOGISTIC,
     EXTRA_KEYS,
     FIELDS,
+    HARVESTER_MODELS,
     LOS_MODELS,
     META_MAX_DEPTH,
     PAPER_DEFAULTS,
+    PROPULSION_MODELS,
     SCALAR_RANGES,
     ZENG_ROTARY_WING,
     ChannelStatistics,
@@ -258,16 +260,19 @@ def test_generate_is_bit_identical_to_the_stored_draws(seed, overrides):
 
 # --------------------------------------------------------------------------- field table
 def test_every_field_has_one_row_in_the_table():
-    """Scenario, Harvester and Propulsion attributes and the extras keys are exactly the rows
-    of FIELDS (a field is added in one place)."""
+    """Scenario attributes, every model's parameters and the extras keys are exactly the rows
+    of FIELDS (a field is added in one place: a model's in its class)."""
     rows = {(s.group, s.key) for s in FIELDS}
     assert len(rows) == len(FIELDS)
     scenario = {f.name for f in dataclasses.fields(Scenario)} - {"extras"}
     assert {k for g, k in rows if g == "scenario"} == scenario
-    assert {k for g, k in rows if g == "harvester"} == {f.name for f in dataclasses.fields(
-        Harvester)}
-    assert {k for g, k in rows if g == "propulsion"} == {f.name for f in dataclasses.fields(
-        Propulsion)}
+    for registry in (HARVESTER_MODELS, PROPULSION_MODELS):
+        keys = {"model"}
+        for cls in registry.values():
+            assert {s.key for s in cls.fields} == {f.name for f in dataclasses.fields(cls)}
+            assert all(s in FIELDS for s in cls.fields)
+            keys |= {f.name for f in dataclasses.fields(cls)}
+        assert {k for g, k in rows if g == registry.group} == keys
     assert EXTRA_KEYS == tuple(s.name for s in FIELDS if s.group == "extras")
     assert io.KNOWN_FIELDS == tuple(s.name for s in FIELDS if s.group == "scenario") + (
         EXTRA_KEYS)
@@ -335,11 +340,11 @@ def test_rotary_wing_defaults_are_zeng_table_one():
 
 
 def test_propulsion_subsets_validation_and_defaults():
-    assert Propulsion().quadratic and Propulsion.from_value(None).quadratic
+    assert Propulsion.from_value(None).model == "quadratic"
     assert Propulsion.from_value({"model": "quadratic"}).to_dict() == {"model": "quadratic"}
     prop = Propulsion.from_value({"model": "rotary-wing", "rho": 0.9, "A": 2})
     assert (prop.rho, prop.A, prop.P0) == (0.9, 2.0, ZENG_ROTARY_WING["P0"])
-    assert isinstance(prop.A, float) and not prop.quadratic
+    assert isinstance(prop.A, float) and prop.model == "rotary-wing"
     assert Propulsion.from_value(prop) is prop
     for value, match in [
         ({"model": "quadratic", "P0": 1.0}, r"'propulsion.P0'.*not a parameter.*tau"),
@@ -379,8 +384,8 @@ def test_rotary_wing_ranges_keep_the_power_and_its_derivatives_finite():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         for corner in itertools.product(*[(s.low, s.high) for s in specs]):
-            p = Propulsion("rotary-wing", **{s.key: v for s, v in zip(specs, corner,
-                                                                       strict=True)})
+            p = Propulsion.from_value({"model": "rotary-wing", **{
+                s.key: v for s, v in zip(specs, corner, strict=True)}})
             for values in _rotary_power_and_derivatives(p, V):
                 assert np.all(np.isfinite(values)), corner
     p = Propulsion.from_value({"model": "rotary-wing"})
@@ -390,10 +395,11 @@ def test_rotary_wing_ranges_keep_the_power_and_its_derivatives_finite():
 
 def test_scenario_propulsion_field():
     sc = Scenario.generate(0, propulsion={"model": "rotary-wing", "A": 1.0})
-    assert sc.propulsion.A == 1.0 and not sc.propulsion.quadratic
-    assert Scenario.generate(0).propulsion.quadratic
+    assert sc.propulsion.A == 1.0 and sc.propulsion.model == "rotary-wing"
+    assert Scenario.generate(0).propulsion.model == "quadratic"
     assert not sc.equals(Scenario.generate(0))
-    assert sc.equals(Scenario.generate(0, propulsion=Propulsion("rotary-wing", A=1.0)))
+    assert sc.equals(Scenario.generate(0, propulsion=Propulsion.from_value(
+        {"model": "rotary-wing", "A": 1.0})))
     assert "propulsion=rotary-wing" in repr(sc)
     with pytest.raises(ValueError, match="'propulsion.A'"):
         Scenario.generate(0, propulsion={"model": "rotary-wing", "A": -1.0})

@@ -117,7 +117,7 @@ def test_logistic_harvest_matches_monte_carlo_of_the_received_power(logistic, rn
 
 
 def test_logistic_function_shape():
-    hv = Harvester(**BOSHKOVSKA_LOGISTIC)
+    hv = Harvester.from_value(BOSHKOVSKA_LOGISTIC)
     p = np.array([0.0, 1e-4, 0.014, 0.05, 1.0, 1e6, -1e6])
     phi = model.harvest_function(hv, 0.6, p)
     assert phi[0] == pytest.approx(0.0, abs=1e-18)
@@ -127,7 +127,8 @@ def test_logistic_function_shape():
     omega = 1 / (1 + np.exp(hv.a * hv.b))
     by_hand = (hv.p_sat / (1 + np.exp(-hv.a * (p[:5] - hv.b))) - hv.p_sat * omega) / (1 - omega)
     np.testing.assert_allclose(phi[:5], by_hand, rtol=1e-12, atol=1e-18)
-    np.testing.assert_array_equal(model.harvest_function(Harvester(), 0.6, p), 0.6 * p)
+    linear = Harvester.from_value(None)
+    np.testing.assert_array_equal(model.harvest_function(linear, 0.6, p), 0.6 * p)
 
 
 def test_half_duplex_upload_slot_equals_a_full_duplex_slot_without_beam(paper_scenario, rng):

@@ -21,10 +21,9 @@ import casadi as ca
 import numpy as np
 
 from .factor import factor_columns, factor_positions
-from .propulsion import flight_hessian
 from .structure import Layout, SlotFunctions, SymbolicNLP
 
-__all__ = ["assembly", "constraint_jacobian", "lagrangian_hessian"]
+__all__ = ["assembly", "constraint_jacobian", "lagrangian_hessian", "flight_hessian"]
 
 
 def assembly(n_rows: int, n_cols: int, rows: np.ndarray, cols: np.ndarray, src: np.ndarray,
@@ -158,6 +157,19 @@ def constraint_jacobian(formulation, layout: Layout, nlp: SymbolicNLP,
                        ["g", "jac_g_x"])
 
 
+def flight_hessian(propulsion: type, table) -> ca.Function:
+    """The Function (d (2,), glob) -> (h_xx, h_xy, h_yy): the Hessian in d of one flight's
+    energy in the moving time t (the propulsion model's
+    :meth:`~casadi_uav.propulsions.Propulsion.casadi_flight_hessian`); ``glob`` the global
+    parameters of ``table``."""
+    d = ca.SX.sym("d", 2)
+    glob = ca.SX.sym("glob", table.rows("global"))
+    sym = table.split("global", glob)
+    H = propulsion.casadi_flight_hessian(d, sym["t_move"], sym)
+    return ca.Function("flight_hessian", [d, glob], [H[0, 0], H[0, 1], H[1, 1]],
+                       ["d", "glob"], ["h_xx", "h_xy", "h_yy"])
+
+
 def lagrangian_hessian(formulation, layout: Layout, nlp: SymbolicNLP, fns: SlotFunctions,
                        table) -> ca.Function:
     """The Function (x, p, lam_f, lam_g) -> triu(Hessian of the Lagrangian) (``hess_lag``)."""
@@ -222,7 +234,7 @@ def lagrangian_hessian(formulation, layout: Layout, nlp: SymbolicNLP, fns: SlotF
         # flight i joins q[i-1] and q[i] by d_i = q[i] - q[i-1]; its energy and speed row
         # have the Hessian [[H_i, -H_i], [-H_i, H_i]] in (q[i-1], q[i]), with
         # H_i = lam_f Hess E(d_i) + 2 lam_speed_i / (V_max t)^2 I
-        # (joint/propulsion.py; quadratic (12): Hess E = 2 tau / t^2 I)
+        # (the propulsion model's; quadratic (12): Hess E = 2 tau / t^2 I)
         q_index = layout.block_index("q")
         flights = np.arange(N + 1)
         ahead = flights < N  # q[i] is a variable
@@ -230,10 +242,10 @@ def lagrangian_hessian(formulation, layout: Layout, nlp: SymbolicNLP, fns: SlotF
         both = ahead & behind
         sym = table.symbols
         lam_speed = lam_g[gs["speed"]]
-        if formulation.propulsion == "quadratic":
+        curvature = formulation.propulsion.flight_curvature(lam_f, sym)
+        if curvature is not None:  # Hess E = 2 c I (the quadratic (12): c = tau / t^2)
             pairs = [(0, 0, None), (1, 1, None)]
-            entry = {None: 2.0 * (lam_f * sym["tau"] / sym["t_move"] ** 2
-                                  + lam_speed * nlp.speed_scale)}
+            entry = {None: 2.0 * (curvature + lam_speed * nlp.speed_scale)}
         else:
             h = flight_hessian(formulation.propulsion, table).map(N + 1)(nlp.step, nlp.glob)
             speed = 2.0 * lam_speed * nlp.speed_scale

@@ -23,10 +23,14 @@ before path loss, (11)):
   a_w + a_s + a_u = 1); a design with one part has it fixed at 1, and the expressions of the
   others vanish (the full-duplex NLP is the paper's, term for term).
 
-Two forms of the half-duplex slot (docs/formulation.md, section 7.1): with the linear harvester
-the products e_k = (1 - alpha) P_k and X~ = alpha X (the fixed-trajectory problem is then
-convex); otherwise, and for the other designs, the direct variables above.
+Two forms of the half-duplex slot (docs/formulation.md, section 7.1): with a harvester linear
+in the received power (capability ``LINEAR_HARVEST``, :mod:`casadi_uav.plugins`) the products
+e_k = (1 - alpha) P_k and X~ = alpha X (the fixed-trajectory problem is then convex);
+otherwise, and for the other designs, the direct variables above.
 
+The harvest Phi and the flight energy are the CasADi forms of the scenario's models
+(:meth:`casadi_uav.harvesters.Harvester.casadi_harvest`,
+:meth:`casadi_uav.propulsions.Propulsion.casadi_flight_energy`), with their NLP parameters.
 Every scenario number is an NLP parameter (:meth:`SlotModel.parameters`). Deviations from the
 paper's print (harvested power read as eta r h^T W conj(h); (14b) as a state) are stated once
 in docs/formulation.md, section 6.
@@ -40,7 +44,10 @@ import casadi as ca
 import numpy as np
 
 from ..channel import channel_coefficients
-from ..model import Design, as_design, harvest_function, logistic
+from ..harvesters import START_NOISE_POWER
+from ..model import Design, as_design
+from ..model import path_gain as model_path_gain
+from ..plugins import LINEAR_HARVEST
 from ..scenario import Scenario
 from .factor import covariance, default_factor, factor_of, factor_positions
 from .forms import choose_forms
@@ -53,23 +60,21 @@ from .parameters import (
     cached_scales,
     nlp_scales,
 )
-from .propulsion import MODELS as PROPULSION_MODELS
-from .propulsion import propulsion_parameters
 from .structure import Block, Output, State
 
 __all__ = ["SlotModel", "START_TRACE_X", "START_POWER", "START_NOISE_POWER",
            "start_power_scale", "start_scales", "Y_LOWER", "scenario_parameters",
-           "harvester_parameters", "harvested_power", "PART_EPS", "IDLE_WPT_POWER"]
+           "model_parameters", "path_gain", "PART_EPS", "IDLE_WPT_POWER"]
 
 #: Trace of each X[n] in the default start, W (V = 0 is degenerate: start full rank;
 #: measured best of several values, docs/performance.md, "Default start").
 START_TRACE_X = 0.01
 #: Device power of the default start, W.
 START_POWER = 0.01
-#: Noise power for which START_TRACE_X and START_POWER were chosen, W (the scenario default).
-#: At a smaller sigma^2 the optimal powers are smaller in proportion, and the start scales with
-#: it (:func:`start_power_scale`; docs/formulation.md, section 2.7).
-START_NOISE_POWER = 0.01
+# START_NOISE_POWER (casadi_uav.harvesters): the noise power for which START_TRACE_X and
+# START_POWER were chosen, W (the scenario default). At a smaller sigma^2 the optimal powers
+# are smaller in proportion, and the start scales with it (:func:`start_power_scale`;
+# docs/formulation.md, section 2.7).
 #: Lower bound of the lifted interference ratio y (> -1 keeps log(1 + SINR) defined; y >= 0 at
 #: any consistent point, so the bound is never active).
 Y_LOWER = -0.5
@@ -83,61 +88,36 @@ PART_FLOOR = 1e-300
 IDLE_WPT_POWER = 1e-12
 
 
-def harvester_parameters(model: str) -> list[Parameter]:
-    """Parameter entries of a harvester model (none for the linear one, which uses eta).
+def model_parameters(model: type) -> list[Parameter]:
+    """The NLP parameter entries of a harvester or propulsion model class (its
+    :meth:`nlp_parameters`: global scalars from the scenario's model instance and the NLP's
+    units, :mod:`casadi_uav.plugins`)."""
+    group = model.group
 
-    The logistic model (docs/formulation.md, section 7.2) needs a (1/W), b (W), p_sat (W)
-    and Omega = logistic(-a b) (dimensionless, computed in NumPy exactly as the evaluator).
-    """
-    if model == "linear":
-        return []
-    if model != "logistic":
-        raise ValueError(f"unknown harvester model {model!r}")
+    def entry(p):
+        return Parameter(p.name, 1, "global", p.unit, lambda s, **c: [
+            p.value(getattr(s, group), cached_scales(s, c["cache"]))])
 
-    def read(name: str, unit):
-        # in the NLP's units (2.6): p_in in beam units, the harvest in power units
-        return lambda s, **c: [unit(getattr(_check_harvester(s, model), name),
-                                    cached_scales(s, c["cache"]))]
-
-    return [
-        Parameter("harvest_a", 1, "global", "logistic steepness a, 1/beam unit",
-                  read("a", lambda v, u: v * u.beam)),
-        Parameter("harvest_b", 1, "global", "logistic turning point b, beam units",
-                  read("b", lambda v, u: v / u.beam)),
-        Parameter("harvest_p_sat", 1, "global", "saturation power p_sat, power units",
-                  read("p_sat", lambda v, u: v / u.power)),
-        Parameter("harvest_omega", 1, "global", "Omega = logistic(-a b)",
-                  lambda s, **c: [float(logistic(-s.harvester.a * s.harvester.b))]),
-    ]
+    return [entry(p) for p in model.nlp_parameters()]
 
 
-def _check_harvester(scenario: Scenario, model: str):
-    if scenario.harvester.model != model:
-        raise ValueError(f"the scenario's harvester is {scenario.harvester.model!r} but the "
-                         f"solver was built for {model!r}")
-    return scenario.harvester
-
-
-def harvested_power(model: str, p_in: ca.SX, par: dict) -> ca.SX:
-    """Phi(p_in) of the harvester model in CasADi, W (the same formula as
-    :func:`casadi_uav.model.harvest_function`); ``par`` holds the slot's parameters."""
-    if model == "linear":
-        return par["eta"] * p_in
-    sigma = 0.5 * (1.0 + ca.tanh(0.5 * par["harvest_a"] * (p_in - par["harvest_b"])))
-    omega = par["harvest_omega"]
-    return par["harvest_p_sat"] * (sigma - omega) / (1.0 - omega)
+def path_gain(q, par: dict, K: int):
+    """Path gain (1) of one slot in CasADi, r_k = 1 / (L^2 + ||q - q_k||^2), shape (K,), 1/m^2
+    (the same formula as :func:`casadi_uav.model.path_gain`); ``q`` (2,) the hover point,
+    ``par`` the slot's parameters (``devices``, ``L2``)."""
+    devices = ca.reshape(par["devices"], 2, K)
+    diff = ca.repmat(q, 1, K) - devices
+    return 1.0 / (par["L2"] + ca.sum1(diff**2).T)
 
 
 def start_power_scale(scenario: Scenario) -> float:
-    """Factor on the powers of a start (default start, jitter): min(1, sigma^2 / 0.01 W) for
-    the linear harvester, 1 for the logistic one.
-
-    With the linear harvester, (14a)-(14c) are invariant under scaling sigma^2, P and X by one
-    factor (SINR (9) is a ratio of powers, harvest and upload energy in (14b) are both linear
-    in power), so the scaled start is the image of the default start in the scenario at the
-    default noise power. A start at 0.01 W far above the optimal powers can use IPOPT's whole
-    iteration cap (docs/formulation.md, section 2.7, "Default start"). The logistic harvester
-    saturates at absolute powers, so its start is not scaled.
+    """Factor on the powers of a start (default start, jitter), dimensionless in (0, 1]: the
+    start hint of the scenario's harvester model
+    (:meth:`~casadi_uav.harvesters.Harvester.start_power_scale`): min(1, sigma^2 / 0.01 W)
+    for the linear harvester, whose problem is invariant under scaling sigma^2, P and X by
+    one factor (a start at 0.01 W far above the optimal powers can use IPOPT's whole
+    iteration cap; docs/formulation.md, section 2.7, "Default start"); 1 for the logistic
+    one, which saturates at absolute powers.
 
     Parameters
     ----------
@@ -147,11 +127,8 @@ def start_power_scale(scenario: Scenario) -> float:
     Returns
     -------
     float
-        Dimensionless factor in (0, 1].
     """
-    if scenario.harvester.model != "linear":
-        return 1.0
-    return min(1.0, float(scenario.sigma2) / START_NOISE_POWER)
+    return scenario.harvester.start_power_scale(scenario)
 
 
 def start_scales(scenario: Scenario, scales: NlpScales | None = None) -> tuple[float, float]:
@@ -159,8 +136,8 @@ def start_scales(scenario: Scenario, scales: NlpScales | None = None) -> tuple[f
     START_POWER and START_TRACE_X, the jitters), dimensionless: the NLP's units where it is
     scaled (:class:`NlpScales`), else :func:`start_power_scale`."""
     u = nlp_scales(scenario) if scales is None else scales
-    legacy = start_power_scale(scenario)
-    return (u.power if u.power != 1.0 else legacy, u.beam if u.beam != 1.0 else legacy)
+    hint = start_power_scale(scenario)  # the harvester's start hint, used where u is 1
+    return (u.power if u.power != 1.0 else hint, u.beam if u.beam != 1.0 else hint)
 
 
 def scenario_parameters(K: int, M: int, N: int, fixed: bool,
@@ -259,9 +236,6 @@ class SlotModel:
     """
 
     def __init__(self, key: NlpKey) -> None:
-        if key.propulsion not in PROPULSION_MODELS:
-            raise ValueError(f"unknown propulsion model {key.propulsion!r}; use one of "
-                             f"{PROPULSION_MODELS}")
         self.key = key
         self.propulsion = key.propulsion
         self.design: Design = key.design
@@ -274,7 +248,7 @@ class SlotModel:
         self.n_s = int(factor_positions(self.M, self.factor).size)
         K = self.K
         #: The half-duplex product form (linear harvester; module docstring).
-        self.products = d.separates_charging and self.harvester == "linear"
+        self.products = d.separates_charging and LINEAR_HARVEST in self.harvester.capabilities
         self.interference = d.uses("simultaneous")
         #: The quadratic forms: [D_k / c_k (9) if a simultaneous part, then G_k (11)].
         self.forms = choose_forms(K, self.M, self.N, interference=self.interference)
@@ -311,9 +285,9 @@ class SlotModel:
         ``columns`` slot columns (default N; the virtual slots of several sampled futures)."""
         K, M, N = self.K, self.M, self.N
         return ParameterTable(scenario_parameters(K, M, N, self.fixed, self.forms.parameters())
-                              + harvester_parameters(self.harvester)
+                              + model_parameters(self.harvester)
                               + [initial_energy_parameter(K)]
-                              + propulsion_parameters(self.propulsion), columns or N)
+                              + model_parameters(self.propulsion), columns or N)
 
     # ------------------------------------------------------------- physics
     def _fractions(self, v: dict):
@@ -329,9 +303,7 @@ class SlotModel:
         K = self.K
         q, P, s, w = v["q"], v["P"], v["S"], v["w"]
         a_w, a_s, a_u = self._fractions(v)
-        devices = ca.reshape(par["devices"], 2, K)
-        diff = ca.repmat(q, 1, K) - devices
-        r = 1.0 / (par["L2"] + ca.sum1(diff**2).T)  # path gain (1)
+        r = path_gain(q, par, K)  # (1)
         logs = []
         if self.interference:
             y = v["y"]
@@ -343,10 +315,7 @@ class SlotModel:
         rate = (logs[0] if len(logs) == 1 else logs[0] + logs[1]) / math.log(2.0)
         charge = _plus(a_w, a_s)  # the parts with the beam on
         upload = _plus(a_s, a_u)  # the parts with uploads
-        if self.harvester == "linear":
-            phi = par["eta"] * r * w  # P_hp (11), W
-        else:
-            phi = harvested_power(self.harvester, r * w, par)  # Phi(p_in), W
+        phi = self.harvester.casadi_harvest(r, w, par)  # Phi(p_in) (11), power units
         harvested = _scaled(charge, phi)
         spent = _scaled(upload, P)
         trace_x = ca.sumsqr(s)  # trace(V V^H) = ||S||_F^2
@@ -375,17 +344,15 @@ class SlotModel:
     def _product_physics(self, v: dict, quad: ca.SX, par: dict) -> dict:
         """The half-duplex slot in the product form (e = (1 - alpha) P, X~ = alpha X)."""
         K = self.K
-        q, alpha, s, w, e = v["q"], v["alpha"], v["S"], v["w"], v["e"]
-        devices = ca.reshape(par["devices"], 2, K)
-        diff = ca.repmat(q, 1, K) - devices
-        r = 1.0 / (par["L2"] + ca.sum1(diff**2).T)  # path gain (1)
+        q, alpha, s, w, e = v["q"], v[self.design.key], v["S"], v["w"], v["e"]
+        r = path_gain(q, par, K)  # (1)
         upload = 1.0 - alpha
         gain = r * par["gain_over_noise"]  # a_k: SINR per W of upload power
         trace_x = ca.sumsqr(s)  # trace X~
         dt = par["dt"]
         floor = ca.fmax(upload, PART_FLOOR)
         rate = floor * ca.log(1.0 + gain * e / floor) / math.log(2.0)  # perspective
-        harvested = par["eta"] * r * w  # = alpha eta r trace(G X), W
+        harvested = self.harvester.casadi_harvest(r, w, par)  # = alpha eta r trace(G X)
         return {
             "bits": dt * par["B"] * rate / par["R"],
             "harvest": w - quad,
@@ -461,21 +428,18 @@ class SlotModel:
         s = factor_of(Xs / u.beam, self.factor)
         coef = channel_coefficients(scenario)
         w = np.real(np.einsum("nkij,nji->nk", coef.harvest, Xs)).T
-        r = 1.0 / (scenario.L**2 + np.sum((q[:, None, :] - scenario.devices[None]) ** 2, -1))
+        r = model_path_gain(scenario, q)  # (1), (N, K)
         E0 = np.zeros(self.K) if initial_energy is None else np.asarray(initial_energy, float)
         blocks: dict[str, np.ndarray] = {"q": q.T}
         d = self.design
         if self.products:
             e = a_u[:, None] * P  # upload energy per slot time, W
-            harvested = scenario.eta * r * w.T
+            harvested = scenario.harvester.harvested(r, w.T, scenario.eta)  # (linear)
             E = np.maximum(E0 + np.cumsum(scenario.slot_time * (harvested - e), axis=0), 0.0)
             blocks.update({d.key: a_w[None, :]}, e=e.T / u.power, S=s, w=w / u.beam,
                           E=E.T / u.power)
             return blocks
-        if self.harvester == "linear":
-            phi = scenario.eta * r * w.T
-        else:
-            phi = harvest_function(scenario.harvester, scenario.eta, r * w.T)
+        phi = scenario.harvester.harvested(r, w.T, scenario.eta)  # Phi (11), W
         if d.free_fractions:
             harvested = d.charge(F)[:, None] * phi
             spent = d.upload(F)[:, None] * P
@@ -658,12 +622,8 @@ class SlotModel:
             y = np.real(np.einsum("kij,ji->k", coef.interference[n], X[i])) / coef.noise[n]
             w = np.real(np.einsum("kij,ji->k", coef.harvest[n], X[i]))  # W
             w_old = blocks["w"][:, n] * u.beam
-            r = 1.0 / (scenario.L**2 + np.sum((q[n][None, :] - scenario.devices) ** 2, -1))
-            if self.harvester == "linear":
-                gain = scenario.eta * r * (w - w_old)
-            else:
-                gain = (harvest_function(scenario.harvester, scenario.eta, r * w)
-                        - harvest_function(scenario.harvester, scenario.eta, r * w_old))
+            r = model_path_gain(scenario, q[n: n + 1])[0]  # (1), (K,)
+            gain = scenario.harvester.harvest_gain(r, w, w_old, scenario.eta)  # W
             blocks["S"][:, n] = s[:, i]
             blocks["y"][:, n] = y
             blocks["w"][:, n] = w / u.beam

@@ -19,8 +19,10 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
+from ..harvesters import HARVESTER_MODELS
 from ..model import Design, as_design
 from ..options import FACTORS
+from ..propulsions import PROPULSION_MODELS
 from ..scenario import Scenario
 
 __all__ = ["NlpKey"]
@@ -40,10 +42,12 @@ class NlpKey:
     ----------
     design : Design
         The duplex design (a :class:`casadi_uav.model.Design`; its name is accepted).
-    harvester : str
-        The harvester model the NLP is built for (scenarios must use it).
-    propulsion : str
-        The propulsion model of the flights (scenarios must use it).
+    harvester : type
+        The harvester model class the NLP is built for (scenarios must use it; its name, or
+        an instance, is accepted: :data:`casadi_uav.harvesters.HARVESTER_MODELS`).
+    propulsion : type
+        The propulsion model class of the flights (scenarios must use it; its name or an
+        instance is accepted: :data:`casadi_uav.propulsions.PROPULSION_MODELS`).
     K, M : int
         Devices and antennas.
     N : int
@@ -61,8 +65,8 @@ class NlpKey:
     """
 
     design: Design
-    harvester: str
-    propulsion: str
+    harvester: type
+    propulsion: type
     K: int
     M: int
     N: int
@@ -74,10 +78,8 @@ class NlpKey:
     def __post_init__(self) -> None:
         set_ = object.__setattr__
         set_(self, "design", as_design(self.design))
-        for name in ("harvester", "propulsion"):
-            if not isinstance(getattr(self, name), str):
-                raise ValueError(f"NlpKey.{name} = {getattr(self, name)!r} must be a model "
-                                 "name")
+        set_(self, "harvester", HARVESTER_MODELS.model_class(self.harvester))
+        set_(self, "propulsion", PROPULSION_MODELS.model_class(self.propulsion))
         for name in ("K", "M", "N", "samples"):
             set_(self, name, _size(name, getattr(self, name)))
         set_(self, "fixed_trajectory", bool(self.fixed_trajectory))
@@ -99,15 +101,17 @@ class NlpKey:
         ``N=...`` for another horizon)."""
         sizes = {"K": scenario.K, "M": scenario.M, "N": scenario.N}
         sizes.update({k: shaping.pop(k) for k in ("K", "M", "N") if k in shaping})
-        return cls(design=design, harvester=scenario.harvester.model,
-                   propulsion=scenario.propulsion.model, **sizes, **shaping)
+        return cls(design=design, harvester=type(scenario.harvester),
+                   propulsion=type(scenario.propulsion), **sizes, **shaping)
 
     @classmethod
     def paper(cls, K: int, M: int, N: int, design: Design | str = "full-duplex",
               **shaping: Any) -> NlpKey:
-        """The key of an NLP of shape (K, M, N) with the paper's models (the linear
-        harvester (11) and the quadratic propulsion (12)), e.g. for benchmarks by size."""
-        return cls(design, "linear", "quadratic", K, M, N, **shaping)
+        """The key of an NLP of shape (K, M, N) with the paper's models (the default ones of
+        the registries: the linear harvester (11), the quadratic propulsion (12)), e.g. for
+        benchmarks by size."""
+        return cls(design, HARVESTER_MODELS.default, PROPULSION_MODELS.default, K, M, N,
+                   **shaping)
 
     def replace(self, **changes: Any) -> NlpKey:
         """A copy with some fields changed (validated again)."""
@@ -125,9 +129,8 @@ class NlpKey:
         if scenario.shape != expected:
             raise ValueError(f"scenario shape {scenario.shape} does not match the solver's "
                              f"(K, M, N) = {expected}")
-        if scenario.harvester.model != self.harvester:
-            raise ValueError(f"the scenario's harvester is {scenario.harvester.model!r} but "
-                             f"this solver was built for {self.harvester!r}")
-        if scenario.propulsion.model != self.propulsion:
-            raise ValueError(f"the scenario's propulsion is {scenario.propulsion.model!r} but "
-                             f"this solver was built for {self.propulsion!r}")
+        for kind in ("harvester", "propulsion"):
+            model, built = getattr(scenario, kind), getattr(self, kind)
+            if type(model) is not built:
+                raise ValueError(f"the scenario's {kind} is {model.name!r} but this solver "
+                                 f"was built for {built.name!r}")

@@ -25,7 +25,6 @@ import casadi as ca
 import numpy as np
 
 from ..channel import ChannelCoefficients, channel_coefficients
-from ..model import harvest_function, logistic
 from ..scenario import Scenario
 
 __all__ = ["Parameter", "ParameterTable", "cached_coefficients", "NlpScales", "nlp_scales",
@@ -81,8 +80,9 @@ def nlp_scales(scenario: Scenario, coefficients: ChannelCoefficients | None = No
     of 1 at the typical path gain, P_typ = median_(n,k)(c_k / g_k) (L^2 + d^2) (W; d^2 the
     median squared distance of the devices from their centroid, (1), (9)); and the typical
     beam that harvests it, X_typ = P_typ M / (eta_eff r median ||h_k||^2) (W; (11); eta_eff
-    = eta, or for the logistic harvester the larger of its slope Phi'(0) and its secant
-    Phi(b) / b). Each, divided by the paper's (:data:`TYPICAL_POWER`, :data:`TYPICAL_BEAM`),
+    the harvester model's :meth:`~casadi_uav.harvesters.Harvester.typical_efficiency`: eta
+    for the linear harvester, the larger of its slope Phi'(0) and its secant Phi(b) / b for
+    the logistic one). Each, divided by the paper's (:data:`TYPICAL_POWER`, :data:`TYPICAL_BEAM`),
     is rounded to a power of 2 outside the dead band.
 
     Parameters
@@ -102,13 +102,7 @@ def nlp_scales(scenario: Scenario, coefficients: ChannelCoefficients | None = No
     spread = float(np.median(np.sum((scenario.devices - centre) ** 2, axis=1)))
     gain = 1.0 / (scenario.L**2 + spread)
     power = noise_over_gain / gain
-    harvester = scenario.harvester
-    if harvester.linear:
-        efficiency = scenario.eta
-    else:
-        slope = harvester.p_sat * harvester.a * float(logistic(-harvester.a * harvester.b))
-        secant = float(harvest_function(harvester, scenario.eta, harvester.b)) / harvester.b
-        efficiency = max(slope, secant)
+    efficiency = scenario.harvester.typical_efficiency(scenario.eta)
     channel = float(np.median(np.sum(np.abs(scenario.h) ** 2, axis=2)))
     beam = power * scenario.M / (efficiency * gain * channel)
     return NlpScales(_power_of_two(power / TYPICAL_POWER), _power_of_two(beam / TYPICAL_BEAM))

@@ -222,21 +222,25 @@ class JointRun:
             return sol
         fallback = self.fixed_stage(q0, name)
         best = better(sol, fallback)
-        if best.status != "success" and not self.scenario.harvester.linear:
+        if best.status != "success" and (
+                self.scenario.harvester.start_received_power() is not None):
             turning = self.turning_point_start(q0, name, cap)
             if turning.status == "success":  # else the failure of before, unchanged
                 best = turning
         return best.replace(info={**best.info, "direct_status": sol.solver_status})
 
     def turning_point_start(self, q0: np.ndarray, name: str, cap: int | None) -> Solution:
-        """Last start of a logistic harvester whose default start failed: the direct run
-        with the beam's trace set so that the median device receives the turning point b of
-        Phi at the start (docs/formulation.md, section 7.2): where Phi is steep (large a b)
-        the default small beam sits on its flat foot, and IPOPT sees no gradient to harvest."""
+        """Last start of a harvester with a start hint
+        (:meth:`~casadi_uav.harvesters.Harvester.start_received_power`, e.g. the turning point
+        b of the logistic Phi) whose default start failed: the direct run with the beam's
+        trace set so that the median device receives that power at the start
+        (docs/formulation.md, section 7.2): where Phi is steep (large a b) the default small
+        beam sits on its flat foot, and IPOPT sees no gradient to harvest."""
         sc = self.scenario
         unit_beam = np.repeat(np.eye(sc.M)[None] / sc.M, sc.N, axis=0).astype(complex)
         received_per_watt = float(np.median(received_power(sc, q0, unit_beam)))  # W per W
-        trace = sc.harvester.b / received_per_watt if received_per_watt > 0 else 0.0
+        target = sc.harvester.start_received_power()  # W
+        trace = target / received_per_watt if received_per_watt > 0 else 0.0
         trace = min(trace, sc.p_max / (1.0 + sc.kappa))
         x_scale = start_scales(sc)[1]
         x0 = self.nlp.default_x0(sc, q0, trace_x=trace / x_scale, power=self.options.start_power)

@@ -31,7 +31,6 @@ import casadi as ca
 import numpy as np
 
 from .factor import factor_columns, factor_matrix
-from .propulsion import flight_energy
 
 __all__ = ["Block", "State", "Output", "Layout", "SlotFunctions", "slot_functions",
            "SymbolicNLP", "symbolic_nlp"]
@@ -520,7 +519,9 @@ def symbolic_nlp(formulation: Any, layout: Layout, table: Any,
     q_full = ca.horzcat(sym["q_start"], q, sym["q_end"])
     step = q_full[:, 1:] - q_full[:, :-1]
     step2 = ca.sum1(step**2)  # ||q[n+1] - q[n]||^2 of the N + 1 flights
-    propulsion = flight_energy(formulation.propulsion, step, sym)  # (12), or section 7.4
+    # the propulsion model's energy of the flights, each in the moving time t: (12), or 7.4
+    propulsion = formulation.propulsion.casadi_flight_energy(ca.sum1(step**2),
+                                                             sym["t_move"], sym)
     speed_scale = 1.0 / (sym["v_max"] * sym["t_move"]) ** 2
     if not layout.fixed:
         g.append(ca.vec(step2) * speed_scale)  # (14d), speed
