@@ -238,8 +238,9 @@ def certified_energy_balance(scenario: Scenario, tol: float = FEASIBILITY_TOL,
     step-4 gains (water-filling, :func:`water_filling_energy`); ``available`` = the most
     all devices together can harvest: sum_n dt eta lambda_max(sum_k r_up,k[n] G_k[n])
     [(P_max + tol) / (1 + kappa) + M tol] + K tol (1 + N dt), one beam serving every
-    device. ``needed > available`` proves (14) infeasible, for every duplex design. Only the
-    linear harvester (the logistic one saturates per device: ``available`` is inf).
+    device. ``needed > available`` proves (14) infeasible, for every duplex design. Only for a
+    harvester model with a balance efficiency (``Harvester.balance_efficiency``: eta for the
+    linear one; the logistic one saturates per device: ``available`` is inf).
 
     Parameters
     ----------
@@ -252,8 +253,8 @@ def certified_energy_balance(scenario: Scenario, tol: float = FEASIBILITY_TOL,
     Returns
     -------
     needed, available : float
-        J; (0, inf) when no trajectory exists (step 0 decides then) or the harvester is not
-        linear.
+        J; (0, inf) when no trajectory exists (step 0 decides then) or the harvester has no
+        balance efficiency.
     """
     efficiency = scenario.harvester.balance_efficiency(scenario.eta)
     if efficiency is None or not trajectory_possible(scenario, tol):

@@ -10,7 +10,7 @@ catalogue of problems (``tests/problems.py``) for free.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -91,15 +91,10 @@ class Method:
             An unknown or invalid field (named), or ``starts > 1`` for a method without
             multi-start.
         """
-        if value is None:
-            value = self.options_type()
-        elif isinstance(value, Mapping):
-            value = self.options_type.from_dict(value)
-        elif not isinstance(value, self.options_type):
-            raise TypeError(f"method {self.name}: options must be {self.options_type.__name__}"
-                            f", a dict or None, got {type(value).__name__}")
-        if fields:
-            value = self.options_type.from_dict({**value.to_dict(), **fields})
+        try:
+            value = self.options_type.coerce(value, **fields)
+        except TypeError as exc:
+            raise TypeError(f"method {self.name}: {exc}") from None
         if getattr(value, "starts", 1) > 1 and not self.multi_start:
             raise ValueError(f"method {self.name} has no multi-start; starts must be 1")
         return value

@@ -5,7 +5,9 @@
 
 Each validates itself on construction (a bad value raises ``ValueError`` naming the field)
 and converts to and from a plain dict (:meth:`to_dict`, :meth:`from_dict`), so options can
-travel to worker processes and into result files. Change one with
+travel to worker processes and into result files. Every solver reads its ``options`` argument
+(None, an instance or a dict, plus overriding fields) with the one coercion
+``JointOptions.coerce`` / ``ScaOptions.coerce``. Change one with
 ``dataclasses.replace(options, starts=4)``.
 """
 
@@ -54,6 +56,29 @@ class _Options:
             value = getattr(self, f.name)
             out[f.name] = dict(value) if isinstance(value, Mapping) else value
         return out
+
+    @classmethod
+    def coerce(cls, value: Any = None, **fields: Any) -> Any:
+        """Options of this class from None (the defaults), an instance or a dict of (some)
+        fields, with ``fields`` overriding them: the one coercion of every solver's options.
+
+        Raises
+        ------
+        TypeError
+            ``value`` is none of these.
+        ValueError
+            An unknown or invalid field (named).
+        """
+        if value is None:
+            value = cls()
+        elif isinstance(value, Mapping):
+            value = cls.from_dict(value)
+        elif not isinstance(value, cls):
+            raise TypeError(f"options must be {cls.__name__}, a dict or None, got "
+                            f"{type(value).__name__}")
+        if fields:
+            value = cls.from_dict({**value.to_dict(), **fields})
+        return value
 
     @classmethod
     def from_dict(cls, values: Mapping[str, Any] | None) -> Any:

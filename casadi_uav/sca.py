@@ -318,19 +318,6 @@ def _check_q(scenario: Scenario, q) -> np.ndarray:
     return q
 
 
-def _options(options: ScaOptions | dict | None, overrides: dict) -> ScaOptions:
-    if options is None:
-        options = ScaOptions()
-    elif isinstance(options, dict):
-        options = ScaOptions.from_dict(options)
-    elif not isinstance(options, ScaOptions):
-        raise TypeError(f"options must be ScaOptions, a dict or None, got "
-                        f"{type(options).__name__}")
-    if overrides:
-        options = ScaOptions.from_dict({**options.to_dict(), **overrides})
-    return options
-
-
 def _check_harvester(scenario: Scenario) -> None:
     """The SCA's surrogates are linear in the harvested power and its trajectory SOCP (24) is
     built on the quadratic propulsion (12): only models with those capabilities
@@ -445,7 +432,7 @@ def solve_sca(scenario: Scenario, options: ScaOptions | dict | None = None, *,
         means the stopping rule of step 10 held; ``"feasible"`` that the run stopped at
         ``max_outer`` (``solver_status`` says which).
     """
-    options = _options(options, option_fields)
+    options = ScaOptions.coerce(options, **option_fields)
     _check_harvester(scenario)
     if variant not in VARIANTS:
         raise ValueError(f"variant {variant!r} must be one of {VARIANTS}")
@@ -569,7 +556,7 @@ def solve_sca_fixed_trajectory(scenario: Scenario, q, options: ScaOptions | dict
         Method ``"sca-paper"`` / ``"sca-conservative"`` with ``info["mode"] ==
         "fixed-trajectory"``; ``info`` as in :func:`solve_sca` (one outer loop, no loop 2).
     """
-    options = _options(options, option_fields)
+    options = ScaOptions.coerce(options, **option_fields)
     _check_harvester(scenario)
     q = _check_q(scenario, q)
     if variant not in VARIANTS:

@@ -53,7 +53,6 @@ from .fields import (
     check_int,
     check_real,
     fail,
-    interval_text,
     is_real,
     json_depth,
     number_text,
@@ -72,10 +71,6 @@ __all__ = ["Scenario", "Harvester", "Propulsion", "ChannelStatistics", "FieldSpe
 
 _S = "scenario"
 _SIZE = "(zero forcing (7) needs K <= M)"
-# (the checks of the field table, by their former names in this module)
-_fail, _is_real, _check_int, _check_real, _check_choice = (fail, is_real, check_int,
-                                                           check_real, check_choice)
-_array_of_shape, _number, _interval = array_of_shape, number_text, interval_text
 
 #: The one table of scenario fields, in the order of a scenario file (module docstring): the
 #: scenario's rows, the harvester's and the propulsion's (of every registered model), the
@@ -148,41 +143,41 @@ def field_table_markdown(kind: str) -> str:
 def _check_sizes(K: int, M: int, N: int) -> None:
     """Integer sizes (already ints) in their ranges, and K <= M (K's own bound follows)."""
     if K < 1:
-        _fail("K", K, "must be >= 1")
+        fail("K", K, "must be >= 1")
     for name, value in (("M", M), ("N", N)):
-        _check_int(field_spec(name), value)
+        check_int(field_spec(name), value)
     if K > M:
-        _fail("K", K, f"must be <= M = {M} {_SIZE}")
+        fail("K", K, f"must be <= M = {M} {_SIZE}")
     if M * M * N > MAX_CHANNEL_ENTRIES:
-        _fail("N", N, f"must be <= {MAX_CHANNEL_ENTRIES // (M * M)} for M = {M} "
+        fail("N", N, f"must be <= {MAX_CHANNEL_ENTRIES // (M * M)} for M = {M} "
               f"(M² N <= {MAX_CHANNEL_ENTRIES}, the entries of H_si)")
 
 
 def _check_extras(extras: dict) -> None:
     unknown = [k for k in extras if k not in EXTRA_KEYS]
     if unknown:
-        _fail("extras", sorted(map(str, unknown)), f"unknown key(s); extras may only hold "
+        fail("extras", sorted(map(str, unknown)), f"unknown key(s); extras may only hold "
               f"{list(EXTRA_KEYS)} (free-form notes go into extras['meta'], a dict)")
     for key, value in extras.items():
         spec = field_spec(key)
         if spec.kind == "int":
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-                _fail(key, value, "must be an integer")
-            _check_int(spec, value)
+                fail(key, value, "must be an integer")
+            check_int(spec, value)
         elif spec.kind == "scalar":
-            if not _is_real(value):
-                _fail(key, value, "must be a number")
-            _check_real(spec, value)
+            if not is_real(value):
+                fail(key, value, "must be a number")
+            check_real(spec, value)
         elif spec.kind == "choice":
-            _check_choice(spec, value)
+            check_choice(spec, value)
         elif spec.kind == "text":
             if not isinstance(value, str):
-                _fail(key, value, "must be a string")
+                fail(key, value, "must be a string")
         elif key == "meta":
             if not isinstance(value, dict):
-                _fail(key, value, "must be an object (a dict) of free-form notes")
+                fail(key, value, "must be an object (a dict) of free-form notes")
             if json_depth(value, META_MAX_DEPTH) > META_MAX_DEPTH:
-                _fail(key, "<object>", f"is nested deeper than {META_MAX_DEPTH} levels "
+                fail(key, "<object>", f"is nested deeper than {META_MAX_DEPTH} levels "
                       "(META_MAX_DEPTH)")
 
 
@@ -287,11 +282,11 @@ class Scenario:
     # ------------------------------------------------------------------ validation
     def __post_init__(self) -> None:
         for spec in _specs(_S, ("int",)):
-            object.__setattr__(self, spec.name, _check_int(spec, getattr(self, spec.name),
+            object.__setattr__(self, spec.name, check_int(spec, getattr(self, spec.name),
                                                            check_range=False))
         _check_sizes(self.K, self.M, self.N)
         for spec in _specs(_S, ("scalar",)):
-            object.__setattr__(self, spec.name, _check_real(spec, getattr(self, spec.name)))
+            object.__setattr__(self, spec.name, check_real(spec, getattr(self, spec.name)))
         sizes = {"K": self.K, "M": self.M, "N": self.N}
         for spec in _specs(_S, ("array", "complex")):
             shape = tuple(sizes[d] if d in sizes else int(d)
@@ -303,7 +298,7 @@ class Scenario:
         object.__setattr__(self, "harvester", HARVESTER_MODELS.from_value(self.harvester))
         object.__setattr__(self, "propulsion", PROPULSION_MODELS.from_value(self.propulsion))
         if not isinstance(self.extras, dict):
-            _fail("extras", self.extras, "must be a dict")
+            fail("extras", self.extras, "must be a dict")
         _check_extras(self.extras)
         object.__setattr__(self, "extras", dict(self.extras))
 
@@ -311,20 +306,20 @@ class Scenario:
         arr = getattr(self, spec.name)
         if spec.entry == "R_k":
             if np.any(arr <= spec.low):
-                _fail("R", arr.tolist(), "every R_k must be > 0 (bit)")
+                fail("R", arr.tolist(), "every R_k must be > 0 (bit)")
             if np.any(arr > spec.high):
-                _fail("R", arr.tolist(), f"every R_k must be <= {_number(spec.high)} bit "
+                fail("R", arr.tolist(), f"every R_k must be <= {number_text(spec.high)} bit "
                       f"(accepted range {spec.range_text})")
         elif spec.entry == "|coordinate|":
             largest = float(np.max(np.abs(arr)))
             if largest > spec.high:
-                _fail(spec.name, f"<array with |coordinate| up to {_number(largest)} m>",
-                      f"every coordinate must be within +-{_number(spec.high)} m")
+                fail(spec.name, f"<array with |coordinate| up to {number_text(largest)} m>",
+                      f"every coordinate must be within +-{number_text(spec.high)} m")
         elif spec.entry == "|entry|":
             largest = float(np.max(np.abs(arr))) if arr.size else 0.0
             if largest > spec.high:
-                _fail(spec.name, f"<array with |entry| up to {_number(largest)}>",
-                      f"every |entry| must be <= {_number(spec.high)}")
+                fail(spec.name, f"<array with |entry| up to {number_text(largest)}>",
+                      f"every |entry| must be <= {number_text(spec.high)}")
 
     def _check_zero_forcing(self) -> None:
         K = self.K
@@ -333,7 +328,7 @@ class Scenario:
         ranks = np.linalg.matrix_rank(self.h)  # (N,), rank of each K x M matrix
         deficient = np.flatnonzero(ranks < K)
         if deficient.size:
-            _fail("h", f"<array of rank {ranks[deficient].tolist()} in slot(s) "
+            fail("h", f"<array of rank {ranks[deficient].tolist()} in slot(s) "
                   f"{deficient.tolist()}>", f"the K = {K} device channels h_k[n] must be "
                   "linearly independent in every slot (zero forcing (7))")
         # Nearly dependent channels pass the rank test but make zero forcing amplify the noise
@@ -341,14 +336,14 @@ class Scenario:
         s_min = np.linalg.svd(self.h, compute_uv=False)[:, -1]  # (N,), smallest of each slot
         weak = np.flatnonzero(s_min < MIN_CHANNEL_SINGULAR_VALUE)
         if weak.size:
-            _fail("h", f"<array with smallest singular value {_number(float(s_min.min()))} in "
+            fail("h", f"<array with smallest singular value {number_text(float(s_min.min()))} in "
                   f"slot(s) {weak.tolist()}>", f"the K = {K} device channels are nearly "
                   f"dependent; each slot's smallest singular value must be >= "
-                  f"{_number(MIN_CHANNEL_SINGULAR_VALUE)} (zero forcing (7) would amplify the "
+                  f"{number_text(MIN_CHANNEL_SINGULAR_VALUE)} (zero forcing (7) would amplify the "
                   "noise beyond 1e16)")
 
     def _set_array(self, name: str, dtype: type, shape: tuple[int, ...]) -> None:
-        arr = _array_of_shape(name, getattr(self, name), shape, dtype)
+        arr = array_of_shape(name, getattr(self, name), shape, dtype)
         arr.setflags(write=False)
         object.__setattr__(self, name, arr)
 
@@ -406,7 +401,7 @@ class Scenario:
         for name in ("K", "M", "N"):
             value = params[name]
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-                _fail(name, value, "must be an integer >= 1")
+                fail(name, value, "must be an integer >= 1")
         K, M, N = int(params["K"]), int(params["M"]), int(params["N"])
         _check_sizes(K, M, N)  # before drawing arrays of that size
         recorded = {"seed": seed, "k_factor_device": k_factor_device,
@@ -416,15 +411,15 @@ class Scenario:
         _check_extras(recorded)  # before drawing: names the argument
         user_extras = overrides.get("extras", {})
         if isinstance(user_extras, dict) and "los" in user_extras:
-            _fail("los", user_extras["los"], "is recorded by generate: pass los=... instead "
+            fail("los", user_extras["los"], "is recorded by generate: pass los=... instead "
                   "of extras={'los': ...}")
         rng = np.random.default_rng(seed)
         devices = rng.uniform(-area_half_width, area_half_width, size=(K, 2))
         los_devices, L = devices, 1.0  # (the common model uses neither)
         if los == "steering":  # towards the scenario's devices, from its altitude
-            L = _check_real(field_spec("L"), params["L"])
+            L = check_real(field_spec("L"), params["L"])
             if "devices" in overrides:
-                los_devices = _array_of_shape("devices", overrides["devices"], (K, 2))
+                los_devices = array_of_shape("devices", overrides["devices"], (K, 2))
         statistics = ChannelStatistics.rician(los_devices, L, M, k_factor_device, k_factor_si,
                                               los)
         h, H_si = statistics.sample(rng, N)

@@ -93,8 +93,6 @@ class CollapseMonitor:
     ----------
     flagged : ndarray of int or None
         The collapsed slots when the last check asked IPOPT to stop.
-    checks : int
-        Iterations checked so far.
     """
 
     def __init__(self, formulation, layout, scenario: Scenario, scales: NlpScales,
@@ -107,7 +105,6 @@ class CollapseMonitor:
         self.off = RESEED_OFF_TRACE * power_scale / scales.beam
         self.count = np.zeros(scenario.N, int)
         self.flagged: np.ndarray | None = None
-        self.checks = 0
         self.active = True
 
     def reset(self, active: bool = True) -> None:
@@ -141,7 +138,6 @@ class CollapseMonitor:
         lam_g : ndarray, shape (ng,)
             Its constraint multipliers (CasADi's sign).
         """
-        self.checks += 1
         if not self.active:
             return False
         S = x[self.layout.x_slices["S"]].reshape(-1, self.scenario.N, order="F")

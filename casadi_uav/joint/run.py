@@ -55,19 +55,6 @@ HYBRID_SAME_OPTIMUM = 1e-9
 DESIGN_METHODS = {"full-duplex": "joint", "half-duplex": "joint-hd", "hybrid": "joint-hybrid"}
 
 
-def _options(options: JointOptions | dict | None, overrides: dict) -> JointOptions:
-    if options is None:
-        options = JointOptions()
-    elif isinstance(options, dict):
-        options = JointOptions.from_dict(options)
-    elif not isinstance(options, JointOptions):
-        raise TypeError(f"options must be JointOptions, a dict or None, got "
-                        f"{type(options).__name__}")
-    if overrides:
-        options = JointOptions.from_dict({**options.to_dict(), **overrides})
-    return options
-
-
 def marginal_bit_cost(solution: Solution) -> np.ndarray:
     """dE*/dR_k, J/bit: minus the multiplier of (14a) (scaled by 1/R_k) divided by R_k.
 
@@ -367,7 +354,7 @@ def solve_joint(scenario: Scenario, options: JointOptions | dict | None = None, 
         Method ``"joint"``; ``info["start"]`` names the start that won, ``info["runs"]`` every
         IPOPT run (``iterations`` and ``solve_time`` are their totals).
     """
-    options = _options(options, option_fields)
+    options = JointOptions.coerce(options, **option_fields)
     return JointRun(scenario, options, DESIGNS["full-duplex"], "joint").solve(warm_start, q0)
 
 
@@ -397,7 +384,7 @@ def solve_joint_hd(scenario: Scenario, options: JointOptions | dict | None = Non
     Solution
         Method ``"joint-hd"``, with ``alpha`` (N,).
     """
-    options = _options(options, option_fields)
+    options = JointOptions.coerce(options, **option_fields)
     return JointRun(scenario, options, DESIGNS["half-duplex"], "joint-hd").solve(warm_start,
                                                                            q0)
 
@@ -435,7 +422,7 @@ def solve_joint_hybrid(scenario: Scenario, options: JointOptions | dict | None =
         Method ``"joint-hybrid"``, with ``fractions`` (N, 3); ``info["hybrid_start"]`` names
         the design it started from, ``info["designs"]`` the energies of both.
     """
-    options = _options(options, option_fields)
+    options = JointOptions.coerce(options, **option_fields)
     run = JointRun(scenario, options, DESIGNS["hybrid"], "joint-hybrid")
     if run.infeasible:
         return _not_started(scenario, run.method, run.design)
@@ -493,7 +480,7 @@ def solve_fixed_trajectory(scenario: Scenario, q: np.ndarray,
     -------
     Solution
     """
-    options = _options(options, option_fields)
+    options = JointOptions.coerce(options, **option_fields)
     return JointRun(scenario, options, design, method, q_fixed=q).solve(warm_start)
 
 

@@ -164,7 +164,6 @@ class Layout:
             self.g_slices["speed"] = slice(start, start + self.N + 1)
             start += self.N + 1
         self.ng = start
-        self.n_z = sum(b.rows for b in self.slot_blocks)  # slot variables per slot
 
     # ------------------------------------------------------------- columns
     def columns(self, block: Block | State) -> int:
@@ -222,11 +221,6 @@ class Layout:
                 return offset
             offset += o.rows
         raise KeyError(name)
-
-    @property
-    def n_c(self) -> int:
-        """Slot outputs per slot."""
-        return sum(o.rows for o in self.outputs)
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(lbx, ubx, lbg, ubg): simple bounds of every block and row (shape-only)."""
