@@ -44,6 +44,7 @@ from .channel import channel_coefficients
 from .joint import solve_fixed_trajectory
 from .model import FEASIBILITY_TOL, evaluate, path_gain
 from .options import ScaOptions
+from .plugins import LINEAR_HARVEST, QUADRATIC_FLIGHT
 from .sca_subproblems import (
     PowerBeamSDP,
     ScheduleRestriction,
@@ -317,30 +318,19 @@ def _check_q(scenario: Scenario, q) -> np.ndarray:
     return q
 
 
-def _options(options: ScaOptions | dict | None, overrides: dict) -> ScaOptions:
-    if options is None:
-        options = ScaOptions()
-    elif isinstance(options, dict):
-        options = ScaOptions.from_dict(options)
-    elif not isinstance(options, ScaOptions):
-        raise TypeError(f"options must be ScaOptions, a dict or None, got "
-                        f"{type(options).__name__}")
-    if overrides:
-        options = ScaOptions.from_dict({**options.to_dict(), **overrides})
-    return options
-
-
 def _check_harvester(scenario: Scenario) -> None:
     """The SCA's surrogates are linear in the harvested power and its trajectory SOCP (24) is
-    built on the quadratic propulsion (12): only the linear harvester and that model."""
-    if not scenario.harvester.linear:
-        raise ValueError(f"the SCA supports only the linear harvester (its surrogates are "
-                         f"linear in the harvest); this scenario's harvester is "
-                         f"'{scenario.harvester.model}': use a joint NLP method")
-    if not scenario.propulsion.quadratic:
-        raise ValueError(f"the SCA supports only the paper's quadratic propulsion (12) (its "
-                         f"trajectory SOCP (24) is built on it); this scenario's propulsion "
-                         f"is '{scenario.propulsion.model}': use a joint NLP method")
+    built on the quadratic propulsion (12): only models with those capabilities
+    (:mod:`casadi_uav.plugins`)."""
+    if LINEAR_HARVEST not in scenario.harvester.capabilities:
+        raise ValueError(f"the SCA needs a harvester linear in the received power (its "
+                         f"surrogates are linear in the harvest); this scenario's harvester "
+                         f"'{scenario.harvester.model}' is not: use a joint NLP method")
+    if QUADRATIC_FLIGHT not in scenario.propulsion.capabilities:
+        raise ValueError(f"the SCA needs the quadratic flight energy of (12) (its trajectory "
+                         f"SOCP (24) is built on it); this scenario's propulsion "
+                         f"'{scenario.propulsion.model}' does not have it: use a joint NLP "
+                         "method")
 
 
 def _not_started(scenario: Scenario, variant: str, q: np.ndarray) -> Solution:
@@ -442,7 +432,7 @@ def solve_sca(scenario: Scenario, options: ScaOptions | dict | None = None, *,
         means the stopping rule of step 10 held; ``"feasible"`` that the run stopped at
         ``max_outer`` (``solver_status`` says which).
     """
-    options = _options(options, option_fields)
+    options = ScaOptions.coerce(options, **option_fields)
     _check_harvester(scenario)
     if variant not in VARIANTS:
         raise ValueError(f"variant {variant!r} must be one of {VARIANTS}")
@@ -566,7 +556,7 @@ def solve_sca_fixed_trajectory(scenario: Scenario, q, options: ScaOptions | dict
         Method ``"sca-paper"`` / ``"sca-conservative"`` with ``info["mode"] ==
         "fixed-trajectory"``; ``info`` as in :func:`solve_sca` (one outer loop, no loop 2).
     """
-    options = _options(options, option_fields)
+    options = ScaOptions.coerce(options, **option_fields)
     _check_harvester(scenario)
     q = _check_q(scenario, q)
     if variant not in VARIANTS:

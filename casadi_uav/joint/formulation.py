@@ -23,10 +23,14 @@ before path loss, (11)):
   a_w + a_s + a_u = 1); a design with one part has it fixed at 1, and the expressions of the
   others vanish (the full-duplex NLP is the paper's, term for term).
 
-Two forms of the half-duplex slot (docs/formulation.md, section 7.1): with the linear harvester
-the products e_k = (1 - alpha) P_k and X~ = alpha X (the fixed-trajectory problem is then
-convex); otherwise, and for the other designs, the direct variables above.
+Two forms of the half-duplex slot (docs/formulation.md, section 7.1): with a harvester linear
+in the received power (capability ``LINEAR_HARVEST``, :mod:`casadi_uav.plugins`) the products
+e_k = (1 - alpha) P_k and X~ = alpha X (the fixed-trajectory problem is then convex);
+otherwise, and for the other designs, the direct variables above.
 
+The harvest Phi and the flight energy are the CasADi forms of the scenario's models
+(:meth:`casadi_uav.harvesters.Harvester.casadi_harvest`,
+:meth:`casadi_uav.propulsions.Propulsion.casadi_flight_energy`), with their NLP parameters.
 Every scenario number is an NLP parameter (:meth:`SlotModel.parameters`). Deviations from the
 paper's print (harvested power read as eta r h^T W conj(h); (14b) as a state) are stated once
 in docs/formulation.md, section 6.
@@ -40,10 +44,14 @@ import casadi as ca
 import numpy as np
 
 from ..channel import channel_coefficients
-from ..model import DESIGNS, Design, harvest_function, logistic
+from ..harvesters import START_NOISE_POWER
+from ..model import Design, as_design
+from ..model import path_gain as model_path_gain
+from ..plugins import LINEAR_HARVEST
 from ..scenario import Scenario
 from .factor import covariance, default_factor, factor_of, factor_positions
 from .forms import choose_forms
+from .key import NlpKey
 from .parameters import (
     NlpScales,
     Parameter,
@@ -52,25 +60,21 @@ from .parameters import (
     cached_scales,
     nlp_scales,
 )
-from .propulsion import MODELS as PROPULSION_MODELS
-from .propulsion import propulsion_parameters
 from .structure import Block, Output, State
 
-__all__ = ["SlotModel", "START_TRACE_X", "START_POWER", "START_NOISE_POWER", "START_FRACTIONS",
+__all__ = ["SlotModel", "START_TRACE_X", "START_POWER", "START_NOISE_POWER",
            "start_power_scale", "start_scales", "Y_LOWER", "scenario_parameters",
-           "harvester_parameters", "harvested_power", "PART_EPS", "IDLE_WPT_POWER"]
+           "model_parameters", "path_gain", "PART_EPS", "IDLE_WPT_POWER"]
 
 #: Trace of each X[n] in the default start, W (V = 0 is degenerate: start full rank;
 #: measured best of several values, docs/performance.md, "Default start").
 START_TRACE_X = 0.01
 #: Device power of the default start, W.
 START_POWER = 0.01
-#: Noise power for which START_TRACE_X and START_POWER were chosen, W (the scenario default).
-#: At a smaller sigma^2 the optimal powers are smaller in proportion, and the start scales with
-#: it (:func:`start_power_scale`; docs/formulation.md, section 2.7).
-START_NOISE_POWER = 0.01
-#: Slot fractions (a_w, a_s, a_u) of the default start of each design with free fractions.
-START_FRACTIONS = {"half-duplex": (0.5, 0.0, 0.5), "hybrid": (1.0 / 3, 1.0 / 3, 1.0 / 3)}
+# START_NOISE_POWER (casadi_uav.harvesters): the noise power for which START_TRACE_X and
+# START_POWER were chosen, W (the scenario default). At a smaller sigma^2 the optimal powers
+# are smaller in proportion, and the start scales with it (:func:`start_power_scale`;
+# docs/formulation.md, section 2.7).
 #: Lower bound of the lifted interference ratio y (> -1 keeps log(1 + SINR) defined; y >= 0 at
 #: any consistent point, so the bound is never active).
 Y_LOWER = -0.5
@@ -84,61 +88,36 @@ PART_FLOOR = 1e-300
 IDLE_WPT_POWER = 1e-12
 
 
-def harvester_parameters(model: str) -> list[Parameter]:
-    """Parameter entries of a harvester model (none for the linear one, which uses eta).
+def model_parameters(model: type) -> list[Parameter]:
+    """The NLP parameter entries of a harvester or propulsion model class (its
+    :meth:`nlp_parameters`: global scalars from the scenario's model instance and the NLP's
+    units, :mod:`casadi_uav.plugins`)."""
+    group = model.group
 
-    The logistic model (docs/formulation.md, section 7.2) needs a (1/W), b (W), p_sat (W)
-    and Omega = logistic(-a b) (dimensionless, computed in NumPy exactly as the evaluator).
-    """
-    if model == "linear":
-        return []
-    if model != "logistic":
-        raise ValueError(f"unknown harvester model {model!r}")
+    def entry(p):
+        return Parameter(p.name, 1, "global", p.unit, lambda s, **c: [
+            p.value(getattr(s, group), cached_scales(s, c["cache"]))])
 
-    def read(name: str, unit):
-        # in the NLP's units (2.6): p_in in beam units, the harvest in power units
-        return lambda s, **c: [unit(getattr(_check_harvester(s, model), name),
-                                    cached_scales(s, c["cache"]))]
-
-    return [
-        Parameter("harvest_a", 1, "global", "logistic steepness a, 1/beam unit",
-                  read("a", lambda v, u: v * u.beam)),
-        Parameter("harvest_b", 1, "global", "logistic turning point b, beam units",
-                  read("b", lambda v, u: v / u.beam)),
-        Parameter("harvest_p_sat", 1, "global", "saturation power p_sat, power units",
-                  read("p_sat", lambda v, u: v / u.power)),
-        Parameter("harvest_omega", 1, "global", "Omega = logistic(-a b)",
-                  lambda s, **c: [float(logistic(-s.harvester.a * s.harvester.b))]),
-    ]
+    return [entry(p) for p in model.nlp_parameters()]
 
 
-def _check_harvester(scenario: Scenario, model: str):
-    if scenario.harvester.model != model:
-        raise ValueError(f"the scenario's harvester is {scenario.harvester.model!r} but the "
-                         f"solver was built for {model!r}")
-    return scenario.harvester
-
-
-def harvested_power(model: str, p_in: ca.SX, par: dict) -> ca.SX:
-    """Phi(p_in) of the harvester model in CasADi, W (the same formula as
-    :func:`casadi_uav.model.harvest_function`); ``par`` holds the slot's parameters."""
-    if model == "linear":
-        return par["eta"] * p_in
-    sigma = 0.5 * (1.0 + ca.tanh(0.5 * par["harvest_a"] * (p_in - par["harvest_b"])))
-    omega = par["harvest_omega"]
-    return par["harvest_p_sat"] * (sigma - omega) / (1.0 - omega)
+def path_gain(q, par: dict, K: int):
+    """Path gain (1) of one slot in CasADi, r_k = 1 / (L^2 + ||q - q_k||^2), shape (K,), 1/m^2
+    (the same formula as :func:`casadi_uav.model.path_gain`); ``q`` (2,) the hover point,
+    ``par`` the slot's parameters (``devices``, ``L2``)."""
+    devices = ca.reshape(par["devices"], 2, K)
+    diff = ca.repmat(q, 1, K) - devices
+    return 1.0 / (par["L2"] + ca.sum1(diff**2).T)
 
 
 def start_power_scale(scenario: Scenario) -> float:
-    """Factor on the powers of a start (default start, jitter): min(1, sigma^2 / 0.01 W) for
-    the linear harvester, 1 for the logistic one.
-
-    With the linear harvester, (14a)-(14c) are invariant under scaling sigma^2, P and X by one
-    factor (SINR (9) is a ratio of powers, harvest and upload energy in (14b) are both linear
-    in power), so the scaled start is the image of the default start in the scenario at the
-    default noise power. A start at 0.01 W far above the optimal powers can use IPOPT's whole
-    iteration cap (docs/formulation.md, section 2.7, "Default start"). The logistic harvester
-    saturates at absolute powers, so its start is not scaled.
+    """Factor on the powers of a start (default start, jitter), dimensionless in (0, 1]: the
+    start hint of the scenario's harvester model
+    (:meth:`~casadi_uav.harvesters.Harvester.start_power_scale`): min(1, sigma^2 / 0.01 W)
+    for the linear harvester, whose problem is invariant under scaling sigma^2, P and X by
+    one factor (a start at 0.01 W far above the optimal powers can use IPOPT's whole
+    iteration cap; docs/formulation.md, section 2.7, "Default start"); 1 for the logistic
+    one, which saturates at absolute powers.
 
     Parameters
     ----------
@@ -148,11 +127,8 @@ def start_power_scale(scenario: Scenario) -> float:
     Returns
     -------
     float
-        Dimensionless factor in (0, 1].
     """
-    if scenario.harvester.model != "linear":
-        return 1.0
-    return min(1.0, float(scenario.sigma2) / START_NOISE_POWER)
+    return scenario.harvester.start_power_scale(scenario)
 
 
 def start_scales(scenario: Scenario, scales: NlpScales | None = None) -> tuple[float, float]:
@@ -160,8 +136,8 @@ def start_scales(scenario: Scenario, scales: NlpScales | None = None) -> tuple[f
     START_POWER and START_TRACE_X, the jitters), dimensionless: the NLP's units where it is
     scaled (:class:`NlpScales`), else :func:`start_power_scale`."""
     u = nlp_scales(scenario) if scales is None else scales
-    legacy = start_power_scale(scenario)
-    return (u.power if u.power != 1.0 else legacy, u.beam if u.beam != 1.0 else legacy)
+    hint = start_power_scale(scenario)  # the harvester's start hint, used where u is 1
+    return (u.power if u.power != 1.0 else hint, u.beam if u.beam != 1.0 else hint)
 
 
 def scenario_parameters(K: int, M: int, N: int, fixed: bool,
@@ -250,53 +226,37 @@ class SlotModel:
 
     Parameters
     ----------
-    K, M, N : int
-        Devices, antennas, slots.
-    fixed : bool
-        Fixed-trajectory mode (q is a parameter).
-    factor : {"full", "triangular", "rank1"}, optional
-        Parametrisation of X[n] (:mod:`casadi_uav.joint.factor`); default by size (rank-1
-        only where a rank-1 result can be certified: the full-duplex design).
-    harvester : {"linear", "logistic"}
-        Harvester model of (11) (docs/formulation.md, section 7.2); a solver is built per
-        model (the formula differs), its parameters are NLP parameters.
-    design : str
-        Key of :data:`casadi_uav.model.DESIGNS`.
-    propulsion : {"quadratic", "rotary-wing"}
-        Propulsion model of the flights (:mod:`casadi_uav.joint.propulsion`).
+    key : NlpKey
+        The structure (:class:`~casadi_uav.joint.key.NlpKey`): the design, the harvester model
+        of (11) (docs/formulation.md, section 7.2; a solver is built per model, its parameters
+        are NLP parameters), the propulsion model of the flights, the sizes K, M, N (of one
+        sampled future), the fixed-trajectory mode (q a parameter) and the factor of X[n]
+        (:mod:`casadi_uav.joint.factor`; None: by size, rank-1 only where a rank-1 result can
+        be certified, :attr:`Design.certifies_rank1`).
     """
 
-    def __init__(self, K: int, M: int, N: int, fixed: bool, factor: str | None = None,
-                 harvester: str = "linear", design: str = "full-duplex",
-                 propulsion: str = "quadratic") -> None:
-        if design not in DESIGNS:
-            raise ValueError(f"unknown design {design!r}; use one of {sorted(DESIGNS)}")
-        if propulsion not in PROPULSION_MODELS:
-            raise ValueError(f"unknown propulsion model {propulsion!r}; use one of "
-                             f"{PROPULSION_MODELS}")
-        self.propulsion = str(propulsion)
-        self.design: Design = DESIGNS[design]
-        self.name = self.design.name
-        self.K, self.M, self.N, self.fixed = int(K), int(M), int(N), bool(fixed)
-        self.harvester = str(harvester)
-        self.certifies_rank1 = self.name == "full-duplex"
+    def __init__(self, key: NlpKey) -> None:
+        self.key = key
+        self.propulsion = key.propulsion
+        self.design: Design = key.design
+        self.K, self.M, self.N, self.fixed = key.K, key.M, key.N, key.fixed_trajectory
+        self.harvester = key.harvester
+        d = self.design
+        self.certifies_rank1 = d.certifies_rank1
         self.factor = (default_factor(self.N, self.M, certifies_rank1=self.certifies_rank1)
-                       if factor is None else str(factor))
+                       if key.factor is None else key.factor)
         self.n_s = int(factor_positions(self.M, self.factor).size)
         K = self.K
-        d = self.design
         #: The half-duplex product form (linear harvester; module docstring).
-        self.products = self.name == "half-duplex" and self.harvester == "linear"
+        self.products = d.separates_charging and LINEAR_HARVEST in self.harvester.capabilities
         self.interference = d.uses("simultaneous")
         #: The quadratic forms: [D_k / c_k (9) if a simultaneous part, then G_k (11)].
         self.forms = choose_forms(K, self.M, self.N, interference=self.interference)
         self.n_forms = self.forms.n_forms
         inf = math.inf
         blocks: list[Block] = []
-        if self.name == "half-duplex":
-            blocks.append(Block("alpha", 1, 0.0, 1.0))
-        elif d.free_fractions:
-            blocks.append(Block("fractions", 3, 0.0, 1.0))
+        if d.key is not None:  # the design's decision value: alpha, or the three fractions
+            blocks.append(Block(d.key, d.value_rows, 0.0, 1.0))
         blocks.append(Block("e" if self.products else "P", K, 0.0))
         blocks.append(Block("S", self.n_s))
         if self.interference:
@@ -315,7 +275,7 @@ class SlotModel:
             Output("p_max", 1, "slot", -inf, 0.0 if self.products else 1.0,
                    decision_only=True),
         ]
-        if self.name == "hybrid":  # a_w + a_s + a_u = 1
+        if d.value_rows > 1:  # three fractions: a_w + a_s + a_u = 1
             outputs.append(Output("fractions", 1, "slot", 1.0, 1.0, decision_only=True))
         self.outputs = outputs
 
@@ -325,20 +285,15 @@ class SlotModel:
         ``columns`` slot columns (default N; the virtual slots of several sampled futures)."""
         K, M, N = self.K, self.M, self.N
         return ParameterTable(scenario_parameters(K, M, N, self.fixed, self.forms.parameters())
-                              + harvester_parameters(self.harvester)
+                              + model_parameters(self.harvester)
                               + [initial_energy_parameter(K)]
-                              + propulsion_parameters(self.propulsion), columns or N)
+                              + model_parameters(self.propulsion), columns or N)
 
     # ------------------------------------------------------------- physics
     def _fractions(self, v: dict):
         """(a_w, a_s, a_u) as expressions of the slot variables, or float constants."""
-        if self.name == "half-duplex":
-            return v["alpha"], 0.0, 1.0 - v["alpha"]
-        if self.design.free_fractions:
-            f = v["fractions"]
-            return f[0], f[1], f[2]
-        return tuple(1.0 if part in self.design.parts else 0.0
-                     for part in ("wpt", "simultaneous", "upload"))
+        d = self.design
+        return d.part_fractions(None if d.key is None else v[d.key])
 
     def slot_physics(self, v: dict, quad: ca.SX, par: dict) -> dict:
         """One slot's outputs (module docstring) from its variables ``v``, its quadratic
@@ -348,9 +303,7 @@ class SlotModel:
         K = self.K
         q, P, s, w = v["q"], v["P"], v["S"], v["w"]
         a_w, a_s, a_u = self._fractions(v)
-        devices = ca.reshape(par["devices"], 2, K)
-        diff = ca.repmat(q, 1, K) - devices
-        r = 1.0 / (par["L2"] + ca.sum1(diff**2).T)  # path gain (1)
+        r = path_gain(q, par, K)  # (1)
         logs = []
         if self.interference:
             y = v["y"]
@@ -362,10 +315,7 @@ class SlotModel:
         rate = (logs[0] if len(logs) == 1 else logs[0] + logs[1]) / math.log(2.0)
         charge = _plus(a_w, a_s)  # the parts with the beam on
         upload = _plus(a_s, a_u)  # the parts with uploads
-        if self.harvester == "linear":
-            phi = par["eta"] * r * w  # P_hp (11), W
-        else:
-            phi = harvested_power(self.harvester, r * w, par)  # Phi(p_in), W
+        phi = self.harvester.casadi_harvest(r, w, par)  # Phi(p_in) (11), power units
         harvested = _scaled(charge, phi)
         spent = _scaled(upload, P)
         trace_x = ca.sumsqr(s)  # trace(V V^H) = ||S||_F^2
@@ -387,24 +337,22 @@ class SlotModel:
         }
         if self.interference:
             out["interference"] = v["y"] - quad[:K]
-        if self.name == "hybrid":
+        if self.design.value_rows > 1:
             out["fractions"] = a_w + a_s + a_u
         return out
 
     def _product_physics(self, v: dict, quad: ca.SX, par: dict) -> dict:
         """The half-duplex slot in the product form (e = (1 - alpha) P, X~ = alpha X)."""
         K = self.K
-        q, alpha, s, w, e = v["q"], v["alpha"], v["S"], v["w"], v["e"]
-        devices = ca.reshape(par["devices"], 2, K)
-        diff = ca.repmat(q, 1, K) - devices
-        r = 1.0 / (par["L2"] + ca.sum1(diff**2).T)  # path gain (1)
+        q, alpha, s, w, e = v["q"], v[self.design.key], v["S"], v["w"], v["e"]
+        r = path_gain(q, par, K)  # (1)
         upload = 1.0 - alpha
         gain = r * par["gain_over_noise"]  # a_k: SINR per W of upload power
         trace_x = ca.sumsqr(s)  # trace X~
         dt = par["dt"]
         floor = ca.fmax(upload, PART_FLOOR)
         rate = floor * ca.log(1.0 + gain * e / floor) / math.log(2.0)  # perspective
-        harvested = par["eta"] * r * w  # = alpha eta r trace(G X), W
+        harvested = self.harvester.casadi_harvest(r, w, par)  # = alpha eta r trace(G X)
         return {
             "bits": dt * par["B"] * rate / par["R"],
             "harvest": w - quad,
@@ -420,35 +368,21 @@ class SlotModel:
         scale = sym["wpt_scale"] * sym["dt"] * (1.0 + sym["kappa"])
         if self.products or not self.design.free_fractions:
             return scale * ca.sumsqr(var["S"])
-        if self.name == "half-duplex":
-            charge = var["alpha"]
-        else:
-            charge = var["fractions"][0, :] + var["fractions"][1, :]
+        a_w, a_s, _ = self._fractions(var)
+        charge = _plus(a_w, a_s)  # the parts with the beam on, (1, N)
         return scale * ca.sum2(charge * ca.sum1(var["S"] ** 2))
 
     # ------------------------------------------------------------- decisions
-    def start_fractions(self, fractions: np.ndarray | None, source: str | None) -> np.ndarray:
+    def start_fractions(self, fractions: np.ndarray | None,
+                        source: Design | str | None) -> np.ndarray:
         """Slot fractions (N, 3) of a start of this design from a decision of design
-        ``source`` (None: the default start).
-
-        The same design, or a hybrid start (which contains every design), keeps the
-        fractions as they are; a half-duplex start from a hybrid decision charges for
-        a_w + a_s; otherwise the default :data:`START_FRACTIONS`.
-        """
-        N = self.N
-        if fractions is not None and source is not None:
-            F = np.clip(np.asarray(fractions, float), 0.0, 1.0)
-            if source == self.name or self.name == "hybrid":
-                return F
-            if self.name == "half-duplex" and source == "hybrid":
-                charge = np.clip(F[:, 0] + F[:, 1], 0.0, 1.0)
-                return np.column_stack([charge, np.zeros(N), 1.0 - charge])
-        default = START_FRACTIONS.get(self.name, (0.0, 1.0, 0.0))
-        return np.tile(np.asarray(default, float), (N, 1))
+        ``source`` (None: the default start; :meth:`Design.start_fractions`)."""
+        return self.design.start_fractions(self.N, fractions,
+                                           None if source is None else as_design(source))
 
     def encode(self, scenario: Scenario, q: np.ndarray, P: np.ndarray, X: np.ndarray,
                jitter: float = 0.0, fractions: np.ndarray | None = None,
-               source: str | None = None, initial_energy: np.ndarray | None = None,
+               source: Design | str | None = None, initial_energy: np.ndarray | None = None,
                scales: NlpScales | None = None) -> dict[str, np.ndarray]:
         """Blocks (rows, N) of a decision (q, P, X[, fractions]), with consistent lifted
         values and states, in the NLP's units (:class:`NlpScales`; 2.6).
@@ -467,7 +401,7 @@ class SlotModel:
             full-rank addition with that trace, W (V = 0 is a degenerate point of X = V V^H).
         fractions : ndarray, shape (N, 3), optional
             Slot fractions of the decision (:func:`casadi_uav.model.slot_fractions`).
-        source : str, optional
+        source : Design or str, optional
             Design of the decision (None: a default start); see :meth:`start_fractions`.
         initial_energy : ndarray, shape (K,), optional
             Energy stored before the first slot, J (default 0).
@@ -478,10 +412,10 @@ class SlotModel:
         -------
         dict of str to ndarray
         """
-        M, N = self.M, self.N
+        M = self.M
         u = nlp_scales(scenario) if scales is None else scales
         F = self.start_fractions(fractions, source)
-        a_w, a_s, a_u = F[:, 0], F[:, 1], F[:, 2]
+        a_w, a_u = F[:, 0], F[:, 2]  # (the product form's alpha and 1 - alpha)
         q = np.asarray(q, float)
         P = np.maximum(np.asarray(P, float), 0.0)
         Xs = np.array(X, complex)
@@ -494,29 +428,26 @@ class SlotModel:
         s = factor_of(Xs / u.beam, self.factor)
         coef = channel_coefficients(scenario)
         w = np.real(np.einsum("nkij,nji->nk", coef.harvest, Xs)).T
-        r = 1.0 / (scenario.L**2 + np.sum((q[:, None, :] - scenario.devices[None]) ** 2, -1))
+        r = model_path_gain(scenario, q)  # (1), (N, K)
         E0 = np.zeros(self.K) if initial_energy is None else np.asarray(initial_energy, float)
         blocks: dict[str, np.ndarray] = {"q": q.T}
+        d = self.design
         if self.products:
             e = a_u[:, None] * P  # upload energy per slot time, W
-            harvested = scenario.eta * r * w.T
+            harvested = scenario.harvester.harvested(r, w.T, scenario.eta)  # (linear)
             E = np.maximum(E0 + np.cumsum(scenario.slot_time * (harvested - e), axis=0), 0.0)
-            blocks.update(alpha=a_w[None, :], e=e.T / u.power, S=s, w=w / u.beam,
+            blocks.update({d.key: a_w[None, :]}, e=e.T / u.power, S=s, w=w / u.beam,
                           E=E.T / u.power)
             return blocks
-        charge = a_w + a_s if self.design.free_fractions else np.ones(N)
-        upload = a_s + a_u if self.design.free_fractions else np.ones(N)
-        if self.harvester == "linear":
-            phi = scenario.eta * r * w.T
+        phi = scenario.harvester.harvested(r, w.T, scenario.eta)  # Phi (11), W
+        if d.free_fractions:
+            harvested = d.charge(F)[:, None] * phi
+            spent = d.upload(F)[:, None] * P
         else:
-            phi = harvest_function(scenario.harvester, scenario.eta, r * w.T)
-        harvested = phi if not self.design.free_fractions else charge[:, None] * phi
-        spent = P if not self.design.free_fractions else upload[:, None] * P
+            harvested, spent = phi, P
         E = np.maximum(E0 + np.cumsum(scenario.slot_time * (harvested - spent), axis=0), 0.0)
-        if self.name == "half-duplex":
-            blocks["alpha"] = a_w[None, :]
-        elif self.design.free_fractions:
-            blocks["fractions"] = F.T
+        if d.key is not None:
+            blocks[d.key] = np.atleast_2d(d.decision_value(F).T)  # (rows, N)
         blocks.update(P=P.T / u.power, S=s)
         if self.interference:
             blocks["y"] = (np.real(np.einsum("nkij,nji->nk", coef.interference, Xs))
@@ -537,25 +468,24 @@ class SlotModel:
         P = np.maximum(blocks["P"].T, 0.0) * u.power
         if not self.design.free_fractions:
             return {"P": P, "X": X}
+        d = self.design
         trace = np.real(np.einsum("nii->n", X))
-        if self.name == "half-duplex":
-            alpha = np.clip(blocks["alpha"][0], 0.0, 1.0)
-            no_beam = alpha * trace <= IDLE_WPT_POWER
-            X = np.where(no_beam[:, None, None], 0.0, X)
-            # alpha is reported as 0 only where the slot has neither a beam nor uploads: moving
-            # alpha while P stays would change the upload energy (1 - alpha) dt P of (14b)
-            idle = no_beam & (P.sum(axis=1) <= IDLE_WPT_POWER)
-            return {"P": P, "X": X, "alpha": np.where(idle, 0.0, alpha)}
-        F = np.clip(blocks["fractions"].T, 0.0, 1.0)
-        no_beam = (F[:, 0] + F[:, 1]) * trace <= IDLE_WPT_POWER
+        value = blocks[d.key]
+        F = d.slot_fractions(self.N, np.clip(value[0] if d.value_rows == 1 else value.T, 0.0,
+                                             1.0))
+        no_beam = d.charge(F) * trace <= IDLE_WPT_POWER
         X = np.where(no_beam[:, None, None], 0.0, X)
-        return {"P": P, "X": X, "fractions": F}
+        # the design's idle fractions (half duplex: alpha = 0) only where the slot has neither
+        # a beam nor uploads: moving alpha while P stays would change the upload energy
+        # (1 - alpha) dt P of (14b)
+        F = d.report_idle(F, no_beam & (P.sum(axis=1) <= IDLE_WPT_POWER))
+        return {"P": P, "X": X, **d.decision_kwargs(F)}
 
     def _decode_products(self, blocks: dict, scenario: Scenario, Xs: np.ndarray,
                          u: NlpScales) -> dict:
         """P = e / (1 - alpha), X = X~ / alpha (0 where the part has no time); X is scaled
         down where round-off of X~ / alpha would exceed (1 + kappa) trace X <= P_max."""
-        alpha = np.clip(blocks["alpha"][0], 0.0, 1.0)
+        alpha = np.clip(blocks[self.design.key][0], 0.0, 1.0)
         trace = np.real(np.einsum("nii->n", Xs))
         idle = trace <= IDLE_WPT_POWER
         alpha = np.where(idle, 0.0, alpha)
@@ -567,7 +497,7 @@ class SlotModel:
         peak = (1.0 + scenario.kappa) * np.real(np.einsum("nii->n", X))
         over = peak > scenario.p_max
         X[over] *= (scenario.p_max / peak[over])[:, None, None]
-        return {"P": P, "X": X, "alpha": alpha}
+        return {"P": P, "X": X, self.design.key: alpha}
 
     def rank1_certificate(self, scenario: Scenario, lam_g: np.ndarray,
                           g_slices: dict[str, slice],
@@ -631,7 +561,7 @@ class SlotModel:
             dt (1 + kappa) + lambda_pmax[n] (1 + kappa) / P_max, J/W.
         """
         if not self.certifies_rank1:
-            raise ValueError(f"the {self.name} design has no rank-1 certificate")
+            raise ValueError(f"the {self.design.name} design has no rank-1 certificate")
         K, M, N = self.K, self.M, self.N
         lam_g = np.asarray(lam_g, float)
         mu_y = lam_g[g_slices["interference"]].reshape(K, N, order="F")
@@ -683,7 +613,7 @@ class SlotModel:
         dict of str to ndarray
         """
         if not self.certifies_rank1:
-            raise ValueError(f"the {self.name} design has no re-seeding")
+            raise ValueError(f"the {self.design.name} design has no re-seeding")
         u = nlp_scales(scenario) if scales is None else scales
         coef = channel_coefficients(scenario)
         slots = np.asarray(slots, int)
@@ -692,12 +622,8 @@ class SlotModel:
             y = np.real(np.einsum("kij,ji->k", coef.interference[n], X[i])) / coef.noise[n]
             w = np.real(np.einsum("kij,ji->k", coef.harvest[n], X[i]))  # W
             w_old = blocks["w"][:, n] * u.beam
-            r = 1.0 / (scenario.L**2 + np.sum((q[n][None, :] - scenario.devices) ** 2, -1))
-            if self.harvester == "linear":
-                gain = scenario.eta * r * (w - w_old)
-            else:
-                gain = (harvest_function(scenario.harvester, scenario.eta, r * w)
-                        - harvest_function(scenario.harvester, scenario.eta, r * w_old))
+            r = model_path_gain(scenario, q[n: n + 1])[0]  # (1), (K,)
+            gain = scenario.harvester.harvest_gain(r, w, w_old, scenario.eta)  # W
             blocks["S"][:, n] = s[:, i]
             blocks["y"][:, n] = y
             blocks["w"][:, n] = w / u.beam
@@ -707,7 +633,8 @@ class SlotModel:
     def default_decision(self, trace_x: float = START_TRACE_X,
                          power: float = START_POWER) -> dict[str, np.ndarray]:
         """The default start's P and X: X[n] = (trace_x / M) I (W), P = power (W), with the
-        design's :data:`START_FRACTIONS` (its charging part radiates X)."""
+        design's start fractions (:attr:`casadi_uav.model.Design.start`; its charging part
+        radiates X)."""
         X = np.repeat((trace_x / self.M) * np.eye(self.M)[None], self.N, axis=0)
         out = {"P": np.full((self.N, self.K), power), "X": X.astype(complex)}
         if self.design.free_fractions:

@@ -28,12 +28,13 @@ from typing import Any
 import numpy as np
 
 from ..bounds import certified_infeasible
-from ..model import DESIGNS, received_power
+from ..model import DESIGNS, Design, as_design, received_power
 from ..options import JointOptions
 from ..scenario import Scenario
 from ..solution import Solution
 from ..trajectories import TRAJECTORIES, random_trajectory, straight_line
 from .formulation import start_scales
+from .key import NlpKey
 from .parameters import nlp_scales
 from .reseed import reseed_default
 from .solver import JointNLP, get_solver
@@ -52,19 +53,6 @@ BENCHMARKS = ("benchmark1", "benchmark2")
 HYBRID_SAME_OPTIMUM = 1e-9
 #: The method name of each design's joint solve.
 DESIGN_METHODS = {"full-duplex": "joint", "half-duplex": "joint-hd", "hybrid": "joint-hybrid"}
-
-
-def _options(options: JointOptions | dict | None, overrides: dict) -> JointOptions:
-    if options is None:
-        options = JointOptions()
-    elif isinstance(options, dict):
-        options = JointOptions.from_dict(options)
-    elif not isinstance(options, JointOptions):
-        raise TypeError(f"options must be JointOptions, a dict or None, got "
-                        f"{type(options).__name__}")
-    if overrides:
-        options = JointOptions.from_dict({**options.to_dict(), **overrides})
-    return options
 
 
 def marginal_bit_cost(solution: Solution) -> np.ndarray:
@@ -92,16 +80,16 @@ def better(a: Solution, b: Solution) -> Solution:
     return b if b.energy < a.energy else a
 
 
-def _not_started(scenario: Scenario, method: str, design: str,
+def _not_started(scenario: Scenario, method: str, design: Design,
                  q: np.ndarray | None = None) -> Solution:
     """A certified-infeasible scenario: IPOPT is not run (status "infeasible"); the decision
-    is q (default the straight line) with P = 0, X = 0 and the design's zero fractions."""
+    is q (default the straight line) with P = 0, X = 0 and no charging part (the design's
+    decision of the fractions (0, 1, 0))."""
     N, K, M = scenario.N, scenario.K, scenario.M
     q = straight_line(scenario) if q is None else q
+    zero = design.decision_kwargs(np.tile([0.0, 1.0, 0.0], (N, 1)))
     return Solution(scenario=scenario, method=method, q=q,
-                    P=np.zeros((N, K)), X=np.zeros((N, M, M), complex),
-                    alpha=np.zeros(N) if design == "half-duplex" else None,
-                    fractions=np.tile([0.0, 1.0, 0.0], (N, 1)) if design == "hybrid" else None,
+                    P=np.zeros((N, K)), X=np.zeros((N, M, M), complex), **zero,
                     solver_status="not started: certified infeasible")
 
 
@@ -112,20 +100,18 @@ class JointRun:
     ----------
     scenario : Scenario
     options : JointOptions
-    design : str
-        A key of :data:`casadi_uav.model.DESIGNS`.
+    design : Design or str
+        The duplex design (:data:`casadi_uav.model.DESIGNS`; its name is accepted).
     method : str
         Name of the results (``Solution.method``).
     q_fixed : ndarray, shape (N, 2), optional
         Fixed-trajectory mode at this trajectory, m.
     """
 
-    def __init__(self, scenario: Scenario, options: JointOptions, design: str, method: str,
-                 q_fixed: np.ndarray | None = None) -> None:
-        if design not in DESIGNS:
-            raise ValueError(f"unknown design {design!r}; use one of {sorted(DESIGNS)}")
-        self.scenario, self.options, self.design, self.method = (scenario, options, design,
-                                                                 method)
+    def __init__(self, scenario: Scenario, options: JointOptions, design: Design | str,
+                 method: str, q_fixed: np.ndarray | None = None) -> None:
+        self.scenario, self.options, self.method = scenario, options, method
+        self.design = as_design(design)
         self.q_fixed = None if q_fixed is None else np.asarray(q_fixed, float)
         self.runs: list[dict[str, Any]] = []
         self.infeasible = certified_infeasible(scenario)
@@ -134,10 +120,8 @@ class JointRun:
         self.nlp = self._nlp(self.q_fixed is not None)
 
     def _nlp(self, fixed: bool, factor: str | None = None) -> JointNLP:
-        s = self.scenario
-        return get_solver(s.K, s.M, s.N, fixed, factor=factor or self.options.factor,
-                          design=self.design, harvester=s.harvester.model,
-                          propulsion=s.propulsion.model)
+        return get_solver(NlpKey.of(self.scenario, self.design, fixed_trajectory=fixed,
+                                    factor=factor or self.options.factor))
 
     # ------------------------------------------------------------- the IPOPT runner
     def ipopt(self, x0: np.ndarray, *, nlp: JointNLP | None = None,
@@ -218,28 +202,32 @@ class JointRun:
         energy is never above the fallback's by more than 3e-9 (relative).
         """
         cap = (self.options.free_fraction_iteration_cap
-               if DESIGNS[self.design].free_fractions else None)
+               if self.design.free_fractions else None)
         sol = self.ipopt(self.default_x0(self.nlp, q0), max_iter=cap,
                          info={"start": name, "start_strategy": "direct"})
         if sol.status == "success":
             return sol
         fallback = self.fixed_stage(q0, name)
         best = better(sol, fallback)
-        if best.status != "success" and not self.scenario.harvester.linear:
+        if best.status != "success" and (
+                self.scenario.harvester.start_received_power() is not None):
             turning = self.turning_point_start(q0, name, cap)
             if turning.status == "success":  # else the failure of before, unchanged
                 best = turning
         return best.replace(info={**best.info, "direct_status": sol.solver_status})
 
     def turning_point_start(self, q0: np.ndarray, name: str, cap: int | None) -> Solution:
-        """Last start of a logistic harvester whose default start failed: the direct run
-        with the beam's trace set so that the median device receives the turning point b of
-        Phi at the start (docs/formulation.md, section 7.2): where Phi is steep (large a b)
-        the default small beam sits on its flat foot, and IPOPT sees no gradient to harvest."""
+        """Last start of a harvester with a start hint
+        (:meth:`~casadi_uav.harvesters.Harvester.start_received_power`, e.g. the turning point
+        b of the logistic Phi) whose default start failed: the direct run with the beam's
+        trace set so that the median device receives that power at the start
+        (docs/formulation.md, section 7.2): where Phi is steep (large a b) the default small
+        beam sits on its flat foot, and IPOPT sees no gradient to harvest."""
         sc = self.scenario
         unit_beam = np.repeat(np.eye(sc.M)[None] / sc.M, sc.N, axis=0).astype(complex)
         received_per_watt = float(np.median(received_power(sc, q0, unit_beam)))  # W per W
-        trace = sc.harvester.b / received_per_watt if received_per_watt > 0 else 0.0
+        target = sc.harvester.start_received_power()  # W
+        trace = target / received_per_watt if received_per_watt > 0 else 0.0
         trace = min(trace, sc.p_max / (1.0 + sc.kappa))
         x_scale = start_scales(sc)[1]
         x0 = self.nlp.default_x0(sc, q0, trace_x=trace / x_scale, power=self.options.start_power)
@@ -366,8 +354,8 @@ def solve_joint(scenario: Scenario, options: JointOptions | dict | None = None, 
         Method ``"joint"``; ``info["start"]`` names the start that won, ``info["runs"]`` every
         IPOPT run (``iterations`` and ``solve_time`` are their totals).
     """
-    options = _options(options, option_fields)
-    return JointRun(scenario, options, "full-duplex", "joint").solve(warm_start, q0)
+    options = JointOptions.coerce(options, **option_fields)
+    return JointRun(scenario, options, DESIGNS["full-duplex"], "joint").solve(warm_start, q0)
 
 
 def solve_joint_hd(scenario: Scenario, options: JointOptions | dict | None = None, *,
@@ -396,8 +384,9 @@ def solve_joint_hd(scenario: Scenario, options: JointOptions | dict | None = Non
     Solution
         Method ``"joint-hd"``, with ``alpha`` (N,).
     """
-    options = _options(options, option_fields)
-    return JointRun(scenario, options, "half-duplex", "joint-hd").solve(warm_start, q0)
+    options = JointOptions.coerce(options, **option_fields)
+    return JointRun(scenario, options, DESIGNS["half-duplex"], "joint-hd").solve(warm_start,
+                                                                           q0)
 
 
 def solve_joint_hybrid(scenario: Scenario, options: JointOptions | dict | None = None, *,
@@ -433,8 +422,8 @@ def solve_joint_hybrid(scenario: Scenario, options: JointOptions | dict | None =
         Method ``"joint-hybrid"``, with ``fractions`` (N, 3); ``info["hybrid_start"]`` names
         the design it started from, ``info["designs"]`` the energies of both.
     """
-    options = _options(options, option_fields)
-    run = JointRun(scenario, options, "hybrid", "joint-hybrid")
+    options = JointOptions.coerce(options, **option_fields)
+    run = JointRun(scenario, options, DESIGNS["hybrid"], "joint-hybrid")
     if run.infeasible:
         return _not_started(scenario, run.method, run.design)
     if warm_start is not None:
@@ -467,7 +456,8 @@ def solve_joint_hybrid(scenario: Scenario, options: JointOptions | dict | None =
 def solve_fixed_trajectory(scenario: Scenario, q: np.ndarray,
                            options: JointOptions | dict | None = None, *,
                            warm_start: Solution | None = None, method: str = "fixed_trajectory",
-                           design: str = "full-duplex", **option_fields: Any) -> Solution:
+                           design: Design | str = "full-duplex", **option_fields: Any
+                           ) -> Solution:
     """Optimal P and X of problem (14) for a given trajectory q (fixed-trajectory mode).
 
     Parameters
@@ -481,8 +471,8 @@ def solve_fixed_trajectory(scenario: Scenario, q: np.ndarray,
         Previous result (same trajectory preferred) for a warm start.
     method : str
         Name stored in the returned :class:`Solution`.
-    design : str
-        A key of :data:`casadi_uav.model.DESIGNS`.
+    design : Design or str
+        The duplex design (:data:`casadi_uav.model.DESIGNS`; its name is accepted).
     **option_fields
         Fields of :class:`~casadi_uav.options.JointOptions` overriding ``options``.
 
@@ -490,7 +480,7 @@ def solve_fixed_trajectory(scenario: Scenario, q: np.ndarray,
     -------
     Solution
     """
-    options = _options(options, option_fields)
+    options = JointOptions.coerce(options, **option_fields)
     return JointRun(scenario, options, design, method, q_fixed=q).solve(warm_start)
 
 

@@ -31,7 +31,6 @@ import casadi as ca
 import numpy as np
 
 from .factor import factor_columns, factor_matrix
-from .propulsion import flight_energy
 
 __all__ = ["Block", "State", "Output", "Layout", "SlotFunctions", "slot_functions",
            "SymbolicNLP", "symbolic_nlp"]
@@ -165,7 +164,6 @@ class Layout:
             self.g_slices["speed"] = slice(start, start + self.N + 1)
             start += self.N + 1
         self.ng = start
-        self.n_z = sum(b.rows for b in self.slot_blocks)  # slot variables per slot
 
     # ------------------------------------------------------------- columns
     def columns(self, block: Block | State) -> int:
@@ -223,11 +221,6 @@ class Layout:
                 return offset
             offset += o.rows
         raise KeyError(name)
-
-    @property
-    def n_c(self) -> int:
-        """Slot outputs per slot."""
-        return sum(o.rows for o in self.outputs)
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(lbx, ubx, lbg, ubg): simple bounds of every block and row (shape-only)."""
@@ -520,7 +513,9 @@ def symbolic_nlp(formulation: Any, layout: Layout, table: Any,
     q_full = ca.horzcat(sym["q_start"], q, sym["q_end"])
     step = q_full[:, 1:] - q_full[:, :-1]
     step2 = ca.sum1(step**2)  # ||q[n+1] - q[n]||^2 of the N + 1 flights
-    propulsion = flight_energy(formulation.propulsion, step, sym)  # (12), or section 7.4
+    # the propulsion model's energy of the flights, each in the moving time t: (12), or 7.4
+    propulsion = formulation.propulsion.casadi_flight_energy(ca.sum1(step**2),
+                                                             sym["t_move"], sym)
     speed_scale = 1.0 / (sym["v_max"] * sym["t_move"]) ** 2
     if not layout.fixed:
         g.append(ca.vec(step2) * speed_scale)  # (14d), speed
