@@ -16,7 +16,9 @@ the option dataclasses (:mod:`casadi_uav.options`). A list option (``--methods``
 ``--t-values``, ``--betas``, ...) that names a value twice is refused.
 
 The scenario comes from ``--scenario-file`` (JSON of :mod:`casadi_uav.io`) or is generated
-from ``--seed`` with the overrides ``--t-move --N --K --M``.
+from ``--seed`` with the overrides ``--t-move --N --K --M --R``; ``--preset NAME``
+(:data:`casadi_uav.presets.PRESETS`, docs/presets.md) generates the preset's mission instead
+(``Scenario.preset``), the same overrides applying to it; it excludes ``--scenario-file``.
 
 Exit status: 0 success; 1 a solver failed or the result is infeasible; 2 bad input (bad
 JSON, invalid scenario, unknown option or method, a method that cannot take the scenario,
@@ -63,7 +65,7 @@ from .cli_types import nonnegative_int as _nonnegative_int
 from .cli_types import positive_int as _positive_int
 from .comparison import compare_methods
 from .diagnosis import explain_failure
-from .draws import DRAW_FILE, FAILED_DRAW_FILE, STUDY_FILE, StudyConfigError
+from .draws import DRAW_FILE, FAILED_DRAW_FILE, STUDY_FILE, StudyConfigError, draw_scenario
 from .draws import TABLE_FILES as MONTECARLO_TABLES
 from .duplex import (
     BASELINE,
@@ -94,8 +96,9 @@ from .io import (
 )
 from .methods import METHODS, get_method
 from .montecarlo import StudyInterrupted, monte_carlo
+from .presets import PRESETS
 from .records import DEFAULT_METHODS, check_methods_accept
-from .scenario import PAPER_DEFAULTS, Scenario
+from .scenario import PAPER_DEFAULTS, PAPER_R_BITS, Scenario
 from .sweep import SweepResult, check_t_values, convergence_stem, sweep_t
 
 __all__ = ["main", "build_parser", "InputError", "EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT",
@@ -233,6 +236,13 @@ def _common_options() -> argparse.ArgumentParser:
                    help="scenario JSON file (default: generate one from --seed)")
     g.add_argument("--seed", type=_nonnegative_int, default=None,
                    help="seed of the generated scenario (default 0)")
+    g.add_argument("--preset", choices=list(PRESETS), default=None,
+                   help="generate a named mission instead of the paper's scenario: "
+                   + "; ".join(f"{p.name}: {p.description}" for p in PRESETS.values())
+                   + " (docs/presets.md; excludes --scenario-file)")
+    g.add_argument("--R", type=_positive_float, metavar="BITS",
+                   help="demand R_k of every device, bit (default "
+                   f"{PAPER_R_BITS:g}, or the preset's)")
     g.add_argument("--t-move", type=_positive_float, metavar="S",
                    help="moving time t between hover points, s (default "
                    f"{PAPER_DEFAULTS['t_move']:g})")
@@ -350,10 +360,25 @@ def _overrides(args: argparse.Namespace) -> dict[str, Any]:
                  if getattr(args, name) is not None}
     if args.t_move is not None:
         overrides["t_move"] = args.t_move
+    if getattr(args, "R", None) is not None:
+        overrides["R"] = args.R
+    return overrides
+
+
+def _generated(args: argparse.Namespace) -> dict[str, Any]:
+    """The overrides of a generated scenario, with ``"preset"`` when ``--preset`` is given
+    (:func:`casadi_uav.draws.draw_scenario`)."""
+    overrides = _overrides(args)
+    if getattr(args, "preset", None) is not None:
+        if args.scenario_file:
+            raise InputError("--preset cannot be combined with --scenario-file (the file "
+                             "holds the whole scenario)")
+        overrides["preset"] = args.preset
     return overrides
 
 
 def _scenario(args: argparse.Namespace) -> Scenario:
+    overrides = _generated(args)
     if args.scenario_file:
         for name in ("N", "K", "M"):
             if getattr(args, name) is not None:
@@ -371,9 +396,14 @@ def _scenario(args: argparse.Namespace) -> Scenario:
                 scenario = scenario.replace(t_move=args.t_move)
             except ValueError as exc:
                 raise InputError(f"--t-move: {exc}") from None
+        if args.R is not None:
+            try:
+                scenario = scenario.replace(R=np.full(scenario.K, args.R))
+            except ValueError as exc:
+                raise InputError(f"--R: {exc}") from None
         return scenario
     try:
-        return Scenario.generate(args.seed or 0, **_overrides(args))
+        return draw_scenario(args.seed or 0, overrides)
     except ValueError as exc:
         raise InputError(f"invalid scenario: {exc}") from None
 
@@ -713,10 +743,10 @@ def _study_flags(args: argparse.Namespace, command: str) -> None:
 
 def _cmd_montecarlo(args: argparse.Namespace) -> int:
     _study_flags(args, "montecarlo")
-    overrides = _overrides(args)
+    overrides = _generated(args)
     seed = args.seed or 0
     try:
-        scenario = Scenario.generate(seed, **overrides)
+        scenario = draw_scenario(seed, overrides)
     except ValueError as exc:
         raise InputError(f"invalid scenario: {exc}") from None
     _check_accept(args.methods, [scenario], "--methods")
@@ -839,6 +869,10 @@ def _study_interrupt(out: str, exc: KeyboardInterrupt) -> KeyboardInterrupt:
 
 def _cmd_duplex(args: argparse.Namespace) -> int:
     _study_flags(args, "duplex")
+    if args.preset is not None:
+        raise InputError("--preset applies to solve, compare, sweep and montecarlo, not to "
+                         "duplex (its draws vary beta, kappa and the harvester of the "
+                         "paper's scenario)")
     seed = args.seed or 0
     overrides = _overrides(args)
     if args.quick:

@@ -44,6 +44,7 @@ from .io import (
     write_json,
 )
 from .methods import get_method
+from .presets import get_preset
 from .records import has_errors, winner
 from .scenario import (
     PAPER_DEFAULTS,
@@ -57,7 +58,8 @@ from .solution import Solution
 
 __all__ = ["DRAW_FORMAT", "READABLE_FORMATS", "DRAW_FILE", "FAILED_DRAW_FILE", "STUDY_FILE",
            "TABLE_FILES",
-           "StudyConfigError", "study_config", "draw_path", "draw_record", "decode_solution",
+           "StudyConfigError", "study_config", "draw_scenario", "draw_path", "draw_record",
+           "decode_solution",
            "DrawStore"]
 
 #: Name pattern of one finished draw file in a study folder.
@@ -91,6 +93,17 @@ class StudyConfigError(ValueError):
     """A Monte-Carlo run into a folder that holds a study with another configuration."""
 
 
+def draw_scenario(seed: int, overrides: dict | None = None) -> Scenario:
+    """The draw of ``seed``: ``Scenario.generate(seed, **overrides)``, or with the key
+    ``"preset"`` in ``overrides`` ``Scenario.preset(preset, seed, R=..., **rest)`` (the
+    preset's mission, the other keys overriding it as in :meth:`Scenario.preset`)."""
+    rest = dict(overrides or {})
+    preset = rest.pop("preset", None)
+    if preset is None:
+        return Scenario.generate(seed, **rest)
+    return Scenario.preset(preset, seed, R=rest.pop("R", None), **rest)
+
+
 def study_config(overrides: dict, methods: Sequence[str], options: dict) -> dict:
     """The configuration of a Monte-Carlo study (stored in ``study.json`` and every draw).
 
@@ -111,7 +124,14 @@ def study_config(overrides: dict, methods: Sequence[str], options: dict) -> dict
     dict
         ``{"format", "scenario", "methods", "options"}`` (JSON-ready).
     """
-    scenario = {**_GENERATE_DEFAULTS, **overrides}
+    preset = overrides.get("preset")
+    if preset is None:
+        scenario = {**_GENERATE_DEFAULTS, **overrides}
+    else:  # the preset's arguments (its extras name the seed: not part of the study)
+        rest = {k: v for k, v in overrides.items() if k not in ("preset", "R")}
+        arguments = get_preset(preset).generate_arguments(0, overrides.get("R"), rest)
+        arguments.pop("extras")
+        scenario = {**_GENERATE_DEFAULTS, **arguments, "preset": preset}
     scenario["harvester"] = Harvester.from_value(scenario["harvester"]).to_dict()
     full = {m: get_method(m).options((options or {}).get(m)).to_dict() for m in methods}
     return json_ready({"format": DRAW_FORMAT, "scenario": scenario,

@@ -34,7 +34,7 @@ from typing import Any
 
 from tqdm import tqdm
 
-from .draws import DrawStore, draw_record, study_config
+from .draws import DrawStore, draw_record, draw_scenario, study_config
 from .executors import Executor, open_executor
 from .io import deferred_interrupt
 from .records import (
@@ -109,14 +109,14 @@ class StudyPlan:
             raise ValueError("seeds must be distinct")
         methods = check_methods(methods)
         overrides = dict(overrides or {})
-        first = Scenario.generate(seeds[0] if seeds else 0, **overrides)  # validates them
+        first = draw_scenario(seeds[0] if seeds else 0, overrides)  # validates them
         check_methods_accept(methods, first)
         config = study_config(overrides, methods, _plain_options(options))
         return cls(seeds=seeds, methods=methods, overrides=overrides, config=config)
 
     def scenario(self, seed: int) -> Scenario:
         """The draw of ``seed``."""
-        return Scenario.generate(seed, **self.overrides)
+        return draw_scenario(seed, self.overrides)
 
     def task(self, seed: int, solve_fn: SolveFn | None = None) -> dict:
         """The task of :func:`run_draw` for ``seed`` (a plain, picklable dict)."""
@@ -148,7 +148,7 @@ def run_draw(task: dict) -> dict:
     started = time.perf_counter()
     seed = int(task["seed"])
     solve_fn = task.get("solve_fn") or solve_method
-    scenario = Scenario.generate(seed, **task.get("overrides", {}))
+    scenario = draw_scenario(seed, task.get("overrides", {}))
     options = task.get("options", {})
     records: dict[str, dict] = {}
     for method in task["methods"]:
@@ -254,7 +254,9 @@ def monte_carlo(seeds: Iterable[int], out_dir: str | os.PathLike | None = None, 
         Names of :data:`casadi_uav.METHODS`, none repeated; their order is the order of the
         tables and not part of the configuration.
     overrides : dict, optional
-        Keywords of :meth:`Scenario.generate` (e.g. ``{"N": 4, "t_move": 1.5}``).
+        Keywords of :meth:`Scenario.generate` (e.g. ``{"N": 4, "t_move": 1.5}``); with
+        ``"preset": name`` the draws are :meth:`Scenario.preset`'s, the other keys overriding
+        the preset (:func:`casadi_uav.draws.draw_scenario`).
     options : dict, optional
         ``{method: options}`` (options dataclass or dict of its fields).
     workers : int, optional
