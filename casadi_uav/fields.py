@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 __all__ = ["FieldSpec", "FieldTable", "SCENARIO_ROWS", "EXTRA_ROWS", "LOS_MODELS",
+           "DURATION_MODES", "MISSION_FIELDS",
            "SIZE_LIMITS", "MAX_CHANNEL_ENTRIES", "COORDINATE_LIMIT", "CHANNEL_LIMIT",
            "SI_CHANNEL_LIMIT", "MIN_CHANNEL_SINGULAR_VALUE", "R_MAX", "META_MAX_DEPTH",
            "fail", "is_real", "check_int", "check_real", "check_choice", "json_depth",
@@ -60,6 +61,9 @@ META_MAX_DEPTH = 32
 #: Line-of-sight models of :meth:`casadi_uav.Scenario.generate`: the paper's common real mean,
 #: and the steering vector of a half-wavelength linear array towards each device.
 LOS_MODELS = ("common", "steering")
+#: The duration modes of a scenario (field ``durations``): the paper's fixed time grid, or
+#: hover and flight durations as decisions (docs/formulation.md, section 7.6).
+DURATION_MODES = ("fixed", "free")
 
 
 # --------------------------------------------------------------------------- the field table
@@ -242,7 +246,22 @@ SCENARIO_ROWS: tuple[FieldSpec, ...] = (
     FieldSpec("H_si", _S, "complex", "", "H_u[n]", "self-interference channel",
               default_text="Rician draw (1.3)", high=SI_CHANNEL_LIMIT, entry="|entry|",
               shape="(N, M, M)", required=True),
+    # the mission's time and energy (issue 27; docs/formulation.md, section 7.6): optional,
+    # absent from a file at their defaults (the paper's fixed time grid, no battery)
+    FieldSpec("durations", _S, "choice", "", "–",
+              "fixed: every slot lasts T/N and every flight t (the paper); free: the hover "
+              "parts and the flights are decisions, their sum <= T_max (7.6)", "fixed",
+              default_text='"fixed"', choices=DURATION_MODES),
+    FieldSpec("T_max", _S, "scalar", "s", "T_max",
+              "mission-time cap of free durations: hover and flight seconds", None,
+              default_text="T + (N + 1) t", low=0.0, high=1e7),
+    FieldSpec("battery_wh", _S, "scalar", "Wh", "E_bat",
+              "UAV battery capacity: the total energy must fit", None, default_text="– (none)",
+              low=0.0, low_in=False, high=1e6),
 )
+
+#: The optional scenario fields of the mission (absent from a file at their default).
+MISSION_FIELDS = ("durations", "T_max", "battery_wh")
 
 #: The rows of the metadata of a scenario (``Scenario.extras``; top-level keys of a file).
 EXTRA_ROWS: tuple[FieldSpec, ...] = (

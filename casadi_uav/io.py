@@ -89,10 +89,12 @@ __all__ = ["save_scenario", "load_scenario", "save_solution", "load_solution", "
 
 _SCENARIO_FIELDS = tuple(s for s in FIELDS if s.group == "scenario")
 #: Numbers of a scenario file (integers and real scalars), in file order.
-SCALAR_FIELDS = tuple(s.name for s in _SCENARIO_FIELDS if s.kind in ("int", "scalar"))
+SCALAR_FIELDS = tuple(s.name for s in _SCENARIO_FIELDS if s.kind in ("int", "scalar")
+                      and s.required)
 #: Keys every scenario file must have.
 REQUIRED_FIELDS = tuple(s.name for s in _SCENARIO_FIELDS if s.required)
-#: Fields that may be absent (then their default applies): the model objects.
+#: Fields that may be absent (then their default applies): the model objects and the
+#: mission's optional fields (durations, T_max, battery_wh).
 OPTIONAL_FIELDS = tuple(s.name for s in _SCENARIO_FIELDS if not s.required)
 #: Every top-level key a scenario file may have.
 KNOWN_FIELDS = REQUIRED_FIELDS + OPTIONAL_FIELDS + EXTRA_KEYS
@@ -286,7 +288,10 @@ def scenario_to_dict(scenario: Scenario) -> dict:
     out: dict[str, Any] = {}
     for spec in _SCENARIO_FIELDS:
         value = getattr(scenario, spec.name)
-        if spec.kind in ("int", "scalar"):
+        if not spec.required and spec.kind in ("scalar", "choice"):
+            if value is not None and value != spec.default:  # absent = its default
+                out[spec.name] = value
+        elif spec.kind in ("int", "scalar"):
             out[spec.name] = value
         elif spec.kind == "array":
             out[spec.name] = value.tolist()
@@ -322,7 +327,15 @@ def scenario_from_dict(obj: Any) -> Scenario:
     kwargs: dict[str, Any] = {}
     for spec in _SCENARIO_FIELDS:
         value = obj.get(spec.name)
-        if spec.kind in ("int", "scalar"):
+        if not spec.required and spec.kind in ("scalar", "choice"):
+            if value is None:  # absent or null: its default
+                continue
+            if spec.kind == "scalar" and (isinstance(value, bool)
+                                          or not isinstance(value, (int, float))):
+                raise ValueError(f"scenario field '{spec.name}' must be a number, got "
+                                 f"{value!r}")
+            kwargs[spec.name] = value
+        elif spec.kind in ("int", "scalar"):
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise ValueError(f"scenario field '{spec.name}' must be a number, got "
                                  f"{value!r}")
@@ -371,6 +384,8 @@ def solution_to_dict(solution: Solution) -> dict[str, Any]:
         "bits": r.bits.tolist(),
         "tol": FEASIBILITY_TOL,
         **_decision_entry(solution),
+        "durations": r.durations.tolist(),
+        "flight_times": r.flight_times.tolist(),
         "info": solution.info,
     }
 
@@ -396,7 +411,8 @@ SOLUTION_KEYS: dict[str, tuple[bool, str]] = {
     "build_time": (False, "time"), "solve_time": (False, "time"),
     "max_violation": (False, "stored"), "violations": (False, "stored_map"),
     "feasible": (False, "bool"), "bits": (False, "stored_list"), "tol": (False, "stored"),
-    **{key: (False, "real") for key in DECISION_KEYS}, "info": (False, "info"),
+    **{key: (False, "real") for key in DECISION_KEYS}, "durations": (False, "real"),
+    "flight_times": (False, "real"), "info": (False, "info"),
 }
 #: Deepest nesting of a solution's ``info`` object (levels, :func:`json_depth`).
 INFO_MAX_DEPTH = 32
@@ -496,6 +512,9 @@ def solution_from_dict(obj: Any) -> Solution:
     X = _decision_array(obj, "X", (N, M, M))
     decision = {d.key: _decision_array(obj, d.key, d.value_shape(N))
                 for d in DESIGNS.values() if d.key is not None and obj.get(d.key) is not None}
+    for name, shape in (("durations", (N, 3)), ("flight_times", (N + 1,))):
+        if obj.get(name) is not None:  # (files of before have neither: the fixed grid)
+            decision[name] = _decision_array(obj, name, shape)
     converged = obj.get("converged", obj["status"] == "success")
     info = dict(obj.get("info", {}))
     diagnosis = info.get("diagnosis")

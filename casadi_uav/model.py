@@ -53,6 +53,9 @@ __all__ = [
     "slot_fractions",
     "FEASIBILITY_TOL",
     "VIOLATION_UNITS",
+    "fixed_durations",
+    "flight_energy",
+    "check_durations",
 ]
 
 
@@ -703,7 +706,51 @@ VIOLATION_UNITS = {
     "P_nonnegative": "W, -min P",
     "fractions": "distance of the slot fractions from {a >= 0, a_w + a_s + a_u = 1} (designs "
                  "that choose them: half duplex, hybrid)",
+    "durations": "s: a negative hover part or flight time, a part the design does not use, "
+                 "or (fixed durations) the distance from the fixed grid (T/N fractions, t)",
+    "mission_time": "s, sum of the hover parts and flight times above T_max (free durations)",
+    "battery": "J, the total energy above the battery capacity (battery_wh given)",
 }
+
+
+def fixed_durations(scenario: Scenario, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The durations of the paper's fixed time grid: every slot's parts (T/N) F (N, 3), s,
+    and every flight t_move (N + 1,), s (docs/formulation.md, section 7.6)."""
+    return (scenario.slot_time * np.asarray(F, float),
+            np.full(scenario.N + 1, float(scenario.t_move)))
+
+
+def check_durations(scenario: Scenario, durations, flight_times) -> tuple[np.ndarray,
+                                                                           np.ndarray]:
+    """Convert and validate durations (N, 3) and flight times (N + 1,), s: shapes and
+    finiteness (``ValueError``); the ranges are the evaluator's violations."""
+    out = []
+    for name, value, shape in (("durations", durations, (scenario.N, 3)),
+                               ("flight_times", flight_times, (scenario.N + 1,))):
+        try:
+            arr = np.array(value, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{name} must be a numeric array: {exc}") from None
+        if arr.shape != shape:
+            raise ValueError(f"{name} has shape {arr.shape}, expected {shape}")
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"{name} contains NaN or inf")
+        out.append(arr)
+    return out[0], out[1]
+
+
+def flight_energy(scenario: Scenario, lengths: np.ndarray, times: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Energy (J) and speed (m/s) of flights of lengths ``lengths`` (m) in the times ``times``
+    (s), each t P(d / t) by the scenario's propulsion model: a flight of length 0 in time 0 is
+    a waypoint (energy 0, speed 0); a positive length in time <= 0 has infinite speed."""
+    lengths = np.asarray(lengths, float)
+    times = np.asarray(times, float)
+    moving = times > 0
+    safe = np.where(moving, times, 1.0)
+    energy = np.where(moving, scenario.propulsion.flight_energy(scenario, lengths, safe), 0.0)
+    speed = np.where(moving, lengths / safe, np.where(lengths > 0, np.inf, 0.0))
+    return energy, speed
 
 
 @dataclass
@@ -741,6 +788,13 @@ class Report:
         The design of the decision (:data:`DESIGNS`).
     sinr_silent : ndarray, shape (N, K), or None
         SINR of the upload-only part (the UAV silent), for designs that have one.
+    durations : ndarray, shape (N, 3)
+        Seconds of every slot's parts (WPT only, simultaneous, upload only): (T/N) x the
+        fractions with fixed durations, the decision with free ones (section 7.6).
+    flight_times : ndarray, shape (N + 1,)
+        Seconds of every flight (t_move with fixed durations).
+    mission_time : float
+        Hover plus flight seconds, s.
     """
 
     energy: float
@@ -759,6 +813,9 @@ class Report:
     design: Design = field(default_factory=lambda: DESIGNS["full-duplex"])
     sinr_silent: np.ndarray | None = None
     hover_energy: float = 0.0
+    durations: np.ndarray | None = None
+    flight_times: np.ndarray | None = None
+    mission_time: float = 0.0
 
     @property
     def max_violation(self) -> float:
@@ -790,7 +847,7 @@ class Report:
 
 
 def evaluate(scenario: Scenario, q, P, X, alpha=None, fractions=None, *,
-             initial_energy=None) -> Report:
+             initial_energy=None, durations=None, flight_times=None) -> Report:
     """Evaluate a decision of problem (14): energy, bits and every constraint.
 
     One evaluator for every duplex design (docs/formulation.md, sections 1.6 and 7.1): slot n
@@ -820,6 +877,17 @@ def evaluate(scenario: Scenario, q, P, X, alpha=None, fractions=None, *,
         (0, 1, 0) in every slot.
     initial_energy : array, shape (K,), optional
         Energy each device holds before slot 1, J (default 0: the paper's (14b)).
+    durations : array, shape (N, 3), optional
+        Seconds of the parts (WPT only, simultaneous, upload only) of every slot. With free
+        durations (``scenario.durations == "free"``) they are the decision: bits, harvest,
+        upload and WPT energies use them, every hover second costs the hover power P(0)
+        (docs/formulation.md, section 7.6), and ``alpha``/``fractions`` are only reported.
+        Default (and with fixed durations, where a given value must be the grid): (T/N) x
+        the decision's fractions.
+    flight_times : array, shape (N + 1,), optional
+        Seconds of every flight: with free durations each costs t P(d / t) and must hold
+        d <= v_max t; the sum of durations and flight times is at most ``T_max``. Default
+        (and with fixed durations): t_move.
 
     Returns
     -------
@@ -835,6 +903,13 @@ def evaluate(scenario: Scenario, q, P, X, alpha=None, fractions=None, *,
     checked = check_decision(scenario, q, P, X, alpha, fractions)
     q, P, X = checked[:3]
     F_given = design.slot_fractions(scenario.N, checked[3] if len(checked) > 3 else None)
+    grid = fixed_durations(scenario, np.clip(F_given, 0.0, 1.0))
+    given = durations is not None or flight_times is not None
+    D, t_fly = (check_durations(scenario, grid[0] if durations is None else durations,
+                                grid[1] if flight_times is None else flight_times)
+                if given else grid)
+    if scenario.free_durations:
+        return _evaluate_free(scenario, design, q, P, X, F_given, D, t_fly, initial_energy)
     dt = scenario.slot_time
     # Evaluate the physics on the Hermitian part and report asymmetry as its own violation;
     # the fractions are clipped to [0, 1] for the physics, leaving them is a violation.
@@ -869,12 +944,18 @@ def evaluate(scenario: Scenario, q, P, X, alpha=None, fractions=None, *,
     if design.free_fractions:
         violations["fractions"] = float(max(0.0, -np.min(F_given), np.max(F_given) - 1.0,
                                             np.max(np.abs(np.sum(F_given, 1) - 1.0))))
+    if given:  # fixed durations: a given value must be the grid
+        violations["durations"] = float(max(np.max(np.abs(D - grid[0])),
+                                            np.max(np.abs(t_fly - grid[1]))))
     hover = hover_energy(scenario)
     # The flights, then the hover energy (0.0 without one: x + 0.0 is x, so the sum is the
     # paper's to the bit), then the WPT energy of (13).
     propulsion = float(np.sum(Ep)) + hover
+    energy = float(propulsion + dt * np.sum(p_wpt))
+    if scenario.battery_wh is not None:
+        violations["battery"] = float(max(0.0, energy - scenario.battery_joules))
     return Report(
-        energy=float(propulsion + dt * np.sum(p_wpt)),
+        energy=energy,
         propulsion_energy=propulsion,
         wpt_energy=float(dt * np.sum(p_wpt)),
         propulsion_per_flight=Ep,
@@ -890,4 +971,88 @@ def evaluate(scenario: Scenario, q, P, X, alpha=None, fractions=None, *,
         design=design,
         sinr_silent=s_silent,
         hover_energy=hover,
+        durations=grid[0],
+        flight_times=grid[1],
+        mission_time=float(scenario.T + np.sum(grid[1])),
+    )
+
+
+def _evaluate_free(scenario: Scenario, design: Design, q: np.ndarray, P: np.ndarray,
+                   X: np.ndarray, F_given: np.ndarray, D: np.ndarray, t_fly: np.ndarray,
+                   initial_energy) -> Report:
+    """:func:`evaluate` with free durations (docs/formulation.md, section 7.6): the slot parts
+    last D[n] = (d_w, d_s, d_u) s, the flights t_fly s; the same physics as the fixed grid
+    with (T/N) a_x replaced by d_x, plus P(0) per hover second and t P(d / t) per flight."""
+    Xh = 0.5 * (X + np.conj(np.swapaxes(X, 1, 2)))
+    unused = [i for i, part in enumerate(SLOT_PARTS) if not design.uses(part)]
+    Dp = np.maximum(D, 0.0)  # the physics on the non-negative part; the rest is a violation
+    Dp[:, unused] = 0.0
+    charge = Dp[:, 0] + Dp[:, 1]  # seconds with the beam on
+    upload = Dp[:, 1] + Dp[:, 2]  # seconds with uploads
+    Pplus = np.maximum(P, 0.0)
+    p_peak = wpt_power(scenario, Xh)
+    rate = np.zeros((scenario.N, scenario.K))
+    s_sim = s_silent = None
+    if design.uses("simultaneous"):
+        s_sim = np.maximum(sinr(scenario, q, Pplus, Xh), 0.0)
+        rate = rate + Dp[:, 1][:, None] * np.log2(1.0 + s_sim)
+    if design.uses("upload"):
+        s_silent = half_duplex_sinr(scenario, q, Pplus)
+        rate = rate + Dp[:, 2][:, None] * np.log2(1.0 + s_silent)
+    bits = scenario.B * np.sum(rate, axis=0)
+    harvested = charge[:, None] * harvested_power(scenario, q, Xh)
+    spent = upload[:, None] * P
+    start = np.zeros(scenario.K) if initial_energy is None else np.asarray(initial_energy,
+                                                                            float)
+    stored = start + np.cumsum(harvested - spent, axis=0)
+    t_plus = np.maximum(t_fly, 0.0)
+    Ep, speed = flight_energy(scenario, flight_lengths(scenario, q), t_plus)
+    min_eig = float(np.min(np.linalg.eigvalsh(Xh))) if X.size else 0.0
+    charging = charge > 0
+    p_over = float(np.max(p_peak[charging] - scenario.p_max)) if np.any(charging) else 0.0
+    hover_seconds = float(np.sum(Dp))
+    mission = hover_seconds + float(np.sum(t_plus))
+    bad_parts = [0.0, float(-np.min(D)), float(-np.min(t_fly))]
+    if unused:
+        bad_parts.append(float(np.max(np.abs(D[:, unused]))))
+    violations = {
+        "bits": float(np.max(np.maximum(0.0, (scenario.R - bits) / scenario.R))),
+        "energy_causality": float(max(0.0, -np.min(stored))),
+        "speed": float(max(0.0, np.max(speed - scenario.v_max))),
+        "p_max": float(max(0.0, p_over)),
+        "X_hermitian": float(np.max(np.abs(X - np.conj(np.swapaxes(X, 1, 2))))),
+        "X_psd": float(max(0.0, -min_eig)),
+        "P_nonnegative": float(max(0.0, -np.min(P))),
+        "durations": max(bad_parts),
+        "mission_time": float(max(0.0, mission - scenario.mission_time_cap)),
+    }
+    hover = float(scenario.propulsion.hover_power(scenario)) * hover_seconds
+    wpt = float(np.sum(charge * p_peak))
+    propulsion = float(np.sum(Ep)) + hover
+    energy = propulsion + wpt
+    if scenario.battery_wh is not None:
+        violations["battery"] = float(max(0.0, energy - scenario.battery_joules))
+    slot = np.sum(Dp, axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        F = np.where(slot[:, None] > 0, Dp / np.where(slot > 0, slot, 1.0)[:, None], F_given)
+    return Report(
+        energy=float(energy),
+        propulsion_energy=propulsion,
+        wpt_energy=wpt,
+        propulsion_per_flight=Ep,
+        wpt_power=np.where(slot > 0, charge * p_peak / np.where(slot > 0, slot, 1.0), 0.0),
+        bits=bits,
+        sinr=s_sim if s_sim is not None else s_silent,
+        harvested=harvested,
+        spent=spent,
+        stored_energy=stored,
+        speed=speed,
+        violations=violations,
+        fractions=F,
+        design=design,
+        sinr_silent=s_silent,
+        hover_energy=hover,
+        durations=np.array(D, float),
+        flight_times=np.array(t_fly, float),
+        mission_time=mission,
     )

@@ -37,11 +37,13 @@ import numpy as np
 from .fields import (
     CHANNEL_LIMIT,
     COORDINATE_LIMIT,
+    DURATION_MODES,
     EXTRA_ROWS,
     LOS_MODELS,
     MAX_CHANNEL_ENTRIES,
     META_MAX_DEPTH,
     MIN_CHANNEL_SINGULAR_VALUE,
+    MISSION_FIELDS,
     R_MAX,
     SCENARIO_ROWS,
     SI_CHANNEL_LIMIT,
@@ -68,7 +70,7 @@ __all__ = ["Scenario", "Harvester", "Propulsion", "ChannelStatistics", "FieldSpe
            "BOSHKOVSKA_LOGISTIC", "ZENG_ROTARY_WING", "SCALAR_RANGES", "accepted_range",
            "EXTRA_KEYS", "SIZE_LIMITS", "MAX_CHANNEL_ENTRIES", "COORDINATE_LIMIT",
            "CHANNEL_LIMIT", "SI_CHANNEL_LIMIT", "MIN_CHANNEL_SINGULAR_VALUE", "R_MAX",
-           "META_MAX_DEPTH"]
+           "META_MAX_DEPTH", "DURATION_MODES", "MISSION_FIELDS"]
 
 _S = "scenario"
 _SIZE = "(zero forcing (7) needs K <= M)"
@@ -96,7 +98,8 @@ def _specs(group: str, kinds: tuple[str, ...] | None = None) -> tuple[FieldSpec,
 
 #: Section V parameters (integers and scalars only); arrays are drawn by
 #: :meth:`Scenario.generate`.
-PAPER_DEFAULTS: dict[str, Any] = {s.name: s.default for s in _specs(_S, ("int", "scalar"))}
+PAPER_DEFAULTS: dict[str, Any] = {s.name: s.default for s in _specs(_S, ("int", "scalar"))
+                                  if s.required}
 PAPER_R_BITS: float = field_spec("R").default
 PAPER_Q_START: tuple[float, float] = field_spec("q_start").default
 PAPER_Q_END: tuple[float, float] = field_spec("q_end").default
@@ -247,6 +250,15 @@ class Scenario:
     propulsion : Propulsion
         Propulsion model of the UAV (a model of :data:`PROPULSION_MODELS`; a dict is
         accepted). Default (None) the paper's quadratic (12).
+    durations : {"fixed", "free"}
+        ``"fixed"`` (default, the paper): every slot lasts T / N and every flight t_move;
+        ``"free"``: the hover parts of every slot and the N + 1 flight times are decisions
+        whose sum is at most :attr:`mission_time_cap` (docs/formulation.md, section 7.6).
+    T_max : float or None
+        Mission-time cap of free durations, s (>= 0, finite); None: T + (N + 1) t_move, the
+        fixed mission's length (:attr:`mission_time_cap`).
+    battery_wh : float or None
+        Battery capacity of the UAV, Wh (> 0); None: no battery constraint.
     extras : dict
         Optional metadata, only the keys of :data:`EXTRA_KEYS`: what :meth:`generate`
         records (seed, K-factors, area half width, a non-default LOS model), a ``name`` and
@@ -278,6 +290,9 @@ class Scenario:
     H_si: np.ndarray
     harvester: Harvester = None  # (the default model; a dict or None is read by its registry)
     propulsion: Propulsion = None
+    durations: str = "fixed"
+    T_max: float | None = None
+    battery_wh: float | None = None
     extras: dict = field(default_factory=dict)
 
     # ------------------------------------------------------------------ validation
@@ -287,7 +302,11 @@ class Scenario:
                                                            check_range=False))
         _check_sizes(self.K, self.M, self.N)
         for spec in _specs(_S, ("scalar",)):
-            object.__setattr__(self, spec.name, check_real(spec, getattr(self, spec.name)))
+            value = getattr(self, spec.name)
+            if value is None and not spec.required:  # an optional field at its default
+                continue
+            object.__setattr__(self, spec.name, check_real(spec, value))
+        check_choice(field_spec("durations"), self.durations)
         sizes = {"K": self.K, "M": self.M, "N": self.N}
         for spec in _specs(_S, ("array", "complex")):
             shape = tuple(sizes[d] if d in sizes else int(d)
@@ -452,6 +471,7 @@ class Scenario:
             H_si=overrides.get("H_si", H_si),
             harvester=overrides.get("harvester"),
             propulsion=overrides.get("propulsion"),
+            **{name: overrides[name] for name in MISSION_FIELDS if name in overrides},
             extras=extras,
         )
         return cls(**params)
@@ -493,6 +513,24 @@ class Scenario:
     def slot_time(self) -> float:
         """Hover time per slot T / N, s."""
         return self.T / self.N
+
+    @property
+    def mission_time_cap(self) -> float:
+        """The cap of the mission time with free durations, s: ``T_max``, or by default
+        T + (N + 1) t_move (the length of the fixed mission)."""
+        if self.T_max is not None:
+            return self.T_max
+        return self.T + (self.N + 1) * self.t_move
+
+    @property
+    def free_durations(self) -> bool:
+        """True when the hover and flight durations are decisions (``durations == "free"``)."""
+        return self.durations == "free"
+
+    @property
+    def battery_joules(self) -> float | None:
+        """The battery capacity in J (3600 J per Wh), or None without a battery."""
+        return None if self.battery_wh is None else 3600.0 * self.battery_wh
 
     @property
     def shape(self) -> tuple[int, int, int]:

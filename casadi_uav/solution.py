@@ -34,7 +34,11 @@ __all__ = ["Solution", "FEASIBILITY_TOL", "STATUSES", "verdict"]
 #: The project statuses (module docstring).
 STATUSES = ("success", "feasible", "infeasible", "failed")
 #: Fields whose change needs a new evaluation of the decision.
-_DECISION_FIELDS = ("scenario", "q", "P", "X", "alpha", "fractions")
+_DECISION_FIELDS = ("scenario", "q", "P", "X", "alpha", "fractions", "durations",
+                    "flight_times")
+#: Relative distance from the fixed grid at which given durations of a fixed-duration
+#: scenario are refused (they are then not the grid but another decision).
+GRID_REL_TOL = 1e-12
 
 
 def verdict(converged: bool, report: Report, certified_infeasible: bool,
@@ -102,6 +106,12 @@ class Solution:
         Hybrid designs (method ``joint-hybrid``): the fractions (WPT only, simultaneous,
         upload only) of every slot; ``X`` is the beam of the charging parts and ``P`` the
         power of the upload parts. None for the other designs.
+    durations : ndarray, shape (N, 3)
+        Seconds of every slot's parts (WPT only, simultaneous, upload only): the decision
+        with free durations (``scenario.durations == "free"``); with fixed ones the grid
+        (T/N) x the fractions (given or not; a given value other than the grid is refused).
+    flight_times : ndarray, shape (N + 1,)
+        Seconds of every flight: the decision with free durations, else t_move.
     status : str
         Derived by :func:`verdict` on construction (module docstring).
     report : Report
@@ -121,6 +131,8 @@ class Solution:
     info: dict = field(default_factory=dict)
     alpha: np.ndarray | None = None
     fractions: np.ndarray | None = None
+    durations: np.ndarray | None = None
+    flight_times: np.ndarray | None = None
     status: str = field(init=False)
     report: Report = field(init=False, repr=False)
 
@@ -140,8 +152,20 @@ class Solution:
             set_(self, "alpha", _frozen_array(self.alpha, float))
         if self.fractions is not None:
             set_(self, "fractions", _frozen_array(self.fractions, float))
+        timing = {}
+        if self.scenario.free_durations:
+            timing = {"durations": self.durations, "flight_times": self.flight_times}
         set_(self, "report", evaluate(self.scenario, self.q, self.P, self.X, self.alpha,
-                                      self.fractions))
+                                      self.fractions, **timing))
+        for name in ("durations", "flight_times"):
+            given, used = getattr(self, name), getattr(self.report, name)
+            if given is not None and not self.scenario.free_durations:
+                given = np.asarray(given, float)
+                if given.shape != used.shape or not np.allclose(given, used, rtol=GRID_REL_TOL,
+                                                                atol=0.0):
+                    raise ValueError(f"{name} of a scenario with fixed durations must be its "
+                                     "grid ((T/N) x the fractions, t_move)")
+            set_(self, name, _frozen_array(used, float))
         self._judge()
 
     def _judge(self) -> None:
@@ -180,6 +204,11 @@ class Solution:
         if bad:
             raise ValueError(f"{bad} are derived by the verdict and cannot be set")
         if any(name in changes for name in _DECISION_FIELDS):
+            scenario = changes.get("scenario", self.scenario)
+            if not scenario.free_durations or not self.scenario.free_durations:
+                # the grid of the new scenario (or free durations from scratch)
+                for name in ("durations", "flight_times"):
+                    changes.setdefault(name, None)
             return dataclasses.replace(self, **changes)
         new = copy.copy(self)
         info = changes.pop("info", None)

@@ -305,7 +305,10 @@ def test_evaluate_hand_feasible_point_has_zero_violations(paper_scenario, paper_
     q, P, X = paper_feasible_point
     report = evaluate(sc, q, P, X)
     # every constraint of (14) is reported; "fractions" belongs to designs that choose them
-    assert set(report.violations) == set(VIOLATION_UNITS) - {"fractions"}
+    # (and "durations", "mission_time", "battery" to given durations, free durations and a
+    # battery)
+    assert set(report.violations) == set(VIOLATION_UNITS) - {"fractions", "durations",
+                                                             "mission_time", "battery"}
     assert all(value == 0.0 for value in report.violations.values()), report.violations
     assert report.feasible()
     # Objective (14) by hand: propulsion (12) over the N + 1 flights plus (T/N) P_wpt (13).

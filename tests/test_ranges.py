@@ -65,6 +65,8 @@ def test_paper_defaults_and_property_test_ranges_are_inside():
     Scenario.generate(0)
     for name, (low, high, *_rest) in SCALAR_RANGES.items():
         value = getattr(Scenario.generate(0), name)
+        if value is None:  # an optional field at its default (T_max, battery_wh)
+            continue
         assert low <= value <= high, name
 
 

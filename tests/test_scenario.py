@@ -285,7 +285,7 @@ def test_every_field_has_one_row_in_the_table():
 
 def test_paper_defaults_come_from_the_table():
     assert PAPER_DEFAULTS == {s.name: s.default for s in FIELDS if s.group == "scenario"
-                              and s.kind in ("int", "scalar")}
+                              and s.kind in ("int", "scalar") and s.required}
     assert list(PAPER_DEFAULTS) == ["K", "M", "N", "T", "B", "L", "v_max", "p_max", "kappa",
                                     "beta", "eta", "tau", "sigma2", "t_move"]
     assert SCALAR_RANGES["T"] == (1e-3, 1e6, True, True, "s")

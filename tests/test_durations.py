@@ -1,0 +1,173 @@
+"""Free hover and flight durations (issue 27, item 1; docs/formulation.md, section 7.6).
+
+The evaluator on hand-computable cases, the fixed grid as the special case (old energies
+unchanged), the scenario fields and their codec, and bad input.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from casadi_uav import Scenario
+from casadi_uav.io import scenario_from_dict, scenario_to_dict, solution_from_dict, solution_to_dict
+from casadi_uav.model import evaluate
+from casadi_uav.solution import Solution
+
+#: Zeng, Xu and Zhang's Table I, written out (the known answer of P(V), W).
+P0, PI, U_TIP, V0, C3 = 79.86, 88.63, 120.0, 4.03, 0.5 * 0.6 * 1.225 * 0.05 * 0.503
+
+
+def rotor_power(V: float) -> float:
+    x = V**2 / (2 * V0**2)
+    return (P0 * (1 + 3 * V**2 / U_TIP**2) + PI * math.sqrt(math.sqrt(1 + x**2) - x)
+            + C3 * V**3)
+
+
+def one_device(**fields) -> Scenario:
+    """K = M = 1, N = 2, a rotary-wing UAV: every term has a closed form."""
+    return Scenario.generate(0, K=1, M=1, N=2, propulsion={"model": "rotary-wing"},
+                             **fields)
+
+
+# --------------------------------------------------------------------------- the fields
+def test_fields_defaults_and_codec():
+    s = Scenario.generate(0)
+    assert (s.durations, s.T_max, s.battery_wh) == ("fixed", None, None)
+    assert s.mission_time_cap == s.T + (s.N + 1) * s.t_move == 69.0
+    obj = scenario_to_dict(s)
+    assert not {"durations", "T_max", "battery_wh"} & set(obj)  # files as before
+    free = s.replace(durations="free", T_max=50.0, battery_wh=2.5)
+    obj = scenario_to_dict(free)
+    assert (obj["durations"], obj["T_max"], obj["battery_wh"]) == ("free", 50.0, 2.5)
+    back = scenario_from_dict(obj)
+    assert back.equals(free) and back.mission_time_cap == 50.0
+    assert back.battery_joules == 9000.0
+
+
+@pytest.mark.parametrize("fields, needle", [
+    ({"durations": "loose"}, "'durations'"),
+    ({"T_max": -1.0}, "'T_max'"),
+    ({"T_max": math.inf}, "'T_max'"),
+    ({"T_max": math.nan}, "'T_max'"),
+    ({"battery_wh": 0.0}, "'battery_wh'"),
+    ({"battery_wh": -3.0}, "'battery_wh'"),
+])
+def test_bad_fields_are_refused(fields, needle):
+    with pytest.raises(ValueError, match=needle):
+        Scenario.generate(0, **fields)
+
+
+# --------------------------------------------------------------------------- the evaluator
+def test_free_evaluator_known_answer():
+    s = one_device(durations="free", T_max=200.0)
+    h2 = abs(s.h[0, 0, 0]) ** 2, abs(s.h[1, 0, 0]) ** 2
+    dev = s.devices[0]
+    q = np.array([dev, dev + [3.0, 4.0]])  # above the device, then 5 m away
+    x, p = 0.5, 1e-3
+    X = np.full((2, 1, 1), x, complex)
+    P = np.full((2, 1), p)
+    alpha = np.array([0.5, 0.5])  # reported only: the durations are the decision
+    D = np.array([[10.0, 0.0, 5.0], [2.0, 0.0, 7.0]])  # (d_w, d_s, d_u), s
+    t = np.array([20.0, 1.0, 15.0])
+    rep = evaluate(s, q, P, X, alpha=alpha, durations=D, flight_times=t)
+    r = 1 / (s.L**2 + np.array([0.0, 25.0]))
+    lengths = np.linalg.norm(np.diff(np.vstack([s.q_start, q, s.q_end]), axis=0), axis=1)
+    flights = sum(tn * rotor_power(d / tn) for d, tn in zip(lengths, t, strict=True))
+    hover = (P0 + PI) * D.sum()
+    wpt = (1 + s.kappa) * x * D[:, 0].sum()
+    assert rep.energy == pytest.approx(flights + hover + wpt, rel=1e-12)
+    assert rep.hover_energy == pytest.approx(hover, rel=1e-12)
+    assert rep.wpt_energy == pytest.approx(wpt, rel=1e-12)
+    bits = s.B * sum(D[n, 2] * math.log2(1 + p * r[n] * h2[n] / s.sigma2) for n in range(2))
+    assert rep.bits[0] == pytest.approx(bits, rel=1e-12)
+    harvest = s.eta * (1 + s.kappa) * x * r * np.array(h2) * D[:, 0]
+    np.testing.assert_allclose(rep.harvested[:, 0], harvest, rtol=1e-12)
+    np.testing.assert_allclose(rep.spent[:, 0], p * D[:, 2], rtol=1e-12)
+    np.testing.assert_allclose(rep.speed, lengths / t, rtol=1e-12)
+    assert rep.mission_time == pytest.approx(D.sum() + t.sum())
+    np.testing.assert_array_equal(rep.durations, D)
+    np.testing.assert_array_equal(rep.flight_times, t)
+    assert rep.violations["mission_time"] == 0.0 and rep.violations["durations"] == 0.0
+    # the speed limit, the mission-time cap and the design's parts
+    slow = evaluate(s, q, P, X, alpha=alpha, durations=D, flight_times=[20.0, 0.1, 15.0])
+    assert slow.violations["speed"] == pytest.approx(5.0 / 0.1 - s.v_max)
+    late = evaluate(s.replace(T_max=50.0), q, P, X, alpha=alpha, durations=D,
+                    flight_times=t)
+    assert late.violations["mission_time"] == pytest.approx(D.sum() + t.sum() - 50.0)
+    mixed = evaluate(s, q, P, X, alpha=alpha, durations=D + [[0.0, 1.0, 0.0]] * 2,
+                     flight_times=t)
+    assert mixed.violations["durations"] == 1.0  # half duplex has no simultaneous part
+    negative = evaluate(s, q, P, X, alpha=alpha, durations=D, flight_times=[20.0, -1.0, 15.0])
+    assert negative.violations["durations"] == 1.0
+
+
+def test_a_zero_slot_and_a_zero_flight_are_a_waypoint():
+    s = one_device(durations="free")
+    q = np.array([s.devices[0], s.devices[0]])
+    X = np.zeros((2, 1, 1), complex)
+    P = np.zeros((2, 1))
+    D = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    t = np.array([30.0, 0.0, 30.0])  # no flight between two equal hover points
+    rep = evaluate(s, q, P, X, alpha=np.zeros(2), durations=D, flight_times=t)
+    assert rep.propulsion_per_flight[1] == 0.0 and rep.speed[1] == 0.0
+    assert rep.hover_energy == 0.0
+    moved = evaluate(s, q + [[0.0, 0.0], [1.0, 0.0]], P, X, alpha=np.zeros(2), durations=D,
+                     flight_times=t)
+    assert moved.speed[1] == math.inf and moved.violations["speed"] == math.inf
+
+
+def test_fixed_grid_is_the_special_case():
+    """A free scenario at the fixed grid prices the fixed mission: equal energy (to round-off),
+    equal bits; the fixed scenario's own evaluation is unchanged by given grid durations."""
+    fixed = Scenario.preset("realistic", 3, R=2.5e8)
+    free = fixed.replace(durations="free")
+    rng = np.random.default_rng(1)
+    N, K, M = fixed.N, fixed.K, fixed.M
+    q = rng.uniform(-100, 100, (N, 2))
+    P = rng.uniform(0, 1e-5, (N, K))
+    V = rng.standard_normal((N, M, M)) + 1j * rng.standard_normal((N, M, M))
+    X = V @ np.conj(np.swapaxes(V, 1, 2)) * 0.1
+    alpha = rng.uniform(0, 1, N)
+    base = evaluate(fixed, q, P, X, alpha=alpha)
+    grid = evaluate(fixed, q, P, X, alpha=alpha, durations=base.durations,
+                    flight_times=base.flight_times)
+    assert grid.energy == base.energy and np.array_equal(grid.bits, base.bits)
+    assert grid.violations["durations"] == 0.0
+    np.testing.assert_allclose(base.durations.sum(axis=1), fixed.slot_time, rtol=1e-15)
+    np.testing.assert_array_equal(base.flight_times, np.full(N + 1, fixed.t_move))
+    pinned = evaluate(free, q, P, X, alpha=alpha, durations=base.durations,
+                      flight_times=base.flight_times)
+    assert pinned.energy == pytest.approx(base.energy, rel=1e-9)
+    np.testing.assert_allclose(pinned.bits, base.bits, rtol=1e-9)
+    np.testing.assert_allclose(pinned.stored_energy, base.stored_energy, rtol=1e-9,
+                               atol=1e-18)
+    assert pinned.mission_time == pytest.approx(free.mission_time_cap)
+    assert pinned.violations["mission_time"] <= 1e-9
+    off = evaluate(fixed, q, P, X, alpha=alpha, durations=base.durations * 0.5,
+                   flight_times=base.flight_times)
+    assert off.violations["durations"] > 0  # fixed durations must be the grid
+
+
+def test_solution_carries_durations_and_round_trips():
+    fixed = Scenario.generate(0, N=3)
+    q = np.zeros((3, 2))
+    P = np.zeros((3, 4))
+    X = np.zeros((3, 4, 4), complex)
+    sol = Solution(fixed, "joint", q, P, X)
+    np.testing.assert_array_equal(sol.durations, [[0, 20, 0]] * 3)
+    np.testing.assert_array_equal(sol.flight_times, [1.0] * 4)
+    obj = solution_to_dict(sol)
+    assert obj["durations"] == [[0.0, 20.0, 0.0]] * 3 and obj["flight_times"] == [1.0] * 4
+    assert solution_from_dict(obj).energy == sol.energy
+    obj["durations"] = [[0.0, 10.0, 0.0]] * 3
+    with pytest.raises(ValueError, match="durations"):
+        solution_from_dict(obj)  # not the grid of a fixed-duration scenario
+    free = fixed.replace(durations="free", T_max=30.0)
+    D = np.array([[0.0, 5.0, 0.0]] * 3)
+    fs = Solution(free, "joint", q, P, X, durations=D, flight_times=[2.0] * 4)
+    back = solution_from_dict(solution_to_dict(fs))
+    np.testing.assert_array_equal(back.durations, D)
+    assert back.energy == fs.energy and back.report.mission_time == 23.0
