@@ -98,7 +98,7 @@ from .methods import METHODS, get_method
 from .montecarlo import StudyInterrupted, monte_carlo
 from .presets import PRESETS
 from .records import DEFAULT_METHODS, check_methods_accept
-from .scenario import PAPER_DEFAULTS, PAPER_R_BITS, Scenario
+from .scenario import DURATION_MODES, PAPER_DEFAULTS, PAPER_R_BITS, Scenario
 from .sweep import SweepResult, check_t_values, convergence_stem, sweep_t
 
 __all__ = ["main", "build_parser", "InputError", "EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT",
@@ -243,6 +243,12 @@ def _common_options() -> argparse.ArgumentParser:
     g.add_argument("--R", type=_positive_float, metavar="BITS",
                    help="demand R_k of every device, bit (default "
                    f"{PAPER_R_BITS:g}, or the preset's)")
+    g.add_argument("--durations", choices=list(DURATION_MODES), default=None,
+                   help="fixed: every slot T/N and every flight t (the paper, default); free: "
+                   "hover parts and flight times are decisions within --T-max "
+                   "(docs/formulation.md, section 7.5; method joint-hd)")
+    g.add_argument("--T-max", dest="T_max", type=_nonnegative_float, metavar="S",
+                   help="mission-time cap of free durations, s (default T + (N + 1) t)")
     g.add_argument("--t-move", type=_positive_float, metavar="S",
                    help="moving time t between hover points, s (default "
                    f"{PAPER_DEFAULTS['t_move']:g})")
@@ -362,6 +368,9 @@ def _overrides(args: argparse.Namespace) -> dict[str, Any]:
         overrides["t_move"] = args.t_move
     if getattr(args, "R", None) is not None:
         overrides["R"] = args.R
+    for name in ("durations", "T_max"):
+        if getattr(args, name, None) is not None:
+            overrides[name] = getattr(args, name)
     return overrides
 
 
@@ -401,6 +410,12 @@ def _scenario(args: argparse.Namespace) -> Scenario:
                 scenario = scenario.replace(R=np.full(scenario.K, args.R))
             except ValueError as exc:
                 raise InputError(f"--R: {exc}") from None
+        for name, flag in (("durations", "--durations"), ("T_max", "--T-max")):
+            if getattr(args, name) is not None:
+                try:
+                    scenario = scenario.replace(**{name: getattr(args, name)})
+                except ValueError as exc:
+                    raise InputError(f"{flag}: {exc}") from None
         return scenario
     try:
         return draw_scenario(args.seed or 0, overrides)
@@ -606,6 +621,11 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     reseeds = len(sol.info.get("reseeds") or ())
     _say(sol.summary() + (f"  stopped: {stopped}" if stopped else "")
          + (f" ({reseeds} re-seeds)" if reseeds else ""))
+    if scenario.free_durations:
+        r = sol.report
+        _say(f"mission time {r.mission_time:.4g} s of T_max {scenario.mission_time_cap:.4g} s "
+             f"(hover {r.durations.sum():.4g} s, flights {r.flight_times.sum():.4g} s); "
+             f"hover energy {r.hover_energy:.6g} J")
     if "diagnosis" in sol.info and isinstance(sol.info["diagnosis"], dict):
         _say(sol.info["diagnosis"]["message"])
     if out:

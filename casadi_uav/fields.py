@@ -62,7 +62,7 @@ META_MAX_DEPTH = 32
 #: and the steering vector of a half-wavelength linear array towards each device.
 LOS_MODELS = ("common", "steering")
 #: The duration modes of a scenario (field ``durations``): the paper's fixed time grid, or
-#: hover and flight durations as decisions (docs/formulation.md, section 7.6).
+#: hover and flight durations as decisions (docs/formulation.md, section 7.5).
 DURATION_MODES = ("fixed", "free")
 
 
@@ -246,11 +246,11 @@ SCENARIO_ROWS: tuple[FieldSpec, ...] = (
     FieldSpec("H_si", _S, "complex", "", "H_u[n]", "self-interference channel",
               default_text="Rician draw (1.3)", high=SI_CHANNEL_LIMIT, entry="|entry|",
               shape="(N, M, M)", required=True),
-    # the mission's time and energy (issue 27; docs/formulation.md, section 7.6): optional,
+    # the mission's time and energy (issue 27; docs/formulation.md, section 7.5): optional,
     # absent from a file at their defaults (the paper's fixed time grid, no battery)
     FieldSpec("durations", _S, "choice", "", "–",
               "fixed: every slot lasts T/N and every flight t (the paper); free: the hover "
-              "parts and the flights are decisions, their sum <= T_max (7.6)", "fixed",
+              "parts and the flights are decisions, their sum <= T_max (7.5)", "fixed",
               default_text='"fixed"', choices=DURATION_MODES),
     FieldSpec("T_max", _S, "scalar", "s", "T_max",
               "mission-time cap of free durations: hover and flight seconds", None,

@@ -66,6 +66,10 @@ class Method:
         Capabilities (:data:`casadi_uav.plugins.CAPABILITIES`) the scenario's harvester and
         propulsion models must have (default none: every model); :meth:`run` refuses a
         scenario whose model lacks one with a ``ValueError`` naming the model.
+    free_durations : bool
+        Capability: solves scenarios with free hover and flight durations
+        (``scenario.durations == "free"``, docs/formulation.md, section 7.5); the other
+        methods refuse them.
     """
 
     name: str
@@ -81,6 +85,7 @@ class Method:
     multi_start: bool = False
     harvester_needs: tuple[str, ...] = ()
     propulsion_needs: tuple[str, ...] = ()
+    free_durations: bool = False
 
     def options(self, value: Any = None, **fields: Any) -> Any:
         """This method's options from None, an options object or a dict, plus ``fields``.
@@ -131,6 +136,15 @@ class Method:
                                  f"{' and '.join(repr(c) for c in missing)} "
                                  f"({'; '.join(CAPABILITIES[c] for c in missing)}); the "
                                  f"scenario's {kind} '{model.model}' does not have it")
+        if scenario.free_durations:
+            if not self.free_durations:
+                takers = [m.name for m in METHODS.values() if m.free_durations]
+                raise ValueError(f"method {self.name} solves fixed durations only; free "
+                                 f"durations (durations = 'free'): {', '.join(takers)}")
+            if LINEAR_HARVEST not in scenario.harvester.capabilities:
+                raise ValueError(f"method {self.name} with free durations needs a harvester "
+                                 f"model with {LINEAR_HARVEST!r}; the scenario's harvester "
+                                 f"'{scenario.harvester.model}' does not have it")
 
     def takes(self, scenario: Scenario) -> bool:
         """Whether this method can solve ``scenario`` (:meth:`check_scenario` passes)."""
@@ -214,8 +228,8 @@ METHODS: dict[str, Method] = {m.name: m for m in (
            solve_fixed=_joint_fixed, warm_start=True, multi_start=True),
     Method("joint-hd", "joint NLP, half duplex", "joint HD", "tab:purple", "P", _joint_hd,
            JointOptions, "half-duplex baseline: each slot split into a WPT part and an upload "
-           "part, CasADi + IPOPT", solve_fixed=_joint_hd_fixed, warm_start=True,
-           multi_start=True),
+           "part, CasADi + IPOPT (also with free durations)", solve_fixed=_joint_hd_fixed,
+           warm_start=True, multi_start=True, free_durations=True),
     Method("joint-hybrid", "joint NLP, hybrid duplex", "joint hybrid", "tab:brown", "X",
            _joint_hybrid, JointOptions, "hybrid design: each slot split into WPT-only, "
            "simultaneous and upload-only parts, started from the better of joint and joint-hd, "

@@ -715,7 +715,7 @@ VIOLATION_UNITS = {
 
 def fixed_durations(scenario: Scenario, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The durations of the paper's fixed time grid: every slot's parts (T/N) F (N, 3), s,
-    and every flight t_move (N + 1,), s (docs/formulation.md, section 7.6)."""
+    and every flight t_move (N + 1,), s (docs/formulation.md, section 7.5)."""
     return (scenario.slot_time * np.asarray(F, float),
             np.full(scenario.N + 1, float(scenario.t_move)))
 
@@ -790,7 +790,7 @@ class Report:
         SINR of the upload-only part (the UAV silent), for designs that have one.
     durations : ndarray, shape (N, 3)
         Seconds of every slot's parts (WPT only, simultaneous, upload only): (T/N) x the
-        fractions with fixed durations, the decision with free ones (section 7.6).
+        fractions with fixed durations, the decision with free ones (section 7.5).
     flight_times : ndarray, shape (N + 1,)
         Seconds of every flight (t_move with fixed durations).
     mission_time : float
@@ -881,7 +881,7 @@ def evaluate(scenario: Scenario, q, P, X, alpha=None, fractions=None, *,
         Seconds of the parts (WPT only, simultaneous, upload only) of every slot. With free
         durations (``scenario.durations == "free"``) they are the decision: bits, harvest,
         upload and WPT energies use them, every hover second costs the hover power P(0)
-        (docs/formulation.md, section 7.6), and ``alpha``/``fractions`` are only reported.
+        (docs/formulation.md, section 7.5), and ``alpha``/``fractions`` are only reported.
         Default (and with fixed durations, where a given value must be the grid): (T/N) x
         the decision's fractions.
     flight_times : array, shape (N + 1,), optional
@@ -980,7 +980,7 @@ def evaluate(scenario: Scenario, q, P, X, alpha=None, fractions=None, *,
 def _evaluate_free(scenario: Scenario, design: Design, q: np.ndarray, P: np.ndarray,
                    X: np.ndarray, F_given: np.ndarray, D: np.ndarray, t_fly: np.ndarray,
                    initial_energy) -> Report:
-    """:func:`evaluate` with free durations (docs/formulation.md, section 7.6): the slot parts
+    """:func:`evaluate` with free durations (docs/formulation.md, section 7.5): the slot parts
     last D[n] = (d_w, d_s, d_u) s, the flights t_fly s; the same physics as the fixed grid
     with (T/N) a_x replaced by d_x, plus P(0) per hover second and t P(d / t) per flight."""
     Xh = 0.5 * (X + np.conj(np.swapaxes(X, 1, 2)))

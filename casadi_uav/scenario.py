@@ -253,7 +253,7 @@ class Scenario:
     durations : {"fixed", "free"}
         ``"fixed"`` (default, the paper): every slot lasts T / N and every flight t_move;
         ``"free"``: the hover parts of every slot and the N + 1 flight times are decisions
-        whose sum is at most :attr:`mission_time_cap` (docs/formulation.md, section 7.6).
+        whose sum is at most :attr:`mission_time_cap` (docs/formulation.md, section 7.5).
     T_max : float or None
         Mission-time cap of free durations, s (>= 0, finite); None: T + (N + 1) t_move, the
         fixed mission's length (:attr:`mission_time_cap`).

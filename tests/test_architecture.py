@@ -33,7 +33,7 @@ LAYERS = {
     "joint.key": 5.0, "joint.parameters": 5.0, "joint.factor": 5.0, "joint.forms": 5.1,
     "joint.structure": 5.1,
     "joint.formulation": 5.2, "joint.derivatives": 5.2, "joint.reseed": 5.25,
-    "joint.solver": 5.3, "joint.run": 5.4,
+    "joint.solver": 5.3, "joint.durations": 5.35, "joint.run": 5.4,
     "joint.planning": 5.4,
     "joint": 5.5, "sca_subproblems": 5.0, "sca": 5.6,
     "methods": 6,

@@ -1,4 +1,4 @@
-"""Free hover and flight durations (issue 27, item 1; docs/formulation.md, section 7.6).
+"""Free hover and flight durations (issue 27, item 1; docs/formulation.md, section 7.5).
 
 The evaluator on hand-computable cases, the fixed grid as the special case (old energies
 unchanged), the scenario fields and their codec, and bad input.
@@ -171,3 +171,127 @@ def test_solution_carries_durations_and_round_trips():
     back = solution_from_dict(solution_to_dict(fs))
     np.testing.assert_array_equal(back.durations, D)
     assert back.energy == fs.energy and back.report.mission_time == 23.0
+
+
+# --------------------------------------------------------------------------- the NLP
+def _check_free(sol, scenario):
+    assert sol.ok, (sol.status, sol.report.violations)
+    rep = sol.report
+    assert rep.feasible() and sol.method == "joint-hd"
+    assert rep.durations.shape == (scenario.N, 3) and np.all(rep.durations[:, 1] == 0.0)
+    assert rep.flight_times.shape == (scenario.N + 1,)
+    assert rep.mission_time <= scenario.mission_time_cap + 1e-6
+    assert np.all(rep.speed <= scenario.v_max + 1e-6)
+    # the stored solution re-evaluates to the same numbers
+    back = solution_from_dict(solution_to_dict(sol))
+    assert back.energy == sol.energy and back.ok
+
+
+def test_free_solve_at_the_realistic_preset():
+    from casadi_uav.joint.run import solve_joint_hd
+
+    s = Scenario.preset("realistic", 3, R=2.5e8, durations="free", T_max=570.0)
+    sol = solve_joint_hd(s)
+    _check_free(sol, s)
+    assert sol.energy < 0.5 * sol.info["fixed_energy"]  # the grid costs the hover seconds
+    assert sol.report.mission_time < 0.5 * s.mission_time_cap
+
+
+def test_free_solve_at_paper_size_uses_the_cap():
+    """The paper's (12) has no hover cost and cheaper flights the longer they take: free
+    durations use all of T_max and beat the fixed grid."""
+    from casadi_uav.joint.run import solve_joint_hd
+
+    s = Scenario.generate(0, durations="free")
+    sol = solve_joint_hd(s)
+    _check_free(sol, s)
+    assert sol.energy <= sol.info["fixed_energy"] * (1 + 1e-9)
+    assert sol.report.mission_time == pytest.approx(s.mission_time_cap, rel=1e-6)
+
+
+def test_other_methods_refuse_free_durations():
+    from casadi_uav.methods import get_method
+
+    s = Scenario.generate(0, N=3, durations="free")
+    for name in ("joint", "joint-hybrid", "benchmark1", "sca-paper"):
+        with pytest.raises(ValueError, match="fixed durations only"):
+            get_method(name).check_scenario(s)
+    get_method("joint-hd").check_scenario(s)
+    logistic = s.replace(harvester={"model": "logistic", "a": 150.0, "b": 0.014,
+                                    "p_sat": 0.024})
+    with pytest.raises(ValueError, match="harvester"):
+        get_method("joint-hd").check_scenario(logistic)
+
+
+# --------------------------------------------------------------------------- the CLI
+def _run(argv, capsys):
+    from casadi_uav.cli import main
+
+    code = main(argv)
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+def test_cli_free_durations_done_when(tmp_path, capsys):
+    """The issue's "done when": the preset on the command line, and a scenario file holding
+    "durations": "free", "T_max": 570 (here at 0.25 Gbit, the quick case)."""
+    from casadi_uav.io import load_solution, save_scenario
+
+    out = tmp_path / "F.json"
+    code, text, err = _run(["solve", "--method", "joint-hd", "--preset", "realistic", "--seed",
+                            "3", "--R", "2.5e8", "--durations", "free", "--no-progress",
+                            "--out", str(out)], capsys)
+    assert code == 0, err
+    assert "mission time" in text
+    sol = load_solution(out)  # re-verified by the evaluator on load
+    _check_free(sol, sol.scenario)
+    obj = solution_to_dict(sol)
+    assert len(obj["durations"]) == 8 and len(obj["flight_times"]) == 9
+    assert sol.scenario.mission_time_cap == 570.0
+    path = tmp_path / "mission.json"
+    save_scenario(Scenario.preset("realistic", 3, R=2.5e8), path)
+    import json
+
+    data = json.loads(path.read_text())
+    data.update(durations="free", T_max=570)
+    path.write_text(json.dumps(data))
+    out2 = tmp_path / "G.json"
+    code, _, err = _run(["solve", "--method", "joint-hd", "--scenario-file", str(path),
+                         "--no-progress", "--out", str(out2)], capsys)
+    assert code == 0, err
+    sol2 = load_solution(out2)
+    assert sol2.scenario.free_durations and sol2.energy == pytest.approx(sol.energy, rel=1e-9)
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["solve", "--method", "joint-hd", "--durations", "loose"], "--durations"),
+    (["solve", "--method", "joint-hd", "--T-max", "-1"], "--T-max"),
+    (["solve", "--method", "joint-hd", "--T-max", "inf"], "--T-max"),
+    (["solve", "--method", "joint", "--durations", "free"], "fixed durations only"),
+    (["compare", "--methods", "joint-hd,benchmark1", "--durations", "free"],
+     "fixed durations only"),
+])
+def test_cli_bad_duration_input_exits_2(argv, needle, capsys):
+    code, _, err = _run(argv, capsys)
+    assert code == 2
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and needle in lines[0], err
+
+
+def test_scenario_file_with_bad_durations_exits_2(tmp_path, capsys):
+    import json
+
+    from casadi_uav.io import save_scenario
+
+    path = tmp_path / "s.json"
+    save_scenario(Scenario.generate(0, N=3), path)
+    for key, value, needle in (("durations", "sometimes", "durations"),
+                               ("T_max", -5, "T_max"), ("T_max", "long", "T_max"),
+                               ("battery_wh", 0, "battery_wh")):
+        data = json.loads(path.read_text())
+        data[key] = value
+        bad = tmp_path / f"bad_{key}.json"
+        bad.write_text(json.dumps(data))
+        code, _, err = _run(["solve", "--method", "joint-hd", "--scenario-file", str(bad)],
+                            capsys)
+        assert code == 2 and needle in err, err

@@ -23,7 +23,7 @@ from ..harvesters import HARVESTER_MODELS
 from ..model import Design, as_design
 from ..options import FACTORS
 from ..propulsions import PROPULSION_MODELS
-from ..scenario import Scenario
+from ..scenario import DURATION_MODES, Scenario
 
 __all__ = ["NlpKey"]
 
@@ -62,6 +62,10 @@ class NlpKey:
         Default 1.
     shared : int
         Leading slots whose decisions every sample shares (0 with one sample). Default 0.
+    durations : {"fixed", "free"}
+        The scenario's duration mode (``Scenario.durations``): ``"free"`` NLPs are the
+        free-duration formulation (:mod:`casadi_uav.joint.durations`, half duplex only).
+        Default ``"fixed"`` (every key of before).
     """
 
     design: Design
@@ -74,6 +78,7 @@ class NlpKey:
     factor: str | None = None
     samples: int = 1
     shared: int = 0
+    durations: str = "fixed"
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -92,6 +97,14 @@ class NlpKey:
         set_(self, "shared", shared)
         if self.fixed_trajectory and self.samples > 1:
             raise ValueError("sampled futures need the joint mode (a free trajectory)")
+        if self.durations not in DURATION_MODES:
+            raise ValueError(f"NlpKey.durations = {self.durations!r}: use one of "
+                             f"{DURATION_MODES}")
+        if self.durations == "free" and not (self.design.separates_charging
+                                             and not self.fixed_trajectory
+                                             and self.samples == 1):
+            raise ValueError("free durations are formulated for the half-duplex design in "
+                             "the joint mode with one sample (docs/formulation.md, 7.5)")
 
     @classmethod
     def of(cls, scenario: Scenario, design: Design | str = "full-duplex",
@@ -101,6 +114,7 @@ class NlpKey:
         ``N=...`` for another horizon)."""
         sizes = {"K": scenario.K, "M": scenario.M, "N": scenario.N}
         sizes.update({k: shaping.pop(k) for k in ("K", "M", "N") if k in shaping})
+        shaping.setdefault("durations", scenario.durations)
         return cls(design=design, harvester=type(scenario.harvester),
                    propulsion=type(scenario.propulsion), **sizes, **shaping)
 
@@ -129,6 +143,9 @@ class NlpKey:
         if scenario.shape != expected:
             raise ValueError(f"scenario shape {scenario.shape} does not match the solver's "
                              f"(K, M, N) = {expected}")
+        if scenario.durations != self.durations:
+            raise ValueError(f"the scenario's durations are {scenario.durations!r} but this "
+                             f"NLP was built for {self.durations!r} ones")
         for kind in ("harvester", "propulsion"):
             model, built = getattr(scenario, kind), getattr(self, kind)
             if type(model) is not built:

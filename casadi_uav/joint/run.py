@@ -33,6 +33,7 @@ from ..options import JointOptions
 from ..scenario import Scenario
 from ..solution import Solution
 from ..trajectories import TRAJECTORIES, random_trajectory, straight_line
+from .durations import solve_free_durations
 from .formulation import start_scales
 from .key import NlpKey
 from .parameters import nlp_scales
@@ -385,6 +386,12 @@ def solve_joint_hd(scenario: Scenario, options: JointOptions | dict | None = Non
         Method ``"joint-hd"``, with ``alpha`` (N,).
     """
     options = JointOptions.coerce(options, **option_fields)
+    if scenario.free_durations:  # durations as decisions (docs/formulation.md, 7.5)
+        def fixed_solve(fixed: Scenario) -> Solution:
+            return JointRun(fixed, options, DESIGNS["half-duplex"], "joint-hd").solve(
+                warm_start, q0)
+
+        return solve_free_durations(scenario, fixed_solve, options)
     return JointRun(scenario, options, DESIGNS["half-duplex"], "joint-hd").solve(warm_start,
                                                                            q0)
 

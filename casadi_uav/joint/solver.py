@@ -655,6 +655,9 @@ def get_solver(key: NlpKey) -> JointNLP:
     """
     if not isinstance(key, NlpKey):
         raise TypeError(f"get_solver takes an NlpKey, got {type(key).__name__}")
+    if key.durations != "fixed":
+        raise ValueError("the stage-structured NLP has fixed durations; free durations are "
+                         "casadi_uav.joint.durations.FreeDurationNLP")
     with SOLVE_LOCK:
         if key in _CACHE:
             _CACHE.move_to_end(key)
