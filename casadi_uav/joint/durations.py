@@ -283,17 +283,31 @@ class FreeDurationNLP:
         t0 = time.perf_counter()
         res = solver(x0=x0, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
         stats = solver.stats()
+        x = np.asarray(res["x"]).ravel()
+        g = np.asarray(res["g"]).ravel()
+        violation = float(np.max(np.maximum(0.0, np.maximum(self.lbg - g, g - self.ubg)),
+                                 initial=0.0))
         stats = {"return_status": stats.get("return_status", ""),
                  "success": bool(stats.get("success", False)),
                  "iterations": int(stats.get("iter_count", 0)),
-                 "solve_time": time.perf_counter() - t0}
-        return self.decode(np.asarray(res["x"]).ravel()), stats
+                 "solve_time": time.perf_counter() - t0, "x": x,
+                 "merit": float(res["f"]) + MERIT_WEIGHT * violation}
+        return self.decode(x), stats
 
 
 def _fixed_counterpart(scenario: Scenario) -> Scenario:
     return scenario.replace(durations="fixed", T_max=None, battery_wh=None)
 
 
+#: Screening of several starts: every start runs SCREEN_ITERATIONS iterations; the starts
+#: that have not converged by then are ranked by their merit (scaled objective +
+#: MERIT_WEIGHT x the largest scaled constraint violation) and the best SCREEN_KEEP of them
+#: continue (up to START_ITERATIONS in all). Measured on the realistic preset at 1 Gbit,
+#: seeds 0-4: 80 / 8 finds the best point of running every start to convergence on every
+#: seed at half the time; 40 / 6 and 25 / 12 miss it on one or two seeds by 1-3 %.
+SCREEN_ITERATIONS = 80
+SCREEN_KEEP = 8
+MERIT_WEIGHT = 10.0
 #: Most device orders of the fly-hover starts (the shortest tours first; K! for K <= 4).
 MAX_ORDERS = 24
 #: Iteration cap of each of several starts (or ``max_iter`` of the options, if lower; a
@@ -405,24 +419,44 @@ def solve_free_durations(scenario: Scenario, fixed_solve: Callable[[Scenario], S
                             flight_times=candidates[0][1]["flight_times"]).energy
     nlp = FreeDurationNLP(scenario, energy_unit=max(start_energy, 1e-12))
     max_iter = dict(options.ipopt_options).get("max_iter")
-    best, runs = None, []
-    for name, start in candidates:
-        x0 = nlp.encode(start["q"], start["P"], start["X"], start["durations"],
-                        start["flight_times"])
-        cap = max_iter if len(candidates) == 1 else min(max_iter or START_ITERATIONS,
-                                                            START_ITERATIONS)
-        decision, stats = nlp.solve(x0, cap)
+    best, best_name, runs = None, "", []
+    full_cap = min(max_iter or START_ITERATIONS, START_ITERATIONS)
+    if len(candidates) == 1:
+        screen_cap, full_cap = None, max_iter
+    else:
+        screen_cap = min(SCREEN_ITERATIONS, full_cap)
+
+    def judge(name: str, decision: dict, stats: dict, previous: int = 0) -> None:
+        nonlocal best, best_name
         sol = Solution(scenario, method, decision["q"], decision["P"], decision["X"],
                        converged=stats["success"], solver_status=stats["return_status"],
                        iterations=stats["iterations"], solve_time=stats["solve_time"],
                        alpha=decision["alpha"], durations=decision["durations"],
                        flight_times=decision["flight_times"])
         runs.append({"start": name, "status": sol.status, "energy": sol.energy,
-                     "iterations": stats["iterations"], "solve_time": stats["solve_time"],
-                     "ipopt": stats["return_status"]})
+                     "iterations": previous + stats["iterations"],
+                     "solve_time": stats["solve_time"], "ipopt": stats["return_status"]})
         if best is None or (sol.ok, -sol.energy if sol.ok else -sol.max_violation) > (
                 best.ok, -best.energy if best.ok else -best.max_violation):
             best, best_name = sol, name
+
+    pending = []
+    for name, start in candidates:
+        x0 = nlp.encode(start["q"], start["P"], start["X"], start["durations"],
+                        start["flight_times"])
+        decision, stats = nlp.solve(x0, screen_cap if screen_cap is not None else full_cap)
+        if stats["success"] or screen_cap is None or stats["iterations"] < screen_cap:
+            judge(name, decision, stats)  # finished (converged or stopped) in the screening
+        else:
+            pending.append((stats["merit"], name, stats))
+    pending.sort(key=lambda item: item[0])
+    for _, name, screened in pending[:SCREEN_KEEP]:
+        decision, stats = nlp.solve(screened["x"], max(full_cap - screen_cap, 1))
+        stats["solve_time"] += screened["solve_time"]
+        judge(name, decision, stats, screened["iterations"])
+    if best is None:  # (every start screened out: the best merit's iterate)
+        _, name, screened = pending[0]
+        judge(name, nlp.decode(screened["x"]), screened)
     info = {"start": best_name, "runs": runs, "fixed_energy": fixed.energy,
             "fixed_status": fixed.status, "fixed_solve_time": fixed_time,
             "mission_time": best.report.mission_time}
