@@ -295,3 +295,27 @@ def test_scenario_file_with_bad_durations_exits_2(tmp_path, capsys):
         code, _, err = _run(["solve", "--method", "joint-hd", "--scenario-file", str(bad)],
                             capsys)
         assert code == 2 and needle in err, err
+
+
+def test_pinned_free_nlp_reproduces_the_fixed_solve():
+    """The fixed mode is the special case: the free NLP with every slot pinned to T/N and
+    every flight to t_move, started from the fixed solve without a push from the bounds,
+    ends at its energy (to 1e-8: both NLPs stop at tol 1e-9 on a scaled objective)."""
+    from casadi_uav.joint.durations import FreeDurationNLP
+    from casadi_uav.joint.run import solve_joint_hd
+
+    fixed_s = Scenario.preset("realistic", 3, R=2.5e8)
+    fixed = solve_joint_hd(fixed_s)
+    assert fixed.ok
+    free_s = fixed_s.replace(durations="free")
+    nlp = FreeDurationNLP(free_s, fixed.energy, rank=free_s.M, pinned=True)
+    rep = fixed.report
+    decision, stats = nlp.solve(nlp.encode(fixed.q, fixed.P, fixed.X, rep.durations,
+                                           rep.flight_times), warm=True)
+    sol = Solution(free_s, "joint-hd", decision["q"], decision["P"], decision["X"],
+                   alpha=decision["alpha"], durations=decision["durations"],
+                   flight_times=decision["flight_times"], converged=stats["success"])
+    assert sol.ok and stats["success"]
+    np.testing.assert_allclose(sol.durations.sum(axis=1), fixed_s.slot_time, rtol=1e-9)
+    np.testing.assert_allclose(sol.flight_times, fixed_s.t_move, rtol=1e-12)
+    assert sol.energy == pytest.approx(fixed.energy, rel=1e-8)

@@ -53,7 +53,8 @@ from ..solution import Solution
 from .key import NlpKey
 from .parameters import nlp_scales
 
-__all__ = ["FreeDurationNLP", "solve_free_durations", "starts", "PART_FLOOR_UNITS",
+__all__ = ["FreeDurationNLP", "solve_free_durations", "starts", "WARM_IPOPT_OPTIONS",
+           "PART_FLOOR_UNITS",
            "FLIGHT_FLOOR_UNITS", "STEP_SMOOTHING", "FREE_IPOPT_OPTIONS"]
 
 #: Floor of the upload part inside the perspective d_u log(1 + c e / d_u), in slot times
@@ -79,6 +80,11 @@ FREE_IPOPT_OPTIONS: dict[str, Any] = {
     "print_level": 0,
     "sb": "yes",
 }
+#: Extra IPOPT options of a run that continues from a point it should keep (a small barrier,
+#: no push away from the bounds: measured, a pinned free NLP started at the fixed solve's
+#: optimum ends within 4e-9 of its energy; with IPOPT's default push, 1e-4 above it).
+WARM_IPOPT_OPTIONS: dict[str, Any] = {"mu_init": 1e-9, "bound_push": 1e-12,
+                                      "bound_frac": 1e-12}
 
 
 def _flight_parameters(scenario: Scenario) -> dict[str, float]:
@@ -102,7 +108,8 @@ class FreeDurationNLP:
         energy unit), ``beam`` (J, a beam energy unit), ``energy`` (J, the objective's).
     """
 
-    def __init__(self, scenario: Scenario, energy_unit: float, rank: int = 1) -> None:
+    def __init__(self, scenario: Scenario, energy_unit: float, rank: int = 1, *,
+                 pinned: bool = False) -> None:
         if not scenario.free_durations:
             raise ValueError("FreeDurationNLP needs a scenario with durations 'free'")
         if LINEAR_HARVEST not in scenario.harvester.capabilities:
@@ -114,6 +121,7 @@ class FreeDurationNLP:
         K, M, N = s.shape
         self.K, self.M, self.N = K, M, N
         self.rank = int(rank)  # columns of each beam factor (1: X = v v^H, 7.5)
+        self.pinned = bool(pinned)  # the fixed grid as constraints (a test of the special case)
         u = nlp_scales(s)
         span = max(float(np.linalg.norm(s.q_end - s.q_start)),
                    float(np.ptp(s.devices, axis=0).max()) if K > 1 else 0.0, s.L, 1e-3)
@@ -191,6 +199,9 @@ class FreeDurationNLP:
         if s.battery_wh is not None:
             rows["battery"] = energy / s.battery_joules
             lower["battery"], upper["battery"] = [-np.inf], [1.0]
+        if self.pinned:  # every slot T/N (alpha free inside it), every flight t_move
+            rows["grid"] = dw + du
+            lower["grid"] = upper["grid"] = np.ones(N)
         self.row_names = list(rows)
         self.g = ca.vertcat(*rows.values())
         self.lbg = np.concatenate([np.asarray(lower[k], float) for k in rows])
@@ -202,8 +213,11 @@ class FreeDurationNLP:
                "e": 0.0}
         self.lbx = np.concatenate([np.full(self.sizes[k], lbx[k]) for k in self.parts])
         self.ubx = np.full(self.x.numel(), np.inf)
+        if self.pinned:
+            at = sum(self.sizes[k] for k in ("q", "dw", "du"))
+            self.lbx[at:at + N + 1] = self.ubx[at:at + N + 1] = 1.0
         self.f = energy / U["energy"]
-        self._solvers: dict[int | None, Any] = {}
+        self._solvers: dict[tuple[int | None, bool], Any] = {}
 
     # ------------------------------------------------------------- decisions
     def encode(self, q: np.ndarray, P: np.ndarray, X: np.ndarray, durations: np.ndarray,
@@ -263,23 +277,26 @@ class FreeDurationNLP:
                 "durations": durations,
                 "flight_times": np.maximum(out["t"], 0.0) * U["flight"]}
 
-    def solver(self, max_iter: int | None = None) -> Any:
-        """The IPOPT solver of this NLP with an iteration cap (built once per cap)."""
-        if max_iter not in self._solvers:
+    def solver(self, max_iter: int | None = None, warm: bool = False) -> Any:
+        """The IPOPT solver of this NLP with an iteration cap (built once per cap), with
+        :data:`WARM_IPOPT_OPTIONS` when ``warm``."""
+        key = (max_iter, bool(warm))
+        if key not in self._solvers:
             t0 = time.perf_counter()
-            opts = dict(FREE_IPOPT_OPTIONS)
+            opts = {**FREE_IPOPT_OPTIONS, **(WARM_IPOPT_OPTIONS if warm else {})}
             if max_iter is not None:
                 opts["max_iter"] = int(max_iter)
-            self._solvers[max_iter] = ca.nlpsol(
+            self._solvers[key] = ca.nlpsol(
                 "free_durations", "ipopt", {"x": self.x, "f": self.f, "g": self.g},
                 {"print_time": False, "error_on_fail": False,
                  **{"ipopt." + k: v for k, v in opts.items()}})
             self.build_time += time.perf_counter() - t0
-        return self._solvers[max_iter]
+        return self._solvers[key]
 
-    def solve(self, x0: np.ndarray, max_iter: int | None = None) -> tuple[dict, dict]:
+    def solve(self, x0: np.ndarray, max_iter: int | None = None,
+              warm: bool = False) -> tuple[dict, dict]:
         """One IPOPT run from x0: (the decoded decision, the run's stats)."""
-        solver = self.solver(max_iter)
+        solver = self.solver(max_iter, warm)
         t0 = time.perf_counter()
         res = solver(x0=x0, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
         stats = solver.stats()
