@@ -11,12 +11,20 @@
 ``fly`` flies one policy on one true scenario (its h and H_si are the channels that occur;
 the policy learns each slot's channels on arrival) and writes ``DIR/flight.json``
 (:mod:`casadi_uav.flight.records`), with the oracle's energy on the same scenario.
-``fly-study`` flies the policies on ``n-seeds`` x ``realizations`` true scenarios, resumable
-(one file per flight), and writes the per-policy table and the figures.
+``fly-study`` flies the policies on ``n-seeds`` x ``realizations`` true scenarios (one file
+per flight; a stored flight is flown again and compared, never reported:
+:mod:`casadi_uav.flight.study`), and writes the per-policy table and the figures.
+
+Before anything flies: every option is checked (the policies' count options have upper
+bounds, :mod:`casadi_uav.flight.policies`), every policy against the scenario it would fly
+(:meth:`~casadi_uav.flight.policies.PolicySpec.check`: exit 2 naming why), and ``fly`` on a
+demand the certified bounds prove infeasible answers as ``solve`` does (the diagnosis, exit
+1, nothing flown).
 
 :func:`add_flight_commands` adds both subparsers to the ``casadi-uav`` parser;
 :data:`FLIGHT_COMMANDS` maps them to their handlers. A handler returns the exit status: 0
-done, 2 bad input (one line on stderr naming the option or field), and lets
+done, 1 certified infeasible, 2 bad input (one line on stderr naming the option or field),
+and lets
 ``KeyboardInterrupt`` through (130 in :func:`casadi_uav.cli.main`).
 """
 
@@ -32,28 +40,36 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from .bounds import certified_infeasible
 from .cli_types import nonnegative_float as _nonnegative_float
 from .cli_types import nonnegative_int as _nonnegative_int
 from .cli_types import positive_int as _positive_int
+from .diagnosis import explain_failure
 from .executors import open_executor
-from .flight.policies import POLICIES, make_policy
+from .flight.policies import MAX_SAMPLES, POLICIES, make_policy
 from .flight.records import flight_to_dict
 from .flight.simulator import fly, verify_flight
 from .flight.study import (
     PRESETS,
     QUICK,
     FlightStudyConfigError,
+    check_policies,
     fly_study,
     parse_policies,
 )
 from .io import OutputPathError, ScenarioFileError, check_output_folder, load_scenario, write_json
-from .scenario import LOS_MODELS, Scenario
+from .joint.run import DESIGN_METHODS
+from .methods import get_method
+from .scenario import LOS_MODELS, SIZE_LIMITS, Scenario
 
 __all__ = ["add_flight_commands", "FLIGHT_COMMANDS", "DEFAULT_STUDY_POLICIES"]
 
 #: Policies of ``fly-study`` by default.
 DEFAULT_STUDY_POLICIES = "oracle,oracle-hd,open-loop,receding-horizon,hedged,hedged-hd"
-EXIT_OK, EXIT_BAD_INPUT = 0, 2
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+#: ``fly`` on a certified-infeasible demand: wall time of the reachable-fraction search of
+#: its diagnosis, s (as ``solve`` answers; the certified verdict needs no solver).
+DIAGNOSE_SECONDS = 5.0
 
 
 def _scenario_options(p: argparse.ArgumentParser) -> None:
@@ -92,12 +108,13 @@ def add_flight_commands(sub: Any) -> None:
     p.add_argument("--policy", required=True, choices=list(POLICIES), help=names)
     p.add_argument("--scenario-file", metavar="TRUE.json",
                    help="the true scenario (its h and H_si are the channels that occur)")
-    p.add_argument("--seed", type=_nonnegative_int, default=0,
-                   help="without --scenario-file: Scenario.generate(seed) (default 0)")
+    p.add_argument("--seed", type=_nonnegative_int,
+                   help="the true scenario Scenario.generate(seed) (default 0); not with "
+                   "--scenario-file")
     _scenario_options(p)
     p.add_argument("--samples", type=_positive_int, metavar="S",
                    help="plan on S sampled futures (default: the policy's own planning "
-                   "channels)")
+                   f"channels; at most {MAX_SAMPLES}, and S x N <= {SIZE_LIMITS['N']})")
     p.add_argument("--sample-seed", type=_nonnegative_int, default=0,
                    help="seed of the policy's sampled futures (default 0)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
@@ -108,7 +125,8 @@ def add_flight_commands(sub: Any) -> None:
 
     p = sub.add_parser("fly-study", help="policies over many true channel draws against the "
                        "oracle", description="Fly the policies on n-seeds x realizations true "
-                       "scenarios (resumable: one file per flight in DIR/flights); write the "
+                       "scenarios (one file per flight in DIR/flights; stored flights are flown "
+                       "again and compared); write the "
                        "per-policy table (summary.csv/json), flights.csv and the figures.")
     p.add_argument("--policies", default=DEFAULT_STUDY_POLICIES, metavar="LIST",
                    help="comma-separated policies, NAME or NAME:S (S planning samples); "
@@ -162,9 +180,12 @@ def _cmd_fly(args: argparse.Namespace) -> int:
             if overrides:
                 raise ValueError(f"--{next(iter(overrides)).replace('_', '-')} applies to a "
                                  "generated scenario, not with --scenario-file")
+            if args.seed is not None:
+                raise ValueError("--seed and --scenario-file exclude each other: the seed "
+                                 "draws a scenario, the file gives one")
             true = load_scenario(args.scenario_file)
         else:
-            true = Scenario.generate(args.seed, **overrides)
+            true = Scenario.generate(0 if args.seed is None else args.seed, **overrides)
         options = {}
         if args.samples is not None:
             if "samples" not in POLICIES[args.policy].defaults:
@@ -173,8 +194,11 @@ def _cmd_fly(args: argparse.Namespace) -> int:
             if POLICIES[args.policy].defaults.get("future") == "quantile":
                 options["future"] = "sampled"  # S sampled futures
         policy = make_policy(args.policy, options)
+        POLICIES[args.policy].check(true, options)  # what it cannot fly: named, before flying
     except (ScenarioFileError, OutputPathError, ValueError) as exc:
         return _fail(args, exc)
+    if certified_infeasible(true):
+        return _infeasible(true, policy.design)
     bar = tqdm(total=true.N, desc=f"fly {args.policy}", unit="slot",
                disable=args.no_progress, file=sys.stderr)
     flight = fly(policy, true, sample_seed=args.sample_seed, progress=lambda n: bar.update())
@@ -201,10 +225,33 @@ def _cmd_fly(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _infeasible(true: Scenario, design: str) -> int:
+    """``fly`` on a demand the certified bounds prove infeasible answers as ``solve`` does:
+    the diagnosis (certified verdict, reachable fraction), exit 1, nothing flown."""
+    print("the demand is certified infeasible: no policy can deliver it; diagnosing "
+          "(certified bounds, reachable fraction) ...", flush=True)
+    sol = get_method(DESIGN_METHODS[design]).run(true)  # not started: certified infeasible
+    sol = explain_failure(sol, time_budget=DIAGNOSE_SECONDS, search=False,
+                          hint="smallest P_max / T that work: casadi-uav solve --method "
+                          f"{sol.method} --diagnose-budget SECONDS")
+    print(sol.info["diagnosis"]["message"], flush=True)
+    print(f"failed: {sol.method}: status {sol.status} (certified); nothing flown",
+          file=sys.stderr)
+    return EXIT_FAILED
+
+
 def _table(summary: list[dict]) -> str:
+    """The per-policy table of ``fly-study``: deliveries, E / E_oracle, shortfall, re-plan
+    wall times, the re-plans that failed and fell back to the previous plan, and the flights
+    that raised (a policy whose every flight raised is shown as failed)."""
     lines = [f"{'policy':<24s} {'flights':>7s} {'deliver':>8s} {'E/E* med':>9s} "
-             f"{'p90':>6s} {'max':>7s} {'short.':>7s} {'replan med':>11s} {'max':>8s}"]
+             f"{'p90':>6s} {'max':>7s} {'short.':>7s} {'replan med':>11s} {'max':>8s} "
+             f"{'failed re-plans':>15s} {'raised':>6s}"]
     for r in summary:
+        if r["flights"] == 0:
+            lines.append(f"{r['policy']:<24s} {0:>7d} failed: all {r['failed_flights']} "
+                         "flight(s) raised (see the warnings)")
+            continue
         short = "-" if r["shortfall_median"] != r["shortfall_median"] else \
             f"{100 * r['shortfall_median']:.1f}%"
         rp = "-" if r["replan_median"] != r["replan_median"] else \
@@ -213,7 +260,7 @@ def _table(summary: list[dict]) -> str:
         lines.append(f"{r['policy']:<24s} {r['flights']:>7d} "
                      f"{100 * r['delivery_rate']:>7.1f}% {r['ratio_median']:>9.3f} "
                      f"{r['ratio_p90']:>6.2f} {r['ratio_max']:>7.2f} {short:>7s} "
-                     f"{rp:>11s} {rmax:>8s}")
+                     f"{rp:>11s} {rmax:>8s} {r['fallbacks']:>15d} {r['failed_flights']:>6d}")
     return "\n".join(lines)
 
 
@@ -231,7 +278,8 @@ def _cmd_fly_study(args: argparse.Namespace) -> int:
             overrides = {**QUICK["overrides"], **overrides}
         if args.serial and args.workers:
             raise ValueError("--serial and --workers exclude each other")
-        Scenario.generate(args.seed, **overrides)  # a bad override fails here, named
+        # a bad override fails here, named; then what a policy cannot fly, before flying
+        check_policies(policies, Scenario.generate(args.seed, **overrides))
     except (OutputPathError, ValueError) as exc:
         return _fail(args, exc)
     executor = open_executor(parallel=not args.serial, workers=args.workers)
@@ -252,7 +300,8 @@ def _cmd_fly_study(args: argparse.Namespace) -> int:
         bar.close()
         executor.close()
     print(_table(study.summary))
-    print(f"{study.flown} flights flown, {study.reused} read back and verified")
+    print(f"{study.flown} flights flown; stored flights: {study.reused} reproduced bit for "
+          f"bit, {study.replaced} replaced (a stored flight is never reported: re-flown)")
     for item in study.failed:
         t = item["task"]
         print(f"warning: {t['label']} seed {t['seed']} draw {t['realization']} raised "
@@ -282,8 +331,8 @@ def _study_figures(out: str, study: Any) -> list[str]:
     if not study.flights["oracle"]:
         return written
     first = min(study.flights["oracle"])
-    causal = [r for r in study.summary
-              if not POLICIES[study.config["policies"][r["policy"]]["name"]].anticipative]
+    causal = [r for r in study.summary if r["flights"]
+              and not POLICIES[study.config["policies"][r["policy"]]["name"]].anticipative]
     # the flight of the first true scenario, by the causal policy that delivers most often
     # (then at the lowest median E / E_oracle)
     shown = min(causal, key=lambda r: (-r["delivery_rate"], r["ratio_median"]),

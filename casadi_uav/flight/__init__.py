@@ -6,8 +6,9 @@ channel draws and judges them against the perfect-CSI optimum:
 
 * :mod:`~casadi_uav.flight.planning`  -- horizon scenarios, planning channels (sampled
   futures, quantile channels) and the re-planner over the joint NLP's parametric steps;
-* :mod:`~casadi_uav.flight.simulator` -- the information model and the simulator of one
-  flight (:func:`fly`, :class:`Flight`, :func:`verify_flight`);
+* :mod:`~casadi_uav.flight.simulator` -- the information model (:class:`Prior`,
+  :class:`SlotObservation`, the :class:`Policy` protocol) and the simulator of one flight
+  (:func:`fly`, :class:`Flight`, :func:`verify_flight`);
 * :mod:`~casadi_uav.flight.policies`  -- the policies and their registry :data:`POLICIES`;
 * :mod:`~casadi_uav.flight.records`   -- flight files (JSON) and back;
 * :mod:`~casadi_uav.flight.study`     -- the resumable flight study (:func:`fly_study`);
@@ -24,9 +25,19 @@ Example::
 
 from .policies import POLICIES, get_policy, make_policy, policy_names
 from .records import flight_from_dict, flight_to_dict
-from .simulator import Flight, Mission, SlotAction, SlotObservation, fly, verify_flight
+from .simulator import (
+    Flight,
+    OracleFactory,
+    Policy,
+    Prior,
+    SlotAction,
+    SlotObservation,
+    fly,
+    verify_flight,
+)
 from .study import fly_study, parse_policies, study_scenario
 
-__all__ = ["POLICIES", "get_policy", "make_policy", "policy_names", "fly", "Flight",
-           "Mission", "SlotAction", "SlotObservation", "verify_flight", "flight_to_dict",
-           "flight_from_dict", "fly_study", "parse_policies", "study_scenario"]
+__all__ = ["POLICIES", "get_policy", "make_policy", "policy_names", "fly", "Flight", "Prior",
+           "Policy", "OracleFactory", "SlotAction", "SlotObservation", "verify_flight",
+           "flight_to_dict", "flight_from_dict", "fly_study", "parse_policies",
+           "study_scenario"]

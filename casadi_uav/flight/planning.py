@@ -262,6 +262,7 @@ class Replanner:
     design : str
         A key of :data:`casadi_uav.model.DESIGNS`.
     harvester : {"linear", "logistic"}
+    propulsion : {"quadratic", "rotary-wing"}
     start : {"cold", "primal", "warm"}
         Start of a re-plan from the previous plan (:data:`STARTS`); when it does not
         succeed, the default start on the straight line to the end follows and the better
@@ -272,11 +273,13 @@ class Replanner:
 
     def __init__(self, K: int, M: int, *, samples: int = 1, shared: int | None = 1,
                  design: str = "full-duplex", harvester: str = "linear",
-                 start: str = "cold", ipopt_options: dict | None = None) -> None:
+                 propulsion: str = "quadratic", start: str = "cold",
+                 ipopt_options: dict | None = None) -> None:
         if start not in STARTS:
             raise ValueError(f"start = {start!r} must be one of {list(STARTS)}")
         self.K, self.M, self.samples, self.shared = int(K), int(M), int(samples), shared
         self.design, self.harvester, self.start = design, harvester, start
+        self.propulsion = propulsion
         self.ipopt_options = {**PLAN_IPOPT_OPTIONS, **(ipopt_options or {})}
         self._planners: dict[int, HorizonPlanner] = {}
 
@@ -286,7 +289,7 @@ class Replanner:
             self._planners[H] = HorizonPlanner(
                 self.K, self.M, H, samples=self.samples,
                 shared=H if self.shared is None else min(self.shared, H), design=self.design,
-                harvester=self.harvester)
+                harvester=self.harvester, propulsion=self.propulsion)
         return self._planners[H]
 
     def prepare(self, horizons: Sequence[int]) -> float:

@@ -1,12 +1,18 @@
 """Flight policies: who decides P[n], X[n] and q[n+1] from what is known at slot n.
 
-A policy has ``begin(mission) -> q[0]`` (before take-off) and ``act(observation) ->
-SlotAction`` (at slot n, after the pilots), see :mod:`casadi_uav.flight.simulator`. The
-registry :data:`POLICIES` names them (the CLI's choices, the study's policy lists):
+A policy (:class:`~casadi_uav.flight.simulator.Policy`) has ``begin(prior) -> q[0]`` (before
+take-off, given the :class:`~casadi_uav.flight.simulator.Prior`: parameters and channel
+statistics, no channel, no seed) and ``act(observation) -> SlotAction`` (at slot n, after the
+pilots), see :mod:`casadi_uav.flight.simulator`. The registry :data:`POLICIES` names them (the
+CLI's choices, the study's policy lists):
 
-* ``oracle`` -- the joint NLP on the true channels (:func:`casadi_uav.solve_joint`), flown
-  as planned: the perfect-CSI lower bound; ``oracle-hd`` the same with ``joint-hd``, the
-  bound of the half-duplex policies (the only anticipative policies);
+* ``oracle`` -- the joint NLP on the true channels (:func:`casadi_uav.solve_joint`, best of
+  :data:`ORACLE_STARTS` starts), flown as planned: the perfect-CSI reference, a multi-start
+  local optimum, not a proven bound; ``oracle-hd`` the same with ``joint-hd``, the
+  reference of the half-duplex policies. They are the only anticipative policies
+  (``PolicySpec.anticipative``, the one flag): :func:`make_policy` gives an
+  :class:`~casadi_uav.flight.simulator.OracleFactory`, which :func:`~casadi_uav.flight.fly`
+  builds with the true scenario it flies;
 * ``open-loop`` -- one plan before take-off over S sampled futures (every slot's decision
   shared by the samples: the sample-average approximation), flown unchanged;
 * ``receding-horizon`` -- at every slot, re-plan the remaining mission (current hover point
@@ -23,41 +29,64 @@ The planning channels of a policy (:mod:`casadi_uav.flight.planning`): ``future=
 (a deterministic channel at quantile ``quantile`` of the gains, the default) or
 ``future="sampled"`` (``samples`` draws of the statistics, seeded by the flight's sample
 seed).
+
+Bounds of the count options (:meth:`PolicySpec.options` refuses values above them):
+``samples`` <= :data:`MAX_SAMPLES` (and samples x N within the scenario size limits, since a
+plan is one NLP over every sample: :meth:`PolicySpec.check`), ``starts`` <=
+:data:`MAX_STARTS`, at most :data:`MAX_QUANTILES` entries in ``quantile`` and
+``end_quantiles``.
 """
 
 from __future__ import annotations
 
 import collections
+import functools
 import hashlib
 import json
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from ..io import json_ready, scenario_to_dict
+from ..io import json_ready
 from ..joint import solve_joint, solve_joint_hd, solve_joint_hybrid
 from ..joint.planning import Plan
+from ..joint.run import DESIGN_METHODS
+from ..methods import METHODS
 from ..model import DESIGNS
-from ..scenario import Scenario
+from ..scenario import MAX_CHANNEL_ENTRIES, SIZE_LIMITS, Scenario
 from .planning import (
+    STARTS,
     QuantileChannel,
     Replanner,
     SampledFutures,
-    horizon_scenario,
     plan_status,
     plan_summary,
     planned_bits,
 )
-from .simulator import Mission, SlotAction, SlotObservation
+from .simulator import OracleFactory, Policy, Prior, SlotAction, SlotObservation
 
 __all__ = ["Policy", "PolicySpec", "POLICIES", "get_policy", "policy_names", "make_policy",
-           "Oracle", "OpenLoop", "RecedingHorizon"]
+           "Oracle", "OpenLoop", "RecedingHorizon", "MAX_SAMPLES", "MAX_STARTS",
+           "MAX_QUANTILES", "ORACLE_STARTS", "planning_samples"]
+
+#: Upper bound of a policy's ``samples`` (planning samples S; a plan is one NLP of S x H
+#: slots, so S x N must also stay within the scenario size limits, :meth:`PolicySpec.check`).
+MAX_SAMPLES = 64
+#: Upper bound of the oracles' ``starts`` (IPOPT starts of the perfect-CSI solve).
+MAX_STARTS = 64
+#: Upper bound of the entries of ``quantile`` (each one planning sample) and
+#: ``end_quantiles``.
+MAX_QUANTILES = MAX_SAMPLES
+#: Starts of the oracles by default (:func:`casadi_uav.solve_joint` ``starts``: the default
+#: start, then random trajectories): a multi-start local optimum of the perfect-CSI problem.
+ORACLE_STARTS = 8
 
 
-class Policy:
-    """Base of the policies (module docstring).
+class _PolicyBase:
+    """Shared parts of the policies of the registry (they satisfy :class:`Policy`).
 
     Attributes
     ----------
@@ -65,8 +94,6 @@ class Policy:
         Registry key.
     design : str
         Duplex design of its decisions (a key of :data:`casadi_uav.model.DESIGNS`).
-    anticipative : bool
-        True only for the oracle: it is given the true scenario.
     options : dict
         Its options (plain values, recorded in the flight).
     takeoff_plan : dict or None
@@ -75,13 +102,13 @@ class Policy:
 
     name = ""
     design = "full-duplex"
-    anticipative = False
 
     def __init__(self, options: dict) -> None:
         self.options = dict(options)
         self.takeoff_plan: dict | None = None
+        self.design = options.get("design", self.design)
 
-    def begin(self, mission: Mission) -> np.ndarray:
+    def begin(self, prior: Prior) -> np.ndarray:
         """Before take-off: the first hover point q[0], m."""
         raise NotImplementedError
 
@@ -95,25 +122,24 @@ ORACLE_SOLVERS = {"full-duplex": solve_joint, "half-duplex": solve_joint_hd,
                   "hybrid": solve_joint_hybrid}
 
 
-class Oracle(Policy):
-    """The perfect-CSI bound: the joint NLP of its design on the true scenario (``joint``
-    for the paper's full duplex), flown as planned."""
+class Oracle(_PolicyBase):
+    """The perfect-CSI reference: the joint NLP of its design on the true scenario (``joint``
+    for the paper's full duplex) with ``starts`` starts, flown as planned. The best of several
+    local optima, not a proven bound. Built with the truth by its :class:`OracleFactory`
+    (:func:`make_policy`), never by a causal policy's path."""
 
     name = "oracle"
-    anticipative = True
 
-    def __init__(self, options: dict) -> None:
+    def __init__(self, options: dict, truth: Scenario) -> None:
         super().__init__(options)
-        self.design = options.get("design", "full-duplex")
+        self._truth = truth
 
-    def begin(self, mission: Mission) -> np.ndarray:
-        if mission.truth is None:
-            raise ValueError("the oracle needs the true scenario (an anticipative mission)")
-        t0 = time.perf_counter()
-        self.solution = ORACLE_SOLVERS[self.design](mission.truth)
-        self.plan_time = time.perf_counter() - t0
+    def begin(self, prior: Prior) -> np.ndarray:
+        self.solution = ORACLE_SOLVERS[self.design](self._truth,
+                                                    starts=self.options.get("starts", 1))
         self.takeoff_plan = {"q": self.solution.q.tolist(), "energy": self.solution.energy,
-                             "status": self.solution.status}
+                             "status": self.solution.status,
+                             "start": self.solution.info.get("start")}
         return self.solution.q[0]
 
     def act(self, obs: SlotObservation) -> SlotAction:
@@ -123,11 +149,11 @@ class Oracle(Policy):
                           info={"plan_status": sol.status})
 
 
-def _future_model(mission: Mission, options: dict):
+def _future_model(prior: Prior, options: dict):
     """The planning channels of a policy's options."""
     if options["future"] == "sampled":
-        return SampledFutures(mission.statistics, options["samples"], mission.sample_seed)
-    return QuantileChannel(mission.statistics, options["quantile"],
+        return SampledFutures(prior.statistics, options["samples"], prior.sample_seed)
+    return QuantileChannel(prior.statistics, options["quantile"],
                            options.get("end_quantiles") or (), options.get("beam_quantile"))
 
 
@@ -136,53 +162,54 @@ TAKEOFF_CACHE_SIZE = 16
 _TAKEOFF_CACHE: collections.OrderedDict[str, Plan] = collections.OrderedDict()
 
 
-def _takeoff_key(policy: Policy, mission: Mission) -> str:
-    """What a take-off plan depends on: the policy's class and options, the mission's
-    template scenario (parameters, devices, its placeholder channels) and statistics, the
-    sample seed."""
-    st = mission.statistics
+def _plain_parameter(value: Any) -> Any:
+    to_dict = getattr(value, "to_dict", None)
+    return to_dict() if callable(to_dict) else value
+
+
+def _takeoff_key(policy: _PolicyBase, prior: Prior) -> str:
+    """What a take-off plan depends on: the policy's class and options, the prior (scenario
+    parameters, devices, statistics, sample seed)."""
+    st = prior.statistics
     text = json.dumps({"policy": type(policy).__name__, "options": json_ready(policy.options),
-                       "scenario": scenario_to_dict(mission.template),
+                       "parameters": json_ready({k: _plain_parameter(v)
+                                                 for k, v in prior.parameters.items()}),
                        "statistics": json_ready([st.h_mean, st.h_scatter_var, st.si_mean,
                                                  st.si_scatter_var]),
-                       "sample_seed": mission.sample_seed}, sort_keys=True)
+                       "sample_seed": prior.sample_seed}, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-def _owed(mission: Mission, delivered: np.ndarray) -> np.ndarray:
+def _owed(prior: Prior, delivered: np.ndarray) -> np.ndarray:
     """Bits still owed as a fraction of R_k (the lower bound of the plan's bit rows)."""
-    return 1.0 - np.asarray(delivered, float) / mission.template.R
+    return 1.0 - np.asarray(delivered, float) / prior.R
 
 
-class _Planned(Policy):
+class _Planned(_PolicyBase):
     """Shared parts of the policies that plan on planning channels."""
 
     #: Leading slots every planning sample shares (None: all, an open-loop plan).
     shared: int | None = 1
 
-    def __init__(self, options: dict) -> None:
-        super().__init__(options)
-        self.design = options.get("design", "full-duplex")
-
-    def _setup(self, mission: Mission) -> None:
-        s = mission.template
-        self.mission = mission
-        self.future = _future_model(mission, self.options)
-        self.replanner = Replanner(s.K, s.M, samples=self.future.samples, shared=self.shared,
-                                   design=self.design, harvester=s.harvester.model,
+    def _setup(self, prior: Prior) -> None:
+        self.prior = prior
+        self.future = _future_model(prior, self.options)
+        self.replanner = Replanner(prior.K, prior.M, samples=self.future.samples,
+                                   shared=self.shared, design=self.design,
+                                   harvester=prior.harvester.model,
+                                   propulsion=prior.propulsion.model,
                                    start=self.options.get("start", "cold"))
-        horizons = [s.N] if self.shared is None else range(1, s.N + 1)
-        self.build_time = self.replanner.prepare(horizons)
+        self.replanner.prepare([prior.N] if self.shared is None else range(1, prior.N + 1))
 
     def _horizons(self, n: int, h_now: np.ndarray | None, Hsi_now: np.ndarray | None,
                   q_now: np.ndarray | None) -> list[Scenario]:
         """The horizon scenarios of a plan at slot n (one per planning sample): slot n's
         revealed channels first in every sample (when given), planning channels after."""
-        s = self.mission.template
-        H = s.N - n
+        N = self.prior.N
+        H = N - n
         known = 0 if h_now is None else 1
         if H - known > 0:
-            hf, Hf = self.future.future(n + known, H - known, s.N)
+            hf, Hf = self.future.future(n + known, H - known, N)
         out = []
         for i in range(self.future.samples):
             if known and H > 1:
@@ -192,7 +219,7 @@ class _Planned(Policy):
                 h, H_si = h_now[None], Hsi_now[None]
             else:
                 h, H_si = hf[i], Hf[i]
-            out.append(horizon_scenario(s, h, H_si, q_start=q_now))
+            out.append(self.prior.scenario(h, H_si, q_start=q_now))
         return out
 
     @staticmethod
@@ -208,14 +235,13 @@ class _Planned(Policy):
                           q_next=plan.q[slot + 1] if slot + 1 < plan.horizon else None,
                           replan_time=wall, replan_cpu_time=cpu, info=info)
 
-    def _takeoff(self, mission: Mission) -> Plan:
-        """The plan before take-off (no channel revealed yet). It depends on what is known
-        before take-off only, so flights of the same mission (other true channels) share it:
-        the last :data:`TAKEOFF_CACHE_SIZE` are kept in this process."""
-        self._setup(mission)
-        t0 = time.perf_counter()
+    def _takeoff(self, prior: Prior) -> Plan:
+        """The plan before take-off (no channel revealed yet). It depends on the prior only,
+        so flights of the same mission (other true channels) share it: the last
+        :data:`TAKEOFF_CACHE_SIZE` are kept in this process."""
+        self._setup(prior)
         horizons = self._horizons(0, None, None, None)
-        key = _takeoff_key(self, mission)
+        key = _takeoff_key(self, prior)
         if key in _TAKEOFF_CACHE:
             _TAKEOFF_CACHE.move_to_end(key)
             plan = _TAKEOFF_CACHE[key]
@@ -224,7 +250,6 @@ class _Planned(Policy):
             _TAKEOFF_CACHE[key] = plan
             while len(_TAKEOFF_CACHE) > TAKEOFF_CACHE_SIZE:
                 _TAKEOFF_CACHE.popitem(last=False)
-        self.plan_time = time.perf_counter() - t0
         self.takeoff_plan = plan_summary(horizons[0], plan)
         return plan
 
@@ -237,8 +262,8 @@ class OpenLoop(_Planned):
     name = "open-loop"
     shared = None
 
-    def begin(self, mission: Mission) -> np.ndarray:
-        self.plan = self._takeoff(mission)
+    def begin(self, prior: Prior) -> np.ndarray:
+        self.plan = self._takeoff(prior)
         return self.plan.q[0]
 
     def act(self, obs: SlotObservation) -> SlotAction:
@@ -251,8 +276,8 @@ class RecedingHorizon(_Planned):
     name = "receding-horizon"
     shared = 1
 
-    def begin(self, mission: Mission) -> np.ndarray:
-        self.previous = self._takeoff(mission)
+    def begin(self, prior: Prior) -> np.ndarray:
+        self.previous = self._takeoff(prior)
         self.previous_start = 0  # the slot of the mission where self.previous begins
         return self.previous.q[0]
 
@@ -263,7 +288,7 @@ class RecedingHorizon(_Planned):
         horizons = self._horizons(n, obs.h, obs.H_si, obs.q)
         plan = self.replanner.plan(horizons, first_q=obs.q,
                                    initial_energy=obs.stored_energy,
-                                   bits_lower=_owed(self.mission, obs.delivered),
+                                   bits_lower=_owed(self.prior, obs.delivered),
                                    previous=self.previous, flown=flown)
         status = plan_status(plan)
         info = {"plan_status": status, "solver_status": plan.solver_status,
@@ -289,25 +314,29 @@ class PolicySpec:
     color : str
         Matplotlib colour.
     factory : callable
-        ``factory(options dict) -> Policy``.
+        ``factory(options dict) -> Policy``; for an anticipative policy
+        ``factory(options dict, truth) -> Policy``.
     defaults : dict
         Default options.
     description : str
         One line for ``--help``.
     anticipative : bool
-        True for the oracles (they are given the true channels).
+        True for the oracles: the only policies built with the true scenario (by the
+        :class:`~casadi_uav.flight.simulator.OracleFactory` that :func:`make_policy` gives
+        and :func:`~casadi_uav.flight.fly` calls). The one copy of the flag.
     """
 
     name: str
     label: str
     color: str
-    factory: Callable[[dict], Policy]
+    factory: Callable[..., Policy]
     defaults: dict
     description: str
     anticipative: bool = False
 
     def options(self, overrides: dict | None = None) -> dict:
-        """The defaults with ``overrides`` (unknown keys raise ``ValueError``)."""
+        """The defaults with ``overrides`` (unknown keys and bad values raise ``ValueError``
+        naming the option and its range)."""
         overrides = dict(overrides or {})
         unknown = sorted(set(overrides) - set(self.defaults))
         if unknown:
@@ -316,6 +345,50 @@ class PolicySpec:
         out = {**self.defaults, **overrides}
         _check_options(self.name, out)
         return out
+
+    def check(self, scenario: Scenario, options: dict | None = None) -> None:
+        """Whether this policy can fly ``scenario`` (checked before flying).
+
+        Raises
+        ------
+        ValueError
+            Naming why: its design's joint NLP does not take the scenario's models
+            (:meth:`casadi_uav.methods.Method.check_scenario`), or its plans (samples x N
+            slots in one NLP) exceed the scenario size limits.
+        """
+        options = self.options(options)
+        method = METHODS[DESIGN_METHODS[options.get("design", "full-duplex")]]
+        try:
+            method.check_scenario(scenario)
+        except ValueError as exc:
+            raise ValueError(f"policy {self.name} cannot fly this scenario: {exc}") from None
+        if self.anticipative:
+            return
+        S, M, N = planning_samples(options), scenario.M, scenario.N
+        if S * N > SIZE_LIMITS["N"] or M * M * S * N > MAX_CHANNEL_ENTRIES:
+            raise ValueError(
+                f"policy {self.name} cannot fly this scenario: its plans have samples x N = "
+                f"{S} x {N} = {S * N} slots in one NLP; at most {SIZE_LIMITS['N']} slots and "
+                f"M^2 x slots <= {MAX_CHANNEL_ENTRIES} (M = {M}): lower the samples or N")
+
+
+def planning_samples(options: dict) -> int:
+    """Planning samples S of a planned policy's options: ``samples`` sampled futures, or one
+    per entry of ``quantile`` (1 for a policy without planning channels)."""
+    if "future" not in options:
+        return 1
+    if options["future"] == "sampled":
+        return int(options["samples"])
+    quantile = options.get("quantile")
+    return len(quantile) if isinstance(quantile, (list, tuple)) else 1
+
+
+def _count(name: str, key: str, value: Any, high: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= high:
+        shown = value if not isinstance(value, int) or abs(value) < 10 ** 30 else \
+            f"<an integer of about {int(value.bit_length() * 0.30103) + 1} digits>"
+        raise ValueError(f"policy {name}: {key} = {shown!r} must be an integer in "
+                         f"[1, {high}]")
 
 
 def _check_options(name: str, options: dict) -> None:
@@ -326,15 +399,21 @@ def _check_options(name: str, options: dict) -> None:
     future = options.get("future")
     if future is not None and future not in ("quantile", "sampled"):
         raise ValueError(f"policy {name}: future = {future!r} must be 'quantile' or 'sampled'")
-    samples = options.get("samples")
-    if samples is not None and (isinstance(samples, bool) or not isinstance(samples, int)
-                                or samples < 1):
-        raise ValueError(f"policy {name}: samples = {samples!r} must be an integer >= 1")
+    start = options.get("start")
+    if start is not None and start not in STARTS:
+        raise ValueError(f"policy {name}: start = {start!r} must be one of {list(STARTS)}")
+    if "samples" in options:
+        _count(name, "samples", options["samples"], MAX_SAMPLES)
+    if "starts" in options:
+        _count(name, "starts", options["starts"], MAX_STARTS)
     for key in ("quantile", "end_quantiles", "beam_quantile"):
         value = options.get(key)
         values = value if isinstance(value, (list, tuple)) else [value]
         if key == "quantile" and not values:
             raise ValueError(f"policy {name}: quantile must name at least one quantile")
+        if len(values) > MAX_QUANTILES:
+            raise ValueError(f"policy {name}: {key} has {len(values)} entries, at most "
+                             f"{MAX_QUANTILES}")
         for v in values:
             if v is not None and not (isinstance(v, (int, float)) and not isinstance(v, bool)
                                       and 0 < v < 1):
@@ -352,14 +431,14 @@ _PLANNED = {"future": "quantile", "quantile": 0.5, "end_quantiles": [],
 
 #: Every policy, by name, in the order of tables and legends.
 POLICIES: dict[str, PolicySpec] = {p.name: p for p in (
-    PolicySpec("oracle", "oracle (perfect CSI)", "black", _factory(Oracle),
-               {"design": "full-duplex"},
-               "the joint NLP on the true channels: the perfect-CSI lower bound",
-               anticipative=True),
-    PolicySpec("oracle-hd", "oracle, half duplex", "dimgrey", _factory(Oracle),
-               {"design": "half-duplex"},
-               "the half-duplex joint NLP (joint-hd) on the true channels: the bound of the "
-               "half-duplex policies", anticipative=True),
+    PolicySpec("oracle", "oracle (perfect CSI)", "black", Oracle,
+               {"design": "full-duplex", "starts": ORACLE_STARTS},
+               "the joint NLP on the true channels, best of several starts: the perfect-CSI "
+               "reference (a multi-start local optimum)", anticipative=True),
+    PolicySpec("oracle-hd", "oracle, half duplex", "dimgrey", Oracle,
+               {"design": "half-duplex", "starts": ORACLE_STARTS},
+               "the half-duplex joint NLP (joint-hd) on the true channels, best of several "
+               "starts: the reference of the half-duplex policies", anticipative=True),
     PolicySpec("open-loop", "open loop", "tab:blue", _factory(OpenLoop),
                {**_PLANNED, "future": "sampled", "samples": 8},
                "one plan before take-off on the planning channels, flown unchanged"),
@@ -395,9 +474,23 @@ def get_policy(name: str) -> PolicySpec:
                          f"{', '.join(POLICIES)}") from None
 
 
-def make_policy(name: str, options: dict | None = None) -> Policy:
-    """A fresh policy of the registry with its options (defaults + ``options``)."""
+def make_policy(name: str, options: dict | None = None) -> Policy | OracleFactory:
+    """A fresh policy of the registry with its options (defaults + ``options``): a
+    :class:`~casadi_uav.flight.simulator.Policy`, or for an anticipative policy (the
+    oracles) an :class:`~casadi_uav.flight.simulator.OracleFactory` that
+    :func:`~casadi_uav.flight.fly` builds with the true scenario."""
     spec = get_policy(name)
-    policy = spec.factory(spec.options(options))
+    options = spec.options(options)
+    if spec.anticipative:
+        return OracleFactory(name, options, functools.partial(_anticipative, name, options))
+    policy = spec.factory(options)
+    policy.name = name
+    return policy
+
+
+def _anticipative(name: str, options: dict, truth: Scenario) -> Policy:
+    """The anticipative policy ``name`` built with the true scenario (by
+    :func:`~casadi_uav.flight.fly` only)."""
+    policy = get_policy(name).factory(options, truth)
     policy.name = name
     return policy

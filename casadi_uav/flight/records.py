@@ -10,9 +10,15 @@ per flight)::
     per_slot {bits, harvested, spent, stored_energy, wpt_energy}, slots, takeoff_plan,
     wall_time
 
-A file read back is untrusted data (:func:`flight_from_dict` validates every field it uses;
-the numbers are re-checked with the evaluator by
-:func:`~casadi_uav.flight.simulator.verify_flight`, never believed).
+A file read back is untrusted data. :func:`flight_from_dict` validates every field it uses
+and checks the file against what it claims: a registered policy's options are valid for it,
+the design is the one its options name, the slot split is one of that design (alpha in
+[0, 1]; fractions in [0, 1] summing to 1). The numbers are re-checked with the evaluator by
+:func:`~casadi_uav.flight.simulator.verify_flight`, never believed. What no reader can check
+-- that the decisions are the policy's own, that the times were measured, that the per-slot
+records (``slots``: plan status, fallbacks) are true -- is marked: the flight comes back with
+``read_back = True``, and the flight study never reports a read-back flight's decisions,
+times or fallbacks; it flies again (:mod:`casadi_uav.flight.study`).
 """
 
 from __future__ import annotations
@@ -30,7 +36,8 @@ from ..io import (
     scenario_to_dict,
 )
 from ..model import DESIGNS
-from .simulator import Flight
+from .policies import POLICIES
+from .simulator import Flight, design_api
 
 __all__ = ["FLIGHT_FORMAT", "flight_to_dict", "flight_from_dict"]
 
@@ -51,10 +58,9 @@ def flight_to_dict(flight: Flight) -> dict[str, Any]:
         "P": flight.P.tolist(),
         "X": complex_to_json(flight.X),
     }
-    if flight.design == "half-duplex":
-        out["alpha"] = flight.fractions[:, 0].tolist()
-    elif flight.design == "hybrid":
-        out["fractions"] = flight.fractions.tolist()
+    design = design_api(flight.design)
+    if design.key is not None:
+        out[design.key] = design.decision_value(flight.fractions).tolist()
     out.update({
         "energy": flight.energy,
         "propulsion_energy": flight.propulsion_energy,
@@ -144,16 +150,11 @@ def flight_from_dict(obj: Any) -> Flight:
     seed = _field(obj, "sample_seed")
     if isinstance(seed, bool) or not isinstance(seed, int):
         raise ValueError("flight field 'sample_seed' must be an integer")
+    _check_claims(obj["policy"], options, design)
     X = complex_from_json(_field(obj, "X"), "X")
     if X.shape != (N, M, M) or not np.all(np.isfinite(X)):
         raise ValueError(f"flight field 'X' must be finite of shape {(N, M, M)}")
-    if design == "half-duplex":
-        alpha = _array(obj, "alpha", (N,))
-        F = np.column_stack([alpha, np.zeros(N), 1.0 - alpha])
-    elif design == "hybrid":
-        F = _array(obj, "fractions", (N, 3))
-    else:
-        F = np.tile([0.0, 1.0, 0.0], (N, 1))
+    F = _fractions(obj, design_api(design), N)
     per_slot = _field(obj, "per_slot")
     if not isinstance(per_slot, dict):
         raise ValueError("flight field 'per_slot' must be an object")
@@ -183,4 +184,47 @@ def flight_from_dict(obj: Any) -> Flight:
         replan_times=_times(obj, "replan_times"),
         replan_cpu_times=_times(obj, "replan_cpu_times"), slots=slots, takeoff_plan=takeoff,
         oracle_energy=_number(obj, "oracle_energy", optional=True),
-        wall_time=_number(obj, "wall_time"))
+        wall_time=_number(obj, "wall_time"), read_back=True)
+
+
+def _check_claims(policy: str, options: dict, design: str) -> None:
+    """A registered policy's options must be valid for it, and its design the one they
+    name."""
+    spec = POLICIES.get(policy)
+    if spec is None:
+        return  # a policy of the caller's own (library use): nothing to check against
+    try:
+        valid = spec.options(options)
+    except ValueError as exc:
+        raise ValueError(f"flight field 'options' is not valid for policy {policy}: "
+                         f"{exc}") from None
+    if valid != options:
+        raise ValueError(f"flight field 'options' of policy {policy} lacks "
+                         f"{sorted(set(valid) - set(options))}")
+    if valid.get("design", "full-duplex") != design:
+        raise ValueError(f"flight field 'design' = {design!r}, but policy {policy} with these "
+                         f"options flies {valid.get('design', 'full-duplex')!r}")
+
+
+#: How far a recorded slot split may be from one of its design (round-off of the
+#: normalisation in :func:`~casadi_uav.flight.simulator.fly`).
+FRACTIONS_TOL = 1e-9
+
+
+def _fractions(obj: dict, design: Any, N: int) -> np.ndarray:
+    """The slot fractions (N, 3) of a flight file: its design's decision value (no key for
+    a design without a slot split), each fraction in [0, 1] and every row summing to 1."""
+    others = sorted(k for k in (design_api(d).key for d in DESIGNS)
+                    if k is not None and k != design.key and k in obj)
+    if others:
+        raise ValueError(f"a {design.name} flight has no field {others[0]!r}")
+    if design.key is None:
+        return design.slot_fractions(N)
+    shape = np.shape(design.decision_value(np.tile([0.0, 1.0, 0.0], (N, 1))))
+    value = _array(obj, design.key, shape)
+    F = design.slot_fractions(N, value)
+    if np.any(F < -FRACTIONS_TOL) or np.any(F > 1 + FRACTIONS_TOL) or np.any(
+            np.abs(np.sum(F, axis=1) - 1.0) > FRACTIONS_TOL):
+        raise ValueError(f"flight field '{design.key}' is no slot split of the {design.name} "
+                         "design (fractions in [0, 1] summing to 1 in every slot)")
+    return F

@@ -3,17 +3,20 @@
 The information model (docs/formulation.md, section 9):
 
 * known before take-off: every scenario parameter, the device positions and the channel
-  statistics (:class:`casadi_uav.scenario.ChannelStatistics`) -- a
-  :class:`Mission`;
+  statistics (:class:`casadi_uav.scenario.ChannelStatistics`) -- a :class:`Prior` (no
+  channel, no ``extras``: not the seed of the draw);
 * revealed at the start of slot n, on arrival at q[n]: h[n] and H_si[n], exactly -- a
   :class:`SlotObservation`, with the energy each device holds and the bits it has delivered;
 * decided after that: P[n], X[n] (and the slot fractions of a design that has them), then
   q[n+1], before anything of slot n+1 is known -- a :class:`SlotAction`.
 
-:func:`fly` runs a policy (:mod:`casadi_uav.flight.policies`) through the N slots of a true
-scenario: it reveals slot n's channels only at slot n, applies the decisions on the true
-channels with the one physics model (:func:`casadi_uav.model.evaluate`, one slot at a time)
-and records what was flown (:class:`Flight`). A device never spends energy it has not
+:func:`fly` runs a policy (:class:`Policy`; :mod:`casadi_uav.flight.policies`) through the N
+slots of a true scenario, giving it nothing but the :class:`Prior` and the observations (only
+an anticipative policy, the oracle, is built with the true scenario, by its
+:class:`OracleFactory`, which only :func:`fly` calls). It reveals slot n's channels only at
+slot n, applies the decisions on the true channels with the one physics model
+(:func:`casadi_uav.model.evaluate`, one slot at a time) and records what was flown
+(:class:`Flight`). A device never spends energy it has not
 harvested: when a plan asks for more than a device holds (its stored energy plus what it
 harvests in the slot), it sends what it holds (P is lowered to that). A UAV cannot fly faster
 than V_max: a next hover point out of reach is moved onto the reachable disc. X is applied as
@@ -24,26 +27,32 @@ scenario reproduces the recorded bits and energy (:func:`verify_flight`).
 
 from __future__ import annotations
 
+import dataclasses
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from types import MappingProxyType
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
 from ..model import (
     DESIGNS,
     FEASIBILITY_TOL,
+    SLOT_PARTS,
+    Design,
     evaluate,
     hover_energy,
     propulsion_energy,
+    slot_fractions,
     zero_forcing,
 )
 from ..scenario import ChannelStatistics, Scenario
 from .planning import slot_scenario
 
-__all__ = ["Mission", "SlotObservation", "SlotAction", "Flight", "fly", "verify_flight",
-           "revealed_gains", "DELIVERY_TOL", "VERIFY_REL_TOL"]
+__all__ = ["Prior", "SlotObservation", "SlotAction", "Policy", "OracleFactory", "Flight",
+           "fly", "verify_flight", "design_api", "revealed_gains", "DELIVERY_TOL",
+           "VERIFY_REL_TOL", "HIDDEN_FIELDS"]
 
 #: A device has delivered when its bits reach R_k (1 - DELIVERY_TOL): the evaluator's
 #: feasibility tolerance of (14a) (:data:`casadi_uav.model.FEASIBILITY_TOL`).
@@ -51,8 +60,6 @@ DELIVERY_TOL = FEASIBILITY_TOL
 #: Relative tolerance of :func:`verify_flight` (recorded vs re-evaluated bits and energy: the
 #: same formulas, summed in another order).
 VERIFY_REL_TOL = 1e-9
-#: Salt of the generator of a mission's template channels (:meth:`Mission.of`).
-_TEMPLATE_SALT = 0x7E3
 
 
 def revealed_gains(h: np.ndarray) -> dict[str, np.ndarray]:
@@ -78,48 +85,78 @@ def revealed_gains(h: np.ndarray) -> dict[str, np.ndarray]:
     return {k: v[0] for k, v in out.items()} if single else out
 
 
+#: Scenario fields a policy never receives: the channels (revealed slot by slot) and the
+#: metadata (``extras``: the seed of the draw, its name and notes, which identify the draw).
+HIDDEN_FIELDS = ("h", "H_si", "extras")
+
+
 @dataclass(frozen=True, eq=False)
-class Mission:
-    """What a policy knows before take-off.
+class Prior:
+    """What a policy knows before take-off: the scenario's parameters and the channel
+    statistics; no channel, no ``extras`` (no seed, name or notes), no true scenario.
 
     Attributes
     ----------
-    template : Scenario
-        The true scenario's parameters and device positions; its channels ``h`` and ``H_si``
-        are NOT the true ones but one draw of ``statistics`` (seeded by ``sample_seed``), so a
-        policy can read every parameter from it and cannot read the future.
+    parameters : mapping
+        Every field of the true :class:`~casadi_uav.scenario.Scenario` but
+        :data:`HIDDEN_FIELDS` (read-only: K, M, N, T, ..., R, q_start, q_end, devices,
+        harvester, propulsion).
     statistics : ChannelStatistics
         Rician means and scattered variances of the channels of every slot.
     sample_seed : int
-        Seed of the policy's own randomness (sampled futures).
-    truth : Scenario or None
-        The true scenario, given only to an anticipative policy (the oracle bound).
+        Seed of the policy's own randomness (sampled futures); the same for every flight of
+        a study, whatever the true scenario.
     """
 
-    template: Scenario
+    parameters: Mapping[str, Any]
     statistics: ChannelStatistics
     sample_seed: int = 0
-    truth: Scenario | None = None
 
     @classmethod
     def of(cls, true: Scenario, statistics: ChannelStatistics | None = None,
-           sample_seed: int = 0, anticipative: bool = False) -> Mission:
-        """The mission of a true scenario: its statistics (default
-        :meth:`Scenario.channel_statistics`), and its channels hidden (replaced by a draw of
-        the statistics)."""
+           sample_seed: int = 0) -> Prior:
+        """The prior of a true scenario: its parameters and its statistics (default
+        :meth:`Scenario.channel_statistics`); its channels and extras are left out."""
         statistics = true.channel_statistics() if statistics is None else statistics
         if (statistics.K, statistics.M) != (true.K, true.M):
             raise ValueError(f"channel statistics of (K, M) = {(statistics.K, statistics.M)} "
                              f"do not match the scenario's {(true.K, true.M)}")
-        rng = np.random.default_rng([int(sample_seed), _TEMPLATE_SALT])
-        h, H_si = statistics.sample(rng, true.N)
-        template = true.replace(h=h, H_si=H_si)
-        return cls(template, statistics, int(sample_seed), true if anticipative else None)
+        fields = {f.name: getattr(true, f.name) for f in dataclasses.fields(true)
+                  if f.name not in HIDDEN_FIELDS}
+        return cls(MappingProxyType(fields), statistics, int(sample_seed))
+
+    def __getattr__(self, name: str) -> Any:
+        """A scenario parameter by name (``prior.K``, ``prior.R``, ``prior.harvester``)."""
+        parameters = self.__dict__.get("parameters", {})
+        if name in parameters:
+            return parameters[name]
+        raise AttributeError(f"a prior has no {name!r} (it knows "
+                             f"{', '.join(parameters)}, the statistics and the sample seed)")
 
     @property
-    def scenario(self) -> Scenario:
-        """The template scenario (parameters; channels hidden)."""
-        return self.template
+    def slot_time(self) -> float:
+        """Hover time per slot T / N, s."""
+        return self.parameters["T"] / self.parameters["N"]
+
+    def scenario(self, h: np.ndarray, H_si: np.ndarray,
+                 q_start: np.ndarray | None = None) -> Scenario:
+        """A scenario of these parameters on given (planning) channels: H = len(h) slots of
+        the mission's slot length T / N, no extras.
+
+        Parameters
+        ----------
+        h : array of complex, shape (H, K, M)
+        H_si : array of complex, shape (H, M, M)
+        q_start : array, shape (2,), optional
+            Where it starts, m (default the mission's start).
+        """
+        params = dict(self.parameters)
+        H = int(np.shape(h)[0])
+        if H != params["N"]:
+            params.update(N=H, T=H * self.slot_time)
+        if q_start is not None:
+            params["q_start"] = np.asarray(q_start, float)
+        return Scenario(**params, h=h, H_si=H_si)
 
 
 @dataclass(frozen=True, eq=False)
@@ -182,6 +219,58 @@ class SlotAction:
     info: dict = field(default_factory=dict)
 
 
+@runtime_checkable
+class Policy(Protocol):
+    """What a flight policy is, and all it may see (module docstring).
+
+    A policy is given a :class:`Prior` before take-off and one :class:`SlotObservation` per
+    slot, nothing else: :func:`fly` calls ``begin`` once, then ``act`` at slots 0..N-1 in
+    order. The oracle is no exception to what it is *given*: it is built with the true
+    scenario by its :class:`OracleFactory`, which only :func:`fly` calls.
+
+    Attributes
+    ----------
+    name : str
+        Registry key (recorded in the flight).
+    design : str
+        Duplex design of its decisions (a key of :data:`casadi_uav.model.DESIGNS`).
+    options : dict
+        Its options (plain values, recorded in the flight).
+    """
+
+    name: str
+    design: str
+    options: dict
+
+    def begin(self, prior: Prior) -> np.ndarray:
+        """Before take-off: the first hover point q[0], shape (2,), m."""
+        ...
+
+    def act(self, obs: SlotObservation) -> SlotAction:
+        """At slot n, after the pilots: P[n], X[n] (and the slot fractions) and q[n+1]."""
+        ...
+
+
+@dataclass(frozen=True)
+class OracleFactory:
+    """An anticipative policy before it is given the truth: what the registry makes of a
+    policy whose :class:`~casadi_uav.flight.policies.PolicySpec` is ``anticipative`` (the
+    oracles, the perfect-CSI reference). :func:`fly` builds the policy with the true scenario
+    it flies; no causal policy is ever built this way.
+
+    Attributes
+    ----------
+    name : str
+    options : dict
+    build : callable
+        ``build(truth) -> Policy``.
+    """
+
+    name: str
+    options: dict
+    build: Callable[[Scenario], Policy]
+
+
 @dataclass(eq=False)
 class Flight:
     """What was flown on a true scenario (energies J, bits bit, powers W, times s).
@@ -232,6 +321,10 @@ class Flight:
         Energy of the perfect-CSI optimum of the same scenario (set by the caller).
     wall_time : float
         Wall time of the whole flight, s.
+    read_back : bool
+        True for a flight read from a file (:func:`~casadi_uav.flight.records.flight_from_dict`):
+        its decisions are only what the file says, its times and per-slot records were not
+        measured here (the flight study never reports them: it flies again).
     """
 
     scenario: Scenario
@@ -261,21 +354,13 @@ class Flight:
     takeoff_plan: dict | None = None
     oracle_energy: float | None = None
     wall_time: float = 0.0
-
-    @property
-    def alpha(self) -> np.ndarray | None:
-        """The WPT fractions of a half-duplex flight (else None)."""
-        return self.fractions[:, 0].copy() if self.design == "half-duplex" else None
+    read_back: bool = False
 
     def decision_fields(self) -> dict[str, Any]:
-        """The flown decision as arguments of :func:`casadi_uav.evaluate` (q, P, X and alpha
-        or fractions by design)."""
-        out: dict[str, Any] = {"q": self.q, "P": self.P, "X": self.X}
-        if self.design == "half-duplex":
-            out["alpha"] = self.alpha
-        elif self.design == "hybrid":
-            out["fractions"] = self.fractions
-        return out
+        """The flown decision as arguments of :func:`casadi_uav.evaluate` (q, P, X and the
+        design's slot split: alpha or fractions)."""
+        return {"q": self.q, "P": self.P, "X": self.X,
+                **design_api(self.design).decision_kwargs(self.fractions)}
 
     @property
     def energy_ratio(self) -> float | None:
@@ -285,28 +370,82 @@ class Flight:
         return self.energy / self.oracle_energy
 
 
-def _fractions_kw(design: str, F: np.ndarray) -> dict:
-    """Arguments of :func:`evaluate` for slot fractions F (rows (a_w, a_s, a_u))."""
-    if design == "half-duplex":
-        return {"alpha": F[:, 0]}
-    if design == "hybrid":
-        return {"fractions": F}
-    return {}
+# --------------------------------------------------------------------------- designs
+class _DesignStandIn:
+    """Stand-in of the agreed Design API (``key``, ``slot_fractions``, ``decision_value``,
+    ``decision_kwargs``, ``charge``, ``upload``) over :class:`casadi_uav.model.Design`, until
+    ``model.Design`` has it: then :func:`design_api` becomes ``DESIGNS[name]`` and this class
+    goes. The only place in ``flight/`` that knows a design by its name.
+    """
+
+    #: The decision (and JSON) key of each design's slot split.
+    _KEYS = {"full-duplex": None, "half-duplex": "alpha", "hybrid": "fractions"}
+
+    def __init__(self, design: Design) -> None:
+        self._design = design
+        self.name, self.parts = design.name, design.parts
+        self.key = self._KEYS[design.name]
+
+    def slot_fractions(self, N: int, value: np.ndarray | None = None) -> np.ndarray:
+        """(a_w, a_s, a_u) of N slots, shape (N, 3), from the decision value (None, alpha
+        (N,) or fractions (N, 3))."""
+        if self.key is None:
+            return slot_fractions(N)
+        return slot_fractions(N, **{self.key: value})
+
+    def decision_value(self, F: np.ndarray) -> np.ndarray | None:
+        """The decision value of fractions F (N, 3): None, alpha (N,) or F itself."""
+        F = np.asarray(F, float)
+        if self.key is None:
+            return None
+        return F[:, 0].copy() if self.key == "alpha" else F.copy()
+
+    def decision_kwargs(self, F: np.ndarray) -> dict[str, np.ndarray]:
+        """The keyword arguments of :func:`casadi_uav.evaluate` for fractions F (N, 3)."""
+        if self.key is None:
+            return {}
+        return {"alpha": F[:, 0]} if self.key == "alpha" else {"fractions": F}
+
+    def charge(self, F: np.ndarray) -> np.ndarray:
+        """The charging fraction a_w + a_s of each slot, shape (N,)."""
+        F = np.asarray(F, float)
+        return F[:, 0] + F[:, 1]
+
+    def upload(self, F: np.ndarray) -> np.ndarray:
+        """The upload fraction a_s + a_u of each slot, shape (N,)."""
+        F = np.asarray(F, float)
+        return F[:, 1] + F[:, 2]
 
 
-def _design_fractions(design: str, given: np.ndarray | None) -> np.ndarray:
-    """The slot fractions a design applies: full duplex (0, 1, 0); half duplex
-    (alpha, 0, 1 - alpha); hybrid the given ones, clipped to [0, 1] and normalised."""
-    if design == "full-duplex":
-        return np.array([0.0, 1.0, 0.0])
+def design_api(name: str) -> _DesignStandIn:
+    """The design ``name`` (a key of :data:`casadi_uav.model.DESIGNS`) with the agreed API.
+
+    Raises
+    ------
+    ValueError
+        An unknown design, naming the known ones.
+    """
+    if name not in DESIGNS:
+        raise ValueError(f"unknown design {name!r}; expected one of {sorted(DESIGNS)}")
+    return _DesignStandIn(DESIGNS[name])
+
+
+def _design_fractions(design: _DesignStandIn, given: np.ndarray | None) -> np.ndarray:
+    """The slot fractions (3,) a design applies: a design without a slot split its fixed ones;
+    otherwise the given ones clipped to [0, 1], the parts it does not use set to 0, then
+    normalised to sum 1 (and passed through the design's decision value)."""
+    if design.key is None:
+        return design.slot_fractions(1)[0]
     if given is None:
-        raise ValueError(f"a {design} policy must give the slot fractions")
+        raise ValueError(f"a {design.name} policy must give the slot fractions")
     f = np.clip(np.asarray(given, float).reshape(3), 0.0, 1.0)
-    if design == "half-duplex":
-        alpha = f[0] if f[0] + f[2] <= 0 else f[0] / (f[0] + f[2])
-        return np.array([alpha, 0.0, 1.0 - alpha])
+    f = np.where([part in design.parts for part in SLOT_PARTS], f, 0.0)
     total = float(np.sum(f))
-    return np.array([0.0, 1.0, 0.0]) if total <= 0 else f / total
+    if not total > 0:
+        raise ValueError(f"the policy's slot fractions {np.asarray(given).tolist()} give no "
+                         f"time to any part of the {design.name} design {design.parts}")
+    F = (f / total)[None]
+    return design.slot_fractions(1, design.decision_value(F))[0]
 
 
 def _admissible_beam(scenario: Scenario, X: np.ndarray) -> np.ndarray:
@@ -339,20 +478,21 @@ def _reachable(scenario: Scenario, q_from: np.ndarray, q_to: np.ndarray) -> np.n
     return q_from + step * (reach / length) * (1.0 - 1e-12)
 
 
-def fly(policy: Any, true: Scenario, *, statistics: ChannelStatistics | None = None,
-        sample_seed: int = 0, progress: Callable[[int], None] | None = None) -> Flight:
+def fly(policy: Policy | OracleFactory, true: Scenario, *,
+        statistics: ChannelStatistics | None = None, sample_seed: int = 0,
+        progress: Callable[[int], None] | None = None) -> Flight:
     """Fly a policy on a true scenario, slot by slot (module docstring).
 
     Parameters
     ----------
-    policy : Policy
-        A policy of :mod:`casadi_uav.flight.policies` (``begin(mission) -> q[0]``,
-        ``act(observation) -> SlotAction``, attributes ``name``, ``design``,
-        ``anticipative``, ``options``; optional ``takeoff_plan``).
+    policy : Policy or OracleFactory
+        A causal policy (:class:`Policy`: it is given the :class:`Prior` of ``true`` and the
+        slot observations only), or the factory of an anticipative one (the oracle), which
+        is built here with ``true``.
     true : Scenario
         The true scenario: its h and H_si are the channels that occur.
     statistics : ChannelStatistics, optional
-        What the policy knows of the channels (default from the scenario's extras).
+        What the policy knows of the channels (default :meth:`Scenario.channel_statistics`).
     sample_seed : int
         Seed of the policy's sampled futures.
     progress : callable, optional
@@ -362,15 +502,15 @@ def fly(policy: Any, true: Scenario, *, statistics: ChannelStatistics | None = N
     -------
     Flight
     """
-    if policy.design not in DESIGNS:
-        raise ValueError(f"unknown design {policy.design!r}")
+    if isinstance(policy, OracleFactory):
+        policy = policy.build(true)
     t_start = time.perf_counter()
     K, M, N = true.shape
-    design = policy.design
-    mission = Mission.of(true, statistics, sample_seed, anticipative=policy.anticipative)
+    design = design_api(policy.design)
+    prior = Prior.of(true, statistics, sample_seed)
     dt = true.slot_time
     q = np.zeros((N, 2))
-    q[0] = _reachable(true, true.q_start, policy.begin(mission))
+    q[0] = _reachable(true, true.q_start, policy.begin(prior))
     P_sent, P_asked = np.zeros((N, K)), np.zeros((N, K))
     Xs = np.zeros((N, M, M), complex)
     F = np.zeros((N, 3))
@@ -393,10 +533,10 @@ def fly(policy: Any, true: Scenario, *, statistics: ChannelStatistics | None = N
         X = _admissible_beam(true, action.X)
         f = _design_fractions(design, action.fractions)
         one = slot_scenario(true, n)
-        fkw = _fractions_kw(design, f[None])
+        fkw = design.decision_kwargs(f[None])
         charge_report = evaluate(one, q[n][None], np.zeros((1, K)), X[None], **fkw)
         gained = charge_report.harvested[0]
-        upload = f[1] + f[2]
+        upload = design.upload(f[None])[0]
         # a device never spends what it has not harvested: it sends what it holds
         holds = E + gained
         sent = P.copy()
@@ -431,7 +571,7 @@ def fly(policy: Any, true: Scenario, *, statistics: ChannelStatistics | None = N
     delivered = bool(np.all(bits >= true.R * (1.0 - DELIVERY_TOL)))
     return Flight(
         scenario=true, policy=policy.name, options=dict(policy.options),
-        sample_seed=int(sample_seed), design=design, q=q, P=P_sent, P_requested=P_asked,
+        sample_seed=int(sample_seed), design=design.name, q=q, P=P_sent, P_requested=P_asked,
         X=Xs, fractions=F, bits_per_slot=bits_slot, harvested=harvested, spent=spent,
         stored_energy=stored, wpt_energy_per_slot=wpt,
         energy=propulsion + float(np.sum(wpt)), propulsion_energy=propulsion,

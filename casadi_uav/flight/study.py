@@ -6,7 +6,9 @@ A study flies every policy of a list on the true scenarios (seed, realization) f
 redraw every slot's channels from the same statistics). Per policy
 (:func:`summarize`): the median, 90th percentile and worst of E / E_oracle (the oracle's
 energy on the same true scenario), the fraction of flights that deliver every R_k, the median
-shortfall of the others, the median and maximum re-plan time (wall and CPU).
+shortfall of the others, the median and maximum re-plan time (wall and CPU), the re-plans that
+failed and fell back to the previous plan (``fallbacks``) and the flights that raised
+(``failed_flights``; a policy whose every flight raised keeps its row, marked failed).
 
 Reliability (like the Monte-Carlo study of the methods):
 
@@ -14,13 +16,23 @@ Reliability (like the Monte-Carlo study of the methods):
   overrides, sample seed) is written to ``study.json`` first; a run with another
   configuration in the same folder is refused (:class:`FlightStudyConfigError`, naming the
   differences) and changes nothing;
+* every policy is checked against the study's scenario before anything flies
+  (:meth:`~casadi_uav.flight.policies.PolicySpec.check`: its models, the size of its plans);
 * every finished flight is written to its own file (``flights/<label>/s<seed>_r<r>.json``,
-  atomically) as soon as it ends, so an interrupted study resumes where it stopped; a flight
-  that raised goes next to it as ``*.failed.json`` (never replacing a finished flight) and is
-  flown again on resume;
-* on resume a stored flight is read as untrusted data, its true scenario must be the one the
-  configuration draws, and its decision is re-evaluated (:func:`verify_flight`): a file that
-  does not match (tampered, truncated, another version) is flown again;
+  atomically) as soon as it ends; a flight that raised goes next to it as ``*.failed.json``
+  (never replacing a finished flight) and is flown again by the next run;
+* **a stored flight is never believed: every flight of the study is flown again.** What a
+  file says of a policy's decisions, of its times and of its fallbacks cannot be checked
+  without flying the policy (a self-consistent file with the oracle's decisions under
+  another policy's name passes every other test), so the study flies every task and reports
+  only what it flew now: energies, deliveries, fallbacks and re-plan times are this run's
+  own. A stored file is read as untrusted data (:func:`flight_from_dict`: its claims;
+  its true scenario must be the one the configuration draws; :func:`verify_flight`) and
+  compared with the new flight: ``reused`` counts the stored flights the new flight
+  reproduces bit for bit (every decision, bit and energy; the times aside, they are
+  measured again), ``replaced`` the stored files that were invalid or not reproduced (each
+  is replaced by the new flight). A second run thus costs what the first did; it confirms
+  the folder (the policies are deterministic) instead of trusting it;
 * the flights run on an executor of :mod:`casadi_uav.executors` (worker processes by default,
   this process, or a Dask cluster); a task is a plain dict, a result a plain dict.
 """
@@ -28,6 +40,7 @@ Reliability (like the Monte-Carlo study of the methods):
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import os
 import re
@@ -40,12 +53,12 @@ import numpy as np
 from ..executors import Executor, open_executor
 from ..io import json_ready, read_json, write_csv, write_json
 from ..scenario import Scenario
-from .policies import get_policy, make_policy
+from .policies import MAX_SAMPLES, get_policy, make_policy
 from .records import flight_from_dict, flight_to_dict
-from .simulator import Flight, fly, verify_flight
+from .simulator import fly, verify_flight
 
 __all__ = ["PolicyEntry", "parse_policies", "study_scenario", "study_config",
-           "FlightStudyConfigError", "fly_task",
+           "FlightStudyConfigError", "fly_task", "check_policies",
            "FlightStudy", "fly_study", "summarize", "flight_path", "PRESETS", "QUICK",
            "STUDY_FILE", "STUDY_FORMAT"]
 
@@ -110,9 +123,11 @@ def parse_policies(text: str | Sequence[str], samples: int | None = None
         spec = get_policy(name)
         options: dict[str, Any] = {}
         if count:
-            if not count.isdigit() or int(count) < 1:
-                raise ValueError(f"policy '{item}': the samples after ':' must be an integer "
-                                 ">= 1")
+            if not (count.isascii() and count.isdigit()) or len(count) > 9 or not (
+                    1 <= int(count) <= MAX_SAMPLES):
+                shown = item if len(item) <= 60 else f"{item[:40]}... ({len(count)} digits)"
+                raise ValueError(f"policy '{shown}': the samples after ':' must be an integer "
+                                 f"in [1, {MAX_SAMPLES}]")
             options["samples"] = int(count)
         elif samples is not None and "samples" in spec.defaults:
             options["samples"] = int(samples)
@@ -221,13 +236,30 @@ def fly_task(task: dict) -> dict:
     return {"task": task, "flight": flight_to_dict(flight)}
 
 
-def _stored_flight(path: str, task: dict) -> Flight | None:
-    """The stored flight of a task when it is complete, of this configuration and verified
-    by the evaluator; else None (it is flown again)."""
+def check_policies(policies: Sequence[PolicyEntry], scenario: Scenario) -> None:
+    """Check every policy of a study against its scenario before anything flies
+    (:meth:`~casadi_uav.flight.policies.PolicySpec.check`; every true scenario of a study has
+    the same models and sizes).
+
+    Raises
+    ------
+    ValueError
+        Naming the policy and why it cannot fly the scenario.
+    """
+    for p in policies:
+        get_policy(p.name).check(scenario, p.options)
+
+
+def _stored_flight(path: str, task: dict) -> dict | None:
+    """The stored flight of a task (its JSON object) when it is valid for what it claims
+    (:func:`flight_from_dict`), of this configuration and verified by the evaluator; else
+    None. Only compared with the new flight of the task, never reported (module
+    docstring)."""
     if not os.path.exists(path):
         return None
     try:
-        flight = flight_from_dict(read_json(path))
+        obj = read_json(path)
+        flight = flight_from_dict(obj)
     except (OSError, ValueError):
         return None
     true = study_scenario(task["seed"], task["realization"], task["overrides"])
@@ -236,7 +268,29 @@ def _stored_flight(path: str, task: dict) -> Flight | None:
             or json_ready(flight.options) != json_ready(options)
             or flight.sample_seed != task["sample_seed"] or verify_flight(flight)):
         return None
-    return flight
+    return obj
+
+
+#: Fields of a flight file that are measured, not decided: left out when a new flight is
+#: compared with a stored one (:func:`_reproduced`).
+_MEASURED = ("replan_times", "replan_cpu_times", "wall_time")
+#: The same in each slot's record.
+_MEASURED_SLOT = ("solve_time",)
+
+
+def _decided(obj: dict) -> Any:
+    """A flight's JSON object without its measured times, as plain JSON values."""
+    out = {k: v for k, v in obj.items() if k not in _MEASURED}
+    if isinstance(out.get("slots"), list):
+        out["slots"] = [{k: v for k, v in slot.items() if k not in _MEASURED_SLOT}
+                        if isinstance(slot, dict) else slot for slot in out["slots"]]
+    return json.loads(json.dumps(json_ready(out)))
+
+
+def _reproduced(stored: dict, new: dict) -> bool:
+    """Whether a new flight reproduces a stored one bit for bit (every decision, bit and
+    energy, the plan records; the times aside)."""
+    return _decided(stored) == _decided(new)
 
 
 @dataclass
@@ -252,8 +306,12 @@ class FlightStudy:
         One row per flight (:func:`flight_rows`).
     summary : list of dict
         One row per policy (:func:`summarize`).
-    reused, flown : int
-        Flights read back from the folder, flights flown now.
+    reused : int
+        Stored flights that the new flight reproduced bit for bit (module docstring).
+    replaced : int
+        Stored files that were invalid or not reproduced (replaced by the new flight).
+    flown : int
+        Flights flown now (every flight of the study that did not raise).
     failed : list of dict
         Flights that raised (``task``, ``error``), written as ``*.failed.json``.
     """
@@ -265,6 +323,7 @@ class FlightStudy:
     reused: int = 0
     flown: int = 0
     failed: list = dataclasses.field(default_factory=list)
+    replaced: int = 0
 
 
 def flight_rows(flights: dict, order: Sequence[str]) -> list[dict]:
@@ -275,6 +334,9 @@ def flight_rows(flights: dict, order: Sequence[str]) -> list[dict]:
     rows = []
     for label in order:
         for (seed, r), f in sorted(flights.get(label, {}).items()):
+            if f.read_back:
+                raise ValueError(f"flight {label} seed {seed} draw {r} was read from a file: "
+                                 "its times and fallbacks were not measured; fly it")
             o = oracle.get((seed, r))
             ratio = f.energy / o.energy if o is not None and o.energy > 0 else math.nan
             times = np.array(f.replan_times) if f.replan_times else np.array([math.nan])
@@ -293,20 +355,25 @@ def flight_rows(flights: dict, order: Sequence[str]) -> list[dict]:
     return rows
 
 
-def summarize(rows: Sequence[dict], order: Sequence[str]) -> list[dict]:
+def summarize(rows: Sequence[dict], order: Sequence[str],
+              failed: Sequence[dict] = ()) -> list[dict]:
     """One row per policy from the flight rows (module docstring). Re-plan times are over
-    every re-plan of every flight of the policy (wall and CPU, s); NaN where none."""
+    every re-plan of every flight of the policy (wall and CPU, s); NaN where none.
+    ``failed``: the flights that raised (``task`` with its ``label``), counted per policy in
+    ``failed_flights``; a policy of ``order`` with no flight row keeps a row with
+    ``flights`` 0 and ``status`` ``"failed"`` (every flight raised)."""
     out = []
     for label in order:
         mine = [r for r in rows if r["policy"] == label]
-        if not mine:
-            continue
+        raised = sum(1 for f in failed if f["task"]["label"] == label)
         ratio = np.array([r["ratio"] for r in mine if math.isfinite(r["ratio"])])
         delivered = np.array([r["delivered"] for r in mine])
         short = np.array([r["shortfall_fraction"] for r in mine if not r["delivered"]])
         out.append({
             "policy": label, "flights": len(mine),
-            "delivery_rate": float(np.mean(delivered)),
+            "status": "ok" if mine else "failed",
+            "failed_flights": raised,
+            "delivery_rate": float(np.mean(delivered)) if mine else math.nan,
             "ratio_median": float(np.median(ratio)) if ratio.size else math.nan,
             "ratio_p90": float(np.percentile(ratio, 90)) if ratio.size else math.nan,
             "ratio_max": float(np.max(ratio)) if ratio.size else math.nan,
@@ -321,6 +388,8 @@ def summarize(rows: Sequence[dict], order: Sequence[str]) -> list[dict]:
 def _replan_times(flights: dict, summary: list[dict]) -> None:
     """Fill the re-plan columns of the summary from every re-plan of the flights."""
     for row in summary:
+        if row["policy"] not in flights:
+            continue
         wall = [t for f in flights[row["policy"]].values() for t in f.replan_times]
         cpu = [t for f in flights[row["policy"]].values() for t in f.replan_cpu_times]
         if wall:
@@ -372,28 +441,28 @@ def fly_study(out: str, policies: Sequence[PolicyEntry], seeds: Iterable[int],
         raise ValueError("a flight study needs at least one seed")
     overrides = dict(overrides or {})
     config = study_config(policies, seeds, realizations, overrides, sample_seed)
+    check_policies(policies, study_scenario(seeds[0], 0, overrides))
     os.makedirs(out, exist_ok=True)
     _check_folder(out, config)
     flights: dict[str, dict] = {p.label: {} for p in policies}
     tasks = []
-    reused = 0
+    stored: dict[str, dict | None] = {}  # flight file -> its valid stored object, if any
     for p in policies:
         for seed in seeds:
             for r in range(realizations):
                 task = {"label": p.label, "name": p.name, "options": p.options, "seed": seed,
                         "realization": r, "overrides": overrides, "sample_seed": sample_seed}
-                stored = _stored_flight(flight_path(out, p.label, seed, r), task)
-                if stored is not None:
-                    flights[p.label][(seed, r)] = stored
-                    reused += 1
-                else:
-                    tasks.append(task)
-    total = reused + len(tasks)
-    done = [reused]
+                path = flight_path(out, p.label, seed, r)
+                if os.path.exists(path):
+                    stored[path] = _stored_flight(path, task)
+                tasks.append(task)
+    total = len(tasks)
+    done = [0]
     if progress is not None:
         progress(done[0], total)
 
     failed: list[dict] = []
+    compared = {"reused": 0, "replaced": 0}
 
     def finish(result: dict) -> None:
         task = result["task"]
@@ -403,7 +472,11 @@ def fly_study(out: str, policies: Sequence[PolicyEntry], seeds: Iterable[int],
             failed.append(result)
             done[0] += 1
             return
-        flight = flight_from_dict(result["flight"])
+        flight = dataclasses.replace(flight_from_dict(result["flight"]), read_back=False)
+        if path in stored:  # a stored file: reproduced bit for bit, or replaced
+            old = stored[path]
+            compared["reused" if old is not None and _reproduced(old, result["flight"])
+                     else "replaced"] += 1
         write_json(path, result["flight"])
         stale = path.removesuffix(".json") + ".failed.json"
         if os.path.exists(stale):
@@ -422,10 +495,11 @@ def fly_study(out: str, policies: Sequence[PolicyEntry], seeds: Iterable[int],
             executor.close()
     order = [p.label for p in policies]
     rows = flight_rows(flights, order)
-    summary = summarize(rows, order)
+    summary = summarize(rows, order, failed)
     _replan_times(flights, summary)
     write_csv(os.path.join(out, "flights.csv"), rows)
     write_csv(os.path.join(out, "summary.csv"), summary)
     write_json(os.path.join(out, "summary.json"), {"config": config, "summary": summary})
-    return FlightStudy(config, flights, rows, summary, reused=reused,
-                       flown=len(tasks) - len(failed), failed=failed)
+    return FlightStudy(config, flights, rows, summary, reused=compared["reused"],
+                       flown=len(tasks) - len(failed), failed=failed,
+                       replaced=compared["replaced"])
