@@ -198,7 +198,8 @@ def _cmd_fly(args: argparse.Namespace) -> int:
     except (ScenarioFileError, OutputPathError, ValueError) as exc:
         return _fail(args, exc)
     if certified_infeasible(true):
-        return _infeasible(true, policy.design)
+        return _infeasible(true, POLICIES[args.policy].options(options).get("design",
+                                                                          "full-duplex"))
     bar = tqdm(total=true.N, desc=f"fly {args.policy}", unit="slot",
                disable=args.no_progress, file=sys.stderr)
     flight = fly(policy, true, sample_seed=args.sample_seed, progress=lambda n: bar.update())

@@ -526,12 +526,13 @@ def test_cli_fly_rotary_wing_scenario_file(tmp_path, name):
 
 
 @pytest.mark.slow
-def test_cli_fly_certified_infeasible_demand_answers_as_solve(tmp_path):
+@pytest.mark.parametrize("name", ["hedged", "oracle-hd"])
+def test_cli_fly_certified_infeasible_demand_answers_as_solve(tmp_path, name):
     """Issue 26, defect 9: R = 1e9 bit is certified infeasible; ``fly`` answers as ``solve``
     (the two-line diagnosis, exit 1) and flies nothing (on main: exit 0, "ratio 180.700")."""
     scenario_file = tmp_path / "huge.json"
     save_scenario(Scenario.generate(0, R=1e9), scenario_file)
-    r = _cli("fly", "--policy", "hedged", "--scenario-file", str(scenario_file), "--out",
+    r = _cli("fly", "--policy", name, "--scenario-file", str(scenario_file), "--out",
              str(tmp_path / "out"), "--no-progress")
     assert r.returncode == 1, r.stdout + r.stderr
     solve = _cli("solve", "--method", "joint", "--scenario-file", str(scenario_file))
