@@ -337,6 +337,7 @@ def test_flight_file_round_trip_and_tampering_is_found(tmp_path):
         flight_from_dict(obj)
 
 
+@pytest.mark.slow
 def test_study_reflies_every_flight_and_replaces_tampered_ones(tmp_path):
     out = str(tmp_path / "study")
     policies = parse_policies("oracle,receding-horizon")
@@ -366,6 +367,7 @@ def _forge(path, source, **changes):
     write_json(path, {**source, **changes})
 
 
+@pytest.mark.slow
 def test_forged_self_consistent_flights_are_never_reported(tmp_path):
     """Issue 26, defect 6: a flight file with the oracle's decisions under open-loop's name
     (every number the evaluator's), an oracle flight with open-loop's decisions, re-plan
@@ -510,6 +512,7 @@ def test_cli_fly_seed_and_scenario_file_exclude_each_other(tmp_path):
     assert not (tmp_path / "out" / "flight.json").exists()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["open-loop", "receding-horizon", "hedged"])
 def test_cli_fly_rotary_wing_scenario_file(tmp_path, name):
     """Issue 25 / 26 (defect 8): the re-planning policies fly a rotary-wing scenario file
