@@ -74,8 +74,8 @@ def plot_energy_ratios(rows: Sequence[Mapping[str, Any]], order: Sequence[str],
     ax.axhline(1.0, color="grey", lw=0.8, ls=":")
     ax.set_yscale("log")
     ax.set_ylabel("E / E_oracle")
-    ax.set_title(title or "energy of each flight against the perfect-CSI optimum "
-                 "(hollow: a demand missed)", fontsize=9)
+    ax.set_title(title or "energy of each flight against the oracle (perfect CSI, best of its "
+                 "starts; hollow: a demand missed)", fontsize=9)
     return save_figure(fig, path)
 
 
