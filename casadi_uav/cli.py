@@ -43,8 +43,8 @@ bar.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
-import glob
 import os
 import signal
 import sys
@@ -58,12 +58,19 @@ from typing import Any
 import numpy as np
 
 from .cli_flight import FLIGHT_COMMANDS, add_flight_commands  # fly, fly-study
+from .cli_types import (
+    OPTION_BOUNDS,
+    RECORD_BYTES,
+    WORKER_BYTES,
+    MemoryPlanError,
+    bounded_int,
+    plan_memory,
+    shown,
+)
 from .cli_types import nonnegative_float as _nonnegative_float
-from .cli_types import nonnegative_int as _nonnegative_int
-from .cli_types import positive_int as _positive_int
 from .comparison import compare_methods
 from .diagnosis import explain_failure
-from .draws import DRAW_FILE, FAILED_DRAW_FILE, STUDY_FILE, StudyConfigError
+from .draws import DRAW_FILE, STUDY_FILE, DrawStore, StudyConfigError
 from .draws import TABLE_FILES as MONTECARLO_TABLES
 from .duplex import (
     BASELINE,
@@ -72,6 +79,7 @@ from .duplex import (
     DEFAULT_KAPPAS,
     HARVESTERS,
     duplex_study,
+    point_names,
 )
 from .duplex import QUICK as DUPLEX_QUICK
 from .duplex import TABLE_FILES as DUPLEX_TABLES
@@ -86,15 +94,20 @@ from .io import (
     check_output_file,
     check_output_folder,
     load_scenario,
-    load_solution,
     save_solution,
-    scenario_to_dict,
     write_csv,
     write_json,
 )
 from .methods import METHODS, get_method
 from .montecarlo import StudyInterrupted, monte_carlo
-from .records import DEFAULT_METHODS, check_methods_accept
+from .output import ResultFolder, confine, journal
+from .records import (
+    DEFAULT_METHODS,
+    check_methods_accept,
+    check_methods_fit,
+    read_solution,
+    scenario_key,
+)
 from .scenario import PAPER_DEFAULTS, Scenario
 from .sweep import SweepResult, check_t_values, convergence_stem, sweep_t
 
@@ -155,15 +168,20 @@ def _positive_float(text: str) -> float:
     try:
         value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+        raise argparse.ArgumentTypeError(f"'{shown(text)}' is not a number") from None
     if not value > 0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"'{text}' must be a finite number > 0")
+        raise argparse.ArgumentTypeError(f"'{shown(text)}' must be a finite number > 0")
     return value
 
 
 def _distinct(values: list, example: str) -> list:
     if not values:
         raise argparse.ArgumentTypeError(f"needs at least one value, e.g. {example}")
+    bound = OPTION_BOUNDS["values"]
+    if len(values) > bound.high:
+        raise argparse.ArgumentTypeError(f"{len(values):,} values are above the bound "
+                                         f"{bound.high:,} ({bound.why}; "
+                                         "cli_types.OPTION_BOUNDS)")
     repeated = [v for i, v in enumerate(values) if v in values[:i]]
     if repeated:
         raise argparse.ArgumentTypeError(f"names {repeated[0]} more than once")
@@ -231,17 +249,17 @@ def _common_options() -> argparse.ArgumentParser:
     g = common.add_argument_group("scenario")
     g.add_argument("--scenario-file", metavar="JSON",
                    help="scenario JSON file (default: generate one from --seed)")
-    g.add_argument("--seed", type=_nonnegative_int, default=None,
+    g.add_argument("--seed", type=bounded_int("--seed"), default=None,
                    help="seed of the generated scenario (default 0)")
     g.add_argument("--t-move", type=_positive_float, metavar="S",
                    help="moving time t between hover points, s (default "
                    f"{PAPER_DEFAULTS['t_move']:g})")
     for name, what in (("N", "hover slots"), ("K", "devices"), ("M", "UAV antennas")):
-        g.add_argument(f"--{name}", type=_positive_int,
+        g.add_argument(f"--{name}", type=bounded_int(f"--{name}"),
                        help=f"number of {what} (default {PAPER_DEFAULTS[name]})")
     s = common.add_argument_group("solvers")
     for flag, (name, what) in SOLVER_FLAGS.items():
-        s.add_argument(flag, type=_positive_int, dest=name, default=None,
+        s.add_argument(flag, type=bounded_int(flag), dest=name, default=None,
                        help=f"{what} of {', '.join(_owners(name))} "
                        f"(default {_field_default(name)})")
     o = common.add_argument_group("output")
@@ -293,16 +311,19 @@ def build_parser() -> argparse.ArgumentParser:
                    help="comma-separated moving times, s (overrides --t-min/max/points)")
     p.add_argument("--t-min", type=_positive_float, default=0.5, help="first t, s (0.5)")
     p.add_argument("--t-max", type=_positive_float, default=3.0, help="last t, s (3)")
-    p.add_argument("--t-points", type=_positive_int, default=11, help="number of t (11)")
+    p.add_argument("--t-points", type=bounded_int("--t-points"), default=11,
+                   help="number of t (11)")
     _add_methods_option(p, DEFAULT_METHODS)
 
     p = sub.add_parser("montecarlo", parents=[common], help="methods over many random draws",
                        description="Monte-Carlo study over seeds --seed .. --seed+n-1: mean, "
                        "spread and win rate per method. One JSON file per draw in --out "
                        "(default results/montecarlo); rerunning resumes.")
-    p.add_argument("--n-seeds", type=_positive_int, default=20, help="number of draws (20)")
+    p.add_argument("--n-seeds", type=bounded_int("--n-seeds"), default=20,
+                   help="number of draws (20)")
     _add_methods_option(p, DEFAULT_METHODS)
-    p.add_argument("--workers", type=_positive_int, help="worker processes (default: cores)")
+    p.add_argument("--workers", type=bounded_int("--workers"),
+                   help="worker processes (default: cores)")
     p.add_argument("--serial", action="store_true", help="solve in this process")
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="Dask scheduler address, e.g. tcp://127.0.0.1:8786")
@@ -314,7 +335,8 @@ def build_parser() -> argparse.ArgumentParser:
                        "harvesters. Resumable (one Monte-Carlo folder per design and point); "
                        "writes duplex.json/csv, duplex_ratio.png/pdf and duplex_slots.png/pdf "
                        "(from the stored solutions) to --out (default results/duplex).")
-    p.add_argument("--n-seeds", type=_positive_int, default=20, help="number of draws (20)")
+    p.add_argument("--n-seeds", type=bounded_int("--n-seeds"), default=None,
+                   help="number of draws (20; --quick: 2)")
     p.add_argument("--designs", type=_method_list, default=list(DEFAULT_DESIGNS),
                    help=f"comma-separated designs (methods) compared, the baseline {BASELINE} "
                    f"among them (default {','.join(DEFAULT_DESIGNS)})")
@@ -329,7 +351,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"{len(DUPLEX_QUICK['seeds'])} draws, "
                    f"{len(DUPLEX_QUICK['betas'])} beta values, the paper's kappa, "
                    f"N = {DUPLEX_QUICK['overrides']['N']} (smoke run)")
-    p.add_argument("--workers", type=_positive_int, help="worker processes (default: cores)")
+    p.add_argument("--workers", type=bounded_int("--workers"),
+                   help="worker processes (default: cores)")
     p.add_argument("--serial", action="store_true", help="solve in this process")
 
     p = sub.add_parser("figures", parents=[common], help="redraw figures from saved results",
@@ -419,12 +442,31 @@ def _options(args: argparse.Namespace, methods: Sequence[str]) -> dict[str, Any]
 
 
 def _check_accept(methods: Sequence[str], scenarios: Sequence[Scenario], option: str) -> None:
-    """Every method can take every scenario (harvester, ...), before any solving."""
+    """Every method can take every scenario (harvester, ...) and fits in memory at its size
+    (the heavy methods' size estimate), before any solving."""
     for scenario in scenarios:
         try:
             check_methods_accept(methods, scenario)
+            check_methods_fit(methods, scenario)
         except ValueError as exc:
             raise InputError(f"{option}: {exc}") from None
+
+
+def _plan(parts: dict[str, float], options: str) -> None:
+    """The memory a command will hold, planned before it holds it (exit 2 above the
+    limit)."""
+    try:
+        plan_memory(parts, options)
+    except MemoryPlanError as exc:
+        raise InputError(str(exc)) from None
+
+
+def _worker_memory(args: argparse.Namespace, tasks: int) -> dict[str, float]:
+    """The planned memory of a study's worker processes (:data:`cli_types.WORKER_BYTES`)."""
+    if args.serial or getattr(args, "scheduler", None):
+        return {}
+    workers = min(args.workers or os.cpu_count() or 1, max(1, tasks))
+    return {f"{workers} worker processes": workers * WORKER_BYTES}
 
 
 def _out_dir(args: argparse.Namespace, default: str, files: Sequence[str] = ()) -> str:
@@ -432,9 +474,11 @@ def _out_dir(args: argparse.Namespace, default: str, files: Sequence[str] = ()) 
     relative to it) must not be folders. ``--out ""`` is an error, not the default."""
     out = default if args.out is None else args.out
     try:
-        return check_output_folder(out, files=files)
+        check_output_folder(out, files=files)
     except OutputPathError as exc:
         raise InputError(f"--out: {exc}") from None
+    confine(out)  # the path guard of every later write: inside --out, no symbolic link
+    return out
 
 
 def _solution_path(args: argparse.Namespace) -> str | None:
@@ -455,6 +499,7 @@ def _solution_path(args: argparse.Namespace) -> str | None:
                            if args.plot else [])]
         check_output_folder(os.path.dirname(path) or ".",
                             files=[os.path.basename(name) for name in names])
+        confine(os.path.dirname(path) or ".")
         return path
     except OutputPathError as exc:
         raise InputError(f"--out: {exc}") from None
@@ -525,26 +570,40 @@ def _say_written(files: ResultSet) -> None:
         _say(f"removed {path} (superseded)")
 
 
+def _comparison_family(tag: str, methods: Sequence[str] = tuple(METHODS)) -> list[str]:
+    """Every file ``compare`` may write with ``tag`` (names relative to --out, methods of the
+    registry only): its tables, figures and one solution per method."""
+    return [f"comparison{tag}.csv", f"comparison{tag}.json",
+            *(f for stem in FIGURE_NAMES for f in _figure_files(stem + tag)),
+            *(os.path.join("solutions", f"{m}{tag}.json") for m in methods)]
+
+
 def _comparison_files(methods: Sequence[str]) -> list[str]:
     """The files ``compare`` may write (names relative to --out), complete or failed."""
-    return [name for tag in ("", ".failed") for name in (
-        f"comparison{tag}.csv", f"comparison{tag}.json",
-        *(f for stem in FIGURE_NAMES for f in _figure_files(stem + tag)),
-        *(os.path.join("solutions", f"{m}{tag}.json") for m in methods))]
-
-
-def _failed_comparison_files(out: str) -> list[str]:
-    """Every file a failed ``compare`` writes next to a complete one in ``out`` (names from
-    the registry only): what a later complete comparison supersedes."""
-    return [os.path.join(out, f"comparison.failed.{ext}") for ext in ("csv", "json")] + [
-        f for name in FIGURE_NAMES for f in _figure_files(os.path.join(out, f"{name}.failed"))
-    ] + [os.path.join(out, "solutions", f"{m}.failed.json") for m in METHODS]
+    return [name for tag in ("", ResultFolder.FAILED)
+            for name in _comparison_family(tag, methods)]
 
 
 def _failed_copy(path: str) -> str:
     """``x.json`` -> ``x.failed.json`` (``x`` -> ``x.failed.json``): where a failed result
     goes next to a result (the rule of :func:`casadi_uav.io.save_solution`)."""
     return (path[:-5] if path.endswith(".json") else path) + ".failed.json"
+
+
+def _solution_family(path: str, tag: str) -> list[str]:
+    """The files of ``solve --out path`` with ``tag``: the solution and its figures."""
+    target = path if tag == "" else _failed_copy(path)
+    return [target, *_solution_figures(target)]
+
+
+def _sweep_family(out: str, tag: str) -> list[str]:
+    """The files of ``sweep`` with ``tag``: the tables, and (complete only) the figures, one
+    Fig. 3 panel per registry method that could have one."""
+    files = [os.path.join(out, f"sweep{tag}.{ext}") for ext in ("csv", "json")]
+    if tag == "":
+        files += [f for stem in ("fig2_energy_vs_t", *map(convergence_stem, METHODS))
+                  for f in _figure_files(os.path.join(out, stem))]
+    return files
 
 
 # --------------------------------------------------------------------------- commands
@@ -574,27 +633,30 @@ def _cmd_solve(args: argparse.Namespace) -> int:
                                   progress=not args.no_progress)
     stopped = sol.info.get("stopped_by")  # joint NLP: how the last IPOPT call ended
     reseeds = len(sol.info.get("reseeds") or ())
-    _say(sol.summary() + (f"  stopped: {stopped}" if stopped else "")
-         + (f" ({reseeds} re-seeds)" if reseeds else ""))
-    if "diagnosis" in sol.info and isinstance(sol.info["diagnosis"], dict):
-        _say(sol.info["diagnosis"]["message"])
+    files = contextlib.nullcontext()
     if out:
-        target = out
-        if not sol.ok and os.path.exists(out):  # a failure never replaces a result
-            target = _failed_copy(out)
+        # the folder's policy: a failure never replaces a result (it goes beside it as
+        # .failed), a success supersedes the failed copies, and the set is this run's
+        folder = ResultFolder(os.path.dirname(out) or ".", marker=os.path.basename(out))
+        tag = folder.tag(sol.ok)
+        target = out if tag == "" else _failed_copy(out)
         base = os.path.splitext(target)[0]
-        # one set: the solution and its figures, all or nothing
-        with ResultSet(os.path.dirname(out) or ".") as files:
-            if sol.ok:  # a success supersedes the failed copies of an earlier run
-                failed = _failed_copy(out)
-                for path in [failed, *_solution_figures(failed)]:
-                    files.supersede(path)
+        files = folder.result_set(lambda t: _solution_family(out, t), tag)
+    # one set: the solution and its figures, all or nothing; its signals are held from the
+    # summary line on (a signal after the line completes the set first)
+    with files:
+        _say(sol.summary() + (f"  stopped: {stopped}" if stopped else "")
+             + (f" ({reseeds} re-seeds)" if reseeds else ""))
+        if "diagnosis" in sol.info and isinstance(sol.info["diagnosis"], dict):
+            _say(sol.info["diagnosis"]["message"])
+        if out:
             save_solution(sol, target, replace_with_failure=True, into=files)
             if args.plot:
                 plots = _plotting()
                 plots.plot_trajectories(scenario, {args.method: sol}, base + "_trajectory",
                                         into=files)
                 plots.plot_slots(sol, base + "_slots", into=files)
+    if out:
         _say_written(files)
     if not sol.ok:
         raise SolverFailure(f"{args.method}: status {sol.status} (solver: {sol.solver_status}; "
@@ -627,14 +689,13 @@ def _cmd_compare(args: argparse.Namespace) -> int:
                  f"method ({comparison.best}); it {how}")
     # A comparison with failures never replaces an existing one: its whole set (tables,
     # solutions, figures) is written next to it, with ".failed" in every name; a complete
-    # one supersedes the ".failed" set of an earlier run.
-    tag = "" if comparison.ok or not os.path.exists(os.path.join(out, "comparison.json")) \
-        else ".failed"
+    # one supersedes the ".failed" set of an earlier run; either way the set is what this
+    # run wrote (the solutions of methods it did not solve go with the same commit).
+    folder = ResultFolder(out, marker="comparison.json")
+    tag = folder.tag(comparison.ok)
     figures = [os.path.join(out, f"{name}{tag}") for name in FIGURE_NAMES]
-    with ResultSet(out) as files:
-        if comparison.ok:
-            for path in _failed_comparison_files(out):
-                files.supersede(path)
+    family = lambda t: [os.path.join(out, name) for name in _comparison_family(t)]  # noqa: E731
+    with folder.result_set(family, tag) as files:
         for m, sol in comparison.solutions.items():
             save_solution(sol, os.path.join(out, "solutions", f"{m}{tag}.json"),
                           replace_with_failure=bool(tag), into=files)
@@ -646,6 +707,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
             plots.plot_trajectories(scenario, comparison.solutions, figures[0], into=files)
             plots.plot_energy_breakdown(comparison.solutions, figures[1], into=files)
     _say(f"wrote {out}")
+    for path in files.removed:
+        _say(f"removed {path} (superseded)")
     if not comparison.ok:
         raise SolverFailure("; ".join(comparison.failures))
     return EXIT_OK
@@ -664,14 +727,12 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                      progress=not args.no_progress)
     bad = result.failed_rows
     # A sweep with failures never replaces an existing complete one: it goes next to it.
-    complete = not bad or not os.path.exists(os.path.join(out, "sweep.json"))
-    stem = "sweep" if complete else "sweep.failed"
-    with ResultSet(out) as files:  # the table, the JSON and the figures: all or nothing
-        if not bad:  # a complete sweep supersedes the failed copies of an earlier run
-            for ext in ("csv", "json"):
-                files.supersede(os.path.join(out, f"sweep.failed.{ext}"))
-        result.save(out, stem=stem, into=files)
-        if complete:
+    folder = ResultFolder(out, marker="sweep.json")
+    tag = folder.tag(not bad)
+    # the table, the JSON and the figures: all or nothing, and nothing of an earlier sweep
+    with folder.result_set(lambda t: _sweep_family(out, t), tag) as files:
+        result.save(out, stem=f"sweep{tag}", into=files)
+        if tag == "":
             _draw_sweep_figures(result, out, into=files)
     _say_written(files)
     for r in result.rows:
@@ -711,10 +772,50 @@ def _study_flags(args: argparse.Namespace, command: str) -> None:
         _check_scheduler(scheduler)
 
 
+def _study_interrupt(out: str, exc: KeyboardInterrupt, complete: bool = False
+                     ) -> KeyboardInterrupt:
+    """A signal that reached a study command outside the study's own loop (e.g. while the
+    worker processes exit, or its tables and figures were written), as the study's
+    interrupt: the line says how many finished draws the folder keeps (its draw files, and
+    those of its point folders, counted on disk), and that the study is complete when its
+    result set was committed first."""
+    if isinstance(exc, StudyInterrupted) and (exc.complete or not complete) \
+            and exc.out_dir == out:
+        return exc
+    original = exc.original if isinstance(exc, StudyInterrupted) else exc
+    return StudyInterrupted(_kept_draws(out), out, original, complete=complete)
+
+
+def _kept_draws(out: str) -> list[tuple[str, int]]:
+    """The finished draw files in ``out`` and its point folders, as (folder, seed), by name
+    (one listing per folder)."""
+    prefix = DRAW_FILE.split("{", 1)[0]
+    kept = []
+    if not os.path.isdir(out):
+        return kept
+    for base in [out, *(e.path for e in os.scandir(out) if e.is_dir(follow_symlinks=False))]:
+        for name in os.listdir(base):
+            seed = name[len(prefix):-len(".json")]
+            if name.startswith(prefix) and name.endswith(".json") and seed.isdigit() \
+                    and len(seed) == 6 and os.path.isfile(os.path.join(base, name)):
+                kept.append((os.path.basename(base), int(seed)))
+    return kept
+
+
+def _study_write_failure(out: str, exc: ResultSetError) -> SolverFailure:
+    """A study's file that could not be written (a full disk): the line names the file and
+    what the folder keeps."""
+    return SolverFailure(f"{exc}; {len(_kept_draws(out))} finished draw(s) kept in {out}; the "
+                         "same command resumes once the file can be written")
+
+
 def _cmd_montecarlo(args: argparse.Namespace) -> int:
     _study_flags(args, "montecarlo")
     overrides = _overrides(args)
     seed = args.seed or 0
+    if seed + args.n_seeds - 1 > OPTION_BOUNDS["--seed"].high:
+        raise InputError(f"--seed {seed} with --n-seeds {args.n_seeds}: the last seed is "
+                         "above the bound of --seed")
     try:
         scenario = Scenario.generate(seed, **overrides)
     except ValueError as exc:
@@ -722,19 +823,34 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
     _check_accept(args.methods, [scenario], "--methods")
     options = _options(args, args.methods)
     seeds = range(seed, seed + args.n_seeds)
-    # every file of the study (a draw file whose place is taken by a folder included) is
-    # checked before any solving
-    study_files = [STUDY_FILE, *MONTECARLO_TABLES,
-                   *(name.format(seed=s) for s in seeds
-                     for name in (DRAW_FILE, FAILED_DRAW_FILE))]
-    with _executor(args) as executor:  # a Dask scheduler answers before any file is written
-        out = _out_dir(args, os.path.join("results", "montecarlo"), files=study_files)
-        try:
-            result = monte_carlo(seeds, out, methods=args.methods,
-                                 overrides=overrides, options=options, executor=executor,
-                                 progress=not args.no_progress)
-        except StudyConfigError as exc:
-            raise InputError(f"--out: {exc}") from None
+    _plan({f"{args.n_seeds} draws x {len(args.methods)} methods of records":
+           args.n_seeds * len(args.methods) * RECORD_BYTES, **_worker_memory(args, len(seeds))},
+          "--n-seeds, --methods, --workers")
+    result = out = None
+    try:
+        with _executor(args) as executor:  # a Dask scheduler answers before any file
+            # every file of the study (a draw file whose place is taken by a folder included)
+            # is checked before any solving
+            out = _out_dir(args, os.path.join("results", "montecarlo"),
+                           files=[STUDY_FILE, *MONTECARLO_TABLES])
+            try:
+                DrawStore(out, {}).check_files(seeds)
+            except OutputPathError as exc:
+                raise InputError(f"--out: {exc}") from None
+            try:
+                result = monte_carlo(seeds, out, methods=args.methods,
+                                     overrides=overrides, options=options, executor=executor,
+                                     progress=not args.no_progress)
+            except StudyConfigError as exc:
+                raise InputError(f"--out: {exc}") from None
+    except KeyboardInterrupt as exc:  # after the last draw too: the count on disk
+        if out is None:
+            raise
+        raise _study_interrupt(out, exc, complete=result is not None) from None
+    except ResultSetError as exc:
+        if out is None:
+            raise
+        raise _study_write_failure(out, exc) from None
     _say(f"{len(result.computed)} draws solved, {len(result.reused)} read back from {out}")
     _say(f"{'method':>16s} {'feasible':>8s} {'mean J':>10s} {'std J':>10s} {'median J':>10s} "
          f"{'win rate':>8s}")
@@ -756,43 +872,37 @@ def _results_input(path: str, exc: BaseException) -> InputError:
     return InputError(f"--results: {text if text.startswith(path) else f'{path}: {text}'}")
 
 
+def _read_sweep(path: str) -> tuple[str, SweepResult]:
+    try:
+        return "sweep", SweepResult.load(path)
+    except (ValueError, TypeError, KeyError, OverflowError) as exc:
+        raise _results_input(path, exc) from None
+
+
+def _read_solution_file(path: str) -> tuple[str, Any]:
+    """One solution of a results folder, read by the one solution reader (validated, and
+    checked against what it claims: a registry method, its design, a benchmark's
+    trajectory)."""
+    try:
+        sol = read_solution(path)
+    except (ValueError, TypeError, KeyError, OverflowError) as exc:
+        raise _results_input(path, exc) from None
+    return sol.method, sol
+
+
 def _read_results(results: str) -> tuple[SweepResult | None, dict[str, Any]]:
-    """The sweep and the solutions of a results folder, validated (they are untrusted data):
-    every method a name of the registry, at most one solution per method, all of one
-    scenario."""
-    sweep_file = os.path.join(results, "sweep.json")
-    sol_dir = os.path.join(results, "solutions")
-    sweep, solutions, sources = None, {}, {}
-    if os.path.isfile(sweep_file):
-        try:
-            sweep = SweepResult.load(sweep_file)
-        except (ValueError, TypeError, KeyError, OverflowError) as exc:
-            raise _results_input(sweep_file, exc) from None
-    if os.path.isdir(sol_dir):
-        first_scenario = None
-        for name in sorted(os.listdir(sol_dir)):
-            path = os.path.join(sol_dir, name)
-            if not name.endswith(".json") or name.endswith(".failed.json") \
-                    or not os.path.isfile(path):
-                continue
-            try:
-                sol = load_solution(path)
-            except (ValueError, TypeError, KeyError, OverflowError) as exc:
-                raise _results_input(path, exc) from None
-            if sol.method not in METHODS:
-                raise InputError(f"--results: {path}: field 'method': unknown method "
-                                 f"{sol.method[:80]!r} (known: {', '.join(METHODS)})")
-            if sol.method in solutions:
-                raise InputError(f"--results: {path}: field 'method': {sol.method} is also "
-                                 f"the method of {sources[sol.method]}")
-            scenario = scenario_to_dict(sol.scenario)
-            if first_scenario is None:
-                first_scenario, first_path = scenario, path
-            elif scenario != first_scenario:
-                raise InputError(f"--results: {path}: field 'scenario' differs from that of "
-                                 f"{first_path} (one folder holds the solutions of one "
-                                 "scenario)")
-            solutions[sol.method], sources[sol.method] = sol, path
+    """The sweep and the solutions of a results folder (:class:`casadi_uav.output.
+    ResultFolder`), validated (they are untrusted data): every method a name of the registry
+    with its own design (and a benchmark its own trajectory), at most one solution per
+    method, all of one scenario."""
+    folder = ResultFolder(results)
+    try:
+        sweep = folder.read({"sweep.json": _read_sweep}).get("sweep")
+        solutions = folder.read({"solutions/*.json": _read_solution_file}, agree=scenario_key)
+    except InputError:
+        raise
+    except (ValueError, OSError) as exc:
+        raise InputError(f"--results: {exc}") from None
     return sweep, solutions
 
 
@@ -825,35 +935,35 @@ def _cmd_figures(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _study_interrupt(out: str, exc: KeyboardInterrupt) -> KeyboardInterrupt:
-    """A Ctrl-C (or SIGTERM/SIGHUP) that reached a study command outside the study's own
-    loop (e.g. while its tables and figures were written), as the study's interrupt: the line
-    says how many finished draws the folder keeps (the point folders' draw files), also when
-    the interrupt arrived while a point's tables were committed (that set was completed)."""
-    if isinstance(exc, StudyInterrupted):
-        return exc
-    kept = [p for p in glob.glob(os.path.join(glob.escape(out), "*", DRAW_FILE.replace(
-        "{seed:06d}", "[0-9]" * 6)))]
-    return StudyInterrupted(kept, out, exc)
-
-
 def _cmd_duplex(args: argparse.Namespace) -> int:
     _study_flags(args, "duplex")
     seed = args.seed or 0
     overrides = _overrides(args)
     if args.quick:
+        if args.n_seeds is not None:
+            raise InputError(f"--n-seeds {args.n_seeds} cannot be combined with --quick (it "
+                             f"runs {len(DUPLEX_QUICK['seeds'])} draws)")
         seeds = [seed + s for s in DUPLEX_QUICK["seeds"]]
         betas = args.betas or list(DUPLEX_QUICK["betas"])
         kappas = args.kappas or list(DUPLEX_QUICK["kappas"])
         overrides = {**DUPLEX_QUICK["overrides"], **overrides}
     else:
-        seeds = list(range(seed, seed + args.n_seeds))
+        n_seeds = 20 if args.n_seeds is None else args.n_seeds
+        seeds = list(range(seed, seed + n_seeds))
         betas = args.betas or list(DEFAULT_BETAS)
         kappas = args.kappas or list(DEFAULT_KAPPAS)
+    if seeds[-1] > OPTION_BOUNDS["--seed"].high:
+        raise InputError(f"--seed {seed}: the last seed of the study is above the bound of "
+                         "--seed")
     designs = args.designs
     if BASELINE not in designs or len(designs) < 2:
         raise InputError(f"--designs: {','.join(designs)} must name at least two designs, the "
                          f"baseline {BASELINE} among them")
+    points = point_names(designs, betas, kappas, args.harvesters)
+    _plan({f"{len(points)} points x {len(seeds)} draws of records":
+           len(points) * len(seeds) * RECORD_BYTES,
+           **_worker_memory(args, len(points) * len(seeds))},
+          "--n-seeds, --betas, --kappas, --harvesters, --designs, --workers")
     try:
         scenarios = [Scenario.generate(seed, **overrides, beta=beta, kappa=kappa,
                                        harvester=HARVESTERS[h])
@@ -866,34 +976,50 @@ def _cmd_duplex(args: argparse.Namespace) -> int:
         if getattr(args, name) is not None:
             raise InputError(f"{option} cannot be used with duplex (its starts are set per "
                              "harvester: casadi_uav.duplex.STUDY_STARTS)")
-    with _executor(args) as executor:
-        out = _out_dir(args, os.path.join("results", "duplex"), files=[
-            *DUPLEX_TABLES, *(f for name in DUPLEX_FIGURES for f in _figure_files(name))])
-        try:
-            study = duplex_study(seeds, out, designs=designs, betas=betas, kappas=kappas,
-                                 harvesters=args.harvesters, overrides=overrides,
-                                 executor=executor, progress=not args.no_progress,
-                                 write=False)
-        except StudyConfigError as exc:
-            raise InputError(f"--out: {exc}") from None
-        except KeyboardInterrupt as exc:  # after the last draw: still say what was kept
-            raise _study_interrupt(out, exc) from None
+    out = files = None
     try:
+        with _executor(args) as executor:
+            # every file of the study, the point folders' included, before any solving
+            out = _out_dir(args, os.path.join("results", "duplex"), files=[
+                *DUPLEX_TABLES, *(f for name in DUPLEX_FIGURES for f in _figure_files(name)),
+                *(os.path.join(name, f) for name in points
+                  for f in (STUDY_FILE, *MONTECARLO_TABLES))])
+            try:
+                for name in points:
+                    DrawStore(os.path.join(out, name), {}).check_files(seeds)
+            except OutputPathError as exc:
+                raise InputError(f"--out: {exc}") from None
+            try:
+                study = duplex_study(seeds, out, designs=designs, betas=betas, kappas=kappas,
+                                     harvesters=args.harvesters, overrides=overrides,
+                                     executor=executor, progress=not args.no_progress,
+                                     write=False)
+            except StudyConfigError as exc:
+                raise InputError(f"--out: {exc}") from None
         example = study.example
-        shown = [d for d in designs if d != BASELINE][:1] + [BASELINE]
-        with ResultSet(out) as files:  # the tables and the figures: all or nothing
+        pair = [d for d in designs if d != BASELINE][:1] + [BASELINE]
+        files = ResultSet(out)
+        with files:  # the tables and the figures: all or nothing, and only this run's
+            files.keep_only(os.path.join(out, f) for f in _figure_files(DUPLEX_FIGURES[1]))
             study.save(out, into=files)
             plots = _plotting()
             plots.plot_duplex_ratio(study, os.path.join(out, DUPLEX_FIGURES[0]), into=files)
-            if all(d in example["solutions"] for d in shown):
+            if all(d in example["solutions"] for d in pair):
                 title = (f"Per slot, seed {example['seed']}, {example['harvester']} harvester, "
                          f"beta = {example['beta']:g}, kappa = {example['kappa']:g}: "
-                         f"{shown[0]} (left) and {shown[1]} (right)")
-                plots.plot_duplex_slots(*(example["solutions"][d] for d in shown),
+                         f"{pair[0]} (left) and {pair[1]} (right)")
+                plots.plot_duplex_slots(*(example["solutions"][d] for d in pair),
                                         os.path.join(out, DUPLEX_FIGURES[1]), title=title,
                                         into=files)
-    except KeyboardInterrupt as exc:  # while writing: the draws are kept all the same
-        raise _study_interrupt(out, exc) from None
+    except KeyboardInterrupt as exc:  # the draws are kept all the same; the line says so
+        if out is None:
+            raise
+        complete = files is not None and bool(files.written)  # the set was committed first
+        raise _study_interrupt(out, exc, complete=complete) from None
+    except ResultSetError as exc:
+        if out is None:
+            raise
+        raise _study_write_failure(out, exc) from None
     _say_written(files)
     _say(f"{'harvester':>9s} {'kappa':>7s} {'beta':>8s} {'design':>12s} {'n':>4s} "
          f"{'base':>4s} {'both':>4s} {'median':>7s} {'q1':>7s} {'q3':>7s} {'pays':>5s}")
@@ -936,10 +1062,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
     parser = build_parser()
+    log = None
     try:
-        args: Any = parser.parse_args(argv)
-        args.started = started
-        return COMMANDS[args.command](args)
+        # every write of the command is recorded (the line after a signal is computed from
+        # what was committed) and confined to its --out once the command has checked it
+        with journal() as log:
+            args: Any = parser.parse_args(argv)
+            args.started = started
+            return COMMANDS[args.command](args)
     except InputError as exc:
         if debug:
             traceback.print_exc()
@@ -963,7 +1093,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         # Ctrl-C is ignored.
         if entry_point and threading.current_thread() is threading.main_thread():
             signal.signal(signal.SIGINT, signal.SIG_IGN)
-        return report_interrupt(exc)
+        return report_interrupt(exc, fallback=log.describe() if log is not None else "")
     except Exception as exc:  # a solver crash: exit 1, one line unless --debug
         if debug:
             traceback.print_exc()

@@ -33,18 +33,18 @@ from collections.abc import Sequence
 from typing import Any
 
 from .io import (
+    OutputPathError,
     ResultSet,
     ScenarioFileError,
     json_ready,
     read_json,
     scenario_to_dict,
-    solution_from_dict,
     solution_to_dict,
     write_csv,
     write_json,
 )
 from .methods import get_method
-from .records import has_errors, winner
+from .records import has_errors, read_solution, winner
 from .scenario import (
     PAPER_DEFAULTS,
     PAPER_K_FACTOR_DEVICE,
@@ -58,7 +58,7 @@ from .solution import Solution
 __all__ = ["DRAW_FORMAT", "READABLE_FORMATS", "DRAW_FILE", "FAILED_DRAW_FILE", "STUDY_FILE",
            "TABLE_FILES",
            "StudyConfigError", "study_config", "draw_path", "draw_record", "decode_solution",
-           "DrawStore"]
+           "DrawStore", "config_differences"]
 
 #: Name pattern of one finished draw file in a study folder.
 DRAW_FILE = "draw_{seed:06d}.json"
@@ -77,9 +77,6 @@ READABLE_FORMATS = (3, 4)
 #: Relative tolerance of the re-evaluated energies of a stored draw (JSON round trips are
 #: exact; this only absorbs a different BLAS).
 REVERIFY_REL_TOL = 1e-9
-#: Info keys of a stored solution that are not read back: the certified verdict is recomputed
-#: from the scenario, never believed from a file.
-_RECOMPUTED_INFO = ("diagnosis", "infeasibility_certified")
 
 #: The Scenario.generate arguments a study gets when it does not override them.
 _GENERATE_DEFAULTS: dict[str, Any] = {
@@ -131,12 +128,13 @@ def draw_record(solution: Solution, record: dict) -> dict:
     return {**record, "solution": json_ready(stored)}
 
 
-def decode_solution(stored: Any, scenario: Scenario) -> Solution:
+def decode_solution(stored: Any, scenario: Scenario, method: str | None = None) -> Solution:
     """Inverse of the ``"solution"`` of :func:`draw_record` on the regenerated scenario.
 
-    The decision is re-evaluated and the status recomputed (:func:`casadi_uav.io.
-    solution_from_dict`); a stored certified verdict is dropped first, so it is recomputed
-    from the scenario.
+    Read by the one solution reader, :func:`casadi_uav.records.read_solution`: the decision is
+    re-evaluated and the status recomputed (a stored certified verdict is never read), and
+    the solution's claims are checked (its method, when given, and the design and trajectory
+    that method gives).
 
     Raises
     ------
@@ -146,11 +144,8 @@ def decode_solution(stored: Any, scenario: Scenario) -> Solution:
     if not isinstance(stored, dict):
         raise ValueError("a stored solution must be an object")
     obj = dict(stored)
-    info = obj.get("info")
-    if isinstance(info, dict):
-        obj["info"] = {k: v for k, v in info.items() if k not in _RECOMPUTED_INFO}
     obj["scenario"] = scenario_to_dict(scenario)
-    return solution_from_dict(obj)
+    return read_solution(obj, method=method)
 
 
 def _close(a: Any, b: float) -> bool:
@@ -189,8 +184,9 @@ def _with_option_defaults(config: Any) -> Any:
     return {**config, "options": options}
 
 
-def _differences(stored: Any, wanted: Any, prefix: str = "") -> list[str]:
-    """Readable differences 'key: stored -> wanted' between two JSON values."""
+def config_differences(stored: Any, wanted: Any, prefix: str = "") -> list[str]:
+    """Readable differences 'key: stored -> wanted' between two JSON values (the stored
+    configuration of a study folder and this run's), nested keys joined by dots."""
     if isinstance(stored, dict) and isinstance(wanted, dict):
         out = []
         for key in sorted(set(stored) | set(wanted), key=str):
@@ -200,7 +196,7 @@ def _differences(stored: Any, wanted: Any, prefix: str = "") -> list[str]:
             elif key not in wanted:
                 out.append(f"{name}: {stored[key]!r} -> not set")
             else:
-                out += _differences(stored[key], wanted[key], name)
+                out += config_differences(stored[key], wanted[key], name)
         return out
     return [] if stored == wanted else [f"{prefix}: {stored!r} -> {wanted!r}"]
 
@@ -218,6 +214,13 @@ class DrawStore:
     def __init__(self, folder: str | os.PathLike, config: dict) -> None:
         self.folder = os.fspath(folder)
         self.config = config
+        self._tables: ResultSet | None = None
+
+    @property
+    def tables_committed(self) -> bool:
+        """True once :meth:`write_tables` committed the tables (even if a signal held during
+        their set is raised after it)."""
+        return self._tables is not None and self._tables.written != []
 
     # ------------------------------------------------------------------ configuration
     def _folder_config(self) -> dict | None:
@@ -250,8 +253,7 @@ class DrawStore:
             The folder holds a study with another configuration, or of a draw format this
             version does not read (nothing is changed).
         """
-        os.makedirs(self.folder, exist_ok=True)
-        stored = self._folder_config()
+        stored = self._folder_config() if os.path.isdir(self.folder) else None
         if stored is not None:
             fmt = _stored_format(stored)
             if fmt not in READABLE_FORMATS:
@@ -259,7 +261,7 @@ class DrawStore:
                     f"'{self.folder}' holds a Monte-Carlo study of draw format {fmt!r}, which "
                     f"this version does not read (it reads formats "
                     f"{', '.join(map(str, READABLE_FORMATS))}); use another output folder")
-            diffs = _differences(_comparable(_with_option_defaults(stored)),
+            diffs = config_differences(_comparable(_with_option_defaults(stored)),
                                  _comparable(self.config))
             if diffs:
                 shown = "; ".join(diffs[:4]) + (f"; ... ({len(diffs)} differences)"
@@ -314,8 +316,10 @@ class DrawStore:
         if has_errors(obj):
             return None
         for method, rec in records.items():
+            if not isinstance(rec, dict):
+                return None
             try:
-                sol = decode_solution(rec.get("solution"), scenario)
+                sol = decode_solution(rec.get("solution"), scenario, method)
             except (ValueError, TypeError, KeyError, OverflowError):
                 return None
             report = sol.report
@@ -338,16 +342,34 @@ class DrawStore:
             The path written.
         """
         seed = draw["seed"]
-        if has_errors(draw):
-            path = self.failed_path(seed)
-            write_json(path, draw)
-            return path
-        path = self.path(seed)
-        write_json(path, draw)
-        stale = self.failed_path(seed)
-        if os.path.isfile(stale):
-            os.remove(stale)
+        failed = has_errors(draw)
+        path = self.failed_path(seed) if failed else self.path(seed)
+        with ResultSet(self.folder) as files:  # one commit: the draw, and the stale copy gone
+            write_json(path, draw, into=files)
+            if not failed:
+                files.supersede(self.failed_path(seed))
         return path
+
+    def check_files(self, seeds: Sequence[int]) -> None:
+        """Before any solving: no folder where a draw file of ``seeds`` goes (one listing of
+        the study folder, not one look per seed).
+
+        Raises
+        ------
+        casadi_uav.io.OutputPathError
+            Naming the first such folder.
+        """
+        if not os.path.isdir(self.folder):
+            return
+        folders = {entry.name for entry in os.scandir(self.folder)
+                   if entry.is_dir(follow_symlinks=False)}
+        if not folders:
+            return
+        for seed in seeds:
+            for path in (self.path(seed), self.failed_path(seed)):
+                if os.path.basename(path) in folders:
+                    raise OutputPathError(f"'{path}' is a folder, but a file is expected "
+                                          "there")
 
     def finished_seeds(self, seeds: Sequence[int]) -> list[int]:
         """The seeds of ``seeds`` with a finished draw file in the folder (by name; the files
@@ -373,7 +395,8 @@ class DrawStore:
         """
         summary_csv, records_csv, summary_json = (os.path.join(self.folder, name)
                                                   for name in TABLE_FILES)
-        with ResultSet(self.folder) as files:
+        files = self._tables = ResultSet(self.folder)
+        with files:
             write_csv(summary_csv, summary, into=files)
             write_csv(records_csv, records, into=files)
             write_json(summary_json, {"config": self.config, "seeds": list(seeds),

@@ -37,7 +37,8 @@ from typing import Any
 import numpy as np
 
 from .draws import DrawStore, decode_solution, draw_path
-from .executors import Executor, interrupts_ignored, open_executor
+from .executors import Executor, open_executor
+from .interrupts import HeldSignals
 from .io import ResultSet, read_json, write_csv, write_json
 from .joint import solve_joint_hybrid
 from .methods import get_method
@@ -48,7 +49,7 @@ from .solution import Solution
 
 __all__ = ["DEFAULT_BETAS", "DEFAULT_KAPPAS", "HARVESTERS", "STUDY_STARTS", "DEFAULT_DESIGNS",
            "BASELINE", "BETA_FREE", "COMPOSED", "DuplexStudy", "duplex_study", "pays_threshold",
-           "QUICK", "TABLE_FILES"]
+           "QUICK", "TABLE_FILES", "point_names"]
 
 #: Receiver distortions beta of the study: 1e-5 to 1e-1, log spaced (9 points).
 DEFAULT_BETAS = tuple(float(b) for b in np.logspace(-5, -1, 9))
@@ -159,7 +160,7 @@ class DuplexStudy:
             draw = DrawStore(spec["out_dir"], plan.config).load(seed, plan.scenario(seed))
             if draw is not None:
                 out[design] = decode_solution(draw["records"][design]["solution"],
-                                              plan.scenario(seed))
+                                              plan.scenario(seed), design)
         return out
 
     def to_dict(self) -> dict[str, Any]:
@@ -266,6 +267,19 @@ def _point_name(harvester: str, kappa: float, beta: float | None, design: str) -
     return f"{harvester}_kappa{float(kappa)!r}{where}_{design}"
 
 
+def point_names(designs: Sequence[str], betas: Sequence[float], kappas: Sequence[float],
+                harvesters: Sequence[str]) -> list[str]:
+    """The folders of a study's points (one Monte-Carlo folder per design and grid point,
+    relative to the study folder), in the order they are run."""
+    names = []
+    for harvester in harvesters:
+        for kappa in kappas:
+            for design in designs:
+                grid = [None] if design in BETA_FREE else sorted(float(b) for b in betas)
+                names += [_point_name(harvester, kappa, beta, design) for beta in grid]
+    return names
+
+
 def _point_spec(config: dict, folder: str, point: tuple) -> dict[str, Any]:
     """The :func:`casadi_uav.montecarlo.monte_carlo` arguments of one design at one point
     ``(harvester, kappa, beta, design)`` of a study (``beta`` ignored for a beta-free
@@ -297,7 +311,7 @@ def _stored_solution(folder: str, design: str, scenario: Scenario) -> Solution |
         record = read_json(path)["records"][design]
         if record.get("status") == "error":
             return None
-        return decode_solution(record["solution"], scenario)
+        return decode_solution(record["solution"], scenario, design)
     except (ValueError, KeyError, TypeError):
         return None
 
@@ -435,8 +449,8 @@ def duplex_study(seeds: Sequence[int], out_dir: str | os.PathLike, *,
                 results[point] = monte_carlo(**point_study(point), executor=runner,
                                              progress=progress)
             except StudyInterrupted as exc:
-                with interrupts_ignored():  # counting the kept draws: a second Ctrl-C waits
-                    kept = _kept(points, results, point, exc, point_study)
+                with HeldSignals(deliver=False):  # counting the kept draws: a second
+                    kept = _kept(points, results, point, exc, point_study)  # signal waits
                 raise StudyInterrupted(kept, os.fspath(out_dir), exc.original) from None
     finally:
         if own:

@@ -45,6 +45,8 @@ from collections.abc import Callable, Iterator, Sequence
 from multiprocessing import resource_tracker
 from typing import Any
 
+from .interrupts import HeldSignals, Interrupted
+
 __all__ = ["Executor", "SerialExecutor", "ProcessExecutor", "DaskExecutor", "open_executor",
            "SchedulerUnreachable", "WorkerError", "interrupts_ignored", "SCHEDULER_TIMEOUT"]
 
@@ -52,6 +54,8 @@ __all__ = ["Executor", "SerialExecutor", "ProcessExecutor", "DaskExecutor", "ope
 WATCHDOG_PERIOD = 0.5
 #: Seconds the worker processes get to exit after SIGTERM before they are killed.
 TERMINATE_GRACE = 2.0
+#: Seconds between two looks at a signal while the workers exit (:meth:`ProcessExecutor.close`).
+_CLOSE_POLL = 0.02
 #: Seconds within which a Dask scheduler must answer when the executor is made.
 SCHEDULER_TIMEOUT = 3.0
 #: Schemes of Dask scheduler addresses that run over TCP (probed with a plain connection
@@ -72,19 +76,30 @@ class WorkerError(RuntimeError):
 
 @contextlib.contextmanager
 def interrupts_ignored() -> Iterator[None]:
-    """Ignore SIGINT during the block (main thread only; elsewhere it does nothing).
+    """Hold SIGINT, SIGTERM and SIGHUP during a clean-up block (main thread only).
 
-    For the clean-up after an interrupt: the first Ctrl-C stops the work, a second one during
-    the clean-up must not leave it half done.
+    For the clean-up after an interrupt or an error: a signal during the block does not leave
+    it half done, and it is not lost either. When the block ends normally, the first signal
+    is delivered (:class:`casadi_uav.interrupts.HeldSignals`: an
+    :class:`~casadi_uav.interrupts.Interrupted`). When it ends with a
+    ``KeyboardInterrupt`` (the first interrupt, being cleaned up after), a further signal is
+    dropped: one is enough to stop. When it ends with another error (a worker that raised),
+    a signal that came meanwhile wins: :class:`~casadi_uav.interrupts.Interrupted` is raised
+    instead, so the command reports the interrupt it got.
     """
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    held = HeldSignals()
+    held.__enter__()
     try:
         yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
+    except KeyboardInterrupt:
+        held.release(deliver=False)
+        raise
+    except BaseException as exc:
+        held.release(deliver=False)
+        if held.pending:
+            raise Interrupted(held.pending[0]) from exc
+        raise
+    held.release(deliver=True)
 
 
 class Executor:
@@ -323,16 +338,25 @@ class ProcessExecutor(Executor):
         self._workers = []
 
     def close(self) -> None:
-        """Ask the idle workers to exit, then stop what is still running (idempotent)."""
+        """Ask the idle workers to exit, then stop what is still running (idempotent).
+
+        A signal (SIGINT, SIGTERM, SIGHUP) while the workers exit is not dropped: the workers
+        are stopped at once (SIGTERM) and the signal is then delivered
+        (:class:`~casadi_uav.interrupts.Interrupted`), so the command reports it.
+        """
         if self._closed:
             return
-        with interrupts_ignored():
+        hurry: list[int] = []
+        held = HeldSignals(on_signal=hurry.append)
+        with held:
             for worker in self._workers:
                 with contextlib.suppress(OSError, ValueError):
                     worker.conn.send(None)
             deadline = time.monotonic() + TERMINATE_GRACE
             for worker in self._workers:
-                worker.process.join(max(0.0, deadline - time.monotonic()))
+                while not hurry and worker.process.is_alive() \
+                        and time.monotonic() < deadline:
+                    worker.process.join(min(_CLOSE_POLL, max(0.0, deadline - time.monotonic())))
             self._stop()
 
 
@@ -349,11 +373,29 @@ def _probe(address: str, timeout: float) -> None:
     if not host or port is None:
         raise SchedulerUnreachable(f"'{address}' is not a scheduler address like "
                                    "tcp://127.0.0.1:8786")
+    started = time.monotonic()
     try:
-        socket.create_connection((host, port), timeout=timeout).close()
+        sock = socket.create_connection((host, port), timeout=timeout)
     except OSError as exc:
         raise SchedulerUnreachable(f"nothing answers at '{address}' "
                                    f"({exc.strerror or type(exc).__name__})") from None
+    with sock:
+        if parsed.scheme != "tcp":  # TLS and websockets speak only after the client
+            return
+        # A Dask scheduler sends its handshake as soon as it accepts a connection; a
+        # listener that accepts and stays silent is not one (it would keep the client
+        # waiting far beyond the timeout).
+        try:
+            sock.settimeout(max(0.05, timeout - (time.monotonic() - started)))
+            first = sock.recv(1)
+        except OSError as exc:  # socket.timeout included
+            raise SchedulerUnreachable(
+                f"'{address}' accepted the connection but sent no Dask handshake within "
+                f"{timeout:g} s ({exc.strerror or type(exc).__name__}): not a Dask "
+                "scheduler") from None
+        if not first:
+            raise SchedulerUnreachable(f"'{address}' closed the connection without a Dask "
+                                       "handshake: not a Dask scheduler")
 
 
 class DaskExecutor(Executor):
@@ -375,6 +417,10 @@ class DaskExecutor(Executor):
     """
 
     def __init__(self, scheduler: Any, *, timeout: float = SCHEDULER_TIMEOUT) -> None:
+        self._own = isinstance(scheduler, str)
+        started = time.monotonic()
+        if self._own:  # the address first: a silent listener is refused without Dask
+            _probe(scheduler, timeout)
         # Dask is an optional dependency (extra "dask"): imported only when a scheduler is
         # given.
         try:
@@ -382,11 +428,10 @@ class DaskExecutor(Executor):
         except ImportError:
             raise SchedulerUnreachable("a Dask scheduler needs the optional dependency "
                                        "distributed (pip install 'casadi_uav[dask]')") from None
-        self._own = isinstance(scheduler, str)
         if not self._own:
             self.client = scheduler
             return
-        _probe(scheduler, timeout)
+        timeout = max(0.1, timeout - (time.monotonic() - started))  # one budget for both
 
         class _Client(Client):
             # A client whose connection failed would otherwise close itself when collected,

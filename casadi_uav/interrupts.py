@@ -137,7 +137,7 @@ def ignore() -> None:
             signal.signal(signum, signal.SIG_IGN)
 
 
-def report(exc: BaseException, stream: Any = None) -> int:
+def report(exc: BaseException, stream: Any = None, fallback: str = "") -> int:
     """Print the one line of an interrupted command; return its exit status.
 
     The line is ``"<word>: <detail>"``, e.g. ``"terminated (SIGTERM): the result set was
@@ -156,6 +156,9 @@ def report(exc: BaseException, stream: Any = None) -> int:
     stream : file, optional
         Where the line goes (default ``sys.stderr``); an error writing it (a terminal gone
         after SIGHUP) is ignored.
+    fallback : str
+        The detail when ``exc`` carries none: what the command committed before the signal
+        (:meth:`casadi_uav.output.Journal.describe`); empty: :data:`NOTHING_WRITTEN`.
 
     Returns
     -------
@@ -171,7 +174,7 @@ def report(exc: BaseException, stream: Any = None) -> int:
         signum = original.signum if isinstance(original, Interrupted) else (
             _RECEIVED[0] if _RECEIVED else signal.SIGINT)
         detail = "" if type(exc) is KeyboardInterrupt else str(exc)
-    line = f"{describe(signum)}: {detail or NOTHING_WRITTEN}"
+    line = f"{describe(signum)}: {detail or fallback or NOTHING_WRITTEN}"
     try:
         print(line, file=stream if stream is not None else sys.stderr, flush=True)
     except (OSError, ValueError):  # no terminal any more (SIGHUP), or a closed stream
@@ -211,12 +214,16 @@ class HeldSignals:
         What the raised :class:`Interrupted` says happened; may be changed inside the block.
     on_signal : callable, optional
         Called with each recorded signal number, inside the signal handler.
+    deliver : bool
+        False: never deliver the recorded signals (for the clean-up after a first interrupt,
+        which already decides how the command ends).
     """
 
-    def __init__(self, detail: str = "", on_signal: Callable[[int], None] | None = None
-                 ) -> None:
+    def __init__(self, detail: str = "", on_signal: Callable[[int], None] | None = None,
+                 deliver: bool = True) -> None:
         self.detail = detail
         self.on_signal = on_signal
+        self.deliver = deliver
         self.pending: list[int] = []
         self._previous: dict[int, Any] = {}
 
@@ -246,5 +253,5 @@ class HeldSignals:
             _deliver(self.pending[0], previous[self.pending[0]], self.detail)
 
     def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> bool:
-        self.release(deliver=exc_type is None)
+        self.release(deliver=self.deliver and exc_type is None)
         return False

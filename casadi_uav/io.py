@@ -35,7 +35,7 @@ Loading a solution validates every field like a scenario file (:func:`solution_f
 re-evaluates its decision and applies the package's verdict
 (:func:`casadi_uav.solution.verdict`) at the package's own tolerance: the stored ``status``
 only tells whether the solver converged ("success"), a stored ``tol`` is informative only,
-and a stored certificate of infeasibility is kept only if the certified bounds agree.
+and a stored diagnosis or certificate of infeasibility is never read (both are recomputed).
 Rows read back (e.g. sweep tables) are checked by :func:`read_rows`.
 
 Writing (:mod:`casadi_uav.output`, re-exported here): every write is atomic and durable; the
@@ -61,7 +61,6 @@ from typing import Any
 
 import numpy as np
 
-from .bounds import certified_infeasible
 from .model import FEASIBILITY_TOL
 from .output import (
     FIGURE_FORMATS,
@@ -215,7 +214,7 @@ def read_json(path: str | os.PathLike, *, max_bytes: int = MAX_FILE_BYTES,
         text = data.decode("utf-8")
         if _text_depth(data) > max_depth:  # before parsing: no deep recursion at all
             raise too_deep
-        return json.loads(text)
+        return json.loads(text, parse_int=_json_int)
     except FileNotFoundError:
         raise ScenarioFileError(f"{path}: file not found") from None
     except json.JSONDecodeError as exc:
@@ -224,6 +223,17 @@ def read_json(path: str | os.PathLike, *, max_bytes: int = MAX_FILE_BYTES,
         raise too_deep from None
     except (OSError, UnicodeDecodeError) as exc:
         raise ScenarioFileError(f"{path}: cannot read ({exc})") from None
+
+
+#: Most digits of a JSON integer read as an integer; a longer one is read as a float (inf
+#: beyond 1e308), so that it fails the range check of its field, which names the field
+#: (Python refuses to convert integers of more than 4300 digits at all).
+MAX_INT_DIGITS = 100
+
+
+def _json_int(text: str) -> int | float:
+    """A JSON integer literal: exact up to :data:`MAX_INT_DIGITS` digits, else a float."""
+    return int(text) if len(text) <= MAX_INT_DIGITS else float(text)
 
 
 #: A JSON string literal (with its escapes).
@@ -395,6 +405,9 @@ SOLUTION_KEYS: dict[str, tuple[bool, str]] = {
     "feasible": (False, "bool"), "bits": (False, "stored_list"), "tol": (False, "stored"),
     "alpha": (False, "real"), "fractions": (False, "real"), "info": (False, "info"),
 }
+#: Keys of a solution's ``info`` that are never read from a file: the certified verdict and
+#: the diagnosis are recomputed from the scenario when the solution is built.
+RECOMPUTED_INFO = ("diagnosis", "infeasibility_certified")
 #: Deepest nesting of a solution's ``info`` object (levels, :func:`json_depth`).
 INFO_MAX_DEPTH = 32
 
@@ -464,9 +477,9 @@ def solution_from_dict(obj: Any) -> Solution:
     ``iterations`` an integer >= 0, times finite and >= 0, ``info`` an object within
     :data:`INFO_MAX_DEPTH`. The solver's convergence claim is the stored ``converged`` (files
     without it: stored status ``"success"``); feasibility is judged again by the evaluator at
-    the package's tolerance, whatever the file says, and a stored
-    ``info["diagnosis"]["certified"]`` that the certified bounds do not confirm is dropped (the
-    diagnosis is then computed again).
+    the package's tolerance, whatever the file says, and a stored ``info["diagnosis"]`` and
+    ``info["infeasibility_certified"]`` are dropped (:data:`RECOMPUTED_INFO`: the certified
+    diagnosis is computed again from the scenario).
 
     Raises
     ------
@@ -495,11 +508,9 @@ def solution_from_dict(obj: Any) -> Solution:
     fractions = (_decision_array(obj, "fractions", (N, 3))
                  if obj.get("fractions") is not None else None)
     converged = obj.get("converged", obj["status"] == "success")
-    info = dict(obj.get("info", {}))
-    diagnosis = info.get("diagnosis")
-    if isinstance(diagnosis, dict) and "certified" in diagnosis and (
-            diagnosis["certified"] is not certified_infeasible(scenario, FEASIBILITY_TOL)):
-        del info["diagnosis"]  # a certificate read from a file is never believed
+    # a verdict read from a file is never believed: the diagnosis (its message, its P_max and
+    # T, its certificate) and the certificate flag are recomputed from the scenario
+    info = {k: v for k, v in obj.get("info", {}).items() if k not in RECOMPUTED_INFO}
     return Solution(
         scenario=scenario, method=obj["method"], q=q, P=P, X=X, converged=converged,
         solver_status=obj.get("solver_status", ""), iterations=int(obj.get("iterations", 0)),

@@ -69,6 +69,9 @@ class Method:
     propulsions : tuple of str
         Propulsion models (:data:`casadi_uav.scenario.PROPULSION_MODELS`) it supports;
         :meth:`run` refuses others with a ``ValueError`` naming the model.
+    design : str
+        The duplex design of its results (a key of :data:`casadi_uav.model.DESIGNS`): what a
+        result read back under its name must carry (:func:`casadi_uav.records.read_solution`).
     """
 
     name: str
@@ -85,6 +88,7 @@ class Method:
     multi_start: bool = False
     harvesters: tuple[str, ...] = ("linear", "logistic")
     propulsions: tuple[str, ...] = ("quadratic", "rotary-wing")
+    design: str = "full-duplex"
 
     def options(self, value: Any = None, **fields: Any) -> Any:
         """This method's options from None, an options object or a dict, plus ``fields``.
@@ -211,12 +215,12 @@ METHODS: dict[str, Method] = {m.name: m for m in (
     Method("joint-hd", "joint NLP, half duplex", "joint HD", "tab:purple", "P", _joint_hd,
            JointOptions, "half-duplex baseline: each slot split into a WPT part and an upload "
            "part, CasADi + IPOPT", solve_fixed=_joint_hd_fixed, warm_start=True,
-           multi_start=True),
+           multi_start=True, design="half-duplex"),
     Method("joint-hybrid", "joint NLP, hybrid duplex", "joint hybrid", "tab:brown", "X",
            _joint_hybrid, JointOptions, "hybrid design: each slot split into WPT-only, "
            "simultaneous and upload-only parts, started from the better of joint and joint-hd, "
            "CasADi + IPOPT", solve_fixed=_joint_hybrid_fixed, warm_start=True,
-           multi_start=True),
+           multi_start=True, design="hybrid"),
     Method("sca-paper", "SCA, paper (Alg. 1)", "SCA paper", "tab:blue", "s", _sca("paper"),
            ScaOptions, "the paper's two-loop SCA, surrogates (18), (23) as printed",
            solve_fixed=_sca_fixed("paper"), multi_start=True, harvesters=("linear",),

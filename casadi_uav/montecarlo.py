@@ -22,21 +22,14 @@ counts the finished draws of the study in its folder. Energies are J, times s.
 
 from __future__ import annotations
 
-import contextlib
 import os
-import signal
-import sys
-import threading
 import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from tqdm import tqdm
-
 from .draws import DrawStore, draw_record, study_config
 from .executors import Executor, open_executor
-from .io import deferred_interrupt
 from .records import (
     DEFAULT_METHODS,
     SolveFn,
@@ -44,6 +37,8 @@ from .records import (
     check_methods_accept,
     error_record,
     has_errors,
+    plain_options,
+    progress_bar,
     solution_record,
     solve_method,
     summarize,
@@ -52,14 +47,6 @@ from .records import (
 from .scenario import Scenario
 
 __all__ = ["StudyPlan", "run_draw", "MonteCarloResult", "monte_carlo", "StudyInterrupted"]
-
-
-def _plain_options(options: dict | None) -> dict[str, dict]:
-    """``{method: options}`` with every options object as a plain dict (JSON, pickling)."""
-    out = {}
-    for method, value in (options or {}).items():
-        out[method] = value.to_dict() if hasattr(value, "to_dict") else dict(value or {})
-    return out
 
 
 @dataclass(frozen=True)
@@ -111,7 +98,7 @@ class StudyPlan:
         overrides = dict(overrides or {})
         first = Scenario.generate(seeds[0] if seeds else 0, **overrides)  # validates them
         check_methods_accept(methods, first)
-        config = study_config(overrides, methods, _plain_options(options))
+        config = study_config(overrides, methods, plain_options(options))
         return cls(seeds=seeds, methods=methods, overrides=overrides, config=config)
 
     def scenario(self, seed: int) -> Scenario:
@@ -165,7 +152,8 @@ def run_draw(task: dict) -> dict:
 
 
 class StudyInterrupted(KeyboardInterrupt):
-    """Ctrl-C during a study: pending draws cancelled, finished draws kept.
+    """Ctrl-C (or SIGTERM, SIGHUP) during a study: pending draws cancelled, finished draws
+    kept. Its message is computed from what is on disk, never assumed.
 
     Attributes
     ----------
@@ -175,16 +163,24 @@ class StudyInterrupted(KeyboardInterrupt):
     out_dir : str or None
     original : BaseException or None
         The interrupt that stopped the study (e.g. a ``KeyboardInterrupt``).
+    complete : bool
+        The study's result set (its tables, and a duplex study's figures) was committed
+        before the interrupt: nothing is left to resume.
     """
 
     def __init__(self, kept: Sequence, out_dir: str | None,
-                 original: BaseException | None = None) -> None:
+                 original: BaseException | None = None, complete: bool = False) -> None:
         self.kept = sorted(kept)
         self.out_dir = out_dir
         self.original = original
+        self.complete = bool(complete)
         where = f" in {out_dir}" if out_dir else ""
-        super().__init__(f"{len(self.kept)} finished draw(s) kept{where}; the same command "
-                         "resumes")
+        if complete:
+            text = (f"the study was complete first: {len(self.kept)} finished draw(s) and its "
+                    f"tables written{where}")
+        else:
+            text = f"{len(self.kept)} finished draw(s) kept{where}; the same command resumes"
+        super().__init__(text)
 
 
 @dataclass
@@ -217,19 +213,6 @@ class MonteCarloResult:
                 row = {k: v for k, v in rec.items() if k != "solution"}
                 rows.append({**row, "seed": d["seed"], "winner": d.get("winner") == method})
         return rows
-
-
-def _progress(total: int, enabled: bool, desc: str):
-    return tqdm(total=total, file=sys.stderr, disable=not enabled, desc=desc, leave=False)
-
-
-def _whole() -> Any:
-    """Hold a Ctrl-C until the block ends (a draw file is written whole, then counted),
-    unless Ctrl-C is ignored already (an executor cleaning up after one)."""
-    if threading.current_thread() is threading.main_thread() \
-            and signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
-        return deferred_interrupt()
-    return contextlib.nullcontext()
 
 
 def monte_carlo(seeds: Iterable[int], out_dir: str | os.PathLike | None = None, *,
@@ -296,43 +279,54 @@ def monte_carlo(seeds: Iterable[int], out_dir: str | os.PathLike | None = None, 
     own = executor is None
     runner = open_executor(parallel=parallel, workers=workers, scheduler=scheduler) \
         if own else executor
+    done: dict[int, dict] = {}
+    reused: list[int] = []
+
+    def finish(draw: dict) -> None:
+        # one commit per draw (its file, the stale failed copy gone); only then is it counted
+        if store is not None:
+            store.save(draw)
+            draw = _without_solutions(draw)
+        done[draw["seed"]] = draw
+        bar.update(1)
+
     try:
-        if store is not None:
-            store.open()
-        done: dict[int, dict] = {}
-        reused: list[int] = []
-        if store is not None:
-            for seed in plan.seeds:
-                draw = store.load(seed, plan.scenario(seed))
-                if draw is not None:
-                    done[seed] = draw
-                    reused.append(seed)
-        todo = [s for s in plan.seeds if s not in done]
-        kept = set(reused)
-
-        def finish(draw: dict) -> None:
-            with _whole():
-                done[draw["seed"]] = draw
-                if store is not None:
-                    store.save(draw)
-                if not has_errors(draw):
-                    kept.add(draw["seed"])
-            bar.update(1)
-
         try:
-            with _progress(len(plan.seeds), progress, "monte carlo") as bar:
+            if store is not None:
+                store.open()
+                for seed in plan.seeds:
+                    draw = store.load(seed, plan.scenario(seed))
+                    if draw is not None:
+                        done[seed] = _without_solutions(draw)
+                        reused.append(seed)
+            todo = [s for s in plan.seeds if s not in done]
+            with progress_bar(len(plan.seeds), progress, "monte carlo") as bar:
                 bar.update(len(reused))
                 runner.run(run_draw, [plan.task(s, solve_fn) for s in todo], finish)
-        except KeyboardInterrupt as exc:
-            raise StudyInterrupted(kept, out, exc) from None
-    finally:
-        if own:
-            runner.close()
-
-    draws = [done[s] for s in sorted(done)]
-    summary = summarize(draws, plan.methods)
-    result = MonteCarloResult(draws=draws, summary=summary, computed=sorted(todo),
-                              reused=sorted(reused), out_dir=out)
-    if store is not None:
-        store.write_tables(plan.seeds, summary, result.records())
+        finally:
+            if own:
+                runner.close()
+        draws = [done[s] for s in sorted(done)]
+        summary = summarize(draws, plan.methods)
+        result = MonteCarloResult(draws=draws, summary=summary, computed=sorted(todo),
+                                  reused=sorted(reused), out_dir=out)
+        if store is not None:
+            store.write_tables(plan.seeds, summary, result.records())
+    except StudyInterrupted:
+        raise
+    except KeyboardInterrupt as exc:
+        # the line is computed from what was committed: the draw files on disk, and whether
+        # the tables' set was completed (a signal during it is held until it is)
+        kept = store.finished_seeds(plan.seeds) if store is not None else \
+            [s for s, d in done.items() if not has_errors(d)]
+        complete = store is not None and store.tables_committed
+        raise StudyInterrupted(kept, out, exc, complete=complete) from None
     return result
+
+
+def _without_solutions(draw: dict) -> dict:
+    """A draw as kept in memory when it is stored: its records without their solutions (the
+    solutions stay in the draw file; a study of many draws keeps only the numbers)."""
+    records = {m: {k: v for k, v in r.items() if k != "solution"} if isinstance(r, dict) else r
+               for m, r in draw.get("records", {}).items()}
+    return {**draw, "records": records}

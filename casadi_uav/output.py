@@ -28,6 +28,7 @@ Only the standard library is used (no NumPy), so that any layer may write files.
 from __future__ import annotations
 
 import contextlib
+import contextvars
 import os
 import re
 import secrets
@@ -39,9 +40,10 @@ from typing import Any
 from .interrupts import HeldSignals, Interrupted
 
 __all__ = ["atomic_write_bytes", "atomic_write_text", "ResultSet", "ResultSetError",
-           "OutputPathError", "path_inside", "safe_file_name", "check_output_folder",
-           "check_output_file", "deferred_interrupt", "STAGED_SUFFIX", "PREVIOUS_SUFFIX",
-           "FIGURE_FORMATS"]
+           "ResultFolder", "OutputPathError", "path_inside", "safe_file_name",
+           "check_output_folder", "check_output_file", "deferred_interrupt", "STAGED_SUFFIX",
+           "PREVIOUS_SUFFIX", "FIGURE_FORMATS", "confine", "confined_to", "Journal", "journal",
+           "current_journal"]
 
 #: The formats every figure is written in (:func:`casadi_uav.plotting.save_figure`): a figure
 #: ``base`` is the files ``base.png`` and ``base.pdf``.
@@ -124,12 +126,14 @@ def _write_durably(fd: int, data: bytes) -> None:
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
-    """Write ``data`` to ``path`` atomically and durably.
+    """Write ``data`` to ``path`` atomically and durably: a result set of one file
+    (:class:`ResultSet`).
 
-    A temporary file in the same folder is written, flushed and fsynced, given the mode of
-    the user's umask (like any new file), renamed over ``path`` (``os.replace``), and the
-    folder is fsynced. On any error (or Ctrl-C) the temporary file is removed and an existing
-    ``path`` keeps its old content. Several files that belong together go through a
+    A hidden temporary file in the same folder is written, flushed and fsynced, given the
+    mode of the user's umask (like any new file), renamed over ``path`` (``os.replace``), and
+    the folder is fsynced. On any error (or an interrupt) the temporary file is removed and an
+    existing ``path`` keeps its old content. The path guard applies (:func:`path_inside`, and
+    the command's :func:`confine`). Several files that belong together go through one
     :class:`ResultSet` instead.
 
     Parameters
@@ -137,21 +141,17 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
     path : str or PathLike
         Destination; its folder is created if missing.
     data : bytes
+
+    Raises
+    ------
+    ResultSetError
+        The file could not be written (names it).
+    OutputPathError
+        ``path`` leaves the confined folder or passes through a symbolic link.
     """
     path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=os.path.basename(path)[:SAFE_NAME_LENGTH],
-                               dir=folder)
-    try:
-        _write_durably(fd, data)
-        os.chmod(tmp, _new_file_mode())  # mkstemp creates 0600
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    _fsync_folder(folder)
+    with ResultSet(os.path.dirname(os.path.abspath(path))) as files:
+        files.add(path, data)
 
 
 def atomic_write_text(path: str | os.PathLike, text: str, *, into: ResultSet | None = None
@@ -199,20 +199,36 @@ def safe_file_name(text: Any) -> str:
     return name or "_"
 
 
-def path_inside(folder: str | os.PathLike, path: str | os.PathLike) -> str:
-    """``path`` resolved, after checking that it lies inside ``folder``.
+def _first_link(base: str, target: str) -> str | None:
+    """The first folder between ``base`` (excluded) and ``target``'s folder (included) that
+    is a symbolic link, or None (``target`` absolute, lexically below ``base``)."""
+    current = base
+    for part in os.path.relpath(os.path.dirname(target), base).split(os.sep):
+        if part in ("", "."):
+            continue
+        current = os.path.join(current, part)
+        if os.path.islink(current):
+            return current
+    return None
 
-    The folders of ``path`` are resolved as the system resolves them (symbolic links, then
-    ``..``); its last component is kept as it is (a rename replaces a symbolic link there, it
-    never writes through it). Relative paths are relative to the current folder, like any
-    path.
+
+def path_inside(folder: str | os.PathLike, path: str | os.PathLike) -> str:
+    """The path guard of every write: ``path`` made absolute, after checking that it lies
+    inside ``folder`` with no symbolic link on the way.
+
+    ``folder`` itself may be a symbolic link (the user's choice of where results go); below
+    it, no folder on the way to the file may be one (``F/point -> /elsewhere`` would put the
+    file elsewhere, and ``F/point -> F/other`` would mix two results), and ``..`` may not
+    leave a folder. The last component is kept as it is: a rename replaces a symbolic link
+    there, it never writes through it. Relative paths are relative to the current folder,
+    like any path.
 
     Parameters
     ----------
     folder : str or PathLike
-        The folder the path must stay in.
+        The folder the path must stay in (the command's ``--out``, or a result set's folder).
     path : str or PathLike
-        The file to be written.
+        The file to be written (or removed).
 
     Returns
     -------
@@ -222,21 +238,118 @@ def path_inside(folder: str | os.PathLike, path: str | os.PathLike) -> str:
     Raises
     ------
     OutputPathError
-        ``path`` resolves outside ``folder``, or names no file (empty, ``.`` or ``..``).
+        ``path`` resolves outside ``folder``, passes through a symbolic link below it (named),
+        or names no file (empty, ``.`` or ``..``).
     """
     path = os.fspath(path)
     name = os.path.basename(path)
     if name in ("", ".", ".."):
         raise OutputPathError(f"'{path}' is not a file name")
+    shown = os.fspath(folder)
+    absolute = path if os.path.isabs(path) else os.path.join(os.getcwd(), path)
     base = os.path.realpath(folder)
-    parent = os.path.dirname(path)
-    parent = os.path.realpath(parent if os.path.isabs(parent) else os.path.join(os.getcwd(),
-                                                                                  parent))
-    target = os.path.join(parent, name)
+    target = os.path.join(os.path.realpath(os.path.dirname(absolute)), name)
     if os.path.commonpath([base, target]) != base or target == base:
         raise OutputPathError(f"'{path}' would be written outside the output folder "
-                              f"'{os.fspath(folder)}' (it resolves to '{target}')")
-    return target
+                              f"'{shown}' (it resolves to '{target}')")
+    # the same path spelled without resolving links: it must name the same place
+    for spelled_base in (os.path.abspath(folder), base):
+        lexical = os.path.normpath(absolute)
+        if os.path.commonpath([spelled_base, lexical]) == spelled_base:
+            link = _first_link(spelled_base, lexical)
+            if link is not None:
+                raise OutputPathError(
+                    f"'{link}' is a symbolic link (to '{os.readlink(link)}') inside the output "
+                    f"folder '{shown}'; results are never written through links (remove it, "
+                    "or use another --out)")
+            expected = os.path.join(base, os.path.relpath(lexical, spelled_base))
+            if os.path.normpath(expected) != target:  # '..' through a link
+                raise OutputPathError(f"'{path}' does not resolve where it is spelled inside "
+                                      f"'{shown}' (it resolves to '{target}')")
+            return target
+    raise OutputPathError(f"'{path}' would be written outside the output folder '{shown}'")
+
+
+# --------------------------------------------------------------------------- confinement
+#: The folder every write of the running command must stay in (:func:`confine`).
+_ROOT: contextvars.ContextVar[str | None] = contextvars.ContextVar("casadi_uav_root",
+                                                                   default=None)
+#: The result sets committed by the running command (:class:`Journal`).
+_JOURNAL: contextvars.ContextVar[Journal | None] = contextvars.ContextVar(
+    "casadi_uav_journal", default=None)
+
+
+def confine(folder: str | os.PathLike | None) -> None:
+    """Confine every later write of this command to ``folder`` (its ``--out``; None lifts
+    it): each :class:`ResultSet` then checks its files against ``folder`` too
+    (:func:`path_inside`: no symbolic link below it, nothing outside it), whatever folder the
+    set itself was given (e.g. a Monte-Carlo study's point folder)."""
+    _ROOT.set(None if folder is None else os.fspath(folder))
+
+
+def confined_to() -> str | None:
+    """The folder of :func:`confine`, or None."""
+    return _ROOT.get()
+
+
+class Journal:
+    """What the running command has committed: one entry per result set.
+
+    The line of an interrupted command is computed from it (:meth:`describe`), never
+    assumed: "no result file was written or changed" only when nothing was committed.
+    :func:`journal` makes one the current journal; every :meth:`ResultSet.commit` appends
+    ``(folder, written, removed)`` to it.
+    """
+
+    def __init__(self) -> None:
+        self.sets: list[tuple[str, list[str], list[str]]] = []
+
+    def record(self, folder: str, written: list[str], removed: list[str]) -> None:
+        """Append one committed set."""
+        self.sets.append((folder, list(written), list(removed)))
+
+    @property
+    def written(self) -> list[str]:
+        """Every path written, in commit order."""
+        return [p for _, written, _ in self.sets for p in written]
+
+    @property
+    def removed(self) -> list[str]:
+        """Every superseded path removed, in commit order."""
+        return [p for _, _, removed in self.sets for p in removed]
+
+    def describe(self) -> str:
+        """What was committed, e.g. "2 result sets were completed first: 7 files written in
+        'F'"; empty when nothing was."""
+        written, removed = self.written, self.removed
+        if not written and not removed:
+            return ""
+        folders = sorted({folder for folder, w, r in self.sets if w or r})
+        where = f"'{folders[0]}'" if len(folders) == 1 else f"{len(folders)} folders"
+        sets = len([1 for _, w, r in self.sets if w or r])
+        head = ("the result set was completed first" if sets == 1 else
+                f"{sets} result sets were completed first")
+        text = f"{head}: {len(written)} file{'' if len(written) == 1 else 's'} written in {where}"
+        if removed:
+            text += f", {len(removed)} superseded file{'' if len(removed) == 1 else 's'} removed"
+        return text
+
+
+@contextlib.contextmanager
+def journal() -> Iterator[Journal]:
+    """Make a new :class:`Journal` (and no confinement) current for the block."""
+    log = Journal()
+    token, root = _JOURNAL.set(log), _ROOT.set(None)
+    try:
+        yield log
+    finally:
+        _JOURNAL.reset(token)
+        _ROOT.reset(root)
+
+
+def current_journal() -> Journal | None:
+    """The current :class:`Journal` (:func:`journal`), or None."""
+    return _JOURNAL.get()
 
 
 class _SetAbandoned(Interrupted):
@@ -287,12 +400,18 @@ class ResultSet:
         given to :meth:`supersede`).
     """
 
-    def __init__(self, folder: str | os.PathLike) -> None:
+    def __init__(self, folder: str | os.PathLike, *, root: str | os.PathLike | None = None
+                 ) -> None:
         self.folder = os.fspath(folder)
+        root = confined_to() if root is None else os.fspath(root)
+        self.root = root
+        if root is not None:  # the set's folder itself lies inside the command's --out
+            path_inside(root, os.path.join(self.folder, ".set"))
         self.written: list[str] = []
         self.removed: list[str] = []
         self._staged: list[tuple[str, str, str]] = []  # (temporary, target, path as given)
         self._superseded: list[tuple[str, str]] = []  # (target, path as given)
+        self._unless_written: list[tuple[str, str]] = []  # superseded unless staged
         self._targets: set[str] = set()
         self._created: list[str] = []  # folders made by this set, outermost first
         self._state = "open"
@@ -300,6 +419,13 @@ class ResultSet:
         self._held: HeldSignals | None = None
 
     # ------------------------------------------------------------------ staging
+    def _guard(self, path: str) -> str:
+        """:func:`path_inside` of the set's folder and of the command's ``--out``."""
+        target = path_inside(self.folder, path)
+        if self.root is not None:
+            path_inside(self.root, path)
+        return target
+
     def _make_folder(self, folder: str) -> None:
         missing = []
         while not os.path.isdir(folder):
@@ -338,7 +464,7 @@ class ResultSet:
         if self._state != "open":
             raise RuntimeError(f"result set of '{self.folder}' is {self._state}")
         shown = os.fspath(path)
-        target = path_inside(self.folder, shown)
+        target = self._guard(shown)
         if target in self._targets:
             raise OutputPathError(f"'{shown}' is written twice in one result set")
         self._superseded = [(t, p) for t, p in self._superseded if t != target]  # replaced
@@ -380,12 +506,30 @@ class ResultSet:
         if self._state != "open":
             raise RuntimeError(f"result set of '{self.folder}' is {self._state}")
         shown = os.fspath(path)
-        target = path_inside(self.folder, shown)
+        target = self._guard(shown)
         if target in self._targets:
             raise OutputPathError(f"'{shown}' is written by this result set; it cannot also "
                                   "be superseded")
         if all(target != t for t, _ in self._superseded):
             self._superseded.append((target, shown))
+
+    def keep_only(self, paths: Any) -> None:
+        """Supersede each of ``paths`` that the set does not write by the time it commits.
+
+        For the files a command may write (its whole family of names, from the registry):
+        what the set holds after its commit is what this run wrote, nothing of an earlier
+        run's set (e.g. the solution of a method this run did not solve).
+
+        Parameters
+        ----------
+        paths : iterable of str or PathLike
+            Each must resolve inside the set's folder (:func:`path_inside`).
+        """
+        if self._state != "open":
+            raise RuntimeError(f"result set of '{self.folder}' is {self._state}")
+        for path in paths:
+            shown = os.fspath(path)
+            self._unless_written.append((self._guard(shown), shown))
 
     # ------------------------------------------------------------------ commit / discard
     def commit(self) -> list[str]:
@@ -400,6 +544,10 @@ class ResultSet:
         if self._state != "open":
             raise RuntimeError(f"result set of '{self.folder}' is {self._state}")
         self._state = "committing"  # from here on, signals wait (no abandoning mid-way)
+        for target, shown in self._unless_written:
+            if target not in self._targets and all(target != t for t, _ in self._superseded):
+                self._superseded.append((target, shown))
+        self._unless_written = []
         done: list[tuple[str, str | None, bool]] = []  # (target, link to earlier file, existed)
         removed: list[str] = []
         current = None
@@ -452,6 +600,9 @@ class ResultSet:
         self.removed = removed
         self._staged, self._superseded = [], []
         self._state = "committed"
+        log = current_journal()
+        if log is not None:
+            log.record(self.folder, self.written, self.removed)
         return list(self.written)
 
     @staticmethod
@@ -476,6 +627,7 @@ class ResultSet:
             with contextlib.suppress(OSError):
                 os.rmdir(folder)
         self._staged, self._created, self._superseded = [], [], []
+        self._unless_written = []
         self._targets = set()
         self._state = "discarded"
 
@@ -513,6 +665,145 @@ class ResultSet:
                               f"'{self.folder}' are as before") from None
         held.release(deliver=exc_type is None)
         return False
+
+
+class ResultFolder:
+    """The result-folder policy of every command, and the reader of what a folder holds.
+
+    Policy (the one rule that ``solve``, ``compare``, ``sweep``, ``fly`` and the studies'
+    tables follow): a result that is not complete never replaces a complete one -- it goes
+    beside it with ``.failed`` in its names (:meth:`tag`); a complete result supersedes the
+    ``.failed`` copies of earlier runs; and the set in the folder after a commit is what this
+    run wrote, nothing else (:meth:`result_set` supersedes every name of the command's family
+    that the run did not write, e.g. the solution of a method an earlier ``compare`` solved and
+    this one did not). All of it happens in one commit (:class:`ResultSet`): the files appear
+    and the superseded ones go together, or nothing changes.
+
+    Reading (:meth:`read`): every file of the folder that one of the given readers claims
+    (e.g. ``sweep.json``, ``solutions/*.json``), ``.failed`` copies left out, read through
+    the path guard (no symbolic link, nothing outside the folder) and validated by its reader
+    (files read back are untrusted data); one value per key, and all values that must agree
+    (e.g. one scenario) agree.
+
+    Parameters
+    ----------
+    folder : str or PathLike
+    marker : str, optional
+        The file (relative to ``folder``) whose presence means the folder holds a complete
+        result (``comparison.json``, ``sweep.json``, a solution file).
+    """
+
+    #: Inserted before the extension of every file of a result that is not complete.
+    FAILED = ".failed"
+
+    def __init__(self, folder: str | os.PathLike, marker: str | None = None) -> None:
+        self.folder = os.fspath(folder)
+        self.marker = marker
+
+    @classmethod
+    def failed_name(cls, path: str | os.PathLike) -> str:
+        """``x.json`` -> ``x.failed.json``, ``fig.png`` -> ``fig.failed.png`` (a name without
+        an extension gets ``.failed``)."""
+        path = os.fspath(path)
+        stem, ext = os.path.splitext(path)
+        return f"{stem}{cls.FAILED}{ext}" if ext else f"{path}{cls.FAILED}"
+
+    def holds_complete(self) -> bool:
+        """True when the marker file of a complete result exists."""
+        return self.marker is not None and os.path.isfile(os.path.join(self.folder,
+                                                                       self.marker))
+
+    def tag(self, complete: bool) -> str:
+        """``""`` when the result goes in place (complete, or nothing complete to keep), else
+        :attr:`FAILED` (written beside the complete result)."""
+        return "" if complete or not self.holds_complete() else self.FAILED
+
+    def result_set(self, family: Any, tag: str = "") -> ResultSet:
+        """The :class:`ResultSet` of one run, with this folder's policy applied at its commit.
+
+        Parameters
+        ----------
+        family : callable
+            ``family(tag) -> iterable of paths``: every file the command may write with that
+            tag (names from the registry only).
+        tag : str
+            :meth:`tag` of the run.
+
+        Returns
+        -------
+        ResultSet
+            Superseding, at its commit, every file of ``family(tag)`` it did not write, and
+            when ``tag`` is ``""`` every file of ``family(FAILED)`` too.
+        """
+        files = ResultSet(self.folder)
+        names = list(family(tag))
+        if tag == "":
+            names += list(family(self.FAILED))
+        files.keep_only(names)
+        return files
+
+    def read(self, readers: Any, agree: Any = None) -> dict[str, Any]:
+        """What the folder holds, read and validated.
+
+        Parameters
+        ----------
+        readers : dict
+            ``{pattern: reader}``: ``pattern`` a file name or ``folder/*.ext`` relative to
+            the folder; ``reader(path) -> (key, value)`` validates the file (raises
+            ``ValueError``/``OSError`` naming the field).
+        agree : callable, optional
+            ``agree(value) -> object``: every value read must give the same object (e.g. its
+            scenario), else an error naming both files.
+
+        Returns
+        -------
+        dict
+            ``{key: value}``.
+
+        Raises
+        ------
+        OutputPathError
+            A file through a symbolic link or outside the folder.
+        ValueError
+            A reader's error, a key read twice, or values that disagree (each names the
+            file).
+        """
+        out: dict[str, Any] = {}
+        sources: dict[str, str] = {}
+        first: tuple[Any, str] | None = None
+        for pattern, reader in readers.items():
+            sub, _, name = pattern.rpartition("/")
+            where = os.path.join(self.folder, sub) if sub else self.folder
+            if "*" in name:
+                suffix = name.split("*", 1)[1]
+                names = sorted(n for n in os.listdir(where) if n.endswith(suffix)
+                               and not n.endswith(f"{self.FAILED}{suffix}")) \
+                    if os.path.isdir(where) else []
+            else:
+                names = [name]
+            for entry in names:
+                path = os.path.join(where, entry)
+                if not os.path.lexists(path):
+                    continue
+                if os.path.islink(path):
+                    raise OutputPathError(f"'{path}' is a symbolic link; results are read "
+                                          "from the folder's own files only")
+                path_inside(self.folder, path)
+                if not os.path.isfile(path):
+                    continue
+                key, value = reader(path)
+                if key in out:
+                    raise ValueError(f"{path}: {key} is also the result of {sources[key]}")
+                if agree is not None:
+                    mark = agree(value)
+                    if first is None:
+                        first = (mark, path)
+                    elif mark != first[0]:
+                        raise ValueError(f"{path}: field 'scenario' differs from that of "
+                                         f"{first[1]} (one folder holds the results of one "
+                                         "scenario)")
+                out[key], sources[key] = value, path
+        return out
 
 
 def check_output_folder(path: str | os.PathLike, files: Any = ()) -> str:

@@ -11,14 +11,20 @@ read. Energies are J, times s.
 from __future__ import annotations
 
 import math
+import os
+import sys
 from collections.abc import Callable, Iterable, Sequence
 from typing import Any
 
 import numpy as np
+from tqdm import tqdm
 
-from .methods import get_method
+from .io import load_solution, scenario_to_dict, solution_from_dict
+from .methods import METHODS, get_method
+from .options import ScaOptions
 from .scenario import Scenario
 from .solution import Solution
+from .trajectories import TRAJECTORIES
 
 __all__ = [
     "DEFAULT_METHODS",
@@ -26,6 +32,8 @@ __all__ = [
     "solve_method",
     "check_methods",
     "check_methods_accept",
+    "check_methods_fit",
+    "sca_memory_estimate",
     "solution_record",
     "error_record",
     "outer_loop_energies",
@@ -34,6 +42,10 @@ __all__ = [
     "has_errors",
     "relative_gaps",
     "summarize",
+    "plain_options",
+    "progress_bar",
+    "read_solution",
+    "solution_claims",
 ]
 
 #: The four methods of Fig. 2 (the proposed SCA, our joint NLP and the two benchmarks): the
@@ -42,6 +54,113 @@ DEFAULT_METHODS = ("joint", "sca-paper", "benchmark1", "benchmark2")
 
 #: ``solve_fn(scenario, method, warm_start=..., options=...) -> Solution``
 SolveFn = Callable[..., Solution]
+#: Largest difference between a benchmark's stored trajectory and its definition
+#: (:data:`casadi_uav.trajectories.TRAJECTORIES`), m: JSON round trips are exact, this only
+#: absorbs another platform's last bit.
+TRAJECTORY_TOL = 1e-9
+
+
+def plain_options(options: dict | None) -> dict[str, dict]:
+    """``{method: options}`` with every options object as a plain dict (JSON, pickling)."""
+    out = {}
+    for method, value in (options or {}).items():
+        out[method] = value.to_dict() if hasattr(value, "to_dict") else dict(value or {})
+    return out
+
+
+def progress_bar(total: int, enabled: bool, desc: str) -> Any:
+    """The studies' progress bar: tqdm on stderr, gone when finished (``enabled`` False: a
+    silent bar that still counts)."""
+    return tqdm(total=total, file=sys.stderr, disable=not enabled, desc=desc, leave=False)
+
+
+def solution_claims(solution: Solution, method: str | None = None,
+                    scenario: Scenario | None = None) -> list[str]:
+    """What a solution read back claims and does not hold; empty when every claim holds.
+
+    A file names its method; the method then fixes what the decision must be: its duplex
+    design (:attr:`casadi_uav.methods.Method.design`: a hybrid decision is not ``joint``'s,
+    a full-duplex one not ``joint-hd``'s), and for a benchmark its trajectory
+    (:data:`casadi_uav.trajectories.TRAJECTORIES`: benchmark 1 hovers at the centre, whatever
+    the file says). The evaluator already judged feasibility and energies (a solution is
+    re-evaluated when it is built); these are the claims it cannot judge.
+
+    Parameters
+    ----------
+    solution : Solution
+        As decoded (:func:`casadi_uav.io.solution_from_dict`).
+    method : str, optional
+        The method the caller expects (e.g. the record's key in a draw file).
+    scenario : Scenario, optional
+        The scenario the caller expects (e.g. the draw regenerated from its seed).
+
+    Returns
+    -------
+    list of str
+        One line per broken claim, naming the field.
+    """
+    problems = []
+    if method is not None and solution.method != method:
+        problems.append(f"field 'method' is {solution.method[:80]!r}, expected {method!r}")
+    if solution.method not in METHODS:
+        return problems + [f"field 'method': unknown method {solution.method[:80]!r} (known: "
+                           f"{', '.join(METHODS)})"]
+    spec = METHODS[solution.method]
+    if solution.design != spec.design:
+        problems.append(f"the decision is a {solution.design} one (its keys 'alpha' / "
+                        f"'fractions'), but method {spec.name} gives {spec.design} decisions")
+    if not spec.optimises_trajectory and spec.name in TRAJECTORIES:
+        defined = TRAJECTORIES[spec.name](solution.scenario)
+        gap = float(np.max(np.abs(solution.q - defined))) if defined.shape == \
+            solution.q.shape else math.inf
+        if not gap <= TRAJECTORY_TOL:
+            problems.append(f"field 'q' is not the trajectory of {spec.name} (it differs by "
+                            f"{gap:.3g} m from its definition)")
+    if scenario is not None and not solution.scenario.equals(scenario):
+        problems.append("field 'scenario' is not the scenario expected here")
+    return problems
+
+
+def read_solution(source: Any, *, method: str | None = None,
+                  scenario: Scenario | None = None) -> Solution:
+    """The one reader of a solution record: decoded, re-evaluated and checked against its
+    claims before anything reuses it.
+
+    Parameters
+    ----------
+    source : str, PathLike or dict
+        A solution file (:func:`casadi_uav.io.load_solution`: bounded read, every field
+        validated) or its JSON object (:func:`casadi_uav.io.solution_from_dict`).
+    method, scenario : optional
+        What the caller expects (:func:`solution_claims`).
+
+    Returns
+    -------
+    Solution
+        Its status recomputed by the evaluator; its diagnosis recomputed from the certified
+        bounds (never read).
+
+    Raises
+    ------
+    ValueError
+        Naming the field (and the file): a field that does not validate, or a claim that
+        does not hold (:func:`solution_claims`).
+    """
+    if isinstance(source, dict):
+        where = ""
+        solution = solution_from_dict(source)
+    else:
+        where = f"{os.fspath(source)}: "
+        solution = load_solution(source)
+    problems = solution_claims(solution, method=method, scenario=scenario)
+    if problems:
+        raise ValueError(where + "; ".join(problems))
+    return solution
+
+
+def scenario_key(solution: Solution) -> dict:
+    """The scenario of a solution as its JSON object (results of one folder must agree)."""
+    return scenario_to_dict(solution.scenario)
 
 
 def solve_method(scenario: Scenario, method: str, *, warm_start: Solution | None = None,
@@ -95,6 +214,55 @@ def check_methods(methods: Iterable[str]) -> tuple[str, ...]:
     if repeated:
         raise ValueError(f"methods name {', '.join(repeated)} more than once")
     return methods
+
+
+#: Memory the SCA may plan for one solve, bytes (2 GiB): its cvxpy problems are refused up
+#: front above it (:func:`sca_memory_estimate`).
+SCA_MEMORY_LIMIT = 2 * 2**30
+#: Resident memory of a process that has imported cvxpy and built a small SCA, bytes.
+SCA_BASE_BYTES = 120 * 2**20
+#: Memory per entry of the SCA's parametrised SDP, bytes per K M^4 N (cvxpy stores, per slot,
+#: the coefficient of each of the K M^2 channel parameters on each of the M^2 beam entries).
+SCA_ENTRY_BYTES = 220.0
+
+
+def sca_memory_estimate(scenario: Scenario) -> float:
+    """Peak memory of an SCA solve (``sca-paper``, ``sca-conservative``) of ``scenario``,
+    bytes: :data:`SCA_BASE_BYTES` + :data:`SCA_ENTRY_BYTES` K M^4 N (fitted to peak resident
+    memory measured at K = 4, M = 4 to 16, N = 8 to 16; README, "Reliability")."""
+    K, M, N = scenario.shape
+    return SCA_BASE_BYTES + SCA_ENTRY_BYTES * K * M**4 * N
+
+
+def check_methods_fit(methods: Iterable[str], scenario: Scenario) -> None:
+    """Raise ``ValueError`` when a heavy method's size estimate exceeds what it may plan.
+
+    The SCA builds cvxpy problems whose size grows as K M^4 N (:func:`sca_memory_estimate`):
+    above :data:`SCA_MEMORY_LIMIT` it is refused before any solving, naming the size (the
+    joint NLP grows as M^2 N and is bounded by the scenario's ranges).
+
+    Parameters
+    ----------
+    methods : iterable of str
+    scenario : Scenario
+
+    Raises
+    ------
+    ValueError
+        Naming the method, the sizes and the estimate.
+    """
+    for method in methods:
+        spec = get_method(method)
+        if spec.options_type is not ScaOptions:
+            continue
+        need = sca_memory_estimate(scenario)
+        if need > SCA_MEMORY_LIMIT:
+            K, M, N = scenario.shape
+            raise ValueError(
+                f"method {spec.name} at K = {K}, M = {M}, N = {N} would need about "
+                f"{need / 2**30:.3g} GiB (its SDP grows as K M^4 N), above the limit of "
+                f"{SCA_MEMORY_LIMIT / 2**30:g} GiB (records.SCA_MEMORY_LIMIT); use fewer "
+                "antennas or slots, or the joint NLP")
 
 
 def check_methods_accept(methods: Iterable[str], scenario: Scenario) -> None:

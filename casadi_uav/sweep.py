@@ -15,13 +15,11 @@ from __future__ import annotations
 
 import math
 import os
-import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from tqdm import tqdm
 
 from .io import ResultSet, read_json, write_csv, write_json
 from .methods import METHODS
@@ -31,6 +29,8 @@ from .records import (
     check_methods,
     check_methods_accept,
     error_record,
+    plain_options,
+    progress_bar,
     solution_outer_energies,
     solution_record,
     solve_method,
@@ -127,14 +127,6 @@ def check_t_values(t_values: Sequence[float]) -> list[float]:
     if repeated:
         raise ValueError(f"t_values repeat {', '.join(f'{t:g}' for t in repeated)} s")
     return t_sorted
-
-
-def _plain_options(options: dict | None) -> dict[str, dict]:
-    """``{method: options}`` with every options object as a plain dict (JSON)."""
-    out = {}
-    for method, value in (options or {}).items():
-        out[method] = value.to_dict() if hasattr(value, "to_dict") else dict(value or {})
-    return out
 
 
 @dataclass
@@ -315,10 +307,6 @@ def _checked_row(row: Any, index: int) -> dict:
     return out
 
 
-def _progress(total: int, enabled: bool, desc: str):
-    return tqdm(total=total, file=sys.stderr, disable=not enabled, desc=desc, leave=False)
-
-
 def sweep_t(scenario: Scenario, t_values: Sequence[float] = DEFAULT_T_VALUES,
             methods: Sequence[str] = DEFAULT_METHODS, *, warm_start: bool = True,
             options: dict[str, Any] | None = None, keep_solutions: bool = False,
@@ -368,7 +356,7 @@ def sweep_t(scenario: Scenario, t_values: Sequence[float] = DEFAULT_T_VALUES,
     histories: dict[str, dict[float, list[float]]] = {}
     solutions: dict[str, dict[float, Solution]] = {}
     previous: dict[str, Solution] = {}
-    with _progress(len(t_sorted) * len(methods), progress, "sweep t") as bar:
+    with progress_bar(len(t_sorted) * len(methods), progress, "sweep t") as bar:
         for t in t_sorted:
             sc = scenario.replace(t_move=t)
             for method in methods:
@@ -391,6 +379,6 @@ def sweep_t(scenario: Scenario, t_values: Sequence[float] = DEFAULT_T_VALUES,
                 bar.update(1)
     config = {"seed": scenario.extras.get("seed"), "methods": list(methods),
               "t_values": t_sorted, "warm_start": warm_start,
-              "options": _plain_options(options),
+              "options": plain_options(options),
               "N": scenario.N, "K": scenario.K, "M": scenario.M}
     return SweepResult(rows=rows, histories=histories, solutions=solutions, config=config)

@@ -424,18 +424,21 @@ def test_a_forged_certificate_is_not_believed(solution_file):
     assert sol.info["infeasibility_certified"] is False
 
 
-def test_a_true_certificate_is_kept(tmp_path, paper_scenario, paper_feasible_point):
-    """A certified-infeasible demand keeps its stored diagnosis (e.g. a verified search)."""
+def test_a_true_certificate_is_recomputed_not_read(tmp_path, paper_scenario,
+                                                    paper_feasible_point):
+    """A certified-infeasible demand gets its diagnosis recomputed from the certified
+    bounds: nothing of the stored one is read (issue 26: a forged message or P_max beside a
+    true certificate was kept)."""
     sc = paper_scenario.replace(R=np.full(4, 1e9))
     sol = Solution(sc, "joint", *paper_feasible_point)
     assert sol.status == "infeasible"
     path = tmp_path / "inf.json"
     save_solution(sol, path)
     obj = json.loads(path.read_text())
-    obj["info"]["diagnosis"]["note"] = "kept"
+    obj["info"]["diagnosis"].update(note="forged", message="forged", min_p_max=1e-9)
     path.write_text(json.dumps(obj))
     loaded = load_solution(path)
-    assert loaded.status == "infeasible" and loaded.info["diagnosis"]["note"] == "kept"
+    assert loaded.status == "infeasible" and loaded.info["diagnosis"] == sol.info["diagnosis"]
 
 
 # --------------------------------------------------------------------------- rows read back

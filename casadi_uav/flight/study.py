@@ -37,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from ..draws import config_differences as _differences
 from ..executors import Executor, open_executor
 from ..io import json_ready, read_json, write_csv, write_json
 from ..scenario import Scenario
@@ -168,16 +169,6 @@ def study_config(policies: Sequence[PolicyEntry], seeds: Sequence[int], realizat
         "overrides": dict(overrides or {}),
         "sample_seed": int(sample_seed),
     })
-
-
-def _differences(stored: Any, wanted: Any, prefix: str = "") -> list[str]:
-    if isinstance(stored, dict) and isinstance(wanted, dict):
-        out = []
-        for key in sorted(set(stored) | set(wanted), key=str):
-            out += _differences(stored.get(key), wanted.get(key), f"{prefix}{key}.")
-        return out
-    return [] if stored == wanted else [f"{prefix.rstrip('.')}: stored {stored!r}, "
-                                        f"asked {wanted!r}"]
 
 
 def _check_folder(out: str, config: dict) -> None:
