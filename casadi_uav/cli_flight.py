@@ -32,9 +32,8 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from .cli_types import bounded_int, check_stacked_slots
 from .cli_types import nonnegative_float as _nonnegative_float
-from .cli_types import nonnegative_int as _nonnegative_int
-from .cli_types import positive_int as _positive_int
 from .executors import open_executor
 from .flight.policies import POLICIES, make_policy
 from .flight.records import flight_to_dict
@@ -58,9 +57,9 @@ EXIT_OK, EXIT_BAD_INPUT = 0, 2
 
 def _scenario_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("true scenario (generated from --seed)")
-    g.add_argument("--N", type=_positive_int, help="number of hover slots (default 8)")
-    g.add_argument("--K", type=_positive_int, help="number of devices (default 4)")
-    g.add_argument("--M", type=_positive_int, help="number of UAV antennas (default 4)")
+    g.add_argument("--N", type=bounded_int("--N"), help="number of hover slots (default 8)")
+    g.add_argument("--K", type=bounded_int("--K"), help="number of devices (default 4)")
+    g.add_argument("--M", type=bounded_int("--M"), help="number of UAV antennas (default 4)")
     g.add_argument("--k-factor-device", type=_nonnegative_float, metavar="KF",
                    help="Rician K-factor of the device channels (default 0.1, the paper's)")
     g.add_argument("--los", choices=list(LOS_MODELS),
@@ -92,13 +91,13 @@ def add_flight_commands(sub: Any) -> None:
     p.add_argument("--policy", required=True, choices=list(POLICIES), help=names)
     p.add_argument("--scenario-file", metavar="TRUE.json",
                    help="the true scenario (its h and H_si are the channels that occur)")
-    p.add_argument("--seed", type=_nonnegative_int, default=0,
+    p.add_argument("--seed", type=bounded_int("--seed"), default=0,
                    help="without --scenario-file: Scenario.generate(seed) (default 0)")
     _scenario_options(p)
-    p.add_argument("--samples", type=_positive_int, metavar="S",
+    p.add_argument("--samples", type=bounded_int("--samples"), metavar="S",
                    help="plan on S sampled futures (default: the policy's own planning "
                    "channels)")
-    p.add_argument("--sample-seed", type=_nonnegative_int, default=0,
+    p.add_argument("--sample-seed", type=bounded_int("--sample-seed"), default=0,
                    help="seed of the policy's sampled futures (default 0)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--plot", action="store_true", help="also draw DIR/flight_slots.png")
@@ -113,22 +112,23 @@ def add_flight_commands(sub: Any) -> None:
     p.add_argument("--policies", default=DEFAULT_STUDY_POLICIES, metavar="LIST",
                    help="comma-separated policies, NAME or NAME:S (S planning samples); "
                    f"the oracle is always flown (default {DEFAULT_STUDY_POLICIES})")
-    p.add_argument("--n-seeds", type=_positive_int, default=20,
+    p.add_argument("--n-seeds", type=bounded_int("--n-seeds"), default=20,
                    help="scenario seeds --seed .. --seed + n - 1 (20)")
-    p.add_argument("--seed", type=_nonnegative_int, default=0, help="first seed (0)")
-    p.add_argument("--realizations", type=_positive_int, default=10,
+    p.add_argument("--seed", type=bounded_int("--seed"), default=0, help="first seed (0)")
+    p.add_argument("--realizations", type=bounded_int("--realizations"), default=10,
                    help="true channel draws per seed (10)")
     p.add_argument("--preset", choices=list(PRESETS), default="paper",
                    help="paper (default), N16 (N = 16) or strong-los (k_factor_device 10, "
                    "steering LOS)")
     _scenario_options(p)
-    p.add_argument("--samples", type=_positive_int, metavar="S",
+    p.add_argument("--samples", type=bounded_int("--samples"), metavar="S",
                    help="planning samples of every policy given without ':S'")
-    p.add_argument("--sample-seed", type=_nonnegative_int, default=0,
+    p.add_argument("--sample-seed", type=bounded_int("--sample-seed"), default=0,
                    help="seed of the policies' sampled futures (0)")
     p.add_argument("--quick", action="store_true",
                    help="2 seeds, 1 realization, N = 3 (a smoke run)")
-    p.add_argument("--workers", type=_positive_int, help="worker processes (default: cores)")
+    p.add_argument("--workers", type=bounded_int("--workers"),
+                   help="worker processes (default: cores)")
     p.add_argument("--serial", action="store_true", help="fly in this process")
     p.add_argument("--no-figures", action="store_true", help="write no figures")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
@@ -173,6 +173,7 @@ def _cmd_fly(args: argparse.Namespace) -> int:
             if POLICIES[args.policy].defaults.get("future") == "quantile":
                 options["future"] = "sampled"  # S sampled futures
         policy = make_policy(args.policy, options)
+        check_stacked_slots(options.get("samples"), true.N)  # the plan's NLP, planned
     except (ScenarioFileError, OutputPathError, ValueError) as exc:
         return _fail(args, exc)
     bar = tqdm(total=true.N, desc=f"fly {args.policy}", unit="slot",
@@ -231,7 +232,9 @@ def _cmd_fly_study(args: argparse.Namespace) -> int:
             overrides = {**QUICK["overrides"], **overrides}
         if args.serial and args.workers:
             raise ValueError("--serial and --workers exclude each other")
-        Scenario.generate(args.seed, **overrides)  # a bad override fails here, named
+        first = Scenario.generate(args.seed, **overrides)  # a bad override fails here, named
+        for entry in policies:  # the plans' NLPs, planned before anything flies
+            check_stacked_slots(entry.options.get("samples"), first.N)
     except (OutputPathError, ValueError) as exc:
         return _fail(args, exc)
     executor = open_executor(parallel=not args.serial, workers=args.workers)

@@ -17,7 +17,7 @@ from .scenario import MAX_CHANNEL_ENTRIES, SIZE_LIMITS
 
 __all__ = ["positive_int", "nonnegative_int", "nonnegative_float", "bounded_int", "Bound",
            "OPTION_BOUNDS", "MEMORY_BUDGET", "MemoryPlanError", "plan_memory",
-           "bounds_table_markdown", "shown"]
+           "bounds_table_markdown", "shown", "check_stacked_slots"]
 
 #: Longest text of a bad value repeated in an error line (a 5000-digit number is cut).
 SHOWN_CHARS = 40
@@ -68,9 +68,9 @@ OPTION_BOUNDS: dict[str, Bound] = {
     "--realizations": Bound(1, 1000, "true channel draws per seed of a flight study"),
     "--workers": Bound(1, 16, "worker processes; each holds NumPy, CasADi and a solver, "
                        "up to 256 MiB (planned, below)"),
-    "--samples": Bound(1, SIZE_LIMITS["N"], "sampled futures; a plan stacks S copies of the "
-                       "horizon into one NLP, so S N <= "
-                       f"{SIZE_LIMITS['N']} as for any scenario (planned, below)"),
+    "--samples": Bound(1, 64, "sampled futures of a flight policy (the policies' own bound); "
+                       "a plan stacks S copies of the horizon into one NLP, so also "
+                       f"S N <= {SIZE_LIMITS['N']}, as for any scenario"),
     "values": Bound(1, 1000, "entries of a list option (--t-values, --betas, --kappas)"),
 }
 
@@ -121,6 +121,21 @@ def plan_memory(parts: dict[str, float], options: str) -> float:
                               f"{MEMORY_BUDGET / 2**30:g} GiB (cli_types.MEMORY_BUDGET); "
                               "use smaller values")
     return total
+
+
+def check_stacked_slots(samples: int | None, N: int) -> None:
+    """A flight plan over ``samples`` sampled futures stacks S copies of the N-slot horizon
+    into one NLP: S N must be within the slots of any scenario (``SIZE_LIMITS["N"]``).
+
+    Raises
+    ------
+    ValueError
+        Naming --samples, N and the bound.
+    """
+    if samples is not None and samples * N > SIZE_LIMITS["N"]:
+        raise ValueError(f"--samples {samples} with N = {N}: a plan would stack "
+                         f"{samples * N:,} slots into one NLP, above the {SIZE_LIMITS['N']:,} "
+                         "slots of any scenario (S N <= SIZE_LIMITS['N'])")
 
 
 def _integer(text: str) -> int:

@@ -405,6 +405,11 @@ SOLUTION_KEYS: dict[str, tuple[bool, str]] = {
     "feasible": (False, "bool"), "bits": (False, "stored_list"), "tol": (False, "stored"),
     "alpha": (False, "real"), "fractions": (False, "real"), "info": (False, "info"),
 }
+#: Largest magnitude of a decision entry read from a file (q in m, P and X in W, the slot
+#: fractions): far beyond any decision of the accepted ranges (coordinates <= 1e6 m plus at
+#: most 4,097 flights of v_max t <= 1e8 m, powers <= P_max <= 1e6 W), small enough that the
+#: evaluator and the figures stay finite.
+DECISION_LIMIT = 1e12
 #: Keys of a solution's ``info`` that are never read from a file: the certified verdict and
 #: the diagnosis are recomputed from the scenario when the solution is built.
 RECOMPUTED_INFO = ("diagnosis", "infeasibility_certified")
@@ -463,6 +468,10 @@ def _decision_array(obj: dict, name: str, shape: tuple[int, ...]) -> np.ndarray:
                          f"needs {shape}")
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"solution field '{name}': every entry must be finite")
+    if arr.size and float(np.max(np.abs(arr))) > DECISION_LIMIT:
+        raise ValueError(f"solution field '{name}': every entry must be at most "
+                         f"{DECISION_LIMIT:g} in magnitude (io.DECISION_LIMIT), found "
+                         f"{float(np.max(np.abs(arr))):.3g}")
     return arr
 
 

@@ -247,27 +247,27 @@ def path_inside(folder: str | os.PathLike, path: str | os.PathLike) -> str:
         raise OutputPathError(f"'{path}' is not a file name")
     shown = os.fspath(folder)
     absolute = path if os.path.isabs(path) else os.path.join(os.getcwd(), path)
+    lexical = os.path.normpath(absolute)
     base = os.path.realpath(folder)
+    spelled = [b for b in (os.path.abspath(folder), base)
+               if os.path.commonpath([b, lexical]) == b]
+    for spelled_base in spelled[:1]:  # a link on the way, named (wherever it points)
+        link = _first_link(spelled_base, lexical)
+        if link is not None:
+            raise OutputPathError(
+                f"'{link}' is a symbolic link (to '{os.readlink(link)}') inside the output "
+                f"folder '{shown}'; results are never written through links (remove it, or "
+                "use another --out)")
     target = os.path.join(os.path.realpath(os.path.dirname(absolute)), name)
-    if os.path.commonpath([base, target]) != base or target == base:
+    if os.path.commonpath([base, target]) != base or target == base or not spelled:
         raise OutputPathError(f"'{path}' would be written outside the output folder "
                               f"'{shown}' (it resolves to '{target}')")
-    # the same path spelled without resolving links: it must name the same place
-    for spelled_base in (os.path.abspath(folder), base):
-        lexical = os.path.normpath(absolute)
-        if os.path.commonpath([spelled_base, lexical]) == spelled_base:
-            link = _first_link(spelled_base, lexical)
-            if link is not None:
-                raise OutputPathError(
-                    f"'{link}' is a symbolic link (to '{os.readlink(link)}') inside the output "
-                    f"folder '{shown}'; results are never written through links (remove it, "
-                    "or use another --out)")
-            expected = os.path.join(base, os.path.relpath(lexical, spelled_base))
-            if os.path.normpath(expected) != target:  # '..' through a link
-                raise OutputPathError(f"'{path}' does not resolve where it is spelled inside "
-                                      f"'{shown}' (it resolves to '{target}')")
-            return target
-    raise OutputPathError(f"'{path}' would be written outside the output folder '{shown}'")
+    # the path as spelled must name the place it resolves to ('..' through a link)
+    expected = os.path.normpath(os.path.join(base, os.path.relpath(lexical, spelled[0])))
+    if expected != target:
+        raise OutputPathError(f"'{path}' does not resolve where it is spelled inside "
+                              f"'{shown}' (it resolves to '{target}')")
+    return target
 
 
 # --------------------------------------------------------------------------- confinement

@@ -58,6 +58,12 @@ SI_CHANNEL_LIMIT = 10.0
 MIN_CHANNEL_SINGULAR_VALUE = 1e-8
 #: Largest demand R_k, bit (a terabit).
 R_MAX = 1e12
+#: Smallest demand R_k, bit: where every method was measured to work (paper scenario, seeds
+#: 0-2: at 1e-6 bit joint, joint-hd, benchmark1 and sca-paper all end "success" at the
+#: small-demand optimum in 44-101 iterations; at 1e-9 joint-hd stops at its iteration cap,
+#: at 1e-10 benchmark1 too, at 1e-12 the joint NLP at 0.57 J against 0.267 J, at 1e-30 it
+#: fails). A device with no demand is trivially served: leave it out of the scenario.
+R_MIN = 1e-6
 #: Deepest nesting of the free-form ``meta`` object (a dict holding a list is 2 levels), so
 #: that every scenario that loads can be saved again (JSON writers recurse).
 META_MAX_DEPTH = 32
@@ -235,7 +241,7 @@ FIELDS: tuple[FieldSpec, ...] = (
               "moving time of each flight (section 6, item 11)", 1.0, low=1e-3, high=1e5,
               required=True),
     FieldSpec("R", _S, "array", "bit", "R_k", "demand of device k", 256.0,
-              default_text="256 each", low=0.0, high=R_MAX, low_in=False, entry="R_k",
+              default_text="256 each", low=R_MIN, high=R_MAX, entry="R_k",
               shape="(K,)", required=True),
     FieldSpec("q_start", _S, "array", "m", "q_ui", "start of the trajectory (14c)",
               (-1.0, -1.0), default_text="[-1, -1]", high=COORDINATE_LIMIT,
@@ -1014,8 +1020,10 @@ class Scenario:
     def _check_entries(self, spec: FieldSpec) -> None:
         arr = getattr(self, spec.name)
         if spec.entry == "R_k":
-            if np.any(arr <= spec.low):
-                _fail("R", arr.tolist(), "every R_k must be > 0 (bit)")
+            if np.any(arr < spec.low):
+                _fail("R", arr.tolist(), f"every R_k must be >= {_number(spec.low)} bit "
+                      f"(accepted range {spec.range_text}; a device with no demand is "
+                      "trivially served: leave it out of the scenario)")
             if np.any(arr > spec.high):
                 _fail("R", arr.tolist(), f"every R_k must be <= {_number(spec.high)} bit "
                       f"(accepted range {spec.range_text})")

@@ -57,6 +57,11 @@ DEFAULT_T_VALUES = tuple(float(t) for t in np.linspace(0.5, 3.0, 11))
 FIG3_METHOD = "sca-paper"
 #: The dashed reference of Fig. 3 at each t: our joint NLP's energy.
 FIG3_REFERENCE = "joint"
+#: Largest energy a row read back may carry, J. Every energy of the accepted ranges is far
+#: below it (the largest propulsion term, tau v_max^2 t per flight over 4,097 flights, is
+#: about 4e20 J); a file with more is not a result of this package, and 1e308 would overflow
+#: the figures' log axes.
+ENERGY_LIMIT = 1e30
 #: Statuses a sweep row may have: the project statuses, and "error" (the solver raised).
 ROW_STATUSES = (*STATUSES, "error")
 
@@ -275,9 +280,10 @@ def _energy(value: Any, where: str, *, feasible: bool = True) -> float:
     value = float(value)
     if math.isnan(value) and not feasible:
         return value
-    if not math.isfinite(value) or (feasible and value < 0):
+    if not math.isfinite(value) or (feasible and value < 0) or abs(value) > ENERGY_LIMIT:
         raise ValueError(f"field '{where}' = {value!r} must be a finite energy"
-                         + (" >= 0 J" if feasible else " (J) or null"))
+                         + (" >= 0 J" if feasible else " (J) or null")
+                         + f", at most {ENERGY_LIMIT:g} J (sweep.ENERGY_LIMIT)")
     return value
 
 

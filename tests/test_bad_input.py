@@ -171,7 +171,7 @@ def test_more_devices_than_antennas(tmp_path, k_value):
     ("t_move", 0.0, "> 0"), ("tau", -0.6, "> 0"), ("eta", 0.0, "0 < eta <= 1"),
     ("eta", 1.5, "0 < eta <= 1"), ("kappa", -0.005, ">= 0"), ("beta", -0.01, ">= 0"),
     ("N", 0, ">= 1"), ("M", 0, ">= 1"), ("K", 0, ">= 1"),
-    ("R", [256.0, 0.0], "> 0"), ("R", [-5.0, 256.0], "> 0"),
+    ("R", [256.0, 0.0], ">= 1e-6"), ("R", [-5.0, 256.0], ">= 1e-6"),
 ])
 def test_non_positive_quantities(tmp_path, field, value, rule):
     message = load_obj_error(tmp_path, changed(**{field: value}))

@@ -219,7 +219,7 @@ def test_absurd_scenario_file_values_exit_2_naming_the_field(tmp_path, capsys, f
 
 @pytest.mark.parametrize("argv, needle", [
     (["solve", "--method", "benchmark1", "--t-move", "1e308"], "'t_move'"),
-    (["solve", "--method", "benchmark1", "--N", "99999999999999999999"], "'N'"),
+    (["solve", "--method", "benchmark1", "--N", "99999999999999999999"], "--N"),
     (["montecarlo", "--methods", "benchmark1", "--t-move", "1e308", "--serial"], "'t_move'"),
     (["sweep", "--t-values", "1,1e308", "--N", "3"], "--t-values"),
     (["sweep", "--t-min", "1", "--t-max", "1e308", "--N", "3"], "--t-min/--t-max"),

@@ -174,7 +174,7 @@ def test_integer_fields(paper_scenario, name, value):
 
 @pytest.mark.parametrize("R", [[256.0, 256.0, 0.0, 256.0], [256.0, -1.0, 256.0, 256.0]])
 def test_R_must_be_positive(paper_scenario, R):
-    with pytest.raises(ValueError, match="'R'.*> 0"):
+    with pytest.raises(ValueError, match="'R'.*>= 1e-6 bit"):
         paper_scenario.replace(R=R)
 
 

@@ -82,8 +82,10 @@ def nlp_scales(scenario: Scenario, coefficients: ChannelCoefficients | None = No
     median squared distance of the devices from their centroid, (1), (9)); and the typical
     beam that harvests it, X_typ = P_typ M / (eta_eff r median ||h_k||^2) (W; (11); eta_eff
     = eta, or for the logistic harvester the larger of its slope Phi'(0) and its secant
-    Phi(b) / b). Each, divided by the paper's (:data:`TYPICAL_POWER`, :data:`TYPICAL_BEAM`),
-    is rounded to a power of 2 outside the dead band.
+    Phi(b) / b), at most P_max (no feasible beam is larger, (14d); at eta = 1e-300 the estimate
+    was 1e300 W and the NLP's derivatives NaN). Each, divided by the paper's
+    (:data:`TYPICAL_POWER`, :data:`TYPICAL_BEAM`), is rounded to a power of 2 outside the dead
+    band.
 
     Parameters
     ----------
@@ -110,7 +112,7 @@ def nlp_scales(scenario: Scenario, coefficients: ChannelCoefficients | None = No
         secant = float(harvest_function(harvester, scenario.eta, harvester.b)) / harvester.b
         efficiency = max(slope, secant)
     channel = float(np.median(np.sum(np.abs(scenario.h) ** 2, axis=2)))
-    beam = power * scenario.M / (efficiency * gain * channel)
+    beam = min(power * scenario.M / (efficiency * gain * channel), scenario.p_max)
     return NlpScales(_power_of_two(power / TYPICAL_POWER), _power_of_two(beam / TYPICAL_BEAM))
 
 
