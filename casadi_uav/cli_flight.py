@@ -41,11 +41,16 @@ from .flight.simulator import fly, verify_flight
 from .flight.study import (
     PRESETS,
     QUICK,
+    STUDY_FILE,
+    TABLE_FILES,
     FlightStudyConfigError,
+    flight_path,
     fly_study,
     parse_policies,
 )
 from .io import OutputPathError, ScenarioFileError, check_output_folder, load_scenario, write_json
+from .montecarlo import StudyInterrupted
+from .output import ResultFolder, ResultSet, ResultSetError, confine, path_inside
 from .scenario import LOS_MODELS, Scenario
 
 __all__ = ["add_flight_commands", "FLIGHT_COMMANDS", "DEFAULT_STUDY_POLICIES"]
@@ -154,9 +159,85 @@ def _plotting():
     return figures
 
 
+# --------------------------------------------------------------------------- writing
+#: The files of ``fly`` in DIR (one result set).
+FLY_FILES = ("flight.json", "flight_slots.png", "flight_slots.pdf")
+#: The figures ``fly-study`` may draw in DIR.
+STUDY_FIGURE_FILES = tuple(f"{stem}.{ext}" for stem in ("energy_ratio", "delivery_vs_samples",
+                                                         "flight_slots")
+                           for ext in ("png", "pdf"))
+#: Every file of ``fly-study`` in DIR (its flight files aside).
+STUDY_FILES = (STUDY_FILE, *TABLE_FILES, *STUDY_FIGURE_FILES)
+
+
+class KeptWriteError(ResultSetError):
+    """A study's file that could not be written: the error of its set, and what the folder
+    keeps (exit 1, one line)."""
+
+    def __init__(self, exc: ResultSetError, kept: str) -> None:
+        super().__init__(exc.path, exc.folder, exc.reason)
+        self.kept = kept
+
+    def __str__(self) -> str:
+        return f"{super().__str__()}; {self.kept}"
+
+
+def _out_folder(out: str, files: Any) -> str:
+    """The output folder, checked before anything flies (created, written in, ``files`` not
+    folders), and every later write confined to it (:func:`casadi_uav.output.confine`: no
+    symbolic link below it, nothing outside it)."""
+    try:
+        check_output_folder(out, files=files)
+    except OutputPathError as exc:
+        raise OutputPathError(f"--out: {exc}") from None
+    confine(out)
+    return out
+
+
+def _check_flight_files(out: str, policies: Any, seeds: Any, realizations: int) -> None:
+    """Before anything flies: the flight folders of the study are no symbolic links, and no
+    flight file's place is taken by a folder (one listing per policy folder).
+
+    Raises
+    ------
+    OutputPathError
+        Naming the link or the folder.
+    """
+    for entry in policies:
+        folder = os.path.dirname(flight_path(out, entry.label, 0, 0))
+        try:
+            path_inside(out, os.path.join(folder, "x.json"))  # flights/<label>: no link
+        except OutputPathError as exc:
+            raise OutputPathError(f"--out: {exc}") from None
+        if not os.path.isdir(folder):
+            continue
+        taken = {e.name for e in os.scandir(folder) if e.is_dir(follow_symlinks=False)}
+        for seed in seeds if taken else ():
+            for r in range(realizations):
+                path = flight_path(out, entry.label, seed, r)
+                for name in (path, path.removesuffix(".json") + ".failed.json"):
+                    if os.path.basename(name) in taken:
+                        raise OutputPathError(f"--out: '{name}' is a folder, but a flight "
+                                              "file is expected there")
+
+
+def _kept_flights(out: str) -> list[tuple[str, str]]:
+    """The finished flight files of a study folder, as (policy folder, file), by name."""
+    base = os.path.join(out, "flights")
+    kept = []
+    if os.path.isdir(base):
+        for label in sorted(os.listdir(base)):
+            folder = os.path.join(base, label)
+            if os.path.isdir(folder) and not os.path.islink(folder):
+                kept += [(label, name) for name in sorted(os.listdir(folder))
+                         if name.endswith(".json") and not name.endswith(".failed.json")
+                         and os.path.isfile(os.path.join(folder, name))]
+    return kept
+
+
 def _cmd_fly(args: argparse.Namespace) -> int:
     try:
-        out = check_output_folder(args.out)
+        out = _out_folder(args.out, FLY_FILES)
         overrides = _overrides(args)
         if args.scenario_file:
             if overrides:
@@ -185,20 +266,26 @@ def _cmd_fly(args: argparse.Namespace) -> int:
     problems = verify_flight(flight)
     if problems:  # the simulator and the evaluator disagree: never written as a result
         raise RuntimeError("the flight does not re-evaluate: " + "; ".join(problems))
-    write_json(os.path.join(out, "flight.json"), flight_to_dict(flight))
     times = np.array(flight.replan_times)
     ratio = flight.energy_ratio
-    print(f"{flight.policy}: E = {flight.energy:.6g} J (oracle {oracle.energy:.6g} J, "
-          f"ratio {ratio:.3f}); "
-          + ("every R_k delivered" if flight.delivered else
-             f"shortfall {np.round(flight.shortfall, 1).tolist()} bit")
-          + (f"; re-plan median {np.median(times) * 1e3:.0f} ms, max "
-             f"{np.max(times) * 1e3:.0f} ms" if times.size else ""))
-    written = [os.path.join(out, "flight.json")]
-    if args.plot:
-        written += _plotting().plot_flight_slots(flight, os.path.join(out, "flight_slots"),
-                                                 oracle=None if oracle is flight else oracle)
-    print("wrote " + ", ".join(written))
+    # one set: the flight and its figure, all or nothing, and nothing of an earlier flight
+    # (without --plot the earlier flight's figure goes); signals held from the line on
+    files = ResultFolder(out).result_set(lambda tag: [os.path.join(out, f) for f in FLY_FILES])
+    with files:
+        print(f"{flight.policy}: E = {flight.energy:.6g} J (oracle {oracle.energy:.6g} J, "
+              f"ratio {ratio:.3f}); "
+              + ("every R_k delivered" if flight.delivered else
+                 f"shortfall {np.round(flight.shortfall, 1).tolist()} bit")
+              + (f"; re-plan median {np.median(times) * 1e3:.0f} ms, max "
+                 f"{np.max(times) * 1e3:.0f} ms" if times.size else ""), flush=True)
+        write_json(os.path.join(out, "flight.json"), flight_to_dict(flight), into=files)
+        if args.plot:
+            _plotting().plot_flight_slots(flight, os.path.join(out, "flight_slots"),
+                                          oracle=None if oracle is flight else oracle,
+                                          into=files)
+    print("wrote " + ", ".join(files.written))
+    for path in files.removed:
+        print(f"removed {path} (superseded)")
     return EXIT_OK
 
 
@@ -220,7 +307,7 @@ def _table(summary: list[dict]) -> str:
 
 def _cmd_fly_study(args: argparse.Namespace) -> int:
     try:
-        out = check_output_folder(args.out)
+        out = _out_folder(args.out, STUDY_FILES)
         policies = parse_policies(args.policies, samples=args.samples)
         if "oracle" not in [p.name for p in policies]:
             policies = parse_policies(["oracle", *args.policies.split(",")],
@@ -235,6 +322,7 @@ def _cmd_fly_study(args: argparse.Namespace) -> int:
         first = Scenario.generate(args.seed, **overrides)  # a bad override fails here, named
         for entry in policies:  # the plans' NLPs, planned before anything flies
             check_stacked_slots(entry.options.get("samples"), first.N)
+        _check_flight_files(out, policies, range(args.seed, args.seed + n_seeds), realizations)
     except (OutputPathError, ValueError) as exc:
         return _fail(args, exc)
     executor = open_executor(parallel=not args.serial, workers=args.workers)
@@ -245,15 +333,31 @@ def _cmd_fly_study(args: argparse.Namespace) -> int:
         bar.n = done
         bar.refresh()
 
+    files = None
     try:
-        study = fly_study(out, policies, range(args.seed, args.seed + n_seeds), realizations,
-                          overrides=overrides, sample_seed=args.sample_seed,
-                          executor=executor, progress=progress)
-    except FlightStudyConfigError as exc:
-        return _fail(args, exc)
-    finally:
-        bar.close()
-        executor.close()
+        try:
+            study = fly_study(out, policies, range(args.seed, args.seed + n_seeds),
+                              realizations, overrides=overrides, sample_seed=args.sample_seed,
+                              executor=executor, progress=progress, write=False)
+        except FlightStudyConfigError as exc:
+            return _fail(args, exc)
+        finally:
+            bar.close()
+            executor.close()
+        # the tables and the figures: one set, all or nothing, and only this run's figures
+        files = ResultSet(out)
+        with files:
+            files.keep_only(os.path.join(out, f) for f in STUDY_FIGURE_FILES)
+            study.save(out, into=files)
+            if not args.no_figures:
+                _study_figures(out, study, into=files)
+    except KeyboardInterrupt as exc:  # the line says what the folder keeps, counted on disk
+        raise StudyInterrupted(_kept_flights(out), out, exc, what="flight",
+                               complete=files is not None and bool(files.written)) from None
+    except ResultSetError as exc:  # a full disk: the file, and what the folder keeps
+        raise KeptWriteError(exc, f"{len(_kept_flights(out))} finished flight(s) kept in "
+                             f"{out}; the same command resumes once the file can be "
+                             "written") from None
     print(_table(study.summary))
     print(f"{study.flown} flights flown, {study.reused} read back and verified")
     for item in study.failed:
@@ -261,17 +365,17 @@ def _cmd_fly_study(args: argparse.Namespace) -> int:
         print(f"warning: {t['label']} seed {t['seed']} draw {t['realization']} raised "
               f"({item['error']}); kept as a .failed.json, flown again on resume",
               file=sys.stderr)
-    written = [os.path.join(out, f) for f in ("summary.csv", "summary.json", "flights.csv")]
-    if not args.no_figures:
-        written += _study_figures(out, study)
-    print("wrote " + ", ".join(written))
+    print("wrote " + ", ".join(files.written))
+    for path in files.removed:
+        print(f"removed {path} (superseded)")
     return EXIT_OK
 
 
-def _study_figures(out: str, study: Any) -> list[str]:
+def _study_figures(out: str, study: Any, into: ResultSet) -> list[str]:
     figures = _plotting()
     order = study.config["order"]
-    written = figures.plot_energy_ratios(study.rows, order, os.path.join(out, "energy_ratio"))
+    written = figures.plot_energy_ratios(study.rows, order, os.path.join(out, "energy_ratio"),
+                                         into=into)
     samples = {label: entry["options"].get("samples")
                for label, entry in study.config["policies"].items()
                if entry["options"].get("future") == "sampled"}
@@ -281,7 +385,8 @@ def _study_figures(out: str, study: Any) -> list[str]:
             samples[label])
     if any(len(v) > 1 for v in families.values()):
         written += figures.plot_delivery_vs_samples(study.summary, samples,
-                                                    os.path.join(out, "delivery_vs_samples"))
+                                                    os.path.join(out, "delivery_vs_samples"),
+                                                    into=into)
     if not study.flights["oracle"]:
         return written
     first = min(study.flights["oracle"])
@@ -295,7 +400,7 @@ def _study_figures(out: str, study: Any) -> list[str]:
     if shown is not None and first in study.flights[shown]:
         written += figures.plot_flight_slots(study.flights[shown][first],
                                              os.path.join(out, "flight_slots"),
-                                             oracle=study.flights["oracle"][first])
+                                             oracle=study.flights["oracle"][first], into=into)
     return written
 
 

@@ -166,20 +166,24 @@ class StudyInterrupted(KeyboardInterrupt):
     complete : bool
         The study's result set (its tables, and a duplex study's figures) was committed
         before the interrupt: nothing is left to resume.
+    what : str
+        What a finished item of the study is ("draw"; "flight" for a flight study).
     """
 
     def __init__(self, kept: Sequence, out_dir: str | None,
-                 original: BaseException | None = None, complete: bool = False) -> None:
+                 original: BaseException | None = None, complete: bool = False,
+                 what: str = "draw") -> None:
         self.kept = sorted(kept)
         self.out_dir = out_dir
         self.original = original
         self.complete = bool(complete)
         where = f" in {out_dir}" if out_dir else ""
         if complete:
-            text = (f"the study was complete first: {len(self.kept)} finished draw(s) and its "
-                    f"tables written{where}")
+            text = (f"the study was complete first: {len(self.kept)} finished {what}(s) and "
+                    f"its tables written{where}")
         else:
-            text = f"{len(self.kept)} finished draw(s) kept{where}; the same command resumes"
+            text = (f"{len(self.kept)} finished {what}(s) kept{where}; the same command "
+                    "resumes")
         super().__init__(text)
 
 

@@ -416,6 +416,8 @@ class ResultSet:
         self._created: list[str] = []  # folders made by this set, outermost first
         self._state = "open"
         self._closing = False
+        self._staging = False
+        self._abandon: int | None = None
         self._held: HeldSignals | None = None
 
     # ------------------------------------------------------------------ staging
@@ -468,6 +470,9 @@ class ResultSet:
         if target in self._targets:
             raise OutputPathError(f"'{shown}' is written twice in one result set")
         self._superseded = [(t, p) for t, p in self._superseded if t != target]  # replaced
+        # a second signal while a file is staged abandons the set only once the file is
+        # recorded (else its staged file or folder could be left behind)
+        self._staging = True
         try:
             if os.path.isdir(target) and not os.path.islink(target):
                 raise IsADirectoryError(21, "a folder is in its place")
@@ -483,6 +488,10 @@ class ResultSet:
         except OSError as exc:
             self.discard()
             raise ResultSetError(shown, self.folder, exc) from None
+        finally:
+            self._staging = False
+        if self._abandon is not None:
+            raise _SetAbandoned(self._abandon)
         return shown
 
     def supersede(self, path: str | os.PathLike) -> None:
@@ -635,6 +644,9 @@ class ResultSet:
     def _on_signal(self, signum: int) -> None:
         if self._state == "open" and not self._closing and self._held is not None \
                 and len(self._held.pending) >= 2:
+            if self._staging:  # abandoned as soon as the file being staged is recorded
+                self._abandon = signum
+                return
             raise _SetAbandoned(signum)
 
     def __enter__(self) -> ResultSet:

@@ -11,18 +11,23 @@ either its earlier set or the new one, with a line that says which. The long one
 defect    tests
 ========  ==========================================================================
 1         test_fly_study_signal_at_flights_csv_leaves_one_whole_set (slow),
+          test_fly_study_second_signal_abandons_the_whole_set (slow),
           test_fly_study_full_disk_names_the_file_and_keeps_the_earlier_set (slow)
 2         test_fly_plot_signal_at_flight_json_leaves_one_whole_set (slow),
           test_fly_plot_full_disk_keeps_the_earlier_set (slow)
 3         test_montecarlo_signal_at_the_last_draw_counts_what_is_on_disk (slow),
-          test_montecarlo_signal_during_its_tables_says_the_study_is_complete (slow)
+          test_montecarlo_signal_during_its_tables_says_the_study_is_complete (slow),
+          test_fly_study_signal_mid_study_counts_the_flights_on_disk (slow)
 4         test_a_signal_while_the_workers_exit_is_delivered
 5         test_duplex_refuses_a_linked_point_folder_before_solving,
-          test_fly_study_refuses_a_linked_flight_folder_before_flying
+          test_fly_study_refuses_a_linked_flight_folder_before_flying,
+          test_every_write_is_refused_through_a_link_below_out
 6         test_a_draw_whose_benchmark_carries_another_decision_is_solved_again,
           test_a_hybrid_decision_labelled_joint_is_refused,
-          test_load_solution_never_reads_a_diagnosis
+          test_load_solution_never_reads_a_diagnosis (the forged flight records: branch
+          ``flight``)
 7         test_compare_leaves_only_this_runs_solutions
+8, 9, 10  the flight policies' checks: branch ``flight``
 11        test_every_count_option_has_a_bound, test_memory_is_planned_before_a_study
 12        test_tiny_demands_start_where_the_solver_works (and _at_the_lower_end, slow)
 13        test_a_silent_scheduler_is_refused_within_its_timeout
@@ -618,3 +623,202 @@ def test_a_failed_solution_of_another_scenario_never_mixes_a_set(tmp_path, capsy
     assert run_cli(["solve", "--method", "benchmark1", "--N", "3", "--seed", "1", "--out",
                     str(out / "b1.json")], capsys)[0] == EXIT_OK
     assert sorted(tree_bytes(out)) == ["b1.json"]
+
+
+# --------------------------------------------------------------------------- defects 1, 2
+STUDY = ["fly-study", "--quick", "--policies", "oracle,hedged", "--serial", "--no-progress"]
+STUDY_SET = ("flights.csv", "summary.csv", "summary.json", "energy_ratio.png",
+             "energy_ratio.pdf", "flight_slots.png", "flight_slots.pdf")
+FLY = ["fly", "--policy", "hedged", "--N", "3", "--plot", "--no-progress"]
+FLY_SET = ("flight.json", "flight_slots.png", "flight_slots.pdf")
+
+
+def inodes(folder, names) -> dict[str, int | None]:
+    return {name: (file_key(os.path.join(folder, name)) or (None,))[0] for name in names}
+
+
+def whole(before: dict, after: dict) -> str:
+    """"old" when no file of a set was replaced, "new" when every one was (a commit renames
+    each file into place: a new inode); a mixed set fails."""
+    replaced = {name for name in before if after[name] != before[name]}
+    assert replaced in (set(), set(before)), f"mixed set: {sorted(replaced)} replaced"
+    return "new" if replaced else "old"
+
+
+def staged(folder, name):
+    """A predicate: the hidden staged file of ``name`` (a set is being written) exists."""
+    prefix = f".{name}."
+    return lambda: any(n.startswith(prefix) and n.endswith(".staged")
+                       for n in os.listdir(folder))
+
+
+@pytest.fixture
+def flown_study(tmp_path):
+    out = tmp_path / "F"
+    subprocess.run(MODULE + STUDY + ["--out", str(out)], check=True, capture_output=True,
+                   timeout=STARTUP_TIMEOUT)
+    for seed in (0, 1):  # two flights to fly again
+        os.unlink(out / "flights" / "hedged" / f"s{seed:06d}_r0000.json")
+    return out
+
+
+@pytest.mark.slow
+def test_fly_study_signal_at_flights_csv_leaves_one_whole_set(flown_study):
+    """SIGHUP just after F/flights.csv changed: main exited 129 saying "no result file was
+    written or changed" with flights.csv and two flights new, summary and figures old."""
+    out = flown_study
+    before = inodes(out, STUDY_SET)
+    proc = start(STUDY + ["--out", str(out)])
+    signal_when(proc, changed(out / "flights.csv"), signal.SIGHUP)
+    code, err = finish(proc)
+    assert code == 129, err
+    assert whole(before, inodes(out, STUDY_SET)) == "new"
+    assert one_line(err) == ("hung up (SIGHUP): the study was complete first: 4 finished "
+                             f"flight(s) and its tables written in {out}")
+    assert leftovers(out) == []
+
+
+@pytest.mark.slow
+def test_fly_study_second_signal_abandons_the_whole_set(flown_study):
+    """A second signal while the set is staged: nothing of it is written (main replaced 5 of
+    its 7 files and said the same)."""
+    out = flown_study
+    before = inodes(out, STUDY_SET)
+    proc = start(STUDY + ["--out", str(out)])
+    signal_when(proc, staged(out, "flights.csv"), signal.SIGHUP)
+    signal_when(proc, staged(out, "energy_ratio.png"), signal.SIGTERM)
+    code, err = finish(proc)
+    assert code == 129, err  # the first signal decides
+    assert whole(before, inodes(out, STUDY_SET)) == "old"
+    assert one_line(err) == ("hung up (SIGHUP): 4 finished flight(s) kept in "
+                             f"{out}; the same command resumes")
+    assert leftovers(out) == []
+
+
+def flights_on_disk(folder) -> int:
+    base = os.path.join(folder, "flights")
+    return sum(1 for label in os.listdir(base) for n in os.listdir(os.path.join(base, label))
+               if n.endswith(".json") and not n.endswith(".failed.json"))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig, status, word", [(signal.SIGTERM, 143, "terminated (SIGTERM)"),
+                                               (signal.SIGINT, 130, "interrupted")],
+                         ids=["SIGTERM", "SIGINT"])
+def test_fly_study_signal_mid_study_counts_the_flights_on_disk(sig, status, word,
+                                                               flown_study):
+    """The signal as the first of the two flights flown again appears: the line counts the
+    flights on disk (main said "no result file was written or changed", or named only the
+    one flight file's set), and the tables and figures are the earlier study's."""
+    out = flown_study
+    before = inodes(out, STUDY_SET)
+    proc = start(STUDY + ["--out", str(out)])
+    signal_when(proc, changed(out / "flights" / "hedged" / "s000000_r0000.json"), sig)
+    code, err = finish(proc)
+    assert code == status, err
+    line = one_line(err)
+    kept = flights_on_disk(out)
+    if "complete" in line:  # the last flight and the set were done before the signal came
+        assert line == (f"{word}: the study was complete first: {kept} finished flight(s) "
+                        f"and its tables written in {out}")
+        assert whole(before, inodes(out, STUDY_SET)) == "new"
+    else:
+        assert kept in (3, 4)
+        assert line == f"{word}: {kept} finished flight(s) kept in {out}; the same command " \
+            "resumes"
+        assert whole(before, inodes(out, STUDY_SET)) == "old"
+    assert leftovers(out) == []
+
+
+@pytest.mark.slow
+def test_fly_study_full_disk_names_the_file_and_keeps_the_earlier_set(small_fs):  # noqa: F811
+    out = small_fs / "F"
+    subprocess.run(MODULE + STUDY + ["--out", str(out)], check=True, capture_output=True,
+                   timeout=STARTUP_TIMEOUT)
+    os.unlink(out / "flights" / "hedged" / "s000000_r0000.json")
+    before = tree_bytes(out)
+    filler = fill(small_fs, 36 << 10)
+    proc = subprocess.run(MODULE + STUDY + ["--out", str(out)], capture_output=True,
+                          text=True, timeout=STARTUP_TIMEOUT)
+    os.unlink(filler)
+    assert proc.returncode == EXIT_FAILED, proc.stderr
+    line = one_line(proc.stderr)
+    assert "No space left on device" in line and f"could not write '{out}" in line, line
+    assert "finished flight(s) kept in" in line, line
+    after = tree_bytes(out)
+    assert {name: after[name] for name in STUDY_SET} == {name: before[name]
+                                                          for name in STUDY_SET}
+    assert leftovers(out) == []
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig, status, word", [(signal.SIGTERM, 143, "terminated (SIGTERM)"),
+                                               (signal.SIGHUP, 129, "hung up (SIGHUP)")],
+                         ids=["SIGTERM", "SIGHUP"])
+def test_fly_plot_signal_at_flight_json_leaves_one_whole_set(sig, status, word, tmp_path):
+    """SIGTERM after flight.json changes: main left the new flight.json beside the old
+    figures, and said nothing was written."""
+    out = tmp_path / "F"
+    subprocess.run(MODULE + FLY + ["--out", str(out)], check=True, capture_output=True,
+                   timeout=STARTUP_TIMEOUT)
+    before = inodes(out, FLY_SET)
+    proc = start(FLY + ["--seed", "1", "--out", str(out)])
+    signal_when(proc, changed(out / "flight.json"), sig)
+    code, err = finish(proc)
+    assert code == status, err
+    assert whole(before, inodes(out, FLY_SET)) == "new"
+    assert one_line(err) == f"{word}: the result set was completed first: 3 files written " \
+        f"in '{out}'"
+    assert read_json(out / "flight.json")["scenario"]["seed"] == 1
+
+
+@pytest.mark.slow
+def test_fly_plot_full_disk_keeps_the_earlier_set(small_fs):  # noqa: F811
+    out = small_fs / "F"
+    subprocess.run(MODULE + FLY + ["--out", str(out)], check=True, capture_output=True,
+                   timeout=STARTUP_TIMEOUT)
+    before = tree_bytes(out)
+    filler = fill(small_fs, 28 << 10)
+    proc = subprocess.run(MODULE + FLY + ["--seed", "1", "--out", str(out)],
+                          capture_output=True, text=True, timeout=STARTUP_TIMEOUT)
+    os.unlink(filler)
+    assert proc.returncode == EXIT_FAILED, proc.stderr
+    line = one_line(proc.stderr)
+    assert "No space left on device" in line and "nothing of this result set" in line, line
+    assert tree_bytes(out) == before
+
+
+def test_fly_study_refuses_a_linked_flight_folder_before_flying(tmp_path, capsys,
+                                                                monkeypatch):
+    """``F/flights/hedged -> /elsewhere``: main flew and wrote the flights there."""
+    import casadi_uav.cli_flight as cli_flight
+
+    flown = []
+    monkeypatch.setattr(cli_flight, "fly_study", lambda *a, **k: flown.append(1))
+    out, elsewhere = tmp_path / "F", tmp_path / "elsewhere"
+    (out / "flights").mkdir(parents=True)
+    elsewhere.mkdir()
+    (out / "flights" / "hedged").symlink_to(elsewhere)
+    code, _, err = run_cli(STUDY + ["--out", str(out)], capsys)
+    line = one_line(err)
+    assert code == EXIT_BAD_INPUT and "--out" in line and "symbolic link" in line, line
+    assert flown == [] and os.listdir(elsewhere) == []
+
+
+def test_a_folder_in_place_of_a_flight_file_is_refused_before_flying(tmp_path, capsys,
+                                                                    monkeypatch):
+    """main flew the study, then raised IsADirectoryError when it wrote the flight."""
+    import casadi_uav.cli_flight as cli_flight
+
+    flown = []
+    monkeypatch.setattr(cli_flight, "fly_study", lambda *a, **k: flown.append(1))
+    out = tmp_path / "F"
+    (out / "flights" / "hedged" / "s000001_r0000.json").mkdir(parents=True)
+    code, _, err = run_cli(STUDY + ["--out", str(out)], capsys)
+    line = one_line(err)
+    assert code == EXIT_BAD_INPUT and "s000001_r0000.json" in line and "folder" in line, line
+    assert flown == []
+    (out / "flights" / "hedged" / "s000001_r0000.json").rmdir()
+    (out / "flight_slots.png").mkdir()
+    code, _, err = run_cli(FLY + ["--out", str(out)], capsys)
+    assert code == EXIT_BAD_INPUT and "flight_slots.png" in one_line(err)

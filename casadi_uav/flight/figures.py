@@ -7,8 +7,8 @@
 * :func:`plot_flight_slots`        one flight slot by slot: bits flown against the take-off
   plan (and the oracle), the revealed zero-forcing gain, the WPT energy.
 
-Every function writes a PNG and a PDF with :func:`casadi_uav.plotting.save_figure` and
-returns the paths written. Energies J, bits bit.
+Every function writes a PNG and a PDF with :func:`casadi_uav.plotting.save_figure` (staged
+in the result set ``into=`` when given) and returns the paths written. Energies J, bits bit.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
+from ..output import ResultSet
 from ..plotting import save_figure
 from .policies import POLICIES
 from .simulator import Flight
@@ -40,7 +41,8 @@ def _color(label: str, index: int) -> str:
 
 
 def plot_energy_ratios(rows: Sequence[Mapping[str, Any]], order: Sequence[str],
-                       path: str | os.PathLike, *, title: str | None = None) -> list[str]:
+                       path: str | os.PathLike, *, title: str | None = None,
+                       into: ResultSet | None = None) -> list[str]:
     """Box plot (median, quartiles, 5-95 % whiskers) and every flight of E / E_oracle per
     policy (the oracle, 1 by definition, left out); hollow markers: flights that missed a
     demand.
@@ -76,11 +78,12 @@ def plot_energy_ratios(rows: Sequence[Mapping[str, Any]], order: Sequence[str],
     ax.set_ylabel("E / E_oracle")
     ax.set_title(title or "energy of each flight against the perfect-CSI optimum "
                  "(hollow: a demand missed)", fontsize=9)
-    return save_figure(fig, path)
+    return save_figure(fig, path, into=into)
 
 
 def plot_delivery_vs_samples(summary: Sequence[Mapping[str, Any]],
-                             samples: Mapping[str, int], path: str | os.PathLike) -> list[str]:
+                             samples: Mapping[str, int], path: str | os.PathLike, *,
+                             into: ResultSet | None = None) -> list[str]:
     """Fraction of flights that deliver every R_k against the planning samples S.
 
     Parameters
@@ -114,11 +117,12 @@ def plot_delivery_vs_samples(summary: Sequence[Mapping[str, Any]],
     ax_d.set_ylim(-3, 103)
     ax_e.set_ylabel("median E / E_oracle")
     ax_d.legend(fontsize=8)
-    return save_figure(fig, path)
+    return save_figure(fig, path, into=into)
 
 
 def plot_flight_slots(flight: Flight, path: str | os.PathLike, *,
-                      oracle: Flight | None = None) -> list[str]:
+                      oracle: Flight | None = None, into: ResultSet | None = None
+                      ) -> list[str]:
     """One flight slot by slot.
 
     Top: bits uploaded per device and slot as flown (bars), as the take-off plan had them
@@ -166,4 +170,4 @@ def plot_flight_slots(flight: Flight, path: str | os.PathLike, *,
     ax_w.set_xlabel("slot n")
     ax_w.set_xticks(slots)
     ax_w.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
-    return save_figure(fig, path)
+    return save_figure(fig, path, into=into)

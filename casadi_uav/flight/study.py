@@ -39,7 +39,7 @@ import numpy as np
 
 from ..draws import config_differences as _differences
 from ..executors import Executor, open_executor
-from ..io import json_ready, read_json, write_csv, write_json
+from ..io import ResultSet, json_ready, read_json, write_csv, write_json
 from ..scenario import Scenario
 from .policies import get_policy, make_policy
 from .records import flight_from_dict, flight_to_dict
@@ -48,10 +48,12 @@ from .simulator import Flight, fly, verify_flight
 __all__ = ["PolicyEntry", "parse_policies", "study_scenario", "study_config",
            "FlightStudyConfigError", "fly_task",
            "FlightStudy", "fly_study", "summarize", "flight_path", "PRESETS", "QUICK",
-           "STUDY_FILE", "STUDY_FORMAT"]
+           "STUDY_FILE", "STUDY_FORMAT", "TABLE_FILES"]
 
 #: The study's configuration in its folder.
 STUDY_FILE = "study.json"
+#: The tables of a study in its folder (:meth:`FlightStudy.save`), written as one set.
+TABLE_FILES = ("flights.csv", "summary.csv", "summary.json")
 #: Version of the study layout (configuration and flight files).
 STUDY_FORMAT = 1
 #: Salt of the generator of the true channel draws of realization r >= 1.
@@ -257,6 +259,19 @@ class FlightStudy:
     flown: int = 0
     failed: list = dataclasses.field(default_factory=list)
 
+    def save(self, out: str, *, into: ResultSet | None = None) -> list[str]:
+        """Write :data:`TABLE_FILES` (``flights.csv``, ``summary.csv``, ``summary.json``) in
+        ``out``, all or none (staged in the result set ``into`` when given, else a set of
+        their own); return the paths."""
+        if into is None:
+            with ResultSet(out) as files:
+                return self.save(out, into=files)
+        paths = [os.path.join(out, name) for name in TABLE_FILES]
+        write_csv(paths[0], self.rows, into=into)
+        write_csv(paths[1], self.summary, into=into)
+        write_json(paths[2], {"config": self.config, "summary": self.summary}, into=into)
+        return paths
+
 
 def flight_rows(flights: dict, order: Sequence[str]) -> list[dict]:
     """One row per flight: label, seed, realization, energy, oracle energy, E / E_oracle,
@@ -323,7 +338,7 @@ def _replan_times(flights: dict, summary: list[dict]) -> None:
 def fly_study(out: str, policies: Sequence[PolicyEntry], seeds: Iterable[int],
               realizations: int, *, overrides: dict | None = None, sample_seed: int = 0,
               executor: Executor | None = None,
-              progress: Callable[[int, int], None] | None = None
+              progress: Callable[[int, int], None] | None = None, write: bool = True
               ) -> FlightStudy:
     """Run (or resume) a flight study in folder ``out`` (module docstring).
 
@@ -346,6 +361,10 @@ def fly_study(out: str, policies: Sequence[PolicyEntry], seeds: Iterable[int],
         the end).
     progress : callable, optional
         ``progress(done, total)`` after each flight.
+    write : bool
+        Write the tables (:meth:`FlightStudy.save`, one result set); False leaves them to
+        the caller (``fly-study`` commits them with its figures, in one set). The flight
+        files are written in any case, each as its own commit.
 
     Returns
     -------
@@ -395,10 +414,9 @@ def fly_study(out: str, policies: Sequence[PolicyEntry], seeds: Iterable[int],
             done[0] += 1
             return
         flight = flight_from_dict(result["flight"])
-        write_json(path, result["flight"])
-        stale = path.removesuffix(".json") + ".failed.json"
-        if os.path.exists(stale):
-            os.remove(stale)
+        with ResultSet(os.path.dirname(path)) as files:  # one commit: the flight, stale gone
+            write_json(path, result["flight"], into=files)
+            files.supersede(path.removesuffix(".json") + ".failed.json")
         flights[task["label"]][(task["seed"], task["realization"])] = flight
         done[0] += 1
         if progress is not None:
@@ -415,8 +433,8 @@ def fly_study(out: str, policies: Sequence[PolicyEntry], seeds: Iterable[int],
     rows = flight_rows(flights, order)
     summary = summarize(rows, order)
     _replan_times(flights, summary)
-    write_csv(os.path.join(out, "flights.csv"), rows)
-    write_csv(os.path.join(out, "summary.csv"), summary)
-    write_json(os.path.join(out, "summary.json"), {"config": config, "summary": summary})
-    return FlightStudy(config, flights, rows, summary, reused=reused,
-                       flown=len(tasks) - len(failed), failed=failed)
+    study = FlightStudy(config, flights, rows, summary, reused=reused,
+                        flown=len(tasks) - len(failed), failed=failed)
+    if write:
+        study.save(out)
+    return study
