@@ -15,13 +15,11 @@ from __future__ import annotations
 
 import math
 import os
-import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from tqdm import tqdm
 
 from .io import ResultSet, read_json, write_csv, write_json
 from .methods import METHODS
@@ -31,6 +29,8 @@ from .records import (
     check_methods,
     check_methods_accept,
     error_record,
+    plain_options,
+    progress_bar,
     solution_outer_energies,
     solution_record,
     solve_method,
@@ -57,6 +57,11 @@ DEFAULT_T_VALUES = tuple(float(t) for t in np.linspace(0.5, 3.0, 11))
 FIG3_METHOD = "sca-paper"
 #: The dashed reference of Fig. 3 at each t: our joint NLP's energy.
 FIG3_REFERENCE = "joint"
+#: Largest energy a row read back may carry, J. Every energy of the accepted ranges is far
+#: below it (the largest propulsion term, tau v_max^2 t per flight over 4,097 flights, is
+#: about 4e20 J); a file with more is not a result of this package, and 1e308 would overflow
+#: the figures' log axes.
+ENERGY_LIMIT = 1e30
 #: Statuses a sweep row may have: the project statuses, and "error" (the solver raised).
 ROW_STATUSES = (*STATUSES, "error")
 
@@ -127,14 +132,6 @@ def check_t_values(t_values: Sequence[float]) -> list[float]:
     if repeated:
         raise ValueError(f"t_values repeat {', '.join(f'{t:g}' for t in repeated)} s")
     return t_sorted
-
-
-def _plain_options(options: dict | None) -> dict[str, dict]:
-    """``{method: options}`` with every options object as a plain dict (JSON)."""
-    out = {}
-    for method, value in (options or {}).items():
-        out[method] = value.to_dict() if hasattr(value, "to_dict") else dict(value or {})
-    return out
 
 
 @dataclass
@@ -283,9 +280,10 @@ def _energy(value: Any, where: str, *, feasible: bool = True) -> float:
     value = float(value)
     if math.isnan(value) and not feasible:
         return value
-    if not math.isfinite(value) or (feasible and value < 0):
+    if not math.isfinite(value) or (feasible and value < 0) or abs(value) > ENERGY_LIMIT:
         raise ValueError(f"field '{where}' = {value!r} must be a finite energy"
-                         + (" >= 0 J" if feasible else " (J) or null"))
+                         + (" >= 0 J" if feasible else " (J) or null")
+                         + f", at most {ENERGY_LIMIT:g} J (sweep.ENERGY_LIMIT)")
     return value
 
 
@@ -313,10 +311,6 @@ def _checked_row(row: Any, index: int) -> dict:
         if key in row:
             out[key] = _energy(row[key], f"{where}.{key}", feasible=row["feasible"])
     return out
-
-
-def _progress(total: int, enabled: bool, desc: str):
-    return tqdm(total=total, file=sys.stderr, disable=not enabled, desc=desc, leave=False)
 
 
 def sweep_t(scenario: Scenario, t_values: Sequence[float] = DEFAULT_T_VALUES,
@@ -368,7 +362,7 @@ def sweep_t(scenario: Scenario, t_values: Sequence[float] = DEFAULT_T_VALUES,
     histories: dict[str, dict[float, list[float]]] = {}
     solutions: dict[str, dict[float, Solution]] = {}
     previous: dict[str, Solution] = {}
-    with _progress(len(t_sorted) * len(methods), progress, "sweep t") as bar:
+    with progress_bar(len(t_sorted) * len(methods), progress, "sweep t") as bar:
         for t in t_sorted:
             sc = scenario.replace(t_move=t)
             for method in methods:
@@ -391,6 +385,6 @@ def sweep_t(scenario: Scenario, t_values: Sequence[float] = DEFAULT_T_VALUES,
                 bar.update(1)
     config = {"seed": scenario.extras.get("seed"), "methods": list(methods),
               "t_values": t_sorted, "warm_start": warm_start,
-              "options": _plain_options(options),
+              "options": plain_options(options),
               "N": scenario.N, "K": scenario.K, "M": scenario.M}
     return SweepResult(rows=rows, histories=histories, solutions=solutions, config=config)

@@ -82,8 +82,10 @@ def nlp_scales(scenario: Scenario, coefficients: ChannelCoefficients | None = No
     beam that harvests it, X_typ = P_typ M / (eta_eff r median ||h_k||^2) (W; (11); eta_eff
     the harvester model's :meth:`~casadi_uav.harvesters.Harvester.typical_efficiency`: eta
     for the linear harvester, the larger of its slope Phi'(0) and its secant Phi(b) / b for
-    the logistic one). Each, divided by the paper's (:data:`TYPICAL_POWER`, :data:`TYPICAL_BEAM`),
-    is rounded to a power of 2 outside the dead band.
+    the logistic one), at most P_max (no feasible beam is larger, (14d); at eta = 1e-300
+    the estimate was 1e300 W and the NLP's derivatives NaN). Each, divided by the paper's
+    (:data:`TYPICAL_POWER`, :data:`TYPICAL_BEAM`), is rounded to a power of 2 outside the dead
+    band.
 
     Parameters
     ----------
@@ -104,7 +106,7 @@ def nlp_scales(scenario: Scenario, coefficients: ChannelCoefficients | None = No
     power = noise_over_gain / gain
     efficiency = scenario.harvester.typical_efficiency(scenario.eta)
     channel = float(np.median(np.sum(np.abs(scenario.h) ** 2, axis=2)))
-    beam = power * scenario.M / (efficiency * gain * channel)
+    beam = min(power * scenario.M / (efficiency * gain * channel), scenario.p_max)
     return NlpScales(_power_of_two(power / TYPICAL_POWER), _power_of_two(beam / TYPICAL_BEAM))
 
 
