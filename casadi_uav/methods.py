@@ -21,6 +21,7 @@ from .joint import (
     solve_joint_hd,
     solve_joint_hybrid,
 )
+from .model import Design, as_design
 from .options import JointOptions, ScaOptions
 from .plugins import CAPABILITIES, LINEAR_HARVEST, QUADRATIC_FLIGHT
 from .scenario import Scenario
@@ -66,9 +67,10 @@ class Method:
         Capabilities (:data:`casadi_uav.plugins.CAPABILITIES`) the scenario's harvester and
         propulsion models must have (default none: every model); :meth:`run` refuses a
         scenario whose model lacks one with a ``ValueError`` naming the model.
-    design : str
-        The duplex design of its results (a key of :data:`casadi_uav.model.DESIGNS`): what a
-        result read back under its name must carry (:func:`casadi_uav.records.read_solution`).
+    design : Design
+        The duplex design of its results (:data:`casadi_uav.model.DESIGNS`; its name is
+        accepted): what a result read back under its name must carry
+        (:func:`casadi_uav.records.read_solution`).
     """
 
     name: str
@@ -84,7 +86,10 @@ class Method:
     multi_start: bool = False
     harvester_needs: tuple[str, ...] = ()
     propulsion_needs: tuple[str, ...] = ()
-    design: str = "full-duplex"
+    design: Design | str = "full-duplex"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "design", as_design(self.design))
 
     def options(self, value: Any = None, **fields: Any) -> Any:
         """This method's options from None, an options object or a dict, plus ``fields``.

@@ -107,9 +107,10 @@ def solution_claims(solution: Solution, method: str | None = None,
                            f"{', '.join(METHODS)})"]
     spec = METHODS[solution.method]
     if solution.design != spec.design:
-        problems.append(f"the decision is a {solution.design} one (its keys 'alpha' / "
-                        f"'fractions'), but method {spec.name} gives {spec.design} decisions")
-    if not spec.optimises_trajectory and spec.name in TRAJECTORIES:
+        problems.append(f"the decision is a {solution.design.name} one (its keys 'alpha' / "
+                        f"'fractions'), but method {spec.name} gives {spec.design.name} "
+                        "decisions")
+    if spec.name in TRAJECTORIES:  # a benchmark: its trajectory is its definition
         defined = TRAJECTORIES[spec.name](solution.scenario)
         gap = float(np.max(np.abs(solution.q - defined))) if defined.shape == \
             solution.q.shape else math.inf
