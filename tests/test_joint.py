@@ -619,7 +619,7 @@ def test_small_noise_power_reaches_the_scaled_optimum(paper, paper_joint):
 def test_paper_scenarios_keep_the_unscaled_nlp():
     """Scenarios near the paper's keep unit scales (their NLP is the one of before, number
     for number); far ones get powers of 2 that follow sigma^2, the channel and eta."""
-    from casadi_uav.joint.parameters import SCALE_DEAD_BAND, nlp_scales
+    from casadi_uav.joint.parameters import SCALE_DEAD_BAND, TYPICAL_BEAM, nlp_scales
 
     for seed in range(50):
         assert nlp_scales(Scenario.generate(seed)).unit
@@ -627,8 +627,11 @@ def test_paper_scenarios_keep_the_unscaled_nlp():
     tiny = nlp_scales(paper.replace(sigma2=1e-21))
     assert tiny.power == tiny.beam and math.log2(tiny.power) < -SCALE_DEAD_BAND
     assert math.log2(tiny.power).is_integer()
-    weak = nlp_scales(paper.replace(eta=1e-3))  # 600 times less harvest: larger beams
+    # 600 times less harvest: larger beams (where P_max allows them: the unit is at most P_max)
+    weak = nlp_scales(paper.replace(eta=1e-3, p_max=1e3))
     assert weak.power == 1.0 and weak.beam > 2.0**SCALE_DEAD_BAND
+    capped = nlp_scales(paper.replace(eta=1e-3))  # 600 x 0.58 W > P_max = 10 W: capped
+    assert capped.beam <= 2.0 ** math.ceil(math.log2(paper.p_max / TYPICAL_BEAM))
 
 
 def test_scaled_nlp_is_the_same_problem():
@@ -637,7 +640,7 @@ def test_scaled_nlp_is_the_same_problem():
     from casadi_uav.joint.parameters import nlp_scales
 
     rng = np.random.default_rng(4)
-    for changes in ({"sigma2": 1e-18}, {"eta": 1e-3}):
+    for changes in ({"sigma2": 1e-18}, {"eta": 1e-3, "p_max": 1e3}):
         sc = Scenario.generate(2).replace(**changes)
         assert not nlp_scales(sc).unit
         q = rng.uniform(-1, 1, (sc.N, 2))
