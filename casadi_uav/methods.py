@@ -21,6 +21,7 @@ from .joint import (
     solve_joint_hd,
     solve_joint_hybrid,
 )
+from .model import Design, as_design
 from .options import JointOptions, ScaOptions
 from .plugins import CAPABILITIES, LINEAR_HARVEST, QUADRATIC_FLIGHT
 from .scenario import Scenario
@@ -70,6 +71,10 @@ class Method:
         Capability: solves scenarios with free hover and flight durations
         (``scenario.durations == "free"``, docs/formulation.md, section 7.5); the other
         methods refuse them.
+    design : Design
+        The duplex design of its results (:data:`casadi_uav.model.DESIGNS`; its name is
+        accepted): what a result read back under its name must carry
+        (:func:`casadi_uav.records.read_solution`).
     """
 
     name: str
@@ -86,6 +91,10 @@ class Method:
     harvester_needs: tuple[str, ...] = ()
     propulsion_needs: tuple[str, ...] = ()
     free_durations: bool = False
+    design: Design | str = "full-duplex"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "design", as_design(self.design))
 
     def options(self, value: Any = None, **fields: Any) -> Any:
         """This method's options from None, an options object or a dict, plus ``fields``.
@@ -229,12 +238,12 @@ METHODS: dict[str, Method] = {m.name: m for m in (
     Method("joint-hd", "joint NLP, half duplex", "joint HD", "tab:purple", "P", _joint_hd,
            JointOptions, "half-duplex baseline: each slot split into a WPT part and an upload "
            "part, CasADi + IPOPT (also with free durations)", solve_fixed=_joint_hd_fixed,
-           warm_start=True, multi_start=True, free_durations=True),
+           warm_start=True, multi_start=True, design="half-duplex", free_durations=True),
     Method("joint-hybrid", "joint NLP, hybrid duplex", "joint hybrid", "tab:brown", "X",
            _joint_hybrid, JointOptions, "hybrid design: each slot split into WPT-only, "
            "simultaneous and upload-only parts, started from the better of joint and joint-hd, "
            "CasADi + IPOPT", solve_fixed=_joint_hybrid_fixed, warm_start=True,
-           multi_start=True),
+           multi_start=True, design="hybrid"),
     Method("sca-paper", "SCA, paper (Alg. 1)", "SCA paper", "tab:blue", "s", _sca("paper"),
            ScaOptions, "the paper's two-loop SCA, surrogates (18), (23) as printed",
            solve_fixed=_sca_fixed("paper"), multi_start=True, **_SCA_NEEDS),

@@ -45,6 +45,7 @@ from .fields import (
     MIN_CHANNEL_SINGULAR_VALUE,
     MISSION_FIELDS,
     R_MAX,
+    R_MIN,
     SCENARIO_ROWS,
     SI_CHANNEL_LIMIT,
     SIZE_LIMITS,
@@ -69,7 +70,7 @@ __all__ = ["Scenario", "Harvester", "Propulsion", "ChannelStatistics", "FieldSpe
            "PAPER_DEFAULTS", "HARVESTER_MODELS", "PROPULSION_MODELS", "LOS_MODELS",
            "BOSHKOVSKA_LOGISTIC", "ZENG_ROTARY_WING", "SCALAR_RANGES", "accepted_range",
            "EXTRA_KEYS", "SIZE_LIMITS", "MAX_CHANNEL_ENTRIES", "COORDINATE_LIMIT",
-           "CHANNEL_LIMIT", "SI_CHANNEL_LIMIT", "MIN_CHANNEL_SINGULAR_VALUE", "R_MAX",
+           "CHANNEL_LIMIT", "SI_CHANNEL_LIMIT", "MIN_CHANNEL_SINGULAR_VALUE", "R_MAX", "R_MIN",
            "META_MAX_DEPTH", "DURATION_MODES", "MISSION_FIELDS"]
 
 _S = "scenario"
@@ -325,8 +326,10 @@ class Scenario:
     def _check_entries(self, spec: FieldSpec) -> None:
         arr = getattr(self, spec.name)
         if spec.entry == "R_k":
-            if np.any(arr <= spec.low):
-                fail("R", arr.tolist(), "every R_k must be > 0 (bit)")
+            if np.any(arr < spec.low):
+                fail("R", arr.tolist(), f"every R_k must be >= {number_text(spec.low)} bit "
+                      f"(accepted range {spec.range_text}; a device with no demand is "
+                      "trivially served: leave it out of the scenario)")
             if np.any(arr > spec.high):
                 fail("R", arr.tolist(), f"every R_k must be <= {number_text(spec.high)} bit "
                       f"(accepted range {spec.range_text})")
