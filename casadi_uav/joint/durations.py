@@ -321,8 +321,10 @@ def _fixed_counterpart(scenario: Scenario) -> Scenario:
 #: MERIT_WEIGHT x the largest scaled constraint violation) and the best SCREEN_KEEP of them
 #: continue (up to START_ITERATIONS in all). Measured on the realistic preset at 1 Gbit,
 #: seeds 0-4: 80 / 8 finds the best point of running every start to convergence on every
-#: seed at half the time; 40 / 6 and 25 / 12 miss it on one or two seeds by 1-3 %.
-SCREEN_ITERATIONS = 80
+#: seed at half the time; 40 / 6 and 25 / 12 miss it on one or two seeds by 1-3 %; at
+#: 0.25 Gbit, seed 0, 80 / 8 (and 80 / 16) end 2.3 % above the prototype, 120 / 8 and every
+#: start to convergence 0.7 %.
+SCREEN_ITERATIONS = 120
 SCREEN_KEEP = 8
 MERIT_WEIGHT = 10.0
 #: Most device orders of the fly-hover starts (the shortest tours first; K! for K <= 4).
