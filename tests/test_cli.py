@@ -101,6 +101,7 @@ def test_debug_shows_traceback(tmp_path, capsys):
     assert code == EXIT_BAD_INPUT and "Traceback" in err
 
 
+@pytest.mark.slow
 def test_solve_success_writes_solution(tmp_path, capsys):
     pytest.importorskip("casadi_uav.joint")
     out = tmp_path / "res"
@@ -118,6 +119,7 @@ def test_solve_success_writes_solution(tmp_path, capsys):
     assert os.path.getsize(out / "benchmark1_slots.png") > 0
 
 
+@pytest.mark.slow
 def test_solve_infeasible_exits_1(tmp_path, capsys):
     pytest.importorskip("casadi_uav.joint")
     path = tmp_path / "weak.json"
@@ -127,6 +129,7 @@ def test_solve_infeasible_exits_1(tmp_path, capsys):
     assert "benchmark1" in _one_line_error(err)
 
 
+@pytest.mark.slow
 def test_compare_and_figures(tmp_path, capsys):
     pytest.importorskip("casadi_uav.joint")
     out = tmp_path / "cmp"
@@ -184,6 +187,7 @@ def test_montecarlo_command_resumes(tmp_path, capsys):
     assert code == EXIT_BAD_INPUT and "--scenario-file" in _one_line_error(err)
 
 
+@pytest.mark.slow
 def test_reproduce_paper_quick(tmp_path):
     pytest.importorskip("casadi_uav.joint")
     pytest.importorskip("casadi_uav.sca")
@@ -200,6 +204,7 @@ def test_reproduce_paper_quick(tmp_path):
     assert "complete outer loops" in proc.stdout
 
 
+@pytest.mark.slow
 def test_duplex_command_quick(tmp_path, capsys):
     out = tmp_path / "duplex"
     code, stdout, _ = run(["duplex", "--quick", "--serial", "--no-progress", "--out", str(out)],
@@ -272,6 +277,7 @@ def test_an_unreachable_scheduler_exits_2_before_any_file(tmp_path, capsys):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_duplex_accepts_beta_zero_and_draws_its_figures_from_the_stored_solutions(
         tmp_path, capsys, monkeypatch):
     out = tmp_path / "duplex"
@@ -290,6 +296,7 @@ def test_duplex_accepts_beta_zero_and_draws_its_figures_from_the_stored_solution
     assert (out / "duplex_slots.png").stat().st_size > 0
 
 
+@pytest.mark.slow
 def test_a_later_successful_compare_removes_the_failed_copies(tmp_path, capsys):
     pytest.importorskip("casadi_uav.joint")
     out = tmp_path / "cmp"
@@ -322,6 +329,7 @@ def _results_folder(tmp_path, capsys):
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("edit, field", [
     (lambda obj: obj.update(method="/../../../x/PWNED"), "'method'"),
     (lambda obj: obj.update(iterations=math.inf), "benchmark1.json"),

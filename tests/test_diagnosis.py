@@ -153,6 +153,7 @@ def test_water_filling_energy_inverts_the_bits():
     assert water_filling_energy(np.ones(3), 0.0, 1.0, 1.0) == 0.0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("solve", [solve_joint, solve_joint_hd], ids=["joint", "joint-hd"])
 def test_energy_balance_holds_at_solved_points(solve):
     """At verified points, the devices' upload energy is >= what the balance says they need,
@@ -187,6 +188,7 @@ def test_energy_balance_certifies_what_the_per_device_bound_cannot():
 
 
 # --------------------------------------------------------------------------- diagnoses
+@pytest.mark.slow
 def test_huge_demand_certified_and_named():
     scenario = small(R=1e6)
     d = quick_diagnose(scenario, search_p_max=False, search_T=False)
@@ -203,6 +205,7 @@ def test_huge_demand_certified_and_named():
     assert d.upper_fraction < per_device
 
 
+@pytest.mark.slow
 def test_achievable_fraction_verified_by_evaluate():
     scenario = small(R=1e6)
     d = quick_diagnose(scenario, search_p_max=False, search_T=False)
@@ -214,6 +217,7 @@ def test_achievable_fraction_verified_by_evaluate():
     assert d.solves <= TEST_BUDGET
 
 
+@pytest.mark.slow
 def test_tiny_p_max_certified_and_min_p_max_is_feasible():
     scenario = small(p_max=1e-6)
     d = quick_diagnose(scenario)
@@ -236,6 +240,7 @@ def test_far_devices_certified():
     assert np.all(d.certified_bits_upper < scenario.R)
 
 
+@pytest.mark.slow
 def test_min_T_when_reported_is_feasible():
     scenario = small(R=1e6)
     d = quick_diagnose(scenario, search_p_max=False)

@@ -77,6 +77,7 @@ def _case_options(name: str, case: str) -> dict:
     return options
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", list(CASES))
 @pytest.mark.parametrize("name", list(POLICIES))
 def test_recorded_bits_and_energy_are_the_evaluators(name, case):
@@ -443,6 +444,7 @@ def _cli(*args, cwd=None):
                           text=True, env=env, cwd=cwd, timeout=600)
 
 
+@pytest.mark.slow
 def test_cli_fly_writes_the_flight_and_is_reproducible(tmp_path):
     a, b = tmp_path / "a", tmp_path / "b"
     for out in (a, b):
@@ -550,6 +552,7 @@ def test_cli_fly_certified_infeasible_demand_answers_as_solve(tmp_path, name):
     assert not (tmp_path / "out" / "flight.json").exists()
 
 
+@pytest.mark.slow
 def test_cli_quick_study_runs_and_resumes(tmp_path):
     out = tmp_path / "study"
     r = _cli("fly-study", "--quick", "--serial", "--out", str(out), "--no-progress")
@@ -583,6 +586,7 @@ def test_takeoff_plan_is_shared_by_flights_of_one_mission():
     assert fc.energy == fb.energy
 
 
+@pytest.mark.slow
 def test_study_keeps_going_when_a_flight_raises(tmp_path, monkeypatch):
     out = str(tmp_path / "study")
     policies = parse_policies("oracle,receding-horizon")

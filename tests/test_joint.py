@@ -366,6 +366,7 @@ def test_speed_infeasible_trajectory_is_not_feasible():
 
 
 # ------------------------------------------------------------------------ robustness
+@pytest.mark.slow
 def test_default_start_robust_on_seeds_0_to_49():
     successes, worst = 0, 0.0
     for seed in ROBUSTNESS_SEEDS:
@@ -656,6 +657,7 @@ def test_scaled_nlp_is_the_same_problem():
         np.testing.assert_allclose(d["X"], X, rtol=1e-12, atol=1e-20)
 
 
+@pytest.mark.slow
 def test_tiny_noise_power_solves_quietly(capfd):
     """sigma^2 = 1e-21 W (the bottom of its range): success with no CasADi warning (the
     unscaled NLP printed thousands of 'NaN detected' lines and stopped at 'feasible')."""

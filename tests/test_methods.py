@@ -25,6 +25,7 @@ from casadi_uav.model import FEASIBILITY_TOL
 PROBLEMS = {p.name: p for p in catalogue()}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("problem_name", list(PROBLEMS))
 @pytest.mark.parametrize("method_name", list(METHODS))
 def test_method_contract(method_name, problem_name):

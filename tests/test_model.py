@@ -188,6 +188,7 @@ def _mc_operating_point(scenario, rng):
     return q, P, X
 
 
+@pytest.mark.slow
 def test_sinr_eq9_matches_monte_carlo_of_received_signal_eq2(paper_scenario, rng):
     """Simulate y[n] of (2), cancel H_u x, apply z_k (8); powers match (9) in every slot.
 

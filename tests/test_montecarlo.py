@@ -121,6 +121,7 @@ def test_a_pool_run_is_reused_by_a_serial_run(tmp_path):
     assert energies(serial) == energies(pooled)
 
 
+@pytest.mark.slow
 def test_the_duplex_study_reuses_every_point_and_draws_its_example_from_them(tmp_path):
     quick = {"betas": (1e-5, 1e-1), "kappas": QUICK["kappas"], "overrides": QUICK["overrides"],
              "harvesters": ("linear", "logistic"), "progress": False}
@@ -158,6 +159,7 @@ def test_the_duplex_study_reuses_every_point_and_draws_its_example_from_them(tmp
 HYBRID_REL_TOL = 1e-6
 
 
+@pytest.mark.slow
 def test_the_hybrid_starts_from_the_stored_designs_and_never_ends_above_them(tmp_path):
     """joint-hybrid is solved from the stored joint and joint-hd results of the same draw (its
     info records their energies, equal to the stored ones) and is at most 1e-6 above the
@@ -280,6 +282,7 @@ def test_process_executor_keeps_its_workers_between_runs_and_stops_them():
     assert all(not p.is_alive() for p in processes)
 
 
+@pytest.mark.slow
 def test_process_executor_reports_a_task_that_raises_or_a_worker_that_dies():
     with ProcessExecutor(2) as pool, pytest.raises(WorkerError, match="bad task"):
         pool.run(_raise, [1, 2], lambda r: None)

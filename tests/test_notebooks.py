@@ -40,6 +40,7 @@ def test_notebook_has_a_parameters_cell_first(name):
     assert "CASADI_UAV_NOTEBOOK_QUICK" in code[0].source
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", NOTEBOOKS)
 def test_notebook_runs_in_quick_mode(name, monkeypatch):
     nb = _execute(name, monkeypatch)

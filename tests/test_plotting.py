@@ -93,6 +93,7 @@ def _sweep_rows() -> list[dict]:
     return rows
 
 
+@pytest.mark.slow
 def test_energy_vs_t_from_rows_csv_and_json(tmp_path):
     result = SweepResult(rows=_sweep_rows())
     csv_path, json_path = result.save(tmp_path / "data")
@@ -127,6 +128,7 @@ def test_save_figure_creates_folder_and_keeps_other_suffixes(tmp_path):
     assert all(os.path.getsize(p) > 0 for p in paths)
 
 
+@pytest.mark.slow
 def test_saved_figures_are_byte_identical_across_saves(tmp_path):
     """The same figure saved twice (seconds apart) gives the same PNG and PDF bytes."""
     import time

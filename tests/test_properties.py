@@ -248,6 +248,7 @@ def test_solve_sca_bit_identical_twice(variant):
         assert np.array_equal(getattr(a, name), getattr(b, name)), name
 
 
+@pytest.mark.slow
 def test_diagnose_bit_identical_twice():
     scenario = Scenario.generate(1, K=2, M=3, N=3, R=1e6)
     a = diagnose(scenario, budget_solves=3, search_solves=0)

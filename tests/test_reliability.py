@@ -118,6 +118,7 @@ SIGNALS = [(signal.SIGINT, 130, "interrupted"), (signal.SIGTERM, 143, "terminate
            (signal.SIGHUP, 129, "hung up (SIGHUP)")]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig, status, word", SIGNALS, ids=["SIGINT", "SIGTERM", "SIGHUP"])
 def test_a_signal_during_a_sweep_keeps_the_complete_sweep(sig, status, word, tmp_path):
     """SIGTERM and SIGHUP stop IPOPT as Ctrl-C does (issue 21 item 3)."""
@@ -145,6 +146,7 @@ def test_a_signal_during_a_sweep_keeps_the_complete_sweep(sig, status, word, tmp
     assert folder_bytes(out) == before  # byte for byte
 
 
+@pytest.mark.slow
 def test_ctrl_c_during_an_sca_solve_leaves_the_solution_file(tmp_path):
     """The SCA (cvxpy + Clarabel) is interrupted too; the existing --out file stays."""
     target = tmp_path / "sca.json"
@@ -164,7 +166,7 @@ def test_an_interrupt_while_writing_waits_for_the_whole_set(tmp_path):
     with pytest.raises(KeyboardInterrupt):
         with deferred_interrupt():
             write_json(tmp_path / "a.json", {"a": 1})
-            os.kill(os.getpid(), signal.SIGINT)
+            signal.raise_signal(signal.SIGINT)  # to this thread: no other may take it
             time.sleep(0.1)  # the handler runs here: no KeyboardInterrupt inside the block
             write_json(tmp_path / "b.json", {"b": 2})
     assert read_json(tmp_path / "a.json") == {"a": 1}
@@ -173,6 +175,7 @@ def test_an_interrupt_while_writing_waits_for_the_whole_set(tmp_path):
 
 
 # --------------------------------------------------------------------------- items 3, 4
+@pytest.mark.slow
 def test_ctrl_c_to_a_parallel_montecarlo_cancels_pending_and_keeps_finished(tmp_path):
     out = tmp_path / "mc"
     argv = ["montecarlo", "--N", "128", "--methods", "joint", "--n-seeds", "8", "--workers",
@@ -221,6 +224,7 @@ def _running(pid: int) -> bool:
         return False
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="needs Linux /proc")
 def test_pool_workers_and_resource_tracker_exit_when_the_parent_is_killed(tmp_path):
     proc = subprocess.Popen(MODULE + ["montecarlo", "--N", "256", "--methods", "joint",
@@ -369,6 +373,7 @@ EXAMPLE_OUTS = [("solve_joint.py", "sol.json"), ("solve_sca.py", "sol.json"),
                 ("compare.py", "table.csv"), ("reproduce_paper.py", "results")]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("script, name", EXAMPLE_OUTS, ids=lambda v: str(v))
 def test_examples_check_out_before_solving(script, name, read_only_dir, tmp_path):
     """The example scripts, like the CLI, exit 2 naming --out before any solve."""
@@ -421,6 +426,7 @@ def test_default_answer_to_an_infeasible_demand_is_quick(tmp_path, capsys, monke
     assert "P_max must be" not in out  # the search top is not a requirement
 
 
+@pytest.mark.slow
 def test_diagnose_budget_bounds_the_full_search_and_shows_progress(tmp_path):
     path = tmp_path / "weak.json"
     save_scenario(Scenario.generate(0, N=4, p_max=0.02), path)
@@ -701,7 +707,7 @@ def test_a_ctrl_c_while_a_set_is_written_waits_for_the_set(tmp_path):
     with pytest.raises(Interrupted) as info:
         with ResultSet(tmp_path) as files:
             write_json(tmp_path / "a.json", {"a": 1}, into=files)
-            os.kill(os.getpid(), signal.SIGINT)
+            signal.raise_signal(signal.SIGINT)  # to this thread: no other may take it
             time.sleep(0.1)  # the signal is only recorded
             write_json(tmp_path / "b.json", {"b": 2}, into=files)
     assert info.value.signum == signal.SIGINT
@@ -718,9 +724,9 @@ def test_a_second_ctrl_c_abandons_the_set(tmp_path):
     with pytest.raises(Interrupted, match="nothing of this result set was written"):
         with ResultSet(tmp_path) as files:
             write_json(tmp_path / "a.json", {"a": 2}, into=files)
-            os.kill(os.getpid(), signal.SIGINT)
+            signal.raise_signal(signal.SIGINT)  # to this thread: no other may take it
             time.sleep(0.1)
-            os.kill(os.getpid(), signal.SIGINT)
+            signal.raise_signal(signal.SIGINT)  # to this thread: no other may take it
             time.sleep(0.1)  # raises here
             reached.append(True)
     assert reached == [] and tree_bytes(tmp_path) == before
@@ -793,6 +799,7 @@ def fill(folder, leave: int) -> str:
     return path
 
 
+@pytest.mark.slow
 def test_a_full_disk_keeps_the_earlier_result_set(small_fs):
     """Item 4: compare at t = 1.5 s over a set at t = 1 s with 60 KiB free: exit 1 naming the
     file, the t = 1 set unchanged byte for byte (figures included), nothing left over; with
@@ -822,6 +829,7 @@ def test_a_full_disk_keeps_the_earlier_result_set(small_fs):
             for m in ("joint", "benchmark1")} == {1.5}
 
 
+@pytest.mark.slow
 def test_a_failed_compare_keeps_the_earlier_set_and_its_figures(tmp_path, capsys):
     """Item 5: a failed run writes its whole set (figures included) next to the old one."""
     out = tmp_path / "cmp"
@@ -846,6 +854,7 @@ def test_a_failed_compare_keeps_the_earlier_set_and_its_figures(tmp_path, capsys
     assert set(tree_bytes(out)) == set(before) and leftovers(out) == []
 
 
+@pytest.mark.slow
 def test_a_later_successful_solve_removes_the_failed_copy_and_its_figures(tmp_path, capsys):
     out = tmp_path / "res"
     weak = tmp_path / "weak.json"
@@ -915,6 +924,7 @@ def put_set(folder, files: dict[str, bytes]) -> None:
 ACT_AFTER_SET = 1.5
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig, status, word", SIGNALS, ids=["SIGINT", "SIGTERM", "SIGHUP"])
 def test_a_signal_while_a_set_is_plotted_completes_the_set_then_exits(sig, status, word,
                                                                        b1_sets, tmp_path):
@@ -954,6 +964,7 @@ def test_a_second_signal_while_a_set_is_plotted_abandons_it(b1_sets, tmp_path):
     assert holds_set(out, b1_sets) == 2 and leftovers(out) == []
 
 
+@pytest.mark.slow
 def test_sigterm_at_any_moment_leaves_one_whole_set(b1_sets, tmp_path):
     """Issue 21 item 3's case (SIGTERM 2.5 s into the seed-3 solve over the seed-2 set), at
     moments spread over the run: the folder holds the whole seed-2 or the whole seed-3 set."""
@@ -1025,6 +1036,7 @@ def test_the_entry_point_needs_only_the_standard_library():
         assert 'casadi-uav = "casadi_uav.launch:main"' in fh.read()
 
 
+@pytest.mark.slow
 def test_sighup_to_a_parallel_montecarlo_exits_129_without_a_traceback(tmp_path):
     """A terminal that hangs up signals the whole group: the workers, and multiprocessing's
     resource tracker, which must survive it (no relaunch warning, no KeyError traceback)."""

@@ -212,6 +212,7 @@ def linger_at_exit(task):
     return os.getpid()
 
 
+@pytest.mark.slow
 def test_a_signal_while_the_workers_exit_is_delivered(tmp_path):
     """Main dropped a signal that came while the pool shut down (``interrupts_ignored`` in
     ``ProcessExecutor.close``): the command went on and exited 0 with no line. Now the workers
@@ -350,6 +351,7 @@ def test_load_solution_never_reads_a_diagnosis(tmp_path):
 
 
 # --------------------------------------------------------------------------- defect 7
+@pytest.mark.slow
 def test_compare_leaves_only_this_runs_solutions(tmp_path, capsys):
     """Into a folder of ``compare --methods joint,benchmark1 --seed 1``, a compare of other
     methods left solutions/joint.json behind, and ``figures`` then refused the folder."""
@@ -456,6 +458,7 @@ def test_tiny_demands_at_the_lower_end_are_solved():
 
 
 # --------------------------------------------------------------------------- defect 13
+@pytest.mark.slow
 def test_a_silent_scheduler_is_refused_within_its_timeout(tmp_path):
     """A listener that accepts TCP and never answers kept ``montecarlo --scheduler`` waiting
     40 s (the README promises 3 s). Now exit 2 naming --scheduler, nothing written."""
@@ -564,6 +567,7 @@ def test_duplex_signal_after_its_set_says_complete(tmp_path):
     assert leftovers(out) == []
 
 
+@pytest.mark.slow
 def test_a_sweep_energy_of_1e308_is_refused_without_warnings(tmp_path):
     out = tmp_path / "sw"
     subprocess.run(MODULE + ["sweep", "--t-values", "0.8,1.6", "--methods", "benchmark2",
@@ -614,6 +618,7 @@ def test_a_symlink_in_place_of_a_result_is_replaced_never_written_through(tmp_pa
     assert read_solution(out / "solutions" / "benchmark1.json").method == "benchmark1"
 
 
+@pytest.mark.slow
 def test_a_failed_solution_of_another_scenario_never_mixes_a_set(tmp_path, capsys):
     """The set a command leaves is what it wrote: a later solve without --plot removes the
     figures of the earlier solution (they drew another decision)."""

@@ -53,6 +53,7 @@ def _row(rows, **match):
     return found[0]
 
 
+@pytest.mark.slow
 def test_paper_scenario_energy_split(quick_run):
     out, _ = quick_run
     rows = _rows(out, "paper_rows.csv")

@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 #: Wall-clock cap of one example run, s (a hang guard, not a timing assertion).
 SUBPROCESS_TIMEOUT = 300
@@ -18,6 +20,7 @@ def run(script: str, *args: str) -> subprocess.CompletedProcess:
                           check=False)
 
 
+@pytest.mark.slow
 def test_solve_sca_quick_writes_a_feasible_solution(tmp_path):
     out = tmp_path / "sol.json"
     result = run("solve_sca.py", "--seed", "0", "--quick", "--no-plot", "--variant",
@@ -34,6 +37,7 @@ def test_solve_sca_bad_input_exits_2(tmp_path):
     assert "error:" in result.stderr and "missing.json" in result.stderr
 
 
+@pytest.mark.slow
 def test_compare_quick_writes_the_table(tmp_path):
     out = tmp_path / "table.json"
     result = run("compare.py", "--seed", "0", "--quick", "--out", str(out))
@@ -44,6 +48,7 @@ def test_compare_quick_writes_the_table(tmp_path):
     assert all(row["feasible"] for row in rows if row["method"].startswith("sca"))
 
 
+@pytest.mark.slow
 def test_solve_sca_starts_flag(tmp_path):
     out = tmp_path / "sol.json"
     result = run("solve_sca.py", "--seed", "0", "--quick", "--no-plot", "--starts", "2",

@@ -38,6 +38,7 @@ def test_quick_run_writes_feasible_solution(tmp_path):
     assert stored["energy"] == pytest.approx(sol.report.energy, abs=ABS_TOL_ENERGY)
 
 
+@pytest.mark.slow
 def test_bad_input_exits_2(tmp_path):
     proc = _run("--scenario-file", str(tmp_path / "missing.json"), "--no-plot",
                 "--out", str(tmp_path / "x.json"))

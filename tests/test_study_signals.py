@@ -54,6 +54,7 @@ def start(argv: list[str], out) -> subprocess.Popen:
                             stderr=subprocess.PIPE, start_new_session=True)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("argv", [MONTECARLO, DUPLEX], ids=["montecarlo", "duplex"])
 def test_double_ctrl_c_exits_130_once_with_the_count_on_disk(argv, tmp_path):
     rng = random.Random(21)
@@ -94,6 +95,7 @@ def _children(pid: int) -> list[int]:
     return kids
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="needs Linux /proc")
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL], ids=["SIGTERM", "SIGKILL"])
 @pytest.mark.parametrize("argv", [MONTECARLO, DUPLEX], ids=["montecarlo", "duplex"])

@@ -89,6 +89,7 @@ def test_half_duplex_sinr_matches_monte_carlo(paper_scenario, rng):
         np.testing.assert_allclose(residual, noise[slot], rtol=MC_STANDARD_ERRORS / np.sqrt(n))
 
 
+@pytest.mark.slow
 def test_logistic_harvest_matches_monte_carlo_of_the_received_power(logistic, rng):
     """The logistic model maps the received RF power of (10), measured by simulation, to the
     harvested power: Phi(mean |y_k|^2) agrees with model.harvested_power within the error
@@ -354,6 +355,7 @@ def test_logistic_scenario_solves_with_starts(logistic, method):
 STEEP_A = 1000.0
 
 
+@pytest.mark.slow
 def test_steep_logistic_harvester_solves_from_the_turning_point_start():
     scenario = Scenario.generate(0, harvester={**BOSHKOVSKA_LOGISTIC, "a": STEEP_A})
     sol = solve_joint(scenario)
@@ -446,6 +448,7 @@ def test_half_duplex_does_not_depend_on_beta():
     np.testing.assert_array_equal(a.alpha, b.alpha)
 
 
+@pytest.mark.slow
 def test_duplex_study_quick_and_resume(tmp_path):
     from casadi_uav.duplex import QUICK, duplex_study, pays_threshold
 
