@@ -23,6 +23,7 @@ def run(argv, capsys):
     return code, captured.out, captured.err
 
 
+@pytest.mark.slow
 def test_solve_preset_is_the_preset_scenario(tmp_path, capsys):
     out = tmp_path / "b1.json"
     code, _, err = run(["solve", "--method", "joint-hd", "--preset", "realistic", "--seed",
@@ -33,6 +34,7 @@ def test_solve_preset_is_the_preset_scenario(tmp_path, capsys):
     assert sol.scenario.propulsion.name == "rotary-wing"
 
 
+@pytest.mark.slow
 def test_preset_composes_with_overrides(tmp_path, capsys):
     out = tmp_path / "b1.json"
     code, _, err = run(["solve", "--method", "joint-hd", "--preset", "realistic", "--N", "4",
@@ -76,6 +78,7 @@ def test_bad_preset_input_exits_2(argv, needle, capsys):
     assert len(lines) == 1 and needle in lines[0], err
 
 
+@pytest.mark.slow
 def test_compare_preset(tmp_path, capsys):
     code, _, err = run(["compare", "--methods", "joint-hd", "--preset",
                         "realistic", "--seed", "2", "--R", "2.5e8", "--no-progress", "--out",
@@ -85,6 +88,7 @@ def test_compare_preset(tmp_path, capsys):
     assert sol.scenario.equals(Scenario.preset("realistic", 2, R=2.5e8))
 
 
+@pytest.mark.slow
 def test_montecarlo_preset(tmp_path, capsys):
     out = tmp_path / "mc"
     argv = ["montecarlo", "--preset", "realistic", "--seed", "4", "--n-seeds", "2", "--R",

@@ -187,6 +187,7 @@ def _check_free(sol, scenario):
     assert back.energy == sol.energy and back.ok
 
 
+@pytest.mark.slow
 def test_free_solve_at_the_realistic_preset():
     from casadi_uav.joint.run import solve_joint_hd
 
@@ -197,6 +198,7 @@ def test_free_solve_at_the_realistic_preset():
     assert sol.report.mission_time < 0.5 * s.mission_time_cap
 
 
+@pytest.mark.slow
 def test_free_solve_at_paper_size_uses_the_cap():
     """The paper's (12) has no hover cost and cheaper flights the longer they take: free
     durations use all of T_max and beat the fixed grid."""
@@ -232,6 +234,7 @@ def _run(argv, capsys):
     return code, captured.out, captured.err
 
 
+@pytest.mark.slow
 def test_cli_free_durations_done_when(tmp_path, capsys):
     """The issue's "done when": the preset on the command line, and a scenario file holding
     "durations": "free", "T_max": 570 (here at 0.25 Gbit, the quick case)."""
@@ -297,6 +300,7 @@ def test_scenario_file_with_bad_durations_exits_2(tmp_path, capsys):
         assert code == 2 and needle in err, err
 
 
+@pytest.mark.slow
 def test_pinned_free_nlp_reproduces_the_fixed_solve():
     """The fixed mode is the special case: the free NLP with every slot pinned to T/N and
     every flight to t_move, started from the fixed solve without a push from the bounds,
