@@ -554,8 +554,12 @@ def certified_infeasible(scenario: Scenario, tol: float = FEASIBILITY_TOL) -> bo
     -------
     bool
         No trajectory meets (14c)-(14d), some certified bit bound is below R_k (1 - tol), or
-        the devices together need more upload energy than they can harvest (step 6).
+        the devices together need more upload energy than they can harvest (step 6). Always
+        False with free durations: the bounds are of the fixed time grid (T/N, t_move), not
+        of durations up to T_max (docs/formulation.md, section 7.5).
     """
+    if scenario.free_durations:
+        return False
     return bool(certified_short_devices(scenario, tol))
 
 
@@ -572,8 +576,18 @@ def certified_diagnosis(scenario: Scenario, tol: float = FEASIBILITY_TOL) -> Dia
     -------
     Diagnosis
         ``achievable_fraction`` 0 (nothing verified), ``solves`` 0; ``certified`` tells
-        whether infeasibility is proved.
+        whether infeasibility is proved. With free durations nothing is certified (the
+        bounds are of the fixed grid, :func:`certified_infeasible`).
     """
+    if scenario.free_durations:
+        fixed = scenario.replace(durations="fixed", T_max=None, battery_wh=None)
+        diagnosis = certified_diagnosis(fixed, tol)
+        diagnosis.certified = False
+        diagnosis.devices_short = []
+        diagnosis.message = ("No feasible point found with free durations (infeasibility NOT "
+                             "proved: the certified bounds are of the fixed time grid, not of "
+                             f"durations up to T_max = {scenario.mission_time_cap:.4g} s).")
+        return diagnosis
     K = scenario.K
     possible = trajectory_possible(scenario, tol)
     bound = certified_bits_upper(scenario, tol)

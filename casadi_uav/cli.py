@@ -663,7 +663,8 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     options = _options(args, [args.method])[args.method]
     out = _solution_path(args)
     sol = method.run(scenario, options)
-    if not sol.ok and not args.no_diagnose:
+    # (with free durations only the certified part: the searches vary the fixed grid's T)
+    if not sol.ok and not args.no_diagnose and not scenario.free_durations:
         if args.diagnose_budget is None:
             _say("no feasible result; diagnosing (certified bounds, reachable fraction) ...")
             budget = max(MIN_FRACTION_SECONDS,

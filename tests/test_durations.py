@@ -323,3 +323,25 @@ def test_pinned_free_nlp_reproduces_the_fixed_solve():
     np.testing.assert_allclose(sol.durations.sum(axis=1), fixed_s.slot_time, rtol=1e-9)
     np.testing.assert_allclose(sol.flight_times, fixed_s.t_move, rtol=1e-12)
     assert sol.energy == pytest.approx(fixed.energy, rel=1e-8)
+
+
+def test_free_durations_are_never_certified_infeasible():
+    """The certified bounds are of the fixed grid: with free durations nothing is certified
+    (a demand the fixed grid cannot meet may fit in T_max)."""
+    from casadi_uav.bounds import certified_diagnosis, certified_infeasible
+
+    s = Scenario.generate(0, R=1e6)  # far beyond the fixed grid's certified bound
+    assert certified_infeasible(s)
+    free = s.replace(durations="free", T_max=1e6)
+    assert not certified_infeasible(free)
+    diagnosis = certified_diagnosis(free)
+    assert not diagnosis.certified and "NOT proved" in diagnosis.message
+
+
+@pytest.mark.slow
+def test_cli_too_short_a_mission_exits_1(tmp_path, capsys):
+    code, text, err = _run(["solve", "--method", "joint-hd", "--preset", "realistic", "--seed",
+                            "3", "--R", "1e9", "--durations", "free", "--T-max", "100",
+                            "--no-progress", "--out", str(tmp_path / "F.json")], capsys)
+    assert code == 1
+    assert "NOT proved" in text + err
