@@ -106,10 +106,10 @@ def solution_claims(solution: Solution, method: str | None = None,
         return problems + [f"field 'method': unknown method {solution.method[:80]!r} (known: "
                            f"{', '.join(METHODS)})"]
     spec = METHODS[solution.method]
-    if solution.design != spec.design:
-        problems.append(f"the decision is a {solution.design} one (its keys 'alpha' / "
+    if solution.design.name != spec.design:
+        problems.append(f"the decision is a {solution.design.name} one (its keys 'alpha' / "
                         f"'fractions'), but method {spec.name} gives {spec.design} decisions")
-    if not spec.optimises_trajectory and spec.name in TRAJECTORIES:
+    if spec.name in TRAJECTORIES:  # a benchmark: its trajectory is fixed by definition
         defined = TRAJECTORIES[spec.name](solution.scenario)
         gap = float(np.max(np.abs(solution.q - defined))) if defined.shape == \
             solution.q.shape else math.inf

@@ -822,3 +822,15 @@ def test_a_folder_in_place_of_a_flight_file_is_refused_before_flying(tmp_path, c
     (out / "flight_slots.png").mkdir()
     code, _, err = run_cli(FLY + ["--out", str(out)], capsys)
     assert code == EXIT_BAD_INPUT and "flight_slots.png" in one_line(err)
+
+
+# --------------------------------------------------------------------------- the hostile run
+@pytest.mark.parametrize("method", ["benchmark1", "benchmark2", "joint-hd"])
+def test_a_true_solution_file_is_read_back(method, tmp_path):
+    """benchmarks/hostile.py: after the merge with main, every solution file was refused
+    (``Method.optimises_trajectory`` was gone, and the design compared as an object with a
+    name), so ``figures`` and ``duplex`` exited 1 on their own results."""
+    sol = solve_method(Scenario.generate(0, N=3), method)
+    path = tmp_path / f"{method}.json"
+    write_json(path, solution_to_dict(sol))
+    assert read_solution(path, method=method).energy == pytest.approx(sol.energy)
