@@ -906,6 +906,13 @@ def _read_results(results: str) -> tuple[SweepResult | None, dict[str, Any]]:
     return sweep, solutions
 
 
+def _figures_family(out: str) -> list[str]:
+    """Every file ``figures`` may write in ``out`` (stems from the registry's names only)."""
+    stems = ["fig2_energy_vs_t", *map(convergence_stem, METHODS), *FIGURE_NAMES,
+             *(f"slots_{name}" for name in METHODS)]
+    return [os.path.join(out, f) for stem in stems for f in _figure_files(stem)]
+
+
 def _cmd_figures(args: argparse.Namespace) -> int:
     results = args.results
     if not os.path.isdir(results):
@@ -918,7 +925,11 @@ def _cmd_figures(args: argparse.Namespace) -> int:
     if solutions:  # file names from the registry's names only (validated above)
         stems += [*FIGURE_NAMES, *(f"slots_{METHODS[m].name}" for m in solutions)]
     out = _out_dir(args, results, files=[f for stem in stems for f in _figure_files(stem)])
-    with ResultSet(out) as files:  # every figure inside --out, all or nothing
+    # every figure inside --out, all or nothing, and only this run's: the figures an earlier
+    # ``figures`` drew from other results (another method's slots, a sweep's Fig. 2) go with
+    # the same commit
+    with ResultFolder(out).result_set(lambda tag: _figures_family(out) if tag == "" else [],
+                                      "") as files:
         if sweep is not None:
             _draw_sweep_figures(sweep, out, into=files)
         if solutions:

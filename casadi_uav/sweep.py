@@ -227,6 +227,7 @@ class SweepResult:
         config = obj.get("config", {})
         if not isinstance(config, dict):
             raise ValueError("field 'config' must be an object")
+        _check_claims(rows, config)
         return cls(rows=rows, histories=hist, config=dict(config))
 
     def save(self, folder: str | os.PathLike, stem: str = "sweep", *,
@@ -311,6 +312,43 @@ def _checked_row(row: Any, index: int) -> dict:
         if key in row:
             out[key] = _energy(row[key], f"{where}.{key}", feasible=row["feasible"])
     return out
+
+
+#: Relative tolerance of a row's energy against its propulsion plus WPT energy (the
+#: evaluator's own sum, written with 17 digits).
+SUM_TOL = 1e-9
+
+
+def _check_claims(rows: list[dict], config: dict) -> None:
+    """What the rows of a sweep file claim and can be checked without solving again: each
+    energy is its propulsion plus its WPT energy, each (method, t) appears once, and a row's
+    method and moving time are among the sweep's own (``config``, when it lists them).
+
+    A row carries no decision, so a forged row that keeps these (its energy and WPT energy
+    changed together) is not caught here: the figures drawn from it are the file's numbers.
+    """
+    methods, t_values = config.get("methods"), config.get("t_values")
+    seen = set()
+    for i, row in enumerate(rows):
+        where = f"rows[{i}]"
+        parts = [row.get(k) for k in ("energy", "propulsion_energy", "wpt_energy")]
+        if all(isinstance(v, float) and math.isfinite(v) for v in parts):
+            energy, prop, wpt = parts
+            if abs(energy - (prop + wpt)) > SUM_TOL * max(1.0, abs(energy)):
+                raise ValueError(f"field '{where}.energy' = {energy!r} is not its "
+                                 f"propulsion_energy + wpt_energy ({prop + wpt!r})")
+        if isinstance(methods, list) and row["method"] not in methods:
+            raise ValueError(f"field '{where}.method': {row['method']!r} is not a method of "
+                             f"this sweep (config.methods: {', '.join(map(str, methods))})")
+        if isinstance(t_values, list) and not any(
+                isinstance(t, (int, float)) and math.isclose(row["t_move"], t, rel_tol=1e-12)
+                for t in t_values):
+            raise ValueError(f"field '{where}.t_move' = {row['t_move']!r} is not a moving "
+                             "time of this sweep (config.t_values)")
+        key = (row["method"], row["t_move"])
+        if key in seen:
+            raise ValueError(f"field '{where}': a second row of {key[0]} at t = {key[1]:g} s")
+        seen.add(key)
 
 
 def sweep_t(scenario: Scenario, t_values: Sequence[float] = DEFAULT_T_VALUES,

@@ -834,3 +834,42 @@ def test_a_true_solution_file_is_read_back(method, tmp_path):
     path = tmp_path / f"{method}.json"
     write_json(path, solution_to_dict(sol))
     assert read_solution(path, method=method).energy == pytest.approx(sol.energy)
+
+
+def test_figures_leaves_only_this_runs_figures(tmp_path, capsys):
+    """benchmarks/hostile.py: ``figures`` into a folder of an earlier ``figures`` left the
+    earlier run's per-method charts (slots_benchmark2.*) beside this run's figures."""
+    runs = {"two": "benchmark1,benchmark2", "one": "benchmark1"}
+    for name, methods in runs.items():
+        assert run_cli(["compare", "--methods", methods, "--N", "3", "--no-progress",
+                        "--out", str(tmp_path / name)], capsys)[0] == EXIT_OK
+    figs = tmp_path / "figs"
+    for name in runs:
+        code, stdout, _ = run_cli(["figures", "--results", str(tmp_path / name), "--out",
+                                   str(figs)], capsys)
+        assert code == EXIT_OK
+    assert not any(n.startswith("slots_benchmark2") for n in os.listdir(figs))
+    assert f"removed {figs / 'slots_benchmark2.png'} (superseded)" in stdout
+    assert leftovers(figs) == []
+
+
+@pytest.mark.parametrize("forge, field", [
+    (lambda rows: rows[1].update(energy=rows[1]["energy"] / 2), "rows[1].energy"),
+    (lambda rows: rows[1].update(method="joint"), "rows[1].method"),
+    (lambda rows: rows[1].update(t_move=rows[0]["t_move"]), "rows[1]"),
+], ids=["energy-not-its-parts", "another-method", "a-second-row"])
+def test_a_sweep_row_that_claims_what_it_is_not_is_refused(forge, field, tmp_path, capsys):
+    """benchmarks/hostile.py: a sweep row whose energy was halved, or relabelled as another
+    method, was drawn as it was; now its claims are checked (energy = propulsion + WPT, the
+    sweep's own methods and moving times, one row per point)."""
+    out = tmp_path / "sw"
+    assert run_cli(["sweep", "--t-values", "0.8,1.6", "--methods", "benchmark2", "--N", "3",
+                    "--no-progress", "--out", str(out)], capsys)[0] == EXIT_OK
+    obj = read_json(out / "sweep.json")
+    forge(obj["rows"])
+    write_json(out / "sweep.json", obj)
+    code, _, err = run_cli(["figures", "--results", str(out), "--out", str(tmp_path / "f")],
+                           capsys)
+    line = one_line(err)
+    assert code == EXIT_BAD_INPUT and "sweep.json" in line and field in line, line
+    assert not (tmp_path / "f").exists() or os.listdir(tmp_path / "f") == []
