@@ -377,11 +377,16 @@ class DrawStore:
         return [s for s in seeds if os.path.isfile(self.path(s))]
 
     # ------------------------------------------------------------------ tables
-    def write_tables(self, seeds: Sequence[int], summary: list[dict], records: list[dict]
-                     ) -> list[str]:
+    def write_tables(self, seeds: Sequence[int], summary: list[dict], records: list[dict],
+                     read_back: Sequence[int] = ()) -> list[str]:
         """Write the tables of a complete study (:data:`TABLE_FILES`: ``summary.csv``,
         ``records.csv``, ``summary.json``) as one result set (:class:`casadi_uav.io.
         ResultSet`): all three or none, an interrupt signal held until they are written.
+
+        ``read_back`` are the seeds whose draws this run read from their files (resumed):
+        ``summary.json`` lists them as ``read_back_seeds``, since their recorded timings
+        (``solve_time``, hence ``mean_solve_time``) are the files' and not measured by this
+        run; their decisions and energies were checked when read (:meth:`load`).
 
         Returns
         -------
@@ -400,5 +405,6 @@ class DrawStore:
             write_csv(summary_csv, summary, into=files)
             write_csv(records_csv, records, into=files)
             write_json(summary_json, {"config": self.config, "seeds": list(seeds),
+                                      "read_back_seeds": list(read_back),
                                       "summary": summary}, into=files)
         return files.written

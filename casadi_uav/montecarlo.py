@@ -315,7 +315,7 @@ def monte_carlo(seeds: Iterable[int], out_dir: str | os.PathLike | None = None, 
         result = MonteCarloResult(draws=draws, summary=summary, computed=sorted(todo),
                                   reused=sorted(reused), out_dir=out)
         if store is not None:
-            store.write_tables(plan.seeds, summary, result.records())
+            store.write_tables(plan.seeds, summary, result.records(), read_back=reused)
     except StudyInterrupted:
         raise
     except KeyboardInterrupt as exc:

@@ -873,3 +873,20 @@ def test_a_sweep_row_that_claims_what_it_is_not_is_refused(forge, field, tmp_pat
     line = one_line(err)
     assert code == EXIT_BAD_INPUT and "sweep.json" in line and field in line, line
     assert not (tmp_path / "f").exists() or os.listdir(tmp_path / "f") == []
+
+
+def test_a_read_back_draws_recorded_timing_is_marked_as_read(tmp_path, capsys):
+    """benchmarks/hostile.py: a draw file given a solve_time of 1e-9 s, read back by the
+    next run, put 1e-9 s in summary.json's mean_solve_time as if measured. The summary now
+    names the draws read back (their timings are the files')."""
+    out = tmp_path / "mc"
+    argv = ["montecarlo", "--N", "3", "--n-seeds", "1", "--methods", "benchmark1",
+            "--serial", "--no-progress", "--out", str(out)]
+    assert run_cli(argv, capsys)[0] == EXIT_OK
+    assert read_json(out / "summary.json")["read_back_seeds"] == []
+    draw = read_json(draw_path(out, 0))
+    draw["records"]["benchmark1"]["solve_time"] = 1e-9
+    write_json(draw_path(out, 0), draw)
+    assert run_cli(argv, capsys)[0] == EXIT_OK
+    summary = read_json(out / "summary.json")
+    assert summary["read_back_seeds"] == [0]
