@@ -355,7 +355,6 @@ def _table(summary: list[dict]) -> str:
 
 def _cmd_fly_study(args: argparse.Namespace) -> int:
     try:
-        out = _out_folder(args.out, STUDY_FILES)
         policies = parse_policies(args.policies, samples=args.samples)
         if "oracle" not in [p.name for p in policies]:
             policies = parse_policies(["oracle", *args.policies.split(",")],
@@ -372,6 +371,7 @@ def _cmd_fly_study(args: argparse.Namespace) -> int:
         check_policies(policies, first)
         for entry in policies:  # the plans' NLPs, planned before anything flies
             check_stacked_slots(entry.options.get("samples"), first.N)
+        out = _out_folder(args.out, STUDY_FILES)  # made only once the options are good
         _check_flight_files(out, policies, range(args.seed, args.seed + n_seeds), realizations)
     except (OutputPathError, ValueError) as exc:
         return _fail(args, exc)

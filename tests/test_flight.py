@@ -478,7 +478,7 @@ def test_cli_fly_writes_the_flight_and_is_reproducible(tmp_path):
     (["fly-study", "--n-seeds", "0", "--out", "X"], "--n-seeds"),
     # issue 26, defect 10: every count option of a policy has an upper bound, checked first
     (["fly", "--policy", "open-loop", "--samples", "65", "--out", "X"],
-     f"samples = 65 must be an integer in [1, {MAX_SAMPLES}]"),
+     f"65 is above the bound {MAX_SAMPLES} of --samples"),
     (["fly-study", "--policies", "hedged:99999999999999999999", "--quick", "--out", "X"],
      f"'hedged:99999999999999999999': the samples after ':' must be an integer in "
      f"[1, {MAX_SAMPLES}]"),

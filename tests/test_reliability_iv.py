@@ -890,3 +890,29 @@ def test_a_read_back_draws_recorded_timing_is_marked_as_read(tmp_path, capsys):
     assert run_cli(argv, capsys)[0] == EXIT_OK
     summary = read_json(out / "summary.json")
     assert summary["read_back_seeds"] == [0]
+
+
+def test_the_readme_holds_the_bounds_table():
+    """The README's bounds table ("Reliability") is made from OPTION_BOUNDS. Regenerate with
+    python -c "from casadi_uav.cli_types import bounds_table_markdown as b; print(b())"."""
+    from casadi_uav.cli_types import bounds_table_markdown
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    text = open(os.path.join(root, "README.md"), encoding="utf-8").read()
+    assert bounds_table_markdown() in text
+
+
+@pytest.mark.parametrize("policies", ["oracle,hedged:1000000000", "hedged:0", "nonsense"])
+def test_a_bad_policy_of_a_flight_study_writes_nothing(policies, tmp_path, capsys,
+                                                       monkeypatch):
+    """benchmarks/hostile.py: ``fly-study --policies hedged:1000000000`` exited 2 but had
+    made --out first; now the options are checked before the folder is made."""
+    import casadi_uav.cli_flight as cli_flight
+
+    flown = []
+    monkeypatch.setattr(cli_flight, "fly_study", lambda *a, **k: flown.append(1))
+    out = tmp_path / "F"
+    code, _, err = run_cli(["fly-study", "--quick", "--policies", policies, "--out", str(out)],
+                           capsys)
+    assert code == EXIT_BAD_INPUT and "policy" in one_line(err), err
+    assert flown == [] and not out.exists()
