@@ -49,6 +49,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         The exit status: that of :func:`casadi_uav.cli.main`, or 128 + the signal number of
         an interrupt during the start-up.
     """
+    status = None
     try:
         interrupts.install()
         # Imported here, after the handlers (tests/test_architecture.py, LAZY_INTERNAL): NumPy
@@ -56,8 +57,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         from . import cli
 
         status = cli.main(argv)
+        interrupts.ignore()  # the command has ended: its exit is not interruptible
     except KeyboardInterrupt as exc:
-        status = interrupts.report(exc)
-    interrupts.ignore()  # the command has ended: its exit is not interruptible
+        if status is None:
+            status = interrupts.report(exc)
+        # else the signal came once the command had ended (its results written, its lines
+        # printed), before its exit was made uninterruptible: ignored, like one after it
+    interrupts.ignore()
     _quiet_streams()
     return status

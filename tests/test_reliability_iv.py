@@ -916,3 +916,32 @@ def test_a_bad_policy_of_a_flight_study_writes_nothing(policies, tmp_path, capsy
                            capsys)
     assert code == EXIT_BAD_INPUT and "policy" in one_line(err), err
     assert flown == [] and not out.exists()
+
+
+def test_a_signal_as_the_command_ends_is_ignored(monkeypatch, capsys):
+    """benchmarks/hostile.py: SIGINT as ``sweep`` renamed its last file ended in exit 1 and
+    an 18-line traceback (``casadi_uav.interrupts.Interrupted``), once in 39 trials: its
+    handler ran between the return of ``cli.main`` and ``interrupts.ignore()``, outside any
+    ``try``. Simulated here: the handler runs as ``ignore`` is entered."""
+    from casadi_uav import cli, interrupts, launch
+
+    real_ignore, calls = interrupts.ignore, []
+
+    def ignore_after_a_signal():
+        calls.append(1)
+        if len(calls) == 1:
+            raise interrupts.Interrupted(signal.SIGINT)
+        real_ignore()
+
+    monkeypatch.setattr(cli, "main", lambda argv: EXIT_OK)
+    monkeypatch.setattr(interrupts, "ignore", ignore_after_a_signal)
+    monkeypatch.setattr(interrupts, "install", lambda: None)
+    try:
+        status = launch.main([])
+    except KeyboardInterrupt as exc:  # not raised on: pytest would stop
+        pytest.fail(f"the signal escaped launch.main: {exc!r}")
+    finally:
+        for signum in interrupts.INTERRUPT_SIGNALS:
+            signal.signal(signum, signal.default_int_handler if signum == signal.SIGINT
+                          else signal.SIG_DFL)
+    assert status == EXIT_OK and capsys.readouterr().err == ""  # the command's, no line
