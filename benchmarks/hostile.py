@@ -39,7 +39,7 @@ Usage::
 
     python benchmarks/hostile.py [--quick] [--out DIR]     # DIR/hostile.json
 
-Results of the last full run: README, "Reliability".
+Results of the last full run: README, "Reliability", and benchmarks/hostile.json.
 """
 
 from __future__ import annotations
