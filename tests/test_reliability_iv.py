@@ -827,3 +827,126 @@ def test_a_folder_in_place_of_a_flight_file_is_refused_before_flying(tmp_path, c
     (out / "flight_slots.png").mkdir()
     code, _, err = run_cli(FLY + ["--out", str(out)], capsys)
     assert code == EXIT_BAD_INPUT and "flight_slots.png" in one_line(err)
+
+
+# --------------------------------------------------------------------------- the hostile run
+@pytest.mark.parametrize("method", ["benchmark1", "benchmark2", "joint-hd"])
+def test_a_true_solution_file_is_read_back(method, tmp_path):
+    """benchmarks/hostile.py: after the merge with main, every solution file was refused
+    (``Method.optimises_trajectory`` was gone, and the design compared as an object with a
+    name), so ``figures`` and ``duplex`` exited 1 on their own results."""
+    sol = solve_method(Scenario.generate(0, N=3), method)
+    path = tmp_path / f"{method}.json"
+    write_json(path, solution_to_dict(sol))
+    assert read_solution(path, method=method).energy == pytest.approx(sol.energy)
+
+
+def test_figures_leaves_only_this_runs_figures(tmp_path, capsys):
+    """benchmarks/hostile.py: ``figures`` into a folder of an earlier ``figures`` left the
+    earlier run's per-method charts (slots_benchmark2.*) beside this run's figures."""
+    runs = {"two": "benchmark1,benchmark2", "one": "benchmark1"}
+    for name, methods in runs.items():
+        assert run_cli(["compare", "--methods", methods, "--N", "3", "--no-progress",
+                        "--out", str(tmp_path / name)], capsys)[0] == EXIT_OK
+    figs = tmp_path / "figs"
+    for name in runs:
+        code, stdout, _ = run_cli(["figures", "--results", str(tmp_path / name), "--out",
+                                   str(figs)], capsys)
+        assert code == EXIT_OK
+    assert not any(n.startswith("slots_benchmark2") for n in os.listdir(figs))
+    assert f"removed {figs / 'slots_benchmark2.png'} (superseded)" in stdout
+    assert leftovers(figs) == []
+
+
+@pytest.mark.parametrize("forge, field", [
+    (lambda rows: rows[1].update(energy=rows[1]["energy"] / 2), "rows[1].energy"),
+    (lambda rows: rows[1].update(method="joint"), "rows[1].method"),
+    (lambda rows: rows[1].update(t_move=rows[0]["t_move"]), "rows[1]"),
+], ids=["energy-not-its-parts", "another-method", "a-second-row"])
+def test_a_sweep_row_that_claims_what_it_is_not_is_refused(forge, field, tmp_path, capsys):
+    """benchmarks/hostile.py: a sweep row whose energy was halved, or relabelled as another
+    method, was drawn as it was; now its claims are checked (energy = propulsion + WPT, the
+    sweep's own methods and moving times, one row per point)."""
+    out = tmp_path / "sw"
+    assert run_cli(["sweep", "--t-values", "0.8,1.6", "--methods", "benchmark2", "--N", "3",
+                    "--no-progress", "--out", str(out)], capsys)[0] == EXIT_OK
+    obj = read_json(out / "sweep.json")
+    forge(obj["rows"])
+    write_json(out / "sweep.json", obj)
+    code, _, err = run_cli(["figures", "--results", str(out), "--out", str(tmp_path / "f")],
+                           capsys)
+    line = one_line(err)
+    assert code == EXIT_BAD_INPUT and "sweep.json" in line and field in line, line
+    assert not (tmp_path / "f").exists() or os.listdir(tmp_path / "f") == []
+
+
+def test_a_read_back_draws_recorded_timing_is_marked_as_read(tmp_path, capsys):
+    """benchmarks/hostile.py: a draw file given a solve_time of 1e-9 s, read back by the
+    next run, put 1e-9 s in summary.json's mean_solve_time as if measured. The summary now
+    names the draws read back (their timings are the files')."""
+    out = tmp_path / "mc"
+    argv = ["montecarlo", "--N", "3", "--n-seeds", "1", "--methods", "benchmark1",
+            "--serial", "--no-progress", "--out", str(out)]
+    assert run_cli(argv, capsys)[0] == EXIT_OK
+    assert read_json(out / "summary.json")["read_back_seeds"] == []
+    draw = read_json(draw_path(out, 0))
+    draw["records"]["benchmark1"]["solve_time"] = 1e-9
+    write_json(draw_path(out, 0), draw)
+    assert run_cli(argv, capsys)[0] == EXIT_OK
+    summary = read_json(out / "summary.json")
+    assert summary["read_back_seeds"] == [0]
+
+
+def test_the_readme_holds_the_bounds_table():
+    """The README's bounds table ("Reliability") is made from OPTION_BOUNDS. Regenerate with
+    python -c "from casadi_uav.cli_types import bounds_table_markdown as b; print(b())"."""
+    from casadi_uav.cli_types import bounds_table_markdown
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    text = open(os.path.join(root, "README.md"), encoding="utf-8").read()
+    assert bounds_table_markdown() in text
+
+
+@pytest.mark.parametrize("policies", ["oracle,hedged:1000000000", "hedged:0", "nonsense"])
+def test_a_bad_policy_of_a_flight_study_writes_nothing(policies, tmp_path, capsys,
+                                                       monkeypatch):
+    """benchmarks/hostile.py: ``fly-study --policies hedged:1000000000`` exited 2 but had
+    made --out first; now the options are checked before the folder is made."""
+    import casadi_uav.cli_flight as cli_flight
+
+    flown = []
+    monkeypatch.setattr(cli_flight, "fly_study", lambda *a, **k: flown.append(1))
+    out = tmp_path / "F"
+    code, _, err = run_cli(["fly-study", "--quick", "--policies", policies, "--out", str(out)],
+                           capsys)
+    assert code == EXIT_BAD_INPUT and "policy" in one_line(err), err
+    assert flown == [] and not out.exists()
+
+
+def test_a_signal_as_the_command_ends_is_ignored(monkeypatch, capsys):
+    """benchmarks/hostile.py: SIGINT as ``sweep`` renamed its last file ended in exit 1 and
+    an 18-line traceback (``casadi_uav.interrupts.Interrupted``), once in 39 trials: its
+    handler ran between the return of ``cli.main`` and ``interrupts.ignore()``, outside any
+    ``try``. Simulated here: the handler runs as ``ignore`` is entered."""
+    from casadi_uav import cli, interrupts, launch
+
+    real_ignore, calls = interrupts.ignore, []
+
+    def ignore_after_a_signal():
+        calls.append(1)
+        if len(calls) == 1:
+            raise interrupts.Interrupted(signal.SIGINT)
+        real_ignore()
+
+    monkeypatch.setattr(cli, "main", lambda argv: EXIT_OK)
+    monkeypatch.setattr(interrupts, "ignore", ignore_after_a_signal)
+    monkeypatch.setattr(interrupts, "install", lambda: None)
+    try:
+        status = launch.main([])
+    except KeyboardInterrupt as exc:  # not raised on: pytest would stop
+        pytest.fail(f"the signal escaped launch.main: {exc!r}")
+    finally:
+        for signum in interrupts.INTERRUPT_SIGNALS:
+            signal.signal(signum, signal.default_int_handler if signum == signal.SIGINT
+                          else signal.SIG_DFL)
+    assert status == EXIT_OK and capsys.readouterr().err == ""  # the command's, no line
