@@ -902,12 +902,15 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         if out is None:
             raise
         raise _study_write_failure(out, exc) from None
-    _say(f"{len(result.computed)} draws solved, {len(result.reused)} read back from {out}")
-    _say(f"{'method':>16s} {'feasible':>8s} {'mean J':>10s} {'std J':>10s} {'median J':>10s} "
-         f"{'win rate':>8s}")
-    for row in result.summary:
-        _say(f"{row['method']:>16s} {row['n_feasible']:>8d} {row['mean']:>10.4g} "
-             f"{row['std']:>10.3g} {row['median']:>10.4g} {row['win_rate']:>8.2f}")
+    try:  # a signal while the table prints: the study's line (it is complete)
+        _say(f"{len(result.computed)} draws solved, {len(result.reused)} read back from {out}")
+        _say(f"{'method':>16s} {'feasible':>8s} {'mean J':>10s} {'std J':>10s} "
+             f"{'median J':>10s} {'win rate':>8s}")
+        for row in result.summary:
+            _say(f"{row['method']:>16s} {row['n_feasible']:>8d} {row['mean']:>10.4g} "
+                 f"{row['std']:>10.3g} {row['median']:>10.4g} {row['win_rate']:>8.2f}")
+    except KeyboardInterrupt as exc:
+        raise _study_interrupt(out, exc, complete=True) from None
     if all(row["n_feasible"] == 0 for row in result.summary):
         raise SolverFailure("no method returned a feasible point on any draw")
     crashed = sorted({d["seed"] for d in result.draws for r in d["records"].values()
@@ -957,6 +960,13 @@ def _read_results(results: str) -> tuple[SweepResult | None, dict[str, Any]]:
     return sweep, solutions
 
 
+def _figures_family(out: str) -> list[str]:
+    """Every file ``figures`` may write in ``out`` (stems from the registry's names only)."""
+    stems = ["fig2_energy_vs_t", *map(convergence_stem, METHODS), *FIGURE_NAMES,
+             *(f"slots_{name}" for name in METHODS)]
+    return [os.path.join(out, f) for stem in stems for f in _figure_files(stem)]
+
+
 def _cmd_figures(args: argparse.Namespace) -> int:
     results = args.results
     if not os.path.isdir(results):
@@ -969,7 +979,11 @@ def _cmd_figures(args: argparse.Namespace) -> int:
     if solutions:  # file names from the registry's names only (validated above)
         stems += [*FIGURE_NAMES, *(f"slots_{METHODS[m].name}" for m in solutions)]
     out = _out_dir(args, results, files=[f for stem in stems for f in _figure_files(stem)])
-    with ResultSet(out) as files:  # every figure inside --out, all or nothing
+    # every figure inside --out, all or nothing, and only this run's: the figures an earlier
+    # ``figures`` drew from other results (another method's slots, a sweep's Fig. 2) go with
+    # the same commit
+    with ResultFolder(out).result_set(lambda tag: _figures_family(out) if tag == "" else [],
+                                      "") as files:
         if sweep is not None:
             _draw_sweep_figures(sweep, out, into=files)
         if solutions:
