@@ -194,7 +194,10 @@ def test_free_solve_at_the_realistic_preset():
     s = Scenario.preset("realistic", 3, R=2.5e8, durations="free", T_max=570.0)
     sol = solve_joint_hd(s)
     _check_free(sol, s)
-    assert sol.energy < 0.5 * sol.info["fixed_energy"]  # the grid costs the hover seconds
+    # the fixed grid's hover alone costs P(0) T = 80.9 kJ; the fixed solve is only the
+    # fallback of the fly-hover starts here, and did not run
+    assert sol.energy < 0.5 * (P0 + PI) * s.T
+    assert "fixed_energy" not in sol.info and len(sol.info["runs"]) == 48
     assert sol.report.mission_time < 0.5 * s.mission_time_cap
 
 

@@ -23,14 +23,17 @@ units so that IPOPT sees numbers of order one at every scale (the realistic pres
 microjoules of harvest, kilojoules of propulsion and Gbit demands): lengths in units of the
 mission's span, durations in slot times T/N and moving times, device energies in the NLP's
 power unit (:func:`casadi_uav.joint.parameters.nlp_scales`) times T/N, the beam in its beam
-unit times T/N, the objective in units of the start's energy. Guards keep every derivative
+unit times T/N, the objective in units of the fixed grid's hover energy (or the start's).
+Guards keep every derivative
 finite: the perspective's part length has a floor (:data:`PART_FLOOR_UNITS`), flight times
 a positive lower bound (:data:`FLIGHT_FLOOR_UNITS`), and the parasite term's ||d||^3 is
 smoothed at d = 0 (:data:`STEP_SMOOTHING`). The energy reported is always the evaluator's.
 
-The start: the fixed-duration solve of the same scenario (:func:`solve_joint_hd` on
-``durations="fixed"``), which is feasible here whenever T_max >= T + (N + 1) t_move, plus
-:data:`EXTRA_STARTS` variants of it (module :func:`starts`); the best verified result wins.
+Starts (:func:`starts`): for a UAV that pays for hovering, fly-hover tours above the devices
+in every order, screened (:data:`SCREEN_ITERATIONS`, :data:`SCREEN_KEEP`), with the
+fixed-duration solve of the same scenario (feasible whenever T_max >= T + (N + 1) t_move) as
+the fallback; when hovering is free, that solve is the one start. The best verified result
+wins.
 """
 
 from __future__ import annotations
@@ -361,31 +364,38 @@ def _tour_orders(scenario: Scenario) -> list[tuple[int, ...]]:
     return orders[:MAX_ORDERS]
 
 
-def starts(scenario: Scenario, fixed: Solution) -> list[tuple[str, dict]]:
+def starts(scenario: Scenario, fixed: Solution | None = None,
+           power: float | None = None) -> list[tuple[str, dict]]:
     """Starts of the free NLP: the fixed-duration solution ``fixed`` on its grid (scaled into
-    T_max when the grid is longer), then, for a UAV that pays for hovering, fly-hover starts:
+    T_max when the grid is longer; none without ``fixed``), then, for a UAV that pays for
+    hovering, fly-hover starts:
     the hover points at the devices in a tour order (``pairs``: slots 2i, 2i + 1 above the
     i-th device of the order; ``cycle``: slot n above device order[n mod K]), every slot a
-    third of T/N of WPT and of upload, a full-power isotropic beam, the fixed solution's
-    median power, flights at 0.9 v_max. The free optimum is far from the grid (it hovers
-    where a slot's channel is best, issue 27), and which tour reaches it depends on the
+    third of T/N of WPT and of upload, a full-power isotropic beam, the device power
+    ``power`` (W; default the fixed solution's median power), flights at 0.9 v_max. The
+    free optimum is far from the grid (it hovers where a slot's channel is best, issue 27),
+    and which tour reaches it depends on the
     draw: measured on the realistic preset, seeds 0-4, the best of these starts is within
     1e-6 of a 40-start prototype on every seed, the fixed-grid start alone 2-13 % above."""
-    rep = fixed.report
-    D, t = rep.durations.copy(), rep.flight_times.copy()
-    total = D.sum() + t.sum()
     cap = scenario.mission_time_cap
-    if total > cap:
-        D, t = D * cap / total, t * cap / total
-    out = [("fixed-grid", {"q": fixed.q, "P": fixed.P, "X": fixed.X, "durations": D,
-                           "flight_times": t})]
+    out = []
+    if fixed is not None:
+        rep = fixed.report
+        D, t = rep.durations.copy(), rep.flight_times.copy()
+        total = D.sum() + t.sum()
+        if total > cap:
+            D, t = D * cap / total, t * cap / total
+        out.append(("fixed-grid", {"q": fixed.q, "P": fixed.P, "X": fixed.X, "durations": D,
+                                   "flight_times": t}))
     if scenario.propulsion.hover_power(scenario) <= 0:
         return out  # hovering is free: the grid's structure is the optimum's (7.5)
     K, M, N = scenario.shape
     X = np.repeat(((scenario.p_max / (1.0 + scenario.kappa) / M) * np.eye(M))[None], N,
                   axis=0).astype(complex)
-    positive = fixed.P[fixed.P > 0]
-    P = np.full((N, K), float(np.median(positive)) if positive.size else 1e-3)
+    if power is None:
+        positive = fixed.P[fixed.P > 0] if fixed is not None else np.zeros(0)
+        power = float(np.median(positive)) if positive.size else 1e-3
+    P = np.full((N, K), float(power))
     Ds = np.zeros((N, 3))
     Ds[:, 0] = Ds[:, 2] = scenario.slot_time / 3.0
     for order in _tour_orders(scenario):
@@ -424,19 +434,35 @@ def solve_free_durations(scenario: Scenario, fixed_solve: Callable[[Scenario], S
     -------
     Solution
         Method ``"joint-hd"`` with ``alpha``, ``durations`` and ``flight_times``; the best
-        verified run over :func:`starts`; ``info["runs"]`` lists every run,
-        ``info["fixed_energy"]`` the energy of the fixed-duration start (J).
+        verified run over :func:`starts`; ``info["runs"]`` lists every run, and
+        ``info["fixed_energy"]`` the energy of the fixed-duration solve (J) where it ran: the
+        first start when hovering is free, else the fallback when no fly-hover start ends
+        ok (it is not needed for them: measured, it costs 2-3.5 s of the solve).
     """
     options = JointOptions.coerce(options)
     t0 = time.perf_counter()
-    fixed = fixed_solve(_fixed_counterpart(scenario))
-    fixed_time = time.perf_counter() - t0
-    candidates = starts(scenario, fixed)
-    start_energy = Solution(scenario, method, candidates[0][1]["q"], candidates[0][1]["P"],
-                            candidates[0][1]["X"], alpha=fixed.alpha,
-                            durations=candidates[0][1]["durations"],
-                            flight_times=candidates[0][1]["flight_times"]).energy
-    nlp = FreeDurationNLP(scenario, energy_unit=max(start_energy, 1e-12))
+    hover = float(scenario.propulsion.hover_power(scenario))
+    fixed, fixed_time = None, 0.0
+
+    def run_fixed() -> Solution:
+        nonlocal fixed, fixed_time
+        started = time.perf_counter()
+        fixed = fixed_solve(_fixed_counterpart(scenario))
+        fixed_time = time.perf_counter() - started
+        return fixed
+
+    if hover > 0:  # the fly-hover starts first; the fixed solve only if none of them is ok
+        # no upload in the start (measured: the fixed solve's median power, 1e-18 W on some
+        # draws, found better tours on the realistic preset than the NLP's typical power)
+        candidates = starts(scenario, power=0.0)
+        energy_unit = hover * scenario.T  # the fixed grid's hover energy, J
+    else:
+        candidates = starts(scenario, run_fixed())
+        first = candidates[0][1]
+        energy_unit = Solution(scenario, method, first["q"], first["P"], first["X"],
+                               alpha=fixed.alpha, durations=first["durations"],
+                               flight_times=first["flight_times"]).energy
+    nlp = FreeDurationNLP(scenario, energy_unit=max(energy_unit, 1e-12))
     max_iter = dict(options.ipopt_options).get("max_iter")
     best, best_name, runs = None, "", []
     full_cap = min(max_iter or START_ITERATIONS, START_ITERATIONS)
@@ -473,13 +499,22 @@ def solve_free_durations(scenario: Scenario, fixed_solve: Callable[[Scenario], S
         decision, stats = nlp.solve(screened["x"], max(full_cap - screen_cap, 1))
         stats["solve_time"] += screened["solve_time"]
         judge(name, decision, stats, screened["iterations"])
-    if best is None:  # (every start screened out: the best merit's iterate)
+    if best is None and pending:  # (every start screened out: the best merit's iterate)
         _, name, screened = pending[0]
         judge(name, nlp.decode(screened["x"]), screened)
-    info = {"start": best_name, "runs": runs, "fixed_energy": fixed.energy,
-            "fixed_status": fixed.status, "fixed_solve_time": fixed_time,
-            "mission_time": best.report.mission_time}
+    if fixed is None and (best is None or not best.ok):  # the fixed grid as the fallback
+        name, start = starts(scenario, run_fixed())[0]
+        decision, stats = nlp.solve(nlp.encode(start["q"], start["P"], start["X"],
+                                               start["durations"], start["flight_times"]),
+                                    max_iter)
+        judge(name, decision, stats)
+    info = {"start": best_name, "runs": runs, "mission_time": best.report.mission_time}
+    if fixed is not None:
+        info.update(fixed_energy=fixed.energy, fixed_status=fixed.status,
+                    fixed_solve_time=fixed_time)
     return best.replace(info={**best.info, **info},
-                        iterations=fixed.iterations + sum(r["iterations"] for r in runs),
-                        build_time=fixed.build_time + nlp.build_time,
+                        iterations=(fixed.iterations if fixed is not None else 0)
+                        + sum(r["iterations"] for r in runs),
+                        build_time=(fixed.build_time if fixed is not None else 0.0)
+                        + nlp.build_time,
                         solve_time=time.perf_counter() - t0)
