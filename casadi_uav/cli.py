@@ -16,7 +16,9 @@ the option dataclasses (:mod:`casadi_uav.options`). A list option (``--methods``
 ``--t-values``, ``--betas``, ...) that names a value twice is refused.
 
 The scenario comes from ``--scenario-file`` (JSON of :mod:`casadi_uav.io`) or is generated
-from ``--seed`` with the overrides ``--t-move --N --K --M``.
+from ``--seed`` with the overrides ``--t-move --N --K --M --R``; ``--preset NAME``
+(:data:`casadi_uav.presets.PRESETS`, docs/presets.md) generates the preset's mission instead
+(``Scenario.preset``), the same overrides applying to it; it excludes ``--scenario-file``.
 
 Exit status: 0 success; 1 a solver failed or the result is infeasible; 2 bad input (bad
 JSON, invalid scenario, unknown option or method, a method that cannot take the scenario,
@@ -70,7 +72,7 @@ from .cli_types import (
 from .cli_types import nonnegative_float as _nonnegative_float
 from .comparison import compare_methods
 from .diagnosis import explain_failure
-from .draws import DRAW_FILE, STUDY_FILE, DrawStore, StudyConfigError
+from .draws import DRAW_FILE, STUDY_FILE, DrawStore, StudyConfigError, draw_scenario
 from .draws import TABLE_FILES as MONTECARLO_TABLES
 from .duplex import (
     BASELINE,
@@ -101,6 +103,7 @@ from .io import (
 from .methods import METHODS, get_method
 from .montecarlo import StudyInterrupted, monte_carlo
 from .output import ResultFolder, confine, journal
+from .presets import PRESETS
 from .records import (
     DEFAULT_METHODS,
     check_methods_accept,
@@ -108,7 +111,7 @@ from .records import (
     read_solution,
     scenario_key,
 )
-from .scenario import PAPER_DEFAULTS, Scenario
+from .scenario import DURATION_MODES, PAPER_DEFAULTS, PAPER_R_BITS, Scenario
 from .sweep import SweepResult, check_t_values, convergence_stem, sweep_t
 
 __all__ = ["main", "build_parser", "InputError", "EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT",
@@ -251,6 +254,19 @@ def _common_options() -> argparse.ArgumentParser:
                    help="scenario JSON file (default: generate one from --seed)")
     g.add_argument("--seed", type=bounded_int("--seed"), default=None,
                    help="seed of the generated scenario (default 0)")
+    g.add_argument("--preset", choices=list(PRESETS), default=None,
+                   help="generate a named mission instead of the paper's scenario: "
+                   + "; ".join(f"{p.name}: {p.description}" for p in PRESETS.values())
+                   + " (docs/presets.md; excludes --scenario-file)")
+    g.add_argument("--R", type=_positive_float, metavar="BITS",
+                   help="demand R_k of every device, bit (default "
+                   f"{PAPER_R_BITS:g}, or the preset's)")
+    g.add_argument("--durations", choices=list(DURATION_MODES), default=None,
+                   help="fixed: every slot T/N and every flight t (the paper, default); free: "
+                   "hover parts and flight times are decisions within --T-max "
+                   "(docs/formulation.md, section 7.5; method joint-hd)")
+    g.add_argument("--T-max", dest="T_max", type=_nonnegative_float, metavar="S",
+                   help="mission-time cap of free durations, s (default T + (N + 1) t)")
     g.add_argument("--t-move", type=_positive_float, metavar="S",
                    help="moving time t between hover points, s (default "
                    f"{PAPER_DEFAULTS['t_move']:g})")
@@ -373,10 +389,28 @@ def _overrides(args: argparse.Namespace) -> dict[str, Any]:
                  if getattr(args, name) is not None}
     if args.t_move is not None:
         overrides["t_move"] = args.t_move
+    if getattr(args, "R", None) is not None:
+        overrides["R"] = args.R
+    for name in ("durations", "T_max"):
+        if getattr(args, name, None) is not None:
+            overrides[name] = getattr(args, name)
+    return overrides
+
+
+def _generated(args: argparse.Namespace) -> dict[str, Any]:
+    """The overrides of a generated scenario, with ``"preset"`` when ``--preset`` is given
+    (:func:`casadi_uav.draws.draw_scenario`)."""
+    overrides = _overrides(args)
+    if getattr(args, "preset", None) is not None:
+        if args.scenario_file:
+            raise InputError("--preset cannot be combined with --scenario-file (the file "
+                             "holds the whole scenario)")
+        overrides["preset"] = args.preset
     return overrides
 
 
 def _scenario(args: argparse.Namespace) -> Scenario:
+    overrides = _generated(args)
     if args.scenario_file:
         for name in ("N", "K", "M"):
             if getattr(args, name) is not None:
@@ -394,9 +428,20 @@ def _scenario(args: argparse.Namespace) -> Scenario:
                 scenario = scenario.replace(t_move=args.t_move)
             except ValueError as exc:
                 raise InputError(f"--t-move: {exc}") from None
+        if args.R is not None:
+            try:
+                scenario = scenario.replace(R=np.full(scenario.K, args.R))
+            except ValueError as exc:
+                raise InputError(f"--R: {exc}") from None
+        for name, flag in (("durations", "--durations"), ("T_max", "--T-max")):
+            if getattr(args, name) is not None:
+                try:
+                    scenario = scenario.replace(**{name: getattr(args, name)})
+                except ValueError as exc:
+                    raise InputError(f"{flag}: {exc}") from None
         return scenario
     try:
-        return Scenario.generate(args.seed or 0, **_overrides(args))
+        return draw_scenario(args.seed or 0, overrides)
     except ValueError as exc:
         raise InputError(f"invalid scenario: {exc}") from None
 
@@ -618,7 +663,8 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     options = _options(args, [args.method])[args.method]
     out = _solution_path(args)
     sol = method.run(scenario, options)
-    if not sol.ok and not args.no_diagnose:
+    # (with free durations only the certified part: the searches vary the fixed grid's T)
+    if not sol.ok and not args.no_diagnose and not scenario.free_durations:
         if args.diagnose_budget is None:
             _say("no feasible result; diagnosing (certified bounds, reachable fraction) ...")
             budget = max(MIN_FRACTION_SECONDS,
@@ -647,6 +693,11 @@ def _cmd_solve(args: argparse.Namespace) -> int:
     with files:
         _say(sol.summary() + (f"  stopped: {stopped}" if stopped else "")
              + (f" ({reseeds} re-seeds)" if reseeds else ""))
+        if scenario.free_durations:
+            r = sol.report
+            _say(f"mission time {r.mission_time:.4g} s of T_max "
+                 f"{scenario.mission_time_cap:.4g} s (hover {r.durations.sum():.4g} s, "
+                 f"flights {r.flight_times.sum():.4g} s); hover energy {r.hover_energy:.6g} J")
         if "diagnosis" in sol.info and isinstance(sol.info["diagnosis"], dict):
             _say(sol.info["diagnosis"]["message"])
         if out:
@@ -811,13 +862,13 @@ def _study_write_failure(out: str, exc: ResultSetError) -> SolverFailure:
 
 def _cmd_montecarlo(args: argparse.Namespace) -> int:
     _study_flags(args, "montecarlo")
-    overrides = _overrides(args)
+    overrides = _generated(args)
     seed = args.seed or 0
     if seed + args.n_seeds - 1 > OPTION_BOUNDS["--seed"].high:
         raise InputError(f"--seed {seed} with --n-seeds {args.n_seeds}: the last seed is "
                          "above the bound of --seed")
     try:
-        scenario = Scenario.generate(seed, **overrides)
+        scenario = draw_scenario(seed, overrides)
     except ValueError as exc:
         raise InputError(f"invalid scenario: {exc}") from None
     _check_accept(args.methods, [scenario], "--methods")
@@ -951,6 +1002,10 @@ def _cmd_figures(args: argparse.Namespace) -> int:
 
 def _cmd_duplex(args: argparse.Namespace) -> int:
     _study_flags(args, "duplex")
+    if args.preset is not None:
+        raise InputError("--preset applies to solve, compare, sweep and montecarlo, not to "
+                         "duplex (its draws vary beta, kappa and the harvester of the "
+                         "paper's scenario)")
     seed = args.seed or 0
     overrides = _overrides(args)
     if args.quick:

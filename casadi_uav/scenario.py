@@ -37,11 +37,13 @@ import numpy as np
 from .fields import (
     CHANNEL_LIMIT,
     COORDINATE_LIMIT,
+    DURATION_MODES,
     EXTRA_ROWS,
     LOS_MODELS,
     MAX_CHANNEL_ENTRIES,
     META_MAX_DEPTH,
     MIN_CHANNEL_SINGULAR_VALUE,
+    MISSION_FIELDS,
     R_MAX,
     R_MIN,
     SCENARIO_ROWS,
@@ -59,6 +61,7 @@ from .fields import (
     number_text,
 )
 from .harvesters import BOSHKOVSKA_LOGISTIC, HARVESTER_MODELS, Harvester
+from .presets import get_preset
 from .propulsions import PROPULSION_MODELS, ZENG_ROTARY_WING, Propulsion
 from .statistics import ChannelStatistics, rician, steering_vectors
 
@@ -68,7 +71,7 @@ __all__ = ["Scenario", "Harvester", "Propulsion", "ChannelStatistics", "FieldSpe
            "BOSHKOVSKA_LOGISTIC", "ZENG_ROTARY_WING", "SCALAR_RANGES", "accepted_range",
            "EXTRA_KEYS", "SIZE_LIMITS", "MAX_CHANNEL_ENTRIES", "COORDINATE_LIMIT",
            "CHANNEL_LIMIT", "SI_CHANNEL_LIMIT", "MIN_CHANNEL_SINGULAR_VALUE", "R_MAX", "R_MIN",
-           "META_MAX_DEPTH"]
+           "META_MAX_DEPTH", "DURATION_MODES", "MISSION_FIELDS"]
 
 _S = "scenario"
 _SIZE = "(zero forcing (7) needs K <= M)"
@@ -96,7 +99,8 @@ def _specs(group: str, kinds: tuple[str, ...] | None = None) -> tuple[FieldSpec,
 
 #: Section V parameters (integers and scalars only); arrays are drawn by
 #: :meth:`Scenario.generate`.
-PAPER_DEFAULTS: dict[str, Any] = {s.name: s.default for s in _specs(_S, ("int", "scalar"))}
+PAPER_DEFAULTS: dict[str, Any] = {s.name: s.default for s in _specs(_S, ("int", "scalar"))
+                                  if s.required}
 PAPER_R_BITS: float = field_spec("R").default
 PAPER_Q_START: tuple[float, float] = field_spec("q_start").default
 PAPER_Q_END: tuple[float, float] = field_spec("q_end").default
@@ -247,6 +251,15 @@ class Scenario:
     propulsion : Propulsion
         Propulsion model of the UAV (a model of :data:`PROPULSION_MODELS`; a dict is
         accepted). Default (None) the paper's quadratic (12).
+    durations : {"fixed", "free"}
+        ``"fixed"`` (default, the paper): every slot lasts T / N and every flight t_move;
+        ``"free"``: the hover parts of every slot and the N + 1 flight times are decisions
+        whose sum is at most :attr:`mission_time_cap` (docs/formulation.md, section 7.5).
+    T_max : float or None
+        Mission-time cap of free durations, s (>= 0, finite); None: T + (N + 1) t_move, the
+        fixed mission's length (:attr:`mission_time_cap`).
+    battery_wh : float or None
+        Battery capacity of the UAV, Wh (> 0); None: no battery constraint.
     extras : dict
         Optional metadata, only the keys of :data:`EXTRA_KEYS`: what :meth:`generate`
         records (seed, K-factors, area half width, a non-default LOS model), a ``name`` and
@@ -278,6 +291,9 @@ class Scenario:
     H_si: np.ndarray
     harvester: Harvester = None  # (the default model; a dict or None is read by its registry)
     propulsion: Propulsion = None
+    durations: str = "fixed"
+    T_max: float | None = None
+    battery_wh: float | None = None
     extras: dict = field(default_factory=dict)
 
     # ------------------------------------------------------------------ validation
@@ -287,7 +303,11 @@ class Scenario:
                                                            check_range=False))
         _check_sizes(self.K, self.M, self.N)
         for spec in _specs(_S, ("scalar",)):
-            object.__setattr__(self, spec.name, check_real(spec, getattr(self, spec.name)))
+            value = getattr(self, spec.name)
+            if value is None and not spec.required:  # an optional field at its default
+                continue
+            object.__setattr__(self, spec.name, check_real(spec, value))
+        check_choice(field_spec("durations"), self.durations)
         sizes = {"K": self.K, "M": self.M, "N": self.N}
         for spec in _specs(_S, ("array", "complex")):
             shape = tuple(sizes[d] if d in sizes else int(d)
@@ -360,6 +380,7 @@ class Scenario:
         k_factor_si: float = PAPER_K_FACTOR_SI,
         area_half_width: float = 1.0,
         los: str = "common",
+        channel_gain: float = 1.0,
         **overrides: Any,
     ) -> Scenario:
         """Draw a scenario: Section V parameters, random devices and Rician channels.
@@ -386,6 +407,11 @@ class Scenario:
             device k (:func:`steering_vectors`). Both use the same random draws (same
             devices, same scattered parts); H_si always has the common mean. A non-default
             value is recorded in ``extras["los"]``.
+        channel_gain : float
+            Power gain beta_0 of h at 1 m (paper: 1): h = sqrt(beta_0) x the Rician draw
+            (:meth:`ChannelStatistics.rician`), e.g. the free-space gain of a carrier
+            (:func:`casadi_uav.presets.reference_gain`). A value other than 1 is recorded in
+            ``extras["channel_gain"]``.
         **overrides
             Any field of :class:`Scenario`. ``R`` may be a scalar (same demand for every
             device). Passing ``devices``, ``h`` or ``H_si`` replaces the drawn array;
@@ -411,11 +437,14 @@ class Scenario:
                     "k_factor_si": k_factor_si, "area_half_width": area_half_width}
         if los != "common":
             recorded["los"] = los
+        if channel_gain != 1.0:
+            recorded["channel_gain"] = channel_gain
         _check_extras(recorded)  # before drawing: names the argument
         user_extras = overrides.get("extras", {})
-        if isinstance(user_extras, dict) and "los" in user_extras:
-            fail("los", user_extras["los"], "is recorded by generate: pass los=... instead "
-                  "of extras={'los': ...}")
+        for key in ("los", "channel_gain"):
+            if isinstance(user_extras, dict) and key in user_extras:
+                fail(key, user_extras[key], f"is recorded by generate: pass {key}=... "
+                     f"instead of extras={{'{key}': ...}}")
         rng = np.random.default_rng(seed)
         devices = rng.uniform(-area_half_width, area_half_width, size=(K, 2))
         los_devices, L = devices, 1.0  # (the common model uses neither)
@@ -424,7 +453,7 @@ class Scenario:
             if "devices" in overrides:
                 los_devices = array_of_shape("devices", overrides["devices"], (K, 2))
         statistics = ChannelStatistics.rician(los_devices, L, M, k_factor_device, k_factor_si,
-                                              los)
+                                              los, float(channel_gain))
         h, H_si = statistics.sample(rng, N)
         R = overrides.get("R", PAPER_R_BITS)
         if np.ndim(R) == 0:
@@ -445,9 +474,32 @@ class Scenario:
             H_si=overrides.get("H_si", H_si),
             harvester=overrides.get("harvester"),
             propulsion=overrides.get("propulsion"),
+            **{name: overrides[name] for name in MISSION_FIELDS if name in overrides},
             extras=extras,
         )
         return cls(**params)
+
+    @classmethod
+    def preset(cls, name: str, seed: int = 0, *, R: Any = None, **overrides: Any) -> Scenario:
+        """Draw a named mission (:data:`casadi_uav.presets.PRESETS`, docs/presets.md).
+
+        Parameters
+        ----------
+        name : str
+            The preset, e.g. ``"realistic"``.
+        seed : int
+            Seed of the draw (as :meth:`generate`).
+        R : float or array, optional
+            Demand R_k, bit (a scalar for every device; default the preset's).
+        **overrides
+            Arguments of :meth:`generate` replacing the preset's (recorded in
+            ``extras["meta"]["overrides"]``).
+
+        Returns
+        -------
+        Scenario
+        """
+        return cls.generate(seed, **get_preset(name).generate_arguments(seed, R, overrides))
 
     def replace(self, **changes: Any) -> Scenario:
         """Return a copy with some fields changed (validated again).
@@ -466,6 +518,24 @@ class Scenario:
         return self.T / self.N
 
     @property
+    def mission_time_cap(self) -> float:
+        """The cap of the mission time with free durations, s: ``T_max``, or by default
+        T + (N + 1) t_move (the length of the fixed mission)."""
+        if self.T_max is not None:
+            return self.T_max
+        return self.T + (self.N + 1) * self.t_move
+
+    @property
+    def free_durations(self) -> bool:
+        """True when the hover and flight durations are decisions (``durations == "free"``)."""
+        return self.durations == "free"
+
+    @property
+    def battery_joules(self) -> float | None:
+        """The battery capacity in J (3600 J per Wh), or None without a battery."""
+        return None if self.battery_wh is None else 3600.0 * self.battery_wh
+
+    @property
     def shape(self) -> tuple[int, int, int]:
         """Problem shape (K, M, N)."""
         return (self.K, self.M, self.N)
@@ -473,10 +543,11 @@ class Scenario:
     def channel_statistics(self) -> ChannelStatistics:
         """The channel statistics known before take-off (:class:`ChannelStatistics`).
 
-        Built from ``extras``: the K-factors ``k_factor_device`` and ``k_factor_si`` and the
-        LOS model ``los`` that :meth:`generate` recorded, with the devices and the altitude L
-        of this scenario. A scenario without them (e.g. a hand-written file) gets the paper's
-        K-factors 0.1 and 1 and the ``"common"`` LOS model. With the generator of
+        Built from ``extras``: the K-factors ``k_factor_device`` and ``k_factor_si``, the
+        LOS model ``los`` and the channel gain ``channel_gain`` that :meth:`generate`
+        recorded, with the devices and the altitude L of this scenario. A scenario without
+        them (e.g. a hand-written file) gets the paper's K-factors 0.1 and 1, the
+        ``"common"`` LOS model and unit gain. With the generator of
         :meth:`generate` after its device draw, ``channel_statistics().sample(rng, N)``
         returns this scenario's ``h`` and ``H_si`` bit for bit.
         """
@@ -484,7 +555,7 @@ class Scenario:
             self.devices, self.L, self.M,
             self.extras.get("k_factor_device", PAPER_K_FACTOR_DEVICE),
             self.extras.get("k_factor_si", PAPER_K_FACTOR_SI),
-            self.extras.get("los", "common"))
+            self.extras.get("los", "common"), self.extras.get("channel_gain", 1.0))
 
     def equals(self, other: Scenario) -> bool:
         """Exact (bit-identical) equality of every field and array."""

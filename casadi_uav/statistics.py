@@ -128,7 +128,8 @@ class ChannelStatistics:
 
     @classmethod
     def rician(cls, devices: np.ndarray, L: float, M: int, k_factor_device: float,
-               k_factor_si: float, los: str = "common") -> ChannelStatistics:
+               k_factor_si: float, los: str = "common", gain: float = 1.0
+               ) -> ChannelStatistics:
         """The statistics of :meth:`Scenario.generate`'s Rician draws.
 
         Parameters
@@ -145,12 +146,18 @@ class ChannelStatistics:
             ``"common"``: the paper's model, every entry of h has the same real mean mu;
             ``"steering"``: h_k has the mean mu a_k (:func:`steering_vectors`). H_si always has
             the common mean.
+        gain : float
+            Power gain beta_0 of h at 1 m (> 0; 1 in the paper): the mean of h is sqrt(beta_0)
+            times the unit-power one and its scattered variance beta_0 nu^2 (docs/formulation.md,
+            section 1.3). H_si keeps unit power.
         """
         if los not in LOS_MODELS:
             fail("los", los, f"must be one of {list(LOS_MODELS)}")
         devices = np.asarray(devices, float)
         K = devices.shape[0]
         mu, nu2 = _rician_split(k_factor_device)
+        if gain != 1.0:  # (1.0: the unit-power numbers, bit for bit)
+            mu, nu2 = math.sqrt(gain) * mu, gain * nu2
         mu_si, nu2_si = _rician_split(k_factor_si)
         if los == "common":
             h_mean = np.full((K, M), mu, dtype=complex)

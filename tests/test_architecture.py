@@ -22,7 +22,7 @@ PACKAGE_DIR = os.path.dirname(casadi_uav.__file__)
 LAYERS = {
     # the field table, the channel statistics, the model plug-ins and their registries, then
     # the scenario they make up
-    "options": 0, "interrupts": 0, "output": 0, "fields": 0, "statistics": 0.1,
+    "options": 0, "interrupts": 0, "output": 0, "fields": 0, "presets": 0, "statistics": 0.1,
     "plugins": 0.1, "harvesters": 0.2, "propulsions": 0.2, "scenario": 0.3,
     "model": 1, "channel": 1,
     "bounds": 2, "trajectories": 2,
@@ -33,7 +33,7 @@ LAYERS = {
     "joint.key": 5.0, "joint.parameters": 5.0, "joint.factor": 5.0, "joint.forms": 5.1,
     "joint.structure": 5.1,
     "joint.formulation": 5.2, "joint.derivatives": 5.2, "joint.reseed": 5.25,
-    "joint.solver": 5.3, "joint.run": 5.4,
+    "joint.solver": 5.3, "joint.durations": 5.35, "joint.run": 5.4,
     "joint.planning": 5.4,
     "joint": 5.5, "sca_subproblems": 5.0, "sca": 5.6,
     "methods": 6,
