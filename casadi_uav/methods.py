@@ -14,6 +14,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from .fhc import check_scenario as _fhc_check
+from .fhc import solve_fhc
 from .joint import (
     solve_benchmark,
     solve_fixed_trajectory,
@@ -66,6 +68,9 @@ class Method:
         Capabilities (:data:`casadi_uav.plugins.CAPABILITIES`) the scenario's harvester and
         propulsion models must have (default none: every model); :meth:`run` refuses a
         scenario whose model lacks one with a ``ValueError`` naming the model.
+    scenario_check : callable or None
+        ``scenario_check(scenario)`` raises a ``ValueError`` naming what the method needs of
+        the scenario beyond its models (e.g. free durations); None: nothing more.
     """
 
     name: str
@@ -81,6 +86,7 @@ class Method:
     multi_start: bool = False
     harvester_needs: tuple[str, ...] = ()
     propulsion_needs: tuple[str, ...] = ()
+    scenario_check: Callable[[Scenario], None] | None = None
 
     def options(self, value: Any = None, **fields: Any) -> Any:
         """This method's options from None, an options object or a dict, plus ``fields``.
@@ -121,7 +127,8 @@ class Method:
 
     def check_scenario(self, scenario: Scenario) -> None:
         """Raise ``ValueError`` when this method cannot solve ``scenario``: its harvester or
-        its propulsion model lacks a capability the method needs (naming the model)."""
+        its propulsion model lacks a capability the method needs (naming the model), or
+        :attr:`scenario_check` refuses it."""
         for kind, needs in (("harvester", self.harvester_needs),
                             ("propulsion", self.propulsion_needs)):
             model = getattr(scenario, kind)
@@ -131,6 +138,8 @@ class Method:
                                  f"{' and '.join(repr(c) for c in missing)} "
                                  f"({'; '.join(CAPABILITIES[c] for c in missing)}); the "
                                  f"scenario's {kind} '{model.model}' does not have it")
+        if self.scenario_check is not None:
+            self.scenario_check(scenario)
 
     def takes(self, scenario: Scenario) -> bool:
         """Whether this method can solve ``scenario`` (:meth:`check_scenario` passes)."""
@@ -234,6 +243,10 @@ METHODS: dict[str, Method] = {m.name: m for m in (
     Method("benchmark2", "benchmark 2 (line y = 0)", "bench. 2", "tab:orange", "v",
            _benchmark("benchmark2"), JointOptions,
            "Section V benchmark 2: N points on y = 0, optimal P and X"),
+    Method("benchmark-fhc", "fly-hover-communicate (Zeng et al.)", "FHC", "tab:olive", "*",
+           solve_fhc, JointOptions,
+           "fly-hover-communicate baseline: shortest tour, each device served alone above it, "
+           "durations optimised (free durations only)", scenario_check=_fhc_check),
 )}
 
 

@@ -35,7 +35,7 @@ LAYERS = {
     "joint.formulation": 5.2, "joint.derivatives": 5.2, "joint.reseed": 5.25,
     "joint.solver": 5.3, "joint.run": 5.4,
     "joint.planning": 5.4,
-    "joint": 5.5, "sca_subproblems": 5.0, "sca": 5.6,
+    "joint": 5.5, "sca_subproblems": 5.0, "sca": 5.6, "fhc": 5.0,
     "methods": 6,
     "diagnosis": 7, "records": 7, "comparison": 7, "sweep": 7, "executors": 7, "draws": 7,
     "montecarlo": 7, "duplex": 7,

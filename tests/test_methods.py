@@ -3,10 +3,11 @@
 Contract (a new method of ``casadi_uav.METHODS`` gets it for free): on every problem of
 ``tests/problems.py`` the method returns a :class:`casadi_uav.Solution` of its own name and
 never raises -- except a clear ``ValueError`` naming the harvester when the method declares it
-does not support the scenario's harvester. The result is either verified feasible by an
-independent evaluation, or an honest failure (``failed``/``infeasible``, never ``success``
-with a violation); a certified-infeasible problem is ``infeasible``; a recorded optimum is
-reproduced to ``known_tolerance(method)``.
+does not support the scenario's harvester, or naming the durations when it needs free ones
+(``benchmark-fhc``; the catalogue's durations are fixed). The result is either verified
+feasible by an independent evaluation, or an honest failure (``failed``/``infeasible``, never
+``success`` with a violation); a certified-infeasible problem is ``infeasible``; a recorded
+optimum is reproduced to ``known_tolerance(method)``.
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ def test_method_contract(method_name, problem_name):
     method, problem = METHODS[method_name], PROBLEMS[problem_name]
     scenario = problem.scenario
     if not method.takes(scenario):  # a model without a capability the method needs
-        with pytest.raises(ValueError, match=scenario.harvester.model):
+        with pytest.raises(ValueError, match=f"{scenario.harvester.model}|durations"):
             method.run(scenario)
         return
     sol = method.run(scenario)
