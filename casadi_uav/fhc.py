@@ -185,8 +185,8 @@ def check_scenario(scenario: Scenario) -> None:
     fewer slots than devices (N < K: one hover slot per device)."""
     if not scenario.free_durations:
         raise ValueError(f"method {METHOD_NAME} needs free durations (the scenario field "
-                         f"durations = 'free', CLI --durations free); this scenario's "
-                         f"durations are '{scenario.durations}'")
+                         f"\"durations\": \"free\"); this scenario's durations are "
+                         f"'{scenario.durations}'")
     if scenario.N < scenario.K:
         raise ValueError(f"method {METHOD_NAME} needs a slot per device: N = {scenario.N} "
                          f"< K = {scenario.K}")
