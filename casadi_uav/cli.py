@@ -635,6 +635,11 @@ def _cmd_solve(args: argparse.Namespace) -> int:
 
 def _cmd_compare(args: argparse.Namespace) -> int:
     scenario = _scenario(args)
+    if args.methods == list(METHODS):  # every method (the default): those that take it
+        left_out = [m for m in args.methods if not get_method(m).takes(scenario)]
+        if left_out:
+            _say(f"note: {', '.join(left_out)} left out (cannot solve this scenario)")
+        args.methods = [m for m in args.methods if m not in left_out]
     _check_accept(args.methods, [scenario], "--methods")
     options = _options(args, args.methods)
     out = _out_dir(args, os.path.join("results", "compare"),

@@ -201,3 +201,15 @@ def test_cli_solves_a_free_scenario_file(tmp_path):
     assert main(["solve", "--method", "benchmark-fhc", "--scenario-file", str(path),
                  "--out", str(out)]) == 0
     assert out.exists()
+
+
+def test_compare_by_default_leaves_out_what_cannot_solve_the_scenario(tmp_path, capsys):
+    """``compare`` runs every method by default: on fixed durations benchmark-fhc is left out
+    (with a note), not an input error for the whole comparison."""
+    out = tmp_path / "cmp"
+    code = main(["compare", "--seed", "0", "--K", "2", "--M", "2", "--N", "3",
+                 "--no-progress", "--out", str(out)])
+    assert code == 0
+    assert "benchmark-fhc left out" in capsys.readouterr().out
+    assert not (out / "solutions" / "benchmark-fhc.json").exists()
+    assert (out / "solutions" / "joint.json").exists()
