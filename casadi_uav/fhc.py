@@ -66,6 +66,8 @@ _PRICE_REL_GAP = 1e-12
 _GRID = 200
 _GOLDEN_STEPS = 80
 _LN2 = math.log(2.0)
+#: Largest exponent a ln 2 / d_u used for the upload power (e^700 ~ 1e304: finite).
+_MAX_EXPONENT = 700.0
 
 
 # --------------------------------------------------------------------------- the tour
@@ -278,24 +280,30 @@ def _links(scenario: Scenario) -> list[list[_Link]]:
     return out
 
 
-def _beam_power(scenario: Scenario, link: _Link, per_second: float) -> tuple[float, float]:
-    """Beam power p (trace X, W) in [0, P_max / (1 + kappa)] maximising the harvest per J of
-    a WPT second, H(p) / ((1 + kappa) p + per_second), and the harvest H(p), W. A linear
+def _beam_powers(scenario: Scenario, lam: np.ndarray, r: float, per_second: float
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Beam power p (trace X, W) in (0, P_max / (1 + kappa)] of every link maximising the
+    harvest per J of a WPT second, H(p) / ((1 + kappa) p + per_second), and the harvest H(p),
+    W; ``lam`` the links' received power per W of beam before path loss (any shape), ``r`` the
+    path gain (1/m^2), ``per_second`` the hover power plus the price of time (W). A linear
     harvester takes the full power."""
+    lam = np.asarray(lam, float)
     top = scenario.p_max / (1.0 + scenario.kappa)
     harv = scenario.harvester
+    flat = lam.reshape(-1)
 
-    def rate(p):
-        return harv.harvested(link.r, link.lam * np.asarray(p, float), scenario.eta)
+    def rate(p, gain):
+        return harv.harvested(r, gain * p, scenario.eta)
 
-    if LINEAR_HARVEST in harv.capabilities or top <= 0:
-        return top, float(rate(top))
+    if LINEAR_HARVEST in harv.capabilities:
+        p = np.full(flat.shape, top)
+    else:
+        def neg(p):
+            gain = flat[:, None] if np.ndim(p) == 2 else flat
+            return -rate(p, gain) / ((1.0 + scenario.kappa) * p + per_second)
 
-    def neg(p):
-        return -rate(p) / ((1.0 + scenario.kappa) * p + per_second)
-
-    p = float(_grid_then_golden(neg, np.array([top * 1e-9]), np.array([top]))[0])
-    return p, float(rate(p))
+        p = _grid_then_golden(neg, np.full(flat.shape, top * 1e-9), np.full(flat.shape, top))
+    return p.reshape(lam.shape), rate(p, flat).reshape(lam.shape)
 
 
 def _phi(x: float) -> float:
@@ -335,7 +343,9 @@ def _serve(a: float, c: float, stored: float, harvest: float, wpt_cost: float,
     d_u = min(d_star, d_zero, cap)
     if not d_u > 0:  # no finite optimum (a free WPT second): the shortest sensible upload
         d_u = min(aln, cap)
-    P = math.expm1(aln / d_u) / c
+    # an upload too long for any power (a demand beyond reach): a huge, finite power, the
+    # evaluator reports the violation
+    P = math.expm1(min(aln / d_u, _MAX_EXPONENT)) / c
     need = P * d_u - stored
     if need <= 0:
         return d_u, P, 0.0
@@ -368,6 +378,9 @@ class _Problem:
         self.s = scenario
         self.order = [int(k) for k in order]
         self.links = _links(scenario)
+        self.lam = np.array([[link.lam for link in row] for row in self.links])
+        self._beam_price: float | None = None
+        self._beam_cache: tuple[np.ndarray, np.ndarray] = (self.lam, self.lam)
         self.hover = float(scenario.propulsion.hover_power(scenario))
         pts = scenario.devices[self.order]
         path = np.vstack([scenario.q_start[None], pts, scenario.q_end[None]])
@@ -381,11 +394,20 @@ class _Problem:
         k = self.order[j]
         link = self.links[k][n]
         upload_cost = self.hover + price
-        p, harvest = _beam_power(self.s, link, upload_cost)
+        p, harvest = (float(x[k, n]) for x in self._beams(price))
         wpt_cost = upload_cost + (1.0 + self.s.kappa) * p
         d_u, P, d_w = _serve(float(self.demand[k]), link.c, stored, harvest, wpt_cost,
                              upload_cost, self.cap)
         return upload_cost * d_u + wpt_cost * d_w, d_u, P, d_w, p
+
+    def _beams(self, price: float) -> tuple[np.ndarray, np.ndarray]:
+        """Beam power and harvest (K, N) of every link at ``price`` (:func:`_beam_powers`),
+        kept for the last price asked."""
+        if self._beam_price != price:
+            self._beam_cache = _beam_powers(self.s, self.lam, 1.0 / self.s.L**2,
+                                            self.hover + price)
+            self._beam_price = price
+        return self._beam_cache
 
     def _slots(self, price: float) -> list[int]:
         """Increasing slots of the tour positions minimising the summed Lagrangian cost of

@@ -15,6 +15,7 @@ from casadi_uav import METHODS, Scenario, save_scenario
 from casadi_uav.cli import main
 from casadi_uav.fhc import EXACT_TOUR_MAX, check_scenario, shortest_tour, tour_length
 from casadi_uav.model import FEASIBILITY_TOL, evaluate
+from casadi_uav.scenario import BOSHKOVSKA_LOGISTIC
 
 FHC = METHODS["benchmark-fhc"]
 
@@ -213,3 +214,22 @@ def test_compare_by_default_leaves_out_what_cannot_solve_the_scenario(tmp_path, 
     assert "benchmark-fhc left out" in capsys.readouterr().out
     assert not (out / "solutions" / "benchmark-fhc.json").exists()
     assert (out / "solutions" / "joint.json").exists()
+
+
+def test_a_saturating_harvester_gets_an_interior_beam_power():
+    """Boshkovska's logistic harvester saturates: the beam power maximising the harvest per
+    joule is below P_max; the point is feasible."""
+    sc = Scenario.generate(0, harvester=BOSHKOVSKA_LOGISTIC).replace(durations="free",
+                                                                     T_max=300.0)
+    sol = FHC.run(sc)
+    check_structure(sol)
+    assert sol.status == "success"
+    power = (1 + sc.kappa) * np.real(np.trace(sol.X, axis1=1, axis2=2))
+    assert 0 < power.max() < 0.1 * sc.p_max
+
+
+def test_a_demand_beyond_reach_is_an_honest_failure():
+    sc = Scenario.generate(0).replace(R=np.full(4, 1e6), durations="free")
+    sol = FHC.run(sc)
+    assert sol.status == "infeasible" and not sol.converged  # certified by the bounds
+    assert np.all(np.isfinite(sol.P))
