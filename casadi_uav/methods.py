@@ -14,6 +14,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from .fhc import check_scenario as _fhc_check
+from .fhc import solve_fhc
 from .joint import (
     solve_benchmark,
     solve_fixed_trajectory,
@@ -75,6 +77,9 @@ class Method:
         The duplex design of its results (:data:`casadi_uav.model.DESIGNS`; its name is
         accepted): what a result read back under its name must carry
         (:func:`casadi_uav.records.read_solution`).
+    scenario_check : callable or None
+        ``scenario_check(scenario)`` raises a ``ValueError`` naming what the method needs of
+        the scenario beyond its models (e.g. free durations); None: nothing more.
     """
 
     name: str
@@ -95,6 +100,7 @@ class Method:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "design", as_design(self.design))
+    scenario_check: Callable[[Scenario], None] | None = None
 
     def options(self, value: Any = None, **fields: Any) -> Any:
         """This method's options from None, an options object or a dict, plus ``fields``.
@@ -135,7 +141,8 @@ class Method:
 
     def check_scenario(self, scenario: Scenario) -> None:
         """Raise ``ValueError`` when this method cannot solve ``scenario``: its harvester or
-        its propulsion model lacks a capability the method needs (naming the model)."""
+        its propulsion model lacks a capability the method needs (naming the model), or
+        :attr:`scenario_check` refuses it."""
         for kind, needs in (("harvester", self.harvester_needs),
                             ("propulsion", self.propulsion_needs)):
             model = getattr(scenario, kind)
@@ -150,10 +157,8 @@ class Method:
                 takers = [m.name for m in METHODS.values() if m.free_durations]
                 raise ValueError(f"method {self.name} solves fixed durations only; free "
                                  f"durations (durations = 'free'): {', '.join(takers)}")
-            if LINEAR_HARVEST not in scenario.harvester.capabilities:
-                raise ValueError(f"method {self.name} with free durations needs a harvester "
-                                 f"model with {LINEAR_HARVEST!r}; the scenario's harvester "
-                                 f"'{scenario.harvester.model}' does not have it")
+        if self.scenario_check is not None:
+            self.scenario_check(scenario)
 
     def takes(self, scenario: Scenario) -> bool:
         """Whether this method can solve ``scenario`` (:meth:`check_scenario` passes)."""
@@ -231,6 +236,19 @@ def _benchmark(name: str) -> SolveFn:
 _SCA_NEEDS = {"harvester_needs": (LINEAR_HARVEST,), "propulsion_needs": (QUADRATIC_FLIGHT,)}
 
 #: Every method, by name, in the order of tables and legends.
+def _linear_harvest_when_free(name: str) -> Callable[[Scenario], None]:
+    """The check of a method whose free-duration NLP needs a harvester linear in the received
+    power (the products of docs/formulation.md, section 7.5)."""
+
+    def check(scenario: Scenario) -> None:
+        if scenario.free_durations and LINEAR_HARVEST not in scenario.harvester.capabilities:
+            raise ValueError(f"method {name} with free durations needs a harvester model with "
+                             f"{LINEAR_HARVEST!r}; the scenario's harvester "
+                             f"'{scenario.harvester.model}' does not have it")
+
+    return check
+
+
 METHODS: dict[str, Method] = {m.name: m for m in (
     Method("joint", "joint NLP (IPOPT)", "joint NLP", "tab:red", "o", _joint, JointOptions,
            "problem (14) jointly in (q, P, X), CasADi + IPOPT (our method)",
@@ -238,7 +256,8 @@ METHODS: dict[str, Method] = {m.name: m for m in (
     Method("joint-hd", "joint NLP, half duplex", "joint HD", "tab:purple", "P", _joint_hd,
            JointOptions, "half-duplex baseline: each slot split into a WPT part and an upload "
            "part, CasADi + IPOPT (also with free durations)", solve_fixed=_joint_hd_fixed,
-           warm_start=True, multi_start=True, design="half-duplex", free_durations=True),
+           warm_start=True, multi_start=True, design="half-duplex", free_durations=True,
+           scenario_check=_linear_harvest_when_free("joint-hd")),
     Method("joint-hybrid", "joint NLP, hybrid duplex", "joint hybrid", "tab:brown", "X",
            _joint_hybrid, JointOptions, "hybrid design: each slot split into WPT-only, "
            "simultaneous and upload-only parts, started from the better of joint and joint-hd, "
@@ -257,6 +276,11 @@ METHODS: dict[str, Method] = {m.name: m for m in (
     Method("benchmark2", "benchmark 2 (line y = 0)", "bench. 2", "tab:orange", "v",
            _benchmark("benchmark2"), JointOptions,
            "Section V benchmark 2: N points on y = 0, optimal P and X"),
+    Method("benchmark-fhc", "fly-hover-communicate (Zeng et al.)", "FHC", "tab:olive", "*",
+           solve_fhc, JointOptions,
+           "fly-hover-communicate baseline: shortest tour, each device served alone above it, "
+           "durations optimised (free durations only)", scenario_check=_fhc_check,
+           free_durations=True, design="half-duplex"),
 )}
 
 
