@@ -29,7 +29,8 @@ methods with free or fixed durations of the NLP and benchmark-fhc.
 Every energy is the evaluator's (``solution.energy``, ``solution.report``); every row gives
 the solution's status (success / feasible / failed / infeasible). Medians in the tables and
 figures are over the solves with status "success". "T_max binds": a free-duration mission
-time within 1e-6 (relative) of T_max; "battery binds": energy within 1e-6 of the capacity.
+time within 1e-6 (relative) of T_max; "battery binds": energy within 1e-6 of the capacity
+("over the battery": above it, so the solve is not feasible).
 
 Writes into ``--out`` (all files or none): ``real_mission.md`` (the tables),
 ``results.json`` (settings and one row per solve), ``rows.csv``, ``solutions/<stem>.json``
@@ -156,7 +157,9 @@ def record(sol: Solution, method: str, seed: int, demand: float, channel: str,
         "T_max": cap,
         "T_max_binds": bool(sc.free_durations and abs(r.mission_time - cap) <= BINDS_REL * cap),
         "battery_J": math.nan if battery is None else battery,
-        "battery_binds": bool(battery is not None and r.energy >= battery * (1 - BINDS_REL)),
+        "battery_binds": bool(battery is not None
+                              and abs(r.energy - battery) <= BINDS_REL * battery),
+        "battery_exceeded": bool(battery is not None and r.energy > battery * (1 + BINDS_REL)),
         "max_violation": r.max_violation, "iterations": int(sol.iterations),
         "cpu": cpu, "wall": wall, "file": f"solutions/{stem(seed, demand, channel, method)}.json",
     }
@@ -180,7 +183,9 @@ def run(seeds: Sequence[int], demands: Sequence[float], channels: Sequence[str],
                     print(f"{channel:8s} seed {seed} R {demand / 1e9:g} Gbit {method:14s} "
                           f"{sol.status:10s} E = {sol.energy:.7g} J, mission "
                           f"{row['mission_time']:.5g} s{' (T_max binds)' * row['T_max_binds']}"
-                          f"{' (battery binds)' * row['battery_binds']}, CPU {row['cpu']:.1f} s",
+                          f"{' (battery binds)' * row['battery_binds']}"
+                          f"{' (over the battery)' * row['battery_exceeded']}, "
+                          f"CPU {row['cpu']:.1f} s",
                           flush=True)
     return rows, sols
 
@@ -205,7 +210,7 @@ def tables(rows: Sequence[dict]) -> str:
     for channel in dict.fromkeys(r["channel"] for r in rows):
         out += [f"\nChannel: {channel}. Median (range) over the successful seeds.\n",
                 "| R_k (Gbit) | method | success | energy (kJ) | mission time (s) | "
-                "hover / flights / WPT (kJ, medians) | T_max binds | battery binds | "
+                "hover / flights / WPT (kJ, medians) | T_max binds | battery binds / over | "
                 "CPU per solve, median / worst (s) |",
                 "|---|---|---|---|---|---|---|---|---|"]
         sub = [r for r in rows if r["channel"] == channel]
@@ -223,7 +228,8 @@ def tables(rows: Sequence[dict]) -> str:
                     f"{_med_range([r['energy'] / 1e3 for r in ok], 4)} | "
                     f"{_med_range([r['mission_time'] for r in ok], 4)} | {split} | "
                     f"{sum(r['T_max_binds'] for r in every)} | "
-                    f"{sum(r['battery_binds'] for r in every)} | "
+                    f"{sum(r['battery_binds'] for r in every)} / "
+                    f"{sum(r['battery_exceeded'] for r in every)} | "
                     f"{np.median(cpu):.3g} / {max(cpu):.3g} |")
     ratio = ["\nFree / fixed energy (joint-hd, same seed and demand, both success or feasible): "
              "median (range)\n", "| channel | R_k (Gbit) | free / fixed |", "|---|---|---|"]
