@@ -6,7 +6,10 @@
 * ``rng`` is a fresh ``numpy.random.Generator`` from the fixed seed, per test;
 * ``paper_scenario`` is the Section V scenario ``Scenario.generate(0)`` (read-only, shared);
 * ``small_scenario`` is a quick K = 2, M = 3, N = 3 scenario for cheap checks;
-* ``paper_feasible_point`` is the hand-made feasible point of ``tests/problems.py``.
+* ``paper_feasible_point`` is the hand-made feasible point of ``tests/problems.py``;
+* ``interactive_signals`` gives a test the signal dispositions of a process started from a
+  terminal (SIGINT raises KeyboardInterrupt, SIGTERM and SIGHUP default) and puts the previous
+  ones back after it.
 
 The matplotlib backend is set to Agg before any test runs (no window opens; the package itself
 never sets a backend).
@@ -15,6 +18,8 @@ never sets a backend).
 from __future__ import annotations
 
 import random
+import signal
+from collections.abc import Iterator
 
 import matplotlib
 import numpy as np
@@ -49,6 +54,28 @@ def set_function_random_seed(request: pytest.FixtureRequest) -> None:
     test_seed = int(request.config.getoption("seed"))
     random.seed(test_seed)
     np.random.seed(test_seed)  # noqa: NPY002 - legacy global state, seeded on purpose
+
+
+@pytest.fixture
+def interactive_signals() -> Iterator[None]:
+    """SIGINT, SIGTERM and SIGHUP as a terminal's process has them, for this test only.
+
+    A process started in the background by a non-interactive shell (``cmd &``, ``nohup``)
+    inherits SIGINT ignored, and Python then installs no KeyboardInterrupt handler; the
+    package keeps an ignored signal ignored (``casadi_uav.interrupts.HeldSignals``), so a
+    test that raises SIGINT in-process and expects an interrupt must set the disposition it
+    assumes (3 such tests failed with "DID NOT RAISE" in every ``pytest ... &`` run).
+    """
+    previous = {signum: signal.getsignal(signum)
+                for signum in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGHUP, signal.SIG_DFL)
+    try:
+        yield
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
 
 
 @pytest.fixture

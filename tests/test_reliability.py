@@ -162,6 +162,7 @@ def test_ctrl_c_during_an_sca_solve_leaves_the_solution_file(tmp_path):
     assert sorted(os.listdir(tmp_path)) == ["sca.json"]  # no temporary or .failed file
 
 
+@pytest.mark.usefixtures("interactive_signals")
 def test_an_interrupt_while_writing_waits_for_the_whole_set(tmp_path):
     with pytest.raises(KeyboardInterrupt):
         with deferred_interrupt():
@@ -703,6 +704,7 @@ def test_names_read_from_files_become_plain_file_names():
         assert len(name) <= 120
 
 
+@pytest.mark.usefixtures("interactive_signals")
 def test_a_ctrl_c_while_a_set_is_written_waits_for_the_set(tmp_path):
     with pytest.raises(Interrupted) as info:
         with ResultSet(tmp_path) as files:
@@ -717,6 +719,7 @@ def test_a_ctrl_c_while_a_set_is_written_waits_for_the_set(tmp_path):
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
+@pytest.mark.usefixtures("interactive_signals")
 def test_a_second_ctrl_c_abandons_the_set(tmp_path):
     write_json(tmp_path / "a.json", {"a": 1})
     before = tree_bytes(tmp_path)
@@ -732,6 +735,20 @@ def test_a_second_ctrl_c_abandons_the_set(tmp_path):
     assert reached == [] and tree_bytes(tmp_path) == before
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
+
+
+@pytest.mark.usefixtures("interactive_signals")
+def test_an_ignored_ctrl_c_stays_ignored_while_a_set_is_written(tmp_path):
+    """A process started with SIGINT ignored (``nohup``, ``cmd &`` from a script) is not
+    made interruptible by a result set: the set is written, SIGINT stays ignored."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    with ResultSet(tmp_path) as files:
+        write_json(tmp_path / "a.json", {"a": 1}, into=files)
+        signal.raise_signal(signal.SIGINT)
+        time.sleep(0.1)
+        write_json(tmp_path / "b.json", {"b": 2}, into=files)
+    assert read_json(tmp_path / "a.json") == {"a": 1} and read_json(tmp_path / "b.json") == {"b": 2}
+    assert leftovers(tmp_path) == [] and signal.getsignal(signal.SIGINT) is signal.SIG_IGN
 
 # --------------------------------------------------------------------------- item 1
 def test_figures_never_write_outside_the_results_folder(tmp_path, capsys):

@@ -923,6 +923,7 @@ def test_a_bad_policy_of_a_flight_study_writes_nothing(policies, tmp_path, capsy
     assert flown == [] and not out.exists()
 
 
+@pytest.mark.usefixtures("interactive_signals")
 def test_a_signal_as_the_command_ends_is_ignored(monkeypatch, capsys):
     """benchmarks/hostile.py: SIGINT as ``sweep`` renamed its last file ended in exit 1 and
     an 18-line traceback (``casadi_uav.interrupts.Interrupted``), once in 39 trials: its
