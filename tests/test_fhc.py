@@ -204,6 +204,7 @@ def test_cli_solves_a_free_scenario_file(tmp_path):
     assert out.exists()
 
 
+@pytest.mark.slow
 def test_compare_by_default_leaves_out_what_cannot_solve_the_scenario(tmp_path, capsys):
     """``compare`` runs every method by default: on fixed durations benchmark-fhc is left out
     (with a note), not an input error for the whole comparison."""
