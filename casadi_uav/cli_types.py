@@ -85,8 +85,6 @@ RECORD_BYTES = 8 * 2**10
 #: Memory of one worker process, bytes: measured 150-190 MiB resident once NumPy, CasADi and
 #: the package are imported and a paper-size draw is solved.
 WORKER_BYTES = 256 * 2**20
-#: Memory of one flight kept by a flight study (its arrays and slot records), bytes per slot.
-FLIGHT_SLOT_BYTES = 4 * 2**10
 
 
 class MemoryPlanError(ValueError):

@@ -712,14 +712,6 @@ class ResultFolder:
         self.folder = os.fspath(folder)
         self.marker = marker
 
-    @classmethod
-    def failed_name(cls, path: str | os.PathLike) -> str:
-        """``x.json`` -> ``x.failed.json``, ``fig.png`` -> ``fig.failed.png`` (a name without
-        an extension gets ``.failed``)."""
-        path = os.fspath(path)
-        stem, ext = os.path.splitext(path)
-        return f"{stem}{cls.FAILED}{ext}" if ext else f"{path}{cls.FAILED}"
-
     def holds_complete(self) -> bool:
         """True when the marker file of a complete result exists."""
         return self.marker is not None and os.path.isfile(os.path.join(self.folder,

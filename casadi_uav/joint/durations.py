@@ -205,7 +205,6 @@ class FreeDurationNLP:
         if self.pinned:  # every slot T/N (alpha free inside it), every flight t_move
             rows["grid"] = dw + du
             lower["grid"] = upper["grid"] = np.ones(N)
-        self.row_names = list(rows)
         self.g = ca.vertcat(*rows.values())
         self.lbg = np.concatenate([np.asarray(lower[k], float) for k in rows])
         self.ubg = np.concatenate([np.asarray(upper[k], float) for k in rows])
