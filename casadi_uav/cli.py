@@ -16,7 +16,8 @@ the option dataclasses (:mod:`casadi_uav.options`). A list option (``--methods``
 ``--t-values``, ``--betas``, ...) that names a value twice is refused.
 
 The scenario comes from ``--scenario-file`` (JSON of :mod:`casadi_uav.io`) or is generated
-from ``--seed`` with the overrides ``--t-move --N --K --M --R``; ``--preset NAME``
+from ``--seed`` with the overrides ``--t-move --N --K --M --R`` (and the mission's
+``--durations --T-max --battery-wh``, which also apply to a file); ``--preset NAME``
 (:data:`casadi_uav.presets.PRESETS`, docs/presets.md) generates the preset's mission instead
 (``Scenario.preset``), the same overrides applying to it; it excludes ``--scenario-file``.
 
@@ -111,7 +112,14 @@ from .records import (
     read_solution,
     scenario_key,
 )
-from .scenario import DURATION_MODES, PAPER_DEFAULTS, PAPER_R_BITS, Scenario
+from .scenario import (
+    DURATION_MODES,
+    PAPER_DEFAULTS,
+    PAPER_R_BITS,
+    SCALAR_RANGES,
+    Scenario,
+    accepted_range,
+)
 from .sweep import SweepResult, check_t_values, convergence_stem, sweep_t
 
 __all__ = ["main", "build_parser", "InputError", "EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT",
@@ -174,6 +182,16 @@ def _positive_float(text: str) -> float:
         raise argparse.ArgumentTypeError(f"'{shown(text)}' is not a number") from None
     if not value > 0 or value == float("inf"):
         raise argparse.ArgumentTypeError(f"'{shown(text)}' must be a finite number > 0")
+    return value
+
+
+def _battery_wh(text: str) -> float:
+    """``--battery-wh``: a number within the accepted range of ``battery_wh``, Wh (> 0)."""
+    value = _positive_float(text)
+    high = SCALAR_RANGES["battery_wh"][1]
+    if value > high:
+        raise argparse.ArgumentTypeError(f"'{shown(text)}' is outside the accepted range "
+                                         f"{accepted_range('battery_wh')}")
     return value
 
 
@@ -267,6 +285,9 @@ def _common_options() -> argparse.ArgumentParser:
                    "(docs/formulation.md, section 7.5; method joint-hd)")
     g.add_argument("--T-max", dest="T_max", type=_nonnegative_float, metavar="S",
                    help="mission-time cap of free durations, s (default T + (N + 1) t)")
+    g.add_argument("--battery-wh", dest="battery_wh", type=_battery_wh, metavar="WH",
+                   help="battery capacity of the UAV, Wh: the total energy must fit (default "
+                   "none; docs/formulation.md, section 7.5)")
     g.add_argument("--t-move", type=_positive_float, metavar="S",
                    help="moving time t between hover points, s (default "
                    f"{PAPER_DEFAULTS['t_move']:g})")
@@ -391,7 +412,7 @@ def _overrides(args: argparse.Namespace) -> dict[str, Any]:
         overrides["t_move"] = args.t_move
     if getattr(args, "R", None) is not None:
         overrides["R"] = args.R
-    for name in ("durations", "T_max"):
+    for name in ("durations", "T_max", "battery_wh"):
         if getattr(args, name, None) is not None:
             overrides[name] = getattr(args, name)
     return overrides
@@ -433,7 +454,8 @@ def _scenario(args: argparse.Namespace) -> Scenario:
                 scenario = scenario.replace(R=np.full(scenario.K, args.R))
             except ValueError as exc:
                 raise InputError(f"--R: {exc}") from None
-        for name, flag in (("durations", "--durations"), ("T_max", "--T-max")):
+        for name, flag in (("durations", "--durations"), ("T_max", "--T-max"),
+                           ("battery_wh", "--battery-wh")):
             if getattr(args, name) is not None:
                 try:
                     scenario = scenario.replace(**{name: getattr(args, name)})
