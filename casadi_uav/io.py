@@ -27,7 +27,8 @@ Solution JSON::
     {"scenario": <scenario object>, "method": str, "q": [N][2], "P": [N][K],
      "X": {"real": [N][M][M], "imag": ...}, "alpha": [N] (half-duplex designs only),
      "fractions": [N][3] (hybrid designs only: WPT only, simultaneous, upload only),
-     "energy", "propulsion_energy", "wpt_energy": J,
+     "energy", "propulsion_energy", "wpt_energy": J, "state_of_charge": [2N+1] J (the
+     battery's energy after each flight and slot; with battery_wh only),
      "status": str, "converged": bool, ...extra keys (solver_status, iterations, timings,
      violations, info: {history, diagnosis, ...})}
 
@@ -396,6 +397,8 @@ def solution_to_dict(solution: Solution) -> dict[str, Any]:
         **_decision_entry(solution),
         "durations": r.durations.tolist(),
         "flight_times": r.flight_times.tolist(),
+        **({} if r.state_of_charge is None
+           else {"state_of_charge": r.state_of_charge.tolist()}),
         "info": solution.info,
     }
 
@@ -422,7 +425,8 @@ SOLUTION_KEYS: dict[str, tuple[bool, str]] = {
     "max_violation": (False, "stored"), "violations": (False, "stored_map"),
     "feasible": (False, "bool"), "bits": (False, "stored_list"), "tol": (False, "stored"),
     **{key: (False, "real") for key in DECISION_KEYS}, "durations": (False, "real"),
-    "flight_times": (False, "real"), "info": (False, "info"),
+    "flight_times": (False, "real"), "state_of_charge": (False, "stored_list"),
+    "info": (False, "info"),
 }
 #: Largest magnitude of a decision entry read from a file (q in m, P and X in W, the slot
 #: fractions): far beyond any decision of the accepted ranges (coordinates <= 1e6 m plus at

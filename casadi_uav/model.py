@@ -56,6 +56,7 @@ __all__ = [
     "fixed_durations",
     "flight_energy",
     "check_durations",
+    "state_of_charge",
 ]
 
 
@@ -713,6 +714,32 @@ VIOLATION_UNITS = {
 }
 
 
+def state_of_charge(scenario: Scenario, flights: np.ndarray, slots: np.ndarray
+                    ) -> np.ndarray | None:
+    """The energy left in the battery after each flight and each hover slot, J.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    flights : array, shape (N + 1,)
+        Energy of each flight, J.
+    slots : array, shape (N,)
+        Energy of each hover slot (hover plus WPT), J.
+
+    Returns
+    -------
+    numpy.ndarray, shape (2N + 1,), J, or None
+        3600 ``battery_wh`` minus the cumulative energy in mission order (flight 0, slot 1,
+        flight 1, ..., slot N, flight N); None without a battery.
+    """
+    if scenario.battery_wh is None:
+        return None
+    spent = np.empty(2 * scenario.N + 1)
+    spent[0::2] = np.asarray(flights, float)
+    spent[1::2] = np.asarray(slots, float)
+    return scenario.battery_joules - np.cumsum(spent)
+
+
 def fixed_durations(scenario: Scenario, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The durations of the paper's fixed time grid: every slot's parts (T/N) F (N, 3), s,
     and every flight t_move (N + 1,), s (docs/formulation.md, section 7.5)."""
@@ -795,6 +822,12 @@ class Report:
         Seconds of every flight (t_move with fixed durations).
     mission_time : float
         Hover plus flight seconds, s.
+    state_of_charge : ndarray, shape (2N + 1,), or None
+        With a battery (``battery_wh`` given): the energy left in it, J, after each flight
+        and each hover slot in mission order (flight 0, slot 1, flight 1, ..., slot N,
+        flight N), from the capacity 3600 ``battery_wh`` J; the last entry is the capacity
+        minus ``energy``. A slot spends its hover energy and its WPT energy. None without a
+        battery.
     """
 
     energy: float
@@ -816,6 +849,7 @@ class Report:
     durations: np.ndarray | None = None
     flight_times: np.ndarray | None = None
     mission_time: float = 0.0
+    state_of_charge: np.ndarray | None = None
 
     @property
     def max_violation(self) -> float:
@@ -974,6 +1008,7 @@ def evaluate(scenario: Scenario, q, P, X, alpha=None, fractions=None, *,
         durations=grid[0],
         flight_times=grid[1],
         mission_time=float(scenario.T + np.sum(grid[1])),
+        state_of_charge=state_of_charge(scenario, Ep, hover / scenario.N + dt * p_wpt),
     )
 
 
@@ -1026,7 +1061,8 @@ def _evaluate_free(scenario: Scenario, design: Design, q: np.ndarray, P: np.ndar
         "durations": max(bad_parts),
         "mission_time": float(max(0.0, mission - scenario.mission_time_cap)),
     }
-    hover = float(scenario.propulsion.hover_power(scenario)) * hover_seconds
+    hover_power = float(scenario.propulsion.hover_power(scenario))
+    hover = hover_power * hover_seconds
     wpt = float(np.sum(charge * p_peak))
     propulsion = float(np.sum(Ep)) + hover
     energy = propulsion + wpt
@@ -1055,4 +1091,6 @@ def _evaluate_free(scenario: Scenario, design: Design, q: np.ndarray, P: np.ndar
         durations=np.array(D, float),
         flight_times=np.array(t_fly, float),
         mission_time=mission,
+        state_of_charge=state_of_charge(
+            scenario, Ep, hover_power * np.sum(Dp, axis=1) + charge * p_peak),
     )

@@ -8,13 +8,16 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from casadi_uav import Scenario
 from casadi_uav.cli import EXIT_BAD_INPUT, EXIT_OK, build_parser, main
 from casadi_uav.cli import _generated as cli_generated
 from casadi_uav.cli import _scenario as cli_scenario
-from casadi_uav.io import save_scenario
+from casadi_uav.io import save_scenario, solution_from_dict, solution_to_dict
+from casadi_uav.model import evaluate, flight_lengths
+from casadi_uav.solution import Solution
 
 WH = 3600.0  # J per Wh
 
@@ -75,3 +78,71 @@ def test_montecarlo_and_sweep_record_the_battery(tmp_path, capsys):
     assert code == EXIT_OK, err
     draw = json.loads((out / "draw_000000.json").read_text())
     assert draw["config"]["scenario"]["battery_wh"] == 1.0
+
+
+# --------------------------------------------------------------------------- state of charge
+def _decision(scenario, seed=0):
+    rng = np.random.default_rng(seed)
+    N, K, M = scenario.N, scenario.K, scenario.M
+    q = np.linspace(scenario.q_start, scenario.q_end, N + 2)[1:-1] + rng.normal(0, 0.1, (N, 2))
+    P = rng.uniform(0, 1e-4, (N, K))
+    G = rng.normal(size=(N, M, M)) + 1j * rng.normal(size=(N, M, M))
+    X = 0.05 * np.einsum("nij,nkj->nik", G, G.conj())
+    return q, P, X
+
+
+@pytest.mark.parametrize("free", [False, True])
+@pytest.mark.parametrize("rotary", [False, True])
+def test_state_of_charge_ends_at_capacity_minus_energy(free, rotary):
+    """2N + 1 values, non-increasing, from the capacity; the last is capacity - energy."""
+    s = Scenario.generate(0, N=3, battery_wh=1.0)
+    if rotary:
+        s = s.replace(propulsion={"model": "rotary-wing"}, battery_wh=50.0)
+    if free:
+        s = s.replace(durations="free")
+    q, P, X = _decision(s)
+    timing = {}
+    if free:
+        timing = {"durations": np.tile([2.0, 0.0, 3.0], (s.N, 1)),
+                  "flight_times": np.full(s.N + 1, 1.5)}
+    rep = evaluate(s, q, P, X, alpha=np.full(s.N, 0.4), **timing)
+    soc = rep.state_of_charge
+    assert soc.shape == (2 * s.N + 1,)
+    assert soc[-1] == pytest.approx(s.battery_joules - rep.energy, rel=1e-9)
+    assert np.all(np.diff(soc) <= 0) and soc[0] <= s.battery_joules
+    assert rep.violations["battery"] == max(0.0, rep.energy - s.battery_joules)
+    assert evaluate(s.replace(battery_wh=None), q, P, X, alpha=np.full(s.N, 0.4),
+                    **timing).state_of_charge is None
+
+
+def test_state_of_charge_by_hand():
+    """The paper's (12) with X = 0: only the flights spend, tau d^2 / t^2 each; slots 0."""
+    s = Scenario.generate(0, N=2, battery_wh=1.0)  # 3600 J
+    q = np.array([[0.0, -1.0], [0.5, -1.0]])  # start (-1, -1), end (1, -1)
+    rep = evaluate(s, q, np.zeros((2, s.K)), np.zeros((2, s.M, s.M), complex))
+    d = np.array([1.0, 0.5, 0.5])
+    np.testing.assert_allclose(flight_lengths(s, q), d)
+    e = s.tau * d**2 / s.t_move**2
+    expected = 3600.0 - np.cumsum([e[0], 0.0, e[1], 0.0, e[2]])
+    np.testing.assert_allclose(rep.state_of_charge, expected, rtol=1e-15)
+
+
+def test_state_of_charge_is_written_with_the_solution():
+    s = Scenario.generate(0, N=3, battery_wh=1.0)
+    q, P, X = _decision(s)
+    sol = Solution(s, "joint", q, P, X)
+    obj = solution_to_dict(sol)
+    assert obj["state_of_charge"] == sol.report.state_of_charge.tolist()
+    back = solution_from_dict(json.loads(json.dumps(obj)))
+    np.testing.assert_array_equal(back.report.state_of_charge, sol.report.state_of_charge)
+    assert "state_of_charge" not in solution_to_dict(Solution(s.replace(battery_wh=None),
+                                                              "joint", q, P, X))
+
+
+def test_no_battery_leaves_the_numbers_unchanged():
+    s = Scenario.generate(0, N=3)
+    q, P, X = _decision(s)
+    plain = evaluate(s, q, P, X)
+    battery = evaluate(s.replace(battery_wh=1e6), q, P, X)
+    assert plain.energy == battery.energy and "battery" not in plain.violations
+    np.testing.assert_array_equal(plain.bits, battery.bits)
