@@ -12,6 +12,9 @@ import numpy as np
 import pytest
 
 from casadi_uav import Scenario
+from casadi_uav.bounds import (
+    certified_energy_lower,
+)
 from casadi_uav.cli import EXIT_BAD_INPUT, EXIT_OK, build_parser, main
 from casadi_uav.cli import _generated as cli_generated
 from casadi_uav.cli import _scenario as cli_scenario
@@ -146,3 +149,28 @@ def test_no_battery_leaves_the_numbers_unchanged():
     battery = evaluate(s.replace(battery_wh=1e6), q, P, X)
     assert plain.energy == battery.energy and "battery" not in plain.violations
     np.testing.assert_array_equal(plain.bits, battery.bits)
+
+
+# --------------------------------------------------------------------------- the verdict
+def test_fixed_solve_above_the_battery_is_not_ok():
+    """Fixed durations: the methods minimise energy, the battery only decides feasibility:
+    a capacity below the solved energy (but above the bound) gives "failed", not certified;
+    one above it "success" with the battery not binding."""
+    from casadi_uav.methods import get_method
+
+    s = Scenario.generate(0)
+    free_run = get_method("joint").run(s, None)
+    assert free_run.status == "success"
+    energy = free_run.energy  # 2.105 J measured
+    lower = certified_energy_lower(s)
+    assert lower < energy  # 0.266 J
+    short = s.replace(battery_wh=0.5 * energy / WH)
+    sol = get_method("joint").run(short, None)
+    assert sol.energy == pytest.approx(energy, rel=1e-9)  # the battery does not change it
+    assert sol.status == "failed" and not sol.ok
+    assert sol.report.worst_constraint() == "battery"
+    assert sol.report.violations["battery"] == pytest.approx(0.5 * energy, rel=1e-9)
+    assert not sol.info["infeasibility_certified"]
+    roomy = get_method("joint").run(s.replace(battery_wh=2.0 * energy / WH), None)
+    assert roomy.status == "success" and roomy.energy == pytest.approx(energy, rel=1e-9)
+    assert roomy.report.state_of_charge[-1] == pytest.approx(energy, rel=1e-9)
