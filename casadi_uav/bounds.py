@@ -10,9 +10,12 @@ Everything here is proved without a solver and holds at every point the evaluato
 * :func:`certified_energy_balance` -- the upload energy all devices together need against
   the most one beam can let them harvest (section 5.1, step 6; linear harvester);
 * :func:`certified_lower_bound` -- proved lower bounds on the P_max and T any feasible
-  scenario needs (within their accepted ranges).
+  scenario needs (within their accepted ranges);
+* :func:`certified_energy_lower` -- a lower bound on the total UAV energy (propulsion), so a
+  battery below it is proved too small (:func:`battery_short`; fixed and free durations).
 
-A bound below R_k (1 - delta), or no possible trajectory, proves (14) infeasible
+A bound below R_k (1 - delta), no possible trajectory, or a battery below the energy bound
+proves (14) infeasible
 (:func:`certified_infeasible`). :class:`Diagnosis` records what is known about a scenario:
 the certified numbers from here and, filled in by :func:`casadi_uav.diagnosis.diagnose`,
 the VERIFIED ones that need a solver (an evaluator-accepted point exists). A solver failure
@@ -31,12 +34,14 @@ import numpy as np
 
 from .channel import channel_coefficients
 from .model import FEASIBILITY_TOL
+from .propulsions import QuadraticPropulsion, RotaryWingPropulsion
 from .scenario import SCALAR_RANGES, Scenario
 
 __all__ = ["Diagnosis", "certified_diagnosis", "certified_infeasible", "certified_bits_upper",
            "certified_energy_balance", "certified_short_devices", "certified_lower_bound",
            "trajectory_possible", "water_filling_energy", "balance_fraction_upper",
-           "energy_balance_fields"]
+           "energy_balance_fields", "certified_energy_lower", "battery_short",
+           "battery_message"]
 
 #: Relative margin added to the certified bound for floating-point round-off (dimensionless).
 ROUNDOFF_MARGIN = 1e-9
@@ -355,8 +360,8 @@ def certified_lower_bound(scenario: Scenario, name: str, tol: float = FEASIBILIT
         return None, False
     low, high = SCALAR_RANGES[name][:2]
 
-    def proved(value: float) -> bool:
-        return certified_infeasible(scenario.replace(**{name: value}), tol)
+    def proved(value: float) -> bool:  # the bit bounds only (the battery's is not monotone)
+        return certified_infeasible(scenario.replace(**{name: value}, battery_wh=None), tol)
 
     if proved(high):
         return float(high), True
@@ -377,6 +382,167 @@ def certified_lower_bound(scenario: Scenario, name: str, tol: float = FEASIBILIT
             hi = mid
     return float(lo), False
 
+
+
+# --------------------------------------------------------------------------- the battery
+#: Speed intervals of the rotary-wing energy bounds (:func:`certified_energy_lower`).
+_SPEED_INTERVALS = 4096
+#: Golden-section steps over the multiplier of the fixed-grid flight bound.
+_MULTIPLIER_STEPS = 100
+
+
+def _induced(prop: RotaryWingPropulsion, V: np.ndarray) -> np.ndarray:
+    """iota(V) = (sqrt(1 + x^2) - x)^(1/2), x = V^2 / (2 v0^2): the induced power per Pi
+    (decreasing in V >= 0; dimensionless)."""
+    x = V**2 / (2.0 * prop.v0**2)
+    return 1.0 / np.sqrt(np.sqrt(1.0 + x**2) + x)
+
+
+def _speed_grid(v_top: float) -> tuple[np.ndarray, np.ndarray]:
+    """The ends (a, b) of :data:`_SPEED_INTERVALS` equal intervals of [0, v_top], m/s."""
+    edges = np.linspace(0.0, v_top, _SPEED_INTERVALS + 1)
+    return edges[:-1], edges[1:]
+
+
+def _grid_flight_power_lower(prop: RotaryWingPropulsion, v_top: float, lam: float,
+                             ends: tuple[np.ndarray, np.ndarray]) -> float:
+    """A lower bound on min_{0 <= V <= v_top} P(V) - lam V, W (lam >= 0, W s/m).
+
+    P(V) - lam V = A(V) + Pi iota(V) with A(V) = P0 (1 + 3 V^2 / U_tip^2) + c3 V^3 - lam V
+    convex and iota decreasing: on [a, b] it is >= min_[a, b] A + Pi iota(b), and the
+    minimum of the convex A on [a, b] is A at its stationary point clipped to [a, b]."""
+    a, b = ends
+    beta = 6.0 * prop.P0 / prop.U_tip**2
+    c3 = 0.5 * prop.d0 * prop.rho * prop.s * prop.A
+    root = math.sqrt(beta**2 + 12.0 * c3 * lam)
+    v_star = 2.0 * lam / (beta + root) if beta + root > 0 else (math.inf if lam > 0 else 0.0)
+    V = np.clip(v_star, a, b)
+    A = prop.P0 * (1.0 + 3.0 * V**2 / prop.U_tip**2) + c3 * V**3 - lam * V
+    return float(np.min(A + prop.Pi * _induced(prop, b)))
+
+
+def _range_power_lower(prop: RotaryWingPropulsion, v_top: float) -> float:
+    """A lower bound on min_{0 < v <= v_top} P(v) / v, J/m (the energy per metre at the
+    max-range speed).
+
+    P(v) / v = C(v) + Pi iota(v) / v with C(v) = P0 / v + 3 P0 v / U_tip^2 + c3 v^2 convex on
+    v > 0 and iota(v) / v decreasing: on (a, b] it is >= min C + Pi iota(b) / b, the minimum of
+    C at its stationary point (one root of C', found by bisection) clipped to [a, b]."""
+    a, b = _speed_grid(v_top)
+    c3 = 0.5 * prop.d0 * prop.rho * prop.s * prop.A
+    k = 3.0 * prop.P0 / prop.U_tip**2
+    if prop.P0 > 0:  # C'(v) = -P0 / v^2 + k + 2 c3 v, increasing from -inf
+        lo, hi = 0.0, 1.0
+        while -prop.P0 / hi**2 + k + 2.0 * c3 * hi < 0:
+            hi *= 2.0
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            if not lo < mid < hi:
+                break
+            if -prop.P0 / mid**2 + k + 2.0 * c3 * mid < 0:
+                lo = mid
+            else:
+                hi = mid
+        v = np.clip(hi, np.maximum(a, 1e-300), b)
+        C = prop.P0 / v + k * v + c3 * v**2
+    else:  # C(v) = c3 v^2: its minimum on [a, b] is at a
+        C = c3 * a**2
+    return float(np.min(C + prop.Pi * _induced(prop, b) / b))
+
+
+def _golden_max(f, lo: float, hi: float, steps: int) -> float:
+    """The largest value of ``f`` seen by a golden-section search for its maximum on
+    [lo, hi] (every value is a valid bound; the search only picks a good one)."""
+    ratio = (math.sqrt(5.0) - 1.0) / 2.0
+    x1, x2 = hi - ratio * (hi - lo), lo + ratio * (hi - lo)
+    f1, f2 = f(x1), f(x2)
+    best = max(f(lo), f(hi), f1, f2)
+    for _ in range(steps):
+        if f1 < f2:
+            lo, x1, f1 = x1, x2, f2
+            x2 = lo + ratio * (hi - lo)
+            f2 = f(x2)
+        else:
+            hi, x2, f2 = x2, x1, f1
+            x1 = hi - ratio * (hi - lo)
+            f1 = f(x1)
+        best = max(best, f1, f2)
+    return best
+
+
+def certified_energy_lower(scenario: Scenario, tol: float = FEASIBILITY_TOL) -> float | None:
+    """Proved lower bound on the total UAV energy of (14) at every point the evaluator
+    accepts, J (docs/formulation.md, section 7.5, "The battery bound").
+
+    With D = ||q_uf - q_ui||, v = v_max + tol, the flights' lengths d_n summing to >= D:
+
+    * fixed durations: hover P(0) T (fixed); flights, quadratic (12): tau D^2 / ((N + 1)
+      t^2) (Cauchy-Schwarz); rotary-wing: for every lam >= 0, sum_n t P(d_n / t) >= (N + 1)
+      t min_{V <= v} (P(V) - lam V) + lam D, maximised over lam;
+    * free durations: hover >= 0; flights, rotary-wing: D min_{0 < V <= v} P(V) / V;
+      quadratic: tau (D / (T_max + tol))^2 (the fastest flight is at least that fast);
+    * WPT energy >= -(1 + kappa) M tol x the charging seconds (a beam is PSD to tol).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    tol : float
+        Evaluator tolerance (m/s on the speed, s on the mission time, W on the beam).
+
+    Returns
+    -------
+    float or None
+        J; None for a propulsion model without a bound here (a plugin).
+    """
+    prop = scenario.propulsion
+    if type(prop) not in (QuadraticPropulsion, RotaryWingPropulsion):  # not a subclass either
+        return None
+    N, M = scenario.N, scenario.M
+    distance = float(np.linalg.norm(scenario.q_end - scenario.q_start))
+    v_top = scenario.v_max + tol
+    if scenario.free_durations:
+        seconds = scenario.mission_time_cap + tol
+        hover = 0.0
+        if type(prop) is QuadraticPropulsion:
+            flights = scenario.tau * (distance / seconds) ** 2
+        else:
+            flights = distance * _range_power_lower(prop, v_top)
+    else:
+        t, flights_n = scenario.t_move, N + 1
+        seconds = scenario.T
+        hover = float(prop.hover_power(scenario)) * scenario.T
+        if type(prop) is QuadraticPropulsion:
+            flights = scenario.tau * distance**2 / (flights_n * t**2)
+        else:
+            ends = _speed_grid(v_top)
+            c3 = 0.5 * prop.d0 * prop.rho * prop.s * prop.A
+            slope = 6.0 * prop.P0 / prop.U_tip**2 * v_top + 3.0 * c3 * v_top**2
+
+            def bound(lam: float) -> float:
+                return (flights_n * t * _grid_flight_power_lower(prop, v_top, lam, ends)
+                        + lam * distance)
+
+            flights = _golden_max(bound, 0.0, slope, _MULTIPLIER_STEPS)
+    wpt = -(1.0 + scenario.kappa) * M * tol * seconds
+    return float((max(flights, 0.0) + hover) * (1.0 - ROUNDOFF_MARGIN) + wpt)
+
+
+def battery_short(scenario: Scenario, tol: float = FEASIBILITY_TOL) -> bool:
+    """True when the battery is PROVED too small: :func:`certified_energy_lower` exceeds its
+    capacity 3600 ``battery_wh`` J by more than ``tol`` (False without a battery)."""
+    if scenario.battery_wh is None:
+        return False
+    lower = certified_energy_lower(scenario, tol)
+    return lower is not None and lower > scenario.battery_joules + tol
+
+
+def battery_message(scenario: Scenario, tol: float = FEASIBILITY_TOL) -> str:
+    """The line of a certified battery shortfall (:func:`battery_short`)."""
+    lower = certified_energy_lower(scenario, tol)
+    return (f"Infeasible (certified): the battery of {scenario.battery_wh:.6g} Wh "
+            f"({scenario.battery_joules:.6g} J) is below the proved minimum energy "
+            f"{lower:.6g} J of the mission ({scenario.durations} durations; propulsion "
+            "bound, docs/formulation.md, section 7.5).")
 
 
 # --------------------------------------------------------------------------- the diagnosis
@@ -417,6 +583,11 @@ class Diagnosis:
         The energy balance of the certified bound (section 5.1, step 6), J: the upload
         energy all devices need together and the most they can harvest together (None for
         the logistic harvester or without a trajectory).
+    energy_lower : float or None
+        With a battery: the proved lower bound on the total UAV energy
+        (:func:`certified_energy_lower`), J (None without a battery or a bound).
+    battery_short : bool
+        True when the battery is PROVED too small (the bound exceeds its capacity).
     solves : int
         Solver calls made.
     attempts : list of dict
@@ -440,6 +611,8 @@ class Diagnosis:
     trajectory_possible: bool = True
     energy_needed: float | None = None
     energy_available: float | None = None
+    energy_lower: float | None = None
+    battery_short: bool = False
     solves: int = 0
     attempts: list = field(default_factory=list)
     best: Any = field(default=None, repr=False)
@@ -473,6 +646,10 @@ class Diagnosis:
             "energy_available": _finite_or_none(self.energy_available),
             "solves": int(self.solves),
             "attempts": list(self.attempts),
+            # with a battery only (a file without one is as before)
+            **({} if self.energy_lower is None and not self.battery_short else
+               {"energy_lower": _finite_or_none(self.energy_lower),
+                "battery_short": bool(self.battery_short)}),
         }
 
 
@@ -490,6 +667,15 @@ def energy_balance_fields(scenario: Scenario, tol: float = FEASIBILITY_TOL
     return {"energy_needed": needed, "energy_available": available}
 
 
+def _battery_fields(scenario: Scenario, tol: float = FEASIBILITY_TOL) -> dict[str, Any]:
+    """``energy_lower`` (J, or None without a battery or a bound) and ``battery_short`` of a
+    :class:`Diagnosis`."""
+    if scenario.battery_wh is None:
+        return {"energy_lower": None, "battery_short": False}
+    return {"energy_lower": certified_energy_lower(scenario, tol),
+            "battery_short": battery_short(scenario, tol)}
+
+
 def _fmt_list(values) -> str:
     return ", ".join(f"{v:.4g}" for v in values)
 
@@ -505,6 +691,8 @@ def diagnosis_message(scenario: Scenario, d: Diagnosis) -> str:
                 f"{flights} flights of t_move = {scenario.t_move:.4g} s at v_max = "
                 f"{scenario.v_max:.4g} m/s cover at most {reach:.4g} m; needs "
                 f"v_max >= {need:.4g} m/s (14d).")
+    if d.battery_short:  # no demand, P_max or T search helps a battery below the bound
+        return battery_message(scenario)
     if d.feasible:
         return "Feasible: a verified point meets every demand R_k."
     devices = d.devices_short
@@ -520,8 +708,11 @@ def diagnosis_message(scenario: Scenario, d: Diagnosis) -> str:
                  f"{_fmt_list(scenario.R[devices])} bit (energy / path-loss bound).")
     else:
         first = (f"No feasible point found (infeasibility NOT proved: certified bounds "
-                 f"{_fmt_list(d.certified_bits_upper)} bit >= R); short at the best point: "
-                 f"device(s) {names or 'none'}.")
+                 f"{_fmt_list(d.certified_bits_upper)} bit >= R"
+                 + ("" if d.energy_lower is None else
+                    f", battery {scenario.battery_joules:.6g} J >= the proved minimum energy "
+                    f"{d.energy_lower:.6g} J")
+                 + f"); short at the best point: device(s) {names or 'none'}.")
     second = (f"Common fraction of R: {d.achievable_fraction:.4g} achieved (verified), "
               f"<= {d.upper_fraction:.4g} (certified)")
     if d.min_p_max is not None:
@@ -553,11 +744,14 @@ def certified_infeasible(scenario: Scenario, tol: float = FEASIBILITY_TOL) -> bo
     Returns
     -------
     bool
-        No trajectory meets (14c)-(14d), some certified bit bound is below R_k (1 - tol), or
-        the devices together need more upload energy than they can harvest (step 6). Always
-        False with free durations: the bounds are of the fixed time grid (T/N, t_move), not
-        of durations up to T_max (docs/formulation.md, section 7.5).
+        No trajectory meets (14c)-(14d), some certified bit bound is below R_k (1 - tol),
+        the devices together need more upload energy than they can harvest (step 6), or the
+        battery is below the proved minimum energy (:func:`battery_short`). With free
+        durations only the battery certifies: the other bounds are of the fixed time grid
+        (T/N, t_move), not of durations up to T_max (docs/formulation.md, section 7.5).
     """
+    if battery_short(scenario, tol):
+        return True
     if scenario.free_durations:
         return False
     return bool(certified_short_devices(scenario, tol))
@@ -579,12 +773,16 @@ def certified_diagnosis(scenario: Scenario, tol: float = FEASIBILITY_TOL) -> Dia
         whether infeasibility is proved. With free durations nothing is certified (the
         bounds are of the fixed grid, :func:`certified_infeasible`).
     """
+    battery = _battery_fields(scenario, tol)
     if scenario.free_durations:
         fixed = scenario.replace(durations="fixed", T_max=None, battery_wh=None)
         diagnosis = certified_diagnosis(fixed, tol)
-        diagnosis.certified = False
+        diagnosis.certified = battery["battery_short"]
         diagnosis.devices_short = []
-        diagnosis.message = ("No feasible point found with free durations (infeasibility NOT "
+        diagnosis.energy_lower = battery["energy_lower"]
+        diagnosis.battery_short = battery["battery_short"]
+        diagnosis.message = (battery_message(scenario, tol) if diagnosis.battery_short else
+                             "No feasible point found with free durations (infeasibility NOT "
                              "proved: the certified bounds are of the fixed time grid, not of "
                              f"durations up to T_max = {scenario.mission_time_cap:.4g} s).")
         return diagnosis
@@ -597,8 +795,8 @@ def certified_diagnosis(scenario: Scenario, tol: float = FEASIBILITY_TOL) -> Dia
     diagnosis = Diagnosis(
         devices_short=short, certified_bits_upper=bound, achievable_fraction=0.0,
         per_device_upper_fraction=per_upper, min_p_max=None, min_T=None,
-        certified=bool(short) or not possible, message="",
+        certified=bool(short) or not possible or battery["battery_short"], message="",
         upper_fraction=upper, achieved_fraction_per_device=np.zeros(K),
-        trajectory_possible=possible, **energy_balance_fields(scenario, tol))
+        trajectory_possible=possible, **energy_balance_fields(scenario, tol), **battery)
     diagnosis.message = diagnosis_message(scenario, diagnosis)
     return diagnosis

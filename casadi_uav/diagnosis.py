@@ -40,7 +40,10 @@ from tqdm import tqdm
 from .bounds import (
     Diagnosis,
     balance_fraction_upper,
+    battery_short,
     certified_bits_upper,
+    certified_diagnosis,
+    certified_energy_lower,
     certified_lower_bound,
     diagnosis_message,
     energy_balance_fields,
@@ -356,10 +359,12 @@ def diagnose(scenario: Scenario, *, budget_solves: int = DEFAULT_BUDGET_SOLVES,
              hint: str | None = None, design: Design | str = "full-duplex") -> Diagnosis:
     """Diagnose a scenario of (14): certified bounds, verified max-min fraction, fixes.
 
-    Steps: (1) :func:`certified_bits_upper` (free); (2) :func:`achievable_fraction` (at most
-    ``budget_solves`` solves); (3) if the scenario was not solved, :func:`min_feasible_value`
-    for P_max and for T, each starting at the larger of the current value and its certified
-    lower bound :func:`certified_lower_bound` (at most ``search_solves`` solves each).
+    Steps: (0) a battery proved too small (:func:`casadi_uav.bounds.battery_short`): the
+    certified diagnosis, no solve; (1) :func:`certified_bits_upper` (free); (2)
+    :func:`achievable_fraction` (at most ``budget_solves`` solves); (3) if the scenario was
+    not solved, :func:`min_feasible_value` for P_max and for T, each starting at the larger
+    of the current value and its certified lower bound :func:`certified_lower_bound` (at
+    most ``search_solves`` solves each).
 
     Parameters
     ----------
@@ -396,6 +401,8 @@ def diagnose(scenario: Scenario, *, budget_solves: int = DEFAULT_BUDGET_SOLVES,
     -------
     Diagnosis
     """
+    if battery_short(scenario, tol):  # proved without a solve; no R, P_max or T search helps
+        return certified_diagnosis(scenario, tol)
     K = scenario.K
     possible = trajectory_possible(scenario, tol)
     bound = certified_bits_upper(scenario, tol)
@@ -462,6 +469,8 @@ def diagnose(scenario: Scenario, *, budget_solves: int = DEFAULT_BUDGET_SOLVES,
         certified=certified, message="", upper_fraction=upper,
         achieved_fraction_per_device=reached, min_p_max_lower=p_lower, min_T_lower=t_lower,
         trajectory_possible=possible, **energy_balance_fields(scenario, tol),
+        energy_lower=(None if scenario.battery_wh is None
+                      else certified_energy_lower(scenario, tol)),
         solves=sum(a.solution is not attempted for a in attempts),
         attempts=[a.to_dict() for a in attempts], best=best)
     diagnosis.message = _message(scenario, diagnosis, beyond, budget.stopped, hint)

@@ -13,13 +13,16 @@ import pytest
 
 from casadi_uav import Scenario
 from casadi_uav.bounds import (
+    battery_short,
+    certified_diagnosis,
     certified_energy_lower,
+    certified_infeasible,
 )
-from casadi_uav.cli import EXIT_BAD_INPUT, EXIT_OK, build_parser, main
+from casadi_uav.cli import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, build_parser, main
 from casadi_uav.cli import _generated as cli_generated
 from casadi_uav.cli import _scenario as cli_scenario
-from casadi_uav.io import save_scenario, solution_from_dict, solution_to_dict
-from casadi_uav.model import evaluate, flight_lengths
+from casadi_uav.io import load_solution, save_scenario, solution_from_dict, solution_to_dict
+from casadi_uav.model import FEASIBILITY_TOL, evaluate, flight_lengths
 from casadi_uav.solution import Solution
 
 WH = 3600.0  # J per Wh
@@ -174,3 +177,122 @@ def test_fixed_solve_above_the_battery_is_not_ok():
     roomy = get_method("joint").run(s.replace(battery_wh=2.0 * energy / WH), None)
     assert roomy.status == "success" and roomy.energy == pytest.approx(energy, rel=1e-9)
     assert roomy.report.state_of_charge[-1] == pytest.approx(energy, rel=1e-9)
+
+
+# --------------------------------------------------------------------------- the bound
+def _bound_cases():
+    paper = Scenario.generate(0)
+    realistic = Scenario.preset("realistic", 0, R=0.25e9)
+    return {"paper": paper, "paper-free": paper.replace(durations="free"),
+            "realistic": realistic,
+            "realistic-free": realistic.replace(durations="free", T_max=570.0)}
+
+
+def test_bound_holds_at_feasible_points():
+    """The bound is below the energy of any evaluator-accepted point we can build cheaply:
+    the straight line on the grid (its flights are at least the bound's) and a brute-force
+    minimum of the rotary-wing flights over two speeds."""
+    for name, s in _bound_cases().items():
+        lower = certified_energy_lower(s)
+        assert lower is not None and lower > 0, name
+        if s.free_durations:
+            continue
+        from casadi_uav.trajectories import straight_line
+
+        q = straight_line(s)
+        zero = (np.zeros((s.N, s.K)), np.zeros((s.N, s.M, s.M), complex))
+        assert evaluate(s, q, *zero).energy >= lower, name
+    s = _bound_cases()["realistic"]
+    prop, D = s.propulsion, float(np.linalg.norm(s.q_end - s.q_start))
+    n, t = s.N + 1, s.t_move
+    V = np.linspace(0.0, s.v_max, 2001)
+    best = min(k * t * prop.power(v1) + (n - k) * t * np.min(prop.power(V[V >= max(
+        (D / t - k * v1) / (n - k), 0.0)])) for k in range(n) for v1 in V[::10])
+    hover = prop.hover_power(s) * s.T
+    assert hover + 0.99 * best <= certified_energy_lower(s) <= hover + best
+
+
+def test_free_bound_is_the_max_range_energy():
+    """Free durations, rotary-wing: D min_v P(v) / v (the max-range speed)."""
+    s = _bound_cases()["realistic-free"]
+    v = np.linspace(1e-3, s.v_max, 200001)
+    per_metre = np.min(s.propulsion.power(v) / v)  # 8.83 J/m near 18 m/s
+    D = float(np.linalg.norm(s.q_end - s.q_start))
+    assert certified_energy_lower(s) == pytest.approx(D * per_metre, rel=1e-4)
+    assert certified_energy_lower(s) <= D * per_metre
+
+
+def test_plugin_propulsion_has_no_bound():
+    from casadi_uav.propulsions import QuadraticPropulsion, register, unregister
+
+    @register
+    class Plain(QuadraticPropulsion):
+        name = "plain-test"
+
+    try:
+        s = Scenario.generate(0, N=3, propulsion={"model": "plain-test"}, battery_wh=1e-9)
+        assert certified_energy_lower(s) is None and not battery_short(s)
+    finally:
+        unregister("plain-test")
+
+
+@pytest.mark.parametrize("case", ["paper", "paper-free", "realistic", "realistic-free"])
+def test_battery_below_the_bound_is_certified(case):
+    s = _bound_cases()[case]
+    lower = certified_energy_lower(s)
+    below = s.replace(battery_wh=(lower * (1 - 1e-6) - 2 * FEASIBILITY_TOL) / WH)
+    assert battery_short(below) and certified_infeasible(below)
+    d = certified_diagnosis(below)
+    assert d.certified and d.battery_short and d.energy_lower == lower
+    assert "battery" in d.message and "proved minimum energy" in d.message
+    above = s.replace(battery_wh=lower * (1 + 1e-6) / WH)
+    assert not battery_short(above)
+    assert certified_infeasible(above) == certified_infeasible(s)  # as without a battery
+
+
+def test_solve_with_a_battery_below_the_bound_exits_1(tmp_path, capsys):
+    """The CLI: certified infeasible (not started), exit 1 with the diagnosis; a battery
+    above the solved energy: success, not binding."""
+    for mode in ("fixed", "free"):
+        lower = certified_energy_lower(Scenario.generate(0, durations=mode))
+        code, text, err = run(["solve", "--method", "joint-hd", "--battery-wh",
+                               f"{0.99 * lower / WH!r}", "--durations", mode, "--no-progress"],
+                              capsys)
+        assert code == EXIT_FAILED, err
+        assert "infeasible" in text and "proved minimum energy" in text, text
+        assert "not started" in err, err
+    out = tmp_path / "hd.json"
+    code, _, err = run(["solve", "--method", "joint-hd", "--battery-wh", "1e-3",
+                        "--no-progress", "--out", str(out)], capsys)  # 3.6 J
+    assert code == EXIT_OK, err
+    sol = load_solution(out)
+    assert sol.status == "success" and sol.energy < 3.6
+    assert sol.report.violations["battery"] == 0.0
+    assert sol.report.state_of_charge[-1] == pytest.approx(3.6 - sol.energy, rel=1e-9)
+
+
+@pytest.mark.slow
+def test_realistic_bound_below_the_solved_energy():
+    """The realistic preset, fixed and free durations: the bound is below the solved energy,
+    a battery just below the bound is certified infeasible (not started), one above the
+    solved energy does not bind (fixed: the same solve; free: the battery is a row of the
+    NLP, which then ends at another local optimum, measured 15,658 J against 15,773 J)."""
+    from casadi_uav.methods import get_method
+
+    for name in ("realistic", "realistic-free"):
+        s = _bound_cases()[name]
+        sol = get_method("joint-hd").run(s, None)
+        assert sol.ok, name
+        lower = certified_energy_lower(s)
+        assert lower < sol.energy, name
+        below = get_method("joint-hd").run(s.replace(battery_wh=0.999 * lower / WH), None)
+        assert below.status == "infeasible" and "not started" in below.solver_status
+        capacity = 1.1 * sol.energy
+        roomy = get_method("joint-hd").run(s.replace(battery_wh=capacity / WH), None)
+        assert roomy.ok and roomy.report.violations["battery"] == 0.0, name
+        assert roomy.report.state_of_charge[-1] > 0.05 * capacity  # not binding
+        assert lower < roomy.energy, name
+        if s.free_durations:
+            assert roomy.energy == pytest.approx(sol.energy, rel=0.05)
+        else:
+            assert roomy.energy == pytest.approx(sol.energy, rel=1e-9)

@@ -387,6 +387,8 @@ def solve_joint_hd(scenario: Scenario, options: JointOptions | dict | None = Non
     """
     options = JointOptions.coerce(options, **option_fields)
     if scenario.free_durations:  # durations as decisions (docs/formulation.md, 7.5)
+        if certified_infeasible(scenario):  # the battery bound, the one certificate here
+            return _not_started(scenario, "joint-hd", DESIGNS["half-duplex"])
         def fixed_solve(fixed: Scenario) -> Solution:
             return JointRun(fixed, options, DESIGNS["half-duplex"], "joint-hd").solve(
                 warm_start, q0)
