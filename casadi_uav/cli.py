@@ -67,9 +67,9 @@ from .cli_types import (
     MemoryPlanError,
     bounded_int,
     plan_memory,
-    shown,
 )
 from .cli_types import nonnegative_float as _nonnegative_float
+from .cli_types import positive_float as _positive_float
 from .comparison import compare_methods
 from .diagnosis import explain_failure
 from .draws import DRAW_FILE, STUDY_FILE, DrawStore, StudyConfigError, draw_scenario
@@ -167,16 +167,6 @@ class _Parser(argparse.ArgumentParser):
 
 
 # --------------------------------------------------------------------------- option types
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{shown(text)}' is not a number") from None
-    if not value > 0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"'{shown(text)}' must be a finite number > 0")
-    return value
-
-
 def _distinct(values: list, example: str) -> list:
     if not values:
         raise argparse.ArgumentTypeError(f"needs at least one value, e.g. {example}")

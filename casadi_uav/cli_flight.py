@@ -2,15 +2,18 @@
 
 ::
 
-    casadi-uav fly --policy NAME (--scenario-file TRUE.json | --seed SEED) --out DIR
-                   [--samples S] [--sample-seed SEED] [--no-progress] [--plot]
+    casadi-uav fly --policy NAME (--scenario-file TRUE.json | [--preset realistic] [--R BITS]
+                   [--seed SEED]) --out DIR [--samples S] [--sample-seed SEED]
+                   [--no-progress] [--plot]
     casadi-uav fly-study [--policies oracle,open-loop,receding-horizon,hedged]
                    [--n-seeds 20] [--realizations 10] [--preset paper|N16|strong-los]
                    [--quick] [--workers W | --serial] --out DIR
 
 ``fly`` flies one policy on one true scenario (its h and H_si are the channels that occur;
 the policy learns each slot's channels on arrival) and writes ``DIR/flight.json``
-(:mod:`casadi_uav.flight.records`), with the oracle's energy on the same scenario.
+(:mod:`casadi_uav.flight.records`), with the oracle's energy on the same scenario;
+``--preset NAME`` (:data:`casadi_uav.presets.PRESETS`, docs/presets.md) draws the preset's
+mission as the true scenario (``Scenario.preset``), ``--R`` its demand.
 ``fly-study`` flies the policies on ``n-seeds`` x ``realizations`` true scenarios (one file
 per flight; a stored flight is flown again and compared, never reported:
 :mod:`casadi_uav.flight.study`), and writes the per-policy table and the figures.
@@ -43,7 +46,9 @@ from tqdm import tqdm
 from .bounds import certified_infeasible
 from .cli_types import bounded_int, check_stacked_slots
 from .cli_types import nonnegative_float as _nonnegative_float
+from .cli_types import positive_float as _positive_float
 from .diagnosis import explain_failure
+from .draws import draw_scenario
 from .executors import open_executor
 from .flight.policies import MAX_SAMPLES, POLICIES, make_policy
 from .flight.records import flight_to_dict
@@ -64,6 +69,7 @@ from .joint.run import DESIGN_METHODS
 from .methods import get_method
 from .montecarlo import StudyInterrupted
 from .output import ResultFolder, ResultSet, ResultSetError, confine, path_inside
+from .presets import PRESETS as MISSION_PRESETS
 from .scenario import LOS_MODELS, SIZE_LIMITS, Scenario
 
 __all__ = ["add_flight_commands", "FLIGHT_COMMANDS", "DEFAULT_STUDY_POLICIES"]
@@ -115,6 +121,13 @@ def add_flight_commands(sub: Any) -> None:
     p.add_argument("--seed", type=bounded_int("--seed"),
                    help="the true scenario Scenario.generate(seed) (default 0); not with "
                    "--scenario-file")
+    p.add_argument("--preset", choices=list(MISSION_PRESETS), default=None,
+                   help="the true scenario is the named mission's draw of --seed: "
+                   + "; ".join(f"{m.name}: {m.description}" for m in MISSION_PRESETS.values())
+                   + " (docs/presets.md; not with --scenario-file)")
+    p.add_argument("--R", type=_positive_float, metavar="BITS",
+                   help="demand R_k of every device, bit (default the paper's or the "
+                   "preset's; not with --scenario-file)")
     _scenario_options(p)
     p.add_argument("--samples", type=bounded_int("--samples"), metavar="S",
                    help="plan on S sampled futures (default: the policy's own planning "
@@ -257,7 +270,12 @@ def _cmd_fly(args: argparse.Namespace) -> int:
     try:
         out = _out_folder(args.out, FLY_FILES)
         overrides = _overrides(args)
+        if args.R is not None:
+            overrides["R"] = args.R
         if args.scenario_file:
+            if args.preset is not None:
+                raise ValueError("--preset and --scenario-file exclude each other: the preset "
+                                 "draws a scenario, the file gives one")
             if overrides:
                 raise ValueError(f"--{next(iter(overrides)).replace('_', '-')} applies to a "
                                  "generated scenario, not with --scenario-file")
@@ -266,7 +284,9 @@ def _cmd_fly(args: argparse.Namespace) -> int:
                                  "draws a scenario, the file gives one")
             true = load_scenario(args.scenario_file)
         else:
-            true = Scenario.generate(0 if args.seed is None else args.seed, **overrides)
+            if args.preset is not None:
+                overrides["preset"] = args.preset
+            true = draw_scenario(0 if args.seed is None else args.seed, overrides)
         options = {}
         if args.samples is not None:
             if "samples" not in POLICIES[args.policy].defaults:

@@ -15,7 +15,8 @@ from dataclasses import dataclass
 
 from .scenario import MAX_CHANNEL_ENTRIES, SIZE_LIMITS
 
-__all__ = ["positive_int", "nonnegative_int", "nonnegative_float", "bounded_int", "Bound",
+__all__ = ["positive_int", "nonnegative_int", "nonnegative_float", "positive_float",
+           "bounded_int", "Bound",
            "OPTION_BOUNDS", "MEMORY_BUDGET", "MemoryPlanError", "plan_memory",
            "bounds_table_markdown", "shown", "check_stacked_slots"]
 
@@ -182,6 +183,17 @@ def nonnegative_int(text: str) -> int:
     value = _integer(text)
     if value < 0:
         raise argparse.ArgumentTypeError(f"'{shown(text)}' must be an integer >= 0")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """A finite number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{shown(text)}' is not a number") from None
+    if not value > 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"'{shown(text)}' must be a finite number > 0")
     return value
 
 

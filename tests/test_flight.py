@@ -491,6 +491,17 @@ def test_cli_fly_writes_the_flight_and_is_reproducible(tmp_path):
      "policy open-loop cannot fly this scenario: its plans have samples x N = 40 x 128"),
     (["fly-study", "--policies", "oracle,open-loop:40", "--N", "128", "--n-seeds", "1",
       "--realizations", "1", "--out", "X"], "samples x N = 40 x 128 = 5120 slots"),
+    # issue 27, item 3: the mission preset of fly
+    (["fly", "--policy", "hedged", "--preset", "paper", "--out", "X"],
+     "argument --preset: invalid choice: 'paper'"),
+    (["fly", "--policy", "hedged", "--preset", "realistic", "--scenario-file", "T.json",
+      "--out", "X"], "--preset and --scenario-file exclude each other"),
+    (["fly", "--policy", "hedged", "--R", "1e8", "--scenario-file", "T.json", "--out", "X"],
+     "--R applies to a generated scenario, not with --scenario-file"),
+    (["fly", "--policy", "hedged", "--preset", "realistic", "--R", "0", "--out", "X"],
+     "argument --R: '0' must be a finite number > 0"),
+    (["fly", "--policy", "hedged", "--preset", "realistic", "--R", "nan", "--out", "X"],
+     "argument --R: 'nan' must be a finite number > 0"),
 ])
 def test_cli_bad_input_exits_2_with_one_line(tmp_path, args, needle):
     args = [a if a != "X" else str(tmp_path / "out") for a in args]
@@ -512,6 +523,34 @@ def test_cli_fly_seed_and_scenario_file_exclude_each_other(tmp_path):
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "--seed and --scenario-file exclude each other" in lines[0]
     assert not (tmp_path / "out" / "flight.json").exists()
+
+
+def test_cli_fly_refuses_free_durations_before_flying(tmp_path):
+    """A flight keeps the fixed time grid: a true scenario with free durations is refused
+    (exit 2, one line naming why), nothing flown."""
+    scenario_file = tmp_path / "free.json"
+    save_scenario(Scenario.preset("realistic", 0, R=1e8, N=3, durations="free"), scenario_file)
+    r = _cli("fly", "--policy", "hedged-hd", "--scenario-file", str(scenario_file), "--out",
+             str(tmp_path / "out"), "--no-progress")
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "policy hedged-hd cannot fly this scenario: its durations " \
+        "are free" in lines[0], r.stderr
+    assert not (tmp_path / "out" / "flight.json").exists()
+
+
+@pytest.mark.slow
+def test_cli_fly_realistic_preset(tmp_path):
+    """Issue 27, item 3: ``fly --preset realistic`` flies the preset's draw of --seed with
+    --R (rotary-wing, 915 MHz, kilojoules): the flight is the preset's scenario and the
+    evaluator verifies it; its energy is within 5 % of the (full-duplex) oracle's."""
+    r = _cli("fly", "--policy", "hedged-hd", "--preset", "realistic", "--seed", "1", "--N",
+             "3", "--R", "1e8", "--out", str(tmp_path / "out"), "--no-progress")
+    assert r.returncode == 0, r.stderr
+    back = flight_from_dict(read_json(tmp_path / "out" / "flight.json"))
+    assert back.scenario.equals(Scenario.preset("realistic", 1, R=1e8, N=3))
+    assert verify_flight(back) == [] and back.delivered
+    assert abs(back.energy / back.oracle_energy - 1) < 0.05
 
 
 @pytest.mark.slow

@@ -355,10 +355,16 @@ class PolicySpec:
         ------
         ValueError
             Naming why: its design's joint NLP does not take the scenario's models
-            (:meth:`casadi_uav.methods.Method.check_scenario`), or its plans (samples x N
-            slots in one NLP) exceed the scenario size limits.
+            (:meth:`casadi_uav.methods.Method.check_scenario`), its durations are free (a
+            flight keeps the fixed time grid: every slot T / N, every flight t), or its plans
+            (samples x N slots in one NLP) exceed the scenario size limits.
         """
         options = self.options(options)
+        if scenario.free_durations:
+            raise ValueError(f"policy {self.name} cannot fly this scenario: its durations "
+                             "are free, and a flight keeps the fixed time grid (every slot "
+                             "T/N, every flight t_move); plan free durations with solve "
+                             "--durations free")
         method = METHODS[DESIGN_METHODS[options.get("design", "full-duplex")]]
         try:
             method.check_scenario(scenario)
