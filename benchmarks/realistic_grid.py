@@ -10,11 +10,18 @@ of :data:`CONFIGS`: ``default`` (the method's default options, 1 start) and ``st
 starts, as the example does). CasADi's warnings (e.g. "NaN detected") are
 captured per solve, from Python's streams and from file descriptors 1 and 2.
 
+``--durations free`` (or ``both``) solves the same cases with free hover and flight durations
+under ``T_max`` = :data:`T_MAX` (issue 27, item 5): each such row also gives the mission
+time, whether a failure is certified infeasible, and (seeds 0-4) the ratio to issue 27's
+prototype energy (:data:`PROTOTYPE`, about 40 starts per case), summarised as the count
+within :data:`WITHIN`.
+
 Usage::
 
     nice -n 10 python benchmarks/realistic_grid.py --out results/realistic_grid     # 10 x 4
     python benchmarks/realistic_grid.py --quick --out /tmp/grid                      # 1 case
     python benchmarks/realistic_grid.py --out new --against results/realistic_grid.json
+    python benchmarks/realistic_grid.py --configs default --durations both --out grid27
 
 ``--against`` compares each case with a previous run (same case and configuration): the
 energy difference (relative) and whether the case is worse (not ``success`` where the other
@@ -43,6 +50,7 @@ from processes import machine_info
 
 import casadi_uav
 from casadi_uav import METHODS, Scenario
+from casadi_uav.bounds import certified_infeasible
 from casadi_uav.io import atomic_write_bytes
 
 #: Seeds and demands R_k (bit) of the full grid.
@@ -57,6 +65,17 @@ METHOD = "joint-hd"
 CONFIGS = {"default": None, "starts4": {"starts": 4}}
 #: A case is worse than the other run's when its energy is above by more than this, relative.
 WORSE_REL = 1e-9
+#: Mission-time cap of the free-duration cases, s (the fixed mission's 480 + 9 x 10 s).
+T_MAX = 570.0
+#: Issue 27's prototype energies (J), free durations, T_max = 570 s, seeds 0-4.
+PROTOTYPE = {
+    2.5e8: (15657.7, 18207.8, 17425.5, 16786.7, 13247.1),
+    5e8: (27495.5, 30490.2, 31109.9, 29636.7, 23333.5),
+    1e9: (49825.4, 52811.2, 57973.9, 54204.1, 42610.1),
+    1.25e9: (60942.5, 64253.5, 71388.6, 66359.8, 52219.4),
+}
+#: A free case meets the prototype when its energy is at most (1 + WITHIN) x the prototype's.
+WITHIN = 0.01
 #: Words of a captured line that make it a warning.
 WARNING_WORDS = ("WARNING", "NaN detected", "Inf detected")
 
@@ -113,9 +132,11 @@ def captured_output():
             lines.extend(line for line in text.splitlines() if line.strip())
 
 
-def solve_case(seed: int, demand: float, config: str) -> dict:
+def solve_case(seed: int, demand: float, config: str, durations: str = "fixed") -> dict:
     """One solve of the grid: a row of the JSON."""
     scenario = scenario_of(seed, demand)
+    if durations == "free":
+        scenario = scenario.replace(durations="free", T_max=T_MAX)
     method = METHODS[METHOD]
     cpu0, wall0 = time.process_time(), time.perf_counter()
     with captured_output() as lines:
@@ -123,8 +144,15 @@ def solve_case(seed: int, demand: float, config: str) -> dict:
     cpu, wall = time.process_time() - cpu0, time.perf_counter() - wall0
     warnings = [line for line in lines if any(w in line for w in WARNING_WORDS)]
     runs = sol.info.get("runs", [])
+    reference = PROTOTYPE[demand][seed] if durations == "free" and demand in PROTOTYPE \
+        and seed < len(PROTOTYPE[demand]) else None
     return {
-        "seed": seed, "R": demand, "config": config, "status": sol.status,
+        "seed": seed, "R": demand, "config": config, "durations": durations,
+        "status": sol.status,
+        "certified_infeasible": bool(not sol.ok and certified_infeasible(scenario)),
+        "mission_time": float(sol.report.mission_time),
+        "prototype": reference,
+        "ratio": None if reference is None else float(sol.energy) / reference,
         "solver_status": sol.solver_status, "energy": float(sol.energy),
         "max_violation": float(sol.max_violation), "iterations": int(sol.iterations),
         "cpu": cpu, "wall": wall, "ipopt_wall": float(sol.solve_time),
@@ -146,14 +174,23 @@ def _quantiles(values: list[float]) -> dict:
 
 
 def summary(rows: list[dict]) -> dict:
-    """Per configuration: success count, statuses, CPU and wall quantiles, warnings."""
+    """Per configuration and durations ("default" and "default/free"): success count,
+    certified infeasible count, statuses, CPU and wall quantiles, warnings, and for free
+    durations the comparison with :data:`PROTOTYPE`."""
     out = {}
-    for config in dict.fromkeys(r["config"] for r in rows):
-        mine = [r for r in rows if r["config"] == config]
+    for key in dict.fromkeys(_group(r) for r in rows):
+        mine = [r for r in rows if _group(r) == key]
+        compared = [r for r in mine if r.get("ratio") is not None]
         statuses: dict[str, int] = {}
         for r in mine:
             statuses[r["status"]] = statuses.get(r["status"], 0) + 1
-        out[config] = {"cases": len(mine), "success": statuses.get("success", 0),
+        out[key] = {"cases": len(mine), "success": statuses.get("success", 0),
+                       "certified_infeasible": sum(bool(r.get("certified_infeasible"))
+                                                   for r in mine),
+                       "compared": len(compared),
+                       "within": sum(r["ratio"] <= 1 + WITHIN for r in compared),
+                       "ratio_range": [min((r["ratio"] for r in compared), default=None),
+                                       max((r["ratio"] for r in compared), default=None)],
                        "statuses": statuses, "cpu": _quantiles([r["cpu"] for r in mine]),
                        "wall": _quantiles([r["wall"] for r in mine]),
                        "iterations": _quantiles([r["iterations"] for r in mine]),
@@ -162,12 +199,17 @@ def summary(rows: list[dict]) -> dict:
     return out
 
 
+def _group(row: dict) -> str:
+    """The summary key of a row: its configuration, with "/free" for free durations."""
+    return row["config"] + ("/free" if row.get("durations", "fixed") == "free" else "")
+
+
 def compare(rows: list[dict], other: list[dict]) -> dict:
-    """Each case against the same case and configuration of another run."""
-    index = {(r["seed"], r["R"], r["config"]): r for r in other}
+    """Each case against the same case, configuration and durations of another run."""
+    index = {(r["seed"], r["R"], r["config"], r.get("durations", "fixed")): r for r in other}
     cases, worse, better = [], 0, 0
     for r in rows:
-        o = index.get((r["seed"], r["R"], r["config"]))
+        o = index.get((r["seed"], r["R"], r["config"], r.get("durations", "fixed")))
         if o is None:
             continue
         rel = (r["energy"] - o["energy"]) / abs(o["energy"])
@@ -206,6 +248,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--configs", default=",".join(CONFIGS),
                         help=f"comma-separated option sets of {sorted(CONFIGS)}")
     parser.add_argument("--against", help="a previous JSON of this script to compare with")
+    parser.add_argument("--durations", choices=("fixed", "free", "both"), default="fixed",
+                        help=f"fixed (default), free (T_max = {T_MAX:g} s) or both")
     args = parser.parse_args(argv)
     configs = args.configs.split(",")
     unknown = [c for c in configs if c not in CONFIGS]
@@ -228,17 +272,20 @@ def main(argv: list[str] | None = None) -> int:
                             {"ipopt_options": {"max_iter": 5}})
     rows = []
     began = time.perf_counter()
-    for config in configs:
-        for demand in demands:
-            for seed in seeds:
-                row = solve_case(seed, demand, config)
-                rows.append(row)
-                print(f"{config:8s} R {demand / 1e9:5.3g} Gbit seed {seed}: {row['status']:8s}"
-                      f" E = {row['energy']:.7g} J viol {row['max_violation']:.1e} "
-                      f"{row['iterations']:6d} it {row['cpu']:6.2f} s CPU {row['wall']:6.2f} s"
-                      f" wall, {row['warnings']} warnings", flush=True)
+    modes = ("fixed", "free") if args.durations == "both" else (args.durations,)
+    cases = [(config, mode, demand, seed) for config in configs for mode in modes
+             for demand in demands for seed in seeds]
+    for config, mode, demand, seed in cases:
+        row = solve_case(seed, demand, config, mode)
+        rows.append(row)
+        ratio = "" if row["ratio"] is None else f" ratio {row['ratio']:.5f}"
+        print(f"{config:8s} {mode:5s} R {demand / 1e9:5.3g} Gbit seed {seed}: "
+              f"{row['status']:8s}{ratio} mission {row['mission_time']:6.1f} s"
+              f" E = {row['energy']:.7g} J viol {row['max_violation']:.1e} "
+              f"{row['iterations']:6d} it {row['cpu']:6.2f} s CPU {row['wall']:6.2f} s"
+              f" wall, {row['warnings']} warnings", flush=True)
     data = {"machine": machine_info(), "commit": _commit(), "quick": args.quick,
-            "method": METHOD, "scenarios": scenario_source(),
+            "method": METHOD, "scenarios": scenario_source(), "durations": list(modes),
             "configs": {c: CONFIGS[c] for c in configs},
             "load_average": list(os.getloadavg()),
             "total_wall": time.perf_counter() - began,
@@ -249,7 +296,11 @@ def main(argv: list[str] | None = None) -> int:
     for config, s in data["summary"].items():
         print(f"{config}: {s['success']}/{s['cases']} success {s['statuses']}, CPU s median "
               f"{s['cpu']['median']:.2f} p90 {s['cpu']['p90']:.2f} worst {s['cpu']['worst']:.2f}"
-              f", warnings in {s['warning_cases']} cases")
+              f", warnings in {s['warning_cases']} cases, certified infeasible "
+              f"{s['certified_infeasible']}"
+              + (f"; within {100 * WITHIN:g} % of the prototype {s['within']}/{s['compared']}"
+                 f" (ratios {s['ratio_range'][0]:.4f} to {s['ratio_range'][1]:.4f})"
+                 if s["compared"] else ""))
     if other is not None:
         c = data["comparison"]
         print(f"against {args.against}: {c['compared']} cases, {c['worse']} worse, "
