@@ -88,6 +88,9 @@ __all__ = ["save_scenario", "load_scenario", "save_solution", "load_solution", "
            "FIGURE_FORMATS"]
 
 _SCENARIO_FIELDS = tuple(s for s in FIELDS if s.group == "scenario")
+#: Numbers of a scenario file (integers and real scalars), in file order.
+SCALAR_FIELDS = tuple(s.name for s in _SCENARIO_FIELDS if s.kind in ("int", "scalar")
+                      and s.required)
 #: Keys every scenario file must have.
 REQUIRED_FIELDS = tuple(s.name for s in _SCENARIO_FIELDS if s.required)
 #: Fields that may be absent (then their default applies): the model objects and the
