@@ -98,6 +98,7 @@ def test_recorded_bits_and_energy_are_the_evaluators(name, case):
     assert flight.delivered == bool(np.all(report.bits >= true.R * (1 - 1e-6)))
 
 
+@pytest.mark.slow
 def test_oracle_flies_the_best_of_its_starts():
     """The oracle is the joint NLP on the true scenario with ORACLE_STARTS starts (the
     default, then random trajectories), flown as planned: never above the single start."""

@@ -35,6 +35,7 @@ def test_sca_certified_infeasible_has_diagnosis():
     assert "Infeasible (certified)" in diagnosis["message"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("script", ["solve_joint.py", "solve_sca.py"])
 def test_example_prints_diagnosis_and_exits_1(script, impossible_file, tmp_path):
     out = tmp_path / "sol.json"

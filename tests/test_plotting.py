@@ -176,6 +176,7 @@ def test_joint_vs_sca_figure_skips_sizes_the_sca_did_not_finish(tmp_path):
     _check_written(plot_joint_vs_sca(rows, tmp_path / "jvs"), tmp_path)
 
 
+@pytest.mark.slow
 def test_importing_the_package_leaves_the_matplotlib_backend_alone():
     """No module forces a backend or imports pyplot on import (the CLI sets Agg itself)."""
     code = ("import sys, casadi_uav, casadi_uav.plotting, casadi_uav.cli; "

@@ -99,6 +99,7 @@ def check_honest(scenario: Scenario, sol: Solution) -> None:
     event(f"{sol.method}: status {sol.status}" + ("; proved infeasible" if proved else ""))
 
 
+@pytest.mark.slow
 @settings(max_examples=JOINT_EXAMPLES, **COMMON_SETTINGS)
 @given(scenario=scenarios())
 def test_solve_joint_never_crashes_or_lies(scenario):

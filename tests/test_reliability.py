@@ -751,6 +751,7 @@ def test_an_ignored_ctrl_c_stays_ignored_while_a_set_is_written(tmp_path):
     assert leftovers(tmp_path) == [] and signal.getsignal(signal.SIGINT) is signal.SIG_IGN
 
 # --------------------------------------------------------------------------- item 1
+@pytest.mark.slow
 def test_figures_never_write_outside_the_results_folder(tmp_path, capsys):
     """A solution file whose method is "/../../<folder>/PWNED", with an empty slots_ folder
     beside it: nothing is written outside --results."""
@@ -963,6 +964,7 @@ def test_a_signal_while_a_set_is_plotted_completes_the_set_then_exits(sig, statu
     assert exited - completed < ACT_AFTER_SET
 
 
+@pytest.mark.slow
 def test_a_second_signal_while_a_set_is_plotted_abandons_it(b1_sets, tmp_path):
     out = tmp_path / "res"
     put_set(out, b1_sets[2])

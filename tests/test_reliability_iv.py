@@ -841,6 +841,7 @@ def test_a_true_solution_file_is_read_back(method, tmp_path):
     assert read_solution(path, method=method).energy == pytest.approx(sol.energy)
 
 
+@pytest.mark.slow
 def test_figures_leaves_only_this_runs_figures(tmp_path, capsys):
     """benchmarks/hostile.py: ``figures`` into a folder of an earlier ``figures`` left the
     earlier run's per-method charts (slots_benchmark2.*) beside this run's figures."""

@@ -79,6 +79,7 @@ def test_paper_scenario_energy_split(quick_run):
         assert _row(rows, model="rotary-wing", method=method)["energy"] > rotary["energy"]
 
 
+@pytest.mark.slow
 def test_realistic_mission_files(quick_run):
     out, _ = quick_run
     (row,) = _rows(out, "realistic_rows.csv")

@@ -128,6 +128,7 @@ def test_unknown_variant_is_rejected(paper_scenario):
 
 
 # --------------------------------------------------------------------------- seed 0
+@pytest.mark.slow
 def test_seed0_energies_and_convergence():
     paper, conservative = sca(0, "paper"), sca(0, "conservative")
     assert paper.status == "success" and conservative.status == "success"
@@ -222,6 +223,7 @@ def test_cvxpy_expressions_agree_with_evaluate(variant):
     np.testing.assert_allclose(stored_socp, report.stored_energy, **close)
 
 
+@pytest.mark.slow
 def test_phase1_start_when_uniform_is_infeasible():
     for variant in ("paper", "conservative"):
         sol = sca(PHASE1_SEED, variant)
@@ -229,6 +231,7 @@ def test_phase1_start_when_uniform_is_infeasible():
         assert sol.status == "success" and sol.feasible
 
 
+@pytest.mark.slow
 def test_fixed_trajectory_mode(paper_scenario):
     q = benchmark2(paper_scenario)
     sol = solve_sca_fixed_trajectory(paper_scenario, q, variant="conservative")
@@ -275,6 +278,7 @@ def test_scs_solver_is_feasible_or_honest(variant):
         assert sol.status in ("failed", "infeasible") and not sol.feasible
 
 
+@pytest.mark.slow
 def test_multistart_returns_the_best_feasible_start():
     sc = Scenario.generate(SMALL_SCENARIO_SEED, **SMALL_SCENARIO)
     sol = solve_sca(sc, variant="conservative", starts=3, seed=1)
@@ -291,6 +295,7 @@ def test_multistart_returns_the_best_feasible_start():
 
 
 # --------------------------------------------------------------------------- seeds 0-9
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", CONVERGENCE_SEEDS)
 @pytest.mark.parametrize("variant", ["paper", "conservative"])
 def test_both_variants_converge(seed, variant):

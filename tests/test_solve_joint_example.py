@@ -23,6 +23,7 @@ def _run(*args: str) -> subprocess.CompletedProcess:
                           timeout=SUBPROCESS_TIMEOUT, cwd=ROOT)
 
 
+@pytest.mark.slow
 def test_quick_run_writes_feasible_solution(tmp_path):
     out = tmp_path / "joint.json"
     proc = _run("--quick", "--no-plot", "--out", str(out))

@@ -173,6 +173,7 @@ def test_monte_carlo_records_winner_and_feasibility():
     assert sum(r["wins"] for r in rows.values()) == 1
 
 
+@pytest.mark.slow
 def test_monte_carlo_process_pool_matches_serial(tmp_path):
     seeds = [3, 4, 7]
     serial = monte_carlo(seeds, None, methods=MC_METHODS, overrides=MC_OVERRIDES,

@@ -422,6 +422,7 @@ def test_certified_bound_holds_for_half_duplex_solutions(paper_hd, logistic):
         assert np.all(sol.report.bits <= certified_bits_upper(sol.scenario))
 
 
+@pytest.mark.slow
 def test_half_duplex_failure_is_diagnosed_with_the_half_duplex_solver():
     """The reachable fraction of a failed half-duplex result is verified with joint-hd, and
     counts only the upload parts of the slots (seed 1, logistic: no HD point found)."""
