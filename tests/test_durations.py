@@ -348,3 +348,44 @@ def test_cli_too_short_a_mission_exits_1(tmp_path, capsys):
                             "--no-progress", "--out", str(tmp_path / "F.json")], capsys)
     assert code == 1
     assert "NOT proved" in text + err
+
+
+@pytest.mark.parametrize("preset", ["paper", "realistic"])
+def test_the_free_nlp_agrees_with_the_evaluator_on_free_decisions(preset):
+    """Issue 27 (done when): the CasADi expressions of the free-duration NLP against the
+    evaluator at random free decisions (hover points, powers, beams, durations and flight
+    times drawn, not solved): the energy (J), each device's bits (fraction of R_k), the
+    mission time and the energy each device holds after each slot, at the paper's scale and
+    the realistic one (metres to hundreds of metres, microwatts to kilowatts, Gbit)."""
+    import casadi as ca
+
+    from casadi_uav.joint.durations import FreeDurationNLP
+
+    rng = np.random.default_rng(7)
+    base = (Scenario.generate(1) if preset == "paper"
+            else Scenario.preset("realistic", 1, R=1e9))
+    s = base.replace(durations="free", T_max=2.0 * base.mission_time_cap)
+    K, M, N = s.K, s.M, s.N
+    nlp = FreeDurationNLP(s, energy_unit=1.0, rank=M)  # rank M: X is encoded exactly
+    fg = ca.Function("fg", [nlp.x], [nlp.f, nlp.g])
+    half = float(np.max(np.abs(s.devices)))
+    for _ in range(3):
+        q = rng.uniform(-half, half, (N, 2))
+        P = rng.uniform(0.1, 1.0, (N, K)) * s.p_max / K * 1e-3
+        A = rng.normal(size=(N, M, M)) + 1j * rng.normal(size=(N, M, M))
+        X = np.einsum("nij,nkj->nik", A, A.conj())
+        X *= (0.5 * s.p_max / (1 + s.kappa) / np.real(np.einsum("nii->n", X)))[:, None, None]
+        D = np.zeros((N, 3))
+        D[:, 0] = rng.uniform(0.2, 1.0, N) * s.slot_time
+        D[:, 2] = rng.uniform(0.2, 1.0, N) * s.slot_time
+        t = rng.uniform(0.5, 1.5, N + 1) * s.t_move
+        alpha = D[:, 0] / D.sum(axis=1)
+        rep = evaluate(s, q, P, X, alpha=alpha, durations=D, flight_times=t)
+        f, g = (np.asarray(v, float).ravel() for v in fg(nlp.encode(q, P, X, D, t)))
+        assert f[0] * nlp.units["energy"] == pytest.approx(rep.energy, rel=1e-9)
+        assert g[:K] == pytest.approx(rep.bits / s.R, rel=1e-9)
+        held = g[K:K + N * K].reshape(N, K) * nlp.units["device"]  # J after each slot
+        scale = np.abs(rep.stored_energy).max()
+        assert held == pytest.approx(rep.stored_energy, rel=1e-7, abs=1e-9 * scale)
+        cap = max(s.mission_time_cap, s.slot_time)
+        assert g[K + N * K + N + N + 1] * cap == pytest.approx(rep.mission_time, rel=1e-12)
