@@ -215,7 +215,31 @@ class JointRun:
             turning = self.turning_point_start(q0, name, cap)
             if turning.status == "success":  # else the failure of before, unchanged
                 best = turning
+        if best.status == "feasible":
+            best = self.polish(best)
         return best.replace(info={**best.info, "direct_status": sol.solver_status})
+
+    def polish(self, sol: Solution) -> Solution:
+        """Last step of a start that ended at a verified point without converging (status
+        "feasible"): IPOPT once more from the point and its multipliers (a warm start); the
+        result replaces it only if it is ok and not higher in energy, so a start's energy can
+        only go down and a failure is never made of a feasible point.
+
+        At the realistic scale (kilojoules of propulsion beside microjoules of harvest) the
+        fixed-stage run can end ``Restoration_Failed`` or ``Error_In_Step_Computation`` at a
+        feasible point next to a KKT point; restarted there, IPOPT converges. Measured on
+        the realistic preset, fixed durations, seed 6 at 0.25 Gbit: 92232.11 J "feasible" ->
+        92229.93 J "success" in 331 more iterations (0.7 s)."""
+        try:
+            x0, lam_x0, lam_g0 = self.warm_vectors(sol)
+        except ValueError:  # no decision of this shape to start from
+            return sol
+        polished = self.ipopt(x0, lam_x0=lam_x0, lam_g0=lam_g0,
+                              info={**sol.info, "start_strategy": "polish",
+                                    "polished_status": sol.solver_status})
+        if polished.ok and polished.energy <= sol.energy:
+            return polished
+        return sol
 
     def turning_point_start(self, q0: np.ndarray, name: str, cap: int | None) -> Solution:
         """Last start of a harvester with a start hint
