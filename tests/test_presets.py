@@ -159,3 +159,16 @@ def test_docs_hold_every_preset_table():
     for preset in PRESETS.values():
         assert f"## `{preset.name}`" in text
         assert preset.table_markdown() in text, f"docs/presets.md lacks the {preset.name} table"
+
+
+@pytest.mark.slow
+def test_a_start_that_ends_feasible_is_polished_at_the_realistic_scale():
+    """Issue 27, item 5: seed 6 at 0.25 Gbit, fixed durations: the fixed-stage run ends
+    Restoration_Failed at a verified point (92232.11 J, "feasible"); the polish (one warm run
+    from it) converges, lower in energy."""
+    from casadi_uav import METHODS
+
+    sol = METHODS["joint-hd"].run(Scenario.preset("realistic", 6, R=2.5e8))
+    assert sol.status == "success" and sol.info["start_strategy"] == "polish"
+    assert sol.info["polished_status"] == "Restoration_Failed"
+    assert sol.energy == pytest.approx(92229.93, rel=1e-6) and sol.energy < 92232.11
