@@ -160,6 +160,7 @@ def test_sweep_command_writes_table_and_fig2(tmp_path, capsys):
     assert os.path.getsize(out / "fig2_energy_vs_t.png") > 0
 
 
+@pytest.mark.slow
 def test_python_dash_m_and_console_script():
     proc = subprocess.run([sys.executable, "-m", "casadi_uav", "montecarlo", "--help"],
                           capture_output=True, text=True, timeout=60)

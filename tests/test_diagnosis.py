@@ -288,6 +288,7 @@ def test_attempted_solution_is_reused(small_scenario):
     assert calls == [] and d.feasible and d.solves == 0
 
 
+@pytest.mark.slow
 def test_explain_failure_attaches_the_full_diagnosis():
     scenario = small(R=1e6)
     sol = solve_joint(scenario)

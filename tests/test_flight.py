@@ -514,6 +514,7 @@ def test_cli_bad_input_exits_2_with_one_line(tmp_path, args, needle):
         assert not (tmp_path / "out" / name).exists()
 
 
+@pytest.mark.slow
 def test_cli_fly_seed_and_scenario_file_exclude_each_other(tmp_path):
     """Rough edge of issue 26: --seed beside --scenario-file was silently ignored."""
     scenario_file = tmp_path / "true.json"

@@ -51,6 +51,7 @@ def test_example_prints_diagnosis_and_exits_1(script, impossible_file, tmp_path)
     assert saved["info"]["diagnosis"]["devices_short"] == [0, 1, 2, 3]
 
 
+@pytest.mark.slow
 def test_cli_prints_diagnosis_and_exits_1(impossible_file, tmp_path):
     proc = subprocess.run(
         [sys.executable, "-m", "casadi_uav", "solve", "--method", "sca-paper",

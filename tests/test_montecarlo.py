@@ -110,6 +110,7 @@ def test_stored_solutions_round_trip_every_decision_field(tmp_path):
             assert back.alpha is None
 
 
+@pytest.mark.slow
 def test_a_pool_run_is_reused_by_a_serial_run(tmp_path):
     out = tmp_path / "mc"
     pooled = monte_carlo([3, 4, 5], out, **{**REAL, "parallel": True}, workers=2)
@@ -270,6 +271,7 @@ def _pid(x):
     return os.getpid()
 
 
+@pytest.mark.slow
 def test_process_executor_keeps_its_workers_between_runs_and_stops_them():
     with ProcessExecutor(2) as pool:
         got = []

@@ -73,6 +73,7 @@ def _check_written(paths, folder) -> None:
     assert leftovers == []
 
 
+@pytest.mark.slow
 def test_trajectories_figure(scenario, solutions, tmp_path):
     paths = plot_trajectories(scenario, solutions, tmp_path / "fig1.png")
     assert paths == [str(tmp_path / "fig1.png"), str(tmp_path / "fig1.pdf")]
@@ -102,6 +103,7 @@ def test_energy_vs_t_from_rows_csv_and_json(tmp_path):
         _check_written(paths, tmp_path)
 
 
+@pytest.mark.slow
 def test_convergence_from_energies_and_raw_history(tmp_path):
     raw = [{"outer": k, "inner": j, "energy": 10.0 / (k + 1) + j} for k in range(4)
            for j in (1, 0)]
@@ -113,6 +115,7 @@ def test_convergence_from_energies_and_raw_history(tmp_path):
     _check_written(paths, tmp_path)
 
 
+@pytest.mark.slow
 def test_breakdown_and_slots(solutions, tmp_path):
     _check_written(plot_energy_breakdown(solutions, tmp_path / "breakdown"), tmp_path)
     _check_written(plot_slots(solutions["joint"], tmp_path / "slots"), tmp_path)
@@ -200,6 +203,7 @@ def test_render_figure_gives_the_bytes_save_figure_writes(tmp_path):
     assert [open(p, "rb").read() for p in paths] == [rendered["png"], rendered["pdf"]]
 
 
+@pytest.mark.slow
 def test_figures_in_a_result_set_appear_with_the_rest_of_it(scenario, solutions, tmp_path):
     with ResultSet(tmp_path) as files:
         write_json(tmp_path / "table.json", {"rows": []}, into=files)

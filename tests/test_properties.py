@@ -292,6 +292,7 @@ def test_solve_joint_identical_in_a_new_process():
     assert out.stdout.strip() == here
 
 
+@pytest.mark.slow
 @settings(max_examples=SCA_LARGE_EXAMPLES, **COMMON_SETTINGS)
 @given(scenario=scenarios(), variant=st.sampled_from(["paper", "conservative"]))
 def test_solve_sca_never_crashes_or_lies_up_to_m6_n12(scenario, variant):

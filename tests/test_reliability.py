@@ -411,6 +411,7 @@ def test_output_checks(read_only_dir, tmp_path):
 
 
 # --------------------------------------------------------------------------- item 10
+@pytest.mark.slow
 def test_default_answer_to_an_infeasible_demand_is_quick(tmp_path, capsys, monkeypatch):
     """Certified verdict and reachable fraction within the default answer time (2 s here;
     6.5 s by default), at paper size."""
@@ -1118,6 +1119,7 @@ def test_a_folder_in_place_of_a_result_file_is_refused_before_solving(argv, name
                 [name] if os.sep in name else [])  # nothing solved, nothing written
 
 
+@pytest.mark.slow
 def test_a_folder_in_place_of_a_figure_is_refused_before_drawing(tmp_path, capsys):
     results, figs = tmp_path / "res", tmp_path / "figs"
     assert main(["compare", "--methods", "benchmark1", "--N", "3", "--out", str(results)]) \

@@ -606,6 +606,7 @@ def test_tiny_eta_prints_no_casadi_warning(tmp_path):
     assert "Infeasible (certified)" in proc.stdout
 
 
+@pytest.mark.slow
 def test_a_symlink_in_place_of_a_result_is_replaced_never_written_through(tmp_path, capsys):
     out, elsewhere = tmp_path / "cmp", tmp_path / "elsewhere"
     (out / "solutions").mkdir(parents=True)

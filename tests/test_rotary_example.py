@@ -107,6 +107,7 @@ def test_realistic_mission_files(quick_run):
             assert (out / f"{name}.{ext}").stat().st_size > 0
 
 
+@pytest.mark.slow
 def test_bad_out_exits_2(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("x")

@@ -146,6 +146,7 @@ def _accurate_optimum(solver_status: str) -> bool:
     return solver_status == "optimal"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [0, 4])
 def test_conservative_iterates_feasible_and_monotone(seed):
     """Surrogates are inner approximations: every accurately solved sub-problem of loops 1

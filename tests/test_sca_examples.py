@@ -31,6 +31,7 @@ def test_solve_sca_quick_writes_a_feasible_solution(tmp_path):
     assert "energy [J]" in result.stdout
 
 
+@pytest.mark.slow
 def test_solve_sca_bad_input_exits_2(tmp_path):
     result = run("solve_sca.py", "--scenario-file", str(tmp_path / "missing.json"), "--no-plot")
     assert result.returncode == 2

@@ -379,6 +379,7 @@ def test_sca_refuses_the_logistic_harvester(logistic):
 ROUNDOFF_REL = 1e-13
 
 
+@pytest.mark.slow
 def test_linear_harvester_results_unchanged():
     """The recorded energies of main before the variants (benchmarks/reference_energies.json)
     are reproduced by the joint NLP and the benchmarks to round-off."""
