@@ -673,23 +673,25 @@ def check_decision(scenario: Scenario, q, P, X, alpha=None, fractions=None):
     a bad shape or NaN. Returns the arrays (alpha and fractions only when given)."""
     design_of(alpha, fractions)
     K, M, N = scenario.shape
-    out = []
     fields = [("q", q, float, (N, 2)), ("P", P, float, (N, K)), ("X", X, complex, (N, M, M))]
     if alpha is not None:
         fields.append(("alpha", alpha, float, (N,)))
     if fractions is not None:
         fields.append(("fractions", fractions, float, (N, 3)))
-    for name, value, dtype, shape in fields:
-        try:
-            arr = np.array(value, dtype=dtype)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"{name} must be a numeric array: {exc}") from None
-        if arr.shape != shape:
-            raise ValueError(f"{name} has shape {arr.shape}, expected {shape}")
-        if not np.all(np.isfinite(arr)):
-            raise ValueError(f"{name} contains NaN or inf")
-        out.append(arr)
-    return tuple(out)
+    return tuple(_checked_array(*field) for field in fields)
+
+
+def _checked_array(name: str, value, dtype: type, shape: tuple[int, ...]) -> np.ndarray:
+    """``value`` as an array of ``dtype`` and ``shape``, finite; ``ValueError`` naming it."""
+    try:
+        arr = np.array(value, dtype=dtype)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a numeric array: {exc}") from None
+    if arr.shape != shape:
+        raise ValueError(f"{name} has shape {arr.shape}, expected {shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} contains NaN or inf")
+    return arr
 
 
 #: Tolerance at which the evaluator calls a point feasible (every violation, in the units of
@@ -751,19 +753,8 @@ def check_durations(scenario: Scenario, durations, flight_times) -> tuple[np.nda
                                                                            np.ndarray]:
     """Convert and validate durations (N, 3) and flight times (N + 1,), s: shapes and
     finiteness (``ValueError``); the ranges are the evaluator's violations."""
-    out = []
-    for name, value, shape in (("durations", durations, (scenario.N, 3)),
-                               ("flight_times", flight_times, (scenario.N + 1,))):
-        try:
-            arr = np.array(value, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"{name} must be a numeric array: {exc}") from None
-        if arr.shape != shape:
-            raise ValueError(f"{name} has shape {arr.shape}, expected {shape}")
-        if not np.all(np.isfinite(arr)):
-            raise ValueError(f"{name} contains NaN or inf")
-        out.append(arr)
-    return out[0], out[1]
+    return (_checked_array("durations", durations, float, (scenario.N, 3)),
+            _checked_array("flight_times", flight_times, float, (scenario.N + 1,)))
 
 
 def flight_energy(scenario: Scenario, lengths: np.ndarray, times: np.ndarray
