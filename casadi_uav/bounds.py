@@ -391,13 +391,6 @@ _SPEED_INTERVALS = 4096
 _MULTIPLIER_STEPS = 100
 
 
-def _induced(prop: RotaryWingPropulsion, V: np.ndarray) -> np.ndarray:
-    """iota(V) = (sqrt(1 + x^2) - x)^(1/2), x = V^2 / (2 v0^2): the induced power per Pi
-    (decreasing in V >= 0; dimensionless)."""
-    x = V**2 / (2.0 * prop.v0**2)
-    return 1.0 / np.sqrt(np.sqrt(1.0 + x**2) + x)
-
-
 def _speed_grid(v_top: float) -> tuple[np.ndarray, np.ndarray]:
     """The ends (a, b) of :data:`_SPEED_INTERVALS` equal intervals of [0, v_top], m/s."""
     edges = np.linspace(0.0, v_top, _SPEED_INTERVALS + 1)
@@ -418,7 +411,7 @@ def _grid_flight_power_lower(prop: RotaryWingPropulsion, v_top: float, lam: floa
     v_star = 2.0 * lam / (beta + root) if beta + root > 0 else (math.inf if lam > 0 else 0.0)
     V = np.clip(v_star, a, b)
     A = prop.P0 * (1.0 + 3.0 * V**2 / prop.U_tip**2) + c3 * V**3 - lam * V
-    return float(np.min(A + prop.Pi * _induced(prop, b)))
+    return float(np.min(A + prop.induced_power(b)))
 
 
 def _range_power_lower(prop: RotaryWingPropulsion, v_top: float) -> float:
@@ -447,7 +440,7 @@ def _range_power_lower(prop: RotaryWingPropulsion, v_top: float) -> float:
         C = prop.P0 / v + k * v + c3 * v**2
     else:  # C(v) = c3 v^2: its minimum on [a, b] is at a
         C = c3 * a**2
-    return float(np.min(C + prop.Pi * _induced(prop, b) / b))
+    return float(np.min(C + prop.induced_power(b) / b))
 
 
 def _golden_max(f, lo: float, hi: float, steps: int) -> float:

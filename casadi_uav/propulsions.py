@@ -195,10 +195,15 @@ class RotaryWingPropulsion(Propulsion):
         Pi / sqrt(sqrt(1 + x^2) + x), x = V^2 / (2 v0^2) (the same number as
         Pi (sqrt(1 + x^2) - x)^(1/2), without its cancellation at high speed)."""
         V = np.asarray(speed, float)
-        x = V**2 / (2.0 * self.v0**2)
-        induced = self.Pi / np.sqrt(np.sqrt(1.0 + x**2) + x)
-        return (self.P0 * (1.0 + 3.0 * V**2 / self.U_tip**2) + induced
+        return (self.P0 * (1.0 + 3.0 * V**2 / self.U_tip**2) + self.induced_power(V)
                 + 0.5 * self.d0 * self.rho * self.s * self.A * V**3)
+
+    def induced_power(self, speed: np.ndarray) -> np.ndarray:
+        """The induced term of P(V), W, at speeds V >= 0 (m/s): Pi / sqrt(sqrt(1 + x^2) + x),
+        x = V^2 / (2 v0^2); decreasing in V (the battery bound splits P(V) at it,
+        :func:`casadi_uav.bounds.certified_energy_lower`)."""
+        x = np.asarray(speed, float) ** 2 / (2.0 * self.v0**2)
+        return self.Pi / np.sqrt(np.sqrt(1.0 + x**2) + x)
 
     def flight_energy(self, scenario: Any, length: np.ndarray,
                       duration: float | np.ndarray) -> np.ndarray:
