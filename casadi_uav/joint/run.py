@@ -230,10 +230,7 @@ class JointRun:
         feasible point next to a KKT point; restarted there, IPOPT converges. Measured on
         the realistic preset, fixed durations, seed 6 at 0.25 Gbit: 92232.11 J "feasible" ->
         92229.93 J "success" in 331 more iterations (0.7 s)."""
-        try:
-            x0, lam_x0, lam_g0 = self.warm_vectors(sol)
-        except ValueError:  # no decision of this shape to start from
-            return sol
+        x0, lam_x0, lam_g0 = self.warm_vectors(sol)  # this run's own shape
         polished = self.ipopt(x0, lam_x0=lam_x0, lam_g0=lam_g0,
                               info={**sol.info, "start_strategy": "polish",
                                     "polished_status": sol.solver_status})
