@@ -22,6 +22,19 @@ import time
 CHILD_ENV = {"OMP_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
 
 
+def package_commit() -> str | None:
+    """Commit of the casadi_uav imported (it may come from another worktree via PYTHONPATH),
+    or None outside a git checkout."""
+    import casadi_uav
+
+    folder = os.path.dirname(os.path.dirname(os.path.abspath(casadi_uav.__file__)))
+    try:
+        return subprocess.run(["git", "-C", folder, "rev-parse", "--short=10", "HEAD"],
+                              capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return None
+
+
 def machine_info() -> dict:
     """The machine a study ran on: platform, processor, logical CPUs, Python version."""
     return {"platform": platform.platform(), "processor": platform.processor(),

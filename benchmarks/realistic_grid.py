@@ -40,15 +40,14 @@ import io
 import json
 import math
 import os
-import subprocess
 import sys
 import tempfile
 import time
 
 import numpy as np
-from processes import machine_info
+from free_durations import PROTOTYPE, T_MAX  # issue 27's prototype energies, the cap
+from processes import machine_info, package_commit
 
-import casadi_uav
 from casadi_uav import METHODS, Scenario
 from casadi_uav.bounds import certified_infeasible
 from casadi_uav.io import atomic_write_bytes
@@ -65,15 +64,6 @@ METHOD = "joint-hd"
 CONFIGS = {"default": None, "starts4": {"starts": 4}}
 #: A case is worse than the other run's when its energy is above by more than this, relative.
 WORSE_REL = 1e-9
-#: Mission-time cap of the free-duration cases, s (the fixed mission's 480 + 9 x 10 s).
-T_MAX = 570.0
-#: Issue 27's prototype energies (J), free durations, T_max = 570 s, seeds 0-4.
-PROTOTYPE = {
-    2.5e8: (15657.7, 18207.8, 17425.5, 16786.7, 13247.1),
-    5e8: (27495.5, 30490.2, 31109.9, 29636.7, 23333.5),
-    1e9: (49825.4, 52811.2, 57973.9, 54204.1, 42610.1),
-    1.25e9: (60942.5, 64253.5, 71388.6, 66359.8, 52219.4),
-}
 #: A free case meets the prototype when its energy is at most (1 + WITHIN) x the prototype's.
 WITHIN = 0.01
 #: Words of a captured line that make it a warning.
@@ -225,14 +215,6 @@ def compare(rows: list[dict], other: list[dict]) -> dict:
     return {"cases": cases, "worse": worse, "better": better, "compared": len(cases)}
 
 
-def _commit() -> str | None:
-    folder = os.path.dirname(os.path.dirname(os.path.abspath(casadi_uav.__file__)))
-    try:
-        return subprocess.run(["git", "-C", folder, "rev-parse", "--short=10", "HEAD"],
-                              capture_output=True, text=True, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return None
-
 
 def _floats(text: str) -> tuple[float, ...]:
     return tuple(float(v) for v in text.split(","))
@@ -284,7 +266,7 @@ def main(argv: list[str] | None = None) -> int:
               f" E = {row['energy']:.7g} J viol {row['max_violation']:.1e} "
               f"{row['iterations']:6d} it {row['cpu']:6.2f} s CPU {row['wall']:6.2f} s"
               f" wall, {row['warnings']} warnings", flush=True)
-    data = {"machine": machine_info(), "commit": _commit(), "quick": args.quick,
+    data = {"machine": machine_info(), "commit": package_commit(), "quick": args.quick,
             "method": METHOD, "scenarios": scenario_source(), "durations": list(modes),
             "configs": {c: CONFIGS[c] for c in configs},
             "load_average": list(os.getloadavg()),

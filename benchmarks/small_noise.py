@@ -20,14 +20,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import subprocess
 import sys
 import time
 
-from processes import machine_info
+from processes import machine_info, package_commit
 
-import casadi_uav
 from casadi_uav import Scenario, solve_joint
 from casadi_uav.io import atomic_write_bytes
 from casadi_uav.scenario import BOSHKOVSKA_LOGISTIC
@@ -38,15 +35,6 @@ SEEDS = range(4)
 QUICK_NOISE_POWERS = (1e-8,)
 QUICK_SEEDS = range(1)
 
-
-def _commit() -> str | None:
-    """Commit of the casadi_uav imported (it may come from another worktree via PYTHONPATH)."""
-    folder = os.path.dirname(os.path.dirname(os.path.abspath(casadi_uav.__file__)))
-    try:
-        return subprocess.run(["git", "-C", folder, "rev-parse", "--short=10", "HEAD"],
-                              capture_output=True, text=True, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return None
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -76,7 +64,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"sigma2 = {sigma2:7.0e} W seed {seed}: {wall:6.2f} s {sol.status:9s} "
                   f"E = {sol.energy:.6f} J (propulsion {sol.report.propulsion_energy:.6f} J) "
                   f"{sol.iterations} it", flush=True)
-    data = {"machine": machine_info(), "commit": _commit(), "quick": args.quick,
+    data = {"machine": machine_info(), "commit": package_commit(), "quick": args.quick,
             "harvester": "logistic" if args.logistic else "linear", "rows": rows}
     atomic_write_bytes(path, json.dumps(data, indent=1).encode("utf-8"))
     print(f"wrote {path}")
