@@ -81,8 +81,16 @@ Y_LOWER = -0.5
 #: A part of a slot shorter than PART_EPS (fraction) carries no decision: P or X is 0 there.
 PART_EPS = 1e-12
 #: Floor of the part lengths inside the perspectives of the product form (no 0 / 0 at the
-#: bounds).
-PART_FLOOR = 1e-300
+#: bounds), 2^-332 (about 1.1e-100): a power of two, and large enough that the derivatives
+#: at the floor stay finite (gain / floor and gain e / floor^2 with gain up to ~1e8 / W at
+#: the realistic preset; the earlier 1e-300 overflowed there: "NaN detected" in jac_g).
+#: Above the floor (every part longer than ~1e-100 of a slot) the expressions are unchanged.
+PART_FLOOR = 2.0 ** -332
+#: Floor of the arguments of the rate logarithms, the smallest normal double (2.2e-308):
+#: log(1 + SINR) with every argument > 0 unchanged, and a finite value (-708) with a zero
+#: gradient at a trial point where a bound-relaxed power (P or e slightly below 0, IPOPT's
+#: bound_relax_factor) makes the argument <= 0 (there log gave NaN: "NaN detected" in g).
+LOG_ARGUMENT_FLOOR = 2.0 ** -1022
 #: Slot-average WPT power below which a slot has no beam, W: X is reported as 0 there (this
 #: drops at most 1e-12 W of harvest).
 IDLE_WPT_POWER = 1e-12
@@ -215,6 +223,12 @@ def _plus(a, b):
     return a + b
 
 
+def _log(argument):
+    """log(argument) of a rate, with the argument floored at :data:`LOG_ARGUMENT_FLOOR`
+    (the same value and derivatives wherever the argument is above it)."""
+    return ca.log(ca.fmax(argument, LOG_ARGUMENT_FLOOR))
+
+
 def _scaled(fraction, expr):
     """fraction * expr, or expr itself when the fraction is the constant 1 (a design with a
     single part builds exactly the paper's expressions)."""
@@ -308,10 +322,10 @@ class SlotModel:
         if self.interference:
             y = v["y"]
             sinr = P * r * par["gain_over_noise"] / (1.0 + y)  # SINR (9): denominator c (1 + y)
-            logs.append(_scaled(a_s, ca.log(1.0 + sinr)))
+            logs.append(_scaled(a_s, _log(1.0 + sinr)))
         if self.design.uses("upload"):
             gain = r * par["gain_over_noise"]  # SINR per W of the silent UAV
-            logs.append(_scaled(a_u, ca.log(1.0 + gain * P)))
+            logs.append(_scaled(a_u, _log(1.0 + gain * P)))
         rate = (logs[0] if len(logs) == 1 else logs[0] + logs[1]) / math.log(2.0)
         charge = _plus(a_w, a_s)  # the parts with the beam on
         upload = _plus(a_s, a_u)  # the parts with uploads
@@ -351,7 +365,7 @@ class SlotModel:
         trace_x = ca.sumsqr(s)  # trace X~
         dt = par["dt"]
         floor = ca.fmax(upload, PART_FLOOR)
-        rate = floor * ca.log(1.0 + gain * e / floor) / math.log(2.0)  # perspective
+        rate = floor * _log(1.0 + gain * e / floor) / math.log(2.0)  # perspective
         harvested = self.harvester.casadi_harvest(r, w, par)  # = alpha eta r trace(G X)
         return {
             "bits": dt * par["B"] * rate / par["R"],
