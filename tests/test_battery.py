@@ -275,8 +275,8 @@ def test_solve_with_a_battery_below_the_bound_exits_1(tmp_path, capsys):
 def test_realistic_bound_below_the_solved_energy():
     """The realistic preset, fixed and free durations: the bound is below the solved energy,
     a battery just below the bound is certified infeasible (not started), one above the
-    solved energy does not bind (fixed: the same solve; free: the battery is a row of the
-    NLP, which then ends at another local optimum, measured 15,658 J against 15,773 J)."""
+    solved energy does not bind and gives the same solve (free: the NLP is solved without
+    the battery row first, and that result is kept when it is within the capacity)."""
     from casadi_uav.methods import get_method
 
     for name in ("realistic", "realistic-free"):
@@ -292,7 +292,37 @@ def test_realistic_bound_below_the_solved_energy():
         assert roomy.ok and roomy.report.violations["battery"] == 0.0, name
         assert roomy.report.state_of_charge[-1] > 0.05 * capacity  # not binding
         assert lower < roomy.energy, name
-        if s.free_durations:
-            assert roomy.energy == pytest.approx(sol.energy, rel=0.05)
-        else:
-            assert roomy.energy == pytest.approx(sol.energy, rel=1e-9)
+        assert roomy.energy == pytest.approx(sol.energy, rel=1e-9)
+
+
+# --------------------------------------------------------------------------- binding
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["paper-free", "realistic-free"])
+def test_the_battery_binds_in_the_free_nlp(name):
+    """Free durations: the battery is a row of the NLP. A capacity 1e-3 above the energy of
+    the solve without a battery is met with a state of charge that ends at that margin
+    (the battery binds: nothing is left over but the margin; with the battery row in the
+    NLP from the start, the paper's case ended "failed" at the iteration cap); a capacity
+    1 % below it, above the proved bound, is not met unless at a lower local optimum (and
+    is not certified: the bound proves less)."""
+    from casadi_uav.methods import get_method
+
+    s = _bound_cases()[name]
+    plain = get_method("joint-hd").run(s, None)
+    assert plain.status == "success"
+    tight = 1.001 * plain.energy
+    sol = get_method("joint-hd").run(s.replace(battery_wh=tight / WH), None)
+    assert sol.status == "success" and sol.report.violations["battery"] == 0.0
+    left = sol.report.state_of_charge[-1]
+    assert sol.energy == pytest.approx(plain.energy, rel=1e-9)
+    assert left == pytest.approx(tight - plain.energy, rel=1e-6)  # 1e-3 of the energy
+    assert sol.info["battery_row"] is False
+    lower = certified_energy_lower(s)
+    short = 0.99 * plain.energy
+    assert lower < short
+    below = get_method("joint-hd").run(s.replace(battery_wh=short / WH), None)
+    if below.ok:  # only as a lower local optimum the plain solve missed, within the capacity
+        assert below.energy <= short * (1.0 + FEASIBILITY_TOL)
+    else:
+        assert below.status in ("failed", "feasible") or below.report.violations["battery"] > 0
+        assert not below.info.get("infeasibility_certified", False)

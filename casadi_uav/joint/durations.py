@@ -417,6 +417,14 @@ def solve_free_durations(scenario: Scenario, fixed_solve: Callable[[Scenario], S
                          method: str = "joint-hd") -> Solution:
     """Solve the half-duplex design with free durations (module docstring).
 
+    With a battery the NLP is first solved without its row: the objective is the energy the
+    battery bounds, so a KKT point below the capacity is one of the NLP with the row (the
+    row inactive), and the row costs the solve its convergence near the capacity (measured:
+    the paper's scenario with a battery 1 % above its energy ended "failed" at the iteration
+    cap with the row, "success" without). Only when that result is not ok is the NLP with
+    the row solved, and the better of the two kept (:func:`casadi_uav.joint.run.better`);
+    ``info["battery_row"]`` says which it is.
+
     Parameters
     ----------
     scenario : Scenario
@@ -439,6 +447,25 @@ def solve_free_durations(scenario: Scenario, fixed_solve: Callable[[Scenario], S
         ok (it is not needed for them: measured, it costs 2-3.5 s of the solve).
     """
     options = JointOptions.coerce(options)
+    if scenario.battery_wh is None:
+        return _solve_free(scenario, fixed_solve, options, method)
+    t0 = time.perf_counter()
+    unbounded = _solve_free(scenario.replace(battery_wh=None), fixed_solve, options, method)
+    first = unbounded.replace(scenario=scenario, info={**unbounded.info, "battery_row": False})
+    if first.ok:
+        return first
+    second = _solve_free(scenario, fixed_solve, options, method)
+    second = second.replace(info={**second.info, "battery_row": True})
+    best = second if second.ok or second.max_violation < first.max_violation else first
+    return best.replace(iterations=first.iterations + second.iterations,
+                        build_time=first.build_time + second.build_time,
+                        solve_time=time.perf_counter() - t0)
+
+
+def _solve_free(scenario: Scenario, fixed_solve: Callable[[Scenario], Solution],
+                options: JointOptions, method: str) -> Solution:
+    """:func:`solve_free_durations` of one NLP: with the battery row when ``scenario`` has
+    a battery."""
     t0 = time.perf_counter()
     hover = float(scenario.propulsion.hover_power(scenario))
     fixed, fixed_time = None, 0.0
