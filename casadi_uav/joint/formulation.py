@@ -87,9 +87,11 @@ PART_EPS = 1e-12
 #: Above the floor (every part longer than ~1e-100 of a slot) the expressions are unchanged.
 PART_FLOOR = 2.0 ** -332
 #: Floor of the arguments of the rate logarithms, the smallest normal double (2.2e-308):
-#: log(1 + SINR) with every argument > 0 unchanged, and a finite value (-708) with a zero
-#: gradient at a trial point where a bound-relaxed power (P or e slightly below 0, IPOPT's
-#: bound_relax_factor) makes the argument <= 0 (there log gave NaN: "NaN detected" in g).
+#: log(1 + SINR) unchanged (value and derivatives) at every argument above it, and a finite
+#: value (-708) with a zero gradient at a trial point where the argument is not a positive
+#: number (CasADi's fmax maps NaN to the floor). Measured at the realistic preset: IPOPT's
+#: trial points gave "NaN detected" in g (a bits row) before; none with the floor, and the
+#: reference energies are unchanged.
 LOG_ARGUMENT_FLOOR = 2.0 ** -1022
 #: Slot-average WPT power below which a slot has no beam, W: X is reported as 0 there (this
 #: drops at most 1e-12 W of harvest).
