@@ -389,3 +389,29 @@ def test_the_free_nlp_agrees_with_the_evaluator_on_free_decisions(preset):
         assert held == pytest.approx(rep.stored_energy, rel=1e-7, abs=1e-9 * scale)
         cap = max(s.mission_time_cap, s.slot_time)
         assert g[K + N * K + N + N + 1] * cap == pytest.approx(rep.mission_time, rel=1e-12)
+
+
+def test_a_verified_fixed_grid_start_is_never_lost(monkeypatch):
+    """Nothing lost: when every IPOPT run of the free NLP ends at a point the evaluator
+    rejects, the fixed solve it started from (feasible for the free scenario: T_max is the
+    grid's mission time) is the result, status "feasible", priced by the evaluator."""
+    from casadi_uav.joint import durations as free
+    from casadi_uav.joint.run import solve_joint_hd
+
+    s = Scenario.generate(0, N=3).replace(durations="free")
+    fixed = solve_joint_hd(s.replace(durations="fixed"))
+    assert fixed.ok
+    real_solve = free.FreeDurationNLP.solve
+
+    def failing(self, x0, max_iter=None, warm=False):
+        decision, stats = real_solve(self, x0, 1, warm)
+        decision = {**decision, "P": decision["P"] * 0.0}  # no uploads: every R_k missed
+        return decision, {**stats, "success": False, "return_status": "Restoration_Failed"}
+
+    monkeypatch.setattr(free.FreeDurationNLP, "solve", failing)
+    sol = solve_joint_hd(s)
+    assert sol.status == "feasible" and sol.ok
+    assert sol.info["start"] == "fixed-grid start"
+    assert sol.energy == pytest.approx(fixed.energy, rel=1e-12)
+    np.testing.assert_allclose(sol.durations.sum(axis=1), s.slot_time, rtol=1e-12)
+    assert any(r["status"] == "failed" for r in sol.info["runs"])

@@ -477,6 +477,7 @@ def _solve_free(scenario: Scenario, fixed_solve: Callable[[Scenario], Solution],
         fixed_time = time.perf_counter() - started
         return fixed
 
+    grid_start = None  # the fixed solve on the grid, once it has run (a start, and a candidate)
     if hover > 0:  # the fly-hover starts first; the fixed solve only if none of them is ok
         # no upload in the start (measured: the fixed solve's median power, 1e-18 W on some
         # draws, found better tours on the realistic preset than the NLP's typical power)
@@ -484,7 +485,7 @@ def _solve_free(scenario: Scenario, fixed_solve: Callable[[Scenario], Solution],
         energy_unit = hover * scenario.T  # the fixed grid's hover energy, J
     else:
         candidates = starts(scenario, run_fixed())
-        first = candidates[0][1]
+        first = grid_start = candidates[0][1]
         energy_unit = Solution(scenario, method, first["q"], first["P"], first["X"],
                                alpha=fixed.alpha, durations=first["durations"],
                                flight_times=first["flight_times"]).energy
@@ -529,11 +530,16 @@ def _solve_free(scenario: Scenario, fixed_solve: Callable[[Scenario], Solution],
         _, name, screened = pending[0]
         judge(name, nlp.decode(screened["x"]), screened)
     if fixed is None and (best is None or not best.ok):  # the fixed grid as the fallback
-        name, start = starts(scenario, run_fixed())[0]
-        decision, stats = nlp.solve(nlp.encode(start["q"], start["P"], start["X"],
-                                               start["durations"], start["flight_times"]),
-                                    max_iter)
+        name, grid_start = starts(scenario, run_fixed())[0]
+        decision, stats = nlp.solve(nlp.encode(grid_start["q"], grid_start["P"],
+                                               grid_start["X"], grid_start["durations"],
+                                               grid_start["flight_times"]), max_iter)
         judge(name, decision, stats)
+    if grid_start is not None:  # the start itself: a verified fixed solve is never lost to
+        # IPOPT runs that end elsewhere (the result is then the grid, status "feasible")
+        judge("fixed-grid start", {**grid_start, "alpha": fixed.alpha},
+              {"success": False, "return_status": "Not_Run (the fixed-grid start itself)",
+               "iterations": 0, "solve_time": 0.0})
     info = {"start": best_name, "runs": runs, "mission_time": best.report.mission_time}
     if fixed is not None:
         info.update(fixed_energy=fixed.energy, fixed_status=fixed.status,
