@@ -8,6 +8,9 @@ The energies of the benchmarks come from the fixed-trajectory mode of the joint 
 
 from __future__ import annotations
 
+import itertools
+import math
+
 import numpy as np
 
 from .model import flight_lengths
@@ -19,6 +22,9 @@ __all__ = [
     "straight_line",
     "random_trajectory",
     "project_speed",
+    "tour_orders",
+    "tour_hover_points",
+    "TOUR_LAYOUTS",
     "BENCHMARK2_HALF_SPAN",
     "TRAJECTORIES",
 ]
@@ -125,6 +131,73 @@ def random_trajectory(scenario: Scenario, rng: np.random.Generator,
     if np.linalg.norm(axis) > 0:
         q = q[np.argsort(q @ axis)]
     return project_speed(scenario, q)
+
+
+#: Layouts of :func:`tour_hover_points`.
+TOUR_LAYOUTS = ("pairs", "cycle")
+
+
+def tour_orders(scenario: Scenario, limit: int) -> list[tuple[int, ...]]:
+    """Device orders by the length of the tour q_ui -> devices -> q_uf, shortest first.
+
+    Every order for K! <= 5040 (exact); otherwise the nearest-neighbour tours from each
+    device.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    limit : int
+        Most orders returned.
+
+    Returns
+    -------
+    list of tuple of int
+        Device indices in visiting order.
+    """
+    K = scenario.K
+
+    def length(order: tuple[int, ...]) -> float:
+        pts = np.vstack([scenario.q_start, scenario.devices[list(order)], scenario.q_end])
+        return float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
+
+    if math.factorial(K) <= 5040:
+        orders = sorted(itertools.permutations(range(K)), key=length)
+    else:  # nearest-neighbour tours from each device
+        orders = []
+        for first in range(K):
+            order, left = [first], set(range(K)) - {first}
+            while left:
+                last = scenario.devices[order[-1]]
+                nxt = min(left, key=lambda k: float(np.sum((scenario.devices[k] - last) ** 2)))
+                order.append(nxt)
+                left.remove(nxt)
+            orders.append(tuple(order))
+        orders.sort(key=length)
+    return orders[:limit]
+
+
+def tour_hover_points(scenario: Scenario, order: tuple[int, ...], layout: str) -> np.ndarray:
+    """Hover points above the devices in a tour order (a fly-hover start).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    order : tuple of int
+        Device indices in visiting order (:func:`tour_orders`).
+    layout : {"pairs", "cycle"}
+        ``pairs``: slot n above device order[n K // N] (consecutive slots per device);
+        ``cycle``: slot n above device order[n mod K].
+
+    Returns
+    -------
+    ndarray, shape (N, 2), m
+        Not projected onto the speed limit (14d).
+    """
+    if layout not in TOUR_LAYOUTS:
+        raise ValueError(f"layout must be one of {TOUR_LAYOUTS}, got {layout!r}")
+    K, N = scenario.K, scenario.N
+    slots = [n * K // N if layout == "pairs" else n % K for n in range(N)]
+    return scenario.devices[[order[i] for i in slots]].astype(float)
 
 
 #: Named trajectories, for CLIs and sweeps.

@@ -664,3 +664,68 @@ def test_tiny_noise_power_solves_quietly(capfd):
     sol = joint.solve_joint(Scenario.generate(0, sigma2=1e-21))
     assert sol.status == "success"
     assert "WARNING" not in capfd.readouterr().err
+
+
+# --------------------------------------------------------------------------- tour fallback
+def test_tour_orders_and_hover_points():
+    """The tour orders are sorted by the length q_ui -> devices -> q_uf (all K! for K = 4);
+    the layouts put the slots above the devices as documented."""
+    from casadi_uav.trajectories import tour_hover_points, tour_orders
+
+    s = Scenario.generate(0)
+    orders = tour_orders(s, 100)
+    assert len(orders) == math.factorial(s.K) and len(set(orders)) == len(orders)
+
+    def length(order):
+        pts = np.vstack([s.q_start, s.devices[list(order)], s.q_end])
+        return float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
+
+    lengths = [length(o) for o in orders]
+    assert lengths == sorted(lengths) and tour_orders(s, 3) == orders[:3]
+    order = orders[0]
+    pairs = tour_hover_points(s, order, "pairs")  # N = 8, K = 4: two slots per device
+    np.testing.assert_array_equal(pairs, s.devices[[order[n // 2] for n in range(s.N)]])
+    cycle = tour_hover_points(s, order, "cycle")
+    np.testing.assert_array_equal(cycle, s.devices[[order[n % 4] for n in range(s.N)]])
+    with pytest.raises(ValueError, match="layout"):
+        tour_hover_points(s, order, "zigzag")
+
+
+def _failing_default(monkeypatch):
+    """JointRun.start with the default start made to fail (its uploads removed)."""
+    real = JointRun.start
+    names = []
+
+    def start(self, q0, name):
+        sol = real(self, q0, name)
+        names.append(name)
+        if name == "default":
+            return sol.replace(P=0.0 * sol.P)
+        return sol
+
+    monkeypatch.setattr(JointRun, "start", start)
+    return names
+
+
+def test_tour_starts_follow_a_failed_start_of_a_hovering_uav(monkeypatch):
+    """A UAV that pays for hovering (rotary wing): when the default start finds no verified
+    point, fly-hover starts follow, and the first that succeeds ends them."""
+    from casadi_uav.joint.run import solve_joint_hd
+    from casadi_uav.scenario import ZENG_ROTARY_WING
+
+    s = Scenario.generate(0, t_move=1.0, propulsion=dict(ZENG_ROTARY_WING))
+    names = _failing_default(monkeypatch)
+    sol = solve_joint_hd(s)
+    assert sol.status == "success" and sol.info["start"].startswith("tour ")
+    assert names[0] == "default" and len(names) == 2  # the first tour start succeeded
+    assert sol.report.feasible()  # the evaluator's verdict
+
+
+def test_no_tour_starts_without_a_hover_cost(monkeypatch):
+    """The paper's propulsion (12) costs nothing to hover: no tour starts (the result of the
+    default start stands, here failed)."""
+    from casadi_uav.joint.run import solve_joint_hd
+
+    names = _failing_default(monkeypatch)
+    sol = solve_joint_hd(Scenario.generate(0, t_move=1.0))
+    assert names == ["default"] and sol.status == "failed"

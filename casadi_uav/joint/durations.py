@@ -38,7 +38,6 @@ wins.
 
 from __future__ import annotations
 
-import itertools
 import math
 import time
 from collections.abc import Callable
@@ -53,6 +52,7 @@ from ..options import JointOptions
 from ..plugins import LINEAR_HARVEST
 from ..scenario import Scenario
 from ..solution import Solution
+from ..trajectories import TOUR_LAYOUTS, tour_hover_points, tour_orders
 from .key import NlpKey
 from .parameters import nlp_scales
 
@@ -338,31 +338,6 @@ MAX_ORDERS = 24
 START_ITERATIONS = 500
 
 
-def _tour_orders(scenario: Scenario) -> list[tuple[int, ...]]:
-    """Device orders by the length of the tour q_start -> devices -> q_end, shortest first
-    (at most :data:`MAX_ORDERS`; all of them for K <= 4)."""
-    K = scenario.K
-
-    def length(order: tuple[int, ...]) -> float:
-        pts = np.vstack([scenario.q_start, scenario.devices[list(order)], scenario.q_end])
-        return float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
-
-    if math.factorial(K) <= 5040:
-        orders = sorted(itertools.permutations(range(K)), key=length)
-    else:  # nearest-neighbour tours from each device, then their rotations
-        orders = []
-        for first in range(K):
-            order, left = [first], set(range(K)) - {first}
-            while left:
-                last = scenario.devices[order[-1]]
-                nxt = min(left, key=lambda k: float(np.sum((scenario.devices[k] - last) ** 2)))
-                order.append(nxt)
-                left.remove(nxt)
-            orders.append(tuple(order))
-        orders.sort(key=length)
-    return orders[:MAX_ORDERS]
-
-
 def starts(scenario: Scenario, fixed: Solution | None = None,
            power: float | None = None) -> list[tuple[str, dict]]:
     """Starts of the free NLP: the fixed-duration solution ``fixed`` on its grid (scaled into
@@ -397,10 +372,9 @@ def starts(scenario: Scenario, fixed: Solution | None = None,
     P = np.full((N, K), float(power))
     Ds = np.zeros((N, 3))
     Ds[:, 0] = Ds[:, 2] = scenario.slot_time / 3.0
-    for order in _tour_orders(scenario):
-        for layout in ("pairs", "cycle"):
-            slots = [n * K // N if layout == "pairs" else n % K for n in range(N)]
-            q = scenario.devices[[order[i] for i in slots]]
+    for order in tour_orders(scenario, MAX_ORDERS):
+        for layout in TOUR_LAYOUTS:
+            q = tour_hover_points(scenario, order, layout)
             lengths = flight_lengths(scenario, q)
             tf = np.maximum(lengths / (0.9 * scenario.v_max), 0.05 * scenario.t_move)
             Dn = Ds.copy()

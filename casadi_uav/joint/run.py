@@ -32,7 +32,15 @@ from ..model import DESIGNS, Design, as_design, received_power
 from ..options import JointOptions
 from ..scenario import Scenario
 from ..solution import Solution
-from ..trajectories import TRAJECTORIES, random_trajectory, straight_line
+from ..trajectories import (
+    TOUR_LAYOUTS,
+    TRAJECTORIES,
+    project_speed,
+    random_trajectory,
+    straight_line,
+    tour_hover_points,
+    tour_orders,
+)
 from .durations import solve_free_durations
 from .formulation import start_scales
 from .key import NlpKey
@@ -52,6 +60,10 @@ BENCHMARKS = ("benchmark1", "benchmark2")
 #: tol of 1e-9 leaves optima equal to about that (measured 5e-11 on the catalogue's small
 #: problem, where the hybrid optimum is the half-duplex one).
 HYBRID_SAME_OPTIMUM = 1e-9
+#: Most fly-hover starts of :meth:`JointRun.tour_starts` (the shortest tour orders, both
+#: layouts). Measured on the realistic preset, fixed durations: seed 3 at 1.25 Gbit succeeds
+#: on the second; seed 1 at 1.25 Gbit and seed 7 at 1 Gbit on none of four (about 11 s each).
+TOUR_FALLBACK_STARTS = 4
 #: The method name of each design's joint solve.
 DESIGN_METHODS = {"full-duplex": "joint", "half-duplex": "joint-hd", "hybrid": "joint-hybrid"}
 
@@ -345,7 +357,35 @@ class JointRun:
             for i in range(1, self.options.starts):
                 best = better(best, self.start(random_trajectory(self.scenario, rng),
                                                f"random_{i}"))
+        if not best.ok and self.scenario.propulsion.hover_power(self.scenario) > 0:
+            best = self.tour_starts(best)
         return self.finish(best, starts=self.options.starts)
+
+    def tour_starts(self, best: Solution) -> Solution:
+        """Fallback of a UAV that pays for hovering when no start found a verified point:
+        fly-hover trajectories (hover above the devices in the shortest tour orders,
+        :func:`~casadi_uav.trajectories.tour_hover_points`) as q0 of further starts, at most
+        :data:`TOUR_FALLBACK_STARTS`, until one succeeds; the better result is kept
+        (:func:`better`; a converged one also when a verified point before it is lower by
+        at most :data:`HYBRID_SAME_OPTIMUM`, relative: the same optimum).
+
+        Measured on the realistic preset, fixed durations, seed 3 at 1.25 Gbit: the default
+        start ends "failed" (0.04 % of a device's bits short after 6150 iterations); the
+        "cycle" layout of the shortest tour ends "success" at 94406.33 J."""
+        for order in tour_orders(self.scenario, (TOUR_FALLBACK_STARTS + 1) // 2):
+            for layout in TOUR_LAYOUTS:
+                name = f"tour {layout} {''.join(map(str, order))}"
+                q0 = project_speed(self.scenario, tour_hover_points(self.scenario, order,
+                                                                    layout))
+                sol = self.start(q0, name)
+                if sol.status == "success":
+                    # a converged result over a non-converged point at the same optimum
+                    # (measured: 1.5e-11 lower, relative, "feasible" beside "success")
+                    if best.ok and best.energy < sol.energy * (1.0 - HYBRID_SAME_OPTIMUM):
+                        return best
+                    return sol
+                best = better(best, sol)
+        return best
 
 
 # --------------------------------------------------------------------------- public API
