@@ -251,8 +251,10 @@ def _linear_harvest_when_free(name: str) -> Callable[[Scenario], None]:
 
 METHODS: dict[str, Method] = {m.name: m for m in (
     Method("joint", "joint NLP (IPOPT)", "joint NLP", "tab:red", "o", _joint, JointOptions,
-           "problem (14) jointly in (q, P, X), CasADi + IPOPT (our method)",
-           solve_fixed=_joint_fixed, warm_start=True, multi_start=True),
+           "problem (14) jointly in (q, P, X), CasADi + IPOPT (our method; also with free "
+           "durations)",
+           solve_fixed=_joint_fixed, warm_start=True, multi_start=True, free_durations=True,
+           scenario_check=_linear_harvest_when_free("joint")),
     Method("joint-hd", "joint NLP, half duplex", "joint HD", "tab:purple", "P", _joint_hd,
            JointOptions, "half-duplex baseline: each slot split into a WPT part and an upload "
            "part, CasADi + IPOPT (also with free durations)", solve_fixed=_joint_hd_fixed,

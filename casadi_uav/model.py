@@ -443,6 +443,18 @@ class Design:
         harvester linear in the received power."""
         return self.parts == ("wpt", "upload")
 
+    @property
+    def free_duration_form(self) -> str | None:
+        """The form of its free-duration NLP (docs/formulation.md, section 7.5): "separate"
+        (a WPT part d_w and an upload part d_u per slot), "simultaneous" (one part d_s, the
+        beam and the uploads together), None (three parts: one beam and one power over
+        parts of free lengths are no product form; no free-duration NLP)."""
+        if self.parts == ("wpt", "upload"):
+            return "separate"
+        if self.parts == ("simultaneous",):
+            return "simultaneous"
+        return None
+
     # ------------------------------------------------------------- decisions
     def value_shape(self, N: int) -> tuple[int, ...] | None:
         """Shape of its decision value for N slots: None, (N,) or (N, 3)."""

@@ -47,7 +47,7 @@ import casadi as ca
 import numpy as np
 
 from ..channel import channel_coefficients, real_embedding
-from ..model import flight_lengths
+from ..model import Design, as_design, flight_lengths
 from ..options import JointOptions
 from ..plugins import LINEAR_HARVEST
 from ..scenario import Scenario
@@ -60,6 +60,10 @@ __all__ = ["FreeDurationNLP", "solve_free_durations", "starts", "WARM_IPOPT_OPTI
            "PART_FLOOR_UNITS",
            "FLIGHT_FLOOR_UNITS", "STEP_SMOOTHING", "FREE_IPOPT_OPTIONS"]
 
+#: Columns of each beam factor per free-duration form (:attr:`Design.free_duration_form`;
+#: None: M, no restriction): 1 for "separate" (the half-duplex NLP as measured against issue
+#: 27's prototype, a restriction), M for "simultaneous" (its beam also interferes, (9)).
+FREE_BEAM_RANK = {"separate": 1, "simultaneous": None}
 #: Floor of the upload part inside the perspective d_u log(1 + c e / d_u), in slot times
 #: (no 0 / 0 at d_u = 0; a part shorter than this carries at most 1e-12 of a slot's bits).
 PART_FLOOR_UNITS = 1e-12
@@ -111,19 +115,28 @@ class FreeDurationNLP:
         energy unit), ``beam`` (J, a beam energy unit), ``energy`` (J, the objective's).
     """
 
-    def __init__(self, scenario: Scenario, energy_unit: float, rank: int = 1, *,
-                 pinned: bool = False) -> None:
+    def __init__(self, scenario: Scenario, energy_unit: float, rank: int | None = 1, *,
+                 pinned: bool = False, design: Design | str = "half-duplex") -> None:
         if not scenario.free_durations:
             raise ValueError("FreeDurationNLP needs a scenario with durations 'free'")
         if LINEAR_HARVEST not in scenario.harvester.capabilities:
             raise ValueError(f"free durations need a harvester linear in the received power "
                              f"(the {scenario.harvester.name!r} harvester is not)")
+        design = as_design(design)
+        if design.free_duration_form is None:
+            raise ValueError(f"the {design.name} design has no free-duration NLP (one beam "
+                             "and one power over three parts of free lengths)")
         self.scenario = s = scenario
-        self.key = NlpKey.of(s, "half-duplex")  # (durations "free": checked there)
+        self.design = design
+        #: Whether the slot is one simultaneous part d_s (else a WPT and an upload part).
+        self.simultaneous = design.free_duration_form == "simultaneous"
+        #: Duration variables: (WPT part, upload part), or the one simultaneous part.
+        self.duration_parts = ("ds",) if self.simultaneous else ("dw", "du")
+        self.key = NlpKey.of(s, design)  # (durations "free": checked there)
         self.key.check(s)
         K, M, N = s.shape
         self.K, self.M, self.N = K, M, N
-        self.rank = int(rank)  # columns of each beam factor (1: X = v v^H, 7.5)
+        self.rank = M if rank is None else int(rank)  # beam factor columns (1: X = v v^H)
         self.pinned = bool(pinned)  # the fixed grid as constraints (a test of the special case)
         u = nlp_scales(s)
         span = max(float(np.linalg.norm(s.q_end - s.q_start)),
@@ -140,8 +153,12 @@ class FreeDurationNLP:
         s, U = self.scenario, self.units
         K, M, N = self.K, self.M, self.N
         q = ca.SX.sym("q", 2, N)  # hover points / span
-        dw = ca.SX.sym("dw", N)  # WPT parts / slot time
-        du = ca.SX.sym("du", N)  # upload parts / slot time
+        full_duplex = self.simultaneous
+        if full_duplex:  # one part: the beam on and the uploads on (X~ = d_s X, e = d_s P)
+            dw = du = ca.SX.sym("ds", N)  # simultaneous parts / slot time
+        else:
+            dw = ca.SX.sym("dw", N)  # WPT parts / slot time
+            du = ca.SX.sym("du", N)  # upload parts / slot time
         tf = ca.SX.sym("t", N + 1)  # flights / t_move
         R = self.rank
         S = ca.SX.sym("S", 2 * M, R * N)  # beam factors: X~[n] / beam = S_n S_n^T (embedded)
@@ -149,6 +166,9 @@ class FreeDurationNLP:
         coef = channel_coefficients(s)
         a = coef.gain / coef.noise  # (N, K), 1/W: SINR per W of the silent UAV
         G = real_embedding(coef.harvest)  # (N, K, 2M, 2M)
+        if full_duplex:  # interference of (9) per noise, in slot times per beam unit
+            D = real_embedding(coef.interference)
+            interference_ratio = U["beam"] / U["slot"] / coef.noise  # (N, K)
         devices = s.devices / U["length"]
         L2 = (s.L / U["length"]) ** 2
         power_unit = U["device"] / U["slot"]  # W of e / du
@@ -163,7 +183,14 @@ class FreeDurationNLP:
             r = 1.0 / (L2 + ca.sum1(diff**2).T)  # path gain (1) in 1/span^2, (K,)
             floor = ca.fmax(du[n], PART_FLOOR_UNITS)
             c = ca.DM(a[n]) * r * power_unit / U["length"] ** 2  # SINR per e / du
-            rate = floor * ca.log1p(c * e[:, n] / floor) / math.log(2.0)
+            if full_duplex:  # SINR (9) = c e / (d_s + tr(D_k X~) / noise), a perspective
+                interference = ca.vertcat(*[
+                    interference_ratio[n, k] * ca.sum1(ca.sum2(Sn * ca.mtimes(ca.DM(D[n, k]),
+                                                                              Sn)))
+                    for k in range(K)])
+                rate = floor * ca.log1p(c * e[:, n] / (floor + interference)) / math.log(2.0)
+            else:
+                rate = floor * ca.log1p(c * e[:, n] / floor) / math.log(2.0)
             bits.append(s.B * U["slot"] * rate / ca.DM(s.R))
             quad = ca.vertcat(*[ca.sum1(ca.sum2(Sn * ca.mtimes(ca.DM(G[n, k]), Sn)))
                                 for k in range(K)])
@@ -182,7 +209,8 @@ class FreeDurationNLP:
             flights = flights + s.propulsion.casadi_flight_energy(d2, t, flight_par)
             speed.append((step2[n] * U["length"] ** 2 - (s.v_max * t) ** 2)
                          / (s.v_max * U["flight"]) ** 2)
-        hover_seconds = U["slot"] * (ca.sum1(dw) + ca.sum1(du))
+        hover_seconds = U["slot"] * (ca.sum1(dw) if full_duplex
+                                     else ca.sum1(dw) + ca.sum1(du))
         hover = float(s.propulsion.hover_power(s)) * hover_seconds
         energy = hover + flights + wpt  # J
         mission = hover_seconds + U["flight"] * ca.sum1(tf)
@@ -203,20 +231,21 @@ class FreeDurationNLP:
             rows["battery"] = energy / s.battery_joules
             lower["battery"], upper["battery"] = [-np.inf], [1.0]
         if self.pinned:  # every slot T/N (alpha free inside it), every flight t_move
-            rows["grid"] = dw + du
+            rows["grid"] = dw if full_duplex else dw + du
             lower["grid"] = upper["grid"] = np.ones(N)
         self.g = ca.vertcat(*rows.values())
         self.lbg = np.concatenate([np.asarray(lower[k], float) for k in rows])
         self.ubg = np.concatenate([np.asarray(upper[k], float) for k in rows])
-        self.parts = {"q": q, "dw": dw, "du": du, "t": tf, "S": S, "e": e}
+        durations = {"ds": dw} if full_duplex else {"dw": dw, "du": du}
+        self.parts = {"q": q, **durations, "t": tf, "S": S, "e": e}
         self.x = ca.vertcat(*[ca.vec(v) for v in self.parts.values()])
         self.sizes = {k: v.numel() for k, v in self.parts.items()}
-        lbx = {"q": -np.inf, "dw": 0.0, "du": 0.0, "t": FLIGHT_FLOOR_UNITS, "S": -np.inf,
-               "e": 0.0}
+        lbx = {"q": -np.inf, "dw": 0.0, "du": 0.0, "ds": 0.0, "t": FLIGHT_FLOOR_UNITS,
+               "S": -np.inf, "e": 0.0}
         self.lbx = np.concatenate([np.full(self.sizes[k], lbx[k]) for k in self.parts])
         self.ubx = np.full(self.x.numel(), np.inf)
         if self.pinned:
-            at = sum(self.sizes[k] for k in ("q", "dw", "du"))
+            at = sum(self.sizes[k] for k in ("q", *self.duration_parts))
             self.lbx[at:at + N + 1] = self.ubx[at:at + N + 1] = 1.0
         self.f = energy / U["energy"]
         self._solvers: dict[tuple[int | None, bool], Any] = {}
@@ -227,8 +256,11 @@ class FreeDurationNLP:
         """The vector x of a physical decision: hover points q (N, 2) m, powers P (N, K) W,
         beams X (N, M, M) W, durations (N, 3) s, flight times (N + 1,) s."""
         U = self.units
-        dw = np.maximum(durations[:, 0], 0.0)
-        du = np.maximum(durations[:, 2], 0.0)
+        if self.simultaneous:
+            dw = du = np.maximum(durations[:, 1], 0.0)
+        else:
+            dw = np.maximum(durations[:, 0], 0.0)
+            du = np.maximum(durations[:, 2], 0.0)
         Xs = dw[:, None, None] * np.asarray(X, complex) / U["beam"]  # X~ in beam units
         blocks = []
         for n in range(self.N):
@@ -242,7 +274,7 @@ class FreeDurationNLP:
         S = np.hstack(blocks)
         e = (du[:, None] * np.maximum(P, 0.0) / U["device"]).T
         parts = {"q": np.asarray(q, float).T / U["length"], "dw": dw / U["slot"],
-                 "du": du / U["slot"],
+                 "du": du / U["slot"], "ds": dw / U["slot"],
                  "t": np.maximum(flight_times / U["flight"], FLIGHT_FLOOR_UNITS), "S": S,
                  "e": e}
         return np.concatenate([np.ravel(parts[k], order="F") for k in self.parts])
@@ -253,14 +285,18 @@ class FreeDurationNLP:
         U, K, M, N = self.units, self.K, self.M, self.N
         out, start = {}, 0
         R = self.rank
-        shapes = {"q": (2, N), "dw": (N,), "du": (N,), "t": (N + 1,), "S": (2 * M, R * N),
-                  "e": (K, N)}
+        shapes = {"q": (2, N), "dw": (N,), "du": (N,), "ds": (N,), "t": (N + 1,),
+                  "S": (2 * M, R * N), "e": (K, N)}
         for k in self.parts:
             size = self.sizes[k]
             out[k] = np.reshape(x[start:start + size], shapes[k], order="F")
             start += size
-        dw = np.maximum(out["dw"], 0.0) * U["slot"]
-        du = np.maximum(out["du"], 0.0) * U["slot"]
+        full_duplex = self.simultaneous
+        if full_duplex:
+            dw = du = np.maximum(out["ds"], 0.0) * U["slot"]
+        else:
+            dw = np.maximum(out["dw"], 0.0) * U["slot"]
+            du = np.maximum(out["du"], 0.0) * U["slot"]
         S = out["S"]
         X = np.zeros((N, M, M), complex)
         for n in range(N):
@@ -272,9 +308,12 @@ class FreeDurationNLP:
         X[over] *= (self.scenario.p_max / peak[over])[:, None, None]
         e = np.maximum(out["e"].T, 0.0) * U["device"]
         P = np.where(du[:, None] > 0, e / np.where(du > 0, du, 1.0)[:, None], 0.0)
-        slot = dw + du
-        alpha = np.where(slot > 0, dw / np.where(slot > 0, slot, 1.0), 0.0)
-        durations = np.column_stack([dw, np.zeros(N), du])
+        if full_duplex:
+            alpha, durations = None, np.column_stack([np.zeros(N), dw, np.zeros(N)])
+        else:
+            slot = dw + du
+            alpha = np.where(slot > 0, dw / np.where(slot > 0, slot, 1.0), 0.0)
+            durations = np.column_stack([dw, np.zeros(N), du])
         return {"q": out["q"].T * U["length"], "P": P, "X": X, "alpha": alpha,
                 "durations": durations,
                 "flight_times": np.maximum(out["t"], 0.0) * U["flight"]}
@@ -339,7 +378,8 @@ START_ITERATIONS = 500
 
 
 def starts(scenario: Scenario, fixed: Solution | None = None,
-           power: float | None = None) -> list[tuple[str, dict]]:
+           power: float | None = None, design: Design | str = "half-duplex"
+           ) -> list[tuple[str, dict]]:
     """Starts of the free NLP: the fixed-duration solution ``fixed`` on its grid (scaled into
     T_max when the grid is longer; none without ``fixed``), then, for a UAV that pays for
     hovering, fly-hover starts:
@@ -371,7 +411,10 @@ def starts(scenario: Scenario, fixed: Solution | None = None,
         power = float(np.median(positive)) if positive.size else 1e-3
     P = np.full((N, K), float(power))
     Ds = np.zeros((N, 3))
-    Ds[:, 0] = Ds[:, 2] = scenario.slot_time / 3.0
+    if as_design(design).free_duration_form == "simultaneous":  # two thirds of T/N
+        Ds[:, 1] = 2.0 * scenario.slot_time / 3.0
+    else:
+        Ds[:, 0] = Ds[:, 2] = scenario.slot_time / 3.0
     for order in tour_orders(scenario, MAX_ORDERS):
         for layout in TOUR_LAYOUTS:
             q = tour_hover_points(scenario, order, layout)
@@ -388,7 +431,8 @@ def starts(scenario: Scenario, fixed: Solution | None = None,
 
 def solve_free_durations(scenario: Scenario, fixed_solve: Callable[[Scenario], Solution],
                          options: JointOptions | None = None, *,
-                         method: str = "joint-hd") -> Solution:
+                         method: str = "joint-hd", design: Design | str = "half-duplex"
+                         ) -> Solution:
     """Solve the half-duplex design with free durations (module docstring).
 
     With a battery the NLP is first solved without its row: the objective is the energy the
@@ -422,13 +466,14 @@ def solve_free_durations(scenario: Scenario, fixed_solve: Callable[[Scenario], S
     """
     options = JointOptions.coerce(options)
     if scenario.battery_wh is None:
-        return _solve_free(scenario, fixed_solve, options, method)
+        return _solve_free(scenario, fixed_solve, options, method, design)
     t0 = time.perf_counter()
-    unbounded = _solve_free(scenario.replace(battery_wh=None), fixed_solve, options, method)
+    unbounded = _solve_free(scenario.replace(battery_wh=None), fixed_solve, options, method,
+                            design)
     first = unbounded.replace(scenario=scenario, info={**unbounded.info, "battery_row": False})
     if first.ok:
         return first
-    second = _solve_free(scenario, fixed_solve, options, method)
+    second = _solve_free(scenario, fixed_solve, options, method, design)
     second = second.replace(info={**second.info, "battery_row": True})
     best = second if second.ok or second.max_violation < first.max_violation else first
     return best.replace(iterations=first.iterations + second.iterations,
@@ -437,7 +482,7 @@ def solve_free_durations(scenario: Scenario, fixed_solve: Callable[[Scenario], S
 
 
 def _solve_free(scenario: Scenario, fixed_solve: Callable[[Scenario], Solution],
-                options: JointOptions, method: str) -> Solution:
+                options: JointOptions, method: str, design: Design | str) -> Solution:
     """:func:`solve_free_durations` of one NLP: with the battery row when ``scenario`` has
     a battery."""
     t0 = time.perf_counter()
@@ -455,15 +500,17 @@ def _solve_free(scenario: Scenario, fixed_solve: Callable[[Scenario], Solution],
     if hover > 0:  # the fly-hover starts first; the fixed solve only if none of them is ok
         # no upload in the start (measured: the fixed solve's median power, 1e-18 W on some
         # draws, found better tours on the realistic preset than the NLP's typical power)
-        candidates = starts(scenario, power=0.0)
+        candidates = starts(scenario, power=0.0, design=design)
         energy_unit = hover * scenario.T  # the fixed grid's hover energy, J
     else:
-        candidates = starts(scenario, run_fixed())
+        candidates = starts(scenario, run_fixed(), design=design)
         first = grid_start = candidates[0][1]
         energy_unit = Solution(scenario, method, first["q"], first["P"], first["X"],
                                alpha=fixed.alpha, durations=first["durations"],
                                flight_times=first["flight_times"]).energy
-    nlp = FreeDurationNLP(scenario, energy_unit=max(energy_unit, 1e-12))
+    nlp = FreeDurationNLP(scenario, energy_unit=max(energy_unit, 1e-12),
+                          rank=FREE_BEAM_RANK[as_design(design).free_duration_form],
+                          design=design)
     max_iter = dict(options.ipopt_options).get("max_iter")
     best, best_name, runs = None, "", []
     full_cap = min(max_iter or START_ITERATIONS, START_ITERATIONS)
@@ -504,7 +551,7 @@ def _solve_free(scenario: Scenario, fixed_solve: Callable[[Scenario], Solution],
         _, name, screened = pending[0]
         judge(name, nlp.decode(screened["x"]), screened)
     if fixed is None and (best is None or not best.ok):  # the fixed grid as the fallback
-        name, grid_start = starts(scenario, run_fixed())[0]
+        name, grid_start = starts(scenario, run_fixed(), design=design)[0]
         decision, stats = nlp.solve(nlp.encode(grid_start["q"], grid_start["P"],
                                                grid_start["X"], grid_start["durations"],
                                                grid_start["flight_times"]), max_iter)

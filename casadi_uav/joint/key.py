@@ -100,11 +100,12 @@ class NlpKey:
         if self.durations not in DURATION_MODES:
             raise ValueError(f"NlpKey.durations = {self.durations!r}: use one of "
                              f"{DURATION_MODES}")
-        if self.durations == "free" and not (self.design.separates_charging
+        if self.durations == "free" and not (self.design.free_duration_form is not None
                                              and not self.fixed_trajectory
                                              and self.samples == 1):
-            raise ValueError("free durations are formulated for the half-duplex design in "
-                             "the joint mode with one sample (docs/formulation.md, 7.5)")
+            raise ValueError("free durations are formulated for the half-duplex and the "
+                             "full-duplex designs in the joint mode with one sample "
+                             "(docs/formulation.md, 7.5)")
 
     @classmethod
     def of(cls, scenario: Scenario, design: Design | str = "full-duplex",

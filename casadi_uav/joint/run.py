@@ -417,6 +417,8 @@ def solve_joint(scenario: Scenario, options: JointOptions | dict | None = None, 
         IPOPT run (``iterations`` and ``solve_time`` are their totals).
     """
     options = JointOptions.coerce(options, **option_fields)
+    if scenario.free_durations:  # durations as decisions (docs/formulation.md, 7.5)
+        return _solve_free(scenario, options, "full-duplex", warm_start, q0)
     return JointRun(scenario, options, DESIGNS["full-duplex"], "joint").solve(warm_start, q0)
 
 
@@ -448,15 +450,24 @@ def solve_joint_hd(scenario: Scenario, options: JointOptions | dict | None = Non
     """
     options = JointOptions.coerce(options, **option_fields)
     if scenario.free_durations:  # durations as decisions (docs/formulation.md, 7.5)
-        if certified_infeasible(scenario):  # the battery bound, the one certificate here
-            return _not_started(scenario, "joint-hd", DESIGNS["half-duplex"])
-        def fixed_solve(fixed: Scenario) -> Solution:
-            return JointRun(fixed, options, DESIGNS["half-duplex"], "joint-hd").solve(
-                warm_start, q0)
-
-        return solve_free_durations(scenario, fixed_solve, options)
+        return _solve_free(scenario, options, "half-duplex", warm_start, q0)
     return JointRun(scenario, options, DESIGNS["half-duplex"], "joint-hd").solve(warm_start,
                                                                            q0)
+
+
+def _solve_free(scenario: Scenario, options: JointOptions, design: str,
+                warm_start: Solution | None, q0: np.ndarray | None) -> Solution:
+    """A design's solve with free durations: the battery bound (the one certificate there),
+    then :func:`~casadi_uav.joint.durations.solve_free_durations` with this design's fixed
+    solve (warm start and q0 go to it)."""
+    method = DESIGN_METHODS[design]
+    if certified_infeasible(scenario):
+        return _not_started(scenario, method, DESIGNS[design])
+
+    def fixed_solve(fixed: Scenario) -> Solution:
+        return JointRun(fixed, options, DESIGNS[design], method).solve(warm_start, q0)
+
+    return solve_free_durations(scenario, fixed_solve, options, method=method, design=design)
 
 
 def solve_joint_hybrid(scenario: Scenario, options: JointOptions | dict | None = None, *,
