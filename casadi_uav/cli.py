@@ -273,7 +273,7 @@ def _common_options() -> argparse.ArgumentParser:
     g.add_argument("--durations", choices=list(DURATION_MODES), default=None,
                    help="fixed: every slot T/N and every flight t (the paper, default); free: "
                    "hover parts and flight times are decisions within --T-max "
-                   "(docs/formulation.md, section 7.5; method joint-hd)")
+                   "(docs/formulation.md, section 7.5; methods joint-hd, joint, benchmark-fhc)")
     g.add_argument("--T-max", dest="T_max", type=_nonnegative_float, metavar="S",
                    help="mission-time cap of free durations, s (default T + (N + 1) t)")
     g.add_argument("--battery-wh", dest="battery_wh", type=_battery_wh, metavar="WH",

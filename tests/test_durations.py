@@ -218,14 +218,23 @@ def test_other_methods_refuse_free_durations():
     from casadi_uav.methods import get_method
 
     s = Scenario.generate(0, N=3, durations="free")
-    for name in ("joint", "joint-hybrid", "benchmark1", "sca-paper"):
+    for name in ("joint-hybrid", "benchmark1", "sca-paper"):
         with pytest.raises(ValueError, match="fixed durations only"):
             get_method(name).check_scenario(s)
-    get_method("joint-hd").check_scenario(s)
     logistic = s.replace(harvester={"model": "logistic", "a": 150.0, "b": 0.014,
                                     "p_sat": 0.024})
-    with pytest.raises(ValueError, match="harvester"):
-        get_method("joint-hd").check_scenario(logistic)
+    for name in ("joint", "joint-hd"):
+        get_method(name).check_scenario(s)
+        with pytest.raises(ValueError, match="harvester"):
+            get_method(name).check_scenario(logistic)
+
+
+def test_the_hybrid_has_no_free_duration_nlp():
+    from casadi_uav.joint.durations import FreeDurationNLP
+
+    s = Scenario.generate(0, N=3, durations="free")
+    with pytest.raises(ValueError, match="hybrid design has no free-duration NLP"):
+        FreeDurationNLP(s, 1.0, design="hybrid")
 
 
 # --------------------------------------------------------------------------- the CLI
@@ -273,7 +282,7 @@ def test_cli_free_durations_done_when(tmp_path, capsys):
     (["solve", "--method", "joint-hd", "--durations", "loose"], "--durations"),
     (["solve", "--method", "joint-hd", "--T-max", "-1"], "--T-max"),
     (["solve", "--method", "joint-hd", "--T-max", "inf"], "--T-max"),
-    (["solve", "--method", "joint", "--durations", "free"], "fixed durations only"),
+    (["solve", "--method", "joint-hybrid", "--durations", "free"], "fixed durations only"),
     (["compare", "--methods", "joint-hd,benchmark1", "--durations", "free"],
      "fixed durations only"),
 ])
@@ -350,8 +359,9 @@ def test_cli_too_short_a_mission_exits_1(tmp_path, capsys):
     assert "NOT proved" in text + err
 
 
+@pytest.mark.parametrize("design", ["half-duplex", "full-duplex"])
 @pytest.mark.parametrize("preset", ["paper", "realistic"])
-def test_the_free_nlp_agrees_with_the_evaluator_on_free_decisions(preset):
+def test_the_free_nlp_agrees_with_the_evaluator_on_free_decisions(preset, design):
     """Issue 27 (done when): the CasADi expressions of the free-duration NLP against the
     evaluator at random free decisions (hover points, powers, beams, durations and flight
     times drawn, not solved): the energy (J), each device's bits (fraction of R_k), the
@@ -366,7 +376,7 @@ def test_the_free_nlp_agrees_with_the_evaluator_on_free_decisions(preset):
             else Scenario.preset("realistic", 1, R=1e9))
     s = base.replace(durations="free", T_max=2.0 * base.mission_time_cap)
     K, M, N = s.K, s.M, s.N
-    nlp = FreeDurationNLP(s, energy_unit=1.0, rank=M)  # rank M: X is encoded exactly
+    nlp = FreeDurationNLP(s, energy_unit=1.0, rank=M, design=design)  # rank M: X exact
     fg = ca.Function("fg", [nlp.x], [nlp.f, nlp.g])
     half = float(np.max(np.abs(s.devices)))
     for _ in range(3):
@@ -376,11 +386,15 @@ def test_the_free_nlp_agrees_with_the_evaluator_on_free_decisions(preset):
         X = np.einsum("nij,nkj->nik", A, A.conj())
         X *= (0.5 * s.p_max / (1 + s.kappa) / np.real(np.einsum("nii->n", X)))[:, None, None]
         D = np.zeros((N, 3))
-        D[:, 0] = rng.uniform(0.2, 1.0, N) * s.slot_time
-        D[:, 2] = rng.uniform(0.2, 1.0, N) * s.slot_time
+        if design == "full-duplex":  # one part: the beam (and its interference, (9)) on
+            D[:, 1] = rng.uniform(0.2, 1.0, N) * s.slot_time
+            kwargs = {}
+        else:
+            D[:, 0] = rng.uniform(0.2, 1.0, N) * s.slot_time
+            D[:, 2] = rng.uniform(0.2, 1.0, N) * s.slot_time
+            kwargs = {"alpha": D[:, 0] / D.sum(axis=1)}
         t = rng.uniform(0.5, 1.5, N + 1) * s.t_move
-        alpha = D[:, 0] / D.sum(axis=1)
-        rep = evaluate(s, q, P, X, alpha=alpha, durations=D, flight_times=t)
+        rep = evaluate(s, q, P, X, durations=D, flight_times=t, **kwargs)
         f, g = (np.asarray(v, float).ravel() for v in fg(nlp.encode(q, P, X, D, t)))
         assert f[0] * nlp.units["energy"] == pytest.approx(rep.energy, rel=1e-9)
         assert g[:K] == pytest.approx(rep.bits / s.R, rel=1e-9)
@@ -415,3 +429,34 @@ def test_a_verified_fixed_grid_start_is_never_lost(monkeypatch):
     assert sol.energy == pytest.approx(fixed.energy, rel=1e-12)
     np.testing.assert_allclose(sol.durations.sum(axis=1), s.slot_time, rtol=1e-12)
     assert any(r["status"] == "failed" for r in sol.info["runs"])
+
+
+@pytest.mark.slow
+def test_full_duplex_free_solve_at_paper_size():
+    """The full-duplex design with free durations (one simultaneous part per slot): the
+    result the evaluator verifies, no WPT-only or upload-only part, all of T_max used (the
+    paper's (12)), and at most the fixed grid's energy (the grid is its first start); the
+    pinned NLP from the fixed solve ends at the fixed energy (the special case)."""
+    from casadi_uav.joint.durations import FreeDurationNLP
+    from casadi_uav.joint.run import solve_joint
+
+    s = Scenario.generate(0, durations="free")
+    sol = solve_joint(s)
+    assert sol.status == "success" and sol.method == "joint" and sol.design.name == "full-duplex"
+    assert sol.report.feasible()
+    np.testing.assert_array_equal(sol.durations[:, [0, 2]], 0.0)
+    assert sol.energy <= sol.info["fixed_energy"] * (1 + 1e-9)
+    assert sol.report.mission_time == pytest.approx(s.mission_time_cap, rel=1e-6)
+    fixed_s = s.replace(durations="fixed")
+    fixed = solve_joint(fixed_s)
+    assert fixed.ok
+    nlp = FreeDurationNLP(s, fixed.energy, rank=s.M, pinned=True, design="full-duplex")
+    rep = fixed.report
+    decision, stats = nlp.solve(nlp.encode(fixed.q, fixed.P, fixed.X, rep.durations,
+                                           rep.flight_times), warm=True)
+    pinned = Solution(s, "joint", decision["q"], decision["P"], decision["X"],
+                      durations=decision["durations"], flight_times=decision["flight_times"],
+                      converged=stats["success"])
+    assert pinned.ok and stats["success"]
+    np.testing.assert_allclose(pinned.durations[:, 1], s.slot_time, rtol=1e-9)
+    assert pinned.energy == pytest.approx(fixed.energy, rel=1e-8)

@@ -1,4 +1,10 @@
-"""The half-duplex design with free hover and flight durations (docs/formulation.md, 7.5).
+"""The half-duplex and the full-duplex designs with free hover and flight durations
+(docs/formulation.md, 7.5).
+
+The full-duplex slot is one simultaneous part d_s[n] (beam and uploads together): the same NLP
+with X~ = d_s X, e = d_s P, and the bits d_s log2(1 + a r e / (d_s + tr(D_k X~) / sigma_k^2))
+(SINR (9) with its self-interference and distortion); the rest of this docstring describes
+the half-duplex slot.
 
 With ``scenario.durations == "free"`` the slot n of the half-duplex design lasts
 d_w[n] + d_u[n] seconds -- a WPT-only part d_w (beam X[n], no uploads) and an upload-only part

@@ -64,7 +64,7 @@ class NlpKey:
         Leading slots whose decisions every sample shares (0 with one sample). Default 0.
     durations : {"fixed", "free"}
         The scenario's duration mode (``Scenario.durations``): ``"free"`` NLPs are the
-        free-duration formulation (:mod:`casadi_uav.joint.durations`, half duplex only).
+        free-duration formulation (:mod:`casadi_uav.joint.durations`, half and full duplex).
         Default ``"fixed"`` (every key of before).
     """
 
