@@ -691,8 +691,9 @@ def test_tour_orders_and_hover_points():
         tour_hover_points(s, order, "zigzag")
 
 
-def _failing_default(monkeypatch):
-    """JointRun.start with the default start made to fail (its uploads removed)."""
+def _failing_default(monkeypatch, power_factor=0.999):
+    """JointRun.start with the default start made to fail: its upload powers scaled by
+    ``power_factor`` (0.999: a near miss, measured 0.06 % of some R_k short; 0: a far miss)."""
     real = JointRun.start
     names = []
 
@@ -700,7 +701,9 @@ def _failing_default(monkeypatch):
         sol = real(self, q0, name)
         names.append(name)
         if name == "default":
-            return sol.replace(P=0.0 * sol.P)
+            failed = sol.replace(P=power_factor * sol.P)
+            assert not failed.ok
+            return failed
         return sol
 
     monkeypatch.setattr(JointRun, "start", start)
@@ -709,8 +712,9 @@ def _failing_default(monkeypatch):
 
 def test_tour_starts_follow_a_failed_start_of_a_hovering_uav(monkeypatch):
     """A UAV that pays for hovering (rotary wing): when the default start finds no verified
-    point, fly-hover starts follow, and the first that succeeds ends them."""
-    from casadi_uav.joint.run import solve_joint_hd
+    point but comes near (worst violation <= TOUR_FALLBACK_NEAR_MISS), fly-hover starts
+    follow, and the first that succeeds ends them; after a far miss, none."""
+    from casadi_uav.joint.run import TOUR_FALLBACK_NEAR_MISS, solve_joint_hd
     from casadi_uav.scenario import ZENG_ROTARY_WING
 
     s = Scenario.generate(0, t_move=1.0, propulsion=dict(ZENG_ROTARY_WING))
@@ -719,13 +723,19 @@ def test_tour_starts_follow_a_failed_start_of_a_hovering_uav(monkeypatch):
     assert sol.status == "success" and sol.info["start"].startswith("tour ")
     assert names[0] == "default" and len(names) == 2  # the first tour start succeeded
     assert sol.report.feasible()  # the evaluator's verdict
+    monkeypatch.undo()
+    names = _failing_default(monkeypatch, power_factor=0.0)
+    far = solve_joint_hd(s)
+    assert names == ["default"] and far.status == "failed"
+    assert far.max_violation > TOUR_FALLBACK_NEAR_MISS
 
 
 def test_no_tour_starts_without_a_hover_cost(monkeypatch):
-    """The paper's propulsion (12) costs nothing to hover: no tour starts (the result of the
-    default start stands, here failed)."""
-    from casadi_uav.joint.run import solve_joint_hd
+    """The paper's propulsion (12) costs nothing to hover: no tour starts after a near miss
+    (the result of the default start stands, here failed)."""
+    from casadi_uav.joint.run import TOUR_FALLBACK_NEAR_MISS, solve_joint_hd
 
     names = _failing_default(monkeypatch)
     sol = solve_joint_hd(Scenario.generate(0, t_move=1.0))
     assert names == ["default"] and sol.status == "failed"
+    assert 0 < sol.max_violation <= TOUR_FALLBACK_NEAR_MISS

@@ -64,6 +64,12 @@ HYBRID_SAME_OPTIMUM = 1e-9
 #: layouts). Measured on the realistic preset, fixed durations: seed 3 at 1.25 Gbit succeeds
 #: on the second; seed 1 at 1.25 Gbit and seed 7 at 1 Gbit on none of four (about 11 s each).
 TOUR_FALLBACK_STARTS = 4
+#: The tour starts follow only a near miss: the failed result's worst violation at most this
+#: (the evaluator's units: 1e-2 is 1 % of a device's bits). Measured: the half-duplex failures
+#: of the realistic grid miss by 4e-4 to 1e-3; full duplex at the realistic preset (which
+#: cannot work there, docs/presets.md) by 16.9, where four tour starts took 117 s more CPU
+#: and ended failed too.
+TOUR_FALLBACK_NEAR_MISS = 1e-2
 #: The method name of each design's joint solve.
 DESIGN_METHODS = {"full-duplex": "joint", "half-duplex": "joint-hd", "hybrid": "joint-hybrid"}
 
@@ -357,12 +363,14 @@ class JointRun:
             for i in range(1, self.options.starts):
                 best = better(best, self.start(random_trajectory(self.scenario, rng),
                                                f"random_{i}"))
-        if not best.ok and self.scenario.propulsion.hover_power(self.scenario) > 0:
+        if (not best.ok and best.max_violation <= TOUR_FALLBACK_NEAR_MISS
+                and self.scenario.propulsion.hover_power(self.scenario) > 0):
             best = self.tour_starts(best)
         return self.finish(best, starts=self.options.starts)
 
     def tour_starts(self, best: Solution) -> Solution:
-        """Fallback of a UAV that pays for hovering when no start found a verified point:
+        """Fallback of a UAV that pays for hovering when no start found a verified point but
+        one came near (:data:`TOUR_FALLBACK_NEAR_MISS`):
         fly-hover trajectories (hover above the devices in the shortest tour orders,
         :func:`~casadi_uav.trajectories.tour_hover_points`) as q0 of further starts, at most
         :data:`TOUR_FALLBACK_STARTS`, until one succeeds; the better result is kept
