@@ -60,10 +60,11 @@ BENCHMARKS = ("benchmark1", "benchmark2")
 #: tol of 1e-9 leaves optima equal to about that (measured 5e-11 on the catalogue's small
 #: problem, where the hybrid optimum is the half-duplex one).
 HYBRID_SAME_OPTIMUM = 1e-9
-#: Most fly-hover starts of :meth:`JointRun.tour_starts` (the shortest tour orders, both
-#: layouts). Measured on the realistic preset, fixed durations: seed 3 at 1.25 Gbit succeeds
-#: on the second; seed 1 at 1.25 Gbit and seed 7 at 1 Gbit on none of four (about 11 s each).
-TOUR_FALLBACK_STARTS = 4
+#: Most fly-hover starts of :meth:`JointRun.tour_starts` (the shortest tour order, both
+#: layouts). Measured on the realistic grid, fixed durations: of its six near-miss failures,
+#: seed 3 at 1.25 Gbit succeeds on the second; with four starts no other case succeeded, and
+#: each failure then cost 30-45 s more CPU (about 11 s per start).
+TOUR_FALLBACK_STARTS = 2
 #: The tour starts follow only a near miss: the failed result's worst violation at most this
 #: (the evaluator's units: 1e-2 is 1 % of a device's bits). Measured: the half-duplex failures
 #: of the realistic grid miss by 4e-4 to 1e-3; full duplex at the realistic preset (which
