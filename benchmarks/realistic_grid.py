@@ -252,6 +252,7 @@ def main(argv: list[str] | None = None) -> int:
     with captured_output():  # builds the NLPs of the shape before any timing
         METHODS[METHOD].run(scenario_of(0, demands[0]),
                             {"ipopt_options": {"max_iter": 5}})
+    commit = package_commit()  # the code this run imported (read before any case)
     rows = []
     began = time.perf_counter()
     modes = ("fixed", "free") if args.durations == "both" else (args.durations,)
@@ -266,7 +267,7 @@ def main(argv: list[str] | None = None) -> int:
               f" E = {row['energy']:.7g} J viol {row['max_violation']:.1e} "
               f"{row['iterations']:6d} it {row['cpu']:6.2f} s CPU {row['wall']:6.2f} s"
               f" wall, {row['warnings']} warnings", flush=True)
-    data = {"machine": machine_info(), "commit": package_commit(), "quick": args.quick,
+    data = {"machine": machine_info(), "commit": commit, "quick": args.quick,
             "method": METHOD, "scenarios": scenario_source(), "durations": list(modes),
             "configs": {c: CONFIGS[c] for c in configs},
             "load_average": list(os.getloadavg()),
