@@ -111,7 +111,8 @@ def _flight_parameters(scenario: Scenario) -> dict[str, float]:
 
 
 class FreeDurationNLP:
-    """The free-duration half-duplex NLP of one scenario (module docstring).
+    """The free-duration NLP of one scenario and design (module docstring): half duplex
+    (``design`` "half-duplex", parts d_w and d_u) or full duplex ("full-duplex", part d_s).
 
     Attributes
     ----------
@@ -439,7 +440,8 @@ def solve_free_durations(scenario: Scenario, fixed_solve: Callable[[Scenario], S
                          options: JointOptions | None = None, *,
                          method: str = "joint-hd", design: Design | str = "half-duplex"
                          ) -> Solution:
-    """Solve the half-duplex design with free durations (module docstring).
+    """Solve the half-duplex or the full-duplex design with free durations (module
+    docstring).
 
     With a battery the NLP is first solved without its row: the objective is the energy the
     battery bounds, so a KKT point below the capacity is one of the NLP with the row (the
@@ -454,17 +456,22 @@ def solve_free_durations(scenario: Scenario, fixed_solve: Callable[[Scenario], S
     scenario : Scenario
         With ``durations == "free"`` and a harvester linear in the received power.
     fixed_solve : callable
-        ``fixed_solve(fixed_scenario) -> Solution``: the half-duplex solve of the same
-        scenario with fixed durations (:func:`casadi_uav.joint.run.solve_joint_hd`, with its
-        options and warm start), the first start.
+        ``fixed_solve(fixed_scenario) -> Solution``: the design's solve of the same
+        scenario with fixed durations (e.g. :func:`casadi_uav.joint.run.solve_joint_hd`, with
+        its options and warm start), the first start.
     options : JointOptions, optional
         The free NLP uses :data:`FREE_IPOPT_OPTIONS` with the ``max_iter`` of its
         ``ipopt_options``.
+    method : str
+        Name of the results (``"joint-hd"``, ``"joint"``).
+    design : Design or str
+        "half-duplex" or "full-duplex" (:attr:`Design.free_duration_form` not None).
 
     Returns
     -------
     Solution
-        Method ``"joint-hd"`` with ``alpha``, ``durations`` and ``flight_times``; the best
+        Method ``method`` with ``durations`` and ``flight_times`` (and ``alpha``, half
+        duplex); the best
         verified run over :func:`starts`; ``info["runs"]`` lists every run, and
         ``info["fixed_energy"]`` the energy of the fixed-duration solve (J) where it ran: the
         first start when hovering is free, else the fallback when no fly-hover start ends
