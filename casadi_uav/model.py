@@ -56,6 +56,7 @@ __all__ = [
     "fixed_durations",
     "flight_energy",
     "check_durations",
+    "checked_array",
     "state_of_charge",
 ]
 
@@ -690,11 +691,13 @@ def check_decision(scenario: Scenario, q, P, X, alpha=None, fractions=None):
         fields.append(("alpha", alpha, float, (N,)))
     if fractions is not None:
         fields.append(("fractions", fractions, float, (N, 3)))
-    return tuple(_checked_array(*field) for field in fields)
+    return tuple(checked_array(*field) for field in fields)
 
 
-def _checked_array(name: str, value, dtype: type, shape: tuple[int, ...]) -> np.ndarray:
-    """``value`` as an array of ``dtype`` and ``shape``, finite; ``ValueError`` naming it."""
+def checked_array(name: str, value, dtype: type, shape: tuple[int, ...]) -> np.ndarray:
+    """``value`` as an array of ``dtype`` and ``shape``, finite; ``ValueError`` naming it
+    (``name``: how the message calls the value). Every decision and record read back is
+    converted here."""
     try:
         arr = np.array(value, dtype=dtype)
     except (TypeError, ValueError) as exc:
@@ -765,8 +768,8 @@ def check_durations(scenario: Scenario, durations, flight_times) -> tuple[np.nda
                                                                            np.ndarray]:
     """Convert and validate durations (N, 3) and flight times (N + 1,), s: shapes and
     finiteness (``ValueError``); the ranges are the evaluator's violations."""
-    return (_checked_array("durations", durations, float, (scenario.N, 3)),
-            _checked_array("flight_times", flight_times, float, (scenario.N + 1,)))
+    return (checked_array("durations", durations, float, (scenario.N, 3)),
+            checked_array("flight_times", flight_times, float, (scenario.N + 1,)))
 
 
 def flight_energy(scenario: Scenario, lengths: np.ndarray, times: np.ndarray

@@ -29,7 +29,7 @@ from .bounds import certified_diagnosis
 from .model import FEASIBILITY_TOL, Design, Report, evaluate
 from .scenario import Scenario
 
-__all__ = ["Solution", "FEASIBILITY_TOL", "STATUSES", "verdict"]
+__all__ = ["Solution", "FEASIBILITY_TOL", "STATUSES", "verdict", "better"]
 
 #: The project statuses (module docstring).
 STATUSES = ("success", "feasible", "infeasible", "failed")
@@ -266,3 +266,23 @@ class Solution:
                 f"(prop {r.propulsion_energy:.4g}, WPT {r.wpt_energy:.4g})  "
                 f"viol = {r.max_violation:.1e}  iters = {self.iterations}  "
                 f"t = {self.solve_time:.3g} s")
+
+
+def better(a: Solution, b: Solution) -> Solution:
+    """The better of two results: ok beats not ok, then the lower energy; among results
+    that are not ok, the smaller max violation (``a`` on ties).
+
+    Parameters
+    ----------
+    a, b : Solution
+
+    Returns
+    -------
+    Solution
+        ``a`` or ``b`` itself.
+    """
+    if b.ok != a.ok:
+        return b if b.ok else a
+    if not b.ok:
+        return b if b.max_violation < a.max_violation else a
+    return b if b.energy < a.energy else a

@@ -323,6 +323,5 @@ def test_the_battery_binds_in_the_free_nlp(name):
     below = get_method("joint-hd").run(s.replace(battery_wh=short / WH), None)
     if below.ok:  # only as a lower local optimum the plain solve missed, within the capacity
         assert below.energy <= short * (1.0 + FEASIBILITY_TOL)
-    else:
-        assert below.status in ("failed", "feasible") or below.report.violations["battery"] > 0
-        assert not below.info.get("infeasibility_certified", False)
+    else:  # failed, not certified infeasible (the bound proves less)
+        assert below.status == "failed"

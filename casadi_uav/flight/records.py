@@ -35,7 +35,7 @@ from ..io import (
     scenario_from_dict,
     scenario_to_dict,
 )
-from ..model import DESIGNS, as_design
+from ..model import DESIGNS, as_design, checked_array
 from .policies import POLICIES
 from .simulator import Flight
 
@@ -92,15 +92,7 @@ def _field(obj: dict, name: str) -> Any:
 
 def _array(obj: dict, name: str, shape: tuple[int, ...], value: Any = None) -> np.ndarray:
     value = _field(obj, name) if value is None else value
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"flight field '{name}' must be an array of numbers") from None
-    if arr.shape != shape:
-        raise ValueError(f"flight field '{name}' has shape {arr.shape}, expected {shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"flight field '{name}' contains NaN or inf")
-    return arr
+    return checked_array(f"flight field '{name}'", value, float, shape)
 
 
 def _number(obj: dict, name: str, optional: bool = False) -> float | None:

@@ -57,7 +57,7 @@ from ..model import Design, as_design, flight_lengths
 from ..options import JointOptions
 from ..plugins import LINEAR_HARVEST
 from ..scenario import Scenario
-from ..solution import Solution
+from ..solution import Solution, better
 from ..trajectories import TOUR_LAYOUTS, tour_hover_points, tour_orders
 from .key import NlpKey
 from .parameters import nlp_scales
@@ -448,8 +448,8 @@ def solve_free_durations(scenario: Scenario, fixed_solve: Callable[[Scenario], S
     row inactive), and the row costs the solve its convergence near the capacity (measured:
     the paper's scenario with a battery 1 % above its energy ended "failed" at the iteration
     cap with the row, "success" without). Only when that result is not ok is the NLP with
-    the row solved, and the better of the two kept (:func:`casadi_uav.joint.run.better`);
-    ``info["battery_row"]`` says which it is.
+    the row solved (the fixed solve of the first pass reused), and the better of the two
+    kept (:func:`casadi_uav.solution.better`); ``info["battery_row"]`` says which it is.
 
     Parameters
     ----------
@@ -481,14 +481,24 @@ def solve_free_durations(scenario: Scenario, fixed_solve: Callable[[Scenario], S
     if scenario.battery_wh is None:
         return _solve_free(scenario, fixed_solve, options, method, design)
     t0 = time.perf_counter()
-    unbounded = _solve_free(scenario.replace(battery_wh=None), fixed_solve, options, method,
+    solved: dict[str, Solution] = {}
+
+    def fixed_once(fixed_scenario: Scenario) -> Solution:
+        """The fixed solve (the same scenario in both passes: no battery) once; the second
+        pass gets it at no cost (0 iterations, 0 s build)."""
+        if "fixed" in solved:
+            return solved["fixed"].replace(iterations=0, build_time=0.0)
+        solved["fixed"] = fixed_solve(fixed_scenario)
+        return solved["fixed"]
+
+    unbounded = _solve_free(scenario.replace(battery_wh=None), fixed_once, options, method,
                             design)
     first = unbounded.replace(scenario=scenario, info={**unbounded.info, "battery_row": False})
     if first.ok:
         return first
-    second = _solve_free(scenario, fixed_solve, options, method, design)
+    second = _solve_free(scenario, fixed_once, options, method, design)
     second = second.replace(info={**second.info, "battery_row": True})
-    best = second if second.ok or second.max_violation < first.max_violation else first
+    best = better(first, second)
     return best.replace(iterations=first.iterations + second.iterations,
                         build_time=first.build_time + second.build_time,
                         solve_time=time.perf_counter() - t0)
@@ -542,8 +552,7 @@ def _solve_free(scenario: Scenario, fixed_solve: Callable[[Scenario], Solution],
         runs.append({"start": name, "status": sol.status, "energy": sol.energy,
                      "iterations": previous + stats["iterations"],
                      "solve_time": stats["solve_time"], "ipopt": stats["return_status"]})
-        if best is None or (sol.ok, -sol.energy if sol.ok else -sol.max_violation) > (
-                best.ok, -best.energy if best.ok else -best.max_violation):
+        if best is None or better(best, sol) is sol:
             best, best_name = sol, name
 
     pending = []

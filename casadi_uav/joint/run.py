@@ -31,7 +31,7 @@ from ..bounds import certified_infeasible
 from ..model import DESIGNS, Design, as_design, received_power
 from ..options import JointOptions
 from ..scenario import Scenario
-from ..solution import Solution
+from ..solution import Solution, better
 from ..trajectories import (
     TOUR_LAYOUTS,
     TRAJECTORIES,
@@ -55,11 +55,12 @@ __all__ = ["JointRun", "solve_joint", "solve_joint_hd", "solve_joint_hybrid",
 
 #: Benchmark trajectories of Section V.
 BENCHMARKS = ("benchmark1", "benchmark2")
-#: The hybrid's own converged result is kept over its start (the better of joint and joint-hd,
-#: not a KKT point of the hybrid NLP) when it is at most this much above it, relative: IPOPT's
-#: tol of 1e-9 leaves optima equal to about that (measured 5e-11 on the catalogue's small
-#: problem, where the hybrid optimum is the half-duplex one).
-HYBRID_SAME_OPTIMUM = 1e-9
+#: Two energies within this, relative, are the same optimum: IPOPT's tol of 1e-9 leaves optima
+#: equal to about that (measured 5e-11 on the catalogue's small problem, where the hybrid
+#: optimum is the half-duplex one). A converged result is then kept over a point that is not
+#: one: the hybrid's own over its start (the better of joint and joint-hd), a tour start's over
+#: a non-converged verified point (:meth:`JointRun.tour_starts`).
+SAME_OPTIMUM = 1e-9
 #: Most fly-hover starts of :meth:`JointRun.tour_starts` (the shortest tour order, both
 #: layouts). Measured on the realistic grid, fixed durations: of its six near-miss failures,
 #: seed 3 at 1.25 Gbit succeeds on the second; with four starts no other case succeeded, and
@@ -88,16 +89,6 @@ def marginal_bit_cost(solution: Solution) -> np.ndarray:
     ndarray, shape (K,), J/bit
     """
     return np.asarray(solution.info["marginal_bit_cost"], float)
-
-
-def better(a: Solution, b: Solution) -> Solution:
-    """The better of two results: ok beats not ok, then the lower energy; among results
-    that are not ok, the smaller max violation (``a`` on ties)."""
-    if b.ok != a.ok:
-        return b if b.ok else a
-    if not b.ok:
-        return b if b.max_violation < a.max_violation else a
-    return b if b.energy < a.energy else a
 
 
 def _not_started(scenario: Scenario, method: str, design: Design,
@@ -376,24 +367,24 @@ class JointRun:
         :func:`~casadi_uav.trajectories.tour_hover_points`) as q0 of further starts, at most
         :data:`TOUR_FALLBACK_STARTS`, until one succeeds; the better result is kept
         (:func:`better`; a converged one also when a verified point before it is lower by
-        at most :data:`HYBRID_SAME_OPTIMUM`, relative: the same optimum).
+        at most :data:`SAME_OPTIMUM`, relative: the same optimum).
 
         Measured on the realistic preset, fixed durations, seed 3 at 1.25 Gbit: the default
         start ends "failed" (0.04 % of a device's bits short after 6150 iterations); the
         "cycle" layout of the shortest tour ends "success" at 94406.33 J."""
-        for order in tour_orders(self.scenario, (TOUR_FALLBACK_STARTS + 1) // 2):
-            for layout in TOUR_LAYOUTS:
-                name = f"tour {layout} {''.join(map(str, order))}"
-                q0 = project_speed(self.scenario, tour_hover_points(self.scenario, order,
-                                                                    layout))
-                sol = self.start(q0, name)
-                if sol.status == "success":
-                    # a converged result over a non-converged point at the same optimum
-                    # (measured: 1.5e-11 lower, relative, "feasible" beside "success")
-                    if best.ok and best.energy < sol.energy * (1.0 - HYBRID_SAME_OPTIMUM):
-                        return best
-                    return sol
-                best = better(best, sol)
+        orders = tour_orders(self.scenario, TOUR_FALLBACK_STARTS)
+        tours = [(order, layout) for order in orders for layout in TOUR_LAYOUTS]
+        for order, layout in tours[:TOUR_FALLBACK_STARTS]:
+            name = f"tour {layout} {''.join(map(str, order))}"
+            q0 = project_speed(self.scenario, tour_hover_points(self.scenario, order, layout))
+            sol = self.start(q0, name)
+            if sol.status == "success":
+                # a converged result over a non-converged point at the same optimum
+                # (measured: 1.5e-11 lower, relative, "feasible" beside "success")
+                if best.ok and best.energy < sol.energy * (1.0 - SAME_OPTIMUM):
+                    return best
+                return sol
+            best = better(best, sol)
         return best
 
 
@@ -534,7 +525,7 @@ def solve_joint_hybrid(scenario: Scenario, options: JointOptions | dict | None =
     x0 = run.nlp.encode_solution(scenario, start,
                                  jitter=options.start_jitter * run.power_scale)
     sol = run.ipopt(x0, info={"start": start.method, "start_strategy": "design"})
-    if sol.status == "success" and sol.energy <= as_hybrid.energy * (1 + HYBRID_SAME_OPTIMUM):
+    if sol.status == "success" and sol.energy <= as_hybrid.energy * (1 + SAME_OPTIMUM):
         best = sol
     else:
         best = better(as_hybrid, sol)
